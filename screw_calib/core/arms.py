@@ -1,0 +1,116 @@
+"""
+Reference arms used by the simulator, the mock arm, tests and benchmarks.
+
+- Ranger Mark I: modified-DH table 6.3 and home pose table 6.4 of the thesis.
+- The 5-DOF simulated arm of thesis table 5.1 (screws given directly).
+- A 7-DOF arm (Ranger-like chain with an extra wrist roll) for redundancy tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from screw_calib.core.dh import arm_from_modified_dh, ModifiedDHRow
+from screw_calib.core.lie import FloatArray, matrix_from_rpy, transform_from
+from screw_calib.core.model import ArmModel, Joint
+
+DEG = math.pi / 180.0
+
+#: Thesis table 6.3 (alpha_{i-1} [deg], a_{i-1} [m], d_i [m]); last row is the tool frame T.
+RANGER_MARK1_DH = (
+    ModifiedDHRow(0.0, 0.0, 0.2491),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
+    ModifiedDHRow(0.0, 0.5589, 0.0),
+    ModifiedDHRow(-90.0 * DEG, 0.1514, 0.5388),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
+    ModifiedDHRow(0.0, 0.0, 0.2666, type='fixed'),
+)
+
+#: Thesis table 6.4 home pose [rad].
+RANGER_MARK1_HOME = (0.0, 0.63, 1.2109, 0.0, 2.2, 0.0)
+
+#: Default IMU mount on the tool frame: an arbitrary rotation and a few centimetres of offset.
+DEFAULT_IMU_MOUNT_XYZ = (0.021, -0.014, 0.032)
+DEFAULT_IMU_MOUNT_RPY = (0.35, -0.6, 1.2)
+
+#: Gravity in the DH base frame (z up) [m/s^2].
+BASE_GRAVITY = (0.0, 0.0, -9.80665)
+
+
+def imu_mount_transform(xyz: tuple[float, float, float] = DEFAULT_IMU_MOUNT_XYZ,
+                        rpy: tuple[float, float, float] = DEFAULT_IMU_MOUNT_RPY) -> FloatArray:
+    """
+    IMU pose in the tool frame from translation [m] and fixed-axis roll-pitch-yaw [rad].
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, 4)
+        ``T_tool_imu``.
+
+    """
+    return transform_from(matrix_from_rpy(*rpy), xyz)
+
+
+def ranger_mark1(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatArray]:
+    """
+    Ranger Mark I (thesis tables 6.3 and 6.4) with a tip IMU, in the IMU-at-home frame.
+
+    Parameters
+    ----------
+    imu_mount : numpy.ndarray, shape (4, 4), optional
+        IMU pose in the tool frame (default ``imu_mount_transform()``).
+
+    Returns
+    -------
+    model : ArmModel
+        Six revolute screws.
+    base_to_reference : numpy.ndarray, shape (4, 4)
+        Reference frame in the arm's base frame (for gravity: ``R^T g_base``).
+
+    """
+    mount = imu_mount_transform() if imu_mount is None else imu_mount
+    return arm_from_modified_dh(RANGER_MARK1_DH, RANGER_MARK1_HOME, imu_mount=mount)
+
+
+def seven_dof_arm(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatArray]:
+    """
+    A 7-DOF chain: Ranger Mark I with an extra wrist roll before the tool.
+
+    Returns
+    -------
+    model : ArmModel
+        Seven revolute screws.
+    base_to_reference : numpy.ndarray, shape (4, 4)
+        Reference frame in the base frame.
+
+    """
+    rows = RANGER_MARK1_DH[:-1] + (
+        ModifiedDHRow(-90.0 * DEG, 0.05, 0.12),
+        ModifiedDHRow(0.0, 0.0, 0.2, type='fixed'),
+    )
+    mount = imu_mount_transform() if imu_mount is None else imu_mount
+    return arm_from_modified_dh(rows, RANGER_MARK1_HOME + (0.4,), imu_mount=mount)
+
+
+def gravity_in_reference(base_to_reference: FloatArray,
+                         base_gravity: tuple[float, float, float] = BASE_GRAVITY) -> FloatArray:
+    """
+    Gravity written in the reference frame, ``R_base_ref^T g_base``, shape (3,).
+
+    """
+    return np.asarray(base_to_reference)[:3, :3].T @ np.asarray(base_gravity, dtype=float)
+
+
+def thesis_table_5_1_arm() -> ArmModel:
+    """
+    The 5-DOF simulated arm of thesis table 5.1 (axes and points given in the reference frame).
+
+    """
+    axes = ((0, 1, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1))
+    points = ((1.2, 0, 0), (0, 0, 0), (0.7, 0, 0), (0.6, 0, 0), (0.3, 0, 0))
+    joints = tuple(Joint(name=f'joint_{i + 1}', type='revolute', axis=np.array(a, float),
+                         point=np.array(p, float)) for i, (a, p) in enumerate(zip(axes, points)))
+    return ArmModel(joints)
