@@ -17,7 +17,7 @@ venv: $(STAMP)
 
 $(STAMP): requirements.txt requirements-test.txt setup.py package.xml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade 'pip<26' 'setuptools<80' wheel
+	$(BIN)/python -m pip install --quiet 'setuptools<80' wheel
 	$(BIN)/python -m pip install --quiet -r requirements-test.txt
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
