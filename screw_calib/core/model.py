@@ -19,6 +19,9 @@ from screw_calib.core.lie import as_vector, FloatArray
 
 JOINT_TYPES = ('revolute', 'prismatic')
 UNIT_TOLERANCE = 1e-6
+#: Below these, an axis counts as already unit and a point as already the perpendicular foot.
+CANONICAL_UNIT_TOLERANCE = 8.0 * np.finfo(np.float64).eps
+CANONICAL_POINT_TOLERANCE_M = 1e-12
 
 
 @dataclass(frozen=True)
@@ -104,10 +107,15 @@ class Joint:
         if abs(norm - 1.0) > UNIT_TOLERANCE:
             raise ModelError(
                 f'joint {self.name!r} field axis: expected a unit vector, got norm {norm:.6g}')
-        axis = axis / norm
+        # Canonicalise only when needed, so that canonical values pass through unchanged and
+        # a model written to a file and read back is bit-for-bit the same.
+        if abs(norm - 1.0) > CANONICAL_UNIT_TOLERANCE:
+            axis = axis / norm
         if self.type == 'revolute':
             # Store the canonical point: the foot of the perpendicular from the origin.
-            point = point - axis * float(axis @ point)
+            along = float(axis @ point)
+            if abs(along) > CANONICAL_POINT_TOLERANCE_M * max(1.0, float(np.abs(point).max())):
+                point = point - axis * along
         else:
             point = np.zeros(3)
         for label in ('home', 'lower', 'upper'):
