@@ -1,0 +1,584 @@
+"""
+Simulated calibration recordings (IMU + encoders) and the project's accuracy metrics.
+
+Noise convention
+----------------
+A noise density ``N`` (gyro [rad/s/sqrt(Hz)], accelerometer [m/s^2/sqrt(Hz)]) becomes white
+noise of per-sample standard deviation ``N * sqrt(rate_hz)`` at a sample rate ``rate_hz``. This
+is the continuous-time (two-sided spectral density) convention of Kalibr and most IMU noise
+models: ``sigma_d = N / sqrt(dt)``. A datasheet density measured one-sided over the Nyquist
+band would give ``N * sqrt(rate_hz / 2)``; the chosen convention is therefore the more
+pessimistic one by ``sqrt(2)``.
+
+Time convention
+---------------
+Plan time 0 is ``SimulationConfig.start_stamp_ns``. IMU sample ``k`` is taken at true time
+``k / imu_rate_hz`` and stamped ``start + k / imu_rate_hz + imu_lag_s``; encoder sample ``m``
+is taken and stamped at ``start + m / joint_rate_hz``. Both streams cover ``[0, duration_s]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from screw_calib.core.errors import ModelError, ShapeError
+from screw_calib.core.imu_model import ideal_imu, STANDARD_GRAVITY
+from screw_calib.core.joint_tracker import SecondOrderJointTracker
+from screw_calib.core.kinematics import tip_pose_from_joints
+from screw_calib.core.lie import as_vector, FloatArray
+from screw_calib.core.model import ArmModel
+from screw_calib.core.recording import Recording
+from screw_calib.core.trajectory import CalibrationPlan
+
+DEG = math.pi / 180.0
+MICRO_G = 1e-6 * STANDARD_GRAVITY
+MILLI_G = 1e-3 * STANDARD_GRAVITY
+#: IMU samples evaluated per ``ideal_imu`` call (bounds memory of the batched kinematics).
+CHUNK_SAMPLES = 20000
+
+
+def _nonnegative(name: str, value: float) -> float:
+    """
+    Return ``value`` as float, raising ``ShapeError`` unless finite and >= 0.
+
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as err:
+        raise ShapeError(f'{name}: expected a number >= 0, got {value!r}') from err
+    if not (math.isfinite(number) and number >= 0.0):
+        raise ShapeError(f'{name}: expected a finite number >= 0, got {value!r}')
+    return number
+
+
+def _uniform_bias(rng: np.random.Generator, magnitude: float) -> FloatArray:
+    """
+    Per-axis bias drawn uniformly in ``[-magnitude, magnitude]``, shape (3,).
+
+    """
+    return rng.uniform(-magnitude, magnitude, size=3)
+
+
+@dataclass(frozen=True)
+class ImuNoiseProfile:
+    """
+    IMU error model: white noise, constant bias, saturation and optional motor vibration.
+
+    Attributes
+    ----------
+    gyro_noise_density : float
+        [rad/s/sqrt(Hz)]; per-sample std ``density * sqrt(rate_hz)`` (module docstring).
+    accel_noise_density : float
+        [m/s^2/sqrt(Hz)].
+    gyro_bias : numpy.ndarray, shape (3,)
+        Constant gyro offset [rad/s].
+    accel_bias : numpy.ndarray, shape (3,)
+        Constant accelerometer offset [m/s^2].
+    gyro_range : float
+        Saturation [rad/s] (outputs clipped to +-range; inf = none).
+    accel_range : float
+        Saturation [m/s^2].
+    vibration_accel_rms : float
+        RMS per axis of a sinusoidal accelerometer vibration [m/s^2] (0 = none), random
+        phase per axis.
+    vibration_frequency_hz : float
+        Vibration frequency [Hz].
+    name : str
+        Label for reports.
+
+    """
+
+    gyro_noise_density: float = 0.0
+    accel_noise_density: float = 0.0
+    gyro_bias: FloatArray = field(default_factory=lambda: np.zeros(3))
+    accel_bias: FloatArray = field(default_factory=lambda: np.zeros(3))
+    gyro_range: float = math.inf
+    accel_range: float = math.inf
+    vibration_accel_rms: float = 0.0
+    vibration_frequency_hz: float = 50.0
+    name: str = 'custom'
+
+    def __post_init__(self) -> None:
+        """
+        Validate and freeze the fields.
+
+        """
+        for label in ('gyro_noise_density', 'accel_noise_density', 'vibration_accel_rms',
+                      'vibration_frequency_hz'):
+            object.__setattr__(self, label, _nonnegative(f'ImuNoiseProfile.{label}',
+                                                         getattr(self, label)))
+        for label in ('gyro_range', 'accel_range'):
+            value = getattr(self, label)
+            try:
+                number = float(value)
+            except (TypeError, ValueError) as err:
+                raise ShapeError(f'ImuNoiseProfile.{label}: expected a number > 0, '
+                                 f'got {value!r}') from err
+            if not number > 0.0:
+                raise ShapeError(f'ImuNoiseProfile.{label}: expected a number > 0, '
+                                 f'got {value!r}')
+            object.__setattr__(self, label, number)
+        for label in ('gyro_bias', 'accel_bias'):
+            vector = as_vector(getattr(self, label), 3, f'ImuNoiseProfile.{label}')
+            vector.setflags(write=False)
+            object.__setattr__(self, label, vector)
+
+    @classmethod
+    def ideal(cls) -> 'ImuNoiseProfile':
+        """
+        A perfect IMU: no noise, no bias, no saturation.
+
+        """
+        return cls(name='ideal')
+
+    @classmethod
+    def bmi088(cls, seed: int | None = 0) -> 'ImuNoiseProfile':
+        """
+        Bosch BMI088-class IMU (datasheet figures).
+
+        Gyro 0.014 deg/s/sqrt(Hz), accelerometer 175 ug/sqrt(Hz), biases uniform per axis up to
+        0.5 deg/s and 0.15 m/s^2 (drawn from ``seed``), ranges 2000 deg/s and 24 g.
+
+        """
+        rng = np.random.default_rng(seed)
+        return cls(gyro_noise_density=0.014 * DEG, accel_noise_density=175.0 * MICRO_G,
+                   gyro_bias=_uniform_bias(rng, 0.5 * DEG),
+                   accel_bias=_uniform_bias(rng, 0.15),
+                   gyro_range=2000.0 * DEG, accel_range=24.0 * STANDARD_GRAVITY, name='bmi088')
+
+    @classmethod
+    def icm42688(cls, seed: int | None = 0) -> 'ImuNoiseProfile':
+        """
+        TDK ICM-42688-P-class IMU (datasheet figures).
+
+        Gyro 0.0028 deg/s/sqrt(Hz), accelerometer 70 ug/sqrt(Hz), biases uniform per axis up to
+        0.5 deg/s (gyro zero-rate offset) and 20 mg (accelerometer zero-g offset), ranges
+        2000 deg/s and 16 g.
+
+        """
+        rng = np.random.default_rng(seed)
+        return cls(gyro_noise_density=0.0028 * DEG, accel_noise_density=70.0 * MICRO_G,
+                   gyro_bias=_uniform_bias(rng, 0.5 * DEG),
+                   accel_bias=_uniform_bias(rng, 20.0 * MILLI_G),
+                   gyro_range=2000.0 * DEG, accel_range=16.0 * STANDARD_GRAVITY,
+                   name='icm42688')
+
+    @classmethod
+    def nimu(cls, seed: int | None = 0, rate_hz: float = 1000.0) -> 'ImuNoiseProfile':
+        """
+        Memsense nIMU as in thesis table 6.1 (the thesis hardware).
+
+        The table gives gyro noise 0.35-0.95 deg/s, offset up to +-1.5 deg/s, accelerometer
+        noise 6-8 mg, offset up to +-30 mg. The noise figures are read as per-sample standard
+        deviations at ``rate_hz`` (the upper ends, 0.95 deg/s and 8 mg, are used) and turned
+        into densities ``std / sqrt(rate_hz)``, so that ``apply`` at ``rate_hz`` reproduces
+        them. Biases are drawn uniformly per axis up to the offsets. Ranges are not in the
+        table; 300 deg/s and 5 g are assumed.
+
+        """
+        rate = _nonnegative('rate_hz', rate_hz)
+        if rate == 0.0:
+            raise ShapeError(f'rate_hz: expected a number > 0, got {rate_hz!r}')
+        rng = np.random.default_rng(seed)
+        root = math.sqrt(rate)
+        return cls(gyro_noise_density=0.95 * DEG / root,
+                   accel_noise_density=8.0 * MILLI_G / root,
+                   gyro_bias=_uniform_bias(rng, 1.5 * DEG),
+                   accel_bias=_uniform_bias(rng, 30.0 * MILLI_G),
+                   gyro_range=300.0 * DEG, accel_range=5.0 * STANDARD_GRAVITY, name='nimu')
+
+    def noise_std(self, rate_hz: float) -> tuple[float, float]:
+        """
+        Per-sample white-noise standard deviations (gyro [rad/s], accel [m/s^2]) at a rate.
+
+        """
+        root = math.sqrt(_positive_rate(rate_hz))
+        return self.gyro_noise_density * root, self.accel_noise_density * root
+
+    def covariances(self, rate_hz: float) -> tuple[FloatArray, FloatArray]:
+        """
+        Per-axis variances for ``sensor_msgs/Imu`` covariance diagonals.
+
+        Parameters
+        ----------
+        rate_hz : float
+            Sample rate [Hz].
+
+        Returns
+        -------
+        gyro_var : numpy.ndarray, shape (3,)
+            [(rad/s)^2]: white-noise variance.
+        accel_var : numpy.ndarray, shape (3,)
+            [(m/s^2)^2]: white-noise variance plus the vibration variance ``rms^2``.
+
+        """
+        gyro_std, accel_std = self.noise_std(rate_hz)
+        gyro_var = np.full(3, gyro_std ** 2)
+        accel_var = np.full(3, accel_std ** 2 + self.vibration_accel_rms ** 2)
+        return gyro_var, accel_var
+
+    def apply(self, gyro: ArrayLike, accel: ArrayLike, rate_hz: float,
+              rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
+        """
+        Corrupt ideal IMU samples: add white noise, bias and vibration, then saturate.
+
+        Parameters
+        ----------
+        gyro, accel : array_like, shape (N, 3)
+            Ideal angular rate [rad/s] and specific force [m/s^2] at uniform ``rate_hz``.
+        rate_hz : float
+            Sample rate [Hz] (sets the noise std and the vibration phase per sample).
+        rng : numpy.random.Generator
+            Source of the noise.
+
+        Returns
+        -------
+        gyro, accel : numpy.ndarray, shape (N, 3)
+            Measured values (new arrays).
+
+        """
+        gyro = np.array(gyro, dtype=np.float64)
+        accel = np.array(accel, dtype=np.float64)
+        if gyro.ndim != 2 or gyro.shape[1] != 3 or accel.shape != gyro.shape:
+            raise ShapeError(f'gyro, accel: expected two arrays of shape (N, 3), got '
+                             f'{gyro.shape} and {accel.shape}')
+        gyro_std, accel_std = self.noise_std(rate_hz)
+        count = gyro.shape[0]
+        if gyro_std > 0.0:
+            gyro += rng.standard_normal((count, 3)) * gyro_std
+        if accel_std > 0.0:
+            accel += rng.standard_normal((count, 3)) * accel_std
+        if self.vibration_accel_rms > 0.0:
+            phase = rng.uniform(0.0, 2.0 * math.pi, size=3)
+            angle = 2.0 * math.pi * self.vibration_frequency_hz * np.arange(count) / rate_hz
+            accel += math.sqrt(2.0) * self.vibration_accel_rms * np.sin(
+                angle[:, None] + phase[None, :])
+        gyro += self.gyro_bias
+        accel += self.accel_bias
+        np.clip(gyro, -self.gyro_range, self.gyro_range, out=gyro)
+        np.clip(accel, -self.accel_range, self.accel_range, out=accel)
+        return gyro, accel
+
+
+def _positive_rate(rate_hz: float, name: str = 'rate_hz') -> float:
+    """
+    Return ``rate_hz`` as a float, raising ``ShapeError`` unless finite and > 0.
+
+    """
+    try:
+        rate = float(rate_hz)
+    except (TypeError, ValueError) as err:
+        raise ShapeError(f'{name}: expected a number > 0, got {rate_hz!r}') from err
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ShapeError(f'{name}: expected a finite number > 0, got {rate_hz!r}')
+    return rate
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """
+    Sampling of a simulated recording.
+
+    Attributes
+    ----------
+    imu_rate_hz : float
+        IMU sample rate [Hz].
+    joint_rate_hz : float
+        Encoder (``joint_states``) sample rate [Hz].
+    encoder_resolution_rad : float
+        Encoder quantisation step [rad] (positions rounded to multiples of it); 0 = none.
+    imu_lag_s : float
+        IMU stamps are later than the true sample time by this amount [s] (a constant
+        IMU-versus-encoder clock offset; may be negative).
+    start_stamp_ns : int
+        Stamp of plan time 0 [ns].
+    seed : int or None
+        Seed of the noise generator.
+    imu_frame : str
+        ``Recording.imu_frame``.
+
+    """
+
+    imu_rate_hz: float = 1000.0
+    joint_rate_hz: float = 250.0
+    encoder_resolution_rad: float = 2.0 * math.pi / 2 ** 18
+    imu_lag_s: float = 0.0
+    start_stamp_ns: int = 1_700_000_000 * 1_000_000_000
+    seed: int | None = 0
+    imu_frame: str = 'imu_link'
+
+    def __post_init__(self) -> None:
+        """
+        Validate the fields.
+
+        """
+        object.__setattr__(self, 'imu_rate_hz',
+                           _positive_rate(self.imu_rate_hz, 'SimulationConfig.imu_rate_hz'))
+        object.__setattr__(self, 'joint_rate_hz',
+                           _positive_rate(self.joint_rate_hz, 'SimulationConfig.joint_rate_hz'))
+        object.__setattr__(self, 'encoder_resolution_rad', _nonnegative(
+            'SimulationConfig.encoder_resolution_rad', self.encoder_resolution_rad))
+        lag = float(self.imu_lag_s)
+        if not math.isfinite(lag):
+            raise ShapeError(f'SimulationConfig.imu_lag_s: expected a finite number, '
+                             f'got {self.imu_lag_s!r}')
+        object.__setattr__(self, 'imu_lag_s', lag)
+        if isinstance(self.start_stamp_ns, bool) or not isinstance(
+                self.start_stamp_ns, (int, np.integer)) or self.start_stamp_ns < 0:
+            raise ShapeError(f'SimulationConfig.start_stamp_ns: expected an integer >= 0, '
+                             f'got {self.start_stamp_ns!r}')
+
+
+def quantise(positions: ArrayLike, resolution_rad: float) -> FloatArray:
+    """
+    Round positions to the nearest multiple of ``resolution_rad`` (0 = unchanged).
+
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    if resolution_rad <= 0.0:
+        return positions.copy()
+    return np.round(positions / resolution_rad) * resolution_rad
+
+
+def _sample_times(duration_s: float, rate_hz: float) -> FloatArray:
+    """
+    ``k / rate_hz`` for every k with ``k / rate_hz <= duration_s``, shape (K,).
+
+    """
+    count = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
+    return np.arange(count) / rate_hz
+
+
+def _stamps(start_ns: int, times_s: FloatArray) -> np.ndarray:
+    """
+    Integer stamps ``start_ns + round(t * 1e9)`` [ns], int64.
+
+    """
+    return np.int64(start_ns) + np.round(times_s * 1e9).astype(np.int64)
+
+
+def _hermite(times: FloatArray, grid_dt: float, q: FloatArray, qd: FloatArray) -> FloatArray:
+    """
+    Cubic Hermite interpolation of positions on a uniform grid (positions and rates known).
+
+    Parameters
+    ----------
+    times : numpy.ndarray, shape (M,)
+        Query times [s], within ``[0, (K - 1) grid_dt]``.
+    grid_dt : float
+        Grid spacing [s].
+    q, qd : numpy.ndarray, shape (K, n)
+        Positions and velocities at ``k * grid_dt``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (M, n)
+
+    """
+    last = q.shape[0] - 1
+    x = times / grid_dt
+    k = np.clip(np.floor(x).astype(np.intp), 0, max(last - 1, 0))
+    s = np.clip(x - k, 0.0, 1.0)[:, None]
+    if last == 0:
+        return np.repeat(q[:1], times.size, axis=0)
+    h00 = 2 * s ** 3 - 3 * s ** 2 + 1
+    h10 = s ** 3 - 2 * s ** 2 + s
+    h01 = -2 * s ** 3 + 3 * s ** 2
+    h11 = s ** 3 - s ** 2
+    return (h00 * q[k] + h10 * grid_dt * qd[k] + h01 * q[k + 1] + h11 * grid_dt * qd[k + 1])
+
+
+def _chunked_ideal_imu(model: ArmModel, q: FloatArray, qd: FloatArray, qdd: FloatArray,
+                       gravity: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """
+    ``ideal_imu`` over large sample counts, in chunks of ``CHUNK_SAMPLES``.
+
+    """
+    count = q.shape[0]
+    gyro = np.empty((count, 3))
+    accel = np.empty((count, 3))
+    for start in range(0, count, CHUNK_SAMPLES):
+        stop = min(start + CHUNK_SAMPLES, count)
+        gyro[start:stop], accel[start:stop] = ideal_imu(model, q[start:stop], qd[start:stop],
+                                                        qdd[start:stop], gravity)
+    return gyro, accel
+
+
+@dataclass(frozen=True)
+class SimulationTruth:
+    """
+    What the simulator knew: the true joint motion at the IMU sample times.
+
+    Attributes
+    ----------
+    times_s : numpy.ndarray, shape (N,)
+        True IMU sample times [s from plan start].
+    positions, velocities, accelerations : numpy.ndarray, shape (N, n)
+        True joint motion (after the tracker, if any).
+    gyro, accel : numpy.ndarray, shape (N, 3)
+        Noise-free IMU output.
+
+    """
+
+    times_s: FloatArray
+    positions: FloatArray
+    velocities: FloatArray
+    accelerations: FloatArray
+    gyro: FloatArray
+    accel: FloatArray
+
+
+def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: CalibrationPlan,
+                       noise: ImuNoiseProfile | None = None,
+                       config: SimulationConfig | None = None,
+                       tracker: SecondOrderJointTracker | None = None,
+                       return_truth: bool = False) -> Recording | tuple[Recording,
+                                                                        SimulationTruth]:
+    """
+    Simulate the IMU and encoder streams of an arm executing a calibration plan.
+
+    Parameters
+    ----------
+    model : ArmModel
+        True chain (reference frame = IMU at home); ``plan.home`` is the commanded home.
+    gravity_reference : array_like, shape (3,)
+        Gravity in the reference frame [m/s^2] (zeros for microgravity).
+    plan : CalibrationPlan
+        Commanded motion, ``plan.dof == model.dof``.
+    noise : ImuNoiseProfile, optional
+        IMU errors (default ``ImuNoiseProfile.ideal()``).
+    config : SimulationConfig, optional
+        Rates, quantisation, lag, stamps, seed (default ``SimulationConfig()``).
+    tracker : SecondOrderJointTracker, optional
+        When given, the joints follow the plan through it (reset to the plan's home at rest
+        and stepped on the IMU sample grid, exact), so encoders and IMU see the lagging
+        motion as on hardware. Encoder times between IMU samples are filled by cubic Hermite
+        interpolation of the tracked state (error ~ dt^4, far below quantisation).
+        Default: the joints follow the plan exactly.
+    return_truth : bool
+        Also return a ``SimulationTruth``.
+
+    Returns
+    -------
+    Recording, or (Recording, SimulationTruth)
+        Joint names from ``model``; stamps as in the module docstring.
+
+    """
+    noise = ImuNoiseProfile.ideal() if noise is None else noise
+    config = SimulationConfig() if config is None else config
+    if not isinstance(model, ArmModel):
+        raise ModelError(f'model: expected ArmModel, got {type(model).__name__}')
+    if not isinstance(plan, CalibrationPlan):
+        raise ShapeError(f'plan: expected CalibrationPlan, got {type(plan).__name__}')
+    if plan.dof != model.dof:
+        raise ShapeError(f'plan: expected {model.dof} joints like the model, got {plan.dof}')
+    gravity = as_vector(gravity_reference, 3, 'gravity_reference')
+    rng = np.random.default_rng(config.seed)
+    imu_times = _sample_times(plan.duration_s, config.imu_rate_hz)
+    joint_times = _sample_times(plan.duration_s, config.joint_rate_hz)
+    if tracker is None:
+        q, qd, qdd = plan.sample(imu_times)
+        encoder = plan.sample(joint_times)[0]
+    else:
+        if not isinstance(tracker, SecondOrderJointTracker) or tracker.n != model.dof:
+            raise ShapeError(f'tracker: expected a SecondOrderJointTracker for {model.dof} '
+                             f'joints, got {tracker!r}')
+        dt = 1.0 / config.imu_rate_hz
+        commanded = plan.sample(imu_times)
+        tracker.reset(plan.home)
+        q = np.empty_like(commanded[0])
+        qd = np.empty_like(commanded[0])
+        qdd = np.empty_like(commanded[0])
+        q[0], qd[0], qdd[0] = plan.home, 0.0, 0.0
+        if imu_times.size > 1:
+            q[1:], qd[1:], qdd[1:] = tracker.track(dt, commanded[0][1:], commanded[1][1:],
+                                                   commanded[2][1:])
+        encoder = _hermite(joint_times, dt, q, qd)
+    gyro_true, accel_true = _chunked_ideal_imu(model, q, qd, qdd, gravity)
+    gyro, accel = noise.apply(gyro_true, accel_true, config.imu_rate_hz, rng)
+    recording = Recording(
+        imu_stamp_ns=_stamps(config.start_stamp_ns, imu_times + config.imu_lag_s),
+        gyro=gyro, accel=accel,
+        joint_stamp_ns=_stamps(config.start_stamp_ns, joint_times),
+        joint_names=model.names,
+        joint_positions=quantise(encoder, config.encoder_resolution_rad),
+        imu_frame=config.imu_frame)
+    if not return_truth:
+        return recording
+    truth = SimulationTruth(imu_times, q, qd, qdd, gyro_true, accel_true)
+    return recording, truth
+
+
+def tip_rms_error_mm(estimated: ArmModel, truth: ArmModel, n_poses: int = 200,
+                     spread_rad: float = 0.5, seed: int = 0) -> float:
+    """
+    RMS tip (IMU origin) position error [mm] over random poses: the project's accuracy metric.
+
+    Joint positions are drawn uniformly within ``truth.home +- spread_rad`` (seeded), and both
+    models are evaluated at the same encoder readings.
+
+    Parameters
+    ----------
+    estimated, truth : ArmModel
+        Models with the same number of joints (both in the reference frame).
+    n_poses : int
+        Number of random poses.
+    spread_rad : float
+        Half-width of the uniform joint range about home [rad].
+    seed : int
+        Seed of the pose generator.
+
+    Returns
+    -------
+    float
+        ``sqrt(mean ||p_est - p_true||^2)`` [mm].
+
+    """
+    if estimated.dof != truth.dof:
+        raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
+                         f'got {estimated.dof}')
+    if isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer)) or n_poses < 1:
+        raise ShapeError(f'n_poses: expected an integer >= 1, got {n_poses!r}')
+    spread = _nonnegative('spread_rad', spread_rad)
+    rng = np.random.default_rng(seed)
+    q = truth.home + rng.uniform(-spread, spread, size=(int(n_poses), truth.dof))
+    p_est = tip_pose_from_joints(estimated, q)[:, :3, 3]
+    p_true = tip_pose_from_joints(truth, q)[:, :3, 3]
+    return float(1e3 * np.sqrt(np.mean(np.sum((p_est - p_true) ** 2, axis=1))))
+
+
+def axis_errors_deg(estimated: ArmModel, truth: ArmModel) -> FloatArray:
+    """
+    Angle between estimated and true joint axes [deg], shape (n,); a flipped axis gives 180.
+
+    """
+    if estimated.dof != truth.dof:
+        raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
+                         f'got {estimated.dof}')
+    a = np.stack([j.axis for j in estimated.joints])
+    b = np.stack([j.axis for j in truth.joints])
+    sine = np.linalg.norm(np.cross(a, b), axis=1)
+    cosine = np.sum(a * b, axis=1)
+    return np.degrees(np.arctan2(sine, cosine))
+
+
+def point_errors_mm(estimated: ArmModel, truth: ArmModel) -> FloatArray:
+    """
+    Distance [mm] from each true axis foot point to the estimated axis line, shape (n,).
+
+    The true ``point`` is the foot of the perpendicular from the reference origin (the IMU at
+    home), so this is the estimated line's offset where it matters most for the tip.
+
+    """
+    if estimated.dof != truth.dof:
+        raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
+                         f'got {estimated.dof}')
+    axes = np.stack([j.axis for j in estimated.joints])
+    offset = (np.stack([j.point for j in truth.joints])
+              - np.stack([j.point for j in estimated.joints]))
+    perpendicular = offset - axes * np.sum(offset * axes, axis=1, keepdims=True)
+    return 1e3 * np.linalg.norm(perpendicular, axis=1)
