@@ -16,7 +16,9 @@ LOOPBACK_PROFILE = PROJECT_ROOT / 'config' / 'fastdds_loopback.xml'
 # Set before any test imports rclpy, and inherited by every subprocess the tests start.
 os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(LOOPBACK_PROFILE)
 os.environ['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
-os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(110, 200))
+# SCREW_CALIB_TEST_DOMAIN_ID pins the domain (a developer working in an assigned range).
+os.environ['ROS_DOMAIN_ID'] = (os.environ.get('SCREW_CALIB_TEST_DOMAIN_ID')
+                               or str(random.SystemRandom().randint(110, 200)))
 
 
 @pytest.fixture(scope='session')
