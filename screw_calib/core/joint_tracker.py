@@ -138,9 +138,9 @@ class SecondOrderJointTracker:
         array = np.asarray(value, dtype=np.float64)
         if array.shape != (self.n,):
             raise ShapeError(f'{name}: expected shape ({self.n},), got {array.shape}')
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise ShapeError(f'{name}: expected finite values, got {array.tolist()}')
-        return array.copy()
+        return array.copy() if array is value else array
 
     def _input(self, positions: FloatArray, velocities: FloatArray | None,
                accelerations: FloatArray | None) -> FloatArray:
@@ -171,24 +171,18 @@ class SecondOrderJointTracker:
         cached = self._cache.get(dt)
         if cached is not None:
             return cached
-        phi = np.empty((self.n, 2, 2))
-        gamma0 = np.empty((self.n, 2))
-        gamma1 = np.empty((self.n, 2))
-        for j in range(self.n):
-            w = self._omega[j]
-            z = self.damping[j]
-            # States [q, qd, u, du/dt]; u ramps linearly over the step.
-            system = np.zeros((4, 4))
-            system[0, 1] = 1.0
-            system[1, 0] = -w * w
-            system[1, 1] = -2.0 * z * w
-            system[1, 2] = 1.0
-            system[2, 3] = 1.0
-            step = expm(system * dt)
-            phi[j] = step[:2, :2]
-            ramp = step[:2, 3] / dt                  # response to u(t) = (u1 - u0) t / dt
-            gamma1[j] = ramp
-            gamma0[j] = step[:2, 2] - ramp
+        w = self._omega
+        # States [q, qd, u, du/dt] per joint; u ramps linearly over the step.
+        system = np.zeros((self.n, 4, 4))
+        system[:, 0, 1] = 1.0
+        system[:, 1, 0] = -w * w
+        system[:, 1, 1] = -2.0 * self.damping * w
+        system[:, 1, 2] = 1.0
+        system[:, 2, 3] = 1.0
+        step = expm(system * dt)                              # batched, (n, 4, 4)
+        phi = step[:, :2, :2].copy()
+        gamma1 = step[:, :2, 3] / dt                          # response to u = (u1 - u0) t / dt
+        gamma0 = step[:, :2, 2] - gamma1
         if len(self._cache) > 64:
             self._cache.clear()
         self._cache[dt] = (phi, gamma0, gamma1)
@@ -236,10 +230,11 @@ class SecondOrderJointTracker:
         u1 = self._input(qc, qdc, qddc)
         u0 = u1 if self._last_input is None else self._last_input
         phi, gamma0, gamma1 = self._transition(float(dt))
-        state = np.stack([self._q, self._qd], axis=-1)            # (n, 2)
-        state = (phi @ state[..., None])[..., 0] + gamma0 * u0[:, None] + gamma1 * u1[:, None]
-        self._q = state[:, 0].copy()
-        self._qd = state[:, 1].copy()
+        q, qd = self._q, self._qd
+        self._q = (phi[:, 0, 0] * q + phi[:, 0, 1] * qd + gamma0[:, 0] * u0
+                   + gamma1[:, 0] * u1)
+        self._qd = (phi[:, 1, 0] * q + phi[:, 1, 1] * qd + gamma0[:, 1] * u0
+                    + gamma1[:, 1] * u1)
         self._qdd = self._acceleration(self._q, self._qd, u1)
         self._last_input = u1
         return self.positions, self.velocities, self.accelerations
