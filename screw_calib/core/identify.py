@@ -1,0 +1,942 @@
+"""
+Identification engine: joint screws, biases and gravity from one tip IMU plus encoders.
+
+Pipeline (see ``identify_recording``; the method is described in ``doc`` form in METHOD.md):
+
+1. Validate the recording; segment the encoder data into single-joint windows
+   (``core.segmentation``); detect gravity from the rest-phase accelerometer magnitude.
+2. Clock alignment: encoder positions are interpolated at the IMU stamps; a constant lag
+   between the clocks is estimated by matching the kernel-filtered gyro magnitude with the
+   kernel-filtered encoder rate magnitude (grid search, then Gauss-Newton), and removed.
+3. Per joint, distal joints first, over all of its windows at once:
+
+   - axis and gyro bias: regress the filtered gyro on the filtered encoder rate
+     (``h * gyro = axis (-h' * q) + b_g``); the sign comes from the encoder, the norm of the
+     regression vector checks that encoder units are radians;
+   - joint rate ``qdot = axis . (gyro - b_g)`` from the gyro;
+   - point, accelerometer bias and gravity from one linear solve of the filtered model
+     ``h * f = (-h' * qdot) axis x r - (h * qdot^2) r + c - (h * cos dq) g_perp
+     + (h * sin dq) axis x g_perp`` with ``r = -point`` and ``c = b_a - (axis . g) axis``.
+     No measured signal is differentiated (modulating functions, ``core.modulating``).
+
+   The screw found in the IMU frame of the window is moved to the IMU-at-home frame with the
+   already identified distal joints (exact when those were not at home during the window).
+4. Quality: residual RMS, sandwich covariance of axis and point with the kernel's known noise
+   correlation, and warnings for poor observability or bad data.
+
+``method='thesis'`` runs the published recipe instead (``core.thesis_method``) and returns the
+same result type.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.signal import oaconvolve
+
+from screw_calib.core.errors import DataError, ObservabilityError
+from screw_calib.core.lie import exp_twist, FloatArray
+from screw_calib.core.model import ArmModel, Joint, JointQuality
+from screw_calib.core.modulating import banded_gram, filter_rows, Kernel, make_kernel
+from screw_calib.core.recording import Recording
+from screw_calib.core.segmentation import (ArcInterval, JointWindow, Segmentation,
+                                           segment_motion, SkippedInterval)
+
+GRAVITY_MODES = ('auto', 'on', 'off')
+METHODS = ('screw', 'thesis')
+#: Rest accelerometer magnitude above which 'auto' decides gravity is present [m/s^2].
+GRAVITY_DETECT_THRESHOLD = 2.0
+#: Lever arm below which the point is flagged as poorly observable [m].
+SMALL_LEVER_ARM_M = 0.02
+#: Fewest arcs per joint without a warning.
+MIN_ARCS = 3
+#: Encoder-scale deviation (|regression vector| - 1) that warns, and that is an error.
+SCALE_WARN = 0.02
+SCALE_ERROR = 0.2
+#: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
+RIGIDITY_RATIO = 4.0
+
+
+@dataclass(frozen=True)
+class IdentificationConfig:
+    """
+    Settings of the identification.
+
+    Attributes
+    ----------
+    gravity : str
+        ``'auto'`` (detect from the rest accelerometer magnitude), ``'on'`` or ``'off'``
+        (microgravity: no gravity terms).
+    method : str
+        ``'screw'`` (this package's estimator) or ``'thesis'`` (the published recipe).
+    kernel_width_s : float
+        Support of the modulating kernel [s]; 0.15-0.3 s works best on 1 s arcs.
+    estimate_lag : bool
+        Estimate and remove a constant IMU-vs-encoder clock lag.
+    max_lag_s : float
+        Largest lag magnitude searched [s].
+    motion_threshold_rad_s : float
+        Encoder rate above which a joint counts as moving [rad/s].
+    min_sweep_rad : float
+        Joints whose largest arc sweeps less get a warning [rad]; below a fifth of it the
+        joint is unobservable (``ObservabilityError``).
+    joint_order : tuple of str or None
+        Chain order, base first; default: the recording's joint order.
+    reference_frame : str
+        Name of the reference frame of the result (the IMU frame at home).
+    imu_frame : str or None
+        IMU frame name; default: the recording's, or ``'imu_link'``.
+    margin_s : float
+        Motion masks are grown by this on both sides [s].
+    still_tolerance_rad : float
+        Largest range a non-moving joint may show inside a window [rad].
+
+    """
+
+    gravity: str = 'auto'
+    method: str = 'screw'
+    kernel_width_s: float = 0.2
+    estimate_lag: bool = True
+    max_lag_s: float = 0.05
+    motion_threshold_rad_s: float = 0.01
+    min_sweep_rad: float = math.radians(5.0)
+    joint_order: tuple[str, ...] | None = None
+    reference_frame: str = 'imu_home'
+    imu_frame: str | None = None
+    margin_s: float = 0.1
+    still_tolerance_rad: float = 2e-3
+
+    def __post_init__(self) -> None:
+        """
+        Validate every field; raise ``ValueError`` (``DataError``) naming it.
+
+        """
+        if self.gravity not in GRAVITY_MODES:
+            raise DataError(f'IdentificationConfig.gravity: expected one of {GRAVITY_MODES}, '
+                            f'got {self.gravity!r}')
+        if self.method not in METHODS:
+            raise DataError(f'IdentificationConfig.method: expected one of {METHODS}, '
+                            f'got {self.method!r}')
+        for label, low, high in (('kernel_width_s', 0.01, 5.0), ('max_lag_s', 0.0, 1.0),
+                                 ('motion_threshold_rad_s', 1e-6, 10.0),
+                                 ('min_sweep_rad', 0.0, math.pi), ('margin_s', 0.0, 5.0),
+                                 ('still_tolerance_rad', 1e-6, 1.0)):
+            value = getattr(self, label)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or not low <= value <= high:
+                raise DataError(f'IdentificationConfig.{label}: expected a number in '
+                                f'[{low}, {high}], got {value!r}')
+        if not isinstance(self.estimate_lag, (bool, np.bool_)):
+            raise DataError(f'IdentificationConfig.estimate_lag: expected a bool, '
+                            f'got {self.estimate_lag!r}')
+        if self.joint_order is not None:
+            order = tuple(self.joint_order)
+            if not order or not all(isinstance(n, str) and n for n in order):
+                raise DataError(f'IdentificationConfig.joint_order: expected non-empty joint '
+                                f'names, got {self.joint_order!r}')
+            if len(set(order)) != len(order):
+                raise DataError(f'IdentificationConfig.joint_order: expected unique names, '
+                                f'got {list(order)}')
+            object.__setattr__(self, 'joint_order', order)
+        for label in ('reference_frame', 'imu_frame'):
+            value = getattr(self, label)
+            if value is None and label == 'imu_frame':
+                continue
+            if not isinstance(value, str) or not value:
+                raise DataError(f'IdentificationConfig.{label}: expected a non-empty frame '
+                                f'name, got {value!r}')
+
+
+@dataclass(frozen=True)
+class JointDiagnostics:
+    """
+    Per-joint details of an identification.
+
+    Attributes
+    ----------
+    name : str
+        Joint name.
+    sweep_rad : float
+        Largest arc sweep [rad].
+    arcs : tuple of ArcInterval
+        Arcs used (times on the result's time base).
+    windows : tuple of (float, float)
+        Windows used, ``(start_s, end_s)``.
+    samples : int
+        IMU samples in the windows.
+    gyro_bias : numpy.ndarray, shape (3,)
+        Gyro bias estimated in this joint's windows [rad/s].
+    accel_bias : numpy.ndarray, shape (3,) or None
+        Accelerometer bias, when separable from gravity (microgravity, or with gravity the
+        component perpendicular to the axis only is exact) [m/s^2].
+    gravity_perp : numpy.ndarray, shape (3,)
+        Gravity component perpendicular to the axis, in the reference frame [m/s^2].
+    encoder_scale : float
+        Gyro rate / encoder rate along the axis (1 for encoders in radians).
+    lever_arm_m : float
+        Distance from the axis to the IMU [m].
+    residual_rms : float
+        Accelerometer residual RMS, white-noise equivalent per sample [m/s^2].
+    gyro_residual_rms : float
+        Gyro residual RMS, white-noise equivalent per sample [rad/s].
+    point_covariance : numpy.ndarray, shape (3, 3)
+        Covariance of the point in the reference frame [m^2].
+    axis_covariance : numpy.ndarray, shape (3, 3)
+        Covariance of the unit axis in the reference frame [rad^2].
+    warnings : tuple of str
+        The joint's warnings.
+
+    """
+
+    name: str
+    sweep_rad: float
+    arcs: tuple[ArcInterval, ...]
+    windows: tuple[tuple[float, float], ...]
+    samples: int
+    gyro_bias: FloatArray
+    accel_bias: FloatArray | None
+    gravity_perp: FloatArray
+    encoder_scale: float
+    lever_arm_m: float
+    residual_rms: float
+    gyro_residual_rms: float
+    point_covariance: FloatArray
+    axis_covariance: FloatArray
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """
+    What ``identify_recording`` returns.
+
+    Attributes
+    ----------
+    model : ArmModel
+        Identified chain (each joint with a ``JointQuality``), in the IMU-at-home frame.
+    lag_s : float
+        Estimated lag of the IMU stamps behind the encoder stamps [s]: the IMU sample stamped
+        ``t`` was taken at encoder time ``t - lag_s``. 0 when not estimated.
+    gravity_detected : bool
+        Whether gravity terms were modelled.
+    gravity_magnitude : float
+        Magnitude of the estimated gravity [m/s^2] (0 in microgravity).
+    gravity_reference : numpy.ndarray, shape (3,)
+        Gravity estimated in the reference frame [m/s^2] (zeros in microgravity).
+    home : numpy.ndarray, shape (n,)
+        Home positions, chain order [rad].
+    skipped_intervals : tuple of SkippedInterval
+        Intervals not used and why (times in s since the first IMU stamp).
+    warnings : tuple of str
+        All warnings (joint warnings prefixed with the joint name).
+    joints : tuple of JointDiagnostics
+        Per-joint diagnostics, chain order.
+    method : str
+        ``'screw'`` or ``'thesis'``.
+    start_stamp_ns : int
+        First IMU stamp: the zero of every time in this result.
+    metadata : dict
+        Free-form figures (kernel width, rest noise levels, ...).
+
+    """
+
+    model: ArmModel
+    lag_s: float
+    gravity_detected: bool
+    gravity_magnitude: float
+    gravity_reference: FloatArray
+    home: FloatArray
+    skipped_intervals: tuple[SkippedInterval, ...]
+    warnings: tuple[str, ...]
+    joints: tuple[JointDiagnostics, ...]
+    method: str
+    start_stamp_ns: int
+    metadata: dict = field(default_factory=dict, compare=False)
+
+
+ProgressCallback = Callable[[float], None] | None
+
+
+# --------------------------------------------------------------------------------------------
+# Shared preparation (also used by the thesis method)
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class PreparedRecording:
+    """
+    Validated, time-based view of a recording, shared by both methods (internal).
+
+    """
+
+    recording: Recording
+    names: tuple[str, ...]
+    columns: np.ndarray
+    imu_time: FloatArray
+    dt_s: float
+    encoder_time: FloatArray
+    encoder_positions: FloatArray
+    segmentation: Segmentation
+    imu_rest: np.ndarray
+    gravity_on: bool
+    rest_accel_magnitude: float
+    warnings: list[str]
+    splines: dict = field(default_factory=dict)
+
+
+def _report(progress: ProgressCallback, fraction: float) -> None:
+    if progress is not None:
+        progress(float(min(max(fraction, 0.0), 1.0)))
+
+
+def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecording:
+    """
+    Validate the recording, pick the joints, segment the motion and detect gravity.
+
+    Raises
+    ------
+    DataError
+        NaN/Inf samples, bad stamps, unknown joint names, irregular IMU sampling.
+
+    """
+    if not isinstance(recording, Recording):
+        raise DataError(f'recording: expected a Recording, got {type(recording).__name__}')
+    recording.validate()
+    available = recording.joint_names
+    names = config.joint_order if config.joint_order is not None else available
+    missing = [n for n in names if n not in available]
+    if missing:
+        raise DataError(f'joint_order: expected names found in the recording {list(available)}, '
+                        f'got unknown {missing}')
+    columns = np.array([available.index(n) for n in names], dtype=np.intp)
+    t_imu = recording.imu_time
+    steps = np.diff(t_imu)
+    dt = float(np.median(steps))
+    if dt <= 0:
+        raise DataError('imu_stamp_ns: expected a positive sample interval')
+    irregular = np.abs(steps - dt) > 0.25 * dt
+    warnings: list[str] = []
+    if irregular.mean() > 0.01:
+        raise DataError(
+            f'imu_stamp_ns: expected uniform sampling (median interval {dt * 1e3:.3f} ms), '
+            f'got {irregular.sum()} irregular intervals of {steps.size}')
+    if irregular.any():
+        warnings.append(f'IMU stream has {int(irregular.sum())} irregular intervals '
+                        f'(largest {steps.max() * 1e3:.2f} ms); windows are split there')
+    t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+    positions = recording.joint_positions[:, columns]
+    # Segment on every recorded joint, so that motion of a joint left out of the chain still
+    # disqualifies the interval; then keep the chain's columns.
+    seg_all = segment_motion(t_enc, recording.joint_positions, available,
+                             motion_threshold_rad_s=config.motion_threshold_rad_s,
+                             margin_s=config.margin_s,
+                             still_tolerance_rad=config.still_tolerance_rad)
+    segmentation = _restrict_segmentation(seg_all, columns)
+    rest_index = np.clip(np.searchsorted(t_enc, t_imu), 0, t_enc.size - 1)
+    imu_rest = segmentation.rest[rest_index] & (t_imu >= t_enc[0]) & (t_imu <= t_enc[-1])
+    if imu_rest.sum() >= 10:
+        rest_mag = float(np.median(np.linalg.norm(recording.accel[imu_rest], axis=1)))
+    else:
+        rest_mag = float(np.median(np.linalg.norm(recording.accel, axis=1)))
+        warnings.append('no rest phase found: gravity detection and noise levels use all data')
+    detected = rest_mag > GRAVITY_DETECT_THRESHOLD
+    if config.gravity == 'auto':
+        gravity_on = detected
+    else:
+        gravity_on = config.gravity == 'on'
+        if config.gravity == 'off' and detected:
+            warnings.append(f"gravity='off' but the accelerometer reads {rest_mag:.2f} m/s^2 "
+                            f'at rest: gravity terms are not modelled, results will be biased')
+    return PreparedRecording(recording=recording, names=tuple(names), columns=columns,
+                             imu_time=t_imu, dt_s=dt, encoder_time=t_enc,
+                             encoder_positions=positions, segmentation=segmentation,
+                             imu_rest=imu_rest, gravity_on=gravity_on,
+                             rest_accel_magnitude=rest_mag, warnings=warnings)
+
+
+def _restrict_segmentation(seg: Segmentation, columns: np.ndarray) -> Segmentation:
+    """
+    Re-index a segmentation of all recorded joints to the chain's columns.
+
+    """
+    position = {int(c): k for k, c in enumerate(columns)}
+    windows = []
+    for w in seg.windows:
+        if w.joint in position:
+            windows.append(JointWindow(joint=position[w.joint], start_s=w.start_s,
+                                       end_s=w.end_s, arcs=w.arcs, others=w.others[columns],
+                                       drift_rad=w.drift_rad))
+    return Segmentation(joint_names=tuple(seg.joint_names[c] for c in columns),
+                        home=seg.home[columns], windows=tuple(windows), skipped=seg.skipped,
+                        moving=seg.moving[:, columns], rest=seg.rest)
+
+
+def saturation_warnings(recording: Recording) -> list[str]:
+    """
+    Warnings for channels that sit at their extreme value for several samples (clipping).
+
+    """
+    out = []
+    for label, data in (('gyro', recording.gyro), ('accelerometer', recording.accel)):
+        for axis in range(3):
+            x = data[:, axis]
+            peak = float(np.max(np.abs(x)))
+            if peak == 0.0:
+                continue
+            at_peak = np.abs(x) >= peak * (1.0 - 1e-9)
+            # Clipping holds the limit for consecutive samples; a smooth peak does not.
+            held = at_peak[1:] & at_peak[:-1]
+            if held.sum() >= 2:
+                out.append(f'{label} axis {"xyz"[axis]} saturates at {peak:.4g} '
+                           f'({int(at_peak.sum())} samples at the limit)')
+    return out
+
+
+def window_index_ranges(prep: PreparedRecording, window: JointWindow, lag_s: float,
+                        min_length: int) -> list[tuple[int, int]]:
+    """
+    IMU index ranges ``[a, b)`` covering a window (encoder times shifted by the lag).
+
+    Ranges are split at irregular IMU intervals and dropped when shorter than ``min_length``.
+
+    """
+    t = prep.imu_time
+    a = int(np.searchsorted(t, window.start_s + lag_s, side='left'))
+    b = int(np.searchsorted(t, window.end_s + lag_s, side='right'))
+    # Stay where encoder data exist on both sides.
+    a = max(a, int(np.searchsorted(t, prep.encoder_time[0] + lag_s, side='left')))
+    b = min(b, int(np.searchsorted(t, prep.encoder_time[-1] + lag_s, side='right')))
+    if b - a < min_length:
+        return []
+    steps = np.diff(t[a:b])
+    breaks = np.flatnonzero(np.abs(steps - prep.dt_s) > 0.25 * prep.dt_s) + a + 1
+    bounds = [a] + breaks.tolist() + [b]
+    return [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:]) if hi - lo >= min_length]
+
+
+def encoder_at(prep: PreparedRecording, column: int, times_s: FloatArray) -> FloatArray:
+    """
+    Encoder position of chain joint ``column`` interpolated at ``times_s`` (cubic spline).
+
+    Linear interpolation would bias the position by ``-qddot dt^2 / 12`` on average, a term
+    proportional to the joint acceleration that leaks into the point through gravity.
+
+    """
+    spline = prep.splines.get(column)
+    if spline is None:
+        spline = CubicSpline(prep.encoder_time, prep.encoder_positions[:, column])
+        prep.splines[column] = spline
+    t = np.clip(times_s, prep.encoder_time[0], prep.encoder_time[-1])
+    return spline(t)
+
+
+# --------------------------------------------------------------------------------------------
+# Clock lag
+# --------------------------------------------------------------------------------------------
+
+def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
+                 gyro_bias: FloatArray) -> float:
+    """
+    Constant IMU-vs-encoder lag: match ``|h * (gyro - b)|`` with ``|-h' * q(t - lag)|``.
+
+    Uses the single-joint windows only (there ``|omega| = |qdot|`` exactly). The filtered
+    encoder rate is computed once on the IMU grid and interpolated at shifted times; a coarse
+    grid search at 0.5 ms is refined by Gauss-Newton with the filtered encoder acceleration.
+
+    Returns
+    -------
+    float
+        Lag [s] (IMU stamps late by this much); 0 when there is too little motion.
+
+    """
+    rec = prep.recording
+    n_joints = 1
+    gyro_mag, centers, fine_t, fine_rate, fine_acc = [], [], [], [], []
+    for window in prep.segmentation.windows:
+        for a, b in window_index_ranges(prep, window, 0.0, kernel.length + 1):
+            t = prep.imu_time[a:b]
+            # Only the window's joint moves: the other joints' rates are zero there.
+            q = encoder_at(prep, window.joint, t)
+            rate = oaconvolve(q, -kernel.first_derivative[::-1], 'valid')[:, None]
+            acc = oaconvolve(q, kernel.second_derivative[::-1], 'valid')[:, None]
+            t_fine = t[0] + (np.arange(rate.shape[0]) + kernel.center_offset) * prep.dt_s
+            g = filter_rows(rec.gyro[a:b] - gyro_bias, kernel.weights, kernel.stride)
+            c = t[0] + (np.arange(g.shape[0]) * kernel.stride + kernel.center_offset) * prep.dt_s
+            keep = (c - max_lag_s >= t_fine[0]) & (c + max_lag_s <= t_fine[-1])
+            if keep.sum() < 4:
+                continue
+            segment = len(fine_t)
+            fine_t.append(t_fine)
+            fine_rate.append(rate)
+            fine_acc.append(acc)
+            gyro_mag.append(np.linalg.norm(g[keep], axis=1))
+            centers.append((segment, c[keep]))
+    if not gyro_mag:
+        return 0.0
+    observed = np.concatenate(gyro_mag)
+    if float(np.max(observed)) < 1e-3:
+        return 0.0
+
+    def encoder(lag: float) -> tuple[FloatArray, FloatArray]:
+        rate = np.empty((observed.size, n_joints))
+        acc = np.empty_like(rate)
+        row = 0
+        for segment, c in centers:
+            shifted = c - lag
+            for k in range(n_joints):
+                rate[row:row + c.size, k] = np.interp(shifted, fine_t[segment],
+                                                      fine_rate[segment][:, k])
+                acc[row:row + c.size, k] = np.interp(shifted, fine_t[segment],
+                                                     fine_acc[segment][:, k])
+            row += c.size
+        return rate, acc
+
+    def cost(lag: float) -> float:
+        rate, _ = encoder(lag)
+        return float(np.sum((observed - np.linalg.norm(rate, axis=1)) ** 2))
+
+    grid = np.arange(-max_lag_s, max_lag_s + 1e-12, 5e-4)
+    costs = np.array([cost(lag) for lag in grid])
+    lag = float(grid[int(np.argmin(costs))])
+    for _ in range(8):
+        rate, acc = encoder(lag)
+        mag = np.linalg.norm(rate, axis=1)
+        ok = mag > 1e-3
+        if ok.sum() < 10:
+            break
+        # d|rate(t - lag)|/dlag = -(rate . acc) / |rate|
+        slope = -np.sum(rate[ok] * acc[ok], axis=1) / mag[ok]
+        resid = observed[ok] - mag[ok]
+        denom = float(slope @ slope)
+        if denom <= 0:
+            break
+        step = float(np.clip(float(slope @ resid) / denom, -1e-3, 1e-3))
+        lag = float(np.clip(lag + step, -max_lag_s, max_lag_s))
+        if abs(step) < 1e-8:
+            break
+    return lag
+
+
+# --------------------------------------------------------------------------------------------
+# One joint
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _JointFit:
+    """
+    Body-frame fit of one joint (internal).
+
+    """
+
+    axis: FloatArray
+    point: FloatArray
+    axis_cov: FloatArray
+    point_cov: FloatArray
+    gyro_bias: FloatArray
+    constant: FloatArray
+    gravity_perp: FloatArray
+    scale: float
+    residual_rms: float
+    gyro_residual_rms: float
+    samples: int
+    offsets: FloatArray
+    body_axis: FloatArray
+    lever_arm_m: float
+
+
+def _basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """
+    Two unit vectors with ``e1 x e2 = axis``.
+
+    """
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    return e1, e2
+
+
+def _sandwich(normal: FloatArray, middle: FloatArray, variance: float) -> FloatArray:
+    """
+    ``variance * B^-1 M B^-1`` (pseudo-inverse when singular).
+
+    """
+    inv = np.linalg.pinv(normal)
+    return variance * inv @ middle @ inv
+
+
+def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
+              kernel: Kernel, lag_s: float, gravity_on: bool,
+              rate_source: str = 'gyro') -> _JointFit:
+    """
+    Axis, gyro bias, point, accelerometer bias and gravity of one joint over its IMU ranges.
+
+    Parameters
+    ----------
+    prep : PreparedRecording
+        The prepared recording.
+    joint : int
+        Chain index of the joint.
+    ranges : sequence of (int, int)
+        IMU index ranges ``[a, b)`` in which only this joint moves.
+    kernel : Kernel
+        Modulating kernel.
+    lag_s : float
+        IMU lag [s] (encoders are read at ``t - lag_s``).
+    gravity_on : bool
+        Model gravity.
+    rate_source : str
+        ``'gyro'``: tangential term from ``-h' * (axis . gyro)``; ``'encoder'``: ``h'' * q``.
+
+    Returns
+    -------
+    _JointFit
+        Everything in the IMU frame of the joint's windows.
+
+    """
+    rec = prep.recording
+    h, h1, h2, stride = (kernel.weights, kernel.first_derivative, kernel.second_derivative,
+                         kernel.stride)
+    rho0 = float(kernel.autocorrelation[0])
+    home = float(prep.segmentation.home[joint])
+    pieces = []
+    for a, b in ranges:
+        t = prep.imu_time[a:b]
+        q = encoder_at(prep, joint, t - lag_s)
+        pieces.append((a, b, q, filter_rows(rec.gyro[a:b], h, stride),
+                       filter_rows(q, -h1, stride)))
+    # Axis and gyro bias: h * gyro = w_raw (-h' * q) + b_g.
+    rate = np.concatenate([p[4] for p in pieces])
+    gyro_f = np.concatenate([p[3] for p in pieces])
+    design = np.stack([rate, np.ones_like(rate)], axis=1)
+    normal = design.T @ design
+    solution = np.linalg.solve(normal, design.T @ gyro_f)
+    w_raw, gyro_bias = solution[0], solution[1]
+    gyro_resid = gyro_f - design @ solution
+    scale = float(np.linalg.norm(w_raw))
+    if scale < 1e-9:
+        raise ObservabilityError(f'joint {prep.names[joint]!r}: the gyro does not follow the '
+                                 f'encoder (regression vector {w_raw.tolist()})')
+    axis = w_raw / scale
+    sigma_g2 = float(np.mean(gyro_resid ** 2)) / rho0
+    middle = sum(banded_gram(np.stack([p[4], np.ones_like(p[4])], axis=1)[:, None, :], kernel)
+                 for p in pieces)
+    var_w = _sandwich(normal, middle, sigma_g2)[0, 0]
+    perp = np.eye(3) - np.outer(axis, axis)
+    axis_cov = perp * var_w / scale ** 2
+
+    # Point, accelerometer constant and gravity.
+    e1, e2 = _basis(axis)
+    eye = np.eye(3)
+    blocks_all, y_all, block_list = [], [], []
+    for a, b, q, _, _ in pieces:
+        qd = (rec.gyro[a:b] - gyro_bias) @ axis
+        if rate_source == 'gyro':
+            tang = filter_rows(qd, -h1, stride)
+        else:
+            tang = filter_rows(q, h2, stride)
+        cent = filter_rows(qd * qd, h, stride)
+        cols = [tang[:, None] * e2 - cent[:, None] * e1,
+                -tang[:, None] * e1 - cent[:, None] * e2]
+        cols += [np.broadcast_to(eye[c], (tang.size, 3)) for c in range(3)]
+        if gravity_on:
+            dq = q - home
+            cos_f = filter_rows(np.cos(dq), h, stride)
+            sin_f = filter_rows(np.sin(dq), h, stride)
+            cols += [-cos_f[:, None] * e1 + sin_f[:, None] * e2,
+                     -cos_f[:, None] * e2 - sin_f[:, None] * e1]
+        blocks = np.stack(cols, axis=2)                       # (K, 3, p)
+        block_list.append(blocks)
+        blocks_all.append(blocks.reshape(-1, blocks.shape[2]))
+        y_all.append(filter_rows(rec.accel[a:b], h, stride).reshape(-1))
+    big = np.concatenate(blocks_all)
+    y = np.concatenate(y_all)
+    normal = big.T @ big
+    theta, *_ = np.linalg.lstsq(big, y, rcond=None)
+    resid = y - big @ theta
+    sigma_a2 = float(np.mean(resid ** 2)) / rho0
+    middle = sum(banded_gram(blocks, kernel) for blocks in block_list)
+    cov = _sandwich(normal, middle, sigma_a2)
+    basis = np.stack([e1, e2], axis=1)                        # (3, 2)
+    r = basis @ theta[:2]
+    point_cov = basis @ cov[:2, :2] @ basis.T
+    constant = theta[2:5]
+    gravity_perp = basis @ theta[5:7] if gravity_on else np.zeros(3)
+    samples = int(sum(b - a for a, b in ranges))
+    return _JointFit(axis=axis, point=-r, axis_cov=axis_cov, point_cov=point_cov,
+                     gyro_bias=gyro_bias, constant=constant, gravity_perp=gravity_perp,
+                     scale=scale, residual_rms=math.sqrt(sigma_a2),
+                     gyro_residual_rms=math.sqrt(sigma_g2), samples=samples,
+                     offsets=np.zeros(0), body_axis=axis.copy(),
+                     lever_arm_m=float(np.linalg.norm(r)))
+
+
+# --------------------------------------------------------------------------------------------
+# Orchestration
+# --------------------------------------------------------------------------------------------
+
+def rest_statistics(prep: PreparedRecording) -> tuple[FloatArray, float, float]:
+    """
+    Gyro bias and white-noise levels measured in the rest phases.
+
+    Returns
+    -------
+    gyro_rest : numpy.ndarray, shape (3,)
+        Median gyro at rest [rad/s] (zeros without rests).
+    gyro_noise : float
+        Per-sample gyro noise [rad/s] (NaN without rests).
+    accel_noise : float
+        Per-sample accelerometer noise [m/s^2] (NaN without rests).
+
+    """
+    rec = prep.recording
+    rest = prep.imu_rest
+    if rest.sum() < 10:
+        return np.zeros(3), math.nan, math.nan
+    pair = rest[1:] & rest[:-1]
+    dg = np.diff(rec.gyro, axis=0)[pair]
+    da = np.diff(rec.accel, axis=0)[pair]
+    gyro_noise = float(np.sqrt(np.mean(dg ** 2) / 2.0))
+    accel_noise = float(np.sqrt(np.mean(da ** 2) / 2.0))
+    return np.median(rec.gyro[rest], axis=0), gyro_noise, accel_noise
+
+
+def _select_windows(prep: PreparedRecording, joint: int, tolerance: float
+                    ) -> tuple[list[JointWindow], list[SkippedInterval]]:
+    """
+    Keep the joint's windows whose other joints stand where they stand in its largest window.
+
+    """
+    windows = list(prep.segmentation.windows_of(joint))
+    if not windows:
+        return [], []
+    lengths = [w.end_s - w.start_s for w in windows]
+    main = windows[int(np.argmax(lengths))]
+    keep, skipped = [], []
+    others = np.delete(np.arange(prep.columns.size), joint)
+    for w in windows:
+        diff = np.abs(w.others[others] - main.others[others])
+        if diff.size and float(diff.max()) > tolerance:
+            k = int(others[np.argmax(diff)])
+            skipped.append(SkippedInterval(
+                w.start_s, w.end_s, (prep.names[joint], prep.names[k]),
+                f'joint {prep.names[k]!r} stands {math.degrees(float(diff.max())):.3f} deg '
+                f'away from where it stands in the main window of {prep.names[joint]!r}'))
+        else:
+            keep.append(w)
+    return keep, skipped
+
+
+def _arc_sweep(windows: Sequence[JointWindow]) -> tuple[tuple[ArcInterval, ...], float]:
+    arcs = tuple(a for w in windows for a in w.arcs)
+    sweep = max((a.sweep_rad for a in arcs), default=0.0)
+    return arcs, sweep
+
+
+def identify_recording(recording: Recording,
+                       config: IdentificationConfig = IdentificationConfig(),
+                       progress: ProgressCallback = None) -> IdentificationResult:
+    """
+    Identify every joint's screw from a recording of single-joint arcs.
+
+    Parameters
+    ----------
+    recording : Recording
+        IMU and encoder samples. Any commander: windows and arcs are found from the data.
+    config : IdentificationConfig
+        Settings.
+    progress : callable, optional
+        Called with the completed fraction in [0, 1].
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    DataError
+        NaN/Inf samples, bad stamps, unknown joints, encoders not in radians.
+    ObservabilityError
+        A joint of the chain never moves alone, or its arcs are far too small.
+
+    """
+    if not isinstance(config, IdentificationConfig):
+        raise DataError(f'config: expected IdentificationConfig, got {type(config).__name__}')
+    if config.method == 'thesis':
+        from screw_calib.core.thesis_method import identify_thesis
+        return identify_thesis(recording, config, progress)
+    prep = prepare(recording, config)
+    _report(progress, 0.1)
+    kernel = make_kernel(config.kernel_width_s, prep.dt_s)
+    warnings = list(prep.warnings) + saturation_warnings(recording)
+    n = prep.columns.size
+    names = prep.names
+    check_observable(prep, config)
+    gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
+    lag = estimate_lag(prep, kernel, config.max_lag_s, gyro_rest) if config.estimate_lag \
+        else 0.0
+    if config.estimate_lag and abs(lag) >= config.max_lag_s - 1e-4:
+        warnings.append(f'estimated lag {lag * 1e3:.2f} ms sits at the search limit '
+                        f'max_lag_s={config.max_lag_s}: the true lag may be larger')
+    _report(progress, 0.25)
+    home = prep.segmentation.home
+    skipped = list(prep.segmentation.skipped)
+    min_length = kernel.length + 4 * kernel.stride
+    fits: list[_JointFit | None] = [None] * n
+    screws_ref = np.zeros((n, 6))
+    joint_warnings: list[list[str]] = [[] for _ in range(n)]
+    used: list[tuple[list[JointWindow], tuple[ArcInterval, ...], float]] = [None] * n
+    for j in reversed(range(n)):
+        windows, extra = _select_windows(prep, j, config.still_tolerance_rad)
+        skipped.extend(extra)
+        ranges = [r for w in windows for r in window_index_ranges(prep, w, lag, min_length)]
+        if not ranges:
+            raise ObservabilityError(
+                f'joint {names[j]!r}: no single-joint window long enough for the kernel '
+                f'({kernel.length * prep.dt_s:.2f} s plus margins)')
+        fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on)
+        arcs, sweep = _arc_sweep(windows)
+        used[j] = (windows, arcs, sweep)
+        offsets = windows[0].others - home
+        suffix = np.eye(4)
+        for k in range(j + 1, n):
+            if abs(offsets[k]) > 0.0:
+                suffix = suffix @ exp_twist(screws_ref[k], offsets[k])
+        rot = suffix[:3, :3]
+        axis_ref = rot @ fit.axis
+        point_ref = rot @ fit.point + suffix[:3, 3]
+        fit.axis = axis_ref
+        fit.point = point_ref - axis_ref * float(axis_ref @ point_ref)
+        fit.axis_cov = rot @ fit.axis_cov @ rot.T
+        fit.point_cov = rot @ fit.point_cov @ rot.T
+        fit.offsets = offsets
+        fits[j] = fit
+        screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
+        joint_warnings[j] = _joint_warnings(fit, arcs, sweep, config, gyro_noise, accel_noise,
+                                            kernel)
+        _report(progress, 0.25 + 0.7 * (n - j) / n)
+    # Orientation of each joint's window frame in the reference frame (needs all screws).
+    gravity_ref = np.zeros(3)
+    frames = []
+    for j in range(n):
+        offsets = fits[j].offsets.copy()
+        offsets[j] = 0.0
+        pose = np.eye(4)
+        for k in range(n):
+            if offsets[k] != 0.0:
+                pose = pose @ exp_twist(screws_ref[k], offsets[k])
+        frames.append(pose[:3, :3])
+    if prep.gravity_on:
+        # Each joint saw the gravity component perpendicular to its axis, in its window frame.
+        rows = [(np.eye(3) - np.outer(f.body_axis, f.body_axis)) @ frames[j].T
+                for j, f in enumerate(fits)]
+        rhs = [f.gravity_perp for f in fits]
+        gravity_ref, *_ = np.linalg.lstsq(np.concatenate(rows), np.concatenate(rhs),
+                                          rcond=None)
+    diagnostics = []
+    joints = []
+    accel_biases = []
+    for j in range(n):
+        fit = fits[j]
+        windows, arcs, sweep = used[j]
+        g_body = frames[j].T @ gravity_ref
+        accel_bias = fit.constant + float(fit.body_axis @ g_body) * fit.body_axis
+        accel_biases.append(accel_bias)
+        quality = JointQuality(
+            axis_std_deg=math.degrees(math.sqrt(max(float(np.trace(fit.axis_cov)), 0.0))),
+            point_std_mm=1e3 * math.sqrt(max(float(np.trace(fit.point_cov)), 0.0)),
+            residual_rms=fit.residual_rms, arcs=len(arcs), samples=fit.samples,
+            warnings=tuple(joint_warnings[j]))
+        joints.append(Joint(name=names[j], type='revolute', axis=fit.axis, point=fit.point,
+                            home=float(home[j]), quality=quality))
+        diagnostics.append(JointDiagnostics(
+            name=names[j], sweep_rad=sweep, arcs=arcs,
+            windows=tuple((w.start_s, w.end_s) for w in windows), samples=fit.samples,
+            gyro_bias=fit.gyro_bias, accel_bias=accel_bias,
+            gravity_perp=frames[j] @ fit.gravity_perp if prep.gravity_on else np.zeros(3),
+            encoder_scale=fit.scale, lever_arm_m=fit.lever_arm_m,
+            residual_rms=fit.residual_rms, gyro_residual_rms=fit.gyro_residual_rms,
+            point_covariance=fit.point_cov, axis_covariance=fit.axis_cov,
+            warnings=tuple(joint_warnings[j])))
+        warnings.extend(f'{names[j]}: {text}' for text in joint_warnings[j])
+    imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
+    model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,
+                     metadata={'lag_s': lag, 'method': 'screw'})
+    _report(progress, 1.0)
+    return IdentificationResult(
+        model=model, lag_s=lag, gravity_detected=prep.gravity_on,
+        gravity_magnitude=float(np.linalg.norm(gravity_ref)), gravity_reference=gravity_ref,
+        home=home.copy(), skipped_intervals=tuple(sorted(skipped, key=lambda s: s.start_s)),
+        warnings=tuple(warnings), joints=tuple(diagnostics), method='screw',
+        start_stamp_ns=int(recording.imu_stamp_ns[0]),
+        metadata={'kernel_width_s': config.kernel_width_s, 'gyro_noise_rest': gyro_noise,
+                  'accel_noise_rest': accel_noise,
+                  'accel_bias': np.mean(accel_biases, axis=0) if accel_biases else None,
+                  'rest_accel_magnitude': prep.rest_accel_magnitude})
+
+
+def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> None:
+    """
+    Raise ``ObservabilityError`` for a chain joint that never moves alone or barely moves.
+
+    A joint requested in the chain but never moving cannot be identified; it is an error
+    rather than a warning, so no model with a made-up screw is ever returned. Leave the joint
+    out of ``joint_order`` to identify the others.
+
+    """
+    for j, name in enumerate(prep.names):
+        windows = prep.segmentation.windows_of(j)
+        if not windows:
+            column = prep.encoder_positions[:, j]
+            span = float(column.max() - column.min())
+            alone = 'never moves' if span < config.still_tolerance_rad else \
+                'never moves alone (only together with other joints)'
+            raise ObservabilityError(
+                f'joint {name!r}: {alone} (position range {math.degrees(span):.3f} deg); '
+                f'its screw cannot be identified. Move it alone through arcs of at least '
+                f'{math.degrees(config.min_sweep_rad):.0f} deg, or leave it out of joint_order')
+        _, sweep = _arc_sweep(windows)
+        if sweep < config.min_sweep_rad / 5.0:
+            raise ObservabilityError(
+                f'joint {name!r}: arcs too small to observe (largest sweep '
+                f'{math.degrees(sweep):.3f} deg, expected at least '
+                f'{math.degrees(config.min_sweep_rad):.1f} deg)')
+
+
+def _joint_warnings(fit: _JointFit, arcs: Sequence[ArcInterval], sweep: float,
+                    config: IdentificationConfig, gyro_noise: float, accel_noise: float,
+                    kernel: Kernel) -> list[str]:
+    """
+    Observability and data-quality warnings of one joint.
+
+    """
+    out = []
+    if abs(fit.scale - 1.0) > SCALE_ERROR:
+        raise DataError(
+            f'joint encoder scale: the gyro turns {fit.scale:.4g} rad per encoder unit about '
+            f'the axis (expected 1: encoder positions in radians). Degrees would give 0.01745')
+    if abs(fit.scale - 1.0) > SCALE_WARN:
+        out.append(f'gyro rate is {fit.scale:.4f} x the encoder rate (expected 1): encoder '
+                   f'scale, gear ratio or gyro scale error')
+    if sweep < config.min_sweep_rad:
+        out.append(f'largest arc sweeps {math.degrees(sweep):.2f} deg, below '
+                   f'{math.degrees(config.min_sweep_rad):.1f} deg: point poorly observable')
+    if len(arcs) < MIN_ARCS:
+        out.append(f'only {len(arcs)} arcs (>= {MIN_ARCS} recommended, 6 or more ideal)')
+    if fit.lever_arm_m < SMALL_LEVER_ARM_M:
+        out.append(f'IMU is {fit.lever_arm_m * 1e3:.1f} mm from the axis: small lever arm, '
+                   f'the point is poorly observable')
+    if math.isfinite(accel_noise) and accel_noise > 0:
+        ratio = fit.residual_rms / accel_noise
+        if ratio > RIGIDITY_RATIO:
+            out.append(f'accelerometer residual {fit.residual_rms:.4g} m/s^2 is {ratio:.1f} x '
+                       f'the rest noise: non-rigid IMU mount, vibration or unmodelled motion')
+    if math.isfinite(gyro_noise) and gyro_noise > 0:
+        ratio = fit.gyro_residual_rms / gyro_noise
+        if ratio > RIGIDITY_RATIO:
+            out.append(f'gyro residual {fit.gyro_residual_rms:.4g} rad/s is {ratio:.1f} x the '
+                       f'rest noise: the IMU turns in a way the encoder does not explain')
+    return out
