@@ -70,6 +70,10 @@ class BagWriter:
 
     def __init__(self, path: str | Path, storage: str = 'mcap', version: int = 8,
                  typestore: Any = None) -> None:
+        """
+        Create the bag folder and open the storage (see the class docstring).
+
+        """
         from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
         if storage not in STORAGES:

@@ -21,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.lie import FloatArray, quaternion_from_matrix
+from screw_calib.core.model import ArmModel
 
 #: Resolves a message type name such as ``'sensor_msgs/msg/Imu'`` to its class.
 MessageTypes = Callable[[str], Any]
@@ -63,6 +64,29 @@ def jazzy_typestore() -> Any:
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
+
+
+def deserialize_cdr(raw: bytes | memoryview, msgtype: str, typestore: Any = None) -> Any:
+    """
+    Deserialise CDR with rosbags, tolerating trailing bytes after the last field.
+
+    rclpy's ``serialize_message`` (rmw_fastrtps) can return a buffer a few bytes longer than
+    the message (seen: 8 bytes after an empty trailing sequence), which rosbags'
+    ``deserialize_cdr`` rejects with 'CDR message size mismatch'; the fields themselves are
+    complete, so they are read without the length check.
+
+    """
+    from rosbags.serde import SerdeError
+
+    store = typestore if typestore is not None else jazzy_typestore()
+    try:
+        return store.deserialize_cdr(raw, msgtype)
+    except SerdeError as err:
+        if 'size mismatch' not in str(err):
+            raise
+    msgdef = store.get_msgdef(msgtype)
+    func = msgdef.deserialize_cdr_le if raw[1] else msgdef.deserialize_cdr_be
+    return func(memoryview(raw)[4:], 0, msgdef.cls, store)[0]
 
 
 def _split_msgtype(msgtype: str) -> tuple[str, str, str]:
@@ -293,3 +317,208 @@ def joint_state_to_message(stamp_ns: int, names: Sequence[str], positions: Array
     return types(JOINT_STATE_TYPE)(header=header(stamp_ns, frame_id, types), name=names,
                                    position=q.copy(), velocity=qd.copy(),
                                    effort=np.zeros(0))
+
+
+# --- poses ---------------------------------------------------------------------------------------
+
+def _transform(pose: ArrayLike) -> FloatArray:
+    array = np.asarray(pose, dtype=np.float64)
+    if array.shape != (4, 4):
+        raise ShapeError(f'pose: expected shape (4, 4), got {array.shape}')
+    if not np.isfinite(array).all():
+        raise ShapeError('pose: expected finite values, got NaN/Inf')
+    return array
+
+
+def pose_to_message(pose: ArrayLike, types: MessageTypes = rclpy_message_types) -> Any:
+    """
+    ``geometry_msgs/Pose`` of a 4x4 homogeneous transform (quaternion ``x, y, z, w``).
+
+    Parameters
+    ----------
+    pose : array_like, shape (4, 4)
+        Transform; position in m.
+    types : callable
+        Message class resolver.
+
+    """
+    transform = _transform(pose)
+    q = quaternion_from_matrix(transform[:3, :3])
+    p = transform[:3, 3]
+    return types('geometry_msgs/msg/Pose')(
+        position=types('geometry_msgs/msg/Point')(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+        orientation=types('geometry_msgs/msg/Quaternion')(x=float(q[0]), y=float(q[1]),
+                                                          z=float(q[2]), w=float(q[3])))
+
+
+def pose_stamped_to_message(pose: ArrayLike, stamp_ns: int, frame_id: str,
+                            types: MessageTypes = rclpy_message_types) -> Any:
+    """
+    ``geometry_msgs/PoseStamped`` of a 4x4 transform expressed in ``frame_id``.
+
+    """
+    return types('geometry_msgs/msg/PoseStamped')(header=header(stamp_ns, frame_id, types),
+                                                  pose=pose_to_message(pose, types))
+
+
+def pose_from_message(msg: Any) -> FloatArray:
+    """
+    4x4 transform of a ``geometry_msgs/Pose`` (or the ``pose`` of a ``PoseStamped``).
+
+    Raises
+    ------
+    DataError
+        If the quaternion has zero or non-finite norm.
+
+    """
+    from screw_calib.core.lie import matrix_from_quaternion
+
+    pose = getattr(msg, 'pose', msg)
+    o = pose.orientation
+    q = np.array([o.x, o.y, o.z, o.w], dtype=np.float64)
+    norm = float(np.linalg.norm(q))
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise DataError(f'pose.orientation: expected a unit quaternion, got {q.tolist()}')
+    out = np.eye(4)
+    out[:3, :3] = matrix_from_quaternion(q / norm)
+    out[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+    return out
+
+
+# --- Jacobians -----------------------------------------------------------------------------------
+
+JACOBIAN_ROW_LABEL = 'twist'
+JACOBIAN_COLUMN_LABEL = 'joint'
+
+
+def jacobian_to_message(jacobian: ArrayLike, types: MessageTypes = rclpy_message_types) -> Any:
+    """
+    ``std_msgs/Float64MultiArray`` of a Jacobian, row-major with a labelled layout.
+
+    Parameters
+    ----------
+    jacobian : array_like, shape (6, n)
+        Rows ``[wx wy wz vx vy vz]`` (angular first, rad/s and m/s per unit joint rate),
+        one column per joint in chain order.
+    types : callable
+        Message class resolver.
+
+    Returns
+    -------
+    std_msgs/Float64MultiArray
+        ``layout.dim[0]`` = ('twist', 6, 6 n), ``layout.dim[1]`` = ('joint', n, n).
+
+    """
+    array = np.asarray(jacobian, dtype=np.float64)
+    if array.ndim != 2 or array.shape[0] != 6:
+        raise ShapeError(f'jacobian: expected shape (6, n), got {array.shape}')
+    n = array.shape[1]
+    dim = types('std_msgs/msg/MultiArrayDimension')
+    layout = types('std_msgs/msg/MultiArrayLayout')(
+        dim=[dim(label=JACOBIAN_ROW_LABEL, size=6, stride=6 * n),
+             dim(label=JACOBIAN_COLUMN_LABEL, size=n, stride=n)],
+        data_offset=0)
+    return types('std_msgs/msg/Float64MultiArray')(layout=layout,
+                                                   data=np.ascontiguousarray(array).reshape(-1))
+
+
+def jacobian_from_message(msg: Any) -> FloatArray:
+    """
+    Jacobian, shape (6, n), of a ``Float64MultiArray`` written by ``jacobian_to_message``.
+
+    Raises
+    ------
+    ShapeError
+        If the layout is not ('twist', 6) x ('joint', n) or the data length differs.
+
+    """
+    dims = list(msg.layout.dim)
+    labels = [(d.label, int(d.size)) for d in dims]
+    if len(dims) != 2 or labels[0] != (JACOBIAN_ROW_LABEL, 6) or dims[1].label != \
+            JACOBIAN_COLUMN_LABEL:
+        raise ShapeError(f"jacobian layout: expected [('twist', 6), ('joint', n)], got {labels}")
+    n = labels[1][1]
+    data = np.asarray(msg.data, dtype=np.float64)[int(msg.layout.data_offset):]
+    if data.size != 6 * n:
+        raise ShapeError(f'jacobian data: expected {6 * n} values, got {data.size}')
+    return data.reshape(6, n).copy()
+
+
+# --- markers -------------------------------------------------------------------------------------
+
+def model_markers(model: ArmModel, stamp_ns: int = 0, positions: ArrayLike | None = None,
+                  axis_length_m: float = 0.1, namespace: str = 'screw_axes',
+                  types: MessageTypes = rclpy_message_types) -> Any:
+    """
+    ``visualization_msgs/MarkerArray``: an arrow along every joint axis and its name.
+
+    Parameters
+    ----------
+    model : ArmModel
+        Arm whose axes are drawn, in ``model.reference_frame``.
+    stamp_ns : int
+        Header stamp [ns]; 0 means "latest" for RViz.
+    positions : array_like, shape (n,), optional
+        Joint positions; the axes are drawn where they are at this pose (columns of the
+        space Jacobian). Default: home.
+    axis_length_m : float
+        Arrow length [m]; revolute arrows are centred on the axis point.
+    namespace : str
+        Marker namespace.
+    types : callable
+        Message class resolver.
+
+    Returns
+    -------
+    visualization_msgs/MarkerArray
+        Markers ``2 i`` (ARROW) and ``2 i + 1`` (TEXT_VIEW_FACING) for joint ``i``.
+
+    """
+    from screw_calib.core.kinematics import space_jacobian
+
+    if not (np.isfinite(axis_length_m) and axis_length_m > 0.0):
+        raise ValueError(f'axis_length_m: expected > 0, got {axis_length_m}')
+    q = model.home if positions is None else model.positions_vector(positions)
+    screws = space_jacobian(model, q).T
+    marker = types('visualization_msgs/msg/Marker')
+    point = types('geometry_msgs/msg/Point')
+    vector3 = types('geometry_msgs/msg/Vector3')
+    color = types('std_msgs/msg/ColorRGBA')
+    duration = types('builtin_interfaces/msg/Duration')
+    identity = pose_to_message(np.eye(4), types)
+    markers = []
+    for i, (joint, screw) in enumerate(zip(model.joints, screws)):
+        if joint.type == 'revolute':
+            axis = screw[:3]
+            centre = np.cross(axis, screw[3:])
+        else:
+            axis = screw[3:]
+            centre = np.zeros(3)
+        start = centre - 0.5 * axis_length_m * axis
+        end = centre + 0.5 * axis_length_m * axis
+        common = dict(header=header(stamp_ns, model.reference_frame, types), ns=namespace,
+                      action=0, pose=identity, lifetime=duration(sec=0, nanosec=0),
+                      frame_locked=False, mesh_resource='', mesh_use_embedded_materials=False,
+                      mesh_file=types('visualization_msgs/msg/MeshFile')(
+                          filename='', data=np.zeros(0, dtype=np.uint8)))
+        shade = color(r=0.1, g=0.4, b=1.0, a=1.0) if joint.type == 'revolute' else \
+            color(r=1.0, g=0.5, b=0.0, a=1.0)
+        markers.append(marker(
+            id=2 * i, type=0, scale=vector3(x=0.005, y=0.012, z=0.02), color=shade,
+            points=[point(x=float(v[0]), y=float(v[1]), z=float(v[2])) for v in (start, end)],
+            colors=[], text='', texture_resource='', texture=_empty_image(types),
+            uv_coordinates=[], **common))
+        label = dict(common)
+        label['pose'] = pose_to_message(np.block([[np.eye(3), end[:, None]],
+                                                  [np.zeros((1, 3)), np.ones((1, 1))]]), types)
+        markers.append(marker(
+            id=2 * i + 1, type=9, scale=vector3(x=0.0, y=0.0, z=0.02),
+            color=color(r=1.0, g=1.0, b=1.0, a=1.0), points=[], colors=[],
+            text=joint.name, texture_resource='', texture=_empty_image(types),
+            uv_coordinates=[], **label))
+    return types('visualization_msgs/msg/MarkerArray')(markers=markers)
+
+
+def _empty_image(types: MessageTypes) -> Any:
+    return types('sensor_msgs/msg/CompressedImage')(
+        header=header(0, '', types), format='', data=np.zeros(0, dtype=np.uint8))

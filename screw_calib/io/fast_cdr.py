@@ -1,0 +1,376 @@
+"""
+Bulk decoders for ``sensor_msgs/Imu`` and ``sensor_msgs/JointState`` CDR with numpy.
+
+rosbags' generic deserialiser builds one Python object per message and field (about 3 s for a
+100 s, 1 kHz bag here). These decoders group messages whose byte layout is identical (same
+length, byte order, ``frame_id`` and, for JointState, joint names) and read every numeric field
+of a group with one ``numpy`` view.
+
+CDR (XCDR1, as rmw_fastrtps writes it): a 4-byte encapsulation header (``00 00`` big endian or
+``00 01`` little endian, then 2 option bytes), then the body; primitives are aligned to their
+size relative to the start of the body. A string is ``uint32`` length (with the terminating NUL)
+then the bytes; a sequence is a ``uint32`` count then the elements.
+
+Every decoder checks the first message of each layout group against a reference deserialiser
+when one is given and raises ``FastPathError`` on any doubt, so the caller can fall back to the
+generic path.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from screw_calib.core.errors import BagError
+from screw_calib.core.lie import FloatArray
+
+HEADER_BYTES = 4
+#: Body offset of the first field after Header's stamp: the frame_id length.
+FRAME_ID_OFFSET = 8
+#: Imu doubles after the frame_id: orientation(4), covariance(9), angular velocity(3),
+#: covariance(9), linear acceleration(3), covariance(9).
+IMU_DOUBLES = 37
+IMU_GYRO_COLUMN = 13
+IMU_ACCEL_COLUMN = 25
+IMU_ORIENTATION_COVARIANCE_COLUMN = 4
+MAX_LAYOUTS = 256
+
+Deserialize = Callable[[bytes], Any]
+
+
+class FastPathError(BagError):
+    """
+    The bulk decoder met a layout it does not handle or disagreed with the reference.
+
+    """
+
+
+@dataclass(frozen=True)
+class ImuBatch:
+    """
+    Decoded ``sensor_msgs/Imu`` messages, in input order.
+
+    Attributes
+    ----------
+    stamp_ns : numpy.ndarray of int64, shape (N,)
+        Header stamps [ns].
+    gyro : numpy.ndarray, shape (N, 3)
+        Angular velocity [rad/s].
+    accel : numpy.ndarray, shape (N, 3)
+        Linear acceleration (specific force) [m/s^2].
+    orientation_covariance0 : numpy.ndarray, shape (N,)
+        ``orientation_covariance[0]`` (-1 when the IMU gives no orientation).
+    frame_ids : tuple of str
+        Distinct ``header.frame_id`` values.
+    frame_index : numpy.ndarray of int, shape (N,)
+        Index into ``frame_ids`` per message.
+
+    """
+
+    stamp_ns: NDArray[np.int64]
+    gyro: FloatArray
+    accel: FloatArray
+    orientation_covariance0: FloatArray
+    frame_ids: tuple[str, ...]
+    frame_index: NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class JointStateBatch:
+    """
+    Decoded ``sensor_msgs/JointState`` messages, grouped by joint-name list.
+
+    Attributes
+    ----------
+    stamp_ns : numpy.ndarray of int64, shape (M,)
+        Header stamps [ns], input order.
+    layout_index : numpy.ndarray of int, shape (M,)
+        Index into ``names`` / ``positions`` per message.
+    names : tuple of tuple of str
+        Distinct joint-name lists (in message order).
+    positions : tuple of numpy.ndarray
+        Per name list, positions of its messages in input order, shape (count, len(names)).
+
+    """
+
+    stamp_ns: NDArray[np.int64]
+    layout_index: NDArray[np.intp]
+    names: tuple[tuple[str, ...], ...]
+    positions: tuple[FloatArray, ...]
+
+
+def _align(offset: int, size: int) -> int:
+    return (offset + size - 1) // size * size
+
+
+def _group_by_length(raws: Sequence[bytes | memoryview]
+                     ) -> list[tuple[NDArray[np.intp], NDArray[np.uint8]]]:
+    """
+    Split messages by byte length: (message indices, rows of shape (k, length)) per length.
+
+    """
+    lengths = np.array(list(map(len, raws)), dtype=np.int64).reshape(-1)
+    groups = []
+    for length in np.unique(lengths):
+        index = np.flatnonzero(lengths == length)
+        if index.size == lengths.size:
+            data = b''.join(raws)
+        else:
+            data = b''.join([raws[i] for i in index])
+        rows = np.frombuffer(data, dtype=np.uint8).reshape(index.size, int(length))
+        groups.append((index, rows))
+    return groups
+
+
+def _little_endian(rows: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """
+    Byte order per row from the encapsulation header; FastPathError for non-XCDR1 data.
+
+    """
+    if rows.shape[1] < HEADER_BYTES + FRAME_ID_OFFSET + 4:
+        raise FastPathError(f'CDR: expected at least 16 bytes, got {rows.shape[1]}')
+    if (rows[:, 0] != 0).any() or (rows[:, 1] > 1).any():
+        bad = int(np.flatnonzero((rows[:, 0] != 0) | (rows[:, 1] > 1))[0])
+        raise FastPathError('CDR: expected plain CDR encapsulation 00 00 or 00 01, got '
+                            f'{rows[bad, 0]:02x} {rows[bad, 1]:02x}')
+    return rows[:, 1] == 1
+
+
+def _column(rows: NDArray[np.uint8], start: int, count: int, code: str, little: bool
+            ) -> NDArray[Any]:
+    """
+    ``count`` values of type ``code`` (numpy char) from byte ``start`` of each row, native order.
+
+    """
+    size = np.dtype(code).itemsize
+    block = np.ascontiguousarray(rows[:, start:start + size * count])
+    dtype = np.dtype(code).newbyteorder('<' if little else '>')
+    return block.view(dtype).reshape(rows.shape[0], count).astype(np.dtype(code))
+
+
+def _stamps(rows: NDArray[np.uint8], little: bool) -> NDArray[np.int64]:
+    sec = _column(rows, HEADER_BYTES, 1, 'i4', little)[:, 0].astype(np.int64)
+    nanosec = _column(rows, HEADER_BYTES + 4, 1, 'u4', little)[:, 0].astype(np.int64)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _uint32(raw: bytes | memoryview, body_offset: int, little: bool) -> int:
+    return struct.unpack_from('<I' if little else '>I', raw, HEADER_BYTES + body_offset)[0]
+
+
+def _string(raw: bytes | memoryview, body_offset: int, little: bool) -> tuple[str, int]:
+    """
+    Read a CDR string at ``body_offset`` (4-aligned); return it and the offset after it.
+
+    """
+    offset = _align(body_offset, 4)
+    size = _uint32(raw, offset, little)
+    start = HEADER_BYTES + offset + 4
+    if size < 1 or start + size > len(raw) or raw[start + size - 1] != 0:
+        raise FastPathError(f'CDR string at body offset {offset}: bad length {size}')
+    return bytes(raw[start:start + size - 1]).decode('utf-8'), offset + 4 + size
+
+
+def _same(a: float, b: float) -> bool:
+    return a == b or (a != a and b != b)
+
+
+def decode_imu(raws: Sequence[bytes | memoryview],
+               reference: Deserialize | None = None) -> ImuBatch:
+    """
+    Decode ``sensor_msgs/Imu`` CDR messages in bulk.
+
+    Parameters
+    ----------
+    raws : sequence of bytes
+        Serialised messages (with encapsulation header), N of them.
+    reference : callable, optional
+        Generic deserialiser ``raw -> message``; when given, the first message of every layout
+        group is decoded both ways and compared.
+
+    Returns
+    -------
+    ImuBatch
+
+    Raises
+    ------
+    FastPathError
+        On an unexpected layout or a disagreement with ``reference``.
+
+    """
+    n = len(raws)
+    stamp = np.empty(n, dtype=np.int64)
+    gyro = np.empty((n, 3))
+    accel = np.empty((n, 3))
+    cov0 = np.empty(n)
+    frame_index = np.empty(n, dtype=np.intp)
+    frames: dict[str, int] = {}
+    for index, rows in _group_by_length(raws):
+        little = _little_endian(rows)
+        frame_len = np.where(little, _column(rows, 12, 1, 'u4', True)[:, 0],
+                             _column(rows, 12, 1, 'u4', False)[:, 0]).astype(np.int64)
+        key = frame_len * 2 + little
+        for value in np.unique(key):
+            select = np.flatnonzero(key == value)
+            sub = rows[select]
+            size = int(value // 2)
+            is_little = bool(value % 2)
+            data_offset = HEADER_BYTES + _align(FRAME_ID_OFFSET + 4 + size, 8)
+            if size < 1 or data_offset + 8 * IMU_DOUBLES > rows.shape[1]:
+                raise FastPathError(f'Imu CDR: frame_id length {size} does not fit a '
+                                    f'{rows.shape[1]}-byte message')
+            target = index[select]
+            stamp[target] = _stamps(sub, is_little)
+            doubles = _column(sub, data_offset, IMU_DOUBLES, 'f8', is_little)
+            gyro[target] = doubles[:, IMU_GYRO_COLUMN:IMU_GYRO_COLUMN + 3]
+            accel[target] = doubles[:, IMU_ACCEL_COLUMN:IMU_ACCEL_COLUMN + 3]
+            cov0[target] = doubles[:, IMU_ORIENTATION_COVARIANCE_COLUMN]
+            if (sub[:, 16 + size - 1] != 0).any():
+                raise FastPathError('Imu CDR: frame_id is not NUL-terminated')
+            names = sub[:, 16:16 + size - 1]
+            if size == 1 or (names == names[0]).all():
+                unique, inverse = names[:1], np.zeros(select.size, dtype=np.intp)
+            else:
+                unique, inverse = np.unique(names, axis=0, return_inverse=True)
+            codes = []
+            for row in unique:
+                text = row.tobytes().decode('utf-8', errors='replace')
+                codes.append(frames.setdefault(text, len(frames)))
+            frame_index[target] = np.asarray(codes, dtype=np.intp)[inverse.reshape(-1)]
+            if reference is not None:
+                _check_imu(raws[int(target[0])], reference, stamp[target[0]],
+                           gyro[target[0]], accel[target[0]],
+                           list(frames)[frame_index[target[0]]])
+    return ImuBatch(stamp, gyro, accel, cov0, tuple(frames), frame_index)
+
+
+def _check_imu(raw: bytes | memoryview, reference: Deserialize, stamp_ns: int,
+               gyro: FloatArray, accel: FloatArray, frame_id: str) -> None:
+    msg = reference(bytes(raw))
+    expected = [msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z,
+                msg.linear_acceleration.x, msg.linear_acceleration.y,
+                msg.linear_acceleration.z]
+    got = list(gyro) + list(accel)
+    ref_stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    if (ref_stamp != stamp_ns or msg.header.frame_id != frame_id
+            or not all(_same(a, b) for a, b in zip(expected, got))):
+        raise FastPathError('Imu CDR: bulk decoder disagrees with the generic deserialiser '
+                            f'(stamp {stamp_ns} vs {ref_stamp}, frame {frame_id!r} vs '
+                            f'{msg.header.frame_id!r})')
+
+
+def _joint_state_layout(raw: bytes | memoryview, little: bool
+                        ) -> tuple[tuple[str, ...], NDArray[np.intp], int]:
+    """
+    Names, the significant byte columns that fix the layout, body offset of the positions.
+
+    The significant columns are the frame_id, the name strings with their lengths and counts
+    and the position count; alignment padding is left out because rmw_fastrtps leaves it
+    uninitialised (it differs between otherwise identical messages).
+
+    """
+    spans = []
+    start = FRAME_ID_OFFSET
+    _, offset = _string(raw, FRAME_ID_OFFSET, little)
+    spans.append((start, offset))
+    offset = _align(offset, 4)
+    count = _uint32(raw, offset, little)
+    spans.append((offset, offset + 4))
+    offset += 4
+    if count > len(raw):
+        raise FastPathError(f'JointState CDR: name count {count} exceeds the message')
+    names = []
+    for _ in range(count):
+        start = _align(offset, 4)
+        name, offset = _string(raw, offset, little)
+        spans.append((start, offset))
+        names.append(name)
+    offset = _align(offset, 4)
+    n_position = _uint32(raw, offset, little)
+    spans.append((offset, offset + 4))
+    if n_position != count:
+        raise FastPathError(f'JointState CDR: {count} names but {n_position} positions')
+    data = _align(offset + 4, 8) if count else offset + 4
+    if HEADER_BYTES + data + 8 * count > len(raw):
+        raise FastPathError('JointState CDR: positions exceed the message')
+    columns = np.concatenate([np.arange(a, b) for a, b in spans]) + HEADER_BYTES
+    return tuple(names), columns, data
+
+
+def decode_joint_states(raws: Sequence[bytes | memoryview],
+                        reference: Deserialize | None = None) -> JointStateBatch:
+    """
+    Decode ``sensor_msgs/JointState`` CDR messages in bulk (positions only).
+
+    Parameters
+    ----------
+    raws : sequence of bytes
+        Serialised messages, M of them; any name order, velocity/effort present or not.
+    reference : callable, optional
+        Generic deserialiser for the self-check of the first message of every layout.
+
+    Returns
+    -------
+    JointStateBatch
+
+    Raises
+    ------
+    FastPathError
+        On an unexpected layout, too many distinct layouts, or a disagreement with
+        ``reference``.
+
+    """
+    m = len(raws)
+    stamp = np.empty(m, dtype=np.int64)
+    layout_index = np.empty(m, dtype=np.intp)
+    layouts: dict[tuple[str, ...], list[tuple[NDArray[np.intp], FloatArray]]] = {}
+    n_groups = 0
+    for index, rows in _group_by_length(raws):
+        little_rows = _little_endian(rows)
+        remaining = np.arange(index.size)
+        while remaining.size:
+            n_groups += 1
+            if n_groups > MAX_LAYOUTS:
+                raise FastPathError(f'JointState CDR: more than {MAX_LAYOUTS} layouts')
+            first = int(remaining[0])
+            little = bool(little_rows[first])
+            raw = rows[first].tobytes()
+            names, columns, data_offset = _joint_state_layout(raw, little)
+            match = ((rows[remaining][:, columns] == rows[first, columns]).all(axis=1)
+                     & (little_rows[remaining] == little))
+            select = remaining[match]
+            remaining = remaining[~match]
+            sub = rows[select]
+            target = index[select]
+            stamp[target] = _stamps(sub, little)
+            positions = _column(sub, HEADER_BYTES + data_offset, len(names), 'f8', little)
+            if reference is not None:
+                _check_joint_state(raw, reference, int(stamp[target[0]]), names, positions[0])
+            layouts.setdefault(names, []).append((target, positions))
+    names_list = tuple(layouts)
+    positions_list = []
+    for code, names in enumerate(names_list):
+        parts = layouts[names]
+        target = np.concatenate([t for t, _ in parts])
+        values = np.concatenate([p for _, p in parts]).reshape(target.size, len(names))
+        order = np.argsort(target, kind='stable')
+        layout_index[target] = code
+        positions_list.append(values[order])
+    return JointStateBatch(stamp, layout_index, names_list, tuple(positions_list))
+
+
+def _check_joint_state(raw: bytes, reference: Deserialize, stamp_ns: int,
+                       names: tuple[str, ...], positions: FloatArray) -> None:
+    msg = reference(raw)
+    ref_stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    if (ref_stamp != stamp_ns or tuple(msg.name) != names
+            or len(msg.position) != len(positions)
+            or not all(_same(a, b) for a, b in zip(msg.position, positions))):
+        raise FastPathError('JointState CDR: bulk decoder disagrees with the generic '
+                            f'deserialiser (stamp {stamp_ns} vs {ref_stamp}, names {names} '
+                            f'vs {tuple(msg.name)})')
