@@ -8,11 +8,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints
-from screw_calib.core.lie import ad_twist, as_vector, FloatArray
+from screw_calib.core.lie import as_vector, FloatArray, skew
 from screw_calib.core.model import ArmModel
 
 STANDARD_GRAVITY = 9.80665
+#: Samples per internal pass (bounds the memory of the batched arrays).
+CHUNK_SAMPLES = 20000
 
 
 def ideal_imu(model: ArmModel, positions: ArrayLike, velocities: ArrayLike,
@@ -46,22 +47,82 @@ def ideal_imu(model: ArmModel, positions: ArrayLike, velocities: ArrayLike,
         raise ShapeError(f'velocities/accelerations: expected shape {q.shape}, '
                          f'got {qd.shape} and {qdd.shape}')
     g_ref = as_vector(gravity_reference, 3, 'gravity_reference')
-    pose = tip_pose_from_joints(model, q)
-    jac = space_jacobian(model, q)                      # (N, 6, n)
-    columns = jac * qd[:, None, :]                      # J_i qd_i, (N, 6, n)
-    twist = columns.sum(axis=-1)                        # spatial twist V_s, (N, 6)
-    # dJ_i/dt = ad(sum_{j<i} J_j qd_j) J_i  (prefix twist before joint i).
-    prefix = np.cumsum(columns, axis=-1) - columns      # (N, 6, n)
-    jdot_qd = np.zeros_like(twist)
-    for i in range(model.dof):
-        jdot_qd += (ad_twist(prefix[:, :, i]) @ columns[:, :, i, None])[..., 0]
-    twist_dot = (jac @ qdd[..., None])[..., 0] + jdot_qd
-    w, v = twist[:, :3], twist[:, 3:]
-    wd, vd = twist_dot[:, :3], twist_dot[:, 3:]
-    p = pose[:, :3, 3]
-    p_dot = v + np.cross(w, p)
-    p_ddot = vd + np.cross(wd, p) + np.cross(w, p_dot)
-    rot_t = np.swapaxes(pose[:, :3, :3], -1, -2)
-    gyro = (rot_t @ w[..., None])[..., 0]
-    accel = (rot_t @ (p_ddot - g_ref)[..., None])[..., 0]
+    count = q.shape[0]
+    gyro = np.empty((count, 3))
+    accel = np.empty((count, 3))
+    for start in range(0, count, CHUNK_SAMPLES):
+        stop = min(start + CHUNK_SAMPLES, count)
+        gyro[start:stop], accel[start:stop] = _ideal_imu_chunk(
+            model, q[start:stop] - model.home, qd[start:stop], qdd[start:stop], g_ref)
+    return gyro, accel
+
+
+def _ideal_imu_chunk(model: ArmModel, dq: FloatArray, qd: FloatArray, qdd: FloatArray,
+                     g_ref: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """
+    ``ideal_imu`` for one chunk: a single forward pass over the joints.
+
+    Along the chain it carries the prefix pose ``(R, p)`` of ``exp([S_1]dq_1) ...``, the
+    spatial twist ``V = sum_j J_j qd_j`` and its derivative
+    ``Vdot = sum_j (J_j qdd_j + ad(V_{<j}) J_j qd_j)`` with 3-vector algebra only (no 6x6
+    adjoints), where ``J_j = Ad(prefix_j) S_j``.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The chain.
+    dq : numpy.ndarray, shape (N, n)
+        Joint displacements from home.
+    qd, qdd : numpy.ndarray, shape (N, n)
+        Joint rates and accelerations.
+    g_ref : numpy.ndarray, shape (3,)
+        Gravity in the reference frame.
+
+    Returns
+    -------
+    gyro, accel : numpy.ndarray, shape (N, 3)
+
+    """
+    count = dq.shape[0]
+    rot = np.broadcast_to(np.eye(3), (count, 3, 3)).copy()
+    pos = np.zeros((count, 3))
+    w = np.zeros((count, 3))
+    v = np.zeros((count, 3))
+    wd = np.zeros((count, 3))
+    vd = np.zeros((count, 3))
+    for i, joint in enumerate(model.joints):
+        screw = joint.screw
+        axis, linear = screw[:3], screw[3:]
+        rate = qd[:, i, None]
+        acc = qdd[:, i, None]
+        # Column J_i = Ad(R, p) S_i = (R axis, p x (R axis) + R linear).
+        flat = rot.reshape(-1, 3)                       # rows of every R, (3N, 3)
+        cw = (flat @ axis).reshape(count, 3)
+        r_linear = (flat @ linear).reshape(count, 3)
+        cv = np.cross(pos, cw) + r_linear
+        # ad(V_prefix) J_i = (w x cw, v x cw + w x cv).
+        wd += cw * acc + np.cross(w, cw) * rate
+        vd += cv * acc + (np.cross(v, cw) + np.cross(w, cv)) * rate
+        w += cw * rate
+        v += cv * rate
+        theta = dq[:, i]
+        if joint.type == 'prismatic':
+            pos += r_linear * theta[:, None]
+            continue
+        # exp([S] theta) = (I + s K + c' K^2, (theta I + c' K + (theta - s) K^2) linear).
+        k = skew(axis)
+        k2 = k @ k
+        sin_t = np.sin(theta)
+        one_minus_cos = 1.0 - np.cos(theta)
+        rk = (flat @ k).reshape(count, 3, 3)
+        rk2 = (flat @ k2).reshape(count, 3, 3)
+        pos += (theta[:, None] * r_linear
+                + one_minus_cos[:, None] * (flat @ (k @ linear)).reshape(count, 3)
+                + (theta - sin_t)[:, None] * (flat @ (k2 @ linear)).reshape(count, 3))
+        rot += sin_t[:, None, None] * rk + one_minus_cos[:, None, None] * rk2
+    p_dot = v + np.cross(w, pos)
+    p_ddot = vd + np.cross(wd, pos) + np.cross(w, p_dot)
+    # R^T x for every sample: sum over the rows of R.
+    gyro = np.einsum('nji,nj->ni', rot, w)
+    accel = np.einsum('nji,nj->ni', rot, p_ddot - g_ref)
     return gyro, accel
