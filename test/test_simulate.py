@@ -12,6 +12,7 @@ import pytest
 
 from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_table_5_1_arm
 from screw_calib.core.errors import ShapeError
+from screw_calib.core.imu_model import ideal_imu
 from screw_calib.core.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.kinematics import tip_pose_from_joints
 from screw_calib.core.lie import rotation_about_axis
@@ -329,3 +330,38 @@ def test_axis_errors_deg() -> None:
     np.testing.assert_allclose(axis_errors_deg(estimated, truth), [3.0, 180.0], atol=1e-9)
     with pytest.raises(ShapeError):
         axis_errors_deg(ArmModel(truth.joints[:1]), truth)
+
+
+# ----------------------------------------------------------------------------- physics
+
+
+def test_ideal_imu_matches_differentiated_forward_kinematics(ranger) -> None:
+    """All joints moving at once: gyro = vee(R^T dR/dt), accel = R^T (d2p/dt2 - g) numerically."""
+    model, gravity = ranger
+    joints = list(model.joints)
+    joints[3] = Joint('slide', 'prismatic', np.array([0.0, 0.6, 0.8]), np.zeros(3))
+    for chain in (model, ArmModel(tuple(joints))):
+        rng = np.random.default_rng(5)
+        amplitude = rng.uniform(0.2, 0.6, chain.dof)
+        omega = rng.uniform(1.0, 4.0, chain.dof)
+        phase = rng.uniform(0, 2 * math.pi, chain.dof)
+        t = np.linspace(0.0, 2.0, 41)
+
+        def motion(times):
+            angle = omega * times[:, None] + phase
+            return (chain.home + amplitude * np.sin(angle), amplitude * omega * np.cos(angle),
+                    -amplitude * omega ** 2 * np.sin(angle))
+
+        gyro, accel = ideal_imu(chain, *motion(t), gravity)
+        h = 1e-4
+        pose = tip_pose_from_joints(chain, motion(t)[0])
+        plus = tip_pose_from_joints(chain, motion(t + h)[0])
+        minus = tip_pose_from_joints(chain, motion(t - h)[0])
+        rotation_rate = np.swapaxes(pose[:, :3, :3], 1, 2) @ (plus - minus)[:, :3, :3] / (2 * h)
+        body_rate = np.stack([rotation_rate[:, 2, 1], rotation_rate[:, 0, 2],
+                              rotation_rate[:, 1, 0]], axis=1)
+        p_ddot = (plus - 2 * pose + minus)[:, :3, 3] / h ** 2
+        specific = np.einsum('nji,nj->ni', pose[:, :3, :3], p_ddot - gravity)
+        np.testing.assert_allclose(gyro, body_rate, atol=1e-6)
+        np.testing.assert_allclose(accel, specific, atol=2e-4)
+        assert np.abs(accel + np.einsum('nji,j->ni', pose[:, :3, :3], gravity)).max() > 1.0

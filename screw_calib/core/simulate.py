@@ -37,8 +37,6 @@ from screw_calib.core.trajectory import CalibrationPlan
 DEG = math.pi / 180.0
 MICRO_G = 1e-6 * STANDARD_GRAVITY
 MILLI_G = 1e-3 * STANDARD_GRAVITY
-#: IMU samples evaluated per ``ideal_imu`` call (bounds memory of the batched kinematics).
-CHUNK_SAMPLES = 20000
 
 
 def _nonnegative(name: str, value: float) -> float:
@@ -392,22 +390,6 @@ def _hermite(times: FloatArray, grid_dt: float, q: FloatArray, qd: FloatArray) -
     return (h00 * q[k] + h10 * grid_dt * qd[k] + h01 * q[k + 1] + h11 * grid_dt * qd[k + 1])
 
 
-def _chunked_ideal_imu(model: ArmModel, q: FloatArray, qd: FloatArray, qdd: FloatArray,
-                       gravity: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """
-    ``ideal_imu`` over large sample counts, in chunks of ``CHUNK_SAMPLES``.
-
-    """
-    count = q.shape[0]
-    gyro = np.empty((count, 3))
-    accel = np.empty((count, 3))
-    for start in range(0, count, CHUNK_SAMPLES):
-        stop = min(start + CHUNK_SAMPLES, count)
-        gyro[start:stop], accel[start:stop] = ideal_imu(model, q[start:stop], qd[start:stop],
-                                                        qdd[start:stop], gravity)
-    return gyro, accel
-
-
 @dataclass(frozen=True)
 class SimulationTruth:
     """
@@ -498,7 +480,7 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
             q[1:], qd[1:], qdd[1:] = tracker.track(dt, commanded[0][1:], commanded[1][1:],
                                                    commanded[2][1:])
         encoder = _hermite(joint_times, dt, q, qd)
-    gyro_true, accel_true = _chunked_ideal_imu(model, q, qd, qdd, gravity)
+    gyro_true, accel_true = ideal_imu(model, q, qd, qdd, gravity)
     gyro, accel = noise.apply(gyro_true, accel_true, config.imu_rate_hz, rng)
     recording = Recording(
         imu_stamp_ns=_stamps(config.start_stamp_ns, imu_times + config.imu_lag_s),
