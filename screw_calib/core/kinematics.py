@@ -1,14 +1,476 @@
 """
 Product-of-exponentials forward kinematics and Jacobians of an ``ArmModel``.
+
+Every joint factor is affine in two scalar coefficients of the joint displacement ``dq``:
+
+- revolute (unit ``w``, ``v = -w x q``, so ``w . v = 0``):
+  ``exp([S] dq) = (I + [S]^2) + cos(dq) (-[S]^2) + sin(dq) [S]`` and
+  ``Ad(exp([S] dq)) = (I + ad_S^2) + cos(dq) (-ad_S^2) + sin(dq) ad_S``;
+- prismatic (``w = 0``, unit ``v``): ``exp([S] dq) = I + dq [S]``, ``Ad = I + dq ad_S``.
+
+``KinematicChain`` precomputes those constant matrices once per model. A single pose then costs a
+handful of small numpy calls, and a batch of poses costs one small matrix-matrix product
+(BLAS) plus a few element-wise passes per joint, in cache-sized chunks.
+
+The module-level functions take an ``ArmModel`` and look its chain up in a small cache keyed on
+the model's identity (models are immutable).
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 import numpy as np
 from numpy.typing import ArrayLike
 
-from screw_calib.core.lie import adjoint, exp_twist, FloatArray, invert_transform
+from screw_calib.core.errors import ShapeError
+from screw_calib.core.lie import FloatArray, invert_transform, skew
 from screw_calib.core.model import ArmModel
+
+#: Poses per chunk of the batched paths (keeps the working set in cache).
+BATCH_CHUNK = 8192
+#: Number of chains kept by ``chain_for``.
+CHAIN_CACHE_SIZE = 64
+
+
+class KinematicChain:
+    """
+    Precomputed forward kinematics and Jacobians of one ``ArmModel``.
+
+    Build it once (or get it from ``chain_for``) and call it many times. Positions are joint
+    positions as in the model (encoder values, chain order); the home offsets are subtracted
+    here.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The chain.
+
+    Attributes
+    ----------
+    model : ArmModel
+        The chain this object was built from.
+    dof : int
+        Number of joints ``n``.
+    screws : numpy.ndarray, shape (n, 6)
+        Unit screws ``[w; v]`` in the reference frame.
+    home : numpy.ndarray, shape (n,)
+        Home positions [rad or m].
+    revolute : numpy.ndarray of bool, shape (n,)
+        True for revolute joints.
+
+    """
+
+    def __init__(self, model: ArmModel) -> None:
+        """
+        Precompute the per-joint constant matrices.
+
+        """
+        if not isinstance(model, ArmModel):
+            raise ShapeError(f'model: expected an ArmModel, got {type(model).__name__}')
+        self.model = model
+        self.dof = model.dof
+        self.screws = model.screws
+        self.home = model.home
+        self.revolute = np.array([j.type == 'revolute' for j in model.joints])
+        self.all_revolute = bool(self.revolute.all())
+        n = self.dof
+        # Transforms: factor_i = base4[i] + a_i * first4[i] + b_i * second4[i].
+        # Adjoints:   Ad_i     = base6[i] + a_i * first6[i] + b_i * second6[i].
+        # Revolute: a = cos(dq), b = sin(dq); prismatic: a = dq, b = 0.
+        base4, first4, second4 = np.zeros((3, n, 4, 4))
+        base6, first6, second6 = np.zeros((3, n, 6, 6))
+        for i, screw in enumerate(self.screws):
+            w, v = screw[:3], screw[3:]
+            twist = np.zeros((4, 4))
+            twist[:3, :3] = skew(w)
+            twist[:3, 3] = v
+            ad = np.zeros((6, 6))
+            ad[:3, :3] = skew(w)
+            ad[3:, 3:] = skew(w)
+            ad[3:, :3] = skew(v)
+            if self.revolute[i]:
+                twist2 = twist @ twist
+                ad2 = ad @ ad
+                base4[i] = np.eye(4) + twist2
+                first4[i] = -twist2
+                second4[i] = twist
+                base6[i] = np.eye(6) + ad2
+                first6[i] = -ad2
+                second6[i] = ad
+            else:
+                base4[i] = np.eye(4)
+                first4[i] = twist
+                base6[i] = np.eye(6)
+                first6[i] = ad
+        # Single-pose path: coefficients [1, cos(dq*r), sin(dq*r), dq*(1-r)] times stacked
+        # matrices, so that one batched product builds every factor.
+        rev = self.revolute.astype(float)
+        self._rev = rev
+        self._pri = 1.0 - rev
+        stack4 = np.zeros((n, 4, 16))
+        stack6 = np.zeros((n, 4, 36))
+        for i in range(n):
+            if self.revolute[i]:
+                stack4[i, 0], stack4[i, 1], stack4[i, 2] = (
+                    base4[i].ravel(), first4[i].ravel(), second4[i].ravel())
+                stack6[i, 0], stack6[i, 1], stack6[i, 2] = (
+                    base6[i].ravel(), first6[i].ravel(), second6[i].ravel())
+            else:
+                stack4[i, 0], stack4[i, 3] = base4[i].ravel(), first4[i].ravel()
+                stack6[i, 0], stack6[i, 3] = base6[i].ravel(), first6[i].ravel()
+        # Block-diagonal so that one vector-matrix product gives all n factors at once.
+        self._stack4 = np.zeros((4 * n, 16 * n))
+        self._stack6 = np.zeros((4 * n, 42 * n))
+        for i in range(n):
+            self._stack4[4 * i:4 * i + 4, 16 * i:16 * i + 16] = stack4[i]
+            augmented = np.zeros((4, 7, 6))
+            augmented[0, 0, :] = self.screws[i]
+            augmented[:, 1:, :] = stack6[i].reshape(4, 6, 6).transpose(0, 2, 1)
+            self._stack6[4 * i:4 * i + 4, 42 * i:42 * i + 42] = augmented.reshape(4, 42)
+        self._coefficients = np.zeros(4 * n)
+        self._coefficients[0::4] = 1.0
+        # Batched path: per joint, the three matrices side by side and transposed for a
+        # column-major product ``new = cat^T @ old`` (see ``_batched_product``).
+        self._cat4 = np.stack([np.concatenate([base4[i], first4[i], second4[i]], axis=1).T
+                               for i in range(n)])            # (n, 12, 4)
+        self._cat6 = np.stack([np.concatenate([base6[i], first6[i], second6[i]], axis=1).T
+                               for i in range(n)])            # (n, 18, 6)
+        self._base4, self._first4, self._second4 = base4, first4, second4
+        self._base6, self._first6, self._second6 = base6, first6, second6
+
+    # ----------------------------------------------------------------------------------------
+    # Validation
+
+    def positions(self, positions: ArrayLike) -> FloatArray:
+        """
+        Validate joint positions.
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,) or (N, n)
+            Joint positions [rad or m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,) or (N, n)
+            Float64 positions.
+
+        Raises
+        ------
+        ShapeError
+            If the shape does not match the chain.
+
+        """
+        q = np.asarray(positions, dtype=np.float64)
+        if q.ndim not in (1, 2) or q.shape[-1] != self.dof:
+            raise ShapeError(f'positions: expected shape ({self.dof},) or (N, {self.dof}), '
+                             f'got {q.shape}')
+        return q
+
+    # ----------------------------------------------------------------------------------------
+    # Public API (validated, single or batched)
+
+    def tip_pose(self, positions: ArrayLike) -> FloatArray:
+        """
+        Forward kinematics ``T(q)``: tip (IMU) pose in the reference frame.
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,) or (N, n)
+            Joint positions [rad or m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (4, 4) or (N, 4, 4)
+            Homogeneous transforms.
+
+        """
+        q = self.positions(positions)
+        if q.ndim == 1:
+            return self._tip_pose_single(q)
+        return self._tip_pose_batch(q)
+
+    def space_jacobian(self, positions: ArrayLike) -> FloatArray:
+        """
+        Space Jacobian ``J_s``; column i is ``Ad(e^[S_1]dq_1 ... e^[S_{i-1}]dq_{i-1}) S_i``.
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,) or (N, n)
+            Joint positions [rad or m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (6, n) or (N, 6, n)
+            Maps joint rates to the spatial twist ``[w_s; v_s]`` of the tip (reference frame).
+
+        """
+        q = self.positions(positions)
+        if q.ndim == 1:
+            return self._space_jacobian_single(q)[0]
+        return self._space_jacobian_batch(q)
+
+    def body_jacobian(self, positions: ArrayLike) -> FloatArray:
+        """
+        Body Jacobian ``J_b = Ad(T(q)^-1) J_s``: joint rates to the tip twist in the tip frame.
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,) or (N, n)
+            Joint positions [rad or m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (6, n) or (N, 6, n)
+            Body Jacobian.
+
+        """
+        q = self.positions(positions)
+        if q.ndim == 1:
+            jacobian, full = self._space_jacobian_single(q)
+            return _inverse_adjoint_from_adjoint(full) @ jacobian
+        pose = self._tip_pose_batch(q)
+        return _inverse_adjoint_batch(pose) @ self._space_jacobian_batch(q)
+
+    def pose_and_space_jacobian(self, positions: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """
+        ``T(q)`` and ``J_s(q)`` of one pose from a single adjoint chain (used by IK).
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,)
+            Joint positions [rad or m].
+
+        Returns
+        -------
+        pose : numpy.ndarray, shape (4, 4)
+            ``T(q)``.
+        jacobian : numpy.ndarray, shape (6, n)
+            ``J_s(q)``.
+
+        """
+        q = self.positions(positions)
+        if q.ndim != 1:
+            raise ShapeError(f'positions: expected shape ({self.dof},), got {q.shape}')
+        jacobian, full = self._space_jacobian_single(q)
+        return _transform_from_adjoint(full), jacobian
+
+    # ----------------------------------------------------------------------------------------
+    # Single pose
+
+    def _factors(self, q: FloatArray, stack: FloatArray, rows: int, cols: int) -> FloatArray:
+        """
+        All joint factors of one pose, shape (n, rows, cols).
+
+        """
+        dq = q - self.home
+        coefficients = self._coefficients.copy()
+        if self.all_revolute:
+            coefficients[1::4] = np.cos(dq)
+            coefficients[2::4] = np.sin(dq)
+        else:
+            angle = dq * self._rev
+            coefficients[1::4] = np.cos(angle)
+            coefficients[2::4] = np.sin(angle)
+            coefficients[3::4] = dq * self._pri
+        return coefficients.dot(stack).reshape(self.dof, rows, cols)
+
+    def _tip_pose_single(self, q: FloatArray) -> FloatArray:
+        """
+        ``T(q)`` of one pose, shape (4, 4).
+
+        """
+        factors = self._factors(q, self._stack4, 4, 4)
+        pose = factors[0]
+        for i in range(1, self.dof):
+            pose = pose.dot(factors[i])
+        return pose
+
+    def _space_jacobian_single(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """
+        ``J_s`` of one pose, shape (6, n), and ``Ad(T(q))``, shape (6, 6).
+
+        """
+        # Transposed chain: factors[i] = [S_i^T; Ad_i^T] (7 x 6), so that one product per joint,
+        # factors[i] @ (Ad_1 ... Ad_{i-1})^T, gives the Jacobian column (row 0) and the next
+        # transposed prefix (rows 1-6, contiguous).
+        factors = self._factors(q, self._stack6, 7, 6)
+        jacobian = np.empty((self.dof, 6))
+        current = factors[0]
+        jacobian[0] = current[0]
+        for i in range(1, self.dof):
+            current = factors[i].dot(current[1:])
+            jacobian[i] = current[0]
+        return jacobian.T, current[1:].T
+
+    # ----------------------------------------------------------------------------------------
+    # Batched
+
+    def _coefficient_arrays(self, dq: FloatArray, i: int) -> tuple[FloatArray, FloatArray | None]:
+        """
+        Coefficients ``(a, b)`` of joint ``i`` for a chunk of displacements.
+
+        """
+        if self.revolute[i]:
+            return np.cos(dq[:, i]), np.sin(dq[:, i])
+        return np.ascontiguousarray(dq[:, i]), None
+
+    def _batched_product(self, dq: FloatArray, size: int, rows: int,
+                         prefixes: FloatArray | None = None) -> FloatArray:
+        """
+        Products of all joint factors for a chunk of poses, column-major layout.
+
+        The running product ``P`` (``rows`` rows of ``size x size`` matrices) is stored as
+        ``P[col, row, pose]``; one step is ``P @ (B + a F + b G)``: a single matrix product
+        ``cat^T @ P`` gives ``P @ B``, ``P @ F``, ``P @ G`` at once, then two scaled additions.
+
+        Parameters
+        ----------
+        dq : numpy.ndarray, shape (N, n)
+            Joint displacements from home.
+        size : int
+            4 (transforms) or 6 (adjoints).
+        rows : int
+            Rows of the product kept (3 for transforms, the last row being ``[0, 0, 0, 1]``).
+        prefixes : numpy.ndarray, shape (n, size, rows, N), optional
+            If given, receives the product of the factors before each joint (identity first).
+
+        Returns
+        -------
+        numpy.ndarray, shape (size, rows, N)
+            The full product.
+
+        """
+        count = dq.shape[0]
+        if size == 4:
+            base, first, second, cat = self._base4, self._first4, self._second4, self._cat4
+        else:
+            base, first, second, cat = self._base6, self._first6, self._second6, self._cat6
+        if prefixes is not None:
+            prefixes[0] = np.eye(size)[:rows].T[:, :, None]
+        a, b = self._coefficient_arrays(dq, 0)
+        product = np.empty((size, rows, count))
+        product[...] = base[0, :rows].T[:, :, None]
+        product += first[0, :rows].T[:, :, None] * a
+        if b is not None:
+            product += second[0, :rows].T[:, :, None] * b
+        scratch = np.empty((3 * size, rows * count))
+        for i in range(1, self.dof):
+            if prefixes is not None:
+                prefixes[i] = product
+            a, b = self._coefficient_arrays(dq, i)
+            np.matmul(cat[i], product.reshape(size, rows * count), out=scratch)
+            parts = scratch.reshape(3, size, rows, count)
+            np.multiply(parts[1], a, out=product)
+            product += parts[0]
+            if b is not None:
+                np.multiply(parts[2], b, out=parts[1])
+                product += parts[1]
+        return product
+
+    def _tip_pose_batch(self, q: FloatArray) -> FloatArray:
+        """
+        ``T(q)`` of many poses, shape (N, 4, 4).
+
+        """
+        count = q.shape[0]
+        out = np.empty((count, 4, 4))
+        out[:, 3, :3] = 0.0
+        out[:, 3, 3] = 1.0
+        dq = q - self.home
+        for start in range(0, count, BATCH_CHUNK):
+            stop = min(start + BATCH_CHUNK, count)
+            product = self._batched_product(dq[start:stop], 4, 3)
+            out[start:stop, :3, :] = product.transpose(2, 1, 0)
+        return out
+
+    def _space_jacobian_batch(self, q: FloatArray) -> FloatArray:
+        """
+        ``J_s`` of many poses, shape (N, 6, n).
+
+        """
+        count, n = q.shape
+        out = np.empty((count, 6, n))
+        dq = q - self.home
+        for start in range(0, count, BATCH_CHUNK):
+            stop = min(start + BATCH_CHUNK, count)
+            prefixes = np.empty((n, 6, 6, stop - start))
+            self._batched_product(dq[start:stop], 6, 6, prefixes=prefixes)
+            for i in range(n):
+                # column_i[row, pose] = sum_col prefix[col, row, pose] * S_i[col]
+                column = np.tensordot(self.screws[i], prefixes[i], axes=(0, 0))
+                out[start:stop, :, i] = column.T
+        return out
+
+
+def _transform_from_adjoint(adjoint: FloatArray) -> FloatArray:
+    """
+    Recover ``T`` from ``Ad_T = [[R, 0], [[p]x R, R]]``, shape (4, 4).
+
+    """
+    rotation = adjoint[:3, :3]
+    p_cross = adjoint[3:, :3] @ rotation.T
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[0, 3] = p_cross[2, 1]
+    out[1, 3] = p_cross[0, 2]
+    out[2, 3] = p_cross[1, 0]
+    return out
+
+
+def _inverse_adjoint_from_adjoint(adjoint: FloatArray) -> FloatArray:
+    """
+    ``Ad_{T^-1} = [[R^T, 0], [([p]x R)^T, R^T]]`` from ``Ad_T``, shape (6, 6).
+
+    """
+    out = np.zeros((6, 6))
+    rotation_t = adjoint[:3, :3].T
+    out[:3, :3] = rotation_t
+    out[3:, 3:] = rotation_t
+    out[3:, :3] = adjoint[3:, :3].T
+    return out
+
+
+def _inverse_adjoint_batch(pose: FloatArray) -> FloatArray:
+    """
+    ``Ad_{T^-1}`` of many transforms, shape (N, 6, 6).
+
+    """
+    inverse = invert_transform(pose)
+    rotation = inverse[:, :3, :3]
+    out = np.zeros(pose.shape[:-2] + (6, 6))
+    out[:, :3, :3] = rotation
+    out[:, 3:, 3:] = rotation
+    out[:, 3:, :3] = skew(inverse[:, :3, 3]) @ rotation
+    return out
+
+
+_CHAINS: OrderedDict[int, tuple[ArmModel, KinematicChain]] = OrderedDict()
+
+
+def chain_for(model: ArmModel) -> KinematicChain:
+    """
+    Return the (cached) ``KinematicChain`` of a model.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The chain; models are immutable, so the cache is keyed on the object's identity.
+
+    Returns
+    -------
+    KinematicChain
+        Built on first use, then reused.
+
+    """
+    entry = _CHAINS.get(id(model))
+    if entry is not None and entry[0] is model:
+        return entry[1]
+    chain = KinematicChain(model)
+    _CHAINS[id(model)] = (model, chain)
+    while len(_CHAINS) > CHAIN_CACHE_SIZE:
+        _CHAINS.popitem(last=False)
+    return chain
 
 
 def tip_pose_from_joints(model: ArmModel, positions: ArrayLike) -> FloatArray:
@@ -28,13 +490,7 @@ def tip_pose_from_joints(model: ArmModel, positions: ArrayLike) -> FloatArray:
         ``exp([S_1](q_1-h_1)) ... exp([S_n](q_n-h_n))``.
 
     """
-    q = model.positions_vector(positions)
-    dq = q - model.home
-    result = None
-    for i, joint in enumerate(model.joints):
-        factor = exp_twist(joint.screw, dq[..., i])
-        result = factor if result is None else result @ factor
-    return result
+    return chain_for(model).tip_pose(positions)
 
 
 def space_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
@@ -54,16 +510,7 @@ def space_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
         Maps joint rates to the spatial twist ``[w_s; v_s]`` of the tip in the reference frame.
 
     """
-    q = model.positions_vector(positions)
-    dq = q - model.home
-    batch = dq.shape[:-1]
-    prefix = np.broadcast_to(np.eye(4), batch + (4, 4)).copy()
-    columns = []
-    for i, joint in enumerate(model.joints):
-        screw = joint.screw
-        columns.append(adjoint(prefix) @ screw)
-        prefix = prefix @ exp_twist(screw, dq[..., i])
-    return np.stack(columns, axis=-1)
+    return chain_for(model).space_jacobian(positions)
 
 
 def body_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
@@ -83,5 +530,4 @@ def body_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
         Body Jacobian.
 
     """
-    pose = tip_pose_from_joints(model, positions)
-    return adjoint(invert_transform(pose)) @ space_jacobian(model, positions)
+    return chain_for(model).body_jacobian(positions)
