@@ -1,7 +1,7 @@
 """
 Calibration file schema (version 1): plain-python dictionaries to and from ``ArmModel``.
 
-The YAML file (written and read by ``screw_calib.io.calibration_file``) holds exactly the
+The YAML file (written and read by the io layer, ``calibration_file``) holds exactly the
 mapping produced here::
 
     screw_calib:
