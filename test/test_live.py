@@ -1,0 +1,198 @@
+"""
+Live arc-group detection (core/live.py): windows, interleaving, skips, bounded memory, engine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.arms import gravity_in_reference, ranger_mark1
+from screw_calib.core.errors import DataError, ModelError
+from screw_calib.core.live import (feed_recording, LiveArcDetector, LiveConfig, merge_joint,
+                                   merged_samples, RingBuffer)
+from screw_calib.core.recording import Recording
+from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
+from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+
+NS = 1_000_000_000
+PROTOCOL = ArcProtocol(repeats=2, periods_s=(0.5, 1.0), rest_s=0.3, hold_s=0.1, settle_s=0.6)
+
+
+@pytest.fixture(scope='module')
+def arm() -> tuple:
+    model, base = ranger_mark1()
+    return model, gravity_in_reference(base)
+
+
+@pytest.fixture(scope='module')
+def recording(arm: tuple) -> tuple:
+    model, gravity = arm
+    plan = plan_calibration(model.home, PROTOCOL)
+    rec = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(3),
+                             SimulationConfig(imu_rate_hz=200.0, joint_rate_hz=50.0, seed=3))
+    return rec, plan
+
+
+def plan_time_ns(rec: Recording, seconds: float) -> int:
+    return int(rec.joint_stamp_ns[0] + round(seconds * NS))
+
+
+def test_ring_buffer_wraps_and_windows_like_a_list() -> None:
+    ring = RingBuffer(capacity=7, width=2)
+    kept: list[tuple[int, list[float]]] = []
+    for k in range(23):
+        ring.push(10 * k, [k, -k])
+        kept = (kept + [(10 * k, [k, -k])])[-7:]
+        assert ring.oldest_ns == kept[0][0] and ring.newest_ns == kept[-1][0]
+        for start, end in ((0, 1000), (10 * k - 25, 10 * k - 5), (10 * k, 10 * k)):
+            stamps, values = ring.window(start, end)
+            expected = [(s, v) for s, v in kept if start <= s <= end]
+            assert stamps.tolist() == [s for s, _ in expected]
+            assert values.tolist() == [v for _, v in expected]
+    assert ring.size == 7 and ring.total == 23
+
+
+def test_one_group_per_joint_covering_its_arcs(recording: tuple) -> None:
+    rec, plan = recording
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names))
+    groups = feed_recording(detector, rec)
+    assert [g.joint_name for g in groups] == list(rec.joint_names)
+    assert detector.status.groups_skipped == 0
+    for group in groups:
+        arcs = [a for a in plan.arcs if a.joint_index == group.joint_index]
+        assert group.arcs == len(arcs) == PROTOCOL.arcs_per_joint
+        # The window holds every arc of the joint with rest on both sides...
+        assert group.start_ns < plan_time_ns(rec, arcs[0].start_s)
+        assert group.end_ns > plan_time_ns(rec, arcs[-1].end_s)
+        # ...and no motion of another joint.
+        others = [a for a in plan.arcs if a.joint_index != group.joint_index]
+        for arc in others:
+            assert (plan_time_ns(rec, arc.end_s) < group.start_ns
+                    or plan_time_ns(rec, arc.start_s) > group.end_ns)
+        window = group.recording
+        assert window.joint_names == (group.joint_name,)
+        assert window.imu_stamp_ns[0] >= group.start_ns
+        assert window.imu_stamp_ns[-1] <= group.end_ns
+        assert math.isclose(group.sweep_rad, PROTOCOL.sweep_rad, rel_tol=0.02)
+        np.testing.assert_allclose(group.rest_pose, plan.home, atol=1e-4)
+
+
+def test_windows_do_not_depend_on_arrival_interleaving(recording: tuple) -> None:
+    rec, _ = recording
+    reference = feed_recording(LiveArcDetector(LiveConfig(joint_names=rec.joint_names)), rec)
+    # IMU messages arriving 0.4 s late (another DDS topic, a slow link), joints in a shuffled
+    # name order: the same windows must come out.
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names[::-1]))
+    lag_ns = int(0.4 * NS)
+    events = []
+    for kind, stamp_ns, row in merged_samples(rec):
+        arrival = stamp_ns + (lag_ns if kind == 'imu' else 0)
+        events.append((arrival, kind, stamp_ns, row))
+    events.sort(key=lambda e: (e[0], e[1]))
+    groups = []
+    for _, kind, stamp_ns, row in events:
+        if kind == 'imu':
+            groups += detector.add_imu(stamp_ns, rec.gyro[row], rec.accel[row])
+        else:
+            groups += detector.add_joint_state(stamp_ns, rec.joint_positions[row][::-1])
+    groups += detector.flush()
+    assert [(g.joint_name, g.start_ns, g.end_ns) for g in groups] == [
+        (g.joint_name, g.start_ns, g.end_ns) for g in reference]
+    for a, b in zip(groups, reference):
+        np.testing.assert_array_equal(a.recording.gyro, b.recording.gyro)
+        np.testing.assert_array_equal(a.recording.joint_positions, b.recording.joint_positions)
+
+
+def test_two_joints_moving_together_are_skipped_with_a_reason(recording: tuple) -> None:
+    rec, plan = recording
+    positions = rec.joint_positions.copy()
+    # Joint 3 (index 2) also moves during joint 2's arcs.
+    mover = [a for a in plan.arcs if a.joint_index == 1]
+    t = (rec.joint_stamp_ns - rec.joint_stamp_ns[0]) * 1e-9
+    inside = (t > mover[0].start_s) & (t < mover[-1].end_s)
+    positions[inside, 2] += 0.05 * np.sin(np.pi * (t[inside] - mover[0].start_s))
+    corrupted = replace(rec, joint_positions=positions)
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names))
+    groups = feed_recording(detector, corrupted)
+    names = [g.joint_name for g in groups]
+    # Joint 2's group is lost; joint 3's own arcs later still make a group.
+    assert names == ['joint_1', 'joint_3', 'joint_4', 'joint_5', 'joint_6']
+    reasons = [s.reason for s in detector.status.skipped]
+    assert any('joint_3' in r and ('moved' in r or 'moving' in r) for r in reasons), reasons
+
+
+def test_group_away_from_home_is_skipped(recording: tuple) -> None:
+    rec, _ = recording
+    home = tuple(float(v) for v in rec.joint_positions[0] + np.array([0, 0.1, 0, 0, 0, 0]))
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names, home=home))
+    assert feed_recording(detector, rec) == []
+    assert detector.status.groups_skipped == 6
+    assert all('from home' in s.reason for s in detector.status.skipped)
+
+
+def test_too_few_arcs_and_small_sweeps_are_skipped(recording: tuple) -> None:
+    rec, _ = recording
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names, min_arcs=5))
+    assert feed_recording(detector, rec) == []
+    assert all('expected at least 5' in s.reason for s in detector.status.skipped)
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names,
+                                          min_sweep_rad=math.radians(20.0)))
+    assert feed_recording(detector, rec) == []
+    assert all('sweep' in s.reason for s in detector.status.skipped)
+
+
+def test_memory_is_bounded_and_long_groups_are_skipped(recording: tuple) -> None:
+    rec, _ = recording
+    config = LiveConfig(joint_names=rec.joint_names, buffer_s=3.0, imu_rate_max_hz=250.0,
+                        joint_rate_max_hz=60.0, imu_wait_s=0.5)
+    detector = LiveArcDetector(config)
+    capacity = (detector._imu.capacity, detector._joints.capacity)
+    assert feed_recording(detector, rec) == []  # every group lasts about 5 s > 3 s
+    assert (detector._imu.capacity, detector._joints.capacity) == capacity
+    assert detector._imu.size <= capacity[0] and detector._imu.total == rec.imu_stamp_ns.size
+    assert detector.status.groups_skipped >= 5
+    assert any('buffer' in s.reason for s in detector.status.skipped)
+
+
+def test_bad_samples_are_reported() -> None:
+    detector = LiveArcDetector(LiveConfig(joint_names=('a', 'b')))
+    with pytest.raises(DataError, match='finite'):
+        detector.add_joint_state(1, [0.0, math.nan])
+    with pytest.raises(DataError, match='finite'):
+        detector.add_imu(1, [0.0, 0.0, math.inf], [0.0, 0.0, 9.8])
+    detector.add_imu(5, [0, 0, 0], [0, 0, 9.8])
+    detector.add_imu(5, [0, 0, 0], [0, 0, 9.8])
+    detector.add_joint_state(7, [0.0, 0.0])
+    detector.add_joint_state(6, [0.0, 0.0])
+    assert detector.status.imu_out_of_order == 1 and detector.status.joint_out_of_order == 1
+    with pytest.raises(ModelError, match='joint_names'):
+        LiveConfig(joint_names=('a', 'a'))
+    with pytest.raises(ValueError, match='buffer_s'):
+        LiveConfig(joint_names=('a',), buffer_s=0.0)
+
+
+def test_live_screws_match_offline_identification(recording: tuple, arm: tuple) -> None:
+    identify = pytest.importorskip('screw_calib.core.identify')
+    from screw_calib.core.live import engine_from_identify
+
+    rec, _ = recording
+    truth, _ = arm
+    offline = identify.identify_recording(rec, identify.IdentificationConfig()).model
+    engine = engine_from_identify()
+    known: dict = {}
+    model = None
+    for group in feed_recording(LiveArcDetector(LiveConfig(joint_names=rec.joint_names)), rec):
+        model = merge_joint(None, engine(group.recording, group.joint_name), rec.joint_names,
+                            known)
+    assert model is not None and model.names == truth.names
+    for live, ref in zip(model.joints, offline.joints):
+        # Same engine, same arcs; only the windows' rest margins and the per-window lag
+        # estimate differ: far below the reported one-sigma uncertainty (~0.01 deg, ~0.2 mm).
+        angle = math.degrees(math.acos(min(1.0, float(live.axis @ ref.axis))))
+        assert angle < 0.05 * ref.quality.axis_std_deg
+        assert 1e3 * np.linalg.norm(live.point - ref.point) < 0.05 * ref.quality.point_std_mm
+        assert live.quality.arcs == ref.quality.arcs
