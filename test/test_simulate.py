@@ -146,6 +146,17 @@ def test_saturation_vibration_and_ideal() -> None:
     np.testing.assert_array_equal(noisy_accel[:, 0], 20.0)
     np.testing.assert_array_equal(noisy_accel[:, 2], -20.0)
     assert np.sqrt(np.mean(noisy_accel[:, 1] ** 2)) == pytest.approx(0.3, rel=1e-3)
+    # Chunked application with shared phases equals one call (vibration is continuous).
+    quiet = ImuNoiseProfile(vibration_accel_rms=0.3, vibration_frequency_hz=37.0)
+    phase = np.array([0.1, 2.0, -1.0])
+    whole = quiet.apply(gyro, np.zeros((10000, 3)), 1000.0, rng, vibration_phase_rad=phase)[1]
+    parts = [quiet.apply(gyro[:3000], np.zeros((3000, 3)), 1000.0, rng,
+                         vibration_phase_rad=phase)[1],
+             quiet.apply(gyro[3000:], np.zeros((7000, 3)), 1000.0, rng, first_sample=3000,
+                         vibration_phase_rad=phase)[1]]
+    np.testing.assert_allclose(np.vstack(parts), whole, atol=1e-12)
+    np.testing.assert_allclose(whole[:, 0], math.sqrt(2) * 0.3 * np.sin(
+        2 * math.pi * 37.0 * np.arange(10000) / 1000.0 + 0.1), atol=1e-12)
     ideal_gyro, ideal_accel = ImuNoiseProfile.ideal().apply(gyro, accel, 1000.0, rng)
     np.testing.assert_array_equal(ideal_gyro, gyro)
     np.testing.assert_array_equal(ideal_accel, accel)

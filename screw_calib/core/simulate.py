@@ -220,7 +220,8 @@ class ImuNoiseProfile:
         return gyro_var, accel_var
 
     def apply(self, gyro: ArrayLike, accel: ArrayLike, rate_hz: float,
-              rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
+              rng: np.random.Generator, first_sample: int = 0,
+              vibration_phase_rad: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
         """
         Corrupt ideal IMU samples: add white noise, bias and vibration, then saturate.
 
@@ -232,6 +233,12 @@ class ImuNoiseProfile:
             Sample rate [Hz] (sets the noise std and the vibration phase per sample).
         rng : numpy.random.Generator
             Source of the noise.
+        first_sample : int
+            Index of the first row in the stream (vibration time ``k / rate_hz``); lets a
+            streaming caller apply the profile chunk by chunk with a continuous vibration.
+        vibration_phase_rad : array_like, shape (3,), optional
+            Per-axis vibration phase [rad]; default drawn from ``rng`` (only when vibration is
+            on). Pass the same phases for every chunk of one stream.
 
         Returns
         -------
@@ -251,8 +258,12 @@ class ImuNoiseProfile:
         if accel_std > 0.0:
             accel += rng.standard_normal((count, 3)) * accel_std
         if self.vibration_accel_rms > 0.0:
-            phase = rng.uniform(0.0, 2.0 * math.pi, size=3)
-            angle = 2.0 * math.pi * self.vibration_frequency_hz * np.arange(count) / rate_hz
+            if vibration_phase_rad is None:
+                phase = rng.uniform(0.0, 2.0 * math.pi, size=3)
+            else:
+                phase = as_vector(vibration_phase_rad, 3, 'vibration_phase_rad')
+            index = np.arange(int(first_sample), int(first_sample) + count)
+            angle = 2.0 * math.pi * self.vibration_frequency_hz * index / rate_hz
             accel += math.sqrt(2.0) * self.vibration_accel_rms * np.sin(
                 angle[:, None] + phase[None, :])
         gyro += self.gyro_bias
