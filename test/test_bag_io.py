@@ -4,16 +4,20 @@ Bag writer and reader: round trips in both storages, readability by other tools,
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from screw_calib.core.errors import BagError
+from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.recording import Recording
+from screw_calib.io.bag_reader import (BagReadWarning, _mcap_indexed, _mcap_scan, load_bag,
+                                       read_recording)
 from screw_calib.io.bag_writer import BagWriter, write_recording
-from screw_calib.io.messages import imu_to_message, jazzy_typestore, rosbags_message_types
+from screw_calib.io.messages import (imu_to_message, jazzy_typestore, joint_state_to_message,
+                                     rosbags_message_types)
 
 JOINTS = ('j1', 'j2', 'j3')
 
@@ -129,3 +133,237 @@ def test_writer_rejects_bad_use(tmp_path: Path) -> None:
                     name=[], position=np.zeros(0), velocity=np.zeros(0), effort=np.zeros(0)))
     with pytest.raises(BagError, match='already closed'):
         writer.write('/imu', 1, b'\x00\x01\x00\x00')
+
+
+# --- reader --------------------------------------------------------------------------------------
+
+def assert_same_recording(got: Recording, expected: Recording) -> None:
+    np.testing.assert_array_equal(got.imu_stamp_ns, expected.imu_stamp_ns)
+    np.testing.assert_array_equal(got.gyro, expected.gyro)
+    np.testing.assert_array_equal(got.accel, expected.accel)
+    np.testing.assert_array_equal(got.joint_stamp_ns, expected.joint_stamp_ns)
+    np.testing.assert_array_equal(got.joint_positions, expected.joint_positions)
+    assert got.joint_names == expected.joint_names
+    assert got.imu_frame == expected.imu_frame
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_read_recording_round_trip_is_exact(tmp_path: Path, storage: str) -> None:
+    recording = make_recording(2)
+    write_recording(recording, tmp_path / 'bag', storage=storage)
+    result = load_bag(tmp_path / 'bag')
+    assert result.warnings == ()
+    assert (result.imu_decoder, result.joint_decoder) == ('fast', 'fast')
+    assert result.raw_reader == ('mcap-index' if storage == 'mcap' else 'rosbags')
+    assert_same_recording(result.recording, recording)
+    # independent path: rosbags' generic reader and deserialiser only
+    generic = load_bag(tmp_path / 'bag', fast=False)
+    assert (generic.imu_decoder, generic.raw_reader) == ('generic', 'rosbags')
+    assert_same_recording(generic.recording, recording)
+    assert_same_recording(read_recording(tmp_path / 'bag'), recording)
+
+
+def test_mcap_scanners_match_rosbags(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Reader
+
+    write_recording(make_recording(3), tmp_path / 'bag')
+    with Reader(tmp_path / 'bag') as reader:
+        expected: dict[str, list[bytes]] = {'/imu/data_raw': [], '/joint_states': []}
+        for connection, _, raw in reader.messages():
+            expected[connection.topic].append(bytes(raw))
+    (file,) = (tmp_path / 'bag').glob('*.mcap')
+    for scanner in (_mcap_indexed, _mcap_scan):
+        got: dict[str, list[bytes]] = {'/imu/data_raw': [], '/joint_states': []}
+        scanner(file, got)
+        # rosbags yields log-time order; both topics were written in that order too
+        assert got == expected, scanner.__name__
+    only_imu: dict[str, list[bytes]] = {'/imu/data_raw': []}
+    _mcap_indexed(file, only_imu)
+    assert only_imu['/imu/data_raw'] == expected['/imu/data_raw']
+
+
+def test_joint_chain_order_from_argument_and_selection(tmp_path: Path) -> None:
+    recording = make_recording(4)
+    write_recording(recording, tmp_path / 'bag')
+    got = read_recording(tmp_path / 'bag', joints=['j3', 'j1'])
+    assert got.joint_names == ('j3', 'j1')
+    np.testing.assert_array_equal(got.joint_positions, recording.joint_positions[:, [2, 0]])
+    with pytest.raises(DataError, match=r"joints: \['nope'\] never appear on /joint_states; "
+                                        r"joints present: \['j1', 'j2', 'j3'\]"):
+        read_recording(tmp_path / 'bag', joints=['j1', 'nope'])
+
+
+def write_messages(path: Path, imu: list[tuple[int, list[float], list[float], str]],
+                   joint: list[tuple[int, list[str], list[float]]],
+                   extra_topics: bool = False) -> None:
+    """
+    A bag from explicit Imu (stamp, gyro, accel, frame) and JointState tuples.
+
+    """
+    types = rosbags_message_types()
+    with BagWriter(path) as writer:
+        writer.add_topic('/imu/data_raw', 'sensor_msgs/msg/Imu')
+        writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        if extra_topics:
+            writer.add_topic('/imu2', 'sensor_msgs/msg/Imu')
+            writer.add_topic('/chatter', 'std_msgs/msg/String')
+        for k, (stamp, gyro, accel, frame) in enumerate(imu):
+            writer.write_message('/imu/data_raw', 10**9 + k,
+                                 imu_to_message(stamp, gyro, accel, frame, types=types))
+        for k, (stamp, names, positions) in enumerate(joint):
+            writer.write_message('/joint_states', 10**9 + k, joint_state_to_message(
+                stamp, names, positions, types=types))
+
+
+def simple_imu(n: int = 50, step: int = 1_000_000) -> list[tuple[int, list[float], list[float],
+                                                                 str]]:
+    return [(10**12 + k * step, [0.01 * k, 0.0, 0.0], [0.0, 0.0, 9.81], 'imu') for k in range(n)]
+
+
+def simple_joints(n: int = 20, step: int = 2_500_000, names: tuple[str, ...] = ('a', 'b')
+                  ) -> list[tuple[int, list[str], list[float]]]:
+    return [(10**12 + k * step, list(names), [0.1 * k, -0.1 * k][:len(names)])
+            for k in range(n)]
+
+
+def test_missing_topic_names_it_and_suggests_present_ones(tmp_path: Path) -> None:
+    write_messages(tmp_path / 'bag', simple_imu(), simple_joints(), extra_topics=True)
+    with pytest.raises(BagError) as info:
+        read_recording(tmp_path / 'bag', imu_topic='/imu/data')
+    text = str(info.value)
+    assert "topic '/imu/data' not found" in text
+    assert '/chatter (std_msgs/msg/String)' in text
+    assert "sensor_msgs/msg/Imu topics present: ['/imu/data_raw', '/imu2'] (choose one with " \
+           '--imu-topic)' in text
+
+
+def test_wrong_type_names_expected_and_got(tmp_path: Path) -> None:
+    write_messages(tmp_path / 'bag', simple_imu(), simple_joints(), extra_topics=True)
+    with pytest.raises(BagError, match="topic '/chatter': expected type "
+                                       'sensor_msgs/msg/JointState, got std_msgs/msg/String'):
+        read_recording(tmp_path / 'bag', joint_topic='/chatter')
+
+
+def test_empty_topics_and_empty_bag(tmp_path: Path) -> None:
+    write_messages(tmp_path / 'bag', [], [])
+    with pytest.raises(BagError, match="topic '/imu/data_raw': the bag has no messages on it"):
+        read_recording(tmp_path / 'bag')
+    with BagWriter(tmp_path / 'nothing'):
+        pass
+    with pytest.raises(BagError, match='the bag has no topics'):
+        read_recording(tmp_path / 'nothing')
+    with pytest.raises(BagError, match='no such file or folder'):
+        read_recording(tmp_path / 'absent')
+    (tmp_path / 'plain').mkdir()
+    with pytest.raises(BagError, match='expected a rosbag2 folder with metadata.yaml'):
+        read_recording(tmp_path / 'plain')
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_truncated_or_corrupt_bag_is_a_bag_error(tmp_path: Path, storage: str) -> None:
+    write_recording(make_recording(5), tmp_path / 'bag', storage=storage)
+    (file,) = [p for p in (tmp_path / 'bag').iterdir() if p.suffix in ('.mcap', '.db3')]
+    data = file.read_bytes()
+    file.write_bytes(data[:len(data) // 2])
+    with pytest.raises(BagError, match='truncated or corrupt'):
+        read_recording(tmp_path / 'bag')
+    file.write_bytes(b'garbage' * 100)
+    with pytest.raises(BagError, match='truncated or corrupt'):
+        read_recording(tmp_path / 'bag')
+
+
+def test_nan_samples_are_counted_per_topic(tmp_path: Path) -> None:
+    imu = simple_imu()
+    for k in (3, 7, 9):
+        imu[k] = (imu[k][0], [math.nan, 0.0, 0.0], imu[k][2], 'imu')
+    write_messages(tmp_path / 'bag', imu, simple_joints())
+    with pytest.raises(DataError, match='/imu/data_raw: 3 of 50 messages have NaN/Inf '
+                                        r'angular_velocity/linear_acceleration \(first at '
+                                        r'message 3\)'):
+        read_recording(tmp_path / 'bag')
+    joints = simple_joints()
+    joints[5] = (joints[5][0], ['a', 'b'], [math.inf, 0.0])
+    write_messages(tmp_path / 'bag2', simple_imu(), joints)
+    with pytest.raises(DataError, match=r"/joint_states: 1 of 20 messages have NaN/Inf "
+                                        r"positions of \['a', 'b'\]"):
+        read_recording(tmp_path / 'bag2')
+
+
+def test_joint_missing_from_some_messages_drops_them_with_a_warning(tmp_path: Path) -> None:
+    joints = simple_joints()
+    for k in (4, 5, 11):
+        joints[k] = (joints[k][0], ['a'], [0.1 * k])
+    write_messages(tmp_path / 'bag', simple_imu(), joints)
+    with pytest.warns(BagReadWarning, match=r'dropped 3 of 20 messages that lack a requested '
+                                            r'joint \(b missing from 3\)'):
+        got = read_recording(tmp_path / 'bag')
+    assert got.joint_stamp_ns.size == 17
+    assert 10**12 + 4 * 2_500_000 not in got.joint_stamp_ns
+    result = load_bag(tmp_path / 'bag', joints=['a'])
+    assert result.recording.joint_stamp_ns.size == 20
+    only_a = [(s, ['a'], [0.0]) for s, _, _ in simple_joints()]
+    write_messages(tmp_path / 'bag2', simple_imu(), only_a)
+    with pytest.raises(DataError, match=r"joints: \['b'\] never appear"):
+        read_recording(tmp_path / 'bag2', joints=['a', 'b'])
+
+
+def test_name_order_changing_between_messages_is_matched_by_name(tmp_path: Path) -> None:
+    joints = []
+    for stamp, names, positions in simple_joints():
+        if (stamp // 2_500_000) % 2:
+            names, positions = names[::-1], positions[::-1]
+        joints.append((stamp, names, positions))
+    write_messages(tmp_path / 'bag', simple_imu(), joints)
+    result = load_bag(tmp_path / 'bag')
+    assert result.recording.joint_names == ('a', 'b')
+    np.testing.assert_allclose(result.recording.joint_positions[:, 0], 0.1 * np.arange(20))
+    np.testing.assert_allclose(result.recording.joint_positions[:, 1], -0.1 * np.arange(20))
+    assert any('name order changes' in note for note in result.warnings)
+
+
+def test_out_of_order_and_duplicate_stamps(tmp_path: Path) -> None:
+    imu = simple_imu()
+    imu[10], imu[11] = imu[11], imu[10]
+    imu.insert(20, imu[20])
+    write_messages(tmp_path / 'bag', imu, simple_joints())
+    result = load_bag(tmp_path / 'bag')
+    np.testing.assert_array_equal(result.recording.imu_stamp_ns,
+                                  [s for s, _, _, _ in simple_imu()])
+    np.testing.assert_array_equal(result.recording.gyro[:, 0], 0.01 * np.arange(50))
+    assert any('1 messages out of stamp order' in note for note in result.warnings)
+    assert any('1 duplicate messages' in note for note in result.warnings)
+    conflict = simple_imu()
+    conflict.insert(20, (conflict[20][0], [9.0, 9.0, 9.0], [0.0, 0.0, 0.0], 'imu'))
+    write_messages(tmp_path / 'bag2', conflict, simple_joints())
+    with pytest.raises(DataError, match='share a header stamp but differ'):
+        read_recording(tmp_path / 'bag2')
+
+
+def test_clock_jump_and_two_frames_are_refused(tmp_path: Path) -> None:
+    imu = simple_imu()
+    imu[30:] = [(s - 5 * 10**9, g, a, f) for s, g, a, f in imu[30:]]
+    write_messages(tmp_path / 'bag', imu, simple_joints())
+    with pytest.raises(DataError, match=r'jump back by 4\.9\d+ s'):
+        read_recording(tmp_path / 'bag')
+    imu = simple_imu()
+    imu[40:] = [(s, g, a, 'imu_other') for s, g, a, _ in imu[40:]]
+    write_messages(tmp_path / 'bag2', imu, simple_joints())
+    with pytest.raises(DataError, match=r"expected one IMU frame_id, got 'imu' \(40\), "
+                                        r"'imu_other' \(10\)"):
+        read_recording(tmp_path / 'bag2')
+
+
+def test_gap_in_imu_stream_is_reported(tmp_path: Path) -> None:
+    imu = simple_imu(100)
+    del imu[40:70]
+    write_messages(tmp_path / 'bag', imu, simple_joints())
+    result = load_bag(tmp_path / 'bag')
+    assert any('1 gaps longer than 10 sample periods (longest 0.031 s)' in note
+               for note in result.warnings)
+
+
+def test_bag_folder_without_metadata_yaml_is_read_from_its_storage_file(tmp_path: Path) -> None:
+    recording = make_recording(6)
+    write_recording(recording, tmp_path / 'bag')
+    (tmp_path / 'bag' / 'metadata.yaml').unlink()
+    assert_same_recording(read_recording(tmp_path / 'bag'), recording)

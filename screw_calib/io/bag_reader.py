@@ -1,0 +1,638 @@
+"""
+Read a calibration ``Recording`` from a rosbag2 folder (MCAP or sqlite3) with rosbags.
+
+Time base: message header stamps, not bag receive times. Only the two requested topics are read
+(other connections are filtered out before any payload is touched), so memory is proportional
+to the IMU and JointState data.
+
+Speed: messages are decoded in bulk by ``screw_calib.io.fast_cdr`` (a self-check against rosbags'
+generic deserialiser runs on the first message of every layout); MCAP files are scanned by a
+lean chunk reader. Either falls back to rosbags' generic path on anything unexpected.
+
+Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never silent):
+
+- Header stamps out of order: the samples are sorted by stamp (bags store receive order).
+  A backward step larger than ``MAX_BACKWARD_STEP_NS`` is a clock jump: ``DataError``.
+- Exact duplicate messages (same stamp, same values): the copies are dropped. The same stamp
+  with different values is ambiguous: ``DataError``.
+- JointState: any name order, which may change between messages; velocity/effort ignored;
+  joints not requested ignored. A requested joint missing from some messages: those messages
+  are dropped (interpolation needs full rows) and counted; missing from all: ``DataError``.
+- NaN/Inf in the used fields: ``DataError`` naming the topic and the count.
+- Several ``frame_id`` values on the IMU topic (two IMUs?): ``DataError``.
+- IMU gaps longer than ``GAP_FACTOR`` median periods: a warning with the count and the longest.
+"""
+
+from __future__ import annotations
+
+import struct
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from screw_calib.core.errors import BagError, DataError
+from screw_calib.core.lie import FloatArray
+from screw_calib.core.recording import Recording
+from screw_calib.io.fast_cdr import (FastPathError, ImuBatch, JointStateBatch, decode_imu,
+                                     decode_joint_states)
+from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE, deserialize_cdr
+
+MAX_BACKWARD_STEP_NS = 100_000_000
+GAP_FACTOR = 10.0
+
+
+class BagReadWarning(UserWarning):
+    """
+    Something in the bag was repaired or dropped while reading (see the message).
+
+    """
+
+
+@dataclass(frozen=True)
+class BagReadResult:
+    """
+    A recording read from a bag, with what was done to it.
+
+    Attributes
+    ----------
+    recording : Recording
+        IMU and joint samples on header stamps, sorted, deduplicated, complete rows.
+    warnings : tuple of str
+        Human-readable notes on repaired or dropped data.
+    topics : dict of str to str
+        Every topic of the bag with its message type.
+    imu_decoder, joint_decoder : str
+        ``'fast'`` (bulk numpy decoder) or ``'generic'`` (rosbags deserialiser).
+    raw_reader : str
+        ``'mcap-scan'`` (lean chunk reader) or ``'rosbags'``.
+    message_counts : dict of str to int
+        Messages read per topic before any repair.
+
+    """
+
+    recording: Recording
+    warnings: tuple[str, ...]
+    topics: dict[str, str]
+    imu_decoder: str
+    joint_decoder: str
+    raw_reader: str
+    message_counts: dict[str, int] = field(default_factory=dict)
+
+
+# --- opening -----------------------------------------------------------------------------------
+
+def _storage_path(bag_path: Path) -> Path:
+    """
+    The path rosbags should open: the folder, or its single storage file if no metadata.yaml.
+
+    """
+    if not bag_path.exists():
+        raise BagError(f'bag {bag_path}: no such file or folder')
+    if bag_path.is_dir() and not (bag_path / 'metadata.yaml').exists():
+        files = sorted(bag_path.glob('*.mcap')) + sorted(bag_path.glob('*.db3'))
+        if len(files) == 1:
+            return files[0]
+        raise BagError(f'bag {bag_path}: expected a rosbag2 folder with metadata.yaml or one '
+                       f'.mcap/.db3 file, got {[p.name for p in bag_path.iterdir()]}')
+    return bag_path
+
+
+def _open_reader(path: Path) -> Any:
+    from rosbags.rosbag2 import Reader
+
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as err:  # rosbags raises ReaderError, OSError, sqlite3, yaml, struct ...
+        raise BagError(f'bag {path}: cannot open it ({type(err).__name__}: {err}); '
+                       'is it truncated or corrupt?') from err
+    return reader
+
+
+def _topic_listing(topics: dict[str, str]) -> str:
+    if not topics:
+        return 'the bag has no topics'
+    return 'topics in the bag: ' + ', '.join(f'{name} ({kind})' for name, kind in
+                                             sorted(topics.items()))
+
+
+def _connections_for(reader: Any, topic: str, msgtype: str, option: str,
+                     topics: dict[str, str]) -> list[Any]:
+    connections = [c for c in reader.connections if c.topic == topic]
+    if not connections:
+        same_type = sorted(name for name, kind in topics.items() if kind == msgtype)
+        hint = (f'; {msgtype} topics present: {same_type} (choose one with {option})'
+                if same_type else f'; no {msgtype} topic in the bag')
+        raise BagError(f'topic {topic!r} not found in the bag; {_topic_listing(topics)}{hint}')
+    kinds = sorted({c.msgtype for c in connections})
+    if kinds != [msgtype]:
+        raise BagError(f'topic {topic!r}: expected type {msgtype}, got {", ".join(kinds)}')
+    return connections
+
+
+# --- raw message access --------------------------------------------------------------------------
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+OP_CHANNEL = 0x04
+OP_MESSAGE = 0x05
+OP_CHUNK = 0x06
+OP_DATA_END = 0x0F
+OP_FOOTER = 0x02
+
+
+OP_MESSAGE_INDEX = 0x07
+OP_CHUNK_INDEX = 0x08
+FOOTER_BYTES = 37
+
+
+def _mcap_indexed(path: Path, wanted: dict[str, list[bytes]]) -> None:
+    """
+    Collect raw payloads of the ``wanted`` topics through the MCAP summary and message indexes.
+
+    Only chunks holding a wanted channel are read and decompressed; payload offsets come from
+    the message index records, so no per-record Python loop runs. Raises ``FastPathError``
+    when the file has no summary, chunk index or message index (the caller then scans).
+
+    """
+    u16 = struct.Struct('<H').unpack_from
+    u32 = struct.Struct('<I').unpack_from
+    u64 = struct.Struct('<Q').unpack_from
+    op_len = struct.Struct('<BQ').unpack_from
+    size = path.stat().st_size
+    with path.open('rb') as stream:
+        if stream.read(8) != MCAP_MAGIC:
+            raise FastPathError('MCAP: bad magic')
+        stream.seek(size - FOOTER_BYTES)
+        footer = stream.read(FOOTER_BYTES)
+        if footer[-8:] != MCAP_MAGIC or footer[0] != OP_FOOTER:
+            raise FastPathError('MCAP: no footer (truncated?)')
+        summary_start = u64(footer, 9)[0]
+        if not 8 < summary_start < size - FOOTER_BYTES:
+            raise FastPathError('MCAP: no summary section')
+        stream.seek(summary_start)
+        summary = stream.read(size - FOOTER_BYTES - summary_start)
+        channels: dict[int, list[bytes]] = {}
+        chunks: list[tuple[int, int, dict[int, int], int]] = []
+        offset = 0
+        while offset + 9 <= len(summary):
+            op, length = op_len(summary, offset)
+            body = offset + 9
+            offset = body + length
+            if op == OP_CHANNEL:
+                topic_size = u32(summary, body + 4)[0]
+                topic = summary[body + 8:body + 8 + topic_size].decode('utf-8')
+                if topic in wanted:
+                    channels[u16(summary, body)[0]] = wanted[topic]
+            elif op == OP_CHUNK_INDEX:
+                start, length_ = u64(summary, body + 16)[0], u64(summary, body + 24)[0]
+                map_size = u32(summary, body + 32)[0]
+                index_offsets = {}
+                for k in range(body + 36, body + 36 + map_size, 10):
+                    index_offsets[u16(summary, k)[0]] = u64(summary, k + 2)[0]
+                index_length = u64(summary, body + 36 + map_size)[0]
+                chunks.append((start, length_, index_offsets, index_length))
+        if not chunks:
+            raise FastPathError('MCAP: no chunk index')
+        for start, length, index_offsets, index_length in chunks:
+            used = sorted(set(index_offsets) & set(channels))
+            if not used:
+                continue
+            if index_length == 0:
+                raise FastPathError('MCAP: chunk without message index')
+            stream.seek(start)
+            record = stream.read(length)
+            if len(record) != length or record[0] != OP_CHUNK:
+                raise FastPathError('MCAP: chunk index points at no chunk')
+            holder: list[bytes | memoryview] = []
+
+            def keep(buffer: bytes | memoryview, begin: int, end: int) -> None:
+                holder.append(memoryview(buffer)[begin:end])
+
+            _scan_chunk(record, 9, length, keep)
+            records = bytes(holder[0])
+            for cid in used:
+                stream.seek(index_offsets[cid])
+                head = stream.read(15)
+                op, _ = op_len(head, 0)
+                if op != OP_MESSAGE_INDEX or u16(head, 9)[0] != cid:
+                    raise FastPathError('MCAP: bad message index record')
+                entries = np.frombuffer(stream.read(u32(head, 11)[0]), dtype='<u8')
+                message_offsets = np.sort(entries.reshape(-1, 2)[:, 1].astype(np.int64))
+                if message_offsets.size == 0:
+                    continue
+                if message_offsets[-1] + 31 > len(records):
+                    raise FastPathError('MCAP: message index offset past the chunk')
+                heads = np.frombuffer(records, dtype=np.uint8)[
+                    message_offsets[:, None] + np.arange(9)]
+                if (heads[:, 0] != OP_MESSAGE).any():
+                    raise FastPathError('MCAP: message index points at no message')
+                lengths = np.ascontiguousarray(heads[:, 1:9]).view('<u8')[:, 0].astype(
+                    np.int64)
+                begins = (message_offsets + 31).tolist()
+                ends = (message_offsets + 9 + lengths).tolist()
+                channels[cid].extend([records[a:b] for a, b in zip(begins, ends)])
+
+
+def _mcap_scan(path: Path, wanted: dict[str, list[bytes]]) -> None:
+    """
+    Collect raw payloads of the ``wanted`` topics from an MCAP file in file order.
+
+    Streams the data section record by record: channel and message records, inside chunks
+    (uncompressed, zstd or lz4) or outside; other records are skipped with a seek, so memory
+    holds one chunk at a time plus the wanted payloads. Raises ``FastPathError`` on anything it
+    does not expect, so the caller can use rosbags instead.
+
+    """
+    channel_topic: dict[int, list[bytes]] = {}
+    unpack_op = struct.Struct('<BQ').unpack_from
+    unpack_u16 = struct.Struct('<H').unpack_from
+    unpack_u32 = struct.Struct('<I').unpack_from
+
+    def scan(buffer: bytes | memoryview, start: int, end: int) -> None:
+        offset = start
+        while offset < end:
+            if offset + 9 > end:
+                raise FastPathError('MCAP: record header past the end of a chunk')
+            op, length = unpack_op(buffer, offset)
+            body = offset + 9
+            offset = body + length
+            if offset > end:
+                raise FastPathError('MCAP: record past the end of a chunk')
+            if op == OP_MESSAGE:
+                sink = channel_topic.get(unpack_u16(buffer, body)[0])
+                if sink is not None:
+                    sink.append(bytes(buffer[body + 22:offset]))
+            elif op == OP_CHANNEL:
+                register(buffer, body)
+
+    def register(buffer: bytes | memoryview, body: int) -> None:
+        cid = unpack_u16(buffer, body)[0]
+        size = unpack_u32(buffer, body + 4)[0]
+        topic = bytes(buffer[body + 8:body + 8 + size]).decode('utf-8')
+        if topic in wanted:
+            channel_topic[cid] = wanted[topic]
+
+    size = path.stat().st_size
+    with path.open('rb') as stream:
+        if stream.read(8) != MCAP_MAGIC:
+            raise FastPathError('MCAP: bad magic')
+        position = 8
+        while True:
+            head = stream.read(9)
+            if len(head) < 9:
+                raise FastPathError('MCAP: file ends inside the data section (truncated)')
+            op, length = unpack_op(head, 0)
+            position += 9 + length
+            if position > size:
+                raise FastPathError('MCAP: record past the end of the file (truncated)')
+            if op in (OP_MESSAGE, OP_CHANNEL, OP_CHUNK):
+                body = stream.read(length)
+                if op == OP_CHUNK:
+                    _scan_chunk(body, 0, length, scan)
+                else:
+                    scan(head + body, 0, 9 + length)
+            elif op in (OP_DATA_END, OP_FOOTER):
+                return
+            else:
+                stream.seek(length, 1)
+
+
+def _scan_chunk(buffer: bytes | memoryview, body: int, end: int,
+                scan: Callable[[bytes | memoryview, int, int], None]) -> None:
+    """
+    Decompress one MCAP chunk record and scan its records.
+
+    """
+    uncompressed_size = struct.unpack_from('<Q', buffer, body + 16)[0]
+    offset = body + 28
+    size = struct.unpack_from('<I', buffer, offset)[0]
+    compression = bytes(buffer[offset + 4:offset + 4 + size]).decode()
+    offset += 4 + size
+    records_size = struct.unpack_from('<Q', buffer, offset)[0]
+    offset += 8
+    if offset + records_size > end:
+        raise FastPathError('MCAP: chunk records past the chunk')
+    records: bytes | memoryview
+    if compression == '':
+        records = memoryview(buffer)[offset:offset + records_size]
+    elif compression == 'zstd':
+        try:
+            from compression import zstd  # type: ignore[import-not-found]
+        except ImportError:
+            from backports import zstd  # type: ignore[no-redef]
+        records = zstd.decompress(bytes(buffer[offset:offset + records_size]))
+    elif compression == 'lz4':
+        import lz4.frame
+
+        records = lz4.frame.decompress(bytes(buffer[offset:offset + records_size]))
+    else:
+        raise FastPathError(f'MCAP: unknown chunk compression {compression!r}')
+    if len(records) != uncompressed_size:
+        raise FastPathError('MCAP: chunk size mismatch')
+    scan(records, 0, len(records))
+
+
+def _read_raw(reader: Any, storage: Path, connections: dict[str, list[Any]],
+              use_scan: bool) -> tuple[dict[str, list[bytes]], str]:
+    """
+    Raw CDR payloads per topic in bag order, and which reader produced them.
+
+    """
+    files: list[Path] = []
+    if use_scan and storage.is_file() and storage.suffix == '.mcap':
+        files = [storage]
+    elif use_scan and storage.is_dir() and not reader.compression_mode:
+        files = sorted(storage.glob('*.mcap'))
+    if files and all(f.suffix == '.mcap' and f.is_file() for f in files):
+        expected = {t: sum(c.msgcount for c in conns) for t, conns in connections.items()}
+        for name, method in (('mcap-index', _mcap_indexed), ('mcap-scan', _mcap_scan)):
+            wanted = {topic: [] for topic in connections}
+            try:
+                for file in files:
+                    method(file, wanted)
+            except (FastPathError, struct.error, UnicodeDecodeError, ImportError, OSError,
+                    IndexError, ValueError):
+                continue
+            if all(len(wanted[t]) == expected[t] for t in connections):
+                return wanted, name
+    out: dict[str, list[bytes]] = {topic: [] for topic in connections}
+    flat = [c for conns in connections.values() for c in conns]
+    try:
+        for connection, _, raw in reader.messages(connections=flat):
+            out[connection.topic].append(raw)
+    except Exception as err:  # rosbags' storage readers raise many types on corrupt data
+        raise BagError(f'bag {storage}: cannot read messages ({type(err).__name__}: {err}); '
+                       'is it truncated or corrupt?') from err
+    return out, 'rosbags'
+
+
+# --- decoding ------------------------------------------------------------------------------------
+
+def _generic_imu(raws: Sequence[bytes], deserialize: Callable[[bytes], Any]) -> ImuBatch:
+    n = len(raws)
+    stamp = np.empty(n, dtype=np.int64)
+    values = np.empty((n, 7))
+    frames: dict[str, int] = {}
+    frame_index = np.empty(n, dtype=np.intp)
+    for i, raw in enumerate(raws):
+        msg = deserialize(raw)
+        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        av, la = msg.angular_velocity, msg.linear_acceleration
+        values[i] = (av.x, av.y, av.z, la.x, la.y, la.z, msg.orientation_covariance[0])
+        frame_index[i] = frames.setdefault(msg.header.frame_id, len(frames))
+    return ImuBatch(stamp, values[:, :3].copy(), values[:, 3:6].copy(), values[:, 6].copy(),
+                    tuple(frames), frame_index)
+
+
+def _generic_joint_states(raws: Sequence[bytes], deserialize: Callable[[bytes], Any]
+                          ) -> JointStateBatch:
+    m = len(raws)
+    stamp = np.empty(m, dtype=np.int64)
+    layout_index = np.empty(m, dtype=np.intp)
+    layouts: dict[tuple[str, ...], list[list[float]]] = {}
+    codes: dict[tuple[str, ...], int] = {}
+    for i, raw in enumerate(raws):
+        msg = deserialize(raw)
+        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        names = tuple(msg.name)
+        if len(msg.position) != len(names):
+            raise DataError(f'JointState message {i}: expected as many positions as names '
+                            f'({len(names)}), got {len(msg.position)}')
+        layout_index[i] = codes.setdefault(names, len(codes))
+        layouts.setdefault(names, []).append(list(msg.position))
+    names_list = tuple(codes)
+    positions = tuple(np.asarray(layouts[n], dtype=np.float64).reshape(-1, len(n))
+                      for n in names_list)
+    return JointStateBatch(stamp, layout_index, names_list, positions)
+
+
+def _decode(raws: Sequence[bytes], msgtype: str, fast: bool) -> tuple[Any, str]:
+    def deserialize(raw: bytes) -> Any:
+        return deserialize_cdr(raw, msgtype)
+
+    if fast:
+        try:
+            if msgtype == IMU_TYPE:
+                return decode_imu(raws, reference=deserialize), 'fast'
+            return decode_joint_states(raws, reference=deserialize), 'fast'
+        except Exception:  # FastPathError, or the reference deserialiser failed: go generic
+            pass
+    try:
+        if msgtype == IMU_TYPE:
+            return _generic_imu(raws, deserialize), 'generic'
+        return _generic_joint_states(raws, deserialize), 'generic'
+    except DataError:
+        raise
+    except Exception as err:  # the generic deserialiser raises several types on bad bytes
+        raise BagError(f'{msgtype}: cannot deserialise a message ({type(err).__name__}: '
+                       f'{err}); is the bag corrupt?') from err
+
+
+# --- repairs -------------------------------------------------------------------------------------
+
+def _order_and_dedupe(topic: str, stamp: NDArray[np.int64], values: FloatArray,
+                      notes: list[str]) -> NDArray[np.intp]:
+    """
+    Indices that sort ``stamp`` and drop exact duplicates; raise on clock jumps/conflicts.
+
+    """
+    steps = np.diff(stamp)
+    backward = np.flatnonzero(steps < 0)
+    if backward.size:
+        worst = int(-steps.min())
+        if worst > MAX_BACKWARD_STEP_NS:
+            first = int(backward[0])
+            raise DataError(f'{topic}: header stamps jump back by {worst * 1e-9:.3f} s (first '
+                            f'backward step after message {first}); a clock jump, not '
+                            'reordering: cut the bag or fix the clock')
+        notes.append(f'{topic}: {backward.size} messages out of stamp order (by up to '
+                     f'{worst * 1e-6:.3f} ms); sorted by header stamp')
+    order = np.argsort(stamp, kind='stable')
+    sorted_stamp = stamp[order]
+    same = np.flatnonzero(np.diff(sorted_stamp) == 0)
+    if same.size:
+        a = values[order[same]]
+        b = values[order[same + 1]]
+        identical = ((a == b) | (np.isnan(a) & np.isnan(b))).all(axis=1)
+        if not identical.all():
+            k = int(same[~identical][0])
+            raise DataError(f'{topic}: {int((~identical).sum())} pairs of messages share a '
+                            f'header stamp but differ (first at stamp {int(sorted_stamp[k])} '
+                            'ns); two publishers on one topic?')
+        notes.append(f'{topic}: {same.size} duplicate messages (same stamp and values) '
+                     'dropped')
+        keep = np.ones(order.size, dtype=bool)
+        keep[same + 1] = False
+        order = order[keep]
+    return order
+
+
+def _check_finite(topic: str, label: str, values: FloatArray) -> None:
+    bad = ~np.isfinite(values).all(axis=1)
+    if bad.any():
+        raise DataError(f'{topic}: {int(bad.sum())} of {bad.size} messages have NaN/Inf '
+                        f'{label} (first at message {int(np.flatnonzero(bad)[0])})')
+
+
+def _imu_arrays(topic: str, batch: ImuBatch, notes: list[str]
+                ) -> tuple[NDArray[np.int64], FloatArray, FloatArray, str]:
+    if len(batch.frame_ids) > 1:
+        counts = np.bincount(batch.frame_index, minlength=len(batch.frame_ids))
+        listing = ', '.join(f'{name!r} ({c})' for name, c in zip(batch.frame_ids, counts))
+        raise DataError(f'{topic}: expected one IMU frame_id, got {listing}; '
+                        'several IMUs on one topic?')
+    values = np.hstack([batch.gyro, batch.accel])
+    _check_finite(topic, 'angular_velocity/linear_acceleration', values)
+    order = _order_and_dedupe(topic, batch.stamp_ns, values, notes)
+    stamp = batch.stamp_ns[order]
+    if stamp.size >= 3:
+        steps = np.diff(stamp)
+        period = float(np.median(steps))
+        gaps = steps > GAP_FACTOR * period
+        if gaps.any():
+            notes.append(f'{topic}: {int(gaps.sum())} gaps longer than {GAP_FACTOR:g} sample '
+                         f'periods (longest {steps.max() * 1e-9:.3f} s)')
+    frame = batch.frame_ids[0] if batch.frame_ids else ''
+    return stamp, batch.gyro[order], batch.accel[order], frame
+
+
+def _joint_arrays(topic: str, batch: JointStateBatch, joints: Sequence[str] | None,
+                  notes: list[str]) -> tuple[NDArray[np.int64], tuple[str, ...], FloatArray]:
+    if not batch.names:
+        raise DataError(f'{topic}: no JointState messages')
+    available: list[str] = []
+    for names in batch.names:
+        available += [n for n in names if n not in available]
+    if joints is None:
+        chain = batch.names[int(batch.layout_index[0])]
+        if not chain:
+            raise DataError(f'{topic}: the first JointState message names no joints')
+    else:
+        chain = tuple(joints)
+        if len(set(chain)) != len(chain):
+            raise DataError(f'joints: expected unique names, got {list(chain)}')
+        missing = [n for n in chain if n not in available]
+        if missing:
+            raise DataError(f'joints: {missing} never appear on {topic}; joints present: '
+                            f'{available}')
+    m = batch.stamp_ns.size
+    positions = np.full((m, len(chain)), np.nan)
+    complete = np.zeros(m, dtype=bool)
+    for code, names in enumerate(batch.names):
+        rows = np.flatnonzero(batch.layout_index == code)
+        if all(n in names for n in chain):
+            columns = [names.index(n) for n in chain]
+            positions[rows] = batch.positions[code][:, columns]
+            complete[rows] = True
+    incomplete = int((~complete).sum())
+    if incomplete == m:
+        raise DataError(f'{topic}: no message carries all of the joints {list(chain)}')
+    if incomplete:
+        absent = {n: 0 for n in chain}
+        for code, names in enumerate(batch.names):
+            count = int((batch.layout_index == code).sum())
+            for n in chain:
+                if n not in names:
+                    absent[n] += count
+        detail = ', '.join(f'{n} missing from {c}' for n, c in absent.items() if c)
+        notes.append(f'{topic}: dropped {incomplete} of {m} messages that lack a requested '
+                     f'joint ({detail})')
+    if len(batch.names) > 1:
+        notes.append(f'{topic}: joint name order changes between messages '
+                     f'({len(batch.names)} different name lists); matched by name')
+    stamp = batch.stamp_ns[complete]
+    positions = positions[complete]
+    _check_finite(topic, f'positions of {list(chain)}', positions)
+    order = _order_and_dedupe(topic, stamp, positions, notes)
+    return stamp[order], chain, positions[order]
+
+
+# --- public API ----------------------------------------------------------------------------------
+
+def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
+             joint_topic: str = '/joint_states', joints: Sequence[str] | None = None,
+             fast: bool = True) -> BagReadResult:
+    """
+    Read IMU and joint samples from a rosbag2 bag, reporting every repair.
+
+    Parameters
+    ----------
+    bag_path : str or Path
+        rosbag2 folder (MCAP or sqlite3), or a single ``.mcap`` / ``.db3`` file.
+    imu_topic : str
+        ``sensor_msgs/msg/Imu`` topic.
+    joint_topic : str
+        ``sensor_msgs/msg/JointState`` topic.
+    joints : sequence of str, optional
+        Joint chain order, base first; default: the names of the first JointState message.
+    fast : bool
+        Use the bulk decoder and MCAP scanner (False: rosbags' generic path only).
+
+    Returns
+    -------
+    BagReadResult
+
+    Raises
+    ------
+    BagError
+        Missing/unreadable/truncated/corrupt bag, missing topic, wrong type, no messages.
+    DataError
+        NaN/Inf samples, clock jumps, conflicting duplicates, joints never present, too few
+        samples.
+
+    """
+    path = Path(bag_path)
+    storage = _storage_path(path)
+    reader = _open_reader(storage)
+    try:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        connections = {
+            imu_topic: _connections_for(reader, imu_topic, IMU_TYPE, '--imu-topic', topics),
+            joint_topic: _connections_for(reader, joint_topic, JOINT_STATE_TYPE,
+                                          '--joint-topic', topics),
+        }
+        if imu_topic == joint_topic:
+            raise BagError(f'imu_topic and joint_topic: expected different topics, got '
+                           f'{imu_topic!r} twice')
+        for topic, conns in connections.items():
+            if sum(c.msgcount for c in conns) == 0:
+                raise BagError(f'topic {topic!r}: the bag has no messages on it; '
+                               f'{_topic_listing(topics)}')
+        raws, raw_reader = _read_raw(reader, storage, connections, fast)
+    finally:
+        reader.close()
+    counts = {topic: len(items) for topic, items in raws.items()}
+    for topic, count in counts.items():
+        if count == 0:
+            raise BagError(f'topic {topic!r}: no messages could be read')
+    imu_batch, imu_decoder = _decode(raws[imu_topic], IMU_TYPE, fast)
+    del raws[imu_topic]
+    joint_batch, joint_decoder = _decode(raws[joint_topic], JOINT_STATE_TYPE, fast)
+    del raws
+    notes: list[str] = []
+    imu_stamp, gyro, accel, frame = _imu_arrays(imu_topic, imu_batch, notes)
+    joint_stamp, names, positions = _joint_arrays(joint_topic, joint_batch, joints, notes)
+    recording = Recording(imu_stamp, gyro, accel, joint_stamp, names, positions, frame)
+    recording.validate()
+    return BagReadResult(recording, tuple(notes), topics, imu_decoder, joint_decoder,
+                         raw_reader, counts)
+
+
+def read_recording(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
+                   joint_topic: str = '/joint_states',
+                   joints: Sequence[str] | None = None) -> Recording:
+    """
+    Read a ``Recording`` from a rosbag2 bag; repairs are emitted as ``BagReadWarning``.
+
+    Parameters and errors as ``load_bag``.
+
+    """
+    result = load_bag(bag_path, imu_topic, joint_topic, joints)
+    for note in result.warnings:
+        warnings.warn(note, BagReadWarning, stacklevel=2)
+    return result.recording
