@@ -1,23 +1,766 @@
 """
-Executable `mock_arm` (placeholder until its issue lands: answers --help, exits 2 otherwise).
+Executable ``mock_arm``: a simulated serial arm with a tip IMU, standing in for the hardware.
+
+The chain is a numeric screw model (default: Ranger Mark I, thesis tables 6.3/6.4). It takes
+``trajectory_msgs/JointTrajectory`` commands the way ros2_control's joint_trajectory_controller
+does, tracks them with a damped second-order joint response (``SecondOrderJointTracker``), and
+publishes ``/joint_states`` and ``/imu/data_raw`` (REP-145 specific force, no orientation).
+IMU values come from the exact rigid-body kinematics (``ideal_imu``) of the tracked joint
+state plus the selected noise profile.
+
+Time: with ``publish_clock`` the node owns ``/clock`` and runs ``time_scale`` simulated seconds
+per wall second (every other node then runs with ``use_sim_time``); without it, stamps follow
+the wall clock (``time_scale`` must be 1). Physics is stepped in batches: a wall timer at
+``tick_rate_hz`` generates every sample that falls in the tick, vectorised, and publishes them
+with their own header stamps. If the machine cannot keep up, simulated time runs slower (a
+warning says by how much); stamps and ``/clock`` stay consistent.
+
+Ground truth: the true screws (IMU-at-home frame) as calibration YAML on the latched topic
+``~/ground_truth`` (``std_msgs/String``) and, if ``ground_truth_file`` is set, in that file.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, replace
+import json
+import math
+from pathlib import Path
 import sys
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from screw_calib.core.arms import (DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ,
+                                   gravity_in_reference, imu_mount_transform, ranger_mark1,
+                                   seven_dof_arm)
+from screw_calib.core.dh import arm_from_modified_dh, ModifiedDHRow
+from screw_calib.core.errors import ModelError, ScrewCalibError
+from screw_calib.core.imu_model import ideal_imu
+from screw_calib.core.joint_tracker import SecondOrderJointTracker
+from screw_calib.core.lie import FloatArray
+from screw_calib.core.model import ArmModel, Joint
+from screw_calib.core.simulate import ImuNoiseProfile, quantise
+from screw_calib.nodes.common import (float_list, IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S,
+                                      ParameterSpec, TRAJECTORY_TOPIC)
+
+NODE_NAME = 'mock_arm'
+CONFIG_FILE = 'mock_arm.yaml'
+MODELS = ('ranger_mark1', 'seven_dof', 'dh', 'screws', 'file')
+NOISE_PROFILES = ('bmi088', 'icm42688', 'nimu', 'ideal')
+DEG = math.pi / 180.0
+
+PARAMETERS = (
+    ParameterSpec('model', 'ranger_mark1', f'Arm model: one of {MODELS}.'),
+    ParameterSpec('model_file', '', "Calibration YAML of the true screws (model 'file')."),
+    ParameterSpec('joint_names', [], 'Joint names (empty: joint_1..joint_n).',
+                  array_type='string'),
+    ParameterSpec('home', [], "Home positions [rad] for 'dh'/'screws' (empty: zeros)."),
+    ParameterSpec('dh_alpha_deg', [], "Modified-DH alpha_{i-1} per row [deg] ('dh')."),
+    ParameterSpec('dh_a', [], "Modified-DH a_{i-1} per row [m] ('dh')."),
+    ParameterSpec('dh_d', [], "Modified-DH d_i per row [m] ('dh')."),
+    ParameterSpec('dh_theta_deg', [], "Modified-DH theta_i offset per row [deg] ('dh')."),
+    ParameterSpec('dh_types', [], "Row types revolute|prismatic|fixed ('dh'; last = tool).",
+                  array_type='string'),
+    ParameterSpec('screw_axes', [], "Axes, 3 per joint, reference frame ('screws')."),
+    ParameterSpec('screw_points', [], "Points on the axes, 3 per joint [m] ('screws')."),
+    ParameterSpec('imu_mount_xyz', list(DEFAULT_IMU_MOUNT_XYZ),
+                  'IMU position in the tool frame [m] (DH models).'),
+    ParameterSpec('imu_mount_rpy', list(DEFAULT_IMU_MOUNT_RPY),
+                  'IMU orientation in the tool frame, fixed-axis roll-pitch-yaw [rad].'),
+    ParameterSpec('gravity', [0.0, 0.0, -9.80665],
+                  'Gravity in the base frame [m/s^2] (reference frame for screw models); '
+                  'zeros = microgravity.'),
+    ParameterSpec('initial_positions', [], 'Start positions [rad] (empty: home).'),
+    ParameterSpec('imu_rate_hz', 1000.0, 'IMU sample rate [Hz].', 1.0, 20000.0),
+    ParameterSpec('joint_state_rate_hz', 250.0,
+                  'JointState rate [Hz]; imu_rate_hz must be an integer multiple.', 1.0, 20000.0),
+    ParameterSpec('imu_time_offset_s', 0.0,
+                  'IMU stamps minus true sample time [s] (simulated clock offset).', -1.0, 1.0),
+    ParameterSpec('noise_profile', 'bmi088', f'IMU noise profile: one of {NOISE_PROFILES}.'),
+    ParameterSpec('vibration_accel_rms', 0.0,
+                  'Extra accelerometer vibration RMS per axis [m/s^2].', 0.0, 1000.0),
+    ParameterSpec('vibration_frequency_hz', 50.0, 'Vibration frequency [Hz].', 0.0, 10000.0),
+    ParameterSpec('seed', 0, 'Seed of the noise and bias draws.', 0, 2**31 - 1),
+    ParameterSpec('encoder_resolution_rad', 2.0 * math.pi / 2 ** 18,
+                  'Encoder quantisation step [rad] (0 = exact).', 0.0, 1.0),
+    ParameterSpec('tracker_natural_frequency_hz', 8.0,
+                  'Joint servo natural frequency [Hz].', 0.01, 1000.0),
+    ParameterSpec('tracker_damping', 1.0, 'Joint servo damping ratio.', 0.01, 100.0),
+    ParameterSpec('publish_clock', True, 'Own /clock and run simulated time.'),
+    ParameterSpec('time_scale', 1.0,
+                  'Simulated seconds per wall second (needs publish_clock unless 1).',
+                  0.01, 1000.0),
+    ParameterSpec('tick_rate_hz', 100.0, 'Wall-clock physics/publish batches per second.',
+                  1.0, 2000.0),
+    ParameterSpec('max_batch_s', 0.2, 'Most simulated time generated in one tick [s].',
+                  0.001, 10.0),
+    ParameterSpec('start_time_s', 0.0,
+                  'Simulated start time [s since epoch] (0: wall time at start).', 0.0, 2.0e9),
+    ParameterSpec('ground_truth_file', '', 'Also write the true calibration YAML here.'),
+    ParameterSpec('stats_file', '', 'Write published message counts (JSON) here, each second.'),
+    ParameterSpec('imu_frame', 'imu_link', 'frame_id of the IMU messages.'),
+)
+
+
+# --- model construction ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MockArmConfig:
+    """
+    Frozen mock-arm configuration, built from the ROS parameters.
+
+    """
+
+    model: ArmModel
+    gravity_reference: FloatArray
+    initial_positions: FloatArray
+    imu_rate_hz: float
+    joint_state_rate_hz: float
+    imu_time_offset_s: float
+    noise: ImuNoiseProfile
+    seed: int
+    encoder_resolution_rad: float
+    tracker_natural_frequency_hz: float
+    tracker_damping: float
+    publish_clock: bool
+    time_scale: float
+    tick_rate_hz: float
+    max_batch_s: float
+    start_time_s: float
+    ground_truth_file: str
+    stats_file: str
+    imu_frame: str
+
+
+def _names(values: Sequence[str], count: int) -> list[str] | None:
+    names = [str(v) for v in values if str(v)]
+    if not names:
+        return None
+    if len(names) != count:
+        raise ModelError(f'parameter joint_names: expected {count} names, got {len(names)}')
+    return names
+
+
+def build_model(values: dict[str, Any]) -> tuple[ArmModel, FloatArray]:
+    """
+    The true arm and gravity in its reference frame from parameter values.
+
+    Returns
+    -------
+    model : ArmModel
+        Screws in the IMU-at-home frame.
+    gravity_reference : numpy.ndarray, shape (3,)
+        Gravity in that frame [m/s^2].
+
+    """
+    kind = values['model']
+    gravity = np.array(float_list(values['gravity'], 'gravity', 3))
+    mount = imu_mount_transform(tuple(float_list(values['imu_mount_xyz'], 'imu_mount_xyz', 3)),
+                                tuple(float_list(values['imu_mount_rpy'], 'imu_mount_rpy', 3)))
+    if kind == 'ranger_mark1':
+        model, base_to_ref = ranger_mark1(mount)
+    elif kind == 'seven_dof':
+        model, base_to_ref = seven_dof_arm(mount)
+    elif kind == 'dh':
+        alpha = float_list(values['dh_alpha_deg'], 'dh_alpha_deg')
+        count = len(alpha)
+        a = float_list(values['dh_a'], 'dh_a', count)
+        d = float_list(values['dh_d'], 'dh_d', count)
+        theta = float_list(values['dh_theta_deg'], 'dh_theta_deg', count)
+        types = [str(t) for t in values['dh_types'] if str(t)] or ['revolute'] * count
+        if len(types) != count:
+            raise ModelError(f'parameter dh_types: expected {count} entries, got {len(types)}')
+        rows = [ModifiedDHRow(al * DEG, aa, dd, th * DEG, type=ty)
+                for al, aa, dd, th, ty in zip(alpha, a, d, theta, types)]
+        moving = sum(1 for t in types if t != 'fixed')
+        home = float_list(values['home'], 'home') or [0.0] * moving
+        model, base_to_ref = arm_from_modified_dh(rows, home, imu_mount=mount,
+                                                  names=_names(values['joint_names'], moving))
+    elif kind == 'screws':
+        axes = np.array(float_list(values['screw_axes'], 'screw_axes'))
+        points = np.array(float_list(values['screw_points'], 'screw_points'))
+        if axes.size == 0 or axes.size % 3 or points.size != axes.size:
+            raise ModelError(f'parameters screw_axes/screw_points: expected 3 numbers per joint '
+                             f'each, got {axes.size} and {points.size}')
+        count = axes.size // 3
+        names = _names(values['joint_names'], count) or [f'joint_{i + 1}' for i in range(count)]
+        home = float_list(values['home'], 'home') or [0.0] * count
+        if len(home) != count:
+            raise ModelError(f'parameter home: expected {count} positions, got {len(home)}')
+        joints = []
+        for i in range(count):
+            axis = axes[3 * i:3 * i + 3]
+            joints.append(Joint(names[i], 'revolute', axis / np.linalg.norm(axis),
+                                points[3 * i:3 * i + 3], home=home[i]))
+        model, base_to_ref = ArmModel(tuple(joints)), np.eye(4)
+    elif kind == 'file':
+        from screw_calib.io.calibration_file import read_calibration
+
+        if not values['model_file']:
+            raise ModelError("parameter model_file: expected a path for model 'file', got ''")
+        model, base_to_ref = read_calibration(values['model_file']), np.eye(4)
+    else:
+        raise ModelError(f'parameter model: expected one of {MODELS}, got {kind!r}')
+    return model, gravity_in_reference(base_to_ref, tuple(gravity))
+
+
+def noise_profile(name: str, seed: int, rate_hz: float) -> ImuNoiseProfile:
+    """
+    The named IMU noise profile with biases drawn from ``seed``.
+
+    """
+    if name == 'bmi088':
+        return ImuNoiseProfile.bmi088(seed)
+    if name == 'icm42688':
+        return ImuNoiseProfile.icm42688(seed)
+    if name == 'nimu':
+        return ImuNoiseProfile.nimu(seed, rate_hz)
+    if name == 'ideal':
+        return ImuNoiseProfile.ideal()
+    raise ModelError(f'parameter noise_profile: expected one of {NOISE_PROFILES}, got {name!r}')
+
+
+def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
+    """
+    Validate parameter values and freeze them.
+
+    Raises
+    ------
+    ScrewCalibError or ValueError
+        Naming the parameter, expected versus got.
+
+    """
+    model, gravity_ref = build_model(values)
+    initial = float_list(values['initial_positions'], 'initial_positions')
+    initial_positions = model.home.copy() if not initial else np.array(initial)
+    if initial_positions.shape != (model.dof,):
+        raise ModelError(f'parameter initial_positions: expected {model.dof} positions, '
+                         f'got {initial_positions.size}')
+    imu_rate = float(values['imu_rate_hz'])
+    joint_rate = float(values['joint_state_rate_hz'])
+    ratio = imu_rate / joint_rate
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(f'parameter joint_state_rate_hz: expected imu_rate_hz ({imu_rate:g}) '
+                         f'to be an integer multiple of it, got {joint_rate:g}')
+    if not values['publish_clock'] and float(values['time_scale']) != 1.0:
+        raise ValueError(f'parameter time_scale: expected 1.0 without publish_clock, '
+                         f'got {values["time_scale"]}')
+    noise = noise_profile(values['noise_profile'], int(values['seed']), imu_rate)
+    if values['vibration_accel_rms'] > 0.0:
+        noise = replace(noise, vibration_accel_rms=float(values['vibration_accel_rms']),
+                        vibration_frequency_hz=float(values['vibration_frequency_hz']))
+    return MockArmConfig(
+        model=model, gravity_reference=gravity_ref, initial_positions=initial_positions,
+        imu_rate_hz=imu_rate, joint_state_rate_hz=joint_rate,
+        imu_time_offset_s=float(values['imu_time_offset_s']), noise=noise,
+        seed=int(values['seed']),
+        encoder_resolution_rad=float(values['encoder_resolution_rad']),
+        tracker_natural_frequency_hz=float(values['tracker_natural_frequency_hz']),
+        tracker_damping=float(values['tracker_damping']),
+        publish_clock=bool(values['publish_clock']), time_scale=float(values['time_scale']),
+        tick_rate_hz=float(values['tick_rate_hz']), max_batch_s=float(values['max_batch_s']),
+        start_time_s=float(values['start_time_s']),
+        ground_truth_file=str(values['ground_truth_file']),
+        stats_file=str(values['stats_file']), imu_frame=str(values['imu_frame']))
+
+
+# --- joint_trajectory_controller emulation -----------------------------------------------------
+
+def _segment_coefficients(t: FloatArray, p: FloatArray, v: FloatArray | None,
+                          a: FloatArray | None) -> FloatArray:
+    """
+    Polynomial coefficients of each segment between consecutive points.
+
+    Quintic when velocities and accelerations are given, cubic with velocities only, linear
+    with positions only (joint_trajectory_controller's spline rules).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Point times [s], strictly increasing.
+    p, v, a : numpy.ndarray, shape (K, n)
+        Positions, velocities, accelerations (v, a may be None).
+
+    Returns
+    -------
+    numpy.ndarray, shape (K - 1, 6, n)
+        ``c_0..c_5`` of ``p(s) = sum c_k s^k``, s = time since the segment start.
+
+    """
+    dt = np.diff(t)[:, None]
+    p0, p1 = p[:-1], p[1:]
+    coeffs = np.zeros((t.size - 1, 6, p.shape[1]))
+    coeffs[:, 0] = p0
+    if v is None:
+        coeffs[:, 1] = (p1 - p0) / dt
+        return coeffs
+    v0, v1 = v[:-1], v[1:]
+    coeffs[:, 1] = v0
+    if a is None:
+        coeffs[:, 2] = (3.0 * (p1 - p0) - (2.0 * v0 + v1) * dt) / dt ** 2
+        coeffs[:, 3] = (2.0 * (p0 - p1) + (v0 + v1) * dt) / dt ** 3
+        return coeffs
+    a0, a1 = a[:-1], a[1:]
+    coeffs[:, 2] = 0.5 * a0
+    coeffs[:, 3] = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * dt
+                    - (3.0 * a0 - a1) * dt ** 2) / (2.0 * dt ** 3)
+    coeffs[:, 4] = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * dt
+                    + (3.0 * a0 - 2.0 * a1) * dt ** 2) / (2.0 * dt ** 4)
+    coeffs[:, 5] = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * dt
+                    - (a0 - a1) * dt ** 2) / (2.0 * dt ** 5)
+    return coeffs
+
+
+class CommandTrajectory:
+    """
+    A joint-space command with joint_trajectory_controller semantics (all joints, chain order).
+
+    Before ``start_ns`` it is not active; from the first point it interpolates segment by
+    segment; after the last point it holds the last positions at rest.
+
+    Parameters
+    ----------
+    start_ns : int
+        Time of ``time_from_start = 0`` [ns].
+    times_s : numpy.ndarray, shape (K,)
+        Point times from start [s], strictly increasing, K >= 1.
+    positions : numpy.ndarray, shape (K, n)
+    velocities, accelerations : numpy.ndarray, shape (K, n), optional
+
+    """
+
+    def __init__(self, start_ns: int, times_s: FloatArray, positions: FloatArray,
+                 velocities: FloatArray | None = None,
+                 accelerations: FloatArray | None = None) -> None:
+        """
+        Precompute the segment polynomials.
+
+        """
+        self.start_ns = int(start_ns)
+        self.times_s = np.asarray(times_s, dtype=np.float64)
+        self.positions = np.asarray(positions, dtype=np.float64)
+        if self.times_s.size > 1 and np.any(np.diff(self.times_s) <= 0.0):
+            raise ValueError('time_from_start: expected strictly increasing point times')
+        self._coeffs = (_segment_coefficients(self.times_s, self.positions, velocities,
+                                              accelerations)
+                        if self.times_s.size > 1 else None)
+
+    @classmethod
+    def hold(cls, start_ns: int, positions: FloatArray) -> 'CommandTrajectory':
+        """
+        Hold ``positions`` from ``start_ns`` on.
+
+        """
+        return cls(start_ns, np.zeros(1), np.asarray(positions, dtype=np.float64)[None])
+
+    @property
+    def end_ns(self) -> int:
+        """
+        Time of the last point [ns].
+
+        """
+        return self.start_ns + int(round(self.times_s[-1] * NS_PER_S))
+
+    def sample(self, stamps_ns: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """
+        Commanded positions, velocities, accelerations at the given times, shape (N, n) each.
+
+        """
+        s = (np.asarray(stamps_ns, dtype=np.int64) - self.start_ns) * 1e-9
+        n = self.positions.shape[1]
+        q = np.repeat(self.positions[-1][None], s.size, axis=0)
+        qd = np.zeros((s.size, n))
+        qdd = np.zeros((s.size, n))
+        if self._coeffs is None:
+            return q, qd, qdd
+        inside = (s >= self.times_s[0]) & (s < self.times_s[-1])
+        before = s < self.times_s[0]
+        q[before] = self.positions[0]
+        if inside.any():
+            index = np.clip(np.searchsorted(self.times_s, s[inside], side='right') - 1, 0,
+                            self.times_s.size - 2)
+            c = self._coeffs[index]                                   # (m, 6, n)
+            x = (s[inside] - self.times_s[index])[:, None]
+            q[inside] = c[:, 0] + x * (c[:, 1] + x * (c[:, 2] + x * (c[:, 3] + x * (
+                c[:, 4] + x * c[:, 5]))))
+            qd[inside] = c[:, 1] + x * (2 * c[:, 2] + x * (3 * c[:, 3] + x * (
+                4 * c[:, 4] + x * 5 * c[:, 5])))
+            qdd[inside] = 2 * c[:, 2] + x * (6 * c[:, 3] + x * (12 * c[:, 4] + x * 20 * c[:, 5]))
+        return q, qd, qdd
+
+
+def trajectory_from_message(msg: Any, joint_names: Sequence[str], now_ns: int,
+                            current: tuple[FloatArray, FloatArray, FloatArray]
+                            ) -> CommandTrajectory:
+    """
+    Turn a ``JointTrajectory`` into a ``CommandTrajectory`` of all joints.
+
+    Joints missing from the message hold their current command. ``header.stamp`` zero means
+    start now; a start in the past skips the points already due. Motion from the current
+    command state to the first point is interpolated, as joint_trajectory_controller does.
+
+    Raises
+    ------
+    ValueError
+        Unknown joint names, inconsistent point lengths, non-increasing times.
+
+    """
+    names = list(joint_names)
+    index = []
+    for name in msg.joint_names:
+        if name not in names:
+            raise ValueError(f'joint_names: expected names among {names}, got {name!r}')
+        index.append(names.index(name))
+    if len(set(index)) != len(index):
+        raise ValueError(f'joint_names: expected unique names, got {list(msg.joint_names)}')
+    if not msg.points:
+        raise ValueError('points: expected at least one point, got none')
+    stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+    start_ns = now_ns if stamp_ns == 0 else stamp_ns
+    q_now, qd_now, qdd_now = current
+    count = len(msg.points)
+    times = np.empty(count)
+    positions = np.repeat(q_now[None], count, axis=0)
+    has_velocity = all(len(p.velocities) for p in msg.points)
+    has_acceleration = has_velocity and all(len(p.accelerations) for p in msg.points)
+    velocities = np.zeros((count, len(names)))
+    accelerations = np.zeros((count, len(names)))
+    for k, point in enumerate(msg.points):
+        times[k] = point.time_from_start.sec + point.time_from_start.nanosec * 1e-9
+        if len(point.positions) != len(index):
+            raise ValueError(f'points[{k}].positions: expected {len(index)} values, '
+                             f'got {len(point.positions)}')
+        positions[k, index] = np.asarray(point.positions, dtype=np.float64)
+        if has_velocity:
+            if len(point.velocities) != len(index):
+                raise ValueError(f'points[{k}].velocities: expected {len(index)} values, '
+                                 f'got {len(point.velocities)}')
+            velocities[k, index] = np.asarray(point.velocities, dtype=np.float64)
+        if has_acceleration:
+            if len(point.accelerations) != len(index):
+                raise ValueError(f'points[{k}].accelerations: expected {len(index)} values, '
+                                 f'got {len(point.accelerations)}')
+            accelerations[k, index] = np.asarray(point.accelerations, dtype=np.float64)
+    if not np.all(np.isfinite(positions)) or not np.all(np.isfinite(velocities)) \
+            or not np.all(np.isfinite(accelerations)):
+        raise ValueError('points: expected finite positions/velocities/accelerations')
+    elapsed = max(0.0, (now_ns - start_ns) * 1e-9)
+    keep = times > elapsed + 1e-9
+    if not keep.any():
+        return CommandTrajectory.hold(now_ns, positions[-1])
+    first = elapsed if times[keep][0] > elapsed else None
+    times, positions = times[keep], positions[keep]
+    velocities, accelerations = velocities[keep], accelerations[keep]
+    if first is not None:
+        times = np.concatenate([[first], times])
+        positions = np.vstack([q_now[None], positions])
+        velocities = np.vstack([qd_now[None], velocities])
+        accelerations = np.vstack([qdd_now[None], accelerations])
+    return CommandTrajectory(start_ns, times, positions,
+                             velocities if has_velocity else None,
+                             accelerations if has_acceleration else None)
+
+
+# --- the simulator, independent of ROS -----------------------------------------------------------
+
+@dataclass
+class SampleBatch:
+    """
+    Samples generated in one tick.
+
+    Attributes
+    ----------
+    imu_stamp_ns : numpy.ndarray of int64, shape (N,)
+    gyro, accel : numpy.ndarray, shape (N, 3)
+    joint_stamp_ns : numpy.ndarray of int64, shape (M,)
+    joint_positions, joint_velocities : numpy.ndarray, shape (M, n)
+        Encoder readings (quantised) and joint rates.
+
+    """
+
+    imu_stamp_ns: np.ndarray
+    gyro: FloatArray
+    accel: FloatArray
+    joint_stamp_ns: np.ndarray
+    joint_positions: FloatArray
+    joint_velocities: FloatArray
+
+
+class MockArmSimulator:
+    """
+    Batch physics of the mock arm: commands -> joint tracker -> exact IMU + noise, encoders.
+
+    Sample ``k`` is at ``start_ns + k / imu_rate_hz``; every ``imu_rate_hz /
+    joint_state_rate_hz``-th sample also gives a JointState.
+
+    """
+
+    def __init__(self, config: MockArmConfig, start_ns: int) -> None:
+        """
+        Start at rest at ``config.initial_positions``.
+
+        """
+        self.config = config
+        self.start_ns = int(start_ns)
+        self.names = config.model.names
+        self._next = 0
+        self._ratio = int(round(config.imu_rate_hz / config.joint_state_rate_hz))
+        self._dt = 1.0 / config.imu_rate_hz
+        self._tracker = SecondOrderJointTracker(
+            config.model.dof, config.tracker_natural_frequency_hz, config.tracker_damping,
+            config.initial_positions)
+        self._rng = np.random.default_rng(config.seed + 1)
+        self._noise = replace(config.noise, vibration_accel_rms=0.0)
+        self._vibration_phase = self._rng.uniform(0.0, 2.0 * math.pi, size=3)
+        self._offset_ns = int(round(config.imu_time_offset_s * NS_PER_S))
+        self.active = CommandTrajectory.hold(self.start_ns, config.initial_positions)
+        self.pending: list[CommandTrajectory] = []
+        self.last_joint_positions = config.initial_positions.copy()
+
+    def stamp_of(self, k: int | np.ndarray) -> Any:
+        """
+        True time of sample index ``k`` [ns].
+
+        """
+        return self.start_ns + (np.asarray(k, dtype=np.int64) * NS_PER_S) // int(
+            round(self.config.imu_rate_hz)) if float(self.config.imu_rate_hz).is_integer() \
+            else self.start_ns + np.round(np.asarray(k) * self._dt * NS_PER_S).astype(np.int64)
+
+    @property
+    def now_ns(self) -> int:
+        """
+        Time of the last generated sample [ns] (simulated clock).
+
+        """
+        return int(self.stamp_of(max(self._next - 1, 0)))
+
+    def command_state(self, stamp_ns: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """
+        Commanded (q, qd, qdd) at ``stamp_ns``, each shape (n,).
+
+        """
+        q, qd, qdd = self._command(np.array([stamp_ns], dtype=np.int64))
+        return q[0], qd[0], qdd[0]
+
+    def accept(self, msg: Any) -> CommandTrajectory:
+        """
+        Queue a ``JointTrajectory`` (replaces the current command from its start time on).
+
+        """
+        now = self.now_ns
+        stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        start = now if stamp_ns == 0 else max(stamp_ns, now)
+        trajectory = trajectory_from_message(msg, self.names, now, self.command_state(start))
+        self.pending = [t for t in self.pending if t.start_ns < trajectory.start_ns]
+        self.pending.append(trajectory)
+        return trajectory
+
+    def _command(self, stamps: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        q, qd, qdd = self.active.sample(stamps)
+        for trajectory in self.pending:
+            later = stamps >= trajectory.start_ns
+            if later.any():
+                q[later], qd[later], qdd[later] = trajectory.sample(stamps[later])
+        return q, qd, qdd
+
+    def advance(self, until_ns: int) -> SampleBatch | None:
+        """
+        Generate every sample with true time <= ``until_ns``.
+
+        Returns
+        -------
+        SampleBatch or None
+            None when no sample falls due.
+
+        """
+        last = int(math.floor((until_ns - self.start_ns) * 1e-9 * self.config.imu_rate_hz
+                              + 1e-9))
+        if last < self._next:
+            return None
+        k = np.arange(self._next, last + 1)
+        self._next = last + 1
+        stamps = self.stamp_of(k)
+        qc, qdc, qddc = self._command(stamps)
+        while self.pending and self.pending[0].start_ns <= stamps[-1]:
+            self.active = self.pending.pop(0)
+        q, qd, qdd = self._tracker.track(self._dt, qc, qdc, qddc)
+        gyro, accel = ideal_imu(self.config.model, q, qd, qdd, self.config.gravity_reference)
+        gyro, accel = self._noise.apply(gyro, accel, self.config.imu_rate_hz, self._rng)
+        vibration = self.config.noise.vibration_accel_rms
+        if vibration > 0.0:
+            angle = 2.0 * math.pi * self.config.noise.vibration_frequency_hz * k * self._dt
+            accel = accel + math.sqrt(2.0) * vibration * np.sin(
+                angle[:, None] + self._vibration_phase[None, :])
+        joint = (k % self._ratio) == 0
+        encoders = quantise(q[joint], self.config.encoder_resolution_rad)
+        if encoders.shape[0]:
+            self.last_joint_positions = encoders[-1].copy()
+        return SampleBatch(stamps + self._offset_ns, gyro, accel, stamps[joint], encoders,
+                           qd[joint])
+
+
+# --- the node ----------------------------------------------------------------------------------
+
+def _make_node_class() -> type:
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory
+
+    from screw_calib.io.calibration_file import dumps_calibration
+    from screw_calib.nodes.common import (command_qos, declare_parameters, imu_serializer,
+                                          joint_state_serializer, latched_qos, sensor_qos,
+                                          time_msg)
+
+    class MockArmNode(Node):
+        """
+        ROS wrapper of ``MockArmSimulator``: command subscription, sensor and clock publishers.
+
+        """
+
+        def __init__(self) -> None:
+            """
+            Declare parameters, build the simulator, start the wall-clock tick.
+
+            """
+            super().__init__(NODE_NAME)
+            if self.get_parameter('use_sim_time').value:
+                raise ValueError('parameter use_sim_time: expected false for mock_arm (it '
+                                 'owns /clock), got true')
+            self.config = config_from_parameters(declare_parameters(self, PARAMETERS))
+            cfg = self.config
+            start_ns = (int(round(cfg.start_time_s * NS_PER_S)) if cfg.start_time_s > 0
+                        else (time.time_ns() // 1_000_000) * 1_000_000)
+            self.sim = MockArmSimulator(cfg, start_ns)
+            gyro_var, accel_var = cfg.noise.covariances(cfg.imu_rate_hz)
+            self._imu_cdr = imu_serializer(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
+            self._joint_cdr = joint_state_serializer(cfg.model.names)
+            self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, sensor_qos())
+            self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC,
+                                                    sensor_qos())
+            self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
+                               if cfg.publish_clock else None)
+            self._truth_pub = self.create_publisher(String, '~/ground_truth', latched_qos())
+            self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+                                     command_qos())
+            self.counts = {IMU_TOPIC: 0, JOINT_STATES_TOPIC: 0}
+            truth = dumps_calibration(cfg.model, {
+                'source': 'mock_arm ground truth',
+                'gravity_reference': [float(g) for g in cfg.gravity_reference]})
+            self._truth_pub.publish(String(data=truth))
+            if cfg.ground_truth_file:
+                path = Path(cfg.ground_truth_file)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(truth, encoding='utf-8')
+            self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+            self._wall_start = time.monotonic()
+            self._sim_start_ns = start_ns
+            self._target_ns = start_ns
+            self._last_stats = 0.0
+            self._slow_warned = False
+            self._publish_clock(start_ns)
+            self.create_timer(1.0 / cfg.tick_rate_hz, self._tick, clock=self._wall_clock)
+            self.get_logger().info(
+                f'mock arm: {cfg.model.dof} joints {list(cfg.model.names)}, IMU '
+                f'{cfg.imu_rate_hz:g} Hz ({cfg.noise.name}), joints '
+                f'{cfg.joint_state_rate_hz:g} Hz, gravity_ref '
+                f'{np.round(cfg.gravity_reference, 4).tolist()}, '
+                + (f'/clock at {cfg.time_scale:g}x' if cfg.publish_clock else 'wall clock'))
+
+        def _publish_clock(self, stamp_ns: int) -> None:
+            if self._clock_pub is not None:
+                self._clock_pub.publish(ClockMsg(clock=time_msg(stamp_ns)))
+
+        def _on_trajectory(self, msg: Any) -> None:
+            try:
+                trajectory = self.sim.accept(msg)
+            except (ValueError, ScrewCalibError) as err:
+                self.get_logger().error(f'rejected trajectory: {err}')
+                return
+            self.get_logger().debug(
+                f'trajectory accepted: {trajectory.times_s.size} points, '
+                f'{trajectory.times_s[-1]:.3f} s')
+
+        def _tick(self) -> None:
+            cfg = self.config
+            elapsed = time.monotonic() - self._wall_start
+            wanted = self._sim_start_ns + int(elapsed * cfg.time_scale * NS_PER_S)
+            limit = self._target_ns + int(cfg.max_batch_s * NS_PER_S)
+            if wanted > limit:
+                if not self._slow_warned and elapsed > 2.0:
+                    self.get_logger().warning(
+                        f'cannot keep up with time_scale {cfg.time_scale:g}: simulated time '
+                        'runs slower than asked')
+                    self._slow_warned = True
+                # Drop the backlog instead of bursting: simulated time slows down.
+                self._wall_start += (wanted - limit) / (cfg.time_scale * NS_PER_S)
+            self._target_ns = min(wanted, limit)
+            batch = self.sim.advance(self._target_ns)
+            if batch is not None:
+                for raw in self._imu_cdr.serialize(batch.imu_stamp_ns,
+                                                   {'gyro': batch.gyro, 'accel': batch.accel}):
+                    self._imu_pub.publish(raw)
+                self.counts[IMU_TOPIC] += batch.imu_stamp_ns.size
+                if batch.joint_stamp_ns.size:
+                    for raw in self._joint_cdr.serialize(
+                            batch.joint_stamp_ns, {'position': batch.joint_positions,
+                                                   'velocity': batch.joint_velocities}):
+                        self._joint_pub.publish(raw)
+                    self.counts[JOINT_STATES_TOPIC] += batch.joint_stamp_ns.size
+                self._publish_clock(self.sim.now_ns)
+            if cfg.stats_file and time.monotonic() - self._last_stats > 1.0:
+                self.write_stats()
+
+        def write_stats(self) -> None:
+            """
+            Write the published counts to ``stats_file`` (atomically).
+
+            """
+            self._last_stats = time.monotonic()
+            path = Path(self.config.stats_file)
+            tmp = path.with_suffix(path.suffix + '.tmp')
+            tmp.write_text(json.dumps({'published': self.counts,
+                                       'sim_time_ns': self.sim.now_ns}), encoding='utf-8')
+            tmp.replace(path)
+
+        def destroy_node(self) -> None:
+            """
+            Write final counts, then destroy.
+
+            """
+            if getattr(self, 'config', None) is not None and self.config.stats_file:
+                self.write_stats()
+            super().destroy_node()
+
+    return MockArmNode
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
+    Exit codes: 0 normal stop (SIGINT/SIGTERM), 2 bad command line or parameters.
+
     """
+    from screw_calib.nodes.common import check_dds_environment, parse_cli, run_node
+
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog='mock_arm', description='Not implemented yet.')
-    parser.parse_args(argv[1:])
-    print('mock_arm: not implemented yet', file=sys.stderr)
-    return 2
+    parser = argparse.ArgumentParser(
+        prog='mock_arm', description='Simulated arm with a tip IMU: follows JointTrajectory '
+        f'commands on {TRAJECTORY_TOPIC}, publishes {JOINT_STATES_TOPIC}, {IMU_TOPIC}, '
+        '/clock and ~/ground_truth. Parameters: config/mock_arm.yaml, override with '
+        '--ros-args -p name:=value or --params-file.')
+    parse_cli(parser, argv)
+    check_dds_environment('mock_arm')
+    try:
+        return run_node(_make_node_class(), argv, CONFIG_FILE)
+    except (ScrewCalibError, ValueError) as err:
+        print(f'mock_arm: {err}', file=sys.stderr)
+        return 2
 
 
 if __name__ == '__main__':
