@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import PlanningError, ShapeError
+from screw_calib.core.model import ArmModel, revolute
 from screw_calib.core.trajectory import ArcProtocol, JointLimits, plan_calibration
 
 DEG = math.pi / 180.0
@@ -214,3 +215,17 @@ def test_waypoints_cover_the_plan_uniformly() -> None:
         np.testing.assert_array_equal(got, expected)
     with pytest.raises(PlanningError, match='rate_hz'):
         plan.waypoints(0.0)
+
+
+def test_limits_from_an_arm_model() -> None:
+    """JointLimits.from_model takes the model's position limits; scalars broadcast."""
+    joints = tuple(revolute(f'j{i}', (0, 0, 1), (0.1 * i, 0, 0), home=h, lower=h - 0.2,
+                            upper=h + 0.2) for i, h in enumerate(HOME))
+    model = ArmModel(joints)
+    limits = JointLimits.from_model(model, max_velocity=5.0, max_acceleration=(50, 50, 50))
+    np.testing.assert_array_equal(limits.lower, HOME - 0.2)
+    np.testing.assert_array_equal(limits.max_velocity, [5.0] * 3)
+    plan_calibration(model.home, ArcProtocol(sweep_rad=0.19), limits=limits)
+    with pytest.raises(PlanningError, match=r"joint 0 \('j0'\) position.*below"):
+        plan_calibration(model.home, ArcProtocol(sweep_rad=0.21), limits=limits,
+                         joint_names=model.names)

@@ -282,6 +282,26 @@ class JointLimits:
         return int(self.lower.size)
 
     @classmethod
+    def from_model(cls, model: object, max_velocity: ArrayLike = np.inf,
+                   max_acceleration: ArrayLike = np.inf) -> 'JointLimits':
+        """
+        Position limits of an ``ArmModel`` (``model.lower``, ``model.upper``) with rate limits.
+
+        Parameters
+        ----------
+        model : ArmModel
+            Anything with ``lower`` and ``upper`` arrays of shape (n,) [rad].
+        max_velocity, max_acceleration : float or array_like, shape (n,)
+            [rad/s], [rad/s^2]; scalars apply to every joint.
+
+        """
+        lower = np.asarray(model.lower, dtype=np.float64)
+        n = lower.size
+        return cls(lower, np.asarray(model.upper, dtype=np.float64),
+                   np.broadcast_to(np.asarray(max_velocity, dtype=np.float64), (n,)),
+                   np.broadcast_to(np.asarray(max_acceleration, dtype=np.float64), (n,)))
+
+    @classmethod
     def unlimited(cls, n: int) -> 'JointLimits':
         """
         Limits that accept any motion of ``n`` joints.
