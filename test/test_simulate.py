@@ -60,6 +60,13 @@ def test_tracker_block_equals_steps_and_follows_the_plan() -> None:
                           for k in range(times.size)])
     np.testing.assert_allclose(np.hstack([q, qd, qdd]), reference, atol=1e-10)
     np.testing.assert_array_equal(block.positions, q[-1])
+    # Chunks of any size (as a streaming node calls it) continue the same trajectory.
+    chunked = SecondOrderJointTracker(2, initial_positions=plan.home)
+    pieces = []
+    for start, stop in ((0, 1), (1, 8), (8, 9), (9, 400), (400, times.size)):
+        pieces.append(np.hstack(chunked.track(dt, q_c[start:stop], qd_c[start:stop],
+                                              qdd_c[start:stop])))
+    np.testing.assert_allclose(np.vstack(pieces), reference, atol=1e-10)
     error = q_c - q
     w = 2 * math.pi * 8.0
     assert 0.3 < np.abs(error).max() / (np.abs(qdd_c).max() / w ** 2) < 1.5
