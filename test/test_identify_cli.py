@@ -1,0 +1,156 @@
+"""
+The ``identify`` command end to end on simulated bags: output file, table, exit codes.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_OUTPUT,
+                                           EXIT_USAGE, main)
+from screw_calib.core.arms import gravity_in_reference, ranger_mark1
+from screw_calib.core.recording import Recording
+from screw_calib.core.simulate import ImuNoiseProfile, SimulationConfig, simulate_recording
+from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.io.bag_writer import write_recording
+from screw_calib.io.calibration_file import read_calibration
+
+PROTOCOL = ArcProtocol(repeats=3, periods_s=(1.0,))
+SIM = SimulationConfig(imu_rate_hz=400.0, joint_rate_hz=100.0, seed=5)
+
+
+@pytest.fixture(scope='module')
+def arm() -> tuple:
+    model, base = ranger_mark1()
+    return model, gravity_in_reference(base)
+
+
+@pytest.fixture(scope='module')
+def bag(arm: tuple, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    model, gravity = arm
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, PROTOCOL),
+                                   ImuNoiseProfile.bmi088(5), SIM)
+    path = tmp_path_factory.mktemp('cli') / 'calibration_bag'
+    write_recording(recording, path)
+    return path
+
+
+def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    code = main(['identify'] + [str(a) for a in args])
+    out, err = capsys.readouterr()
+    assert 'Traceback' not in out + err
+    return code, out, err
+
+
+def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(['--help'], capsys)
+    assert code == 0
+    for text in ('--imu-topic', '--joint-topic', '--joints', '--gravity', '--method', '--urdf',
+                 '--quiet', '3  bag error', '4  data error'):
+        assert text in out
+
+
+def test_identify_writes_a_calibration_that_round_trips(
+        bag: Path, arm: tuple, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    model, _ = arm
+    output = tmp_path / 'out' / 'calibration.yaml'
+    code, out, _ = run([bag, '-o', output], capsys)
+    assert code == EXIT_OK
+    calibration = read_calibration(output)
+    assert calibration.names == model.names
+    for got, truth in zip(calibration.joints, model.joints):
+        angle = math.degrees(math.acos(min(1.0, abs(float(got.axis @ truth.axis)))))
+        assert angle < 0.5, got.name
+        assert got.quality is not None and got.quality.arcs == 3
+        # the printed table shows the file's values
+        assert f'{got.name:<12} [{got.axis[0]:+.4f}' in out
+    metadata = calibration.metadata
+    assert metadata['imu_topic'] == '/imu/data_raw' and 'lag_s' in metadata
+    assert metadata['imu_samples'] > 10000
+    assert 'IMU-vs-encoder lag' in out
+
+
+def test_joint_order_option_reorders_the_chain(bag: Path, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    names = ','.join(f'joint_{k}' for k in range(1, 7))
+    code, _, _ = run([bag, '-o', tmp_path / 'c.yaml', '--joints', names, '--quiet'], capsys)
+    assert code == EXIT_OK
+    assert read_calibration(tmp_path / 'c.yaml').names == tuple(names.split(','))
+
+
+@pytest.mark.parametrize('args, expected', [
+    (['--joints', 'a,,b'], '--joints: expected comma-separated names'),
+    (['--joints', 'a,a'], '--joints: expected unique names'),
+    (['--gravity', 'sometimes'], "invalid choice: 'sometimes'"),
+    (['--bogus'], 'unrecognized arguments: --bogus'),
+])
+def test_usage_errors_exit_2(bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                             args: list[str], expected: str) -> None:
+    code, _, err = run([bag, '-o', tmp_path / 'c.yaml'] + args, capsys)
+    assert code == EXIT_USAGE
+    assert expected in err
+    assert not (tmp_path / 'c.yaml').exists()
+
+
+def test_bag_errors_exit_3(bag: Path, tmp_path: Path,
+                           capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run([tmp_path / 'absent', '-o', tmp_path / 'c.yaml'], capsys)
+    assert code == EXIT_BAG and 'no such file or folder' in err
+    code, _, err = run([bag, '-o', tmp_path / 'c.yaml', '--imu-topic', '/imu'], capsys)
+    assert code == EXIT_BAG
+    assert "topic '/imu' not found" in err and "['/imu/data_raw']" in err
+    assert not (tmp_path / 'c.yaml').exists()
+
+
+def test_data_errors_exit_4(arm: tuple, tmp_path: Path,
+                            capsys: pytest.CaptureFixture[str]) -> None:
+    model, gravity = arm
+    # joint_6 never moves: the plan exercises joints 1-5 only
+    plan = plan_calibration(model.home, PROTOCOL, joints=[0, 1, 2, 3, 4])
+    recording = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(6), SIM)
+    write_recording(recording, tmp_path / 'still')
+    code, _, err = run([tmp_path / 'still', '-o', tmp_path / 'c.yaml'], capsys)
+    assert code == EXIT_DATA and 'joint_6' in err
+    gyro = recording.gyro.copy()
+    gyro[100:105, 1] = np.nan
+    broken = Recording(recording.imu_stamp_ns, gyro, recording.accel,
+                       recording.joint_stamp_ns, recording.joint_names,
+                       recording.joint_positions, recording.imu_frame)
+    write_recording(broken, tmp_path / 'nan')
+    code, _, err = run([tmp_path / 'nan', '-o', tmp_path / 'c.yaml'], capsys)
+    assert code == EXIT_DATA and '5 of' in err and 'NaN/Inf' in err
+    assert not (tmp_path / 'c.yaml').exists()
+
+
+def test_unwritable_output_exits_5(bag: Path, tmp_path: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / 'taken').mkdir()
+    code, _, err = run([bag, '-o', tmp_path / 'taken', '--quiet'], capsys)
+    assert code == EXIT_OUTPUT and 'output error' in err
+
+
+def test_urdf_option(bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    code, _, err = run([bag, '-o', tmp_path / 'c.yaml', '--urdf', tmp_path / 'arm.urdf',
+                        '--quiet'], capsys)
+    if importlib.util.find_spec('screw_calib.core.urdf') is None:
+        assert code == EXIT_USAGE and '--urdf' in err
+    else:
+        assert code == EXIT_OK
+        assert '<robot' in (tmp_path / 'arm.urdf').read_text()
+
+
+def test_console_script_runs_as_a_process(bag: Path, tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, '-m', 'screw_calib.cli', 'identify', str(bag), '-o',
+                           str(tmp_path / 'c.yaml'), '--quiet'], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == EXIT_OK, done.stderr
+    assert done.stdout == ''
+    assert read_calibration(tmp_path / 'c.yaml').names[0] == 'joint_1'
