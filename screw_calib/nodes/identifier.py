@@ -1,23 +1,556 @@
 """
-Executable `identifier` (placeholder until its issue lands: answers --help, exits 2 otherwise).
+Identifier node: serves tip poses, Jacobians, screw axes and the URDF of an identified arm.
+
+Loads a calibration file (``calibration_file``) or takes a model in the same process
+(``IdentifierNode(model=...)`` / ``set_model``). For every ``sensor_msgs/JointState`` on
+``joint_states`` it publishes the IMU (tip) pose ``T(q)`` as ``geometry_msgs/PoseStamped`` on
+``~/tip_pose`` (stamp copied from the JointState, ``frame_id`` the reference frame) and,
+with ``publish_jacobian``, the 6 x n space (or body) Jacobian on ``~/jacobian``.
+
+Latched (transient local) and republished whenever the model changes:
+``~/screw_axes`` (visualization_msgs/MarkerArray, an arrow per joint), ``~/robot_description``
+(std_msgs/String URDF), ``~/calibration`` (std_msgs/String, the calibration YAML) and
+``~/screws`` (std_msgs/Float64MultiArray, n x 6 rows ``[w; v]`` in chain order).
+
+With ``live_identification`` it also subscribes to ``imu/data_raw`` and identifies joints on the
+fly: ``screw_calib.core.live`` recognises completed single-joint arc groups, the engine runs on
+each group's window in a worker thread, and the joint's screw is replaced and everything
+republished. ``~/live_status`` (latched std_msgs/String, JSON) reports counters and skipped groups.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import queue
 import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+
+from screw_calib.core.errors import ModelError, ScrewCalibError
+from screw_calib.core.kinematics import body_jacobian, space_jacobian, tip_pose_from_joints
+from screw_calib.core.live import (ArcGroup, engine_from_identify, LiveArcDetector, LiveConfig,
+                                   merge_joint, WindowEngine)
+from screw_calib.core.model import ArmModel, Joint
+from screw_calib.io.messages import jacobian_to_message, model_markers, pose_stamped_to_message
+from screw_calib.nodes.common import (declare_parameters, latched_qos, ParameterSpec,
+                                      parse_cli, run_node, SENSOR_QUEUE_DEPTH, sensor_qos)
+
+NODE_NAME = 'identifier'
+ENGINE_QUEUE_SIZE = 4
+
+#: Parameters (config/identifier.yaml holds the same defaults; a test checks they agree).
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec('calibration_file', '',
+                  'Calibration YAML to serve (screw_calib schema v1); empty: no file (a model '
+                  'given in-process, or live identification from scratch).'),
+    ParameterSpec('publish_jacobian', False,
+                  'Also publish the Jacobian on ~/jacobian for every JointState.'),
+    ParameterSpec('jacobian_frame', 'space',
+                  "Jacobian kind: 'space' (tip twist in the reference frame) or 'body' (tip "
+                  'twist in the IMU frame).'),
+    ParameterSpec('reliable_input', False,
+                  'Subscribe with reliable keep-all QoS instead of sensor-data QoS (lossless '
+                  'bag replay; replay --rate 0 paces on acknowledgements).'),
+    ParameterSpec('missing_joint_warn_period_s', 5.0,
+                  'Period of the throttled warning about unusable JointStates [s].', 0.1, 3600.0),
+    ParameterSpec('joints', '',
+                  'Chain order for live identification from scratch, comma-separated, base '
+                  "first; '': the names of the first JointState, in its order."),
+    ParameterSpec('reference_frame', 'imu_home',
+                  'Reference frame of a model identified from scratch.'),
+    ParameterSpec('imu_frame', '',
+                  "IMU frame of a model identified from scratch; '': the Imu frame_id."),
+    ParameterSpec('live_identification', False,
+                  'Subscribe to imu/data_raw too and identify joints from completed '
+                  'single-joint arc groups as they happen.'),
+    ParameterSpec('live.buffer_s', 120.0,
+                  'History kept in the ring buffers [s]; longer groups are skipped.', 1.0, 3600.0),
+    ParameterSpec('live.imu_rate_max_hz', 2500.0,
+                  'Highest IMU rate expected; sizes the IMU ring [Hz].', 1.0, 20000.0),
+    ParameterSpec('live.joint_rate_max_hz', 1200.0,
+                  'Highest JointState rate expected; sizes the joint ring [Hz].', 1.0, 20000.0),
+    ParameterSpec('live.motion_threshold_deg', 0.5,
+                  'A joint farther than this from the rest pose is moving [deg].', 0.001, 20.0),
+    ParameterSpec('live.settle_s', 0.5,
+                  'All joints still this long makes a rest pose [s].', 0.0, 60.0),
+    ParameterSpec('live.group_end_rest_s', 1.5,
+                  'The moving joint back at rest this long completes its group [s]; choose it '
+                  'longer than the rests between the arcs of one joint.', 0.01, 60.0),
+    ParameterSpec('live.pre_rest_s', 1.0,
+                  'Rest kept in the window before the first motion of a group [s].', 0.0, 60.0),
+    ParameterSpec('live.min_arcs', 2, 'Fewest arcs a group needs.', 1, 1000),
+    ParameterSpec('live.min_sweep_deg', 5.0,
+                  'Smallest largest-excursion a group needs [deg].', 0.0, 180.0),
+    ParameterSpec('live.home_tolerance_deg', 0.5,
+                  'A rest pose within this of home (every joint) counts as home [deg].',
+                  0.001, 20.0),
+    ParameterSpec('live.imu_wait_s', 2.0,
+                  'How far joint stamps may run past a group end while its IMU samples are '
+                  'awaited [s].', 0.0, 60.0),
+    ParameterSpec('live.gravity', 'auto',
+                  "Engine gravity model: 'auto', 'on' or 'off' (microgravity)."),
+    ParameterSpec('live.output_file', '',
+                  'Write the live-updated calibration YAML here after every update; empty: do '
+                  'not write.'),
+)
+#: Parameters restricted to a set of strings.
+CHOICES = {'jacobian_frame': ('space', 'body'), 'live.gravity': ('auto', 'on', 'off')}
+
+
+def _message_types() -> dict[str, Any]:
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    return {'PoseStamped': PoseStamped, 'Imu': Imu, 'JointState': JointState,
+            'Float64MultiArray': Float64MultiArray, 'MultiArrayDimension': MultiArrayDimension,
+            'String': String, 'Marker': Marker, 'MarkerArray': MarkerArray}
+
+
+def labelled_array(values: np.ndarray, labels: tuple[str, str], types: dict[str, Any]) -> Any:
+    """
+    A row-major 2-D ``Float64MultiArray`` whose two dimensions carry the given labels.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (rows, columns)
+        The matrix.
+    labels : tuple of str
+        Labels of the row and column dimensions (e.g. ``'twist:wx,wy,wz,vx,vy,vz'``).
+
+    """
+    rows, columns = values.shape
+    dim = types['MultiArrayDimension']
+    msg = types['Float64MultiArray']()
+    msg.layout.dim = [dim(label=labels[0], size=rows, stride=rows * columns),
+                      dim(label=labels[1], size=columns, stride=columns)]
+    msg.layout.data_offset = 0
+    msg.data = np.ascontiguousarray(values, dtype=np.float64).reshape(-1).tolist()
+    return msg
+
+
+class IdentifierNode(Node):
+    """
+    Serve tip poses and screw axes of an ``ArmModel``; optionally identify it live.
+
+    Parameters
+    ----------
+    model : ArmModel, optional
+        Model to serve (in-process use, e.g. by ``calibrate``); takes precedence over
+        ``calibration_file``.
+    engine : callable, optional
+        ``engine(window_recording, joint_name) -> Joint`` for live identification; default the
+        identification engine (``screw_calib.core.identify``).
+    **kwargs
+        Passed to ``rclpy.node.Node`` (``parameter_overrides``, ``context``, ``namespace``...).
+
+    Raises
+    ------
+    ModelError
+        If ``calibration_file`` is set but cannot be read or is invalid.
+
+    """
+
+    def __init__(self, model: ArmModel | None = None, engine: WindowEngine | None = None,
+                 node_name: str = NODE_NAME, **kwargs: Any) -> None:
+        """
+        Create the node, declare parameters, load the model and start publishing.
+
+        """
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        super().__init__(node_name, **kwargs)
+        self.types = _message_types()
+        try:
+            self.params = declare_parameters(self, PARAMETERS)
+        except ValueError as err:
+            raise ModelError(str(err)) from err
+        for name, choices in CHOICES.items():
+            if self.params[name] not in choices:
+                raise ModelError(f'parameter {name}: expected one of {choices}, '
+                                 f'got {self.params[name]!r}')
+        if model is None and self.params['calibration_file']:
+            from screw_calib.io.calibration_file import read_calibration
+
+            model = read_calibration(self.params['calibration_file'])
+        self._lock = threading.Lock()
+        self._model: ArmModel | None = None
+        self._index_cache: dict[tuple[str, ...], np.ndarray | list[str]] = {}
+        self._last_missing_warning = -math.inf
+        self.tip_poses_published = 0
+        self.joint_states_received = 0
+        self.model_updates = 0
+        latched = latched_qos()
+        if self.params['reliable_input']:
+            input_qos = QoSProfile(depth=SENSOR_QUEUE_DEPTH, history=HistoryPolicy.KEEP_ALL,
+                                   reliability=ReliabilityPolicy.RELIABLE)
+        else:
+            input_qos = sensor_qos()
+        t = self.types
+        self.tip_pose_pub = self.create_publisher(t['PoseStamped'], '~/tip_pose', 10)
+        self.jacobian_pub = (self.create_publisher(t['Float64MultiArray'], '~/jacobian', 10)
+                             if self.params['publish_jacobian'] else None)
+        self.screw_axes_pub = self.create_publisher(t['MarkerArray'], '~/screw_axes', latched)
+        self.description_pub = self.create_publisher(t['String'], '~/robot_description',
+                                                     latched)
+        self.calibration_pub = self.create_publisher(t['String'], '~/calibration', latched)
+        self.screws_pub = self.create_publisher(t['Float64MultiArray'], '~/screws', latched)
+        self.status_pub = self.create_publisher(t['String'], '~/live_status', latched)
+        self.joint_sub = self.create_subscription(t['JointState'], 'joint_states',
+                                                  self._on_joint_state, input_qos)
+        self._live: LiveArcDetector | None = None
+        self._live_known: dict[str, Joint] = {}
+        self._engine = engine
+        self._groups: queue.Queue[ArcGroup | None] = queue.Queue(maxsize=ENGINE_QUEUE_SIZE)
+        self._worker: threading.Thread | None = None
+        self._imu_frame_seen = ''
+        self.imu_sub = None
+        if self.params['live_identification']:
+            self.imu_sub = self.create_subscription(t['Imu'], 'imu/data_raw', self._on_imu,
+                                                    input_qos)
+            self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
+                                            daemon=True)
+            self._worker.start()
+        if model is not None:
+            self.set_model(model)
+        elif not self.params['live_identification']:
+            self.get_logger().info('no model yet: waiting for set_model()')
+        self._publish_status()
+
+    # --- model ---------------------------------------------------------------------------------
+
+    @property
+    def model(self) -> ArmModel | None:
+        """
+        The model being served (None until one is known).
+
+        """
+        return self._model
+
+    def set_model(self, model: ArmModel) -> None:
+        """
+        Serve ``model`` from now on and republish the latched topics.
+
+        """
+        if not isinstance(model, ArmModel):
+            raise ModelError(f'model: expected an ArmModel, got {type(model).__name__}')
+        with self._lock:
+            self._model = model
+            self._index_cache = {}
+            self.model_updates += 1
+            if self._live is not None and self._live.config.joint_names != model.names:
+                self._live = None
+        self._publish_model(model)
+
+    def _publish_model(self, model: ArmModel) -> None:
+        from screw_calib.io.calibration_file import dumps_calibration
+
+        t = self.types
+        self.screw_axes_pub.publish(self._markers(model))
+        self.description_pub.publish(t['String'](data=self._urdf(model)))
+        self.calibration_pub.publish(t['String'](data=dumps_calibration(model)))
+        self.screws_pub.publish(labelled_array(
+            model.screws, ('joint:' + ','.join(model.names), 'screw:wx,wy,wz,vx,vy,vz'), t))
+        output = self.params['live.output_file']
+        if output and self.params['live_identification']:
+            from screw_calib.io.calibration_file import write_calibration
+
+            write_calibration(output, model)
+
+    @staticmethod
+    def _urdf(model: ArmModel) -> str:
+        from screw_calib.core.urdf import urdf_from_model
+
+        return urdf_from_model(model)
+
+    @staticmethod
+    def _markers(model: ArmModel) -> Any:
+        return model_markers(model)
+
+    # --- tip poses -----------------------------------------------------------------------------
+
+    def _columns(self, model: ArmModel, names: tuple[str, ...]) -> np.ndarray | list[str]:
+        """
+        Indices of the model's joints in a JointState's name list, or the missing names.
+
+        """
+        cached = self._index_cache.get(names)
+        if cached is not None:
+            return cached
+        where = {name: i for i, name in enumerate(names)}
+        missing = [name for name in model.names if name not in where]
+        result: np.ndarray | list[str] = (
+            missing if missing else np.array([where[name] for name in model.names], dtype=int))
+        if len(self._index_cache) > 64:
+            self._index_cache.clear()
+        self._index_cache[names] = result
+        return result
+
+    def _warn_missing(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_missing_warning >= self.params['missing_joint_warn_period_s']:
+            self._last_missing_warning = now
+            self.get_logger().warning(text)
+
+    def _on_joint_state(self, msg: Any) -> None:
+        self.joint_states_received += 1
+        names = tuple(msg.name)
+        positions = msg.position
+        if len(positions) != len(names):
+            self._warn_missing(f'JointState with {len(names)} names but {len(positions)} '
+                               f'positions: ignored')
+            return
+        model = self._model
+        live = self._live
+        if live is None and self.params['live_identification']:
+            live = self._start_live(names)
+        if model is not None:
+            columns = self._columns(model, names)
+            if isinstance(columns, list):
+                self._warn_missing(f'JointState lacks joint(s) {columns} of the model: no tip '
+                                   f'pose published')
+            else:
+                q = np.asarray(positions, dtype=np.float64)[columns]
+                self._publish_pose(msg.header.stamp, model, q)
+        if live is not None:
+            self._feed_joint(live, msg, names)
+
+    def _publish_pose(self, stamp: Any, model: ArmModel, q: np.ndarray) -> None:
+        if not np.all(np.isfinite(q)):
+            self._warn_missing(f'JointState with non-finite positions {q.tolist()}: ignored')
+            return
+        stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+        pose = tip_pose_from_joints(model, q)
+        self.tip_pose_pub.publish(pose_stamped_to_message(pose, stamp_ns, model.reference_frame))
+        self.tip_poses_published += 1
+        if self.jacobian_pub is not None:
+            if self.params['jacobian_frame'] == 'body':
+                jacobian = body_jacobian(model, q)
+            else:
+                jacobian = space_jacobian(model, q)
+            self.jacobian_pub.publish(jacobian_to_message(jacobian))
+
+    # --- live identification -------------------------------------------------------------------
+
+    def _live_config(self, chain: tuple[str, ...], home: tuple[float, ...] | None) -> LiveConfig:
+        p = self.params
+        return LiveConfig(
+            joint_names=chain, buffer_s=p['live.buffer_s'],
+            imu_rate_max_hz=p['live.imu_rate_max_hz'],
+            joint_rate_max_hz=p['live.joint_rate_max_hz'],
+            motion_threshold_rad=math.radians(p['live.motion_threshold_deg']),
+            settle_s=p['live.settle_s'], group_end_rest_s=p['live.group_end_rest_s'],
+            pre_rest_s=p['live.pre_rest_s'], min_arcs=p['live.min_arcs'],
+            min_sweep_rad=math.radians(p['live.min_sweep_deg']), home=home,
+            home_tolerance_rad=math.radians(p['live.home_tolerance_deg']),
+            imu_wait_s=p['live.imu_wait_s'])
+
+    def _start_live(self, names: tuple[str, ...]) -> LiveArcDetector:
+        with self._lock:
+            if self._live is not None:
+                return self._live
+            model = self._model
+            if model is not None:
+                chain, home = model.names, tuple(model.home.tolist())
+            else:
+                given = tuple(n.strip() for n in self.params['joints'].split(',') if n.strip())
+                chain, home = (given or names), None
+            self._live = LiveArcDetector(self._live_config(chain, home))
+            self.get_logger().info(f"live identification watching joints {list(chain)}")
+            return self._live
+
+    def _feed_joint(self, live: LiveArcDetector, msg: Any, names: tuple[str, ...]) -> None:
+        where = {name: i for i, name in enumerate(names)}
+        try:
+            columns = [where[name] for name in live.config.joint_names]
+        except KeyError:
+            self._warn_missing(f'JointState lacks some of {list(live.config.joint_names)}: '
+                               f'not used for live identification')
+            return
+        stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        q = np.asarray(msg.position, dtype=np.float64)[columns]
+        if not np.all(np.isfinite(q)):
+            return
+        self._dispatch(live, live.add_joint_state(stamp_ns, q))
+
+    def _on_imu(self, msg: Any) -> None:
+        live = self._live
+        if live is None:
+            return
+        if not self._imu_frame_seen:
+            self._imu_frame_seen = msg.header.frame_id or 'imu_link'
+        stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        w = msg.angular_velocity
+        f = msg.linear_acceleration
+        gyro = (w.x, w.y, w.z)
+        accel = (f.x, f.y, f.z)
+        if not all(math.isfinite(v) for v in gyro + accel):
+            return
+        self._dispatch(live, live.add_imu(stamp_ns, gyro, accel))
+
+    def _dispatch(self, live: LiveArcDetector, groups: list[ArcGroup]) -> None:
+        for group in groups:
+            try:
+                self._groups.put_nowait(group)
+            except queue.Full:
+                live.status.groups_skipped += 1
+                self.get_logger().warning(
+                    f'live: engine busy, group of {group.joint_name} dropped')
+        if groups:
+            self._publish_status()
+
+    def _engine_loop(self) -> None:
+        while True:
+            group = self._groups.get()
+            if group is None:
+                return
+            try:
+                self._identify_group(group)
+            except ScrewCalibError as err:
+                self.get_logger().warning(
+                    f'live: joint {group.joint_name}: identification failed: {err}')
+            except Exception as err:  # noqa: BLE001 - keep serving; report what went wrong
+                self.get_logger().error(
+                    f'live: joint {group.joint_name}: unexpected engine error: {err!r}')
+
+    def _identify_group(self, group: ArcGroup) -> None:
+        if self._engine is None:
+            self._engine = self._default_engine()
+        started = time.monotonic()
+        joint = self._engine(group.recording, group.joint_name)
+        elapsed = time.monotonic() - started
+        live = self._live
+        with self._lock:
+            chain = live.config.joint_names if live is not None else (group.joint_name,)
+            model = merge_joint(self._model, joint, chain, self._live_known,
+                                reference_frame=self.params['reference_frame'],
+                                imu_frame=self.params['imu_frame'] or self._imu_frame_seen
+                                or 'imu_link')
+        self.get_logger().info(
+            f'live: joint {group.joint_name} identified from {group.arcs} arcs '
+            f'({group.recording.imu_stamp_ns.size} IMU samples) in {elapsed:.2f} s: '
+            f'axis {np.round(joint.axis, 5).tolist()}, point {np.round(joint.point, 5).tolist()}')
+        if model is not None:
+            self.set_model(model)
+        else:
+            missing = [n for n in chain if n not in self._live_known]
+            self.get_logger().info(f'live: waiting for joints {missing}')
+        self._publish_status()
+
+    def _default_engine(self) -> WindowEngine:
+        gravity = self.params['live.gravity']
+
+        def factory(name: str) -> object:
+            from screw_calib.core.identify import IdentificationConfig
+
+            return IdentificationConfig(joint_order=(name,), gravity=gravity)
+
+        return engine_from_identify(factory)
+
+    def _publish_status(self) -> None:
+        live = self._live
+        status = live.status.as_dict() if live is not None else {}
+        status.update({
+            'live_identification': bool(self.params['live_identification']),
+            'joint_states_received': self.joint_states_received,
+            'tip_poses_published': self.tip_poses_published,
+            'model_updates': self.model_updates,
+            'identified_joints': sorted(self._live_known),
+        })
+        self.status_pub.publish(self.types['String'](data=json.dumps(status)))
+
+    def wait_idle(self, timeout_s: float) -> bool:
+        """
+        Wait until the live engine has no queued group (True) or ``timeout_s`` passes (False).
+
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._groups.unfinished_tasks == 0:
+                return True
+            time.sleep(0.01)
+        return False
+
+    def destroy_node(self) -> None:
+        """
+        Stop the engine thread, then destroy the node.
+
+        """
+        if self._worker is not None:
+            try:
+                self._groups.put(None, timeout=1.0)
+            except queue.Full:
+                pass
+            self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """
+    Command-line options (ROS parameters can also be given with ``--ros-args -p``).
+
+    """
+    parser = argparse.ArgumentParser(
+        prog='identifier',
+        description='Serve tip poses (~/tip_pose), Jacobians, screw axes, URDF and the '
+                    'calibration of an identified arm; optionally identify it live from IMU and '
+                    'JointState. ROS parameters: ' + ', '.join(p.name for p in PARAMETERS),
+        epilog='Example: identifier --calibration-file calib.yaml  |  ros2 run screw_calib '
+               'identifier --ros-args -p calibration_file:=calib.yaml -p publish_jacobian:=true')
+    parser.add_argument('--calibration-file', help='calibration YAML (sets calibration_file)')
+    parser.add_argument('--live', action='store_true',
+                        help='live identification (sets live_identification:=true)')
+    parser.add_argument('--jacobian', action='store_true',
+                        help='publish ~/jacobian (sets publish_jacobian:=true)')
+    parser.add_argument('--reliable', action='store_true',
+                        help='reliable keep-all input QoS (sets reliable_input:=true)')
+    return parser
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
+    Returns
+    -------
+    int
+        0 after a normal or signalled stop; 1 when the calibration cannot be loaded or no
+        model source is given.
+
     """
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog='identifier', description='Not implemented yet.')
-    parser.parse_args(argv[1:])
-    print('identifier: not implemented yet', file=sys.stderr)
-    return 2
+    options = parse_cli(build_parser(), argv)
+    from rclpy.parameter import Parameter
+
+    overrides = []
+    if options.calibration_file:
+        overrides.append(Parameter('calibration_file', value=options.calibration_file))
+    for flag, name in ((options.live, 'live_identification'),
+                       (options.jacobian, 'publish_jacobian'),
+                       (options.reliable, 'reliable_input')):
+        if flag:
+            overrides.append(Parameter(name, value=True))
+
+    def factory() -> IdentifierNode:
+        node = IdentifierNode(parameter_overrides=overrides)
+        if node.model is None and not node.params['live_identification']:
+            node.destroy_node()
+            raise ModelError('calibration_file: expected a calibration YAML (or '
+                             'live_identification:=true), got none')
+        return node
+
+    try:
+        return run_node(factory, argv, 'identifier.yaml')
+    except ScrewCalibError as err:
+        print(f'identifier: error: {err}', file=sys.stderr)
+        return 1
 
 
 if __name__ == '__main__':

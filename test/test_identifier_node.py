@@ -1,0 +1,234 @@
+"""
+Identifier node over real DDS (loopback): tip poses, Jacobian layout, latched topics, errors.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from screw_calib.core.arms import ranger_mark1  # noqa: E402
+from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints  # noqa: E402
+from screw_calib.core.lie import matrix_from_quaternion  # noqa: E402
+from screw_calib.io.calibration_file import (loads_calibration,  # noqa: E402
+                                             write_calibration)
+from screw_calib.io.messages import jacobian_from_message  # noqa: E402
+from screw_calib.nodes.common import latched_qos  # noqa: E402
+from screw_calib.nodes.identifier import IdentifierNode  # noqa: E402
+
+TIMEOUT_S = 20.0
+
+
+@pytest.fixture()
+def context() -> Any:
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture()
+def calibration(tmp_path: Path) -> tuple[Path, Any]:
+    model, _ = ranger_mark1()
+    path = write_calibration(tmp_path / 'calibration.yaml', model)
+    return Path(path), model
+
+
+def spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool],
+               timeout_s: float = TIMEOUT_S) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if done():
+            return True
+        executor.spin_once(timeout_sec=0.05)
+    return done()
+
+
+def make_identifier(context: Any, path: Path, **params: Any) -> IdentifierNode:
+    overrides = [Parameter('calibration_file', value=str(path))]
+    overrides += [Parameter(name, value=value) for name, value in params.items()]
+    return IdentifierNode(context=context, parameter_overrides=overrides)
+
+
+def joint_state(stamp_ns: int, names: list[str], positions: np.ndarray) -> JointState:
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.name = names
+    msg.position = [float(v) for v in positions]
+    return msg
+
+
+def test_tip_poses_equal_core_fk_for_any_name_order(context: Any, calibration: Any) -> None:
+    path, truth = calibration
+    model = loads_calibration(path.read_text())
+    identifier = make_identifier(context, path, publish_jacobian=True)
+    client = rclpy.create_node('test_client', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    executor.add_node(client)
+    poses: list[PoseStamped] = []
+    jacobians: list[Float64MultiArray] = []
+    client.create_subscription(PoseStamped, '/identifier/tip_pose', poses.append, 100)
+    client.create_subscription(Float64MultiArray, '/identifier/jacobian', jacobians.append, 100)
+    publisher = client.create_publisher(JointState, '/joint_states', 100)
+    try:
+        assert spin_until(executor, lambda: publisher.get_subscription_count() > 0
+                          and identifier.count_publishers('/joint_states') > 0)
+        assert spin_until(executor, lambda: client.count_publishers('/identifier/tip_pose') > 0)
+        rng = np.random.default_rng(7)
+        sent = []
+        for k in range(12):
+            q = model.home + rng.uniform(-0.5, 0.5, model.dof)
+            order = rng.permutation(model.dof)
+            names = [model.names[i] for i in order]
+            stamp_ns = 1_700_000_000_000_000_000 + k * 1_000_000 + 17
+            # Extra joints (a gripper) in the message are ignored.
+            publisher.publish(joint_state(stamp_ns, names + ['gripper'],
+                                          np.append(q[order], 0.3)))
+            sent.append((stamp_ns, q))
+            spin_until(executor, lambda: len(poses) > k, 2.0)
+        assert spin_until(executor, lambda: len(poses) == len(sent) and len(jacobians) == len(
+            sent))
+        by_stamp = {p.header.stamp.sec * 1_000_000_000 + p.header.stamp.nanosec: p for p in poses}
+        for (stamp_ns, q), jacobian_msg in zip(sent, jacobians):
+            pose = by_stamp[stamp_ns]
+            assert pose.header.frame_id == model.reference_frame
+            expected = tip_pose_from_joints(truth, q)
+            position = pose.pose.position
+            np.testing.assert_allclose([position.x, position.y, position.z], expected[:3, 3],
+                                       atol=1e-12)
+            o = pose.pose.orientation
+            rotation = matrix_from_quaternion([o.x, o.y, o.z, o.w])
+            np.testing.assert_allclose(rotation, expected[:3, :3], atol=1e-12)
+            # Jacobian layout: 6 rows (twist), n columns (joints), row-major, labelled.
+            dims = jacobian_msg.layout.dim
+            assert [d.size for d in dims] == [6, model.dof]
+            assert [d.stride for d in dims] == [6 * model.dof, model.dof]
+            assert [d.label for d in dims] == ['twist', 'joint']
+            matrix = np.asarray(jacobian_msg.data).reshape(6, model.dof)
+            np.testing.assert_allclose(matrix, space_jacobian(truth, q), atol=1e-12)
+            np.testing.assert_array_equal(jacobian_from_message(jacobian_msg), matrix)
+
+        # A JointState lacking a model joint publishes nothing (and warns, throttled).
+        count = len(poses)
+        publisher.publish(joint_state(1_800_000_000_000_000_000, list(model.names[:-1]),
+                                      model.home[:-1]))
+        spin_until(executor, lambda: identifier.joint_states_received > len(sent), 5.0)
+        assert identifier.joint_states_received == len(sent) + 1
+        spin_until(executor, lambda: False, 0.3)
+        assert len(poses) == count
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        client.destroy_node()
+
+
+def test_latched_topics_reach_a_late_subscriber(context: Any, calibration: Any) -> None:
+    path, truth = calibration
+    identifier = make_identifier(context, path)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    spin_until(executor, lambda: False, 0.5)  # published long before anyone listens
+    late = rclpy.create_node('late_subscriber', context=context)
+    executor.add_node(late)
+    got: dict[str, Any] = {}
+    for topic, kind in (('screw_axes', MarkerArray), ('robot_description', String),
+                        ('calibration', String), ('screws', Float64MultiArray)):
+        late.create_subscription(kind, f'/identifier/{topic}',
+                                 lambda msg, topic=topic: got.setdefault(topic, msg),
+                                 latched_qos())
+    try:
+        assert spin_until(executor, lambda: len(got) == 4), f'received only {sorted(got)}'
+        served = loads_calibration(got['calibration'].data, source='~/calibration')
+        for a, b in zip(served.joints, truth.joints):
+            assert a.name == b.name
+            np.testing.assert_array_equal(a.axis, b.axis)
+            np.testing.assert_array_equal(a.point, b.point)
+        screws = got['screws']
+        assert [d.size for d in screws.layout.dim] == [truth.dof, 6]
+        assert screws.layout.dim[0].label == 'joint:' + ','.join(truth.names)
+        np.testing.assert_array_equal(np.asarray(screws.data).reshape(truth.dof, 6),
+                                      truth.screws)
+        arrows = [m for m in got['screw_axes'].markers if m.type == m.ARROW]
+        assert len(arrows) == truth.dof
+        assert '<robot' in got['robot_description'].data
+        for name in truth.names:
+            assert f'"{name}"' in got['robot_description'].data
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        late.destroy_node()
+
+
+def test_set_model_republishes(context: Any, calibration: Any) -> None:
+    path, truth = calibration
+    identifier = IdentifierNode(context=context)
+    assert identifier.model is None
+    listener = rclpy.create_node('listener', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    executor.add_node(listener)
+    texts: list[str] = []
+    listener.create_subscription(String, '/identifier/calibration', lambda m: texts.append(m.data),
+                                 latched_qos())
+    try:
+        identifier.set_model(truth)
+        assert spin_until(executor, lambda: len(texts) >= 1)
+        assert loads_calibration(texts[-1]).names == truth.names
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        listener.destroy_node()
+
+
+def run_identifier(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'screw_calib.nodes.identifier', *args],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+
+
+def test_missing_calibration_file_exits_with_clear_error(tmp_path: Path) -> None:
+    missing = tmp_path / 'nope.yaml'
+    result = run_identifier('--ros-args', '-p', f'calibration_file:={missing}')
+    assert result.returncode == 1, result.stderr
+    assert str(missing) in result.stderr
+    assert 'calibration' in result.stderr
+
+
+def test_no_model_source_exits_with_clear_error() -> None:
+    result = run_identifier()
+    assert result.returncode == 1, result.stderr
+    assert 'calibration_file' in result.stderr
+
+
+def test_help_needs_no_ros_graph() -> None:
+    result = run_identifier('--help')
+    assert result.returncode == 0
+    assert 'calibration_file' in result.stdout
+
+
+def test_config_file_matches_declared_defaults(project_root: Path) -> None:
+    import yaml
+
+    from screw_calib.nodes.identifier import PARAMETERS
+
+    data = yaml.safe_load((project_root / 'config' / 'identifier.yaml').read_text())
+    values = data['identifier']['ros__parameters']
+    assert values == {spec.name: spec.default for spec in PARAMETERS}
+    for spec in PARAMETERS:
+        assert spec.description
