@@ -94,6 +94,9 @@ class IdentificationConfig:
         Motion masks are grown by this on both sides [s].
     still_tolerance_rad : float
         Largest range a non-moving joint may show inside a window [rad].
+    thesis_smoothing_s : float
+        ``method='thesis'`` only: centred moving-average window applied to gyro and
+        accelerometer [s] (appendix E: 8 samples at 100 Hz = 0.08 s); 0 = none.
 
     """
 
@@ -109,6 +112,7 @@ class IdentificationConfig:
     imu_frame: str | None = None
     margin_s: float = 0.1
     still_tolerance_rad: float = 2e-3
+    thesis_smoothing_s: float = 0.08
 
     def __post_init__(self) -> None:
         """
@@ -124,7 +128,8 @@ class IdentificationConfig:
         for label, low, high in (('kernel_width_s', 0.01, 5.0), ('max_lag_s', 0.0, 1.0),
                                  ('motion_threshold_rad_s', 1e-6, 10.0),
                                  ('min_sweep_rad', 0.0, math.pi), ('margin_s', 0.0, 5.0),
-                                 ('still_tolerance_rad', 1e-6, 1.0)):
+                                 ('still_tolerance_rad', 1e-6, 1.0),
+                                 ('thesis_smoothing_s', 0.0, 5.0)):
             value = getattr(self, label)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value) or not low <= value <= high:
@@ -815,8 +820,8 @@ def identify_recording(recording: Recording,
         fit.offsets = offsets
         fits[j] = fit
         screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
-        joint_warnings[j] = _joint_warnings(fit, arcs, sweep, config, gyro_noise, accel_noise,
-                                            kernel)
+        joint_warnings[j] = _joint_warnings(names[j], fit, arcs, sweep, config, gyro_noise,
+                                            accel_noise)
         _report(progress, 0.25 + 0.7 * (n - j) / n)
     # Orientation of each joint's window frame in the reference frame (needs all screws).
     gravity_ref = np.zeros(3)
@@ -906,9 +911,9 @@ def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> N
                 f'{math.degrees(config.min_sweep_rad):.1f} deg)')
 
 
-def _joint_warnings(fit: _JointFit, arcs: Sequence[ArcInterval], sweep: float,
-                    config: IdentificationConfig, gyro_noise: float, accel_noise: float,
-                    kernel: Kernel) -> list[str]:
+def _joint_warnings(name: str, fit: _JointFit, arcs: Sequence[ArcInterval], sweep: float,
+                    config: IdentificationConfig, gyro_noise: float,
+                    accel_noise: float) -> list[str]:
     """
     Observability and data-quality warnings of one joint.
 
@@ -916,7 +921,8 @@ def _joint_warnings(fit: _JointFit, arcs: Sequence[ArcInterval], sweep: float,
     out = []
     if abs(fit.scale - 1.0) > SCALE_ERROR:
         raise DataError(
-            f'joint encoder scale: the gyro turns {fit.scale:.4g} rad per encoder unit about '
+            f'joint {name!r} encoder scale: the gyro turns {fit.scale:.4g} rad per encoder unit '
+            f'about '
             f'the axis (expected 1: encoder positions in radians). Degrees would give 0.01745')
     if abs(fit.scale - 1.0) > SCALE_WARN:
         out.append(f'gyro rate is {fit.scale:.4f} x the encoder rate (expected 1): encoder '

@@ -279,8 +279,15 @@ def segment_motion(time_s: FloatArray, positions: FloatArray, joint_names: Seque
         values = q[still, j] if still.any() else q[:, j]
         home[j] = dominant_position(values, home_tolerance_rad)
 
+    # Several joints at once; short gaps between such intervals (e.g. both joints pausing
+    # at once) are part of them.
+    multi = count >= 2
+    runs = _runs(multi)
+    for (_, end), (start, _) in zip(runs[:-1], runs[1:]):
+        if t[start] - t[end - 1] < margin_s:
+            multi[end:start] = True
     skipped: list[SkippedInterval] = []
-    for lo, hi in _runs(count >= 2):
+    for lo, hi in _runs(multi):
         involved = np.flatnonzero(moving[lo:hi].any(axis=0))
         skipped.append(SkippedInterval(
             float(t[lo]), float(t[hi - 1]), tuple(names[j] for j in involved),
@@ -290,7 +297,8 @@ def segment_motion(time_s: FloatArray, positions: FloatArray, joint_names: Seque
     # joints (in the middle of the rest between them); each piece belongs to one joint.
     windows: list[JointWindow] = []
     label = np.where(count == 1, np.argmax(moving, axis=1), -1)
-    for lo, hi in _runs(count <= 1):
+    label[multi] = -1
+    for lo, hi in _runs(~multi):
         sub = label[lo:hi]
         motion_runs = [(a + lo, b + lo) for a, b in _runs(sub >= 0)]
         # Merge consecutive motion runs of the same joint.

@@ -1,0 +1,318 @@
+"""
+Tests of the identification engine on simulated recordings (core.simulate is independent code).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_table_5_1_arm
+from screw_calib.core.errors import DataError, ObservabilityError
+from screw_calib.core.identify import IdentificationConfig, identify_recording
+from screw_calib.core.imu_model import STANDARD_GRAVITY
+from screw_calib.core.modulating import filter_rows, make_kernel
+from screw_calib.core.recording import Recording
+from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
+                                       SimulationConfig, simulate_recording, tip_rms_error_mm)
+from screw_calib.core.trajectory import ArcProtocol, CalibrationPlan, plan_calibration
+
+DEG = math.pi / 180.0
+SHORT = ArcProtocol(repeats=2, periods_s=(1.0, 2.0), settle_s=0.5, rest_s=0.3)
+EXACT = SimulationConfig(encoder_resolution_rad=0.0)
+#: Gravity for the thesis table 5.1 arm: its reference frame (the IMU at home, arm lying
+#: "flat" as in appendix E) is taken with z up, so gravity is -z.
+THESIS_GRAVITY = np.array([0.0, 0.0, -STANDARD_GRAVITY])
+
+
+@pytest.fixture(scope='module')
+def ranger():
+    """Ranger Mark I model and its gravity in the reference frame."""
+    model, base_to_reference = ranger_mark1()
+    return model, gravity_in_reference(base_to_reference)
+
+
+@pytest.fixture(scope='module')
+def noisy_recordings(ranger):
+    """Three BMI088 recordings with gravity (seeds 0-2), plus one with a 3 ms IMU lag."""
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT)
+    out = [simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(seed),
+                              SimulationConfig(seed=seed)) for seed in range(3)]
+    out.append(simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(7),
+                                  SimulationConfig(seed=7, imu_lag_s=0.003)))
+    return out
+
+
+def assert_screws_match(estimated, truth, point_mm: float, axis_deg: float) -> None:
+    """Every joint's point within point_mm and axis within axis_deg; homes equal."""
+    assert estimated.names == truth.names
+    assert np.all(point_errors_mm(estimated, truth) < point_mm), point_errors_mm(estimated, truth)
+    assert np.all(axis_errors_deg(estimated, truth) < axis_deg), axis_errors_deg(estimated, truth)
+    np.testing.assert_allclose(estimated.home, truth.home, atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- noise-free
+
+
+@pytest.mark.parametrize('gravity_on', [True, False])
+def test_noise_free_ranger_recovers_screws(ranger, gravity_on: bool) -> None:
+    """Noise-free Ranger Mark I: screws to 0.01 mm and 0.001 deg, gravity found or not."""
+    model, gravity = ranger
+    g = gravity if gravity_on else np.zeros(3)
+    recording = simulate_recording(model, g, plan_calibration(model.home, SHORT), None, EXACT)
+    result = identify_recording(recording)
+    assert_screws_match(result.model, model, 0.01, 0.001)
+    assert result.gravity_detected is gravity_on
+    if gravity_on:
+        assert result.gravity_magnitude == pytest.approx(STANDARD_GRAVITY, abs=1e-4)
+        np.testing.assert_allclose(result.gravity_reference, gravity, atol=1e-4)
+    else:
+        assert result.gravity_magnitude == 0.0
+    assert abs(result.lag_s) < 1e-6
+    assert result.skipped_intervals == () and result.warnings == ()
+    for joint, diag in zip(result.model.joints, result.joints):
+        assert joint.quality.arcs == 4 and joint.quality.samples > 5000
+        assert diag.encoder_scale == pytest.approx(1.0, abs=1e-6)
+        np.testing.assert_allclose(diag.gyro_bias, 0.0, atol=1e-9)
+        assert diag.sweep_rad == pytest.approx(15 * DEG, abs=1e-9)
+
+
+@pytest.mark.parametrize('gravity', [THESIS_GRAVITY, np.zeros(3)], ids=['gravity', 'micro'])
+def test_thesis_table_5_1_arm(gravity: np.ndarray) -> None:
+    """The 5-DOF arm of thesis table 5.1 is recovered exactly (table 5.2 reached < 0.1 mm)."""
+    model = thesis_table_5_1_arm()
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, SHORT), None,
+                                   EXACT)
+    result = identify_recording(recording)
+    assert_screws_match(result.model, model, 0.01, 0.001)
+    expected_points = np.array([[1.2, 0, 0], [0, 0, 0], [0.7, 0, 0], [0.6, 0, 0], [0.3, 0, 0]])
+    np.testing.assert_allclose([j.point for j in result.model.joints], expected_points,
+                               atol=1e-5)
+    # Joint 2's axis passes through the IMU: flagged, but its point is still right.
+    assert any('joint_2: IMU is 0.0 mm from the axis' in w for w in result.warnings)
+
+
+def minimum_jerk(t: np.ndarray, start: float, duration: float,
+                 amplitude: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest move 0 -> amplitude on [start, start + duration]: (q, qd, qdd)."""
+    tau = np.clip((t - start) / duration, 0.0, 1.0)
+    inside = (t > start) & (t < start + duration)
+    q = amplitude * (10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5)
+    qd = inside * amplitude * (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / duration
+    qdd = inside * amplitude * (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / duration ** 2
+    return q, qd, qdd
+
+
+def test_distal_joint_parked_away_from_home_is_compensated(ranger) -> None:
+    """Joint 5 parked at +0.4 rad while joint 2 arcs: its screw still lands in the home frame."""
+    model, gravity = ranger
+    protocol = dataclasses.replace(SHORT, settle_s=1.5)
+    plan = plan_calibration(model.home, protocol)
+    _, start, end = next(w for w in plan.joint_windows if w[0] == 1)
+
+    class ParkedPlan(CalibrationPlan):
+        """The same plan with joint 5 moved to +0.4 rad and back around joint 2's arcs."""
+
+        def sample(self, times_s):
+            q, qd, qdd = super().sample(times_s)
+            t = np.asarray(times_s, dtype=float)
+            up = minimum_jerk(t, start + 0.1, 0.7, 0.4)
+            down = minimum_jerk(t, end - 0.8, 0.7, -0.4)
+            for k in range(3):
+                (q, qd, qdd)[k][:, 4] += up[k] + down[k]
+            return q, qd, qdd
+
+    parked = ParkedPlan(plan.home, plan.protocol, plan.joint_order)
+    recording = simulate_recording(model, gravity, parked, None, EXACT)
+    result = identify_recording(recording)
+    window = [w for w in result.joints[1].windows]
+    assert len(window) == 1
+    assert_screws_match(result.model, model, 0.01, 0.001)
+
+
+# ----------------------------------------------------------------------------- noisy
+
+
+def test_noisy_recordings_land_within_their_reported_uncertainty(ranger,
+                                                                 noisy_recordings) -> None:
+    """Over three seeds, errors / reported sigmas have an RMS near 1 (honest, not padded)."""
+    model, _ = ranger
+    point_z, axis_z = [], []
+    for recording in noisy_recordings[:3]:
+        result = identify_recording(recording)
+        quality = [j.quality for j in result.model.joints]
+        point_z += list(point_errors_mm(result.model, model) /
+                        np.array([q.point_std_mm for q in quality]))
+        axis_z += list(axis_errors_deg(result.model, model) /
+                       np.array([q.axis_std_deg for q in quality]))
+        assert tip_rms_error_mm(result.model, model) < 0.8
+        assert np.all(axis_errors_deg(result.model, model) < 0.05)
+        assert result.gravity_magnitude == pytest.approx(STANDARD_GRAVITY, abs=0.05)
+    for z in (np.array(point_z), np.array(axis_z)):
+        assert z.max() < 4.0, z
+        assert 0.45 < math.sqrt(float(np.mean(z ** 2))) < 1.8, z
+
+
+def test_unknown_lag_is_estimated_and_removed(ranger, noisy_recordings) -> None:
+    """A 3 ms IMU lag is found to 0.1 ms; ignoring it costs accuracy."""
+    model, _ = ranger
+    recording = noisy_recordings[3]
+    result = identify_recording(recording)
+    assert result.lag_s == pytest.approx(0.003, abs=1e-4)
+    assert result.model.metadata['lag_s'] == result.lag_s
+    tip = tip_rms_error_mm(result.model, model)
+    assert tip < 0.8
+    ignored = identify_recording(recording, IdentificationConfig(estimate_lag=False))
+    assert ignored.lag_s == 0.0
+    assert tip_rms_error_mm(ignored.model, model) > tip
+
+
+# ----------------------------------------------------------------------------- segmentation
+
+
+def test_overlapping_motion_is_skipped_and_the_rest_still_used(ranger) -> None:
+    """Joint 3 moves during one of joint 2's arcs: skipped, reported, the rest is exact."""
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT)
+    arc = [a for a in plan.arcs if a.joint_index == 1][1]
+
+    class OverlapPlan(CalibrationPlan):
+        """Adds a joint-3 excursion in the middle of joint 2's second arc."""
+
+        def sample(self, times_s):
+            q, qd, qdd = super().sample(times_s)
+            t = np.asarray(times_s)
+            tau = np.clip((t - arc.start_s) / (arc.end_s - arc.start_s), 0.0, 1.0)
+            s = np.sin(math.pi * tau)
+            q[:, 2] += 0.1 * s ** 4
+            qd[:, 2] += 0.4 * math.pi * s ** 3 * np.cos(math.pi * tau) / (arc.end_s - arc.start_s)
+            qdd[:, 2] += 0.4 * math.pi ** 2 * (3 * s ** 2 * np.cos(math.pi * tau) ** 2 - s ** 4) \
+                / (arc.end_s - arc.start_s) ** 2
+            return q, qd, qdd
+
+    overlap = OverlapPlan(plan.home, plan.protocol, plan.joint_order)
+    recording = simulate_recording(model, gravity, overlap, None, EXACT)
+    result = identify_recording(recording)
+    skipped = [s for s in result.skipped_intervals if 'several joints' in s.reason]
+    assert len(skipped) == 1 and set(skipped[0].joints) == {'joint_2', 'joint_3'}
+    assert skipped[0].start_s <= arc.start_s + 0.3 and skipped[0].end_s >= arc.end_s - 0.3
+    assert result.model.joints[1].quality.arcs == 3
+    assert_screws_match(result.model, model, 0.01, 0.001)
+
+
+def test_joint_that_never_moves_is_an_error_naming_it(ranger) -> None:
+    """Only joints 1-3 move: identifying all six raises; leaving 4-6 out works."""
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=[0, 1, 2])
+    recording = simulate_recording(model, gravity, plan, None, EXACT)
+    with pytest.raises(ObservabilityError, match="joint 'joint_4': never moves"):
+        identify_recording(recording)
+    order = ('joint_1', 'joint_2', 'joint_3')
+    result = identify_recording(recording, IdentificationConfig(joint_order=order))
+    assert result.model.names == order
+    for got, name in zip(result.model.joints, order):
+        truth = model.joint(name)
+        assert np.degrees(np.arccos(min(1.0, got.axis @ truth.axis))) < 0.001
+        # Points: the reference frame is the same IMU-at-home frame.
+        offset = got.point - truth.point
+        assert np.linalg.norm(offset - truth.axis * (truth.axis @ offset)) < 1e-5
+
+
+def test_small_and_tiny_arcs(ranger) -> None:
+    """3 deg arcs identify with a warning; 0.5 deg arcs are an ObservabilityError."""
+    model, gravity = ranger
+    small = ArcProtocol(sweep_rad=3 * DEG, repeats=2, periods_s=(1.0, 2.0), settle_s=0.5,
+                        rest_s=0.3)
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, small,
+                                                                    joints=[1]), None, EXACT)
+    result = identify_recording(recording, IdentificationConfig(joint_order=('joint_2',)))
+    assert any('sweeps 3.00 deg, below 5.0 deg' in w for w in result.warnings)
+    tiny = dataclasses.replace(small, sweep_rad=0.5 * DEG)
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, tiny,
+                                                                    joints=[1]), None, EXACT)
+    with pytest.raises(ObservabilityError, match='too small'):
+        identify_recording(recording, IdentificationConfig(joint_order=('joint_2',),
+                                                           motion_threshold_rad_s=0.002))
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+@pytest.fixture(scope='module')
+def one_joint_recording(ranger) -> Recording:
+    """A noise-free recording of joint 2 only."""
+    model, gravity = ranger
+    return simulate_recording(model, gravity, plan_calibration(model.home, SHORT, joints=[1]),
+                              None, EXACT)
+
+
+def test_nan_input_is_a_data_error(one_joint_recording: Recording) -> None:
+    """A NaN in the accelerometer raises DataError naming the field."""
+    accel = one_joint_recording.accel.copy()
+    accel[1234, 1] = np.nan
+    bad = dataclasses.replace(one_joint_recording, accel=accel)
+    with pytest.raises(DataError, match='accel'):
+        identify_recording(bad, IdentificationConfig(joint_order=('joint_2',)))
+
+
+def test_encoders_in_degrees_are_rejected(one_joint_recording: Recording) -> None:
+    """Encoder positions in degrees: the gyro/encoder rate ratio exposes it."""
+    bad = dataclasses.replace(one_joint_recording,
+                              joint_positions=np.degrees(one_joint_recording.joint_positions))
+    with pytest.raises(DataError, match='radians'):
+        identify_recording(bad, IdentificationConfig(joint_order=('joint_2',),
+                                                     motion_threshold_rad_s=0.5))
+
+
+def test_unknown_joint_and_bad_config() -> None:
+    """Config fields are validated, naming the field."""
+    with pytest.raises(DataError, match='gravity'):
+        IdentificationConfig(gravity='maybe')
+    with pytest.raises(DataError, match='method'):
+        IdentificationConfig(method='magic')
+    with pytest.raises(DataError, match='kernel_width_s'):
+        IdentificationConfig(kernel_width_s=-1.0)
+    with pytest.raises(DataError, match='joint_order'):
+        IdentificationConfig(joint_order=('a', 'a'))
+
+
+def test_unknown_joint_name_and_saturation(one_joint_recording: Recording) -> None:
+    """A chain joint missing from the recording raises; a clipped gyro is warned about."""
+    with pytest.raises(DataError, match="unknown \\['elbow'\\]"):
+        identify_recording(one_joint_recording, IdentificationConfig(joint_order=('elbow',)))
+    gyro = one_joint_recording.gyro.copy()
+    limit = 0.8 * np.abs(gyro[:, 0]).max()
+    clipped = dataclasses.replace(one_joint_recording, gyro=np.clip(gyro, -limit, limit))
+    result = identify_recording(clipped, IdentificationConfig(joint_order=('joint_2',)))
+    assert any('gyro axis x saturates' in w for w in result.warnings)
+
+
+def test_progress_is_reported_up_to_one(one_joint_recording: Recording) -> None:
+    """The progress callback sees non-decreasing fractions ending at 1."""
+    seen: list[float] = []
+    identify_recording(one_joint_recording, IdentificationConfig(joint_order=('joint_2',)),
+                       progress=seen.append)
+    assert seen[-1] == 1.0 and all(b >= a for a, b in zip(seen, seen[1:]))
+
+
+# ----------------------------------------------------------------------------- kernel
+
+
+def test_kernel_moves_the_derivative_exactly_onto_itself() -> None:
+    """h * xdot = -h' * x and h * xddot = h'' * x for a smooth signal (to 1e-9 relative)."""
+    dt = 1e-3
+    t = np.arange(0.0, 3.0, dt)
+    x = np.sin(2.0 * t) + 0.3 * np.cos(5.0 * t)
+    xd = 2.0 * np.cos(2.0 * t) - 1.5 * np.sin(5.0 * t)
+    xdd = -4.0 * np.sin(2.0 * t) - 7.5 * np.cos(5.0 * t)
+    kernel = make_kernel(0.2, dt)
+    assert kernel.weights.sum() == pytest.approx(1.0)
+    direct = filter_rows(xd, kernel.weights, kernel.stride)
+    moved = filter_rows(x, -kernel.first_derivative, kernel.stride)
+    np.testing.assert_allclose(moved, direct, atol=1e-9 * np.abs(direct).max())
+    np.testing.assert_allclose(filter_rows(x, kernel.second_derivative, kernel.stride),
+                               filter_rows(xdd, kernel.weights, kernel.stride), atol=1e-8)
