@@ -1,0 +1,107 @@
+"""
+Tests of the thesis recipe (method='thesis'): table 5.2 precision, its slow-pass flaw, helpers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.arms import thesis_table_5_1_arm
+from screw_calib.core.identify import IdentificationConfig, IdentificationResult
+from screw_calib.core.identify import identify_recording
+from screw_calib.core.imu_model import STANDARD_GRAVITY
+from screw_calib.core.lie import skew
+from screw_calib.core.simulate import (axis_errors_deg, point_errors_mm, SimulationConfig,
+                                       simulate_recording)
+from screw_calib.core.thesis_method import moving_average, truncated_svd_solve
+from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+
+EXACT = SimulationConfig(encoder_resolution_rad=0.0)
+#: Table 5.1 arm: reference frame (IMU at home, arm flat) with z up, gravity -z.
+THESIS_GRAVITY = np.array([0.0, 0.0, -STANDARD_GRAVITY])
+#: Thesis table 5.2(b): the s0 the thesis computed, noise-free (x components) [m].
+TABLE_5_2_X = np.array([1.20007398, 0.0, 0.7000432, 0.60003699, 0.3000185])
+NO_SMOOTHING = IdentificationConfig(method='thesis', thesis_smoothing_s=0.0)
+
+
+@pytest.fixture(scope='module')
+def arm():
+    """The 5-DOF arm of thesis table 5.1."""
+    return thesis_table_5_1_arm()
+
+
+def test_noise_free_table_5_1_arm_to_table_5_2_precision(arm) -> None:
+    """Noise-free microgravity: axes exact, points within 0.1 mm (as the thesis's table 5.2)."""
+    protocol = ArcProtocol(repeats=2, periods_s=(1.0,), settle_s=0.5, rest_s=0.3)
+    recording = simulate_recording(arm, np.zeros(3), plan_calibration(arm.home, protocol),
+                                   None, EXACT)
+    result = identify_recording(recording, NO_SMOOTHING)
+    assert isinstance(result, IdentificationResult) and result.method == 'thesis'
+    assert result.model.metadata['method'] == 'thesis'
+    assert np.all(axis_errors_deg(result.model, arm) < 1e-3)
+    errors = point_errors_mm(result.model, arm)
+    assert np.all(errors < 0.1), errors
+    points_x = np.array([j.point[0] for j in result.model.joints])
+    np.testing.assert_allclose(points_x, TABLE_5_2_X, atol=1e-4)
+    # Numerical differentiation leaves a residual error the engine does not have.
+    assert errors.max() > 1e-3
+    screw = identify_recording(recording)
+    assert point_errors_mm(screw.model, arm).max() < errors.max()
+
+
+def test_slow_pass_subtraction_carries_the_slow_pass_dynamics(arm) -> None:
+    """With gravity, the slow pass's own dynamics, (T_fast / T_slow)^2 of the fast ones, bias r.
+
+    The thesis subtracts the slow pass sample by sample. Its centripetal and tangential terms
+    are those of the fast arcs scaled by (1/6)^2, so the point comes out short by |r|/36.
+    """
+    protocol = ArcProtocol(repeats=2, periods_s=(1.0, 6.0), settle_s=0.5, rest_s=0.3)
+    recording = simulate_recording(arm, THESIS_GRAVITY, plan_calibration(arm.home, protocol),
+                                   None, EXACT)
+    result = identify_recording(recording, NO_SMOOTHING)
+    assert result.gravity_detected and result.warnings == ()
+    lever = np.array([np.linalg.norm(j.point) for j in arm.joints])
+    predicted_mm = 1e3 * lever / 36.0
+    errors = point_errors_mm(result.model, arm)
+    np.testing.assert_allclose(errors, predicted_mm, rtol=0.15, atol=0.05)
+    assert result.model.joints[0].quality.arcs == 2      # fast arcs only
+    engine = identify_recording(recording)
+    assert point_errors_mm(engine.model, arm).max() < 0.01
+
+
+def test_gravity_without_a_slow_pass_is_warned(arm) -> None:
+    """One speed only, with gravity: nothing to subtract, every joint says so."""
+    protocol = ArcProtocol(repeats=2, periods_s=(1.0,), settle_s=0.5, rest_s=0.3)
+    recording = simulate_recording(arm, THESIS_GRAVITY, plan_calibration(arm.home, protocol),
+                                   None, EXACT)
+    result = identify_recording(recording, IdentificationConfig(method='thesis'))
+    assert sum('no slow pass' in w for w in result.warnings) == arm.dof
+
+
+def test_truncated_svd_gives_the_minimum_norm_solution() -> None:
+    """For the singular A = [alpha]x + [omega]x^2 the rank-2 solve equals pinv(A) a."""
+    rng = np.random.default_rng(5)
+    axis = rng.normal(size=(50, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    rate, acc = rng.normal(size=(2, 50, 1))
+    k = skew(axis * rate)
+    matrices = skew(axis * acc) + k @ k
+    rhs = rng.normal(size=(50, 3))
+    solutions, largest = truncated_svd_solve(matrices, rhs)
+    expected = np.einsum('nij,nj->ni', np.linalg.pinv(matrices), rhs)
+    np.testing.assert_allclose(solutions, expected, atol=1e-9)
+    np.testing.assert_allclose(np.sum(solutions * axis, axis=1), 0.0, atol=1e-9)
+    np.testing.assert_allclose(largest, np.linalg.norm(matrices, ord=2, axis=(1, 2)))
+
+
+def test_moving_average_keeps_lines_and_constants() -> None:
+    """A centred moving average leaves a ramp unchanged away from the edges."""
+    t = np.arange(100.0)
+    signal = np.stack([3.0 + 0 * t, 0.5 * t - 2.0], axis=1)
+    out = moving_average(signal, 9)
+    np.testing.assert_allclose(out[:, 0], 3.0)
+    np.testing.assert_allclose(out[5:-5, 1], signal[5:-5, 1])
+    assert math.isclose(moving_average(signal, 1)[7, 1], signal[7, 1])
