@@ -9,7 +9,8 @@ consecutive joint axes ``i`` and ``i+1`` (moved to the pose ``q``), the common n
 
 Parallel axes have no unique common normal; as in thesis appendix B (equations B.1-B.9), the
 link then runs from the previous point perpendicular onto the next axis:
-``L = s0_i + K s``, ``K = (P_prev - s0_i) . s / (s . s)``. Intersecting axes give ``a_i = b_{i+1}``.
+``L = s0_i + K s``, ``K = (P_prev - s0_i) . s / (s . s)``. Intersecting axes give
+``a_i = b_{i+1}``.
 A prismatic joint has no line; it is drawn through the previous sketch point along its direction.
 ``method='thesis'`` applies the appendix-B projection at every joint (each point is the foot of
 the perpendicular from the previous point onto the next axis), starting from joint 1's point.
