@@ -32,6 +32,7 @@ recorder:
     drain_rate_hz: 100.0
     queue_depth: 5000
     gap_factor: 1.5
+    reliability: auto     # reliable when every publisher is (the mock arm is)
     save_then: stop
 calibrate:
   ros__parameters:

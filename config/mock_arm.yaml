@@ -26,3 +26,4 @@ mock_arm:
     ground_truth_file: ''
     stats_file: ''
     imu_frame: imu_link
+    reliable: true               # reliable publishers still serve best-effort subscribers

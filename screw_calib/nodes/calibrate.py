@@ -1,23 +1,613 @@
 """
-Executable `calibrate` (placeholder until its issue lands: answers --help, exits 2 otherwise).
+Executable ``calibrate``: run the arcs on an arm, record, identify, write the results.
+
+``ros2 run screw_calib calibrate [--mock] [--output DIR] [--exit-after-calibration] ...`` (or
+``screw-calib calibrate``). In one process (a ``MultiThreadedExecutor`` in a background thread)
+it runs the trajectory commander and the recorder; with ``--mock`` (or ``mock:=true``) it first
+starts ``mock_arm`` as a subprocess of the same Python (it inherits the environment, so the DDS
+profile and domain carry over) publishing ``/clock`` at ``--time-scale``.
+
+Steps: wait for ``/joint_states`` and ``/imu/data_raw`` (error naming the missing topic after
+``--topics-timeout``), start the bag, run the commander (every arc, then back home), close the
+bag, read it back (the bag is the single source of truth), identify, and write into the output
+folder: ``calibration.yaml``, ``robot.urdf``, ``bag/``, ``report.md`` (per-joint table; with the
+mock also tip RMS and axis errors against its ground truth, ``ground_truth.yaml``) and, with the
+mock, ``mock_arm.log``. Unless ``--exit-after-calibration``, it then serves tip poses with the
+identifier node until SIGINT/SIGTERM.
+
+Exit codes
+----------
+0    calibration written (and, when serving, stopped by SIGINT/SIGTERM)
+1    internal error
+2    usage error (bad option or parameter)
+3    arm not found: a topic did not appear in time, or the mock arm failed to start
+4    motion refused: the plan leaves the position/velocity/acceleration limits (nothing moved)
+5    motion aborted: JointState or IMU data stopped (arm held; the bag is kept)
+6    motion aborted: tracking error over the limit (arm held; the bag is kept)
+7    identification failed (data or bag error; the bag is kept)
+8    output error (cannot write into the output folder)
+130  cancelled by SIGINT/SIGTERM before the calibration finished (arm held; bag kept)
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+from dataclasses import dataclass
+import math
+import os
+from pathlib import Path
+import subprocess
 import sys
+import time
+from typing import Any, Sequence
+
+from screw_calib.core.errors import BagError, DataError, ModelError, ScrewCalibError
+
+NODE_NAME = 'calibrate'
+CONFIG_FILE = 'calibrate.yaml'
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_USAGE = 2
+EXIT_NO_ARM = 3
+EXIT_REFUSED = 4
+EXIT_DATA_TIMEOUT = 5
+EXIT_TRACKING = 6
+EXIT_IDENTIFY = 7
+EXIT_OUTPUT = 8
+EXIT_CANCELLED = 130
+
+EPILOG = """exit codes:
+  0    calibration written (serving mode: stopped by SIGINT/SIGTERM)
+  1    internal error
+  2    usage error
+  3    arm not found (topic missing after --topics-timeout, or the mock arm failed)
+  4    plan refused by the limits before any motion
+  5    aborted: JointState/IMU data stopped (arm held, bag kept)
+  6    aborted: tracking error over the limit (arm held, bag kept)
+  7    identification failed (bag kept)
+  8    output folder not writable
+  130  cancelled by SIGINT/SIGTERM (arm held, bag kept)
+
+examples:
+  screw-calib calibrate --mock --output demo_output --exit-after-calibration
+  ros2 run screw_calib calibrate mock:=true --set repeats=3 --set periods_s=[1.0,2.0]
+  ros2 run screw_calib calibrate --ros-args --params-file my_arm.yaml
+"""
+
+
+class CalibrateError(Exception):
+    """
+    A failure of the pipeline with its exit code.
+
+    """
+
+    def __init__(self, code: int, message: str) -> None:
+        """
+        Keep the exit code.
+
+        """
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass(frozen=True)
+class CalibrateOptions:
+    """
+    Command-line options of ``calibrate``.
+
+    """
+
+    mock: bool
+    output: Path
+    exit_after_calibration: bool
+    time_scale: float
+    gravity: tuple[float, float, float] | None
+    identify_gravity: str
+    method: str
+    topics_timeout_s: float
+    mock_params: tuple[str, ...]
+    commander_params: tuple[str, ...]
+    overwrite: bool = False
+
+
+def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
+    """
+    The argument parser (also used for ``--help`` without a ROS graph).
+
+    """
+    parser = argparse.ArgumentParser(
+        prog=prog, description='Run the calibration arcs on an arm (or the mock arm), record '
+        'IMU + JointState to a bag, identify the joint screws, write calibration.yaml, '
+        'robot.urdf, the bag and report.md; then serve tip poses unless told to exit. '
+        'Commander parameters: config/calibrate.yaml (section trajectory_commander), '
+        'override with --ros-args --params-file FILE or --set NAME=VALUE.',
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--mock', action='store_true',
+                        help='start the mock arm as a subprocess (also: mock:=true)')
+    parser.add_argument('--output', '-o', type=Path, default=None,
+                        help='output folder (default calibration_output/<UTC timestamp>)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the results of an earlier run in --output (its bag '
+                        'included); without it an existing bag/ is an error')
+    parser.add_argument('--exit-after-calibration', action='store_true',
+                        help='exit after writing the results instead of serving tip poses')
+    parser.add_argument('--time-scale', type=float, default=None,
+                        help='mock only: simulated seconds per wall second (default 5)')
+    parser.add_argument('--gravity', type=float, nargs=3, metavar=('X', 'Y', 'Z'),
+                        default=None, help='mock only: gravity in the base frame [m/s^2] '
+                        '(0 0 0 = microgravity; default 0 0 -9.80665)')
+    parser.add_argument('--identify-gravity', choices=('auto', 'on', 'off'), default='auto',
+                        help='gravity model of the identification (default: detect)')
+    parser.add_argument('--method', choices=('screw', 'thesis'), default='screw',
+                        help='identification method (default screw)')
+    parser.add_argument('--topics-timeout', type=float, default=20.0,
+                        help='seconds to wait for the arm topics (default 20)')
+    parser.add_argument('--mock-param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='extra mock_arm parameter, e.g. noise_profile:=ideal (repeatable)')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='commander parameter override, e.g. repeats=3 (repeatable)')
+    return parser
+
+
+def parse_options(argv: Sequence[str]) -> CalibrateOptions:
+    """
+    Parse the non-ROS part of ``argv`` (full vector); ``mock:=true`` is accepted too.
+
+    """
+    from screw_calib.nodes.common import parse_cli
+
+    rest = list(argv)
+    mock_arg = False
+    for item in argv[1:]:
+        if item.startswith('mock:='):
+            value = item.split(':=', 1)[1].strip().lower()
+            if value not in ('true', 'false', '1', '0', 'yes', 'no'):
+                raise CalibrateError(EXIT_USAGE, f'mock:= expected true or false, got {value!r}')
+            mock_arg = value in ('true', '1', 'yes')
+    prog = os.path.basename(argv[0]) if argv and argv[0] else 'calibrate'
+    options = parse_cli(build_parser(prog if prog.startswith(('screw-calib', 'calibrate'))
+                                     else 'calibrate'), rest)
+    mock = bool(options.mock or mock_arg)
+    if not mock and (options.time_scale is not None or options.gravity is not None
+                     or options.mock_param):
+        raise CalibrateError(EXIT_USAGE, '--time-scale, --gravity and --mock-param need '
+                             '--mock: a real arm runs in real time')
+    time_scale = 5.0 if options.time_scale is None else float(options.time_scale)
+    if not (math.isfinite(time_scale) and 0.01 <= time_scale <= 1000.0):
+        raise CalibrateError(EXIT_USAGE, f'--time-scale: expected 0.01..1000, got {time_scale}')
+    for item in options.mock_param:
+        if ':=' not in item:
+            raise CalibrateError(EXIT_USAGE, f'--mock-param: expected NAME:=VALUE, got {item!r}')
+    for item in options.set:
+        if '=' not in item:
+            raise CalibrateError(EXIT_USAGE, f'--set: expected NAME=VALUE, got {item!r}')
+    if options.output is None:
+        stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+        output = Path('calibration_output') / stamp
+    else:
+        output = options.output
+    return CalibrateOptions(mock=mock, output=output,
+                            exit_after_calibration=bool(options.exit_after_calibration),
+                            time_scale=time_scale,
+                            gravity=tuple(options.gravity) if options.gravity else None,
+                            identify_gravity=options.identify_gravity, method=options.method,
+                            topics_timeout_s=float(options.topics_timeout),
+                            mock_params=tuple(options.mock_param),
+                            commander_params=tuple(options.set),
+                            overwrite=bool(options.overwrite))
+
+
+def _yaml_value(text: str) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise CalibrateError(EXIT_USAGE, f'--set: cannot parse value {text!r}: {err}') from err
+
+
+def commander_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """
+    ``NAME=VALUE`` strings to parameter values (YAML syntax: ``periods_s=[1.0, 2.0]``).
+
+    """
+    overrides: dict[str, Any] = {}
+    for item in items:
+        name, text = item.split('=', 1)
+        value = _yaml_value(text)
+        if isinstance(value, list):
+            value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                     for v in value]
+        overrides[name.strip()] = value
+    return overrides
+
+
+# --- the mock arm subprocess -------------------------------------------------------------------
+
+class MockArmProcess:
+    """
+    ``mock_arm`` as a child process of the same Python, logging to a file.
+
+    """
+
+    def __init__(self, options: CalibrateOptions, output: Path) -> None:
+        """
+        Start it (publishing /clock at ``options.time_scale``, ground truth to a file).
+
+        """
+        self.log_path = output / 'mock_arm.log'
+        self.truth_path = output / 'ground_truth.yaml'
+        command = [sys.executable, '-m', 'screw_calib.nodes.mock_arm', '--ros-args',
+                   '-p', 'publish_clock:=true', '-p', f'time_scale:={options.time_scale!r}',
+                   '-p', f'ground_truth_file:={self.truth_path}']
+        if options.gravity is not None:
+            command += ['-p', 'gravity:=[' + ', '.join(repr(float(g)) for g in options.gravity)
+                        + ']']
+        for item in options.mock_params:
+            command += ['-p', item]
+        self._log = open(self.log_path, 'w', encoding='utf-8')
+        self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT,
+                                        env=dict(os.environ))
+
+    def alive(self) -> bool:
+        """
+        True while the child runs.
+
+        """
+        return self.process.poll() is None
+
+    def log_tail(self, lines: int = 15) -> str:
+        """
+        The last lines of its log.
+
+        """
+        self._log.flush()
+        try:
+            text = self.log_path.read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            return ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+    def stop(self, timeout_s: float = 10.0) -> int | None:
+        """
+        SIGINT, then SIGKILL after ``timeout_s``; returns the exit code.
+
+        """
+        import signal
+
+        if self.alive():
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout_s)
+        self._log.close()
+        return self.process.returncode
+
+
+# --- report ------------------------------------------------------------------------------------
+
+def _vector(values: Sequence[float], scale: float = 1.0, digits: int = 4) -> str:
+    return '[' + ', '.join(f'{v * scale:+.{digits}f}' for v in values) + ']'
+
+
+def truth_errors(model: Any, truth: Any) -> dict[str, Any]:
+    """
+    Errors of an identified model against the true one (mock arm).
+
+    Returns
+    -------
+    dict
+        ``tip_rms_mm`` (float) and per joint ``axis_deg`` / ``point_mm`` lists.
+
+    """
+    from screw_calib.core.simulate import axis_errors_deg, point_errors_mm, tip_rms_error_mm
+
+    return {'tip_rms_mm': float(tip_rms_error_mm(model, truth)),
+            'axis_deg': [float(v) for v in axis_errors_deg(model, truth)],
+            'point_mm': [float(v) for v in point_errors_mm(model, truth)]}
+
+
+def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any] | None,
+                output: Path) -> str:
+    """
+    ``report.md``: motion outcome, recording counts, per-joint table, errors vs truth.
+
+    """
+    from screw_calib.commands.identify import joint_table
+
+    lines = ['# screw_calib calibration report', '',
+             f'- written: {datetime.datetime.now(datetime.timezone.utc).isoformat()}',
+             f'- motion: {commander.outcome.name}: {commander.message}']
+    if summary is not None:
+        for topic, stats in summary.topics.items():
+            lines.append(f'- {topic}: {stats["written"]} messages in the bag, '
+                         f'{stats["gaps"]} gaps ({stats["missing"]} samples missing), '
+                         f'{stats["duration_s"]:.2f} s')
+    if result is not None:
+        lines += [f'- method: {result.method}; IMU-encoder lag {result.lag_s * 1e3:.2f} ms; '
+                  f'gravity {"detected" if result.gravity_detected else "not detected"} '
+                  f'({result.gravity_magnitude:.4f} m/s^2)', '',
+                  '## Joints (reference frame: IMU at home)', '', '```',
+                  joint_table(result), '```']
+        if result.warnings:
+            lines += ['', '## Warnings', ''] + [f'- {w}' for w in result.warnings]
+    if errors is not None and result is not None:
+        lines += ['', '## Error against the mock arm ground truth', '',
+                  f'Tip RMS position error: **{errors["tip_rms_mm"]:.3f} mm** (200 random poses '
+                  'within +-0.5 rad of home).', '',
+                  '| joint | axis error [deg] | point error [mm] |', '|---|---|---|']
+        for joint, axis, point in zip(result.model.names, errors['axis_deg'],
+                                      errors['point_mm']):
+            lines.append(f'| {joint} | {axis:.4f} | {point:.3f} |')
+    lines += ['', '## Files', '', f'- `{output / "calibration.yaml"}`',
+              f'- `{output / "robot.urdf"}`', f'- `{output / "bag"}` (rosbag2 MCAP)']
+    return '\n'.join(lines) + '\n'
+
+
+# --- the pipeline ------------------------------------------------------------------------------
+
+EXIT_BY_OUTCOME = {'REFUSED_LIMITS': EXIT_REFUSED, 'ABORTED_DATA_TIMEOUT': EXIT_DATA_TIMEOUT,
+                   'ABORTED_TRACKING_ERROR': EXIT_TRACKING, 'CANCELLED': EXIT_CANCELLED}
+
+
+def wait_for_topics(recorder: Any, commander: Any, mock: MockArmProcess | None,
+                    timeout_s: float, cancel: Any) -> None:
+    """
+    Wait until both sensor topics have a publisher and deliver data.
+
+    Raises
+    ------
+    CalibrateError
+        EXIT_NO_ARM naming the missing topic(s), or EXIT_CANCELLED.
+
+    """
+    from screw_calib.nodes.common import RawIntake
+
+    topics = (recorder.imu_topic, recorder.joint_topic)
+    probe = RawIntake('calibrate_topic_probe', context=recorder.context)
+    from sensor_msgs.msg import Imu, JointState
+
+    probe.subscribe(recorder.imu_topic, Imu)
+    probe.subscribe(recorder.joint_topic, JointState)
+    seen = {topic: 0 for topic in topics}
+    deadline = time.monotonic() + timeout_s
+    try:
+        while time.monotonic() < deadline:
+            if cancel.is_set():
+                raise CalibrateError(EXIT_CANCELLED, 'cancelled while waiting for the arm')
+            if mock is not None and not mock.alive():
+                raise CalibrateError(EXIT_NO_ARM, f'the mock arm exited with code '
+                                     f'{mock.process.returncode}:\n{mock.log_tail()}')
+            for topic in topics:
+                seen[topic] += len(probe.drain(topic))
+            if all(count >= 10 for count in seen.values()):
+                return
+            time.sleep(0.05)
+    finally:
+        probe.destroy()
+    missing = [t for t in topics if seen[t] < 10]
+    raise CalibrateError(EXIT_NO_ARM, f'no data on {", ".join(missing)} within '
+                         f'{timeout_s:g} s: is the arm driver running (or use --mock)?')
+
+
+def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
+                 topics: tuple[str, str]) -> tuple[Any, Any]:
+    """
+    Read the bag back and identify the screws (the bag is the single source of truth).
+
+    Returns
+    -------
+    result : IdentificationResult
+    read : the bag reader's result (recording + repair warnings)
+
+    """
+    from screw_calib.core.identify import IdentificationConfig, identify_recording
+    from screw_calib.io.bag_reader import load_bag
+
+    read = load_bag(bag, topics[0], topics[1], tuple(names))
+    config = IdentificationConfig(gravity=options.identify_gravity, method=options.method,
+                                  joint_order=tuple(names))
+    return identify_recording(read.recording, config), read
+
+
+RESULT_FILES = ('calibration.yaml', 'robot.urdf', 'report.md', 'ground_truth.yaml',
+                'mock_arm.log')
+
+
+def remove_previous_results(output: Path) -> None:
+    """
+    Delete the files an earlier ``calibrate`` run wrote into ``output`` (``--overwrite``).
+
+    Only calibrate's own names are touched; the bag folder only if it is a rosbag2 folder.
+
+    """
+    import shutil
+
+    for name in RESULT_FILES:
+        (output / name).unlink(missing_ok=True)
+    bag = output / 'bag'
+    if bag.is_dir():
+        if not (bag / 'metadata.yaml').is_file() and any(bag.iterdir()):
+            raise CalibrateError(EXIT_OUTPUT, f'--overwrite: {bag} is not a rosbag2 folder '
+                                 '(no metadata.yaml); not deleting it')
+        shutil.rmtree(bag)
+
+
+def run(argv: Sequence[str]) -> int:
+    """
+    The whole pipeline; returns the exit code.
+
+    """
+    options = parse_options(argv)
+    from screw_calib.nodes.common import check_dds_environment
+
+    check_dds_environment('calibrate')
+    output = options.output
+    try:
+        output.mkdir(parents=True, exist_ok=True)
+        if options.overwrite:
+            remove_previous_results(output)
+        if (output / 'bag').exists():
+            raise CalibrateError(EXIT_OUTPUT, f'--output: {output / "bag"} already exists; '
+                                 'choose a new folder or pass --overwrite')
+        (output / '.write_test').write_text('', encoding='utf-8')
+        (output / '.write_test').unlink()
+    except OSError as err:
+        raise CalibrateError(EXIT_OUTPUT, f'--output {output}: cannot write there: {err}') \
+            from err
+
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from screw_calib.nodes import recorder as recorder_module
+    from screw_calib.nodes import trajectory_commander as commander_module
+    from screw_calib.nodes.common import init_rclpy
+
+    mock = MockArmProcess(options, output) if options.mock else None
+    shutdown = init_rclpy(argv, CONFIG_FILE)
+    executor = MultiThreadedExecutor(num_threads=3)
+    thread = None
+    nodes: list[Any] = []
+    summary = None
+    try:
+        sim_time = [Parameter('use_sim_time', value=True)] if options.mock else []
+        overrides = commander_overrides(options.commander_params)
+        commander_node = commander_module._make_node_class()(**overrides)
+        recorder_node = recorder_module._make_node_class()(autostart=False)
+        for node in (commander_node, recorder_node):
+            if sim_time:
+                node.set_parameters(sim_time)
+            nodes.append(node)
+            executor.add_node(node)
+        thread = commander_module.spin_in_background(executor)
+        log = commander_node.get_logger()
+        log.info(f'waiting for {recorder_node.imu_topic} and {recorder_node.joint_topic}'
+                 + (' (mock arm starting)' if mock else ''))
+        wait_for_topics(recorder_node, commander_node, mock, options.topics_timeout_s,
+                        shutdown.event)
+        bag = output / 'bag'
+        recorder_node.start(bag)
+        motion = commander_node.commander.run(shutdown.event)
+        summary = recorder_node.stop()
+        if summary is not None:
+            log.info(summary.line())
+        code = EXIT_BY_OUTCOME.get(motion.outcome.name, EXIT_OK)
+        if code != EXIT_OK or motion.outcome.name == 'DRY_RUN':
+            (output / 'report.md').write_text(report_text(None, motion, summary, None, output),
+                                              encoding='utf-8')
+            print(f'calibrate: {motion.outcome.name}: {motion.message}', file=sys.stderr)
+            print(f'calibrate: bag of what was recorded: {bag}', file=sys.stderr)
+            return code
+        log.info('identifying from the bag')
+        try:
+            result, read = identify_bag(bag, motion.joint_names, options,
+                                        (recorder_node.imu_topic, recorder_node.joint_topic))
+        except (DataError, BagError, ModelError) as err:
+            (output / 'report.md').write_text(report_text(None, motion, summary, None, output),
+                                              encoding='utf-8')
+            raise CalibrateError(EXIT_IDENTIFY, f'identification failed: {err} '
+                                 f'(bag kept: {bag})') from err
+        errors = None
+        truth = None
+        if mock is not None and mock.truth_path.is_file():
+            from screw_calib.io.calibration_file import read_calibration
+
+            truth = read_calibration(mock.truth_path)
+            errors = truth_errors(result.model, truth)
+        write_results(output, result, read, motion, summary, errors, bag,
+                      (recorder_node.imu_topic, recorder_node.joint_topic))
+        from screw_calib.commands.identify import joint_table
+
+        print(joint_table(result))
+        if errors is not None:
+            print(f'tip RMS error vs mock ground truth: {errors["tip_rms_mm"]:.3f} mm; axis '
+                  f'errors [deg] {_vector(errors["axis_deg"], digits=4)}')
+        print(f'calibrate: results in {output}')
+        if options.exit_after_calibration:
+            return EXIT_OK
+        serve(executor, result.model, shutdown, log, nodes, sim_time)
+        return EXIT_OK
+    finally:
+        if nodes and summary is None:
+            try:
+                nodes[1].stop()
+            except (ScrewCalibError, OSError) as err:
+                print(f'calibrate: closing the bag failed: {err}', file=sys.stderr)
+        commander_module.stop_background(executor, thread)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        shutdown.restore()
+        if mock is not None:
+            mock.stop()
+
+
+def write_results(output: Path, result: Any, read: Any, motion: Any, summary: Any,
+                  errors: dict[str, Any] | None, bag: Path, topics: tuple[str, str]) -> None:
+    """
+    Write calibration.yaml, robot.urdf and report.md.
+
+    """
+    from screw_calib.commands.identify import _metadata
+    from screw_calib.core.urdf import urdf_from_model
+    from screw_calib.io.calibration_file import write_calibration
+
+    try:
+        metadata = _metadata(result, read, bag, topics[0], topics[1])
+        metadata['tool'] = metadata.get('tool', '').replace('identify', 'calibrate')
+        metadata['motion'] = motion.outcome.name
+        if errors is not None:
+            metadata['mock_tip_rms_mm'] = errors['tip_rms_mm']
+        write_calibration(output / 'calibration.yaml', result.model, metadata)
+        (output / 'robot.urdf').write_text(urdf_from_model(result.model), encoding='utf-8')
+        (output / 'report.md').write_text(report_text(result, motion, summary, errors, output),
+                                          encoding='utf-8')
+    except OSError as err:
+        raise CalibrateError(EXIT_OUTPUT, f'cannot write the results into {output}: {err}') \
+            from err
+
+
+def serve(executor: Any, model: Any, shutdown: Any, log: Any, nodes: list[Any],
+          overrides: list[Any]) -> None:
+    """
+    Serve tip poses of ``model`` with the identifier node until SIGINT/SIGTERM.
+
+    """
+    from screw_calib.nodes.identifier import IdentifierNode
+
+    identifier = IdentifierNode(model=model, parameter_overrides=list(overrides))
+    nodes.append(identifier)
+    executor.add_node(identifier)
+    log.info('serving tip poses (identifier node); Ctrl-C to stop')
+    shutdown.event.wait()
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
+    Returns
+    -------
+    int
+        Exit code (module docstring).
+
     """
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog='calibrate', description='Not implemented yet.')
-    parser.parse_args(argv[1:])
-    print('calibrate: not implemented yet', file=sys.stderr)
-    return 2
+    try:
+        return run(argv)
+    except CalibrateError as err:
+        print(f'calibrate: error: {err}', file=sys.stderr)
+        return err.code
+    except SystemExit as exit_:
+        return int(exit_.code or 0) if isinstance(exit_.code, int) else EXIT_USAGE
+    except (ScrewCalibError, ValueError) as err:
+        print(f'calibrate: error: {err}', file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == '__main__':

@@ -35,15 +35,20 @@ TRAJECTORY_TOPIC = '/joint_trajectory_controller/joint_trajectory'
 
 # --- QoS ---------------------------------------------------------------------------------------
 
-def sensor_qos(depth: int = SENSOR_QUEUE_DEPTH) -> Any:
+def sensor_qos(depth: int = SENSOR_QUEUE_DEPTH, reliable: bool = False) -> Any:
     """
     Sensor-data QoS (best effort, volatile) with a deep keep-last queue.
+
+    ``reliable=True`` gives the same queue with reliable delivery: a reliable publisher still
+    serves best-effort (sensor-data) subscribers, and a reliable subscriber (the recorder)
+    gets every sample retransmitted that a busy machine would otherwise drop.
 
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=int(depth), history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                   else ReliabilityPolicy.BEST_EFFORT),
                       durability=DurabilityPolicy.VOLATILE)
 
 
@@ -438,6 +443,27 @@ class RawIntake:
         except InvalidHandle:
             pass
         return taken
+
+    def publishers_reliable(self, topic: str) -> bool | None:
+        """
+        True if every publisher of ``topic`` is reliable, False if one is not, None if none.
+
+        """
+        from rclpy.qos import ReliabilityPolicy
+
+        infos = self._node.get_publishers_info_by_topic(topic)
+        if not infos:
+            return None
+        return all(info.qos_profile.reliability == ReliabilityPolicy.RELIABLE for info in infos)
+
+    def unsubscribe(self, topic: str) -> None:
+        """
+        Destroy the subscription of ``topic`` (its queued messages are dropped).
+
+        """
+        subscription = self._subscriptions.pop(topic, None)
+        if subscription is not None:
+            self._node.destroy_subscription(subscription)
 
     def publisher_count(self, topic: str) -> int:
         """

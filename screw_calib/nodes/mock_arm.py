@@ -101,6 +101,8 @@ PARAMETERS = (
     ParameterSpec('ground_truth_file', '', 'Also write the true calibration YAML here.'),
     ParameterSpec('stats_file', '', 'Write published message counts (JSON) here, each second.'),
     ParameterSpec('imu_frame', 'imu_link', 'frame_id of the IMU messages.'),
+    ParameterSpec('reliable', True, 'Publish sensor topics reliably (sensor-data depth; '
+                  'best-effort subscribers are still served).'),
 )
 
 
@@ -132,6 +134,7 @@ class MockArmConfig:
     ground_truth_file: str
     stats_file: str
     imu_frame: str
+    reliable: bool = True
 
 
 def _names(values: Sequence[str], count: int) -> list[str] | None:
@@ -263,7 +266,8 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
         tick_rate_hz=float(values['tick_rate_hz']), max_batch_s=float(values['max_batch_s']),
         start_time_s=float(values['start_time_s']),
         ground_truth_file=str(values['ground_truth_file']),
-        stats_file=str(values['stats_file']), imu_frame=str(values['imu_frame']))
+        stats_file=str(values['stats_file']), imu_frame=str(values['imu_frame']),
+        reliable=bool(values['reliable']))
 
 
 # --- joint_trajectory_controller emulation -----------------------------------------------------
@@ -639,9 +643,9 @@ def _make_node_class() -> type:
             gyro_var, accel_var = cfg.noise.covariances(cfg.imu_rate_hz)
             self._imu_cdr = imu_serializer(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
             self._joint_cdr = joint_state_serializer(cfg.model.names)
-            self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, sensor_qos())
-            self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC,
-                                                    sensor_qos())
+            qos = sensor_qos(reliable=cfg.reliable)
+            self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos)
+            self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos)
             self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
                                if cfg.publish_clock else None)
             self._truth_pub = self.create_publisher(String, '~/ground_truth', latched_qos())

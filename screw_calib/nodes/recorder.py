@@ -59,6 +59,9 @@ PARAMETERS = (
                   'Nominal JointState rate for gap counting [Hz] (0: measure).', 0.0, 100000.0),
     ParameterSpec('gap_factor', 1.5, 'A stamp step over this many nominal steps is a gap.',
                   1.01, 1000.0),
+    ParameterSpec('reliability', 'auto', "Subscription reliability: 'auto' (reliable when "
+                  "every publisher is, checked at each bag start), 'reliable' or "
+                  "'best_effort'."),
     ParameterSpec('save_then', 'rotate', "After ~/save: 'rotate' (open the next bag) or "
                   "'stop'."),
 )
@@ -203,10 +206,12 @@ def _make_node_class() -> type:
             self._rates = {self.imu_topic: float(values['imu_rate_hz']),
                            self.joint_topic: float(values['joint_state_rate_hz'])}
             self._lock = threading.RLock()
+            if values['reliability'] not in ('auto', 'reliable', 'best_effort'):
+                raise ValueError(f"parameter reliability: expected 'auto', 'reliable' or "
+                                 f"'best_effort', got {values['reliability']!r}")
             self._intake = RawIntake(f'{self.get_name()}_intake', context=self.context)
-            qos = sensor_qos(int(values['queue_depth']))
-            self._intake.subscribe(self.imu_topic, Imu, qos)
-            self._intake.subscribe(self.joint_topic, JointState, qos)
+            self._reliable: dict[str, bool] = {}
+            self._subscribe()
             self._writer: Any = None
             self._base_path: Path | None = None
             self._rotation = 0
@@ -217,6 +222,24 @@ def _make_node_class() -> type:
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
             if values['autostart']:
                 self.start(Path(values['output']) if values['output'] else default_bag_path())
+
+        def _subscribe(self) -> None:
+            """
+            (Re)create the subscriptions with the reliability the publishers allow.
+
+            """
+            setting = self.values['reliability']
+            depth = int(self.values['queue_depth'])
+            for topic, msg_type in ((self.imu_topic, Imu), (self.joint_topic, JointState)):
+                if setting == 'auto':
+                    reliable = bool(self._intake.publishers_reliable(topic))
+                else:
+                    reliable = setting == 'reliable'
+                if self._reliable.get(topic) == reliable:
+                    continue
+                self._intake.unsubscribe(topic)
+                self._intake.subscribe(topic, msg_type, sensor_qos(depth, reliable))
+                self._reliable[topic] = reliable
 
         @property
         def recording(self) -> bool:
@@ -255,6 +278,7 @@ def _make_node_class() -> type:
             with self._lock:
                 if self._writer is not None:
                     raise BagError(f'bag {self._writer.path}: already recording; stop it first')
+                self._subscribe()
                 for topic in (self.imu_topic, self.joint_topic):
                     self._intake.drain(topic)
                 path = Path(path)
@@ -269,8 +293,9 @@ def _make_node_class() -> type:
                 for topic, rate in self._rates.items():
                     if rate > 0:
                         self.stats[topic].nominal_step_ns = NS_PER_S / rate
-            self.get_logger().info(f'recording {self.imu_topic} and {self.joint_topic} '
-                                   f'to {path}')
+            modes = ', '.join(f'{t} {"reliable" if r else "best effort"}'
+                              for t, r in self._reliable.items())
+            self.get_logger().info(f'recording to {path} ({modes})')
             return path
 
         def drain(self) -> int:
