@@ -23,7 +23,7 @@ $(STAMP): requirements.txt requirements-test.txt setup.py package.xml
 	touch $(STAMP)
 
 demo: venv
-	$(BIN)/screw-calib calibrate --mock --output demo_output --exit-after-calibration
+	$(BIN)/screw-calib calibrate --mock --output demo_output --overwrite --exit-after-calibration
 
 test: venv
 	$(BIN)/python -m pytest -q test
