@@ -14,6 +14,7 @@ from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_tab
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identify import IdentificationConfig, identify_recording
 from screw_calib.core.imu_model import STANDARD_GRAVITY
+from screw_calib.core.model import ArmModel
 from screw_calib.core.modulating import filter_rows, make_kernel
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
@@ -316,3 +317,22 @@ def test_kernel_moves_the_derivative_exactly_onto_itself() -> None:
     np.testing.assert_allclose(moved, direct, atol=1e-9 * np.abs(direct).max())
     np.testing.assert_allclose(filter_rows(x, kernel.second_derivative, kernel.stride),
                                filter_rows(xdd, kernel.weights, kernel.stride), atol=1e-8)
+
+
+def test_dropped_imu_samples_and_a_gap_are_resampled(ranger) -> None:
+    """3 % of IMU messages dropped plus a 0.2 s gap: warned, screws still to 0.01 mm."""
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=[1, 2])
+    recording = simulate_recording(model, gravity, plan, None, EXACT)
+    rng = np.random.default_rng(11)
+    keep = rng.uniform(size=recording.imu_stamp_ns.size) > 0.03
+    t = recording.imu_time
+    keep &= ~((t > 12.0) & (t < 12.2))            # inside joint 2's arcs
+    thinned = dataclasses.replace(recording, imu_stamp_ns=recording.imu_stamp_ns[keep],
+                                  gyro=recording.gyro[keep], accel=recording.accel[keep])
+    config = IdentificationConfig(joint_order=('joint_2', 'joint_3'))
+    result = identify_recording(thinned, config)
+    assert any('resampled on a uniform grid; 1 gaps longer' in w for w in result.warnings)
+    truth = ArmModel(model.joints[1:3])
+    assert np.all(point_errors_mm(result.model, truth) < 0.01)
+    assert np.all(axis_errors_deg(result.model, truth) < 0.001)

@@ -289,6 +289,7 @@ class PreparedRecording:
     gravity_on: bool
     rest_accel_magnitude: float
     warnings: list[str]
+    valid: np.ndarray
     splines: dict = field(default_factory=dict)
 
 
@@ -304,7 +305,7 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
     Raises
     ------
     DataError
-        NaN/Inf samples, bad stamps, unknown joint names, irregular IMU sampling.
+        NaN/Inf samples, bad stamps, unknown joint names.
 
     """
     if not isinstance(recording, Recording):
@@ -317,20 +318,8 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
         raise DataError(f'joint_order: expected names found in the recording {list(available)}, '
                         f'got unknown {missing}')
     columns = np.array([available.index(n) for n in names], dtype=np.intp)
-    t_imu = recording.imu_time
-    steps = np.diff(t_imu)
-    dt = float(np.median(steps))
-    if dt <= 0:
-        raise DataError('imu_stamp_ns: expected a positive sample interval')
-    irregular = np.abs(steps - dt) > 0.25 * dt
     warnings: list[str] = []
-    if irregular.mean() > 0.01:
-        raise DataError(
-            f'imu_stamp_ns: expected uniform sampling (median interval {dt * 1e3:.3f} ms), '
-            f'got {irregular.sum()} irregular intervals of {steps.size}')
-    if irregular.any():
-        warnings.append(f'IMU stream has {int(irregular.sum())} irregular intervals '
-                        f'(largest {steps.max() * 1e3:.2f} ms); windows are split there')
+    recording, t_imu, dt, valid = _uniform_imu(recording, warnings)
     t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
     positions = recording.joint_positions[:, columns]
     # Segment on every recorded joint, so that motion of a joint left out of the chain still
@@ -341,7 +330,8 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
                              still_tolerance_rad=config.still_tolerance_rad)
     segmentation = _restrict_segmentation(seg_all, columns)
     rest_index = np.clip(np.searchsorted(t_enc, t_imu), 0, t_enc.size - 1)
-    imu_rest = segmentation.rest[rest_index] & (t_imu >= t_enc[0]) & (t_imu <= t_enc[-1])
+    imu_rest = segmentation.rest[rest_index] & (t_imu >= t_enc[0]) & (t_imu <= t_enc[-1]) \
+        & valid
     if imu_rest.sum() >= 10:
         rest_mag = float(np.median(np.linalg.norm(recording.accel[imu_rest], axis=1)))
     else:
@@ -359,7 +349,62 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
                              imu_time=t_imu, dt_s=dt, encoder_time=t_enc,
                              encoder_positions=positions, segmentation=segmentation,
                              imu_rest=imu_rest, gravity_on=gravity_on,
-                             rest_accel_magnitude=rest_mag, warnings=warnings)
+                             rest_accel_magnitude=rest_mag, warnings=warnings, valid=valid)
+
+
+#: IMU stamp steps off the median by more than this fraction trigger resampling.
+JITTER_TOLERANCE = 0.02
+#: Gaps longer than this many sample intervals are excluded, not interpolated.
+MAX_INTERPOLATED_GAP = 5.0
+
+
+def _uniform_imu(recording: Recording, warnings: list[str]
+                 ) -> tuple[Recording, FloatArray, float, np.ndarray]:
+    """
+    Put the IMU samples on a uniform time grid (the kernel filters assume one).
+
+    Uniform streams pass through untouched. Otherwise gyro and accelerometer are linearly
+    interpolated on the grid of the median interval; grid samples inside a gap longer than
+    ``MAX_INTERPOLATED_GAP`` intervals are marked invalid (windows are split there).
+
+    Returns
+    -------
+    recording : Recording
+        The input, or a resampled copy.
+    imu_time : numpy.ndarray, shape (N,)
+        Sample times [s] since the first IMU stamp.
+    dt : float
+        Sample interval [s].
+    valid : numpy.ndarray of bool, shape (N,)
+        False inside long gaps.
+
+    """
+    t = recording.imu_time
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if not dt > 0:
+        raise DataError('imu_stamp_ns: expected a positive median sample interval')
+    off = np.abs(steps - dt) > JITTER_TOLERANCE * dt
+    if not off.any():
+        return recording, t, dt, np.ones(t.size, dtype=bool)
+    grid = np.arange(int(np.floor(t[-1] / dt + 1e-9)) + 1) * dt
+    after = np.clip(np.searchsorted(t, grid, side='right'), 1, t.size - 1)
+    gap = t[after] - t[after - 1]
+    valid = gap <= MAX_INTERPOLATED_GAP * dt + 1e-12
+    gyro = np.stack([np.interp(grid, t, recording.gyro[:, c]) for c in range(3)], axis=1)
+    accel = np.stack([np.interp(grid, t, recording.accel[:, c]) for c in range(3)], axis=1)
+    stamps = recording.imu_stamp_ns[0] + np.round(grid * 1e9).astype(np.int64)
+    resampled = Recording(imu_stamp_ns=stamps, gyro=gyro, accel=accel,
+                          joint_stamp_ns=recording.joint_stamp_ns,
+                          joint_names=recording.joint_names,
+                          joint_positions=recording.joint_positions,
+                          imu_frame=recording.imu_frame)
+    long_gaps = int(np.sum(steps > MAX_INTERPOLATED_GAP * dt + 1e-12))
+    warnings.append(f'IMU stamps irregular ({int(off.sum())} of {steps.size} intervals off the '
+                    f'median {dt * 1e3:.3f} ms, largest {steps.max() * 1e3:.2f} ms): resampled '
+                    f'on a uniform grid; {long_gaps} gaps longer than '
+                    f'{MAX_INTERPOLATED_GAP:g} samples excluded')
+    return resampled, grid, dt, valid
 
 
 def _restrict_segmentation(seg: Segmentation, columns: np.ndarray) -> Segmentation:
@@ -405,7 +450,8 @@ def window_index_ranges(prep: PreparedRecording, window: JointWindow, lag_s: flo
     """
     IMU index ranges ``[a, b)`` covering a window (encoder times shifted by the lag).
 
-    Ranges are split at irregular IMU intervals and dropped when shorter than ``min_length``.
+    Ranges are split at IMU gaps (``PreparedRecording.valid``) and dropped when shorter than
+    ``min_length``.
 
     """
     t = prep.imu_time
@@ -416,10 +462,10 @@ def window_index_ranges(prep: PreparedRecording, window: JointWindow, lag_s: flo
     b = min(b, int(np.searchsorted(t, prep.encoder_time[-1] + lag_s, side='right')))
     if b - a < min_length:
         return []
-    steps = np.diff(t[a:b])
-    breaks = np.flatnonzero(np.abs(steps - prep.dt_s) > 0.25 * prep.dt_s) + a + 1
+    breaks = np.flatnonzero(np.diff(prep.valid[a:b].astype(np.int8)) != 0) + a + 1
     bounds = [a] + breaks.tolist() + [b]
-    return [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:]) if hi - lo >= min_length]
+    return [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])
+            if hi - lo >= min_length and prep.valid[lo]]
 
 
 def encoder_at(prep: PreparedRecording, column: int, times_s: FloatArray) -> FloatArray:
