@@ -1,0 +1,389 @@
+"""
+Checks of a calibration ``Recording`` for faults the engine does not detect or misnames.
+
+Each check is a pure function of the recording (numpy only) returning ``DataIssue`` objects; it
+never modifies data. ``check_recording`` runs them all; ``raise_for_errors`` turns the
+error-severity issues into one ``DataError``. Callers (the offline ``identify`` command, the
+live pipeline) run them before ``core.identify.identify_recording`` and append the warnings to
+the result's warnings.
+
+Checks
+------
+- ``check_stream_alignment`` (error): the IMU and JointState stamps cover different times
+  (different clocks), or one stream's stamps jump forward by seconds (a clock jump: every later
+  sample would be paired with the wrong encoder reading). Without it the engine reports a
+  misleading encoder-scale error.
+- ``check_stream_gaps`` (warning): long stretches without samples on one stream while the other
+  keeps publishing (dropped messages, a stalled driver).
+- ``check_saturation`` (error): a gyro or accelerometer channel held at its extreme value for
+  runs of consecutive samples (clipping). Clipped samples bias the screws by millimetres to
+  centimetres; the engine only warns.
+- ``check_vibration`` (warning): a narrowband component well above the white-noise floor in the
+  gyro or accelerometer above the arc band (an IMU that is not rigidly mounted, or a motor
+  shaking it). The engine's kernel filters such content out, so the screws may still be right;
+  the user is told to check the mount.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from screw_calib.core.errors import DataError
+from screw_calib.core.lie import FloatArray
+from screw_calib.core.recording import Recording
+
+SEVERITIES = ('error', 'warning')
+
+#: Shortest forward stamp step treated as a possible clock jump or long gap [s].
+LONG_GAP_S = 1.0
+#: A stream's start/end offset must match a jump to within this fraction of it (plus 0.1 s).
+JUMP_MATCH_FRACTION = 0.2
+#: Smallest overlap of the two streams' time spans, as a fraction of the shorter span.
+MIN_OVERLAP_FRACTION = 0.8
+#: Consecutive samples at a channel's extreme value that count as clipping.
+SATURATION_MIN_RUN = 5
+#: Samples in such runs, per channel, above which the channel is reported.
+SATURATION_MIN_SAMPLES = 10
+#: Fraction of consecutive sample pairs (outside the runs) that must differ: a noisy channel.
+SATURATION_NOISY_FRACTION = 0.9
+#: Vibration search band starts here [Hz] (arcs of 0.3 s or longer carry little above it).
+VIBRATION_MIN_FREQUENCY_HZ = 4.0
+#: Spectral peak over median noise floor above which a component is narrowband.
+VIBRATION_PEAK_RATIO = 50.0
+#: Narrowband RMS below which vibration is not reported: accelerometer [m/s^2], gyro [rad/s].
+VIBRATION_ACCEL_FLOOR = 0.02
+VIBRATION_GYRO_FLOOR = 0.005
+#: A peak must exceed the power this many bins away on both sides by ``VIBRATION_PROMINENCE``.
+VIBRATION_NEIGHBOUR_BINS = 6
+VIBRATION_PROMINENCE = 10.0
+#: Welch segment length [s].
+VIBRATION_SEGMENT_S = 1.0
+
+
+@dataclass(frozen=True)
+class DataIssue:
+    """
+    One problem found in a recording.
+
+    Attributes
+    ----------
+    code : str
+        Short machine-readable kind: ``'stream_overlap'``, ``'clock_jump'``, ``'stream_gap'``,
+        ``'saturation'`` or ``'vibration'``.
+    severity : str
+        ``'error'`` (do not calibrate from this recording) or ``'warning'`` (calibrate, but
+        tell the user).
+    message : str
+        Human-readable text naming the stream, the channel and the figures.
+
+    """
+
+    code: str
+    severity: str
+    message: str
+
+    def __post_init__(self) -> None:
+        """
+        Check the severity.
+
+        """
+        if self.severity not in SEVERITIES:
+            raise ValueError(f'DataIssue.severity: expected one of {SEVERITIES}, '
+                             f'got {self.severity!r}')
+
+
+def _median_period_s(stamp_ns: np.ndarray) -> float:
+    """
+    Median sample interval [s] (0 for fewer than 2 samples).
+
+    """
+    if stamp_ns.size < 2:
+        return 0.0
+    return float(np.median(np.diff(stamp_ns))) * 1e-9
+
+
+def check_stream_alignment(recording: Recording,
+                           min_overlap_fraction: float = MIN_OVERLAP_FRACTION,
+                           long_gap_s: float = LONG_GAP_S) -> list[DataIssue]:
+    """
+    Errors for IMU and JointState stamps on different clocks or with a forward clock jump.
+
+    Parameters
+    ----------
+    recording : Recording
+        Stamps strictly increasing per stream (``Recording.validate``).
+    min_overlap_fraction : float
+        Smallest overlap of the two time spans as a fraction of the shorter span.
+    long_gap_s : float
+        Shortest forward step examined as a possible clock jump [s].
+
+    Returns
+    -------
+    list of DataIssue
+        ``'stream_overlap'`` and ``'clock_jump'`` errors.
+
+    """
+    issues: list[DataIssue] = []
+    imu = recording.imu_stamp_ns
+    joint = recording.joint_stamp_ns
+    if imu.size < 2 or joint.size < 2:
+        return issues
+    start_offset = float(imu[0] - joint[0]) * 1e-9
+    end_offset = float(imu[-1] - joint[-1]) * 1e-9
+    drift = end_offset - start_offset
+    jumped = False
+    for label, stamps, later_end in (('imu', imu, drift), ('joint_states', joint, -drift)):
+        steps = np.diff(stamps) * 1e-9
+        longest = int(np.argmax(steps))
+        step = float(steps[longest])
+        if step < max(long_gap_s, 50.0 * _median_period_s(stamps)):
+            continue
+        # A jump shifts everything after it: this stream then ends `step` later than the other
+        # (relative to how they started); a dropout leaves the ends aligned.
+        if abs(later_end - step) <= JUMP_MATCH_FRACTION * step + 0.1:
+            other = 'joint_states' if label == 'imu' else 'imu'
+            issues.append(DataIssue('clock_jump', 'error', (
+                f'{label}: header stamps jump forward by {step:.3f} s after sample {longest}, '
+                f'and the {label} stream ends {later_end:.3f} s later relative to {other} than it '
+                f'started: a clock jump, '
+                f'so every later {label} sample would be paired with the wrong encoder reading; '
+                'cut the recording at the jump or fix the clock')))
+            jumped = True
+    if jumped:
+        return issues
+    overlap = (min(imu[-1], joint[-1]) - max(imu[0], joint[0])) * 1e-9
+    shorter = min(imu[-1] - imu[0], joint[-1] - joint[0]) * 1e-9
+    if shorter > 0 and overlap < min_overlap_fraction * shorter:
+        issues.append(DataIssue('stream_overlap', 'error', (
+            f'imu and joint_states: stamps overlap for {max(overlap, 0.0):.3f} s of the '
+            f'shorter stream\'s {shorter:.3f} s (expected at least '
+            f'{100 * min_overlap_fraction:.0f}%): imu starts {start_offset:+.3f} s and ends '
+            f'{end_offset:+.3f} s relative to joint_states; are the two streams stamped by '
+            'different clocks (e.g. sim time vs wall time)?')))
+    return issues
+
+
+def check_stream_gaps(recording: Recording, long_gap_s: float = LONG_GAP_S) -> list[DataIssue]:
+    """
+    Warnings for stretches of at least ``long_gap_s`` without samples on one stream.
+
+    Returns
+    -------
+    list of DataIssue
+        ``'stream_gap'`` warnings, one per stream, with the count and the longest gap.
+
+    """
+    issues: list[DataIssue] = []
+    for label, stamps, other_label, other in (
+            ('imu', recording.imu_stamp_ns, 'joint_states', recording.joint_stamp_ns),
+            ('joint_states', recording.joint_stamp_ns, 'imu', recording.imu_stamp_ns)):
+        if stamps.size < 2:
+            continue
+        steps = np.diff(stamps)
+        threshold = max(long_gap_s, 50.0 * _median_period_s(stamps))
+        gaps = np.flatnonzero(steps * 1e-9 >= threshold)
+        if gaps.size == 0:
+            continue
+        k = int(gaps[np.argmax(steps[gaps])])
+        inside = int(np.searchsorted(other, stamps[k + 1], side='left')
+                     - np.searchsorted(other, stamps[k], side='right'))
+        issues.append(DataIssue('stream_gap', 'warning', (
+            f'{label}: {gaps.size} gaps of {threshold:.3g} s or more without samples (longest '
+            f'{steps[k] * 1e-9:.3f} s after sample {k}, while {other_label} has {inside} '
+            'samples in it): dropped messages or a stalled driver; the engine uses the data '
+            'on either side')))
+    return issues
+
+
+def _runs_at_extreme(values: FloatArray) -> tuple[float, int, int]:
+    """
+    Extreme ``|value|``, samples in runs of >= ``SATURATION_MIN_RUN`` at it, and run count.
+
+    Runs count only when the channel is noisy elsewhere: at least ``SATURATION_NOISY_FRACTION``
+    of the other consecutive sample pairs differ. A noise-free signal holds exact values in
+    rests, holds and cruise phases without being clipped; a noisy one never does.
+
+    """
+    magnitude = np.abs(values)
+    peak = float(magnitude.max())
+    if peak == 0.0 or not math.isfinite(peak):
+        return peak, 0, 0
+    at = magnitude >= peak * (1.0 - 1e-12)
+    edges = np.diff(np.concatenate([[0], at.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1)
+    lengths = ends - starts
+    long_runs = lengths >= SATURATION_MIN_RUN
+    if not long_runs.any():
+        return peak, 0, 0
+    elsewhere = ~(at[1:] & at[:-1])
+    if elsewhere.any():
+        changing = float(np.mean(np.diff(values)[elsewhere] != 0.0))
+        if changing < SATURATION_NOISY_FRACTION:
+            return peak, 0, 0
+    return peak, int(lengths[long_runs].sum()), int(long_runs.sum())
+
+
+def check_saturation(recording: Recording) -> list[DataIssue]:
+    """
+    Errors for gyro or accelerometer channels clipped at their extreme value.
+
+    A channel is clipped when at least ``SATURATION_MIN_SAMPLES`` samples lie in runs of
+    ``SATURATION_MIN_RUN`` or more consecutive samples exactly at its largest magnitude (white
+    noise makes such runs impossible in an unclipped signal).
+
+    Returns
+    -------
+    list of DataIssue
+        One ``'saturation'`` error per clipped sensor, naming the axes, the limit and counts.
+
+    """
+    issues: list[DataIssue] = []
+    for label, data, unit, hint in (
+            ('gyro', recording.gyro, 'rad/s', 'slower arcs or a larger gyro range'),
+            ('accelerometer', recording.accel, 'm/s^2',
+             'gentler arcs or a larger accelerometer range')):
+        parts = []
+        for axis in range(3):
+            peak, clipped, runs = _runs_at_extreme(data[:, axis])
+            if clipped >= SATURATION_MIN_SAMPLES:
+                parts.append(f'axis {"xyz"[axis]} at {peak:.4g} {unit} ({clipped} samples in '
+                             f'{runs} runs)')
+        if parts:
+            issues.append(DataIssue('saturation', 'error', (
+                f'{label} saturates: {"; ".join(parts)}; clipped samples make the screws wrong '
+                f'(by millimetres or more): record again with {hint}')))
+    return issues
+
+
+def _welch_power(values: FloatArray, segment: int) -> FloatArray:
+    """
+    Hann-windowed Welch power ``2 |X_k|^2 / (L sum w^2)`` per axis, shape (3, segment//2 + 1).
+
+    Summing it over bins gives the mean square of the windowed frames (one-sided).
+
+    """
+    window = np.hanning(segment)
+    hop = segment // 2
+    frames = np.lib.stride_tricks.sliding_window_view(values, segment, axis=0)[::hop]
+    frames = frames - frames.mean(axis=2, keepdims=True)
+    spectrum = np.fft.rfft(frames * window, axis=2)
+    power = np.mean(np.abs(spectrum) ** 2, axis=0)
+    return 2.0 * power / (segment * float(np.sum(window ** 2)))
+
+
+def check_vibration(recording: Recording,
+                    min_frequency_hz: float = VIBRATION_MIN_FREQUENCY_HZ,
+                    peak_ratio: float = VIBRATION_PEAK_RATIO) -> list[DataIssue]:
+    """
+    Warnings for a narrowband vibration in the gyro or accelerometer (non-rigid IMU mount).
+
+    Welch spectra (1 s Hann segments) of each axis are searched above ``min_frequency_hz``;
+    a bin more than ``peak_ratio`` times the band's median power, ``VIBRATION_PROMINENCE``
+    times the power ``VIBRATION_NEIGHBOUR_BINS`` bins away on both sides, and whose +-2-bin RMS
+    exceeds the floor (``VIBRATION_ACCEL_FLOOR``, ``VIBRATION_GYRO_FLOOR``) is reported.
+
+    Returns
+    -------
+    list of DataIssue
+        At most one ``'vibration'`` warning per sensor (its strongest axis).
+
+    """
+    issues: list[DataIssue] = []
+    period = _median_period_s(recording.imu_stamp_ns)
+    if period <= 0.0:
+        return issues
+    rate_hz = 1.0 / period
+    segment = int(round(VIBRATION_SEGMENT_S * rate_hz))
+    if segment < 16 or recording.imu_stamp_ns.size < 4 * segment:
+        return issues
+    frequencies = np.fft.rfftfreq(segment, d=period)
+    band = np.flatnonzero(frequencies >= min_frequency_hz)[:-1]
+    if band.size < 20:
+        return issues
+    for label, data, unit, floor in (('accelerometer', recording.accel, 'm/s^2',
+                                      VIBRATION_ACCEL_FLOOR),
+                                     ('gyro', recording.gyro, 'rad/s', VIBRATION_GYRO_FLOOR)):
+        power = _welch_power(data, segment)
+        best: tuple[float, int, float, float] | None = None
+        for axis in range(3):
+            in_band = power[axis, band]
+            median = float(np.median(in_band))
+            k = int(band[np.argmax(in_band)])
+            # Motion content decays with frequency (its maximum sits at the band's lower edge);
+            # a vibration is a narrow peak standing above its neighbours on both sides.
+            below = power[axis, max(k - VIBRATION_NEIGHBOUR_BINS, int(band[0]))]
+            above = power[axis, min(k + VIBRATION_NEIGHBOUR_BINS, int(band[-1]))]
+            if k < band[0] + 3 or power[axis, k] < VIBRATION_PROMINENCE * max(below, above):
+                continue
+            near = power[axis, max(k - 2, 0):k + 3]
+            rms = math.sqrt(max(float(near.sum()) - near.size * median, 0.0))
+            ratio = float(power[axis, k]) / median if median > 0 else math.inf
+            if ratio > peak_ratio and rms > floor and (best is None or rms > best[0]):
+                best = (rms, axis, float(frequencies[k]), ratio)
+        if best is not None:
+            rms, axis, frequency, ratio = best
+            ratio_text = 'far' if not math.isfinite(ratio) else f'{ratio:.0f}x'
+            issues.append(DataIssue('vibration', 'warning', (
+                f'{label} axis {"xyz"[axis]}: narrowband vibration at {frequency:.1f} Hz, '
+                f'{rms:.3g} {unit} RMS ({ratio_text} above the noise floor): the IMU may not be '
+                'rigidly mounted or a motor shakes it; the identification filters it out, but '
+                'check the mount (a loose mount also bends at low frequency)')))
+    return issues
+
+
+def check_recording(recording: Recording) -> list[DataIssue]:
+    """
+    Run every check on a recording (call ``Recording.validate`` first).
+
+    Parameters
+    ----------
+    recording : Recording
+        The samples, stamps strictly increasing, finite values.
+
+    Returns
+    -------
+    list of DataIssue
+        Errors first, then warnings; empty when nothing was found.
+
+    Raises
+    ------
+    DataError
+        If ``recording`` is not a ``Recording`` or fails ``Recording.validate``.
+
+    """
+    if not isinstance(recording, Recording):
+        raise DataError(f'recording: expected a Recording, got {type(recording).__name__}')
+    recording.validate()
+    issues = (check_stream_alignment(recording) + check_stream_gaps(recording)
+              + check_saturation(recording) + check_vibration(recording))
+    return sorted(issues, key=lambda issue: SEVERITIES.index(issue.severity))
+
+
+def raise_for_errors(issues: list[DataIssue]) -> list[str]:
+    """
+    Raise ``DataError`` listing every error-severity issue; return the warning messages.
+
+    Parameters
+    ----------
+    issues : list of DataIssue
+        From ``check_recording``.
+
+    Returns
+    -------
+    list of str
+        The warnings' messages, for the result's warnings.
+
+    Raises
+    ------
+    DataError
+        If any issue has severity ``'error'``; the message joins all error messages.
+
+    """
+    errors = [issue.message for issue in issues if issue.severity == 'error']
+    if errors:
+        raise DataError('; '.join(errors))
+    return [issue.message for issue in issues if issue.severity == 'warning']
