@@ -680,6 +680,11 @@ def _make_node_class() -> type:
                 self._clock_pub.publish(ClockMsg(clock=time_msg(stamp_ns)))
 
         def _on_trajectory(self, msg: Any) -> None:
+            stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+            if stamp_ns and stamp_ns < self.sim.now_ns:
+                self.get_logger().warning(
+                    f'trajectory starts {(self.sim.now_ns - stamp_ns) * 1e-9:.3f} s in the past: '
+                    'the points already due are skipped')
             try:
                 trajectory = self.sim.accept(msg)
             except (ValueError, ScrewCalibError) as err:

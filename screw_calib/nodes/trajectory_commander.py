@@ -45,6 +45,9 @@ NODE_NAME = 'trajectory_commander'
 CONFIG_FILE = 'calibrate.yaml'
 DEG = math.pi / 180.0
 POLL_S = 0.01
+#: Wall time allowed for a trajectory to reach the arm before its start stamp [s]; scaled by
+#: the arm clock's observed rate (sim seconds per wall second) into the start lead.
+DELIVERY_MARGIN_S = 0.3
 
 PARAMETERS = (
     ParameterSpec('joints', [], 'Joints to calibrate, base first (empty: all, in JointState '
@@ -283,6 +286,7 @@ class TrajectoryCommander:
         if config.watch_imu:
             self._intake.subscribe(config.imu_topic, Imu)
         self._latest: Any = None
+        self._clock_samples: list[tuple[float, int]] = []
         self._latest_wall = 0.0
         self._imu_wall = 0.0
         self._max_error = 0.0
@@ -298,6 +302,10 @@ class TrajectoryCommander:
         if batch:
             self._latest = deserialize_message(batch[-1][0], JointState)
             self._latest_wall = now
+            stamp = self._latest.header.stamp
+            self._clock_samples.append((now, int(stamp.sec) * NS_PER_S + int(stamp.nanosec)))
+            while len(self._clock_samples) > 2 and now - self._clock_samples[1][0] > 1.0:
+                self._clock_samples.pop(0)
         if self.config.watch_imu and self._intake.drain(self.config.imu_topic):
             self._imu_wall = now
 
@@ -344,6 +352,29 @@ class TrajectoryCommander:
         raise _Abort(Outcome.ABORTED_DATA_TIMEOUT,
                      f'no message on {self.config.joint_states_topic} within '
                      f'{self.config.joint_states_timeout_s:g} s')
+
+    def clock_rate(self) -> float:
+        """
+        Observed arm-clock seconds per wall second (1.0 until measurable).
+
+        """
+        if len(self._clock_samples) < 2:
+            return 1.0
+        (wall0, stamp0), (wall1, stamp1) = self._clock_samples[0], self._clock_samples[-1]
+        if wall1 - wall0 < 0.2:
+            return 1.0
+        return max((stamp1 - stamp0) * 1e-9 / (wall1 - wall0), 0.0)
+
+    def start_lead_ns(self) -> int:
+        """
+        Delay between the last measured stamp and a trajectory start [ns, arm clock].
+
+        ``start_lead_s`` plus ``DELIVERY_MARGIN_S`` of wall time at the observed clock rate,
+        so a trajectory never starts in the arm's past when simulated time runs fast.
+
+        """
+        rate = max(self.clock_rate(), 1.0)
+        return int((self.config.start_lead_s + rate * DELIVERY_MARGIN_S) * NS_PER_S)
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -473,7 +504,7 @@ class TrajectoryCommander:
         sdd = (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / duration ** 2
         delta = (goal - start)[None]
         stamp_ns = self._measured(names)[0]
-        lead_ns = int(self.config.start_lead_s * NS_PER_S)
+        lead_ns = self.start_lead_ns()
         self.logger.info(f'moving to home {np.round(goal, 4).tolist()} in {duration:.2f} s')
         self._send(names, stamp_ns + lead_ns, tau * duration, start[None] + s[:, None] * delta,
                    sd[:, None] * delta, sdd[:, None] * delta)
@@ -488,13 +519,12 @@ class TrajectoryCommander:
                   cancel: threading.Event) -> tuple[int, int]:
         times, q, qd, qdd = plan.waypoints(self.config.waypoint_rate_hz)
         n_windows = len(plan.joint_windows)
-        lead_ns = int(self.config.start_lead_s * NS_PER_S)
         first_ns = 0
         last_ns = 0
         for k, (joint, window_start, window_end) in enumerate(plan.joint_windows):
             inside = (times >= window_start - 1e-9) & (times <= window_end + 1e-9)
             stamp_ns = self._measured(names)[0]
-            start_ns = stamp_ns + lead_ns
+            start_ns = stamp_ns + self.start_lead_ns()
             first_ns = first_ns or start_ns
             arcs = [a for a in plan.arcs if a.joint_index == joint]
             self.logger.info(f'joint {k + 1} of {n_windows} ({names[joint]}): '
