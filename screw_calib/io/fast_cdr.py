@@ -150,7 +150,7 @@ def _column(rows: NDArray[np.uint8], start: int, count: int, code: str, little: 
     size = np.dtype(code).itemsize
     block = np.ascontiguousarray(rows[:, start:start + size * count])
     dtype = np.dtype(code).newbyteorder('<' if little else '>')
-    return block.view(dtype).reshape(rows.shape[0], count).astype(np.dtype(code))
+    return block.view(dtype).reshape(rows.shape[0], count).astype(np.dtype(code), copy=False)
 
 
 def _stamps(rows: NDArray[np.uint8], little: bool) -> NDArray[np.int64]:
@@ -217,7 +217,7 @@ def decode_imu(raws: Sequence[bytes | memoryview],
         key = frame_len * 2 + little
         for value in np.unique(key):
             select = np.flatnonzero(key == value)
-            sub = rows[select]
+            sub = rows if select.size == rows.shape[0] else rows[select]
             size = int(value // 2)
             is_little = bool(value % 2)
             data_offset = HEADER_BYTES + _align(FRAME_ID_OFFSET + 4 + size, 8)
@@ -226,10 +226,11 @@ def decode_imu(raws: Sequence[bytes | memoryview],
                                     f'{rows.shape[1]}-byte message')
             target = index[select]
             stamp[target] = _stamps(sub, is_little)
-            doubles = _column(sub, data_offset, IMU_DOUBLES, 'f8', is_little)
-            gyro[target] = doubles[:, IMU_GYRO_COLUMN:IMU_GYRO_COLUMN + 3]
-            accel[target] = doubles[:, IMU_ACCEL_COLUMN:IMU_ACCEL_COLUMN + 3]
-            cov0[target] = doubles[:, IMU_ORIENTATION_COVARIANCE_COLUMN]
+            gyro[target] = _column(sub, data_offset + 8 * IMU_GYRO_COLUMN, 3, 'f8', is_little)
+            accel[target] = _column(sub, data_offset + 8 * IMU_ACCEL_COLUMN, 3, 'f8',
+                                    is_little)
+            cov0[target] = _column(sub, data_offset + 8 * IMU_ORIENTATION_COVARIANCE_COLUMN, 1,
+                                   'f8', is_little)[:, 0]
             if (sub[:, 16 + size - 1] != 0).any():
                 raise FastPathError('Imu CDR: frame_id is not NUL-terminated')
             names = sub[:, 16:16 + size - 1]
@@ -345,7 +346,7 @@ def decode_joint_states(raws: Sequence[bytes | memoryview],
                      & (little_rows[remaining] == little))
             select = remaining[match]
             remaining = remaining[~match]
-            sub = rows[select]
+            sub = rows if select.size == rows.shape[0] else rows[select]
             target = index[select]
             stamp[target] = _stamps(sub, little)
             positions = _column(sub, HEADER_BYTES + data_offset, len(names), 'f8', little)

@@ -1,0 +1,299 @@
+"""
+Speed and memory of ``identify`` on a 100 s, 1 kHz IMU + 250 Hz JointState, 6-joint bag.
+
+Writes the bag with the simulator (Ranger Mark I, BMI088 noise, 9 arcs of 15 deg per joint) in
+a temporary folder, then times:
+
+- rosbags' generic path: ``Reader.messages`` + ``deserialize_cdr`` of both topics (the
+  reference the issue quotes, about 3.3 s here);
+- our reader (``load_bag``: MCAP index + bulk numpy decoders), in-process and as a cold process;
+- the whole ``screw-calib identify`` as a process (wall time and peak RSS), and in-process
+  with its read / identify / write split;
+- the import time of the command alone;
+- the same identify on the bag plus a 200 MB image topic (memory must not follow it).
+
+Prints a table and writes the figures to ``bench-results/identify_speed.json``. Timings are
+wall-clock on a shared 2-core machine; the load average is recorded with them.
+
+Usage: ``python benchmarks/bench_identify_speed.py [--repeats 3] [--no-images] [--keep DIR]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from screw_calib.core.arms import gravity_in_reference, ranger_mark1
+from screw_calib.core.simulate import (ImuNoiseProfile, SimulationConfig, simulate_recording,
+                                       tip_rms_error_mm)
+from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / 'bench-results' / 'identify_speed.json'
+GOAL_S = 2.0
+IMAGE_RATE_HZ = 10.0
+IMAGE_BYTES = 200_000
+
+
+def timed(function: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
+    """
+    Wall times [s] of ``repeats`` calls and the last result.
+
+    """
+    times = []
+    result = None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = function()
+        times.append(time.perf_counter() - start)
+    return times, result
+
+
+def run_process(args: list[str]) -> tuple[float, float, int, str, float]:
+    """
+    Run a command; return wall time [s], peak RSS [MB], exit code, stderr and CPU time [s].
+
+    CPU time (user + system) is less sensitive than wall time to other work on the machine;
+    the command is single-threaded, so on an idle machine wall ~ CPU + a little I/O.
+
+    """
+    start = time.perf_counter()
+    process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               text=True)
+    _, status, usage = os.wait4(process.pid, 0)
+    wall = time.perf_counter() - start
+    stderr = process.stderr.read() if process.stderr else ''
+    process.returncode = os.waitstatus_to_exitcode(status)
+    return (wall, usage.ru_maxrss / 1024.0, process.returncode, stderr,
+            usage.ru_utime + usage.ru_stime)
+
+
+def generic_read(bag: Path) -> int:
+    """
+    Read both topics with rosbags' Reader and generic deserialiser into arrays.
+
+    """
+    from rosbags.rosbag2 import Reader
+
+    from screw_calib.io.messages import jazzy_typestore
+
+    store = jazzy_typestore()
+    gyro, positions = [], []
+    with Reader(bag) as reader:
+        topics = ('/imu/data_raw', '/joint_states')
+        wanted = [c for c in reader.connections if c.topic in topics]
+        for connection, _, raw in reader.messages(connections=wanted):
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            if connection.topic == '/imu/data_raw':
+                gyro.append((msg.header.stamp.sec, msg.header.stamp.nanosec,
+                             msg.angular_velocity.x, msg.angular_velocity.y,
+                             msg.angular_velocity.z, msg.linear_acceleration.x,
+                             msg.linear_acceleration.y, msg.linear_acceleration.z))
+            else:
+                positions.append((msg.header.stamp.sec, msg.header.stamp.nanosec,
+                                  list(msg.name), np.asarray(msg.position)))
+    return len(gyro) + len(positions)
+
+
+def add_image_topic(source: Path, target: Path, duration_s: float) -> int:
+    """
+    Copy ``source`` into ``target`` plus a CompressedImage topic; return its message count.
+
+    """
+    from rosbags.rosbag2 import Reader
+
+    from screw_calib.io.bag_writer import BagWriter
+    from screw_calib.io.messages import header, rosbags_message_types
+
+    types = rosbags_message_types()
+    image_type = 'sensor_msgs/msg/CompressedImage'
+    rng = np.random.default_rng(0)
+    payload = rng.integers(0, 256, IMAGE_BYTES, dtype=np.uint8)
+    count = 0
+    with Reader(source) as reader, BagWriter(target) as writer:
+        for connection in reader.connections:
+            writer.add_topic(connection.topic, connection.msgtype)
+        writer.add_topic('/camera/image/compressed', image_type)
+        start = reader.start_time
+        next_image = start
+        for connection, stamp, raw in reader.messages():
+            while next_image <= stamp and count < int(duration_s * IMAGE_RATE_HZ):
+                msg = types(image_type)(header=header(next_image, 'camera', types),
+                                        format='jpeg', data=payload)
+                writer.write_message('/camera/image/compressed', next_image, msg)
+                next_image += int(1e9 / IMAGE_RATE_HZ)
+                count += 1
+            writer.write(connection.topic, stamp, raw)
+    return count
+
+
+def main(argv: list[str] | None = None) -> int:
+    """
+    Run the benchmark, print a table, write JSON.
+
+    """
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--repeats', type=int, default=3, help='timing repeats (default 3)')
+    parser.add_argument('--no-images', action='store_true',
+                        help='skip the bag with an extra 200 MB image topic')
+    parser.add_argument('--keep', type=Path, default=None,
+                        help='keep the bags in this folder instead of a temporary one')
+    options = parser.parse_args(argv)
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix='bench_identify_') as temporary:
+        folder = options.keep or Path(temporary)
+        folder.mkdir(parents=True, exist_ok=True)
+        figures = run(folder, options.repeats, not options.no_images)
+    figures['load_average_1min_before'] = load_before[0]
+    figures['load_average_1min_after'] = os.getloadavg()[0]
+    figures['cpu_count'] = os.cpu_count()
+    print_table(figures)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(figures, indent=2) + '\n', encoding='utf-8')
+    print(f'\nwrote {RESULTS.relative_to(ROOT)}')
+    return 0
+
+
+def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
+    """
+    Make the bags and take every measurement.
+
+    """
+    from screw_calib.commands.identify import run_identify
+    from screw_calib.io.bag_reader import load_bag
+    from screw_calib.io.bag_writer import write_recording
+
+    model, base = ranger_mark1()
+    plan = plan_calibration(model.home, ArcProtocol(repeats=9, periods_s=(1.0,)))
+    config = SimulationConfig(imu_rate_hz=1000.0, joint_rate_hz=250.0, seed=7)
+    start = time.perf_counter()
+    recording = simulate_recording(model, gravity_in_reference(base), plan,
+                                   ImuNoiseProfile.bmi088(7), config)
+    simulate_s = time.perf_counter() - start
+    bag = folder / 'bench_100s'
+    if bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+    start = time.perf_counter()
+    counts = write_recording(recording, bag)
+    write_s = time.perf_counter() - start
+    figures: dict[str, Any] = {
+        'bag': {'duration_s': float(plan.duration_s), 'messages': int(sum(counts.values())),
+                'per_topic': counts, 'storage': 'mcap',
+                'size_mb': sum(f.stat().st_size for f in bag.iterdir()) / 1e6},
+        'setup_s': {'simulate': simulate_s, 'write_recording': write_s},
+    }
+    generic_times, generic_count = timed(lambda: generic_read(bag), max(1, repeats - 1))
+    figures['rosbags_generic_read_s'] = generic_times
+    fast_times, read = timed(lambda: load_bag(bag), repeats)
+    figures['fast_read_in_process_s'] = fast_times
+    figures['fast_read_path'] = {'raw_reader': read.raw_reader, 'imu': read.imu_decoder,
+                                 'joints': read.joint_decoder}
+    if generic_count != sum(read.message_counts.values()):
+        raise RuntimeError(f'generic read saw {generic_count} messages, ours '
+                           f'{read.message_counts}')
+    python = sys.executable
+    cold_read = [run_process([python, '-c', 'import sys; from screw_calib.io.bag_reader '
+                              'import load_bag; load_bag(sys.argv[1])', str(bag)])
+                 for _ in range(repeats)]
+    figures['fast_read_cold_process_s'] = [w for w, _, _, _, _ in cold_read]
+    figures['fast_read_cold_process_cpu_s'] = [c for _, _, _, _, c in cold_read]
+    imports = [run_process([python, '-c', 'import screw_calib.commands.identify, '
+                            'screw_calib.core.identify, screw_calib.io.bag_reader, '
+                            'screw_calib.io.calibration_file'])
+               for _ in range(repeats)]
+    figures['import_only_process_s'] = [w for w, _, _, _, _ in imports]
+    figures['import_only_process_cpu_s'] = [c for _, _, _, _, c in imports]
+    output = folder / 'calibration.yaml'
+    in_process = []
+    for _ in range(repeats):
+        outcome = run_identify(bag, output)
+        in_process.append(outcome.timings_s)
+    figures['identify_in_process_s'] = in_process
+    figures['tip_rms_error_mm'] = float(tip_rms_error_mm(outcome.result.model, model))
+    command = [python, '-m', 'screw_calib.cli', 'identify', str(bag), '-o', str(output),
+               '--quiet']
+    end_to_end = [run_process(command) for _ in range(repeats)]
+    failed = [err for _, _, code, err, _ in end_to_end if code != 0]
+    if failed:
+        raise RuntimeError(f'identify failed: {failed[0]}')
+    figures['identify_process_s'] = [w for w, _, _, _, _ in end_to_end]
+    figures['identify_process_cpu_s'] = [c for _, _, _, _, c in end_to_end]
+    figures['identify_process_peak_rss_mb'] = max(r for _, r, _, _, _ in end_to_end)
+    if images:
+        big = folder / 'bench_100s_images'
+        if big.exists():
+            import shutil
+
+            shutil.rmtree(big)
+        image_count = add_image_topic(bag, big, plan.duration_s)
+        runs = [run_process(command[:4] + [str(big)] + command[5:]) for _ in range(repeats)]
+        if any(code != 0 for _, _, code, _, _ in runs):
+            raise RuntimeError(f'identify failed on the image bag: {runs[0][3]}')
+        figures['with_images'] = {
+            'image_messages': image_count,
+            'bag_size_mb': sum(f.stat().st_size for f in big.iterdir()) / 1e6,
+            'identify_process_s': [w for w, _, _, _, _ in runs],
+            'identify_process_cpu_s': [c for _, _, _, _, c in runs],
+            'identify_process_peak_rss_mb': max(r for _, r, _, _, _ in runs),
+        }
+    return figures
+
+
+def print_table(figures: dict[str, Any]) -> None:
+    """
+    Print the figures as a table (best / median of the repeats).
+
+    """
+    def row(label: str, values: list[float], unit: str = 's') -> None:
+        print(f'{label:<52} {min(values):>8.3f} {statistics.median(values):>8.3f}  {unit}')
+
+    bag = figures['bag']
+    print(f"bag: {bag['duration_s']:.1f} s, {bag['messages']} messages {bag['per_topic']}, "
+          f"{bag['size_mb']:.1f} MB MCAP")
+    print(f"setup: simulate {figures['setup_s']['simulate']:.2f} s, write_recording "
+          f"{figures['setup_s']['write_recording']:.2f} s")
+    print(f'{"measurement":<52} {"best":>8} {"median":>8}')
+    row('rosbags generic read + deserialise (both topics)', figures['rosbags_generic_read_s'])
+    path = figures['fast_read_path']
+    row(f"our load_bag in-process ({path['raw_reader']}, {path['imu']} decoder)",
+        figures['fast_read_in_process_s'])
+    row('our load_bag as a cold process (incl. imports)', figures['fast_read_cold_process_s'])
+    row('  CPU time of that process', figures['fast_read_cold_process_cpu_s'])
+    row('import identify + engine + reader (process)', figures['import_only_process_s'])
+    row('  CPU time of that process', figures['import_only_process_cpu_s'])
+    for key in ('read_s', 'identify_s', 'write_s', 'total_s'):
+        row(f'identify in-process: {key[:-2]}',
+            [t[key] for t in figures['identify_in_process_s']])
+    row('screw-calib identify, end to end (process)', figures['identify_process_s'])
+    row('  CPU time of that process', figures['identify_process_cpu_s'])
+    print(f"{'  peak RSS':<52} {figures['identify_process_peak_rss_mb']:>8.1f}  MB")
+    best = min(figures['identify_process_s'])
+    print(f"  end to end best {best:.2f} s wall, {min(figures['identify_process_cpu_s']):.2f} s "
+          f"CPU: {'meets' if best <= GOAL_S else 'MISSES'} the {GOAL_S:.0f} s wall goal (load "
+          f"average {figures.get('load_average_1min_before', 0):.2f} before, "
+          f"{figures.get('load_average_1min_after', 0):.2f} after)")
+    print(f"tip RMS error of that calibration: {figures['tip_rms_error_mm']:.3f} mm")
+    if 'with_images' in figures:
+        extra = figures['with_images']
+        print(f"with {extra['image_messages']} extra images ({extra['bag_size_mb']:.0f} MB "
+              'bag):')
+        row('  screw-calib identify, end to end (process)', extra['identify_process_s'])
+        row('  CPU time of that process', extra['identify_process_cpu_s'])
+        print(f"{'  peak RSS':<52} {extra['identify_process_peak_rss_mb']:>8.1f}  MB")
+
+
+if __name__ == '__main__':
+    sys.exit(main())
