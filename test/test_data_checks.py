@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.data_checks import (check_recording, check_saturation,
+from screw_calib.core.data_checks import (check_plausible_values, check_recording,
+                                          check_saturation,
                                           check_stream_alignment, check_stream_gaps,
                                           check_vibration, DataIssue, raise_for_errors)
 from screw_calib.core.errors import DataError
@@ -182,3 +183,22 @@ def test_raise_for_errors() -> None:
                           DataIssue('b', 'error', 'second')])
     with pytest.raises(ValueError, match='DataIssue.severity'):
         DataIssue('a', 'fatal', 'x')
+
+
+def test_physically_impossible_values_are_errors(clean: Recording) -> None:
+    """A corrupted accelerometer sample (1e286 m/s^2) and a 2e4 rad encoder reading."""
+    accel = clean.accel.copy()
+    accel[3245, 1] = 4e286
+    issues = check_recording(dataclasses.replace(clean, accel=accel))
+    assert codes(issues) == [('implausible_values', 'error')]
+    assert issues[0].message.startswith('imu linear_acceleration: 1 samples beyond 1000 m/s^2 '
+                                        '(first at sample 3245')
+    positions = clean.joint_positions.copy()
+    positions[7, 2] = 2e4
+    issues = check_plausible_values(dataclasses.replace(clean, joint_positions=positions))
+    assert codes(issues) == [('implausible_values', 'error')]
+    assert 'joint_states positions: 1 samples beyond 10000 rad (first at sample 7' in \
+        issues[0].message
+    # The fastest clean arcs stay far inside the ranges.
+    fast = dataclasses.replace(PROTOCOL, periods_s=(0.15, 0.2), rest_s=0.0, hold_s=0.0)
+    assert check_plausible_values(simulate(NOISE, fast)) == []

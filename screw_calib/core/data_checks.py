@@ -18,6 +18,11 @@ Checks
 - ``check_saturation`` (error): a gyro or accelerometer channel held at its extreme value for
   runs of consecutive samples (clipping). Clipped samples bias the screws by millimetres to
   centimetres; the engine only warns.
+- ``check_plausible_values`` (error): finite but physically impossible samples (a gyro faster
+  than any MEMS range, an accelerometer beyond 100 g, encoder positions beyond 10^4 rad).
+  Corrupted payload bytes in a bag
+  without checksums (sqlite3 storage) decode to such values; unchecked, they make the
+  calibration wrong by metres.
 - ``check_vibration`` (warning): a narrowband component well above the white-noise floor in the
   gyro or accelerometer above the arc band (an IMU that is not rigidly mounted, or a motor
   shaking it). The engine's kernel filters such content out, so the screws may still be right;
@@ -49,6 +54,10 @@ SATURATION_MIN_RUN = 5
 SATURATION_MIN_SAMPLES = 10
 #: Fraction of consecutive sample pairs (outside the runs) that must differ: a noisy channel.
 SATURATION_NOISY_FRACTION = 0.9
+#: Largest plausible magnitudes: gyro [rad/s], accelerometer [m/s^2], encoder [rad or m].
+MAX_GYRO_RAD_S = 100.0
+MAX_ACCEL_M_S2 = 1000.0
+MAX_JOINT_POSITION = 1e4
 #: Vibration search band starts here [Hz] (arcs of 0.3 s or longer carry little above it).
 VIBRATION_MIN_FREQUENCY_HZ = 4.0
 #: Spectral peak over median noise floor above which a component is narrowband.
@@ -72,7 +81,7 @@ class DataIssue:
     ----------
     code : str
         Short machine-readable kind: ``'stream_overlap'``, ``'clock_jump'``, ``'stream_gap'``,
-        ``'saturation'`` or ``'vibration'``.
+        ``'saturation'``, ``'implausible_values'`` or ``'vibration'``.
     severity : str
         ``'error'`` (do not calibrate from this recording) or ``'warning'`` (calibrate, but
         tell the user).
@@ -259,6 +268,36 @@ def check_saturation(recording: Recording) -> list[DataIssue]:
     return issues
 
 
+def check_plausible_values(recording: Recording) -> list[DataIssue]:
+    """
+    Errors for finite samples beyond any sensor's range (corrupt payload bytes, driver bugs).
+
+    Isolated spikes inside the ranges are not searched for: at a fast arc's turning point the
+    accelerometer shows a one-sample cusp that no simple test tells from a glitch.
+
+    Returns
+    -------
+    list of DataIssue
+        One ``'implausible_values'`` error per stream, with the count and the first sample.
+
+    """
+    issues: list[DataIssue] = []
+    streams = (('imu angular_velocity', recording.gyro, MAX_GYRO_RAD_S, 'rad/s'),
+               ('imu linear_acceleration', recording.accel, MAX_ACCEL_M_S2, 'm/s^2'),
+               ('joint_states positions', recording.joint_positions, MAX_JOINT_POSITION, 'rad'))
+    for label, values, limit, unit in streams:
+        if values.size == 0:
+            continue
+        beyond = np.flatnonzero((np.abs(values) > limit).any(axis=1))
+        if beyond.size:
+            k = int(beyond[0])
+            issues.append(DataIssue('implausible_values', 'error', (
+                f'{label}: {beyond.size} samples beyond {limit:g} {unit} (first at sample {k}: '
+                f'{np.array2string(values[k], precision=4)}); no sensor produces these: '
+                'corrupt bag or driver bug')))
+    return issues
+
+
 def _welch_power(values: FloatArray, segment: int) -> FloatArray:
     """
     Hann-windowed Welch power ``2 |X_k|^2 / (L sum w^2)`` per axis, shape (3, segment//2 + 1).
@@ -358,8 +397,9 @@ def check_recording(recording: Recording) -> list[DataIssue]:
     if not isinstance(recording, Recording):
         raise DataError(f'recording: expected a Recording, got {type(recording).__name__}')
     recording.validate()
-    issues = (check_stream_alignment(recording) + check_stream_gaps(recording)
-              + check_saturation(recording) + check_vibration(recording))
+    issues = (check_plausible_values(recording) + check_stream_alignment(recording)
+              + check_stream_gaps(recording) + check_saturation(recording)
+              + check_vibration(recording))
     return sorted(issues, key=lambda issue: SEVERITIES.index(issue.severity))
 
 
