@@ -26,8 +26,12 @@ from screw_calib.core.errors import ShapeError
 from screw_calib.core.lie import FloatArray, invert_transform, skew
 from screw_calib.core.model import ArmModel
 
-#: Poses per chunk of the batched paths (keeps the working set in cache).
+#: Largest number of poses per chunk of the batched paths (keeps the working set in cache).
 BATCH_CHUNK = 8192
+#: OpenBLAS runs a GEMM on one thread when m * n * k is at most this (65536 * its default
+#: GEMM_MULTITHREAD_THRESHOLD of 4). Threaded tiny GEMMs collapse on a busy machine (measured
+#: 5x slower with the load average above the core count), so chunks stay below it.
+BLAS_SINGLE_THREAD_MNK = 65536 * 4
 #: Number of chains kept by ``chain_for``.
 CHAIN_CACHE_SIZE = 64
 
@@ -129,14 +133,22 @@ class KinematicChain:
             self._stack6[4 * i:4 * i + 4, 42 * i:42 * i + 42] = augmented.reshape(4, 42)
         self._coefficients = np.zeros(4 * n)
         self._coefficients[0::4] = 1.0
-        # Batched path: per joint, the three matrices side by side and transposed for a
-        # column-major product ``new = cat^T @ old`` (see ``_batched_product``).
-        self._cat4 = np.stack([np.concatenate([base4[i], first4[i], second4[i]], axis=1).T
-                               for i in range(n)])            # (n, 12, 4)
-        self._cat6 = np.stack([np.concatenate([base6[i], first6[i], second6[i]], axis=1).T
-                               for i in range(n)])            # (n, 18, 6)
-        self._base4, self._first4, self._second4 = base4, first4, second4
-        self._base6, self._first6, self._second6 = base6, first6, second6
+        # Batched path: per joint ``W = [B^T, F^T, G^T]`` (see ``_batched_product``); prismatic
+        # joints have no ``G`` term and use the first two blocks only.
+        self._weights4 = [self._weights(base4[i], first4[i], second4[i], self.revolute[i])
+                          for i in range(n)]
+        self._weights6 = [self._weights(base6[i], first6[i], second6[i], self.revolute[i])
+                          for i in range(n)]
+
+    @staticmethod
+    def _weights(base: FloatArray, first: FloatArray, second: FloatArray,
+                 revolute: bool) -> FloatArray:
+        """
+        Contiguous ``[B^T, F^T, G^T]`` (revolute) or ``[B^T, F^T]`` (prismatic).
+
+        """
+        blocks = [base.T, first.T, second.T] if revolute else [base.T, first.T]
+        return np.ascontiguousarray(np.concatenate(blocks, axis=1))
 
     # ----------------------------------------------------------------------------------------
     # Validation
@@ -320,9 +332,10 @@ class KinematicChain:
         """
         Products of all joint factors for a chunk of poses, column-major layout.
 
-        The running product ``P`` (``rows`` rows of ``size x size`` matrices) is stored as
-        ``P[col, row, pose]``; one step is ``P @ (B + a F + b G)``: a single matrix product
-        ``cat^T @ P`` gives ``P @ B``, ``P @ F``, ``P @ G`` at once, then two scaled additions.
+        The running product ``P`` (the first ``rows`` rows of ``size x size`` matrices) is
+        stored as ``P[col, row, pose]``. One joint step ``P @ (B + a F + b G)`` is a single
+        matrix product ``W @ [P; a P; b P]`` with the constant ``W = [B^T, F^T, G^T]``, written
+        straight into the next buffer: two scaling passes and one small GEMM per joint.
 
         Parameters
         ----------
@@ -342,31 +355,30 @@ class KinematicChain:
 
         """
         count = dq.shape[0]
-        if size == 4:
-            base, first, second, cat = self._base4, self._first4, self._second4, self._cat4
-        else:
-            base, first, second, cat = self._base6, self._first6, self._second6, self._cat6
-        if prefixes is not None:
-            prefixes[0] = np.eye(size)[:rows].T[:, :, None]
-        a, b = self._coefficient_arrays(dq, 0)
-        product = np.empty((size, rows, count))
-        product[...] = base[0, :rows].T[:, :, None]
-        product += first[0, :rows].T[:, :, None] * a
-        if b is not None:
-            product += second[0, :rows].T[:, :, None] * b
-        scratch = np.empty((3 * size, rows * count))
-        for i in range(1, self.dof):
+        weights = self._weights4 if size == 4 else self._weights6
+        current = np.empty((3 * size, rows * count))
+        following = np.empty((3 * size, rows * count))
+        current[:size].reshape(size, rows, count)[...] = np.eye(size)[:, :rows, None]
+        for i in range(self.dof):
+            product = current[:size].reshape(size, rows, count)
             if prefixes is not None:
                 prefixes[i] = product
             a, b = self._coefficient_arrays(dq, i)
-            np.matmul(cat[i], product.reshape(size, rows * count), out=scratch)
-            parts = scratch.reshape(3, size, rows, count)
-            np.multiply(parts[1], a, out=product)
-            product += parts[0]
-            if b is not None:
-                np.multiply(parts[2], b, out=parts[1])
-                product += parts[1]
-        return product
+            np.multiply(product, a, out=current[size:2 * size].reshape(size, rows, count))
+            if b is None:
+                np.matmul(weights[i], current[:2 * size], out=following[:size])
+            else:
+                np.multiply(product, b, out=current[2 * size:].reshape(size, rows, count))
+                np.matmul(weights[i], current, out=following[:size])
+            current, following = following, current
+        return current[:size].reshape(size, rows, count)
+
+    def _chunk(self, size: int, rows: int) -> int:
+        """
+        Poses per chunk: small enough that OpenBLAS keeps the GEMM on one thread.
+
+        """
+        return int(min(BATCH_CHUNK, max(64, BLAS_SINGLE_THREAD_MNK // (3 * size * size * rows))))
 
     def _tip_pose_batch(self, q: FloatArray) -> FloatArray:
         """
@@ -378,8 +390,9 @@ class KinematicChain:
         out[:, 3, :3] = 0.0
         out[:, 3, 3] = 1.0
         dq = q - self.home
-        for start in range(0, count, BATCH_CHUNK):
-            stop = min(start + BATCH_CHUNK, count)
+        chunk = self._chunk(4, 3)
+        for start in range(0, count, chunk):
+            stop = min(start + chunk, count)
             product = self._batched_product(dq[start:stop], 4, 3)
             out[start:stop, :3, :] = product.transpose(2, 1, 0)
         return out
@@ -392,8 +405,9 @@ class KinematicChain:
         count, n = q.shape
         out = np.empty((count, 6, n))
         dq = q - self.home
-        for start in range(0, count, BATCH_CHUNK):
-            stop = min(start + BATCH_CHUNK, count)
+        chunk = self._chunk(6, 6)
+        for start in range(0, count, chunk):
+            stop = min(start + chunk, count)
             prefixes = np.empty((n, 6, 6, stop - start))
             self._batched_product(dq[start:stop], 6, 6, prefixes=prefixes)
             for i in range(n):
