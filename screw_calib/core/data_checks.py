@@ -397,9 +397,11 @@ def check_recording(recording: Recording) -> list[DataIssue]:
     if not isinstance(recording, Recording):
         raise DataError(f'recording: expected a Recording, got {type(recording).__name__}')
     recording.validate()
-    issues = (check_plausible_values(recording) + check_stream_alignment(recording)
-              + check_stream_gaps(recording) + check_saturation(recording)
-              + check_vibration(recording))
+    implausible = check_plausible_values(recording)
+    issues = (implausible + check_stream_alignment(recording) + check_stream_gaps(recording)
+              + check_saturation(recording))
+    if not implausible:  # spectra of 1e286-sized samples overflow and mean nothing
+        issues += check_vibration(recording)
     return sorted(issues, key=lambda issue: SEVERITIES.index(issue.severity))
 
 
