@@ -336,3 +336,22 @@ def test_dropped_imu_samples_and_a_gap_are_resampled(ranger) -> None:
     truth = ArmModel(model.joints[1:3])
     assert np.all(point_errors_mm(result.model, truth) < 0.01)
     assert np.all(axis_errors_deg(result.model, truth) < 0.001)
+
+
+def test_vibration_while_moving_is_flagged(ranger) -> None:
+    """A 25 Hz ringing of 1 m/s^2 that follows the joint speed is warned about, not fatal."""
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=[1])
+    recording, truth = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(4),
+                                          SimulationConfig(seed=4), return_truth=True)
+    config = IdentificationConfig(joint_order=('joint_2',))
+    clean = identify_recording(recording, config)
+    assert clean.warnings == ()
+    speed = np.abs(truth.velocities[:, 1]) / np.abs(truth.velocities[:, 1]).max()
+    ringing = np.sin(2 * math.pi * 25.0 * truth.times_s) * speed
+    shaken = dataclasses.replace(recording,
+                                 accel=recording.accel + ringing[:, None] * [1.0, 0.5, -0.7])
+    result = identify_recording(shaken, config)
+    assert any('joint_2: accelerometer noise above 15 Hz' in w for w in result.warnings)
+    assert abs(result.model.joints[0].quality.point_std_mm
+               - clean.model.joints[0].quality.point_std_mm) < 0.1

@@ -36,7 +36,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.signal import oaconvolve
+from scipy.signal import oaconvolve, savgol_filter
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.lie import exp_twist, FloatArray
@@ -59,6 +59,10 @@ SCALE_WARN = 0.02
 SCALE_ERROR = 0.2
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0
+#: High-frequency accelerometer RMS in motion / at rest above which vibration is flagged.
+VIBRATION_RATIO = 2.0
+#: Smallest rest-phase high-frequency accelerometer RMS assumed by that test [m/s^2].
+VIBRATION_FLOOR = 0.01
 
 
 @dataclass(frozen=True)
@@ -596,6 +600,42 @@ class _JointFit:
     offsets: FloatArray
     body_axis: FloatArray
     lever_arm_m: float
+    vibration_ratio: float
+
+
+def vibration_ratio(prep: PreparedRecording, joint: int,
+                    ranges: Sequence[tuple[int, int]]) -> float:
+    """
+    RMS of the accelerometer above ~15 Hz while the joint moves, over the same at rest.
+
+    Arcs of a second or so have no content there, so white noise gives about 1; a mount that
+    rings when the arm accelerates (non-rigid, loose) gives more. NaN without rests or motion.
+
+    """
+    rec = prep.recording
+    # Residual of a local cubic fit over ~51 ms: keeps vibration above ~15 Hz and white noise,
+    # removes the smooth arc signal (its 4th derivative is tiny).
+    length = max(7, int(round(0.051 / prep.dt_s)) | 1)
+    t_enc = prep.encoder_time
+    moving_enc = prep.segmentation.moving[:, joint]
+    sums = np.zeros(2)
+    counts = np.zeros(2)
+    for a, b in ranges:
+        if b - a <= length:
+            continue
+        x = rec.accel[a:b]
+        high = x - savgol_filter(x, length, 3, axis=0)
+        index = np.clip(np.searchsorted(t_enc, prep.imu_time[a:b]), 0, t_enc.size - 1)
+        moving = moving_enc[index]
+        rest = prep.imu_rest[a:b]
+        power = np.sum(high ** 2, axis=1)
+        sums += [power[moving].sum(), power[rest].sum()]
+        counts += [moving.sum(), rest.sum()]
+    if counts.min() < 100:
+        return math.nan
+    # Floor the rest level (10 mm/s^2 RMS): min-jerk arcs leave ~8 mm/s^2 in this band.
+    rest_power = max(sums[1] / counts[1], VIBRATION_FLOOR ** 2)
+    return float(math.sqrt((sums[0] / counts[0]) / rest_power))
 
 
 def _basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -717,7 +757,8 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
     constant = theta[2:5]
     gravity_perp = basis @ theta[5:7] if gravity_on else np.zeros(3)
     samples = int(sum(b - a for a, b in ranges))
-    return _JointFit(axis=axis, point=-r, axis_cov=axis_cov, point_cov=point_cov,
+    return _JointFit(vibration_ratio=vibration_ratio(prep, joint, ranges),
+                     axis=axis, point=-r, axis_cov=axis_cov, point_cov=point_cov,
                      gyro_bias=gyro_bias, constant=constant, gravity_perp=gravity_perp,
                      scale=scale, residual_rms=math.sqrt(sigma_a2),
                      gyro_residual_rms=math.sqrt(sigma_g2), samples=samples,
@@ -986,6 +1027,10 @@ def _joint_warnings(name: str, fit: _JointFit, arcs: Sequence[ArcInterval], swee
         if ratio > RIGIDITY_RATIO:
             out.append(f'accelerometer residual {fit.residual_rms:.4g} m/s^2 is {ratio:.1f} x '
                        f'the rest noise: non-rigid IMU mount, vibration or unmodelled motion')
+    if fit.vibration_ratio > VIBRATION_RATIO:
+        out.append(f'accelerometer noise above 15 Hz is {fit.vibration_ratio:.1f} x higher '
+                   f'while the joint moves than at rest: the IMU mount rings (non-rigid or '
+                   f'loose) or the motors vibrate')
     if math.isfinite(gyro_noise) and gyro_noise > 0:
         ratio = fit.gyro_residual_rms / gyro_noise
         if ratio > RIGIDITY_RATIO:
