@@ -13,8 +13,8 @@ from rosbags.highlevel import AnyReader
 
 from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.recording import Recording
-from screw_calib.io.bag_reader import (BagReadWarning, _mcap_indexed, _mcap_scan, load_bag,
-                                       read_recording)
+from screw_calib.io.bag_reader import (BagReadWarning, _mcap_catalog, _mcap_indexed, _mcap_scan,
+                                       load_bag, read_recording)
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.messages import (imu_to_message, jazzy_typestore, joint_state_to_message,
                                      rosbags_message_types)
@@ -367,3 +367,25 @@ def test_bag_folder_without_metadata_yaml_is_read_from_its_storage_file(tmp_path
     write_recording(recording, tmp_path / 'bag')
     (tmp_path / 'bag' / 'metadata.yaml').unlink()
     assert_same_recording(read_recording(tmp_path / 'bag'), recording)
+
+
+@pytest.mark.parametrize('compression, raw_reader', [
+    ('storage', 'mcap-index'), ('file', 'rosbags'), ('message', 'rosbags')])
+def test_compressed_bags_read_exactly(tmp_path: Path, compression: str, raw_reader: str
+                                      ) -> None:
+    recording = make_recording(7)
+    write_recording(recording, tmp_path / 'bag', compression=compression)
+    result = load_bag(tmp_path / 'bag')
+    assert result.raw_reader == raw_reader
+    assert_same_recording(result.recording, recording)
+
+
+def test_mcap_catalog_matches_rosbags(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Reader
+
+    write_messages(tmp_path / 'bag', simple_imu(), simple_joints(), extra_topics=True)
+    catalog = _mcap_catalog(tmp_path / 'bag')
+    with Reader(tmp_path / 'bag') as reader:
+        assert catalog.types == {c.topic: {c.msgtype} for c in reader.connections}
+        assert catalog.counts == {c.topic: c.msgcount for c in reader.connections}
+    assert catalog.counts['/imu/data_raw'] == 50 and catalog.counts['/chatter'] == 0

@@ -274,3 +274,17 @@ def test_fast_decoders_refuse_what_they_do_not_understand() -> None:
         decode_joint_states([joint], reference=lambda _: STORE.deserialize_cdr(
             STORE.serialize_cdr(joint_state_to_message(1, ['a'], [2.0], types=ROSBAGS),
                                 JOINT_STATE_TYPE), JOINT_STATE_TYPE))
+
+
+def test_reader_typestore_definitions_equal_rosbags_jazzy() -> None:
+    from rosbags.typesys.stores import ros2_jazzy
+
+    from screw_calib.io.messages import _reader_fielddefs, reader_typestore
+
+    definitions = _reader_fielddefs()
+    assert len(definitions) == 6
+    for name, definition in definitions.items():
+        assert definition == ros2_jazzy.FIELDDEFS[name], name
+    raw = STORE.serialize_cdr(imu_to_message(3, [1, 2, 3], [4, 5, 6], 'imu', types=ROSBAGS),
+                              IMU_TYPE)
+    assert reader_typestore().deserialize_cdr(raw, IMU_TYPE).angular_velocity.z == 3.0

@@ -40,7 +40,8 @@ from screw_calib.core.lie import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.io.fast_cdr import (FastPathError, ImuBatch, JointStateBatch, decode_imu,
                                      decode_joint_states)
-from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE, deserialize_cdr
+from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, deserialize_cdr,
+                                     reader_typestore)
 
 MAX_BACKWARD_STEP_NS = 100_000_000
 GAP_FACTOR = 10.0
@@ -121,18 +122,32 @@ def _topic_listing(topics: dict[str, str]) -> str:
                                              sorted(topics.items()))
 
 
-def _connections_for(reader: Any, topic: str, msgtype: str, option: str,
-                     topics: dict[str, str]) -> list[Any]:
-    connections = [c for c in reader.connections if c.topic == topic]
-    if not connections:
-        same_type = sorted(name for name, kind in topics.items() if kind == msgtype)
+def _check_topic(topic: str, msgtype: str, option: str, types: dict[str, set[str]],
+                 counts: dict[str, int]) -> None:
+    """
+    Raise ``BagError`` unless ``topic`` exists with type ``msgtype`` and has messages.
+
+    """
+    listing = {name: ', '.join(sorted(kinds)) for name, kinds in types.items()}
+    if topic not in types:
+        same_type = sorted(name for name, kinds in types.items() if msgtype in kinds)
         hint = (f'; {msgtype} topics present: {same_type} (choose one with {option})'
                 if same_type else f'; no {msgtype} topic in the bag')
-        raise BagError(f'topic {topic!r} not found in the bag; {_topic_listing(topics)}{hint}')
-    kinds = sorted({c.msgtype for c in connections})
-    if kinds != [msgtype]:
-        raise BagError(f'topic {topic!r}: expected type {msgtype}, got {", ".join(kinds)}')
-    return connections
+        raise BagError(f'topic {topic!r} not found in the bag; {_topic_listing(listing)}{hint}')
+    if types[topic] != {msgtype}:
+        raise BagError(f'topic {topic!r}: expected type {msgtype}, got {listing[topic]}')
+    if counts.get(topic, 0) == 0:
+        raise BagError(f'topic {topic!r}: the bag has no messages on it; '
+                       f'{_topic_listing(listing)}')
+
+
+def _check_topics(imu_topic: str, joint_topic: str, types: dict[str, set[str]],
+                  counts: dict[str, int]) -> None:
+    if imu_topic == joint_topic:
+        raise BagError(f'imu_topic and joint_topic: expected different topics, got '
+                       f'{imu_topic!r} twice')
+    _check_topic(imu_topic, IMU_TYPE, '--imu-topic', types, counts)
+    _check_topic(joint_topic, JOINT_STATE_TYPE, '--joint-topic', types, counts)
 
 
 # --- raw message access --------------------------------------------------------------------------
@@ -148,6 +163,104 @@ OP_FOOTER = 0x02
 OP_MESSAGE_INDEX = 0x07
 OP_CHUNK_INDEX = 0x08
 FOOTER_BYTES = 37
+
+
+OP_SCHEMA = 0x03
+OP_STATISTICS = 0x0B
+
+
+@dataclass(frozen=True)
+class _McapCatalog:
+    """
+    Topics, types and message counts of MCAP storage files, read without rosbags.
+
+    """
+
+    files: tuple[Path, ...]
+    types: dict[str, set[str]]
+    counts: dict[str, int]
+
+
+def _mcap_catalog(storage: Path) -> _McapCatalog:
+    """
+    Catalogue an MCAP bag from metadata.yaml and the files' summary sections.
+
+    Raises ``FastPathError`` for anything else (sqlite3, compressed files or messages, no
+    summary or statistics, non-CDR channels): the caller then opens the bag with rosbags.
+
+    """
+    if storage.is_dir():
+        import yaml
+
+        info = yaml.safe_load((storage / 'metadata.yaml').read_text(encoding='utf-8'))
+        info = info['rosbag2_bagfile_information']
+        if info.get('storage_identifier') != 'mcap' or info.get('compression_mode') or \
+                info.get('compression_format'):
+            raise FastPathError('bag: not uncompressed MCAP')
+        files = tuple(storage / Path(name).name for name in info['relative_file_paths'])
+    elif storage.suffix == '.mcap':
+        files = (storage,)
+    else:
+        raise FastPathError('bag: not MCAP')
+    types: dict[str, set[str]] = {}
+    counts: dict[str, int] = {}
+    for file in files:
+        _mcap_summary(file, types, counts)
+    return _McapCatalog(files, types, counts)
+
+
+def _mcap_summary(path: Path, types: dict[str, set[str]], counts: dict[str, int]) -> None:
+    """
+    Add the topics, types and message counts of one MCAP file's summary section.
+
+    """
+    u16 = struct.Struct('<H').unpack_from
+    u32 = struct.Struct('<I').unpack_from
+    u64 = struct.Struct('<Q').unpack_from
+    op_len = struct.Struct('<BQ').unpack_from
+    size = path.stat().st_size
+    with path.open('rb') as stream:
+        if stream.read(8) != MCAP_MAGIC:
+            raise FastPathError('MCAP: bad magic')
+        stream.seek(size - FOOTER_BYTES)
+        footer = stream.read(FOOTER_BYTES)
+        if len(footer) != FOOTER_BYTES or footer[-8:] != MCAP_MAGIC or footer[0] != OP_FOOTER:
+            raise FastPathError('MCAP: no footer')
+        summary_start = u64(footer, 9)[0]
+        if not 8 < summary_start < size - FOOTER_BYTES:
+            raise FastPathError('MCAP: no summary section')
+        stream.seek(summary_start)
+        summary = stream.read(size - FOOTER_BYTES - summary_start)
+
+    def text(offset: int) -> tuple[str, int]:
+        length = u32(summary, offset)[0]
+        return summary[offset + 4:offset + 4 + length].decode('utf-8'), offset + 4 + length
+
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int, str]] = {}
+    channel_counts: dict[int, int] | None = None
+    offset = 0
+    while offset + 9 <= len(summary):
+        op, length = op_len(summary, offset)
+        body = offset + 9
+        offset = body + length
+        if op == OP_SCHEMA:
+            schemas[u16(summary, body)[0]] = text(body + 2)[0]
+        elif op == OP_CHANNEL:
+            topic, after = text(body + 4)
+            encoding, _ = text(after)
+            channels[u16(summary, body)[0]] = (topic, u16(summary, body + 2)[0], encoding)
+        elif op == OP_STATISTICS:
+            map_size = u32(summary, body + 42)[0]
+            channel_counts = {u16(summary, k)[0]: u64(summary, k + 2)[0]
+                              for k in range(body + 46, body + 46 + map_size, 10)}
+    if channel_counts is None:
+        raise FastPathError('MCAP: no statistics record')
+    for cid, (topic, schema_id, encoding) in channels.items():
+        if encoding != 'cdr' or schema_id not in schemas:
+            raise FastPathError(f'MCAP: channel {topic!r} is not CDR with a schema')
+        types.setdefault(topic, set()).add(schemas[schema_id])
+        counts[topic] = counts.get(topic, 0) + int(channel_counts.get(cid, 0))
 
 
 def _mcap_indexed(path: Path, wanted: dict[str, list[bytes]]) -> None:
@@ -337,38 +450,50 @@ def _scan_chunk(buffer: bytes | memoryview, body: int, end: int,
     scan(records, 0, len(records))
 
 
-def _read_raw(reader: Any, storage: Path, connections: dict[str, list[Any]],
-              use_scan: bool) -> tuple[dict[str, list[bytes]], str]:
+def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: Sequence[str]
+              ) -> tuple[dict[str, list[bytes]], str] | None:
     """
-    Raw CDR payloads per topic in bag order, and which reader produced them.
+    Raw payloads of ``topics`` from MCAP files by index, else by scan; None if both fail.
 
     """
-    files: list[Path] = []
-    if use_scan and storage.is_file() and storage.suffix == '.mcap':
-        files = [storage]
-    elif use_scan and storage.is_dir() and not reader.compression_mode:
-        files = sorted(storage.glob('*.mcap'))
-    if files and all(f.suffix == '.mcap' and f.is_file() for f in files):
-        expected = {t: sum(c.msgcount for c in conns) for t, conns in connections.items()}
-        for name, method in (('mcap-index', _mcap_indexed), ('mcap-scan', _mcap_scan)):
-            wanted = {topic: [] for topic in connections}
-            try:
-                for file in files:
-                    method(file, wanted)
-            except (FastPathError, struct.error, UnicodeDecodeError, ImportError, OSError,
-                    IndexError, ValueError):
-                continue
-            if all(len(wanted[t]) == expected[t] for t in connections):
-                return wanted, name
-    out: dict[str, list[bytes]] = {topic: [] for topic in connections}
-    flat = [c for conns in connections.values() for c in conns]
+    for name, method in (('mcap-index', _mcap_indexed), ('mcap-scan', _mcap_scan)):
+        wanted: dict[str, list[bytes]] = {topic: [] for topic in topics}
+        try:
+            for file in files:
+                method(file, wanted)
+        except (FastPathError, struct.error, UnicodeDecodeError, ImportError, OSError,
+                IndexError, ValueError):
+            continue
+        if all(len(wanted[t]) == counts[t] for t in topics):
+            return wanted, name
+    return None
+
+
+def _rosbags_raw(storage: Path, imu_topic: str, joint_topic: str
+                 ) -> tuple[dict[str, list[bytes]], dict[str, str]]:
+    """
+    Check the topics and read their raw payloads with rosbags (any storage, compression).
+
+    """
+    reader = _open_reader(storage)
     try:
-        for connection, _, raw in reader.messages(connections=flat):
-            out[connection.topic].append(raw)
-    except Exception as err:  # rosbags' storage readers raise many types on corrupt data
-        raise BagError(f'bag {storage}: cannot read messages ({type(err).__name__}: {err}); '
-                       'is it truncated or corrupt?') from err
-    return out, 'rosbags'
+        types: dict[str, set[str]] = {}
+        counts: dict[str, int] = {}
+        for c in reader.connections:
+            types.setdefault(c.topic, set()).add(c.msgtype)
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        _check_topics(imu_topic, joint_topic, types, counts)
+        wanted = [c for c in reader.connections if c.topic in (imu_topic, joint_topic)]
+        out: dict[str, list[bytes]] = {imu_topic: [], joint_topic: []}
+        try:
+            for connection, _, raw in reader.messages(connections=wanted):
+                out[connection.topic].append(raw)
+        except Exception as err:  # rosbags' storage readers raise many types on bad data
+            raise BagError(f'bag {storage}: cannot read messages ({type(err).__name__}: '
+                           f'{err}); is it truncated or corrupt?') from err
+    finally:
+        reader.close()
+    return out, {topic: ', '.join(sorted(kinds)) for topic, kinds in types.items()}
 
 
 # --- decoding ------------------------------------------------------------------------------------
@@ -412,8 +537,10 @@ def _generic_joint_states(raws: Sequence[bytes], deserialize: Callable[[bytes], 
 
 
 def _decode(raws: Sequence[bytes], msgtype: str, fast: bool) -> tuple[Any, str]:
+    store = reader_typestore()
+
     def deserialize(raw: bytes) -> Any:
-        return deserialize_cdr(raw, msgtype)
+        return deserialize_cdr(raw, msgtype, store)
 
     if fast:
         try:
@@ -588,24 +715,21 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
     """
     path = Path(bag_path)
     storage = _storage_path(path)
-    reader = _open_reader(storage)
-    try:
-        topics = {c.topic: c.msgtype for c in reader.connections}
-        connections = {
-            imu_topic: _connections_for(reader, imu_topic, IMU_TYPE, '--imu-topic', topics),
-            joint_topic: _connections_for(reader, joint_topic, JOINT_STATE_TYPE,
-                                          '--joint-topic', topics),
-        }
-        if imu_topic == joint_topic:
-            raise BagError(f'imu_topic and joint_topic: expected different topics, got '
-                           f'{imu_topic!r} twice')
-        for topic, conns in connections.items():
-            if sum(c.msgcount for c in conns) == 0:
-                raise BagError(f'topic {topic!r}: the bag has no messages on it; '
-                               f'{_topic_listing(topics)}')
-        raws, raw_reader = _read_raw(reader, storage, connections, fast)
-    finally:
-        reader.close()
+    raws: dict[str, list[bytes]] | None = None
+    if fast:
+        try:
+            catalog: _McapCatalog | None = _mcap_catalog(storage)
+        except Exception:  # FastPathError, or metadata/summary not as expected: use rosbags
+            catalog = None
+        if catalog is not None:
+            _check_topics(imu_topic, joint_topic, catalog.types, catalog.counts)
+            topics = {t: ', '.join(sorted(kinds)) for t, kinds in catalog.types.items()}
+            found = _mcap_raw(catalog.files, catalog.counts, (imu_topic, joint_topic))
+            if found is not None:
+                raws, raw_reader = found
+    if raws is None:
+        raws, topics = _rosbags_raw(storage, imu_topic, joint_topic)
+        raw_reader = 'rosbags'
     counts = {topic: len(items) for topic, items in raws.items()}
     for topic, count in counts.items():
         if count == 0:

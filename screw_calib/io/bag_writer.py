@@ -25,6 +25,7 @@ from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, imu_to_message,
 
 STORAGES = ('mcap', 'sqlite3')
 VERSIONS = (8, 9)
+COMPRESSIONS = (None, 'storage', 'file', 'message')
 
 
 def _msgtype_of(msg: Any) -> str:
@@ -54,6 +55,9 @@ class BagWriter:
         rosbag2 metadata version (8 is read by Iron and later, 9 by Jazzy and later).
     typestore : rosbags Typestore, optional
         Message definitions (ROS 2 Jazzy by default).
+    compression : {None, 'storage', 'file', 'message'}
+        zstd compression: none (default), of MCAP chunks ('storage'), of the whole file, or of
+        every message.
 
     Raises
     ------
@@ -69,17 +73,20 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, storage: str = 'mcap', version: int = 8,
-                 typestore: Any = None) -> None:
+                 typestore: Any = None, compression: str | None = None) -> None:
         """
         Create the bag folder and open the storage (see the class docstring).
 
         """
-        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+        from rosbags.rosbag2 import (CompressionFormat, CompressionMode, StoragePlugin,
+                                     Writer, WriterError)
 
         if storage not in STORAGES:
             raise BagError(f'storage: expected one of {STORAGES}, got {storage!r}')
         if version not in VERSIONS:
             raise BagError(f'version: expected one of {VERSIONS}, got {version!r}')
+        if compression not in COMPRESSIONS:
+            raise BagError(f'compression: expected one of {COMPRESSIONS}, got {compression!r}')
         self.path = Path(path)
         self.storage = storage
         self.typestore = typestore if typestore is not None else jazzy_typestore()
@@ -90,6 +97,9 @@ class BagWriter:
         self._counts: dict[str, int] = {}
         try:
             self._writer: Any = Writer(self.path, version=version, storage_plugin=plugin)
+            if compression is not None:
+                self._writer.set_compression(CompressionMode[compression.upper()],
+                                             CompressionFormat.ZSTD)
             self._writer.open()
         except (WriterError, OSError) as err:
             raise BagError(f'bag {self.path}: cannot create it: {err}') from err
@@ -260,7 +270,8 @@ def write_recording(recording: Recording, path: str | Path, storage: str = 'mcap
                     imu_receive_delay_ns: int = 150_000,
                     joint_receive_delay_ns: int = 250_000,
                     gyro_variance: float | None = None,
-                    accel_variance: float | None = None) -> dict[str, int]:
+                    accel_variance: float | None = None,
+                    compression: str | None = None) -> dict[str, int]:
     """
     Write a ``Recording`` as a rosbag2 folder of Imu and JointState messages.
 
@@ -282,6 +293,8 @@ def write_recording(recording: Recording, path: str | Path, storage: str = 'mcap
         Bag receive time minus header stamp [ns], as a recorder would see them.
     gyro_variance, accel_variance : float, optional
         Diagonal covariances written into the messages; None writes zeros (unknown).
+    compression : {None, 'storage', 'file', 'message'}
+        zstd compression, as ``BagWriter``.
 
     Returns
     -------
@@ -300,7 +313,7 @@ def write_recording(recording: Recording, path: str | Path, storage: str = 'mcap
     index = np.concatenate([np.arange(imu_receive.size), np.arange(joint_receive.size)])
     order = np.argsort(receive, kind='stable')
     names = recording.joint_names
-    with BagWriter(path, storage=storage, version=version) as writer:
+    with BagWriter(path, storage=storage, version=version, compression=compression) as writer:
         serialize = writer.typestore.serialize_cdr
         writer.add_topic(imu_topic, IMU_TYPE)
         writer.add_topic(joint_topic, JOINT_STATE_TYPE)

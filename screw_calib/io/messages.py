@@ -89,6 +89,62 @@ def deserialize_cdr(raw: bytes | memoryview, msgtype: str, typestore: Any = None
     return func(memoryview(raw)[4:], 0, msgdef.cls, store)[0]
 
 
+def _reader_fielddefs() -> dict[str, Any]:
+    """
+    rosbags field definitions of Jazzy's Imu and JointState and every type inside them.
+
+    Written out (test_messages checks they equal rosbags' Jazzy store) because importing the
+    Jazzy store module imports every older store too (about 0.15 s).
+
+    """
+    from rosbags.interfaces import Nodetype
+
+    def base(kind: str) -> tuple[Any, tuple[str, int]]:
+        return (Nodetype.BASE, (kind, 0))
+
+    def name(kind: str) -> tuple[Any, str]:
+        return (Nodetype.NAME, kind)
+
+    covariance = (Nodetype.ARRAY, (base('float64'), 9))
+    doubles = (Nodetype.SEQUENCE, (base('float64'), 0))
+    vector3 = name('geometry_msgs/msg/Vector3')
+    return {
+        'builtin_interfaces/msg/Time': ([], [('sec', base('int32')),
+                                             ('nanosec', base('uint32'))]),
+        'std_msgs/msg/Header': ([], [('stamp', name('builtin_interfaces/msg/Time')),
+                                     ('frame_id', base('string'))]),
+        'geometry_msgs/msg/Quaternion': ([], [(axis, base('float64')) for axis in 'xyzw']),
+        'geometry_msgs/msg/Vector3': ([], [(axis, base('float64')) for axis in 'xyz']),
+        IMU_TYPE: ([], [('header', name('std_msgs/msg/Header')),
+                        ('orientation', name('geometry_msgs/msg/Quaternion')),
+                        ('orientation_covariance', covariance),
+                        ('angular_velocity', vector3),
+                        ('angular_velocity_covariance', covariance),
+                        ('linear_acceleration', vector3),
+                        ('linear_acceleration_covariance', covariance)]),
+        JOINT_STATE_TYPE: ([], [('header', name('std_msgs/msg/Header')),
+                                ('name', (Nodetype.SEQUENCE, (base('string'), 0))),
+                                ('position', doubles), ('velocity', doubles),
+                                ('effort', doubles)]),
+    }
+
+
+@lru_cache(maxsize=1)
+def reader_typestore() -> Any:
+    """
+    Return a small rosbags typestore with only the Jazzy Imu and JointState types.
+
+    Building it takes milliseconds; the full Jazzy store costs about 0.15 s of imports, which
+    matters for a command that should finish in well under two seconds.
+
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    store.register(_reader_fielddefs())
+    return store
+
+
 def _split_msgtype(msgtype: str) -> tuple[str, str, str]:
     parts = msgtype.split('/')
     if len(parts) != 3:
