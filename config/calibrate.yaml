@@ -18,6 +18,7 @@ trajectory_commander:
     limits_upper: [3.1, 1.8, 2.4, 3.1, 3.0, 3.1]
     max_velocity: [1.5, 1.5, 1.5, 2.0, 2.0, 2.0]
     max_acceleration: [10.0, 10.0, 10.0, 15.0, 15.0, 15.0]
+    limit_margin: 0.05         # plans keep 5 % of the velocity/acceleration limits free
     joint_states_timeout_s: 10.0
     watchdog_timeout_s: 1.0
     watch_imu: true

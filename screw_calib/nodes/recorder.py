@@ -160,8 +160,8 @@ class RecordingSummary:
         One-line human summary.
 
         """
-        parts = [f'{topic}: {s["written"]} written, {s["gaps"]} gaps, {s["missing"]} missing'
-                 for topic, s in self.topics.items()]
+        parts = [f'{topic}: {s["received"]} received, {s["written"]} written, {s["gaps"]} gaps, '
+                 f'{s["missing"]} missing' for topic, s in self.topics.items()]
         return f'bag {self.path}: ' + '; '.join(parts)
 
 

@@ -68,6 +68,9 @@ PARAMETERS = (
     ParameterSpec('max_velocity', [], 'Velocity limits per joint [rad/s] (empty: none).'),
     ParameterSpec('max_acceleration', [], 'Acceleration limits per joint [rad/s^2] '
                   '(empty: none).'),
+    ParameterSpec('limit_margin', 0.05,
+                  'Fraction of the velocity/acceleration limits kept free for the servo\'s '
+                  'tracking overshoot: plans must stay within (1 - margin) x limit.', 0.0, 0.9),
     ParameterSpec('joint_states_timeout_s', 10.0,
                   'Wall time to wait for the first JointState [s].', 0.1, 3600.0),
     ParameterSpec('watchdog_timeout_s', 1.0,
@@ -120,6 +123,7 @@ class CommanderConfig:
     limits_upper: tuple[float, ...] = ()
     max_velocity: tuple[float, ...] = ()
     max_acceleration: tuple[float, ...] = ()
+    limit_margin: float = 0.05
     joint_states_timeout_s: float = 10.0
     watchdog_timeout_s: float = 1.0
     watch_imu: bool = True
@@ -178,6 +182,7 @@ def config_from_parameters(values: dict[str, Any]) -> CommanderConfig:
                            'max_acceleration')}
     return CommanderConfig(
         protocol=protocol, joints=tuple(str(j) for j in values['joints'] if str(j)),
+        limit_margin=float(values['limit_margin']),
         joint_states_timeout_s=float(values['joint_states_timeout_s']),
         watchdog_timeout_s=float(values['watchdog_timeout_s']),
         watch_imu=bool(values['watch_imu']),
@@ -427,8 +432,18 @@ class TrajectoryCommander:
 
         """
         limits = self.config.limits(len(names))
-        return plan_calibration(np.asarray(home, dtype=float), self.config.protocol,
-                                limits=limits, joint_names=names)
+        if limits is not None and self.config.limit_margin > 0.0:
+            keep = 1.0 - self.config.limit_margin
+            limits = JointLimits(limits.lower, limits.upper, limits.max_velocity * keep,
+                                 limits.max_acceleration * keep)
+        try:
+            return plan_calibration(np.asarray(home, dtype=float), self.config.protocol,
+                                    limits=limits, joint_names=names)
+        except PlanningError as err:
+            if limits is None or not self.config.limit_margin:
+                raise
+            raise PlanningError(f'{err} (velocity/acceleration limits include the '
+                                f'{self.config.limit_margin:.0%} limit_margin)') from err
 
     def run(self, cancel: threading.Event | None = None) -> CommanderResult:
         """
@@ -580,7 +595,9 @@ class TrajectoryCommander:
             if measured is not None:
                 stamp_ns, q = measured
                 t_s = (stamp_ns - start_ns) * 1e-9
-                error = np.abs(q - expected(t_s))
+                # Before its start the arm holds the previous command, which ended where this
+                # trajectory begins; after its end it holds the last point.
+                error = np.abs(q - expected(min(max(t_s, 0.0), duration_s)))
                 worst = int(np.argmax(error))
                 self._max_error = max(self._max_error, float(error[worst]))
                 if error[worst] > limit:

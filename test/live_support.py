@@ -1,0 +1,177 @@
+"""
+Helpers for the tests that start real nodes in subprocesses over loopback DDS.
+
+Every child inherits the environment set by ``conftest.py`` (loopback Fast DDS profile, the
+session's ROS_DOMAIN_ID); ``SCREW_CALIB_TEST_DOMAIN`` overrides the domain for these tests.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+from typing import Sequence
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def node_env() -> dict[str, str]:
+    """
+    Environment of a node subprocess: loopback profile, test domain, loopback enforced.
+
+    """
+    env = dict(os.environ)
+    if env.get('SCREW_CALIB_TEST_DOMAIN'):
+        env['ROS_DOMAIN_ID'] = env['SCREW_CALIB_TEST_DOMAIN']
+    env['SCREW_CALIB_REQUIRE_LOOPBACK'] = '1'
+    env['PYTHONUNBUFFERED'] = '1'
+    if not Path(env.get('FASTRTPS_DEFAULT_PROFILES_FILE', '')).is_file():
+        raise RuntimeError('FASTRTPS_DEFAULT_PROFILES_FILE: expected the loopback profile '
+                           '(conftest.py sets it)')
+    return env
+
+
+def start(module: str, args: Sequence[str], log: Path) -> subprocess.Popen:
+    """
+    Start ``python -m module args...`` with stdout and stderr in ``log``.
+
+    """
+    stream = open(log, 'w', encoding='utf-8')
+    return subprocess.Popen([sys.executable, '-m', module, *args], stdout=stream,
+                            stderr=subprocess.STDOUT, env=node_env(), cwd=PROJECT_ROOT)
+
+
+def stop(process: subprocess.Popen, sig: int = signal.SIGINT, timeout_s: float = 20.0) -> int:
+    """
+    Send ``sig`` and wait; kill after ``timeout_s``. Returns the exit code.
+
+    """
+    if process.poll() is None:
+        process.send_signal(sig)
+        try:
+            process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout_s)
+    return process.returncode
+
+
+def wait_for_text(log: Path, text: str, timeout_s: float, process: subprocess.Popen) -> None:
+    """
+    Wait until ``text`` appears in ``log`` (fails if the process exits first).
+
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        content = log.read_text(encoding='utf-8', errors='replace') if log.exists() else ''
+        if text in content:
+            return
+        if process.poll() is not None:
+            raise AssertionError(f'process exited ({process.returncode}) before printing '
+                                 f'{text!r}:\n{content[-3000:]}')
+        time.sleep(0.1)
+    raise AssertionError(f'{text!r} not in {log} after {timeout_s} s:\n'
+                         f'{log.read_text(encoding="utf-8", errors="replace")[-3000:]}')
+
+
+def bag_counts(bag: Path) -> dict[str, int]:
+    """
+    Messages per topic of a rosbag2 folder, read with rosbags.
+
+    """
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        counts = {c.topic: 0 for c in reader.connections}
+        for connection, _, _ in reader.messages():
+            counts[connection.topic] += 1
+    return counts
+
+
+def mcap_counts(bag: Path) -> dict[str, int]:
+    """
+    Messages per topic read with the mcap reader; every 500th decoded with mcap-ros2-support.
+
+    """
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    counts: dict[str, int] = {}
+    factory = DecoderFactory()
+    decoders: dict[int, object] = {}
+    for path in sorted(bag.glob('*.mcap')):
+        with open(path, 'rb') as stream:
+            reader = make_reader(stream)
+            for schema, channel, message in reader.iter_messages():
+                count = counts.get(channel.topic, 0)
+                if count % 500 == 0:
+                    if channel.id not in decoders:
+                        decoders[channel.id] = factory.decoder_for(channel.message_encoding,
+                                                                   schema)
+                    decoded = decoders[channel.id](message.data)
+                    stamp = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
+                    if stamp != message.log_time:
+                        raise AssertionError(f'{channel.topic}: header stamp {stamp} differs '
+                                             f'from log time {message.log_time}')
+                counts[channel.topic] = count + 1
+    return counts
+
+
+class JointStateWatcher:
+    """
+    Collects every ``/joint_states`` message in a background thread (own rclpy context).
+
+    """
+
+    def __init__(self, topic: str = '/joint_states') -> None:
+        """
+        Start watching.
+
+        """
+        import threading
+
+        import rclpy
+        from sensor_msgs.msg import JointState
+
+        from screw_calib.nodes.common import RawIntake
+
+        self.topic = topic
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context,
+                   domain_id=int(node_env()['ROS_DOMAIN_ID']))
+        self.intake = RawIntake('test_joint_state_watcher', context=self.context)
+        self.intake.subscribe(topic, JointState)
+        self.raw: list[bytes] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.raw += [raw for raw, _ in self.intake.drain(self.topic)]
+            time.sleep(0.01)
+
+    def close(self) -> tuple[list[int], list[list[str]], list[list[float]], list[list[float]]]:
+        """
+        Stop and decode: stamps [ns], names, positions, velocities per message.
+
+        """
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+
+        self._stop.set()
+        self._thread.join(5.0)
+        self.raw += [raw for raw, _ in self.intake.drain(self.topic)]
+        self.intake.destroy()
+        self.context.try_shutdown()
+        stamps, names, positions, velocities = [], [], [], []
+        for raw in self.raw:
+            msg = deserialize_message(raw, JointState)
+            stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            names.append(list(msg.name))
+            positions.append(list(msg.position))
+            velocities.append(list(msg.velocity))
+        return stamps, names, positions, velocities

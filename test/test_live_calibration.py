@@ -1,0 +1,162 @@
+"""
+The live pipeline over real DDS on loopback: mock_arm and calibrate in separate processes.
+
+Reduced protocol (3 repeats at 1.0 s and 2.5 s, 6 joints, about 100 s of simulated motion at
+5x), default mock noise (BMI088 class with biases). Checks: tip RMS <= 1 mm against the mock's
+ground truth with gravity and in microgravity; the bag gives the same screws through offline
+``identify``; bag counts equal the recorder's received counts (rosbags and mcap-ros2-support);
+the mock's joint states never leave the commanded limits; killing the arm aborts the motion
+with a clear message and leaves a complete, readable bag.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import re
+import signal
+
+import numpy as np
+import pytest
+
+from live_support import (bag_counts, JointStateWatcher, mcap_counts, start, stop,
+                          wait_for_text)
+
+REDUCED = ['--set', 'repeats=3']
+HOME = np.array([0.0, 0.63, 1.2109, 0.0, 2.2, 0.0])
+SWEEP = np.radians(15.0)
+#: Limits just around the reduced plan (peak 0.982 rad/s, 6.05 rad/s^2, +-15 deg), with the
+#: commander's 5 % limit margin for the servo's overshoot: 0.982 / 0.95 = 1.034.
+LOWER = HOME - SWEEP - np.radians(0.5)
+UPPER = HOME + SWEEP + np.radians(0.5)
+MAX_VELOCITY = 1.04
+MAX_ACCELERATION = 6.4
+TIGHT_LIMITS = ['--set', f'limits_lower={LOWER.tolist()}', '--set',
+                f'limits_upper={UPPER.tolist()}', '--set', f'max_velocity={[MAX_VELOCITY] * 6}',
+                '--set', f'max_acceleration={[MAX_ACCELERATION] * 6}']
+CLOSED = re.compile(r'closed bag (\S+): /imu/data_raw: (\d+) received, (\d+) written, (\d+) gaps'
+                    r', \d+ missing; /joint_states: (\d+) received, (\d+) written, (\d+) gaps')
+
+
+def tip_rms(output: Path, truth_file: Path) -> float:
+    from screw_calib.core.simulate import tip_rms_error_mm
+    from screw_calib.io.calibration_file import read_calibration
+
+    return tip_rms_error_mm(read_calibration(output / 'calibration.yaml'),
+                            read_calibration(truth_file))
+
+
+def recorder_counts(log: Path) -> dict[str, int]:
+    match = CLOSED.search(log.read_text(encoding='utf-8'))
+    assert match, 'recorder summary line missing'
+    imu_received, imu_written, imu_gaps, js_received, js_written, js_gaps = map(
+        int, match.groups()[1:])
+    assert imu_received == imu_written and js_received == js_written
+    return {'/imu/data_raw': imu_written, '/joint_states': js_written,
+            'gaps': imu_gaps + js_gaps}
+
+
+def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
+        tmp_path: Path) -> None:
+    output = tmp_path / 'out'
+    log = tmp_path / 'calibrate.log'
+    watcher = JointStateWatcher()
+    try:
+        process = start('screw_calib.nodes.calibrate',
+                        ['--mock', '--output', str(output), '--exit-after-calibration',
+                         *REDUCED, *TIGHT_LIMITS], log)
+        code = process.wait(240)
+    finally:
+        stamps, names, positions, velocities = watcher.close()
+    text = log.read_text(encoding='utf-8')
+    assert code == 0, text[-3000:]
+    for name in ('calibration.yaml', 'robot.urdf', 'report.md', 'ground_truth.yaml'):
+        assert (output / name).is_file()
+    error_mm = tip_rms(output, output / 'ground_truth.yaml')
+    assert error_mm <= 1.0, f'tip RMS {error_mm:.3f} mm'
+    report = (output / 'report.md').read_text(encoding='utf-8')
+    assert 'Tip RMS position error' in report and 'joint_6' in report
+    # The bag holds exactly what the recorder received; two independent readers agree.
+    counts = recorder_counts(log)
+    assert counts['gaps'] == 0
+    assert bag_counts(output / 'bag') == {k: counts[k] for k in ('/imu/data_raw',
+                                                                 '/joint_states')}
+    assert mcap_counts(output / 'bag') == bag_counts(output / 'bag')
+    # The arm never left the commanded limits (watched from outside the pipeline).
+    assert len(stamps) > 1000 and all(n == names[0] for n in names)
+    q = np.array(positions)
+    qd = np.array(velocities)
+    moved = np.ptp(q, axis=0)
+    assert np.all(moved > 2 * SWEEP * 0.95), f'every joint swept its arcs: {moved}'
+    assert np.all(q >= LOWER) and np.all(q <= UPPER)
+    assert np.abs(qd).max() <= MAX_VELOCITY
+    # Offline identify on the same bag gives the same screws.
+    from screw_calib.commands.identify import main as identify_main
+    from screw_calib.io.calibration_file import read_calibration
+
+    offline = tmp_path / 'offline.yaml'
+    assert identify_main(['identify', str(output / 'bag'), '-o', str(offline), '--joints',
+                          ','.join(names[0]), '--quiet']) == 0
+    live_model = read_calibration(output / 'calibration.yaml')
+    offline_model = read_calibration(offline)
+    np.testing.assert_allclose(offline_model.screws, live_model.screws, atol=1e-9)
+
+
+def test_microgravity_mock_in_its_own_process(tmp_path: Path) -> None:
+    truth = tmp_path / 'truth.yaml'
+    arm_log = tmp_path / 'mock.log'
+    arm = start('screw_calib.nodes.mock_arm',
+                ['--ros-args', '-p', 'time_scale:=5.0', '-p', 'gravity:=[0.0, 0.0, 0.0]',
+                 '-p', f'ground_truth_file:={truth}', '-p', 'seed:=11'], arm_log)
+    try:
+        output = tmp_path / 'out'
+        log = tmp_path / 'calibrate.log'
+        process = start('screw_calib.nodes.calibrate',
+                        ['--output', str(output), '--exit-after-calibration', *REDUCED], log)
+        code = process.wait(240)
+    finally:
+        stop(arm)
+    assert code == 0, log.read_text(encoding='utf-8')[-3000:]
+    assert 'gravity not detected' in (output / 'report.md').read_text(encoding='utf-8')
+    error_mm = tip_rms(output, truth)
+    assert error_mm <= 1.0, f'tip RMS {error_mm:.3f} mm'
+
+
+def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None:
+    arm_log = tmp_path / 'mock.log'
+    arm = start('screw_calib.nodes.mock_arm', ['--ros-args', '-p', 'time_scale:=5.0'],
+                arm_log)
+    output = tmp_path / 'out'
+    log = tmp_path / 'calibrate.log'
+    try:
+        process = start('screw_calib.nodes.calibrate',
+                        ['--output', str(output), '--exit-after-calibration', *REDUCED], log)
+        wait_for_text(log, 'joint 2 of 6', 120, process)
+        arm.kill()
+        code = process.wait(60)
+    finally:
+        stop(arm)
+        if process.poll() is None:
+            stop(process, signal.SIGKILL)
+    text = log.read_text(encoding='utf-8')
+    assert code == 5, text[-3000:]
+    assert 'ABORTED_DATA_TIMEOUT' in text and 'no message for 1 s' in text
+    assert 'bag of what was recorded' in text
+    counts = recorder_counts(log)
+    assert counts['/imu/data_raw'] > 1000
+    assert bag_counts(output / 'bag') == {k: counts[k] for k in ('/imu/data_raw',
+                                                                 '/joint_states')}
+    assert mcap_counts(output / 'bag') == bag_counts(output / 'bag')
+    assert not (output / 'calibration.yaml').exists()
+    assert 'ABORTED_DATA_TIMEOUT' in (output / 'report.md').read_text(encoding='utf-8')
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--time-scale', '3'], '--time-scale, --gravity and --mock-param need --mock'),
+    (['--mock', '--set', 'repeats'], '--set: expected NAME=VALUE'),
+])
+def test_usage_errors_exit_2_without_a_graph(tmp_path: Path, args: list, message: str,
+                                             capsys: pytest.CaptureFixture) -> None:
+    from screw_calib.nodes.calibrate import main
+
+    assert main(['calibrate', '--output', str(tmp_path / 'o'), *args]) == 2
+    assert message in capsys.readouterr().err
