@@ -36,7 +36,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.signal import oaconvolve, savgol_filter
+from scipy.signal import oaconvolve, savgol_coeffs
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.lie import exp_twist, FloatArray
@@ -499,7 +499,8 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
 
     Uses the single-joint windows only (there ``|omega| = |qdot|`` exactly). The filtered
     encoder rate is computed once on the IMU grid and interpolated at shifted times; a coarse
-    grid search at 0.5 ms is refined by Gauss-Newton with the filtered encoder acceleration.
+    grid search at 1 ms (with a parabolic step) is refined by Gauss-Newton with the filtered
+    encoder acceleration.
 
     Returns
     -------
@@ -508,15 +509,14 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
 
     """
     rec = prep.recording
-    n_joints = 1
     gyro_mag, centers, fine_t, fine_rate, fine_acc = [], [], [], [], []
     for window in prep.segmentation.windows:
         for a, b in window_index_ranges(prep, window, 0.0, kernel.length + 1):
             t = prep.imu_time[a:b]
             # Only the window's joint moves: the other joints' rates are zero there.
             q = encoder_at(prep, window.joint, t)
-            rate = oaconvolve(q, -kernel.first_derivative[::-1], 'valid')[:, None]
-            acc = oaconvolve(q, kernel.second_derivative[::-1], 'valid')[:, None]
+            rate = oaconvolve(q, -kernel.first_derivative[::-1], 'valid')
+            acc = oaconvolve(q, kernel.second_derivative[::-1], 'valid')
             t_fine = t[0] + (np.arange(rate.shape[0]) + kernel.center_offset) * prep.dt_s
             g = filter_rows(rec.gyro[a:b] - gyro_bias, kernel.weights, kernel.stride)
             c = t[0] + (np.arange(g.shape[0]) * kernel.stride + kernel.center_offset) * prep.dt_s
@@ -535,35 +535,41 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
     if float(np.max(observed)) < 1e-3:
         return 0.0
 
-    def encoder(lag: float) -> tuple[FloatArray, FloatArray]:
-        rate = np.empty((observed.size, n_joints))
-        acc = np.empty_like(rate)
+    def encoder(lag: float, derivative: bool) -> tuple[FloatArray, FloatArray | None]:
+        rate = np.empty(observed.size)
+        acc = np.empty(observed.size) if derivative else None
         row = 0
         for segment, c in centers:
             shifted = c - lag
-            for k in range(n_joints):
-                rate[row:row + c.size, k] = np.interp(shifted, fine_t[segment],
-                                                      fine_rate[segment][:, k])
-                acc[row:row + c.size, k] = np.interp(shifted, fine_t[segment],
-                                                     fine_acc[segment][:, k])
+            rate[row:row + c.size] = np.interp(shifted, fine_t[segment], fine_rate[segment])
+            if derivative:
+                acc[row:row + c.size] = np.interp(shifted, fine_t[segment], fine_acc[segment])
             row += c.size
         return rate, acc
 
     def cost(lag: float) -> float:
-        rate, _ = encoder(lag)
-        return float(np.sum((observed - np.linalg.norm(rate, axis=1)) ** 2))
+        rate, _ = encoder(lag, False)
+        return float(np.sum((observed - np.abs(rate)) ** 2))
 
-    grid = np.arange(-max_lag_s, max_lag_s + 1e-12, 5e-4)
+    # Coarse search every 1 ms (the cost varies on the scale of the arcs, tens of ms),
+    # parabola through the best three, then Gauss-Newton on all rows.
+    grid = np.arange(-max_lag_s, max_lag_s + 1e-12, 1e-3)
     costs = np.array([cost(lag) for lag in grid])
-    lag = float(grid[int(np.argmin(costs))])
+    best = int(np.argmin(costs))
+    lag = float(grid[best])
+    if 0 < best < grid.size - 1:
+        c0, c1, c2 = costs[best - 1:best + 2]
+        curvature = c0 - 2.0 * c1 + c2
+        if curvature > 0:
+            lag += 0.5e-3 * (c0 - c2) / curvature
     for _ in range(8):
-        rate, acc = encoder(lag)
-        mag = np.linalg.norm(rate, axis=1)
+        rate, acc = encoder(lag, True)
+        mag = np.abs(rate)
         ok = mag > 1e-3
         if ok.sum() < 10:
             break
-        # d|rate(t - lag)|/dlag = -(rate . acc) / |rate|
-        slope = -np.sum(rate[ok] * acc[ok], axis=1) / mag[ok]
+        # d|rate(t - lag)|/dlag = -sign(rate) acc
+        slope = -np.sign(rate[ok]) * acc[ok]
         resid = observed[ok] - mag[ok]
         denom = float(slope @ slope)
         if denom <= 0:
@@ -616,6 +622,7 @@ def vibration_ratio(prep: PreparedRecording, joint: int,
     # Residual of a local cubic fit over ~51 ms: keeps vibration above ~15 Hz and white noise,
     # removes the smooth arc signal (its 4th derivative is tiny).
     length = max(7, int(round(0.051 / prep.dt_s)) | 1)
+    coeffs = savgol_coeffs(length, 3)
     t_enc = prep.encoder_time
     moving_enc = prep.segmentation.moving[:, joint]
     sums = np.zeros(2)
@@ -624,10 +631,13 @@ def vibration_ratio(prep: PreparedRecording, joint: int,
         if b - a <= length:
             continue
         x = rec.accel[a:b]
-        high = x - savgol_filter(x, length, 3, axis=0)
-        index = np.clip(np.searchsorted(t_enc, prep.imu_time[a:b]), 0, t_enc.size - 1)
+        half = length // 2
+        high = x[half:x.shape[0] - half] - np.stack(
+            [np.convolve(x[:, c], coeffs, 'valid') for c in range(3)], axis=1)
+        index = np.clip(np.searchsorted(t_enc, prep.imu_time[a + half:b - half]), 0,
+                        t_enc.size - 1)
         moving = moving_enc[index]
-        rest = prep.imu_rest[a:b]
+        rest = prep.imu_rest[a + half:b - half]
         power = np.sum(high ** 2, axis=1)
         sums += [power[moving].sum(), power[rest].sum()]
         counts += [moving.sum(), rest.sum()]
@@ -746,7 +756,10 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
     big = np.concatenate(blocks_all)
     y = np.concatenate(y_all)
     normal = big.T @ big
-    theta, *_ = np.linalg.lstsq(big, y, rcond=None)
+    try:
+        theta = np.linalg.solve(normal, big.T @ y)
+    except np.linalg.LinAlgError:
+        theta = np.linalg.lstsq(big, y, rcond=None)[0]
     resid = y - big @ theta
     sigma_a2 = float(np.mean(resid ** 2)) / rho0
     middle = sum(banded_gram(blocks, kernel) for blocks in block_list)
