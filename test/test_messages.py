@@ -288,3 +288,27 @@ def test_reader_typestore_definitions_equal_rosbags_jazzy() -> None:
     raw = STORE.serialize_cdr(imu_to_message(3, [1, 2, 3], [4, 5, 6], 'imu', types=ROSBAGS),
                               IMU_TYPE)
     assert reader_typestore().deserialize_cdr(raw, IMU_TYPE).angular_velocity.z == 3.0
+
+
+def test_bulk_encoders_are_byte_identical_to_rosbags() -> None:
+    from screw_calib.io.fast_cdr import encode_imu, encode_joint_states
+
+    rng = np.random.default_rng(15)
+    stamps = np.sort(rng.integers(0, 2**31 * 10**9, 40))
+    gyro, accel = rng.normal(size=(40, 3)), rng.normal(size=(40, 3))
+    gyro[7, 1] = math.nan
+    for frame in ('', 'imu', 'odd_frame_1'):
+        messages = [imu_to_message(int(t), g, a, frame, gyro_covariance=1e-6, types=ROSBAGS)
+                    for t, g, a in zip(stamps, gyro, accel)]
+        expected = [bytes(STORE.serialize_cdr(m, IMU_TYPE)) for m in messages]
+        rows = encode_imu(expected[0], stamps, gyro, accel)
+        assert [row.tobytes() for row in rows] == expected
+    names = ['shoulder', 'e', 'wrist_pitch']
+    positions = rng.normal(size=(40, 3))
+    messages = [joint_state_to_message(int(t), names, p, types=ROSBAGS)
+                for t, p in zip(stamps, positions)]
+    expected = [bytes(STORE.serialize_cdr(m, JOINT_STATE_TYPE)) for m in messages]
+    rows = encode_joint_states(expected[0], stamps, positions)
+    assert [row.tobytes() for row in rows] == expected
+    with pytest.raises(FastPathError, match='3 names, 2 position columns'):
+        encode_joint_states(expected[0], stamps, positions[:, :2])

@@ -19,6 +19,7 @@ import numpy as np
 
 from screw_calib.core.errors import BagError
 from screw_calib.core.recording import Recording
+from screw_calib.io.fast_cdr import encode_imu, encode_joint_states
 from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, imu_to_message,
                                      jazzy_typestore, joint_state_to_message,
                                      rosbags_message_types)
@@ -317,16 +318,27 @@ def write_recording(recording: Recording, path: str | Path, storage: str = 'mcap
         serialize = writer.typestore.serialize_cdr
         writer.add_topic(imu_topic, IMU_TYPE)
         writer.add_topic(joint_topic, JOINT_STATE_TYPE)
-        for k in order:
-            i = int(index[k])
-            if is_joint[k]:
-                msg = joint_state_to_message(int(recording.joint_stamp_ns[i]), names,
-                                             recording.joint_positions[i], types=types)
-                writer.write(joint_topic, int(joint_receive[i]),
-                             serialize(msg, JOINT_STATE_TYPE))
+        # Serialise one message of each topic with rosbags and patch the rest in bulk (the
+        # layout is fixed: one frame_id, one name list); byte-identical to serialising each.
+        imu_rows = joint_rows = np.zeros((0, 0), dtype=np.uint8)
+        if recording.imu_stamp_ns.size:
+            imu_rows = encode_imu(serialize(imu_to_message(
+                int(recording.imu_stamp_ns[0]), recording.gyro[0], recording.accel[0], frame,
+                gyro_variance, accel_variance, types=types), IMU_TYPE),
+                recording.imu_stamp_ns, recording.gyro, recording.accel)
+        if recording.joint_stamp_ns.size:
+            joint_rows = encode_joint_states(serialize(joint_state_to_message(
+                int(recording.joint_stamp_ns[0]), names, recording.joint_positions[0],
+                types=types), JOINT_STATE_TYPE), recording.joint_stamp_ns,
+                recording.joint_positions)
+        imu_data = memoryview(imu_rows.tobytes())
+        joint_data = memoryview(joint_rows.tobytes())
+        imu_size, joint_size = imu_rows.shape[1], joint_rows.shape[1]
+        write = writer.write
+        for k, receive_ns, joint in zip(index[order].tolist(), receive[order].tolist(),
+                                        is_joint[order].tolist()):
+            if joint:
+                write(joint_topic, receive_ns, joint_data[k * joint_size:(k + 1) * joint_size])
             else:
-                msg = imu_to_message(int(recording.imu_stamp_ns[i]), recording.gyro[i],
-                                     recording.accel[i], frame, gyro_variance,
-                                     accel_variance, types=types)
-                writer.write(imu_topic, int(imu_receive[i]), serialize(msg, IMU_TYPE))
+                write(imu_topic, receive_ns, imu_data[k * imu_size:(k + 1) * imu_size])
         return writer.counts

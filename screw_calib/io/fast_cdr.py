@@ -375,3 +375,89 @@ def _check_joint_state(raw: bytes, reference: Deserialize, stamp_ns: int,
         raise FastPathError('JointState CDR: bulk decoder disagrees with the generic '
                             f'deserialiser (stamp {stamp_ns} vs {ref_stamp}, names {names} '
                             f'vs {tuple(msg.name)})')
+
+
+# --- bulk encoders -------------------------------------------------------------------------------
+
+def _patch_stamps(rows: NDArray[np.uint8], stamp_ns: NDArray[np.int64]) -> None:
+    sec, nanosec = np.divmod(np.asarray(stamp_ns, dtype=np.int64), 1_000_000_000)
+    if sec.size and (sec.min() < 0 or sec.max() >= 2**31):
+        raise BagError('stamp_ns: expected 0 <= stamp < 2**31 s for builtin_interfaces/Time')
+    rows[:, HEADER_BYTES:HEADER_BYTES + 4] = sec.astype('<i4').view(np.uint8).reshape(-1, 4)
+    rows[:, HEADER_BYTES + 4:HEADER_BYTES + 8] = nanosec.astype('<u4').view(
+        np.uint8).reshape(-1, 4)
+
+
+def _patch_doubles(rows: NDArray[np.uint8], start: int, values: FloatArray) -> None:
+    count = values.shape[1]
+    rows[:, start:start + 8 * count] = np.ascontiguousarray(values, dtype='<f8').view(
+        np.uint8).reshape(rows.shape[0], 8 * count)
+
+
+def encode_imu(template: bytes, stamp_ns: NDArray[np.int64], gyro: FloatArray,
+               accel: FloatArray) -> NDArray[np.uint8]:
+    """
+    Little-endian ``sensor_msgs/Imu`` CDR for many samples from one serialised template.
+
+    Parameters
+    ----------
+    template : bytes
+        One message as rosbags serialises it (little endian); its frame_id, orientation and
+        covariances are kept, its stamp and vectors replaced.
+    stamp_ns : numpy.ndarray of int64, shape (N,)
+        Header stamps [ns].
+    gyro, accel : numpy.ndarray, shape (N, 3)
+        Angular velocity [rad/s] and specific force [m/s^2].
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (N, len(template))
+        Row ``i`` is message ``i``, byte for byte what rosbags would write.
+
+    """
+    raw = bytes(template)
+    if raw[:2] != b'\x00\x01':
+        raise FastPathError('Imu template: expected little-endian CDR')
+    _, after_frame = _string(raw, FRAME_ID_OFFSET, True)
+    data_offset = HEADER_BYTES + _align(after_frame, 8)
+    if data_offset + 8 * IMU_DOUBLES != len(raw):
+        raise FastPathError('Imu template: unexpected length')
+    rows = np.tile(np.frombuffer(raw, dtype=np.uint8), (len(stamp_ns), 1))
+    _patch_stamps(rows, stamp_ns)
+    _patch_doubles(rows, data_offset + 8 * IMU_GYRO_COLUMN, np.asarray(gyro, dtype=float))
+    _patch_doubles(rows, data_offset + 8 * IMU_ACCEL_COLUMN, np.asarray(accel, dtype=float))
+    return rows
+
+
+def encode_joint_states(template: bytes, stamp_ns: NDArray[np.int64],
+                        positions: FloatArray) -> NDArray[np.uint8]:
+    """
+    Little-endian ``sensor_msgs/JointState`` CDR for many samples with the template's names.
+
+    Parameters
+    ----------
+    template : bytes
+        One message as rosbags serialises it; names, frame, velocity and effort are kept.
+    stamp_ns : numpy.ndarray of int64, shape (M,)
+        Header stamps [ns].
+    positions : numpy.ndarray, shape (M, n)
+        Positions in the template's name order.
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (M, len(template))
+
+    """
+    raw = bytes(template)
+    if raw[:2] != b'\x00\x01':
+        raise FastPathError('JointState template: expected little-endian CDR')
+    names, _, data_offset = _joint_state_layout(raw, True)
+    values = np.asarray(positions, dtype=float).reshape(len(stamp_ns), -1)
+    if values.shape[1] != len(names):
+        raise FastPathError(f'JointState template: {len(names)} names, '
+                            f'{values.shape[1]} position columns')
+    rows = np.tile(np.frombuffer(raw, dtype=np.uint8), (len(stamp_ns), 1))
+    _patch_stamps(rows, stamp_ns)
+    if names:
+        _patch_doubles(rows, HEADER_BYTES + data_offset, values)
+    return rows
