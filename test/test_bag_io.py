@@ -111,6 +111,18 @@ def test_writer_accepts_raw_cdr_and_rclpy_messages(tmp_path: Path) -> None:
         (10, 'imu_rclpy', 3.0), (11, 'imu_rclpy', 3.0)]
 
 
+def test_rclpy_joint_states_are_cut_to_their_true_length(tmp_path: Path) -> None:
+    from rclpy.serialization import serialize_message
+
+    msg = joint_state_to_message(42, ['a'], [1.5])
+    assert len(serialize_message(msg)) == 60  # rclpy's buffer: 8 bytes past the message
+    with BagWriter(tmp_path / 'bag') as writer:
+        writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        writer.write_message('/joint_states', 1, msg)
+    (stamp, got), = read_all(tmp_path / 'bag')['/joint_states']  # strict rosbags reader
+    assert list(got.name) == ['a'] and list(got.position) == [1.5]
+
+
 def test_writer_rejects_bad_use(tmp_path: Path) -> None:
     (tmp_path / 'exists').mkdir()
     with pytest.raises(BagError, match='exists'):

@@ -22,7 +22,7 @@ from screw_calib.core.recording import Recording
 from screw_calib.io.fast_cdr import encode_imu, encode_joint_states
 from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, imu_to_message,
                                      jazzy_typestore, joint_state_to_message,
-                                     rosbags_message_types)
+                                     rosbags_message_types, serialize_rclpy_message)
 
 STORAGES = ('mcap', 'sqlite3')
 VERSIONS = (8, 9)
@@ -241,9 +241,7 @@ class BagWriter:
         if hasattr(msg, '__msgtype__'):
             data = self.typestore.serialize_cdr(msg, expected)
         else:
-            from rclpy.serialization import serialize_message
-
-            data = serialize_message(msg)
+            data = serialize_rclpy_message(msg, expected, self.typestore)
         self.write(topic, stamp_ns, data)
 
     def close(self) -> None:

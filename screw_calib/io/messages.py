@@ -89,6 +89,26 @@ def deserialize_cdr(raw: bytes | memoryview, msgtype: str, typestore: Any = None
     return func(memoryview(raw)[4:], 0, msgdef.cls, store)[0]
 
 
+def serialize_rclpy_message(msg: Any, msgtype: str, typestore: Any = None) -> bytes:
+    """
+    CDR of an rclpy message, cut to its true length.
+
+    ``rclpy.serialization.serialize_message`` can return a few bytes more than the message
+    (seen: 8 after an empty trailing sequence of a JointState), which rosbags and other strict
+    readers reject; what DDS puts on the wire (and raw subscriptions deliver) is exact. The
+    length is found by deserialising with rosbags.
+
+    """
+    from rclpy.serialization import serialize_message
+
+    raw = serialize_message(msg)
+    store = typestore if typestore is not None else jazzy_typestore()
+    msgdef = store.get_msgdef(msgtype)
+    func = msgdef.deserialize_cdr_le if raw[1] else msgdef.deserialize_cdr_be
+    _, end = func(memoryview(raw)[4:], 0, msgdef.cls, store)
+    return bytes(raw[:4 + end])
+
+
 def _reader_fielddefs() -> dict[str, Any]:
     """
     rosbags field definitions of Jazzy's Imu and JointState and every type inside them.
