@@ -1,18 +1,23 @@
 """
 Identification engine: joint screws, biases and gravity from one tip IMU plus encoders.
 
-Pipeline (see ``identify_recording``; the method is described in ``doc`` form in METHOD.md):
+Pipeline (``identify_recording``; the method digest is ``METHOD.md`` of the project notes):
 
-1. Validate the recording; segment the encoder data into single-joint windows
-   (``core.segmentation``); detect gravity from the rest-phase accelerometer magnitude.
-2. Clock alignment: encoder positions are interpolated at the IMU stamps; a constant lag
-   between the clocks is estimated by matching the kernel-filtered gyro magnitude with the
+1. Validate the recording (NaN/Inf or bad stamps: ``DataError``); put the IMU on a uniform
+   grid if its stamps are irregular (dropped messages; long gaps are excluded); segment the
+   encoder data into single-joint windows (``core.segmentation``, every recorded joint takes
+   part, so motion of a joint left out of the chain still disqualifies an interval); detect
+   gravity from the rest-phase accelerometer magnitude (``gravity='auto'``).
+2. Clock alignment: encoder positions are interpolated (cubic spline) at the IMU stamps; a
+   constant lag is estimated by matching the kernel-filtered gyro magnitude with the
    kernel-filtered encoder rate magnitude (grid search, then Gauss-Newton), and removed.
+   Sign: ``lag_s > 0`` means the IMU stamps are late (``SimulationConfig.imu_lag_s``).
 3. Per joint, distal joints first, over all of its windows at once:
 
    - axis and gyro bias: regress the filtered gyro on the filtered encoder rate
-     (``h * gyro = axis (-h' * q) + b_g``); the sign comes from the encoder, the norm of the
-     regression vector checks that encoder units are radians;
+     (``h * gyro = axis (-h' * q) + b_g``); the sign comes from the encoder, and the norm of
+     the regression vector checks that encoder units are radians (off by > 20 %:
+     ``DataError``; by > 2 %: warning);
    - joint rate ``qdot = axis . (gyro - b_g)`` from the gyro;
    - point, accelerometer bias and gravity from one linear solve of the filtered model
      ``h * f = (-h' * qdot) axis x r - (h * qdot^2) r + c - (h * cos dq) g_perp
@@ -20,9 +25,20 @@ Pipeline (see ``identify_recording``; the method is described in ``doc`` form in
      No measured signal is differentiated (modulating functions, ``core.modulating``).
 
    The screw found in the IMU frame of the window is moved to the IMU-at-home frame with the
-   already identified distal joints (exact when those were not at home during the window).
-4. Quality: residual RMS, sandwich covariance of axis and point with the kernel's known noise
-   correlation, and warnings for poor observability or bad data.
+   already identified distal joints (exact when those were not at home during the window;
+   proximal joints do not matter). Windows of a joint whose other joints stand elsewhere
+   than in its longest window are skipped and reported.
+4. Quality: ``residual_rms`` is the accelerometer residual of the filtered fit expressed as a
+   white-noise level per raw sample (comparable with the IMU's per-sample noise); axis and
+   point standard deviations come from a sandwich covariance that uses the kernel's known
+   noise correlation between filtered rows (checked against errors over seeds in the tests).
+
+Decisions on bad input: a chain joint that never moves alone, or whose largest arc sweeps
+under a fifth of ``min_sweep_rad``, raises ``ObservabilityError`` naming it (no model with a
+made-up screw is returned; leave the joint out of ``joint_order`` to identify the others);
+sweeps under ``min_sweep_rad``, fewer than 3 arcs, a lever arm under 2 cm, clipped channels,
+vibration while moving and residuals far above the rest noise give warnings. All times in
+the result are seconds since the first IMU stamp (``start_stamp_ns``).
 
 ``method='thesis'`` runs the published recipe instead (``core.thesis_method``) and returns the
 same result type.
@@ -474,7 +490,7 @@ def window_index_ranges(prep: PreparedRecording, window: JointWindow, lag_s: flo
 
 def encoder_at(prep: PreparedRecording, column: int, times_s: FloatArray) -> FloatArray:
     """
-    Encoder position of chain joint ``column`` interpolated at ``times_s`` (cubic spline).
+    Interpolate the encoder position of chain joint ``column`` at ``times_s`` (cubic spline).
 
     Linear interpolation would bias the position by ``-qddot dt^2 / 12`` on average, a term
     proportional to the joint acceleration that leaks into the point through gravity.
@@ -893,7 +909,7 @@ def identify_recording(recording: Recording,
     fits: list[_JointFit | None] = [None] * n
     screws_ref = np.zeros((n, 6))
     joint_warnings: list[list[str]] = [[] for _ in range(n)]
-    used: list[tuple[list[JointWindow], tuple[ArcInterval, ...], float]] = [None] * n
+    used: list[tuple[list[JointWindow], tuple[ArcInterval, ...], float] | None] = [None] * n
     for j in reversed(range(n)):
         windows, extra = _select_windows(prep, j, config.still_tolerance_rad)
         skipped.extend(extra)

@@ -126,7 +126,7 @@ class Segmentation:
 
     def windows_of(self, joint: int) -> tuple[JointWindow, ...]:
         """
-        The windows in which joint ``joint`` moves, in time order.
+        Return the windows in which joint ``joint`` moves, in time order.
 
         """
         return tuple(w for w in self.windows if w.joint == joint)
@@ -196,7 +196,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def dominant_position(values: FloatArray, tolerance: float) -> float:
     """
-    The value a joint holds longest: the centre of the densest ``+-tolerance`` cluster.
+    Return the value a joint holds longest: the centre of the densest ``+-tolerance`` cluster.
 
     Parameters
     ----------
