@@ -401,3 +401,23 @@ def test_mcap_catalog_matches_rosbags(tmp_path: Path) -> None:
         assert catalog.types == {c.topic: {c.msgtype} for c in reader.connections}
         assert catalog.counts == {c.topic: c.msgcount for c in reader.connections}
     assert catalog.counts['/imu/data_raw'] == 50 and catalog.counts['/chatter'] == 0
+
+
+def test_messages_with_trailing_bytes_are_read_by_both_paths(tmp_path: Path) -> None:
+    # what rclpy.serialize_message (and so a publisher of its output) produces
+    from rclpy.serialization import serialize_message
+
+    with BagWriter(tmp_path / 'bag') as writer:
+        writer.add_topic('/imu/data_raw', 'sensor_msgs/msg/Imu')
+        writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        for stamp, gyro, accel, frame in simple_imu():
+            writer.write('/imu/data_raw', stamp, serialize_message(
+                imu_to_message(stamp, gyro, accel, frame)) + b'\0' * 8)
+        for stamp, names, positions in simple_joints():
+            raw = serialize_message(joint_state_to_message(stamp, names, positions))
+            writer.write('/joint_states', stamp, raw)
+    for fast in (True, False):
+        result = load_bag(tmp_path / 'bag', fast=fast)
+        np.testing.assert_array_equal(result.recording.joint_positions[:, 0],
+                                      0.1 * np.arange(20))
+        np.testing.assert_array_equal(result.recording.gyro[:, 0], 0.01 * np.arange(50))
