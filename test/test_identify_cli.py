@@ -135,16 +135,17 @@ def test_unwritable_output_exits_5(bag: Path, tmp_path: Path,
     assert code == EXIT_OUTPUT and 'output error' in err
 
 
-def test_urdf_option(bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    import importlib.util
+def test_urdf_option_writes_the_identified_chain(bag: Path, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    from xml.etree import ElementTree
 
-    code, _, err = run([bag, '-o', tmp_path / 'c.yaml', '--urdf', tmp_path / 'arm.urdf',
-                        '--quiet'], capsys)
-    if importlib.util.find_spec('screw_calib.core.urdf') is None:
-        assert code == EXIT_USAGE and '--urdf' in err
-    else:
-        assert code == EXIT_OK
-        assert '<robot' in (tmp_path / 'arm.urdf').read_text()
+    code, _, _ = run([bag, '-o', tmp_path / 'c.yaml', '--urdf', tmp_path / 'urdf' / 'arm.urdf',
+                      '--quiet'], capsys)
+    assert code == EXIT_OK
+    robot = ElementTree.parse(tmp_path / 'urdf' / 'arm.urdf').getroot()
+    moving = [j.get('name') for j in robot.iter('joint')
+              if j.get('type') in ('revolute', 'continuous', 'prismatic')]
+    assert moving == list(read_calibration(tmp_path / 'c.yaml').names)
 
 
 def test_console_script_runs_as_a_process(bag: Path, tmp_path: Path) -> None:
