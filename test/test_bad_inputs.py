@@ -1,0 +1,656 @@
+"""
+Bad-input catalogue (issue 6): every case a user can meet, through the surfaces users meet.
+
+Each test builds its bad input in tmp_path (a simulated recording written as a rosbag2 bag by
+``write_recording``, then corrupted) and checks what the user gets: the ``identify`` command's
+exit code and message (in-process ``main(argv)``, and via ``.venv/bin/screw-calib`` for a few),
+``read_recording``, ``identify_recording`` or ``read_calibration``. Either a clear error naming
+the cause, or a result whose warning is checked and whose accuracy is checked against the
+simulator's truth. ``docs/bad_inputs.md`` lists the cases with these test names.
+
+Cases whose check lives in ``core.data_checks`` (not yet called by the command) assert the
+check directly; the docs mark them "data_checks".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_USAGE,
+                                           main as identify_main)
+from screw_calib.core.data_checks import check_recording, DataIssue
+from screw_calib.core.errors import BagError, DataError, ModelError
+from screw_calib.core.identify import identify_recording
+from screw_calib.core.imu_model import ideal_imu
+from screw_calib.core.recording import Recording
+from screw_calib.core.simulate import simulate_recording, tip_rms_error_mm
+from screw_calib.core.trajectory import plan_calibration
+from screw_calib.io.bag_reader import BagReadWarning, read_recording
+from screw_calib.io.bag_writer import BagWriter, write_recording
+from screw_calib.io.calibration_file import (dumps_calibration, loads_calibration,
+                                             read_calibration)
+from screw_calib.io.messages import (header, IMU_TYPE, imu_to_message, JOINT_STATE_TYPE,
+                                     joint_state_to_message, rosbags_message_types)
+from test_data_checks import CONFIG, GRAVITY, MODEL, NOISE, PROTOCOL, simulate
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+SCREW_CALIB = PROJECT_ROOT / '.venv' / 'bin' / 'screw-calib'
+#: Tip RMS [mm] a clean recording of this arm reaches (0.17 mm measured); results of repaired
+#: inputs must stay below it.
+ACCURATE_MM = 1.0
+
+
+# --------------------------------------------------------------------------------- helpers
+
+@pytest.fixture(scope='module')
+def clean() -> Recording:
+    """BMI088-class 3-joint recording without faults (26 s, 250 Hz IMU, 100 Hz encoders)."""
+    return simulate()
+
+
+@pytest.fixture(scope='module')
+def clean_bags(tmp_path_factory: pytest.TempPathFactory, clean: Recording) -> dict[str, Path]:
+    """The clean recording as an MCAP and a sqlite3 bag (copied, then corrupted, by tests)."""
+    root = tmp_path_factory.mktemp('clean')
+    return {storage: _written(clean, root / storage, storage) for storage in ('mcap', 'sqlite3')}
+
+
+def _written(recording: Recording, path: Path, storage: str = 'mcap') -> Path:
+    write_recording(recording, path, storage=storage)
+    return path
+
+
+def identify(tmp_path: Path, capsys: pytest.CaptureFixture[str], bag: Path | str,
+             *options: str) -> tuple[int, str, str, Path]:
+    """Run ``identify BAG -o tmp/out.yaml --quiet [options]`` in-process."""
+    output = tmp_path / 'out.yaml'
+    code = identify_main(['identify', str(bag), '-o', str(output), '--quiet', *options])
+    out, err = capsys.readouterr()
+    return code, out, err, output
+
+
+def tip_error_mm(calibration: Path) -> float:
+    """Tip RMS error [mm] of a written calibration against the simulated truth."""
+    return tip_rms_error_mm(read_calibration(calibration), MODEL)
+
+
+def copy_bag(bag: Path, destination: Path) -> tuple[Path, Path]:
+    """Copy a bag folder; return the copy and its storage file."""
+    shutil.copytree(bag, destination)
+    storage = next(p for p in destination.iterdir() if p.suffix in ('.mcap', '.db3'))
+    return destination, storage
+
+
+def write_custom_bag(path: Path, recording: Recording,
+                     joint_messages: list[tuple[int, list[str], list[float]]]) -> None:
+    """A bag with the recording's IMU messages and explicit JointState messages."""
+    types = rosbags_message_types()
+    with BagWriter(path) as writer:
+        serialize = writer.typestore.serialize_cdr
+        writer.add_topic('/imu/data_raw', IMU_TYPE)
+        writer.add_topic('/joint_states', JOINT_STATE_TYPE)
+        for k in range(recording.imu_stamp_ns.size):
+            stamp = int(recording.imu_stamp_ns[k])
+            msg = imu_to_message(stamp, recording.gyro[k], recording.accel[k], 'imu_link',
+                                 types=types)
+            writer.write('/imu/data_raw', stamp, serialize(msg, IMU_TYPE))
+        for stamp, names, positions in joint_messages:
+            msg = joint_state_to_message(stamp, names, positions, types=types)
+            writer.write('/joint_states', stamp, serialize(msg, JOINT_STATE_TYPE))
+
+
+def issue_codes(issues: list[DataIssue]) -> list[tuple[str, str]]:
+    """(code, severity) of data_checks issues."""
+    return [(issue.code, issue.severity) for issue in issues]
+
+
+def test_clean_bag_is_accurate_and_silent(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                          clean_bags: dict[str, Path]) -> None:
+    """Reference point of the catalogue: the clean bag gives exit 0, no warning, < 1 mm."""
+    code, _, err, output = identify(tmp_path, capsys, clean_bags['mcap'])
+    assert (code, err) == (EXIT_OK, '')
+    assert tip_error_mm(output) < ACCURATE_MM
+
+
+# ------------------------------------------------------------------------- files and bags
+
+def test_nonexistent_bag_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Exit 3 naming the path; read_recording raises BagError."""
+    code, _, err, output = identify(tmp_path, capsys, tmp_path / 'no_such_bag')
+    assert code == EXIT_BAG
+    assert f'bag {tmp_path / "no_such_bag"}: no such file or folder' in err
+    assert not output.exists()
+    with pytest.raises(BagError, match='no such file or folder'):
+        read_recording(tmp_path / 'no_such_bag')
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_truncated_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                       clean_bags: dict[str, Path], storage: str) -> None:
+    """The storage file cut in half (recorder killed, copy interrupted): exit 3."""
+    bag, file = copy_bag(clean_bags[storage], tmp_path / 'bag')
+    data = file.read_bytes()
+    file.write_bytes(data[:len(data) // 2])
+    code, _, err, output = identify(tmp_path, capsys, bag)
+    assert code == EXIT_BAG
+    assert 'is it truncated or corrupt?' in err
+    assert not output.exists()
+
+
+def test_corrupt_mcap_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                          clean_bags: dict[str, Path]) -> None:
+    """50 flipped bytes across an MCAP file: framing or a message breaks, exit 3."""
+    bag, file = copy_bag(clean_bags['mcap'], tmp_path / 'bag')
+    data = bytearray(file.read_bytes())
+    for k in np.random.default_rng(0).integers(100, len(data) - 100, 50):
+        data[k] ^= 0xFF
+    file.write_bytes(bytes(data))
+    code, _, err, output = identify(tmp_path, capsys, bag)
+    assert code == EXIT_BAG
+    assert err.startswith('identify: bag error: ') and 'corrupt?' in err
+    assert not output.exists()
+
+
+def test_corrupt_sqlite3_payload(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                 clean: Recording, clean_bags: dict[str, Path]) -> None:
+    """64 random bytes inside one sqlite3 message blob (no checksum there).
+
+    The payload decodes to a finite accelerometer sample of ~1e286 m/s^2. data_checks refuses
+    it (implausible_values error); the command, until it calls data_checks, writes a wrong
+    calibration: the assertion below on ``read_recording`` documents exactly that input.
+    """
+    bag, file = copy_bag(clean_bags['sqlite3'], tmp_path / 'bag')
+    data = bytearray(file.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 64] = np.random.default_rng(0).integers(0, 256, 64,
+                                                                 dtype=np.uint8).tobytes()
+    file.write_bytes(bytes(data))
+    recording = read_recording(bag)
+    changed = np.flatnonzero((recording.accel != clean.accel).any(axis=1))
+    assert changed.size == 1 and np.abs(recording.accel[changed[0]]).max() > 1e100
+    issues = check_recording(recording)
+    assert issue_codes(issues) == [('implausible_values', 'error')]
+    assert issues[0].message.startswith(
+        f'imu linear_acceleration: 1 samples beyond 1000 m/s^2 (first at sample {changed[0]}')
+
+
+def test_empty_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Topics declared but no messages, and a bag with no topics at all: exit 3."""
+    with BagWriter(tmp_path / 'topics_only') as writer:
+        writer.add_topic('/imu/data_raw', IMU_TYPE)
+        writer.add_topic('/joint_states', JOINT_STATE_TYPE)
+    code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'topics_only')
+    assert code == EXIT_BAG
+    assert "topic '/imu/data_raw': the bag has no messages on it" in err
+    with BagWriter(tmp_path / 'nothing'):
+        pass
+    code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'nothing')
+    assert code == EXIT_BAG
+    assert 'the bag has no topics' in err
+
+
+def test_missing_topic(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                       clean_bags: dict[str, Path]) -> None:
+    """The IMU on another topic name: exit 3 naming the topic and what the bag has."""
+    code, _, err, _ = identify(tmp_path, capsys, clean_bags['mcap'], '--imu-topic', '/imu/data')
+    assert code == EXIT_BAG
+    assert "topic '/imu/data' not found in the bag" in err
+    assert "sensor_msgs/msg/Imu topics present: ['/imu/data_raw'] (choose one with " \
+           '--imu-topic)' in err
+
+
+def test_wrong_message_type_on_topic(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                     clean: Recording) -> None:
+    """/joint_states carries std_msgs/String: exit 3 with expected and got types."""
+    types = rosbags_message_types()
+    with BagWriter(tmp_path / 'bag') as writer:
+        writer.add_topic('/imu/data_raw', IMU_TYPE)
+        writer.add_topic('/joint_states', 'std_msgs/msg/String')
+        for k in range(100):
+            stamp = int(clean.imu_stamp_ns[k])
+            writer.write_message('/imu/data_raw', stamp, imu_to_message(
+                stamp, clean.gyro[k], clean.accel[k], 'imu_link', types=types))
+            writer.write_message('/joint_states', stamp,
+                                 types('std_msgs/msg/String')(data='j1 0.1'))
+    code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'bag')
+    assert code == EXIT_BAG
+    assert "topic '/joint_states': expected type sensor_msgs/msg/JointState, got " \
+           'std_msgs/msg/String' in err
+
+
+# ------------------------------------------------------------------------------- samples
+
+@pytest.mark.parametrize('field, label', [('accel', 'angular_velocity/linear_acceleration'),
+                                          ('joint_positions', 'positions of')])
+def test_nan_inf_samples(tmp_path: Path, capsys: pytest.CaptureFixture[str], clean: Recording,
+                         field: str, label: str) -> None:
+    """NaN in 3 IMU samples / Inf in 2 encoder samples: exit 4 with the topic and count."""
+    values = getattr(clean, field).copy()
+    bad = [5, 900, 1800] if field == 'accel' else [40, 41]
+    values[bad, 1] = math.nan if field == 'accel' else math.inf
+    bag = _written(dataclasses.replace(clean, **{field: values}), tmp_path / 'bag')
+    code, _, err, output = identify(tmp_path, capsys, bag)
+    assert code == EXIT_DATA
+    topic = '/imu/data_raw' if field == 'accel' else '/joint_states'
+    assert f'{topic}: {len(bad)} of ' in err and f'have NaN/Inf {label}' in err
+    assert f'(first at message {bad[0]})' in err
+    assert not output.exists()
+
+
+def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                           clean: Recording) -> None:
+    """1% of IMU messages recorded twice: copies dropped with a warning; still accurate.
+
+    The same stamp with different values is ambiguous (two publishers?): exit 4.
+    """
+    rows = np.sort(np.concatenate([np.arange(clean.imu_stamp_ns.size),
+                                   np.arange(0, clean.imu_stamp_ns.size, 100)]))
+    doubled = Recording(clean.imu_stamp_ns[rows], clean.gyro[rows], clean.accel[rows],
+                        clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
+    code, _, err, output = identify(tmp_path, capsys, _written(doubled, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    assert '/imu/data_raw: 66 duplicate messages (same stamp and values) dropped' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+    gyro = doubled.gyro.copy()
+    gyro[1] += 0.01                                       # row 1 repeats row 0's stamp
+    conflicting = dataclasses.replace(doubled, gyro=gyro)
+    code, _, err, _ = identify(tmp_path, capsys, _written(conflicting, tmp_path / 'bag2'))
+    assert code == EXIT_DATA
+    assert 'pairs of messages share a header stamp but differ' in err
+
+
+def test_out_of_order_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                             clean: Recording) -> None:
+    """Every 50th pair of IMU messages swapped (receive order): sorted with a warning."""
+    rows = np.arange(clean.imu_stamp_ns.size)
+    for k in range(10, rows.size - 1, 50):
+        rows[k], rows[k + 1] = rows[k + 1], rows[k]
+    # Recording requires increasing stamps: write the swapped order as raw messages.
+    types = rosbags_message_types()
+    with BagWriter(tmp_path / 'swapped') as writer:
+        serialize = writer.typestore.serialize_cdr
+        writer.add_topic('/imu/data_raw', IMU_TYPE)
+        writer.add_topic('/joint_states', JOINT_STATE_TYPE)
+        for k in rows:
+            stamp = int(clean.imu_stamp_ns[k])
+            writer.write('/imu/data_raw', stamp, serialize(imu_to_message(
+                stamp, clean.gyro[k], clean.accel[k], 'imu_link', types=types), IMU_TYPE))
+        for stamp, positions in zip(clean.joint_stamp_ns, clean.joint_positions):
+            writer.write('/joint_states', int(stamp), serialize(joint_state_to_message(
+                int(stamp), clean.joint_names, positions, types=types), JOINT_STATE_TYPE))
+    code, _, err, output = identify(tmp_path, capsys, tmp_path / 'swapped')
+    assert code == EXIT_OK
+    assert '/imu/data_raw: 131 messages out of stamp order (by up to 4.000 ms); sorted by ' \
+           'header stamp' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+
+
+def test_imu_gaps_dropped_messages(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                   clean: Recording) -> None:
+    """3% of IMU messages dropped at random plus one 0.8 s hole: warnings, still accurate."""
+    keep = np.random.default_rng(5).random(clean.imu_stamp_ns.size) > 0.03
+    keep[3000:3200] = False
+    lossy = Recording(clean.imu_stamp_ns[keep], clean.gyro[keep], clean.accel[keep],
+                      clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
+    code, _, err, output = identify(tmp_path, capsys, _written(lossy, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    assert '/imu/data_raw: 1 gaps longer than 10 sample periods (longest 0.804 s)' in err
+    assert 'irregular' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+
+
+def test_clock_jump_backward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                             clean: Recording) -> None:
+    """JointState stamps jump back 5 s halfway (clock reset): exit 4 naming the jump."""
+    half = clean.joint_stamp_ns.size // 2
+    stamps = clean.joint_stamp_ns.copy()
+    stamps[half:] -= 5_000_000_000
+    write_custom_bag(tmp_path / 'bag', clean, [
+        (int(s), list(clean.joint_names), list(p)) for s, p in zip(stamps,
+                                                                   clean.joint_positions)])
+    code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'bag')
+    assert code == EXIT_DATA
+    assert '/joint_states: header stamps jump back by 4.990 s (first backward step after ' \
+           f'message {half - 1})' in err
+    assert 'a clock jump, not reordering' in err
+
+
+def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                            clean: Recording) -> None:
+    """IMU stamps jump forward 3 s halfway: every later sample pairs with the wrong encoder.
+
+    The command refuses it (exit 4) but names the wrong cause (encoder scale); data_checks
+    names the clock jump.
+    """
+    stamps = clean.imu_stamp_ns.copy()
+    stamps[stamps.size // 2:] += 3_000_000_000
+    jumped = dataclasses.replace(clean, imu_stamp_ns=stamps)
+    code, _, err, output = identify(tmp_path, capsys, _written(jumped, tmp_path / 'bag'))
+    assert code == EXIT_DATA
+    assert not output.exists()
+    with pytest.warns(BagReadWarning, match='1 gaps longer than 10 sample periods'):
+        recording = read_recording(tmp_path / 'bag')
+    issues = check_recording(recording)
+    assert issue_codes(issues)[0] == ('clock_jump', 'error')
+    assert issues[0].message.startswith('imu: header stamps jump forward by 3.0')
+
+
+def test_streams_on_different_clocks(clean: Recording) -> None:
+    """IMU stamped in another time base (20 s off): data_checks 'stream_overlap' error."""
+    late = dataclasses.replace(clean, imu_stamp_ns=clean.imu_stamp_ns + 20_000_000_000)
+    issues = check_recording(late)
+    assert issue_codes(issues) == [('stream_overlap', 'error')]
+    assert 'different clocks' in issues[0].message
+    with pytest.raises(DataError):          # the engine refuses too, under another name
+        identify_recording(late)
+
+
+# ------------------------------------------------------------------------------- motion
+
+def test_joint_never_moves(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """j2 never moves: exit 4 naming it; with --joints j1,j3 the others are identified."""
+    plan = plan_calibration(MODEL.home, PROTOCOL, joints=(0, 2))
+    recording = simulate_recording(MODEL, GRAVITY, plan, NOISE, CONFIG)
+    bag = _written(recording, tmp_path / 'bag')
+    code, _, err, output = identify(tmp_path, capsys, bag)
+    assert code == EXIT_DATA
+    assert "joint 'j2': never moves (position range 0.000 deg)" in err
+    assert not output.exists()
+    code, _, _, output = identify(tmp_path, capsys, bag, '--joints', 'j1,j3')
+    assert code == EXIT_OK
+    assert [j.name for j in read_calibration(output).joints] == ['j1', 'j3']
+
+
+def test_two_joints_moving_together_throughout(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """Every arc moves all three joints at once: exit 4, 'never moves alone'."""
+    single = plan_calibration(MODEL.home[:1], PROTOCOL)
+    rate = CONFIG.imu_rate_hz
+    t = np.arange(int(single.duration_s * rate) + 1) / rate
+    q1, qd1, qdd1 = single.sample(t)
+    q = MODEL.home + (q1 - MODEL.home[0]) * np.array([1.0, 0.7, -0.5])
+    qd = qd1 * np.array([1.0, 0.7, -0.5])
+    qdd = qdd1 * np.array([1.0, 0.7, -0.5])
+    gyro, accel = ideal_imu(MODEL, q, qd, qdd, GRAVITY)
+    gyro, accel = NOISE.apply(gyro, accel, rate, np.random.default_rng(3))
+    stamps = CONFIG.start_stamp_ns + np.round(t * 1e9).astype(np.int64)
+    recording = Recording(stamps, gyro, accel, stamps[::2], MODEL.names, q[::2])
+    code, _, err, output = identify(tmp_path, capsys, _written(recording, tmp_path / 'bag'))
+    assert code == EXIT_DATA
+    assert re.search(r"joint 'j\d': never moves alone \(only together with other joints\)",
+                     err)
+    assert not output.exists()
+
+
+def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """0.5 deg arcs: exit 4; 3 deg arcs: a result warning 'below 5.0 deg' on every joint."""
+    tiny = simulate(protocol=dataclasses.replace(PROTOCOL, sweep_rad=math.radians(0.5)))
+    code, _, err, _ = identify(tmp_path, capsys, _written(tiny, tmp_path / 'tiny'))
+    assert code == EXIT_DATA
+    assert "joint 'j1': arcs too small to observe (largest sweep 0.500 deg" in err
+    small = simulate(protocol=dataclasses.replace(PROTOCOL, sweep_rad=math.radians(3.0)))
+    code, _, err, output = identify(tmp_path, capsys, _written(small, tmp_path / 'small'))
+    assert code == EXIT_OK
+    for name in MODEL.names:
+        assert f'{name}: largest arc sweeps 3.00 deg, below 5.0 deg: point poorly ' \
+               'observable' in err
+    model = read_calibration(output)
+    assert all('below 5.0 deg' in ' '.join(j.quality.warnings) for j in model.joints)
+    assert tip_error_mm(output) < 3.0 * ACCURATE_MM       # poorer, and said so
+
+
+# ------------------------------------------------------------------------------- sensors
+
+def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
+
+    The command returns a calibration centimetres off with warnings; data_checks makes it an
+    error ('saturation').
+    """
+    clipped = simulate(dataclasses.replace(NOISE, gyro_range=0.6))
+    code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    assert 'gyro axis x saturates at 0.6' in err
+    assert tip_error_mm(output) > 5.0                     # the warning is not decorative
+    issues = check_recording(clipped)
+    assert issue_codes(issues) == [('saturation', 'error')]
+    assert issues[0].message.startswith('gyro saturates: axis x at 0.6 rad/s')
+
+
+def test_saturated_accelerometer(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Accelerometer range 11 m/s^2, just above gravity: clipped at arc peaks."""
+    clipped = simulate(dataclasses.replace(NOISE, accel_range=11.0))
+    code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    assert 'accelerometer axis y saturates at 11' in err
+    assert tip_error_mm(output) > ACCURATE_MM
+    issues = check_recording(clipped)
+    assert issue_codes(issues) == [('saturation', 'error')]
+    assert issues[0].message.startswith('accelerometer saturates: axis y at 11 m/s^2')
+
+
+def test_joint_angles_in_degrees(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                 clean: Recording) -> None:
+    """Encoders published in degrees (gyro rate / encoder rate = 0.01745): exit 4."""
+    degrees = dataclasses.replace(clean, joint_positions=np.degrees(clean.joint_positions))
+    code, _, err, output = identify(tmp_path, capsys, _written(degrees, tmp_path / 'bag'))
+    assert code == EXIT_DATA
+    assert 'the gyro turns 0.01745 rad per encoder unit about the axis (expected 1: encoder ' \
+           'positions in radians)' in err
+    assert not output.exists()
+
+
+def test_imu_not_rigidly_mounted_vibration(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """30 Hz mount vibration (0.3 m/s^2 RMS): result still accurate, data_checks warns."""
+    shaken = simulate(dataclasses.replace(NOISE, vibration_accel_rms=0.3,
+                                          vibration_frequency_hz=30.0))
+    code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    assert tip_error_mm(output) < ACCURATE_MM
+    issues = check_recording(shaken)
+    assert issue_codes(issues) == [('vibration', 'warning')]
+    assert 'narrowband vibration at 30.0 Hz' in issues[0].message
+
+
+def test_imu_wobbling_at_low_frequency(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """A 5 Hz wobble of 3 m/s^2 RMS passes the kernel: a wrong result, warned per joint."""
+    wobbly = simulate(dataclasses.replace(NOISE, vibration_accel_rms=3.0,
+                                          vibration_frequency_hz=5.0))
+    code, _, err, output = identify(tmp_path, capsys, _written(wobbly, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    for name in MODEL.names:
+        assert f'identify: warning: {name}: accelerometer residual' in err
+    assert 'non-rigid IMU mount, vibration or unmodelled motion' in err
+    assert tip_error_mm(output) > ACCURATE_MM
+
+
+# ---------------------------------------------------------------------- JointState layout
+
+def test_joint_missing_from_some_messages(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                          clean: Recording) -> None:
+    """Every 10th JointState lacks j2: those messages dropped with a count; still accurate."""
+    messages = []
+    for k, (stamp, positions) in enumerate(zip(clean.joint_stamp_ns, clean.joint_positions)):
+        names, values = list(clean.joint_names), list(positions)
+        if k % 10 == 5:
+            del names[1], values[1]
+        messages.append((int(stamp), names, values))
+    write_custom_bag(tmp_path / 'bag', clean, messages)
+    code, _, err, output = identify(tmp_path, capsys, tmp_path / 'bag')
+    assert code == EXIT_OK
+    dropped = sum(1 for k in range(len(messages)) if k % 10 == 5)
+    assert f'/joint_states: dropped {dropped} of {len(messages)} messages that lack a ' \
+           f'requested joint (j2 missing from {dropped})' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+
+
+def test_name_order_changing_between_messages(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str],
+                                              clean: Recording) -> None:
+    """Name order rotates every message (a driver iterating a dict): matched by name."""
+    messages = []
+    for k, (stamp, positions) in enumerate(zip(clean.joint_stamp_ns, clean.joint_positions)):
+        order = np.roll(np.arange(3), k % 3)
+        messages.append((int(stamp), [clean.joint_names[i] for i in order],
+                         list(positions[order])))
+    write_custom_bag(tmp_path / 'bag', clean, messages)
+    code, _, err, output = identify(tmp_path, capsys, tmp_path / 'bag', '--joints', 'j1,j2,j3')
+    assert code == EXIT_OK
+    assert '/joint_states: joint name order changes between messages (3 different name ' \
+           'lists); matched by name' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+    with pytest.warns(BagReadWarning, match='matched by name'):
+        recording = read_recording(tmp_path / 'bag', joints=('j1', 'j2', 'j3'))
+    np.testing.assert_array_equal(recording.joint_positions, clean.joint_positions)
+
+
+# --------------------------------------------------------------------------- calibration
+
+@pytest.fixture()
+def calibration_text() -> str:
+    """A valid calibration YAML of the test arm."""
+    return dumps_calibration(MODEL)
+
+
+def test_calibration_yaml_non_unit_axis(tmp_path: Path, calibration_text: str) -> None:
+    """An axis of norm 2 (hand-edited file): ModelError naming the file, joint and field."""
+    model = loads_calibration(calibration_text)
+    axis = [float(v) for v in model.joints[1].axis]
+    edited = calibration_text.replace(
+        f'axis: [{axis[0]!r}, {axis[1]!r}, {axis[2]!r}]',
+        f'axis: [{2 * axis[0]!r}, {2 * axis[1]!r}, {2 * axis[2]!r}]')
+    assert edited != calibration_text
+    path = tmp_path / 'calibration.yaml'
+    path.write_text(edited)
+    with pytest.raises(ModelError) as info:
+        read_calibration(path)
+    text = str(info.value)
+    assert text.startswith(str(path)) and "'j2'" in text and 'field axis: expected a unit ' \
+        'vector' in text
+
+
+def test_calibration_yaml_unknown_version(tmp_path: Path, calibration_text: str) -> None:
+    """version: 2 (a newer writer): ModelError saying which versions this reader knows."""
+    path = tmp_path / 'calibration.yaml'
+    path.write_text(calibration_text.replace('version: 1', 'version: 2'))
+    with pytest.raises(ModelError, match=r'field screw_calib.version: expected 1 \(the only '
+                                         r'schema this reader knows\), got 2'):
+        read_calibration(path)
+
+
+# ------------------------------------------------------------------------- subprocesses
+
+def run_screw_calib(*args: str) -> subprocess.CompletedProcess[str]:
+    """``.venv/bin/screw-calib ARGS`` in a subprocess (the executable users run)."""
+    return subprocess.run([str(SCREW_CALIB), *args], capture_output=True, text=True,
+                          timeout=120, check=False)
+
+
+def test_subprocess_exit_codes(tmp_path: Path, clean_bags: dict[str, Path]) -> None:
+    """The installed executable: usage error 2, missing bag 3, clean bag 0 (accurate)."""
+    usage = run_screw_calib('identify', str(clean_bags['mcap']), '-o', str(tmp_path / 'a.yaml'),
+                            '--gravity', 'sideways')
+    assert usage.returncode == EXIT_USAGE
+    assert "argument --gravity: invalid choice: 'sideways'" in usage.stderr
+    missing = run_screw_calib('identify', str(tmp_path / 'absent'), '-o',
+                              str(tmp_path / 'b.yaml'))
+    assert missing.returncode == EXIT_BAG
+    assert missing.stderr.startswith('identify: bag error: bag ')
+    assert 'Traceback' not in missing.stderr
+    ok = run_screw_calib('identify', str(clean_bags['mcap']), '-o', str(tmp_path / 'c.yaml'))
+    assert ok.returncode == EXIT_OK, ok.stderr
+    assert tip_error_mm(tmp_path / 'c.yaml') < ACCURATE_MM
+
+
+PEAK_RSS_SCRIPT = '''
+import resource, subprocess, sys
+code = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL).returncode
+print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+sys.exit(code)
+'''
+
+
+def peak_rss_kib(*args: str) -> int:
+    """Peak RSS [KiB] of ``screw-calib ARGS`` run as a child of a fresh Python process."""
+    done = subprocess.run([sys.executable, '-c', PEAK_RSS_SCRIPT, str(SCREW_CALIB), *args],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == EXIT_OK, done.stderr
+    return int(done.stdout.split()[-1])
+
+
+def test_large_extra_topic_memory_stays_bounded(tmp_path: Path, clean: Recording) -> None:
+    """192 MB of 3 MB camera images interleaved with the IMU: memory does not follow them.
+
+    The same recording with and without the images: both identify to the same screws, and
+    the peak RSS of the identify process grows by less than a quarter of the images' size
+    (structural bound: the reader skips other topics' messages; MCAP chunks are read one at a
+    time).
+    """
+    plain = _written(clean, tmp_path / 'plain')
+    types = rosbags_message_types()
+    image_bytes = 1000 * 1000 * 3
+    pixels = np.random.default_rng(0).integers(0, 256, image_bytes, dtype=np.uint8)
+    count = 64
+    with BagWriter(tmp_path / 'camera') as writer:
+        serialize = writer.typestore.serialize_cdr
+        writer.add_topic('/imu/data_raw', IMU_TYPE)
+        writer.add_topic('/joint_states', JOINT_STATE_TYPE)
+        writer.add_topic('/camera/image_raw', 'sensor_msgs/msg/Image')
+        image_stamps = np.linspace(clean.imu_stamp_ns[0], clean.imu_stamp_ns[-1], count)
+        image = None
+        next_image = 0
+        joint = 0
+        for k in range(clean.imu_stamp_ns.size):
+            stamp = int(clean.imu_stamp_ns[k])
+            while next_image < count and image_stamps[next_image] <= stamp:
+                if image is None:
+                    image = serialize(types('sensor_msgs/msg/Image')(
+                        header=header(stamp, 'camera', types), height=1000, width=1000,
+                        encoding='rgb8', is_bigendian=0, step=3000, data=pixels),
+                        'sensor_msgs/msg/Image')
+                writer.write('/camera/image_raw', stamp, image)
+                next_image += 1
+            writer.write('/imu/data_raw', stamp, serialize(imu_to_message(
+                stamp, clean.gyro[k], clean.accel[k], 'imu_link', types=types), IMU_TYPE))
+            while joint < clean.joint_stamp_ns.size and clean.joint_stamp_ns[joint] <= stamp:
+                js = int(clean.joint_stamp_ns[joint])
+                writer.write('/joint_states', js, serialize(joint_state_to_message(
+                    js, clean.joint_names, clean.joint_positions[joint], types=types),
+                    JOINT_STATE_TYPE))
+                joint += 1
+        assert writer.counts['/camera/image_raw'] == count
+    extra_bytes = count * image_bytes
+    bag_bytes = sum(p.stat().st_size for p in (tmp_path / 'camera').iterdir())
+    assert bag_bytes > extra_bytes
+    rss_plain = peak_rss_kib('identify', str(plain), '-o', str(tmp_path / 'plain.yaml'))
+    rss_camera = peak_rss_kib('identify', str(tmp_path / 'camera'), '-o',
+                              str(tmp_path / 'camera.yaml'))
+    growth_bytes = (rss_camera - rss_plain) * 1024
+    assert growth_bytes < 0.25 * extra_bytes, (rss_plain, rss_camera)
+    plain_model = read_calibration(tmp_path / 'plain.yaml')
+    camera_model = read_calibration(tmp_path / 'camera.yaml')
+    for a, b in zip(plain_model.joints, camera_model.joints):
+        np.testing.assert_array_equal(a.axis, b.axis)
+        np.testing.assert_array_equal(a.point, b.point)
+
+
+def test_catalogue_is_documented(project_root: Path) -> None:
+    """Every test of this file appears in docs/bad_inputs.md, and the table has >= 20 rows."""
+    text = (project_root / 'docs' / 'bad_inputs.md').read_text()
+    names = [name for name in globals() if name.startswith('test_')
+             and name != 'test_catalogue_is_documented']
+    missing = [name for name in names if f'`{name}`' not in text]
+    assert missing == []
+    rows = [line for line in text.splitlines() if line.startswith('| ') and '`test_' in line]
+    assert len(rows) >= 20
