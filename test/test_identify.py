@@ -140,10 +140,10 @@ def test_distal_joint_parked_away_from_home_is_compensated(ranger) -> None:
 
 def test_noisy_recordings_land_within_their_reported_uncertainty(ranger,
                                                                  noisy_recordings) -> None:
-    """Over three seeds, errors / reported sigmas have an RMS near 1 (honest, not padded)."""
+    """Over three seeds, errors / reported sigmas have an RMS near 1; biases are recovered."""
     model, _ = ranger
     point_z, axis_z = [], []
-    for recording in noisy_recordings[:3]:
+    for seed, recording in enumerate(noisy_recordings[:3]):
         result = identify_recording(recording)
         quality = [j.quality for j in result.model.joints]
         point_z += list(point_errors_mm(result.model, model) /
@@ -153,6 +153,9 @@ def test_noisy_recordings_land_within_their_reported_uncertainty(ranger,
         assert tip_rms_error_mm(result.model, model) < 0.8
         assert np.all(axis_errors_deg(result.model, model) < 0.05)
         assert result.gravity_magnitude == pytest.approx(STANDARD_GRAVITY, abs=0.05)
+        profile = ImuNoiseProfile.bmi088(seed)
+        np.testing.assert_allclose(result.metadata['accel_bias'], profile.accel_bias, atol=0.01)
+        np.testing.assert_allclose(result.metadata['gyro_bias'], profile.gyro_bias, atol=1e-4)
     for z in (np.array(point_z), np.array(axis_z)):
         assert z.max() < 4.0, z
         assert 0.45 < math.sqrt(float(np.mean(z ** 2))) < 1.8, z

@@ -265,7 +265,9 @@ class IdentificationResult:
     start_stamp_ns : int
         First IMU stamp: the zero of every time in this result.
     metadata : dict
-        Free-form figures (kernel width, rest noise levels, ...).
+        Free-form figures: ``kernel_width_s``, rest noise levels ``gyro_noise_rest`` [rad/s]
+        and ``accel_noise_rest`` [m/s^2], mean ``accel_bias`` [m/s^2] and ``gyro_bias``
+        [rad/s] over the joints (IMU frame), ``rest_accel_magnitude`` [m/s^2].
 
     """
 
@@ -921,7 +923,9 @@ def identify_recording(recording: Recording,
         fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on)
         arcs, sweep = _arc_sweep(windows)
         used[j] = (windows, arcs, sweep)
-        offsets = windows[0].others - home
+        lengths = np.array([w.end_s - w.start_s for w in windows])
+        offsets = (lengths[:, None] * np.stack([w.others for w in windows])).sum(axis=0) \
+            / lengths.sum() - home
         suffix = np.eye(4)
         for k in range(j + 1, n):
             if abs(offsets[k]) > 0.0:
@@ -995,7 +999,8 @@ def identify_recording(recording: Recording,
         start_stamp_ns=int(recording.imu_stamp_ns[0]),
         metadata={'kernel_width_s': config.kernel_width_s, 'gyro_noise_rest': gyro_noise,
                   'accel_noise_rest': accel_noise,
-                  'accel_bias': np.mean(accel_biases, axis=0) if accel_biases else None,
+                  'accel_bias': np.mean(accel_biases, axis=0),
+                  'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude})
 
 
