@@ -89,7 +89,7 @@ class BagReadResult:
 
 def _storage_path(bag_path: Path) -> Path:
     """
-    The path rosbags should open: the folder, or its single storage file if no metadata.yaml.
+    Return the path rosbags should open: the folder, or its storage file without metadata.yaml.
 
     """
     if not bag_path.exists():
@@ -565,7 +565,7 @@ def _decode(raws: Sequence[bytes], msgtype: str, fast: bool) -> tuple[Any, str]:
 def _order_and_dedupe(topic: str, stamp: NDArray[np.int64], values: FloatArray,
                       notes: list[str]) -> NDArray[np.intp]:
     """
-    Indices that sort ``stamp`` and drop exact duplicates; raise on clock jumps/conflicts.
+    Return indices that sort ``stamp`` and drop exact duplicates; raise on jumps/conflicts.
 
     """
     steps = np.diff(stamp)

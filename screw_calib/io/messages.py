@@ -111,7 +111,7 @@ def serialize_rclpy_message(msg: Any, msgtype: str, typestore: Any = None) -> by
 
 def _reader_fielddefs() -> dict[str, Any]:
     """
-    rosbags field definitions of Jazzy's Imu and JointState and every type inside them.
+    Return the rosbags field definitions of Jazzy Imu, JointState and the types inside them.
 
     Written out (test_messages checks they equal rosbags' Jazzy store) because importing the
     Jazzy store module imports every older store too (about 0.15 s).
