@@ -421,3 +421,29 @@ def test_messages_with_trailing_bytes_are_read_by_both_paths(tmp_path: Path) -> 
         np.testing.assert_array_equal(result.recording.joint_positions[:, 0],
                                       0.1 * np.arange(20))
         np.testing.assert_array_equal(result.recording.gyro[:, 0], 0.01 * np.arange(50))
+
+
+def test_decoding_in_small_batches_gives_the_same_result(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch
+                                                         ) -> None:
+    import screw_calib.io.bag_reader as bag_reader
+
+    joints = []
+    for stamp, names, positions in simple_joints(40):
+        k = (stamp - 10**12) // 2_500_000
+        if k % 3 == 1:
+            names, positions = names[::-1], positions[::-1]
+        if k % 11 == 5:
+            names, positions = names[:1], positions[:1]
+        joints.append((stamp, names, positions))
+    imu = simple_imu(100)
+    imu[10], imu[11] = imu[11], imu[10]
+    write_messages(tmp_path / 'bag', imu, joints)
+    write_recording(make_recording(8), tmp_path / 'sql', storage='sqlite3')
+    whole = [load_bag(tmp_path / 'bag'), load_bag(tmp_path / 'sql', fast=False)]
+    monkeypatch.setattr(bag_reader, 'DECODE_BATCH', 7)
+    batched = [load_bag(tmp_path / 'bag'), load_bag(tmp_path / 'sql', fast=False)]
+    for a, b in zip(whole, batched):
+        assert_same_recording(b.recording, a.recording)
+        assert b.warnings == a.warnings
+    assert whole[0].recording.joint_stamp_ns.size == 36

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from screw_calib.core.errors import BagError, DataError
+from screw_calib.core.errors import BagError, DataError, ScrewCalibError
 from screw_calib.core.lie import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.io.fast_cdr import (FastPathError, ImuBatch, JointStateBatch, decode_imu,
@@ -450,31 +450,150 @@ def _scan_chunk(buffer: bytes | memoryview, body: int, end: int,
     scan(records, 0, len(records))
 
 
-def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: Sequence[str]
-              ) -> tuple[dict[str, list[bytes]], str] | None:
+#: Raw messages buffered per topic before they are decoded (bounds memory to decoded arrays).
+DECODE_BATCH = 16384
+
+
+class _DecodingSink:
     """
-    Raw payloads of ``topics`` from MCAP files by index, else by scan; None if both fail.
+    List-like collector of one topic's raw messages that decodes them in batches.
+
+    The scanners only ``append``/``extend``; every ``DECODE_BATCH`` messages the raw bytes are
+    decoded into arrays and dropped, so memory follows the decoded samples (about 56 bytes per
+    IMU sample) rather than the serialised messages.
+
+    """
+
+    def __init__(self, msgtype: str, fast: bool) -> None:
+        """
+        Collect messages of ``msgtype``, decoded with the bulk decoder when ``fast``.
+
+        """
+        self.msgtype = msgtype
+        self.fast = fast
+        self.pending: list[bytes] = []
+        self.batches: list[Any] = []
+        self.decoders: set[str] = set()
+        self.count = 0
+
+    def __len__(self) -> int:
+        """
+        Messages received so far.
+
+        """
+        return self.count
+
+    def append(self, raw: bytes) -> None:
+        """
+        Add one message.
+
+        """
+        self.pending.append(raw)
+        self.count += 1
+        if len(self.pending) >= DECODE_BATCH:
+            self.flush()
+
+    def extend(self, raws: Sequence[bytes]) -> None:
+        """
+        Add messages.
+
+        """
+        self.pending.extend(raws)
+        self.count += len(raws)
+        if len(self.pending) >= DECODE_BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        """
+        Decode the buffered messages.
+
+        """
+        if self.pending:
+            batch, decoder = _decode(self.pending, self.msgtype, self.fast)
+            self.batches.append(batch)
+            self.decoders.add(decoder)
+            self.pending = []
+
+    def result(self) -> tuple[Any, str]:
+        """
+        All messages as one ``ImuBatch`` / ``JointStateBatch`` and the decoder(s) used.
+
+        """
+        self.flush()
+        merge = _merge_imu if self.msgtype == IMU_TYPE else _merge_joint_states
+        if not self.batches:
+            return _decode([], self.msgtype, self.fast)
+        return merge(self.batches), '+'.join(sorted(self.decoders))
+
+
+def _merge_imu(batches: Sequence[ImuBatch]) -> ImuBatch:
+    if len(batches) == 1:
+        return batches[0]
+    frames: dict[str, int] = {}
+    index = []
+    for batch in batches:
+        codes = np.array([frames.setdefault(f, len(frames)) for f in batch.frame_ids],
+                         dtype=np.intp)
+        index.append(codes[batch.frame_index] if codes.size else batch.frame_index)
+    return ImuBatch(np.concatenate([b.stamp_ns for b in batches]),
+                    np.concatenate([b.gyro for b in batches]),
+                    np.concatenate([b.accel for b in batches]),
+                    np.concatenate([b.orientation_covariance0 for b in batches]),
+                    tuple(frames), np.concatenate(index))
+
+
+def _merge_joint_states(batches: Sequence[JointStateBatch]) -> JointStateBatch:
+    if len(batches) == 1:
+        return batches[0]
+    layouts: dict[tuple[str, ...], int] = {}
+    parts: list[list[FloatArray]] = []
+    index = []
+    for batch in batches:
+        codes = []
+        for names, positions in zip(batch.names, batch.positions):
+            code = layouts.setdefault(names, len(layouts))
+            if code == len(parts):
+                parts.append([])
+            parts[code].append(positions)
+            codes.append(code)
+        index.append(np.asarray(codes, dtype=np.intp)[batch.layout_index]
+                     if codes else batch.layout_index)
+    return JointStateBatch(np.concatenate([b.stamp_ns for b in batches]), np.concatenate(index),
+                           tuple(layouts), tuple(np.concatenate(p) for p in parts))
+
+
+def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, str],
+              fast: bool) -> tuple[dict[str, _DecodingSink], str] | None:
+    """
+    Decoded messages of ``topics`` (topic -> type) from MCAP files by index, else by scan.
+
+    Returns None if both fail; decoding errors (``DataError``, ``BagError``) propagate.
 
     """
     for name, method in (('mcap-index', _mcap_indexed), ('mcap-scan', _mcap_scan)):
-        wanted: dict[str, list[bytes]] = {topic: [] for topic in topics}
+        sinks = {topic: _DecodingSink(msgtype, fast) for topic, msgtype in topics.items()}
         try:
             for file in files:
-                method(file, wanted)
-        except (FastPathError, struct.error, UnicodeDecodeError, ImportError, OSError,
-                IndexError, ValueError):
+                method(file, sinks)  # type: ignore[arg-type]
+        except FastPathError:
             continue
-        if all(len(wanted[t]) == counts[t] for t in topics):
-            return wanted, name
+        except ScrewCalibError:
+            raise
+        except (struct.error, UnicodeDecodeError, ImportError, OSError, IndexError,
+                ValueError):
+            continue
+        if all(len(sinks[t]) == counts[t] for t in topics):
+            return sinks, name
     return None
 
 
-def _rosbags_raw(storage: Path, imu_topic: str, joint_topic: str
-                 ) -> tuple[dict[str, list[bytes]], dict[str, str]]:
+def _rosbags_raw(storage: Path, topics: dict[str, str], fast: bool
+                 ) -> tuple[dict[str, _DecodingSink], dict[str, str]]:
     """
-    Check the topics and read their raw payloads with rosbags (any storage, compression).
+    Check the topics and read and decode their messages with rosbags (any storage).
 
     """
+    imu_topic, joint_topic = topics
     reader = _open_reader(storage)
     try:
         types: dict[str, set[str]] = {}
@@ -483,17 +602,19 @@ def _rosbags_raw(storage: Path, imu_topic: str, joint_topic: str
             types.setdefault(c.topic, set()).add(c.msgtype)
             counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
         _check_topics(imu_topic, joint_topic, types, counts)
-        wanted = [c for c in reader.connections if c.topic in (imu_topic, joint_topic)]
-        out: dict[str, list[bytes]] = {imu_topic: [], joint_topic: []}
+        wanted = [c for c in reader.connections if c.topic in topics]
+        sinks = {topic: _DecodingSink(msgtype, fast) for topic, msgtype in topics.items()}
         try:
             for connection, _, raw in reader.messages(connections=wanted):
-                out[connection.topic].append(raw)
+                sinks[connection.topic].append(raw)
+        except ScrewCalibError:
+            raise
         except Exception as err:  # rosbags' storage readers raise many types on bad data
             raise BagError(f'bag {storage}: cannot read messages ({type(err).__name__}: '
                            f'{err}); is it truncated or corrupt?') from err
     finally:
         reader.close()
-    return out, {topic: ', '.join(sorted(kinds)) for topic, kinds in types.items()}
+    return sinks, {topic: ', '.join(sorted(kinds)) for topic, kinds in types.items()}
 
 
 # --- decoding ------------------------------------------------------------------------------------
@@ -526,8 +647,8 @@ def _generic_joint_states(raws: Sequence[bytes], deserialize: Callable[[bytes], 
         stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         names = tuple(msg.name)
         if len(msg.position) != len(names):
-            raise DataError(f'JointState message {i}: expected as many positions as names '
-                            f'({len(names)}), got {len(msg.position)}')
+            raise DataError(f'JointState: a message has {len(names)} names but '
+                            f'{len(msg.position)} positions')
         layout_index[i] = codes.setdefault(names, len(codes))
         layouts.setdefault(names, []).append(list(msg.position))
     names_list = tuple(codes)
@@ -715,7 +836,8 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
     """
     path = Path(bag_path)
     storage = _storage_path(path)
-    raws: dict[str, list[bytes]] | None = None
+    wanted = {imu_topic: IMU_TYPE, joint_topic: JOINT_STATE_TYPE}
+    sinks: dict[str, _DecodingSink] | None = None
     if fast:
         try:
             catalog: _McapCatalog | None = _mcap_catalog(storage)
@@ -724,20 +846,19 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
         if catalog is not None:
             _check_topics(imu_topic, joint_topic, catalog.types, catalog.counts)
             topics = {t: ', '.join(sorted(kinds)) for t, kinds in catalog.types.items()}
-            found = _mcap_raw(catalog.files, catalog.counts, (imu_topic, joint_topic))
+            found = _mcap_raw(catalog.files, catalog.counts, wanted, fast)
             if found is not None:
-                raws, raw_reader = found
-    if raws is None:
-        raws, topics = _rosbags_raw(storage, imu_topic, joint_topic)
+                sinks, raw_reader = found
+    if sinks is None:
+        sinks, topics = _rosbags_raw(storage, wanted, fast)
         raw_reader = 'rosbags'
-    counts = {topic: len(items) for topic, items in raws.items()}
+    counts = {topic: len(sink) for topic, sink in sinks.items()}
     for topic, count in counts.items():
         if count == 0:
             raise BagError(f'topic {topic!r}: no messages could be read')
-    imu_batch, imu_decoder = _decode(raws[imu_topic], IMU_TYPE, fast)
-    del raws[imu_topic]
-    joint_batch, joint_decoder = _decode(raws[joint_topic], JOINT_STATE_TYPE, fast)
-    del raws
+    imu_batch, imu_decoder = sinks[imu_topic].result()
+    joint_batch, joint_decoder = sinks[joint_topic].result()
+    del sinks
     notes: list[str] = []
     imu_stamp, gyro, accel, frame = _imu_arrays(imu_topic, imu_batch, notes)
     joint_stamp, names, positions = _joint_arrays(joint_topic, joint_batch, joints, notes)
