@@ -68,7 +68,14 @@ def prismatic_mix() -> ArmModel:
     return ArmModel(joints)
 
 
+def one_joint() -> ArmModel:
+    """A single revolute joint with a home offset (one group, two padding joints)."""
+    return ArmModel((Joint('only', 'revolute', np.array([0.0, 0.6, 0.8]),
+                           np.array([0.2, -0.1, 0.075]), home=0.9),))
+
+
 MODELS = {
+    'one_joint': one_joint,
     'ranger': lambda: ranger_mark1()[0],
     'seven_dof': lambda: seven_dof_arm()[0],
     'thesis_5_1': thesis_table_5_1_arm,

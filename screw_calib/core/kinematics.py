@@ -36,6 +36,49 @@ BLAS_SINGLE_THREAD_MNK = 65536 * 4
 CHAIN_CACHE_SIZE = 64
 
 
+def _trigonometric_basis() -> tuple[FloatArray, FloatArray, FloatArray]:
+    """
+    Product-to-sum map of three joints' coefficients ``[1, cos, sin]``.
+
+    The 27 products ``c_x(t0) c_y(t1) c_z(t2)`` of ``c(t) = [1, cos t, sin t]`` are exactly
+    linear combinations of the 27 features ``cos(alpha . t - phase)``, ``alpha`` in
+    ``{-1, 0, 1}^3`` up to sign, ``phase`` 0 or pi/2 (so one cosine call gives them all).
+
+    Returns
+    -------
+    alphas : numpy.ndarray, shape (27, 3)
+        Angle combinations.
+    phases : numpy.ndarray, shape (27,)
+        Phases [rad].
+    mixing : numpy.ndarray, shape (27, 27)
+        ``products = features @ mixing``; entries are multiples of 1/4.
+
+    """
+    alphas = [(0, 0, 0)]
+    phases = [0.0]
+    for x in (-1, 0, 1):
+        for y in (-1, 0, 1):
+            for z in (-1, 0, 1):
+                first = next((v for v in (x, y, z) if v != 0), 0)
+                if first > 0:
+                    alphas += [(x, y, z), (x, y, z)]
+                    phases += [0.0, 0.5 * np.pi]
+    alpha = np.array(alphas, dtype=float)
+    phase = np.array(phases)
+    angles = np.random.default_rng(0).uniform(-np.pi, np.pi, (200, 3))
+    c = np.stack([np.ones_like(angles), np.cos(angles), np.sin(angles)], axis=2)
+    products = (c[:, 0, :, None, None] * c[:, 1, None, :, None]
+                * c[:, 2, None, None, :]).reshape(200, 27)
+    features = np.cos(angles @ alpha.T - phase)
+    mixing = np.round(np.linalg.lstsq(features, products, rcond=None)[0] * 4.0) / 4.0
+    if np.abs(features @ mixing - products).max() > 1e-12:
+        raise RuntimeError('product-to-sum basis: internal error, the map is not exact')
+    return alpha, phase, mixing
+
+
+_ALPHAS, _PHASES, _MIXING = _trigonometric_basis()
+
+
 class KinematicChain:
     """
     Precomputed forward kinematics and Jacobians of one ``ArmModel``.
@@ -77,6 +120,7 @@ class KinematicChain:
         self.home = model.home
         self.revolute = np.array([j.type == 'revolute' for j in model.joints])
         self.all_revolute = bool(self.revolute.all())
+        self._one_pose = (self.dof,)
         n = self.dof
         # Transforms: factor_i = base4[i] + a_i * first4[i] + b_i * second4[i].
         # Adjoints:   Ad_i     = base6[i] + a_i * first6[i] + b_i * second6[i].
@@ -106,39 +150,91 @@ class KinematicChain:
                 first4[i] = twist
                 base6[i] = np.eye(6)
                 first6[i] = ad
-        # Single-pose path: coefficients [1, cos(dq*r), sin(dq*r), dq*(1-r)] times stacked
-        # matrices, so that one batched product builds every factor.
-        rev = self.revolute.astype(float)
-        self._rev = rev
-        self._pri = 1.0 - rev
-        stack4 = np.zeros((n, 4, 16))
-        stack6 = np.zeros((n, 4, 36))
-        for i in range(n):
-            if self.revolute[i]:
-                stack4[i, 0], stack4[i, 1], stack4[i, 2] = (
-                    base4[i].ravel(), first4[i].ravel(), second4[i].ravel())
-                stack6[i, 0], stack6[i, 1], stack6[i, 2] = (
-                    base6[i].ravel(), first6[i].ravel(), second6[i].ravel())
-            else:
-                stack4[i, 0], stack4[i, 3] = base4[i].ravel(), first4[i].ravel()
-                stack6[i, 0], stack6[i, 3] = base6[i].ravel(), first6[i].ravel()
-        # Block-diagonal so that one vector-matrix product gives all n factors at once.
-        self._stack4 = np.zeros((4 * n, 16 * n))
-        self._stack6 = np.zeros((4 * n, 42 * n))
-        for i in range(n):
-            self._stack4[4 * i:4 * i + 4, 16 * i:16 * i + 16] = stack4[i]
-            augmented = np.zeros((4, 7, 6))
-            augmented[0, 0, :] = self.screws[i]
-            augmented[:, 1:, :] = stack6[i].reshape(4, 6, 6).transpose(0, 2, 1)
-            self._stack6[4 * i:4 * i + 4, 42 * i:42 * i + 42] = augmented.reshape(4, 42)
-        self._coefficients = np.zeros(4 * n)
-        self._coefficients[0::4] = 1.0
+        self._build_single_pose_tables(base4, first4, second4, base6, first6, second6)
         # Batched path: per joint ``W = [B^T, F^T, G^T]`` (see ``_batched_product``); prismatic
         # joints have no ``G`` term and use the first two blocks only.
         self._weights4 = [self._weights(base4[i], first4[i], second4[i], self.revolute[i])
                           for i in range(n)]
         self._weights6 = [self._weights(base6[i], first6[i], second6[i], self.revolute[i])
                           for i in range(n)]
+
+    def _build_single_pose_tables(self, base4: FloatArray, first4: FloatArray,
+                                  second4: FloatArray, base6: FloatArray, first6: FloatArray,
+                                  second6: FloatArray) -> None:
+        """
+        Tables of the single-pose path: joints in groups of three, each group linear in 27.
+
+        With per-joint coefficients ``c_i = [1, a_i, b_i]`` and basis ``X_i = [B_i, F_i, G_i]``,
+        a group's product ``E_j E_k E_l = sum c_jx c_ky c_lz X_jx X_ky X_lz`` is linear in the
+        27 products of its coefficients, and so are its adjoint and its local Jacobian columns
+        (``S_j``, ``Ad(E_j) S_k``, ``Ad(E_j E_k) S_l``), because every ``c_i0`` is exactly 1.
+        One vector-matrix product then gives every group's factor at once. The chain is padded
+        with identity joints to a multiple of three.
+
+        """
+        n = self.dof
+        groups = -(-n // 3)
+        padded = 3 * groups
+        basis4 = np.zeros((padded, 3, 4, 4))
+        basis6 = np.zeros((padded, 3, 6, 6))
+        basis4[:, 0] = np.eye(4)
+        basis6[:, 0] = np.eye(6)
+        basis4[:n] = np.stack([base4, first4, second4], axis=1)
+        basis6[:n] = np.stack([base6, first6, second6], axis=1)
+        screws = np.zeros((padded, 6))
+        screws[:n] = self.screws
+        # Coefficients: cos(q @ projection - shift) = [1, cos(dq), cos(dq - pi/2) = sin(dq)];
+        # prismatic joints take a = dq (the argument itself) and b unused (zero basis).
+        projection = np.zeros((n, 3 * padded))
+        shift = np.tile([0.0, 0.5 * np.pi, 0.5 * np.pi], padded)
+        for i in range(n):
+            projection[i, 3 * i + 1] = projection[i, 3 * i + 2] = 1.0
+            shift[3 * i + 1] = self.home[i]
+            shift[3 * i + 2] = self.home[i] + 0.5 * np.pi
+        self._projection = projection
+        self._shift = shift
+        self._prismatic_slots = np.array([3 * i + 1 for i in range(n) if not self.revolute[i]],
+                                         dtype=int)
+        self._groups = groups
+        # Gather indices of the 27 products per group: c[g, 0, x] * c[g, 1, y] * c[g, 2, z].
+        x, y, z = np.unravel_index(np.arange(27), (3, 3, 3))
+        offsets = 9 * np.repeat(np.arange(groups), 27)
+        self._gather = (offsets + np.tile(x, groups), offsets + 3 + np.tile(y, groups),
+                        offsets + 6 + np.tile(z, groups))
+        table4 = np.zeros((27 * groups, 16 * groups))
+        table6 = np.zeros((27 * groups, 54 * groups))
+        for g in range(groups):
+            j, k, m = 3 * g, 3 * g + 1, 3 * g + 2
+            rows = slice(27 * g, 27 * g + 27)
+            pose = np.einsum('xab,ybc,zcd->xyzad', basis4[j], basis4[k], basis4[m])
+            table4[rows, 16 * g:16 * g + 16] = pose.reshape(27, 16)
+            adjoint = np.einsum('xab,ybc,zcd->xyzad', basis6[j], basis6[k], basis6[m])
+            table6[rows, 36 * g:36 * g + 36] = adjoint.reshape(27, 36)
+            local = np.zeros((3, 3, 3, 6, 3))
+            local[0, 0, 0, :, 0] = screws[j]
+            local[:, 0, 0, :, 1] = basis6[j] @ screws[k]
+            local[:, :, 0, :, 2] = np.einsum('xab,ybc,c->xya', basis6[j], basis6[k], screws[m])
+            table6[rows, 36 * groups + 18 * g:36 * groups + 18 * g + 18] = local.reshape(27, 18)
+        self._table4 = table4
+        self._table6 = table6
+        # All-revolute chains: fold the product-to-sum map into the tables, so that the
+        # coefficients are one cosine of an affine function of q (see _trigonometric_basis).
+        feature_projection = np.zeros((n, 27 * groups))
+        feature_shift = np.tile(_PHASES, groups)
+        padded_home = np.zeros(padded)
+        padded_home[:n] = self.home
+        for g in range(groups):
+            columns = slice(27 * g, 27 * g + 27)
+            for position in range(3):
+                joint = 3 * g + position
+                if joint < n:
+                    feature_projection[joint, columns] = _ALPHAS[:, position]
+            feature_shift[columns] += _ALPHAS @ padded_home[3 * g:3 * g + 3]
+        self._feature_projection = feature_projection
+        self._feature_shift = feature_shift
+        mixing = np.kron(np.eye(groups), _MIXING)
+        self._folded4 = mixing @ table4
+        self._folded6 = mixing @ table6
 
     @staticmethod
     def _weights(base: FloatArray, first: FloatArray, second: FloatArray,
@@ -197,10 +293,10 @@ class KinematicChain:
             Homogeneous transforms.
 
         """
-        q = self.positions(positions)
-        if q.ndim == 1:
+        q = np.asarray(positions, dtype=np.float64)
+        if q.shape == self._one_pose:           # fast path: no further checks needed
             return self._tip_pose_single(q)
-        return self._tip_pose_batch(q)
+        return self._tip_pose_batch(self.positions(q))
 
     def space_jacobian(self, positions: ArrayLike) -> FloatArray:
         """
@@ -217,10 +313,10 @@ class KinematicChain:
             Maps joint rates to the spatial twist ``[w_s; v_s]`` of the tip (reference frame).
 
         """
-        q = self.positions(positions)
-        if q.ndim == 1:
+        q = np.asarray(positions, dtype=np.float64)
+        if q.shape == self._one_pose:
             return self._space_jacobian_single(q)[0]
-        return self._space_jacobian_batch(q)
+        return self._space_jacobian_batch(self.positions(q))
 
     def body_jacobian(self, positions: ArrayLike) -> FloatArray:
         """
@@ -270,32 +366,33 @@ class KinematicChain:
     # ----------------------------------------------------------------------------------------
     # Single pose
 
-    def _factors(self, q: FloatArray, stack: FloatArray, rows: int, cols: int) -> FloatArray:
+    def _group_coefficients(self, q: FloatArray) -> FloatArray:
         """
-        All joint factors of one pose, shape (n, rows, cols).
+        The 27 coefficient products of every group of three joints, shape (27 * groups,).
 
         """
-        dq = q - self.home
-        coefficients = self._coefficients.copy()
-        if self.all_revolute:
-            coefficients[1::4] = np.cos(dq)
-            coefficients[2::4] = np.sin(dq)
-        else:
-            angle = dq * self._rev
-            coefficients[1::4] = np.cos(angle)
-            coefficients[2::4] = np.sin(angle)
-            coefficients[3::4] = dq * self._pri
-        return coefficients.dot(stack).reshape(self.dof, rows, cols)
+        argument = q.dot(self._projection) - self._shift
+        c = np.cos(argument)
+        if self._prismatic_slots.size:
+            c[self._prismatic_slots] = argument[self._prismatic_slots]
+        products = c.take(self._gather[0])
+        products *= c.take(self._gather[1])
+        products *= c.take(self._gather[2])
+        return products
 
     def _tip_pose_single(self, q: FloatArray) -> FloatArray:
         """
         ``T(q)`` of one pose, shape (4, 4).
 
         """
-        factors = self._factors(q, self._stack4, 4, 4)
+        if self.all_revolute:
+            features = np.cos(q.dot(self._feature_projection) - self._feature_shift)
+            factors = features.dot(self._folded4).reshape(self._groups, 4, 4)
+        else:
+            factors = self._group_coefficients(q).dot(self._table4).reshape(self._groups, 4, 4)
         pose = factors[0]
-        for i in range(1, self.dof):
-            pose = pose.dot(factors[i])
+        for g in range(1, self._groups):
+            pose = pose.dot(factors[g])
         return pose
 
     def _space_jacobian_single(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -303,17 +400,23 @@ class KinematicChain:
         ``J_s`` of one pose, shape (6, n), and ``Ad(T(q))``, shape (6, 6).
 
         """
-        # Transposed chain: factors[i] = [S_i^T; Ad_i^T] (7 x 6), so that one product per joint,
-        # factors[i] @ (Ad_1 ... Ad_{i-1})^T, gives the Jacobian column (row 0) and the next
-        # transposed prefix (rows 1-6, contiguous).
-        factors = self._factors(q, self._stack6, 7, 6)
-        jacobian = np.empty((self.dof, 6))
-        current = factors[0]
-        jacobian[0] = current[0]
-        for i in range(1, self.dof):
-            current = factors[i].dot(current[1:])
-            jacobian[i] = current[0]
-        return jacobian.T, current[1:].T
+        groups = self._groups
+        if self.all_revolute:
+            features = np.cos(q.dot(self._feature_projection) - self._feature_shift)
+            values = features.dot(self._folded6)
+        else:
+            values = self._group_coefficients(q).dot(self._table6)
+        adjoints = values[:36 * groups].reshape(groups, 6, 6)
+        local = values[36 * groups:].reshape(groups, 6, 3)
+        if groups == 1:
+            return local[0][:, :self.dof], adjoints[0]
+        jacobian = np.empty((6, 3 * groups))
+        jacobian[:, :3] = local[0]
+        prefix = adjoints[0]
+        for g in range(1, groups):
+            jacobian[:, 3 * g:3 * g + 3] = prefix.dot(local[g])
+            prefix = prefix.dot(adjoints[g])
+        return jacobian[:, :self.dof], prefix
 
     # ----------------------------------------------------------------------------------------
     # Batched
@@ -504,7 +607,9 @@ def tip_pose_from_joints(model: ArmModel, positions: ArrayLike) -> FloatArray:
         ``exp([S_1](q_1-h_1)) ... exp([S_n](q_n-h_n))``.
 
     """
-    return chain_for(model).tip_pose(positions)
+    entry = _CHAINS.get(id(model))
+    chain = entry[1] if entry is not None and entry[0] is model else chain_for(model)
+    return chain.tip_pose(positions)
 
 
 def space_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
@@ -524,7 +629,9 @@ def space_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
         Maps joint rates to the spatial twist ``[w_s; v_s]`` of the tip in the reference frame.
 
     """
-    return chain_for(model).space_jacobian(positions)
+    entry = _CHAINS.get(id(model))
+    chain = entry[1] if entry is not None and entry[0] is model else chain_for(model)
+    return chain.space_jacobian(positions)
 
 
 def body_jacobian(model: ArmModel, positions: ArrayLike) -> FloatArray:
