@@ -8,9 +8,14 @@ Every joint factor is affine in two scalar coefficients of the joint displacemen
   ``Ad(exp([S] dq)) = (I + ad_S^2) + cos(dq) (-ad_S^2) + sin(dq) ad_S``;
 - prismatic (``w = 0``, unit ``v``): ``exp([S] dq) = I + dq [S]``, ``Ad = I + dq ad_S``.
 
-``KinematicChain`` precomputes those constant matrices once per model. A single pose then costs a
-handful of small numpy calls, and a batch of poses costs one small matrix-matrix product
-(BLAS) plus a few element-wise passes per joint, in cache-sized chunks.
+``KinematicChain`` precomputes those constant matrices once per model.
+
+- Single pose: joints are grouped in threes; a group's product (and its adjoint and local
+  Jacobian columns) is linear in the 27 products of its coefficients, which for revolute joints
+  are themselves linear in 27 values ``cos(alpha . dq - phase)``. So FK is one cosine call of
+  an affine function of ``q``, one vector-matrix product, and one 4x4 product per extra group.
+- Batch: per joint one small GEMM ``W @ [P; aP; bP]`` in cache-sized chunks, kept small enough
+  for OpenBLAS to stay single-threaded.
 
 The module-level functions take an ``ArmModel`` and look its chain up in a small cache keyed on
 the model's identity (models are immutable).
@@ -19,6 +24,7 @@ the model's identity (models are immutable).
 from __future__ import annotations
 
 from collections import OrderedDict
+
 import numpy as np
 from numpy.typing import ArrayLike
 
