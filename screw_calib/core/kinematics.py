@@ -374,7 +374,7 @@ class KinematicChain:
 
     def _group_coefficients(self, q: FloatArray) -> FloatArray:
         """
-        The 27 coefficient products of every group of three joints, shape (27 * groups,).
+        Return the 27 coefficient products of every group of three joints, (27 * groups,).
 
         """
         argument = q.dot(self._projection) - self._shift
