@@ -249,7 +249,7 @@ def _solve_from(chain: KinematicChain, goal: FloatArray, start: FloatArray, lowe
 def _within(error: FloatArray, position_tolerance: float, orientation_tolerance: float,
             use_orientation: bool) -> bool:
     """
-    True if the error meets the tolerances.
+    Tell whether the error meets the tolerances.
 
     """
     if float(np.linalg.norm(error[3:])) > position_tolerance:
