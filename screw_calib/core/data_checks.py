@@ -68,8 +68,9 @@ VIBRATION_GYRO_FLOOR = 0.005
 #: A peak must exceed the power this many bins away on both sides by ``VIBRATION_PROMINENCE``.
 VIBRATION_NEIGHBOUR_BINS = 6
 VIBRATION_PROMINENCE = 10.0
-#: Welch segment length [s].
+#: Welch segment length [s], and most segments averaged (spread over the record).
 VIBRATION_SEGMENT_S = 1.0
+VIBRATION_MAX_SEGMENTS = 48
 
 
 @dataclass(frozen=True)
@@ -286,7 +287,7 @@ def check_plausible_values(recording: Recording) -> list[DataIssue]:
                ('imu linear_acceleration', recording.accel, MAX_ACCEL_M_S2, 'm/s^2'),
                ('joint_states positions', recording.joint_positions, MAX_JOINT_POSITION, 'rad'))
     for label, values, limit, unit in streams:
-        if values.size == 0:
+        if values.size == 0 or max(-float(values.min()), float(values.max())) <= limit:
             continue
         beyond = np.flatnonzero((np.abs(values) > limit).any(axis=1))
         if beyond.size:
@@ -302,12 +303,15 @@ def _welch_power(values: FloatArray, segment: int) -> FloatArray:
     """
     Hann-windowed Welch power ``2 |X_k|^2 / (L sum w^2)`` per axis, shape (3, segment//2 + 1).
 
+    At most ``VIBRATION_MAX_SEGMENTS`` segments, spread evenly over the record, are averaged.
+
     Summing it over bins gives the mean square of the windowed frames (one-sided).
 
     """
     window = np.hanning(segment)
-    hop = segment // 2
-    frames = np.lib.stride_tricks.sliding_window_view(values, segment, axis=0)[::hop]
+    count = min(values.shape[0] // segment, VIBRATION_MAX_SEGMENTS)
+    starts = np.linspace(0, values.shape[0] - segment, count).astype(np.intp)
+    frames = np.stack([values[a:a + segment].T for a in starts])      # (K, 3, segment)
     frames = frames - frames.mean(axis=2, keepdims=True)
     spectrum = np.fft.rfft(frames * window, axis=2)
     power = np.mean(np.abs(spectrum) ** 2, axis=0)
@@ -320,7 +324,8 @@ def check_vibration(recording: Recording,
     """
     Warnings for a narrowband vibration in the gyro or accelerometer (non-rigid IMU mount).
 
-    Welch spectra (1 s Hann segments) of each axis are searched above ``min_frequency_hz``;
+    Welch spectra (up to 48 Hann segments of 1 s) of each axis are searched above
+    ``min_frequency_hz``;
     a bin more than ``peak_ratio`` times the band's median power, ``VIBRATION_PROMINENCE``
     times the power ``VIBRATION_NEIGHBOUR_BINS`` bins away on both sides, and whose +-2-bin RMS
     exceeds the floor (``VIBRATION_ACCEL_FLOOR``, ``VIBRATION_GYRO_FLOOR``) is reported.
