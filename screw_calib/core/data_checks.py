@@ -325,10 +325,10 @@ def check_vibration(recording: Recording,
     Warnings for a narrowband vibration in the gyro or accelerometer (non-rigid IMU mount).
 
     Welch spectra (up to 48 Hann segments of 1 s) of each axis are searched above
-    ``min_frequency_hz``;
-    a bin more than ``peak_ratio`` times the band's median power, ``VIBRATION_PROMINENCE``
-    times the power ``VIBRATION_NEIGHBOUR_BINS`` bins away on both sides, and whose +-2-bin RMS
-    exceeds the floor (``VIBRATION_ACCEL_FLOOR``, ``VIBRATION_GYRO_FLOOR``) is reported.
+    ``min_frequency_hz``; a bin more than ``peak_ratio`` times the band's median power,
+    ``VIBRATION_PROMINENCE`` times the power ``VIBRATION_NEIGHBOUR_BINS`` bins away on both
+    sides, and whose +-2-bin RMS exceeds the floor (``VIBRATION_ACCEL_FLOOR``,
+    ``VIBRATION_GYRO_FLOOR``) is reported.
 
     Returns
     -------
