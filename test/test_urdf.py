@@ -14,6 +14,7 @@ from screw_calib.core.errors import ModelError
 from screw_calib.core.kinematics import tip_pose_from_joints
 from screw_calib.core.lie import matrix_from_rpy
 from screw_calib.core.model import ArmModel, Joint
+from screw_calib.core.sketch import link_sketch
 from screw_calib.core.urdf import rpy_from_rotation, urdf_from_model
 
 
@@ -116,3 +117,29 @@ def test_urdf_is_loadable_from_bytes():
     text = urdf_from_model(thesis_table_5_1_arm())
     robot = yourdfpy.URDF.load(io.BytesIO(text.encode('utf-8')), load_meshes=False)
     assert robot.base_link == 'imu_home'
+
+
+def visual_endpoints(robot: yourdfpy.URDF, reference: str) -> np.ndarray:
+    """End points of every visual cylinder, in the reference frame at the current pose."""
+    ends = []
+    for link in robot.robot.links:
+        pose = robot.get_transform(link.name, reference)
+        for visual in link.visuals:
+            half = 0.5 * visual.geometry.cylinder.length
+            for sign in (-1.0, 1.0):
+                ends.append((pose @ visual.origin @ np.array([0.0, 0.0, sign * half, 1.0]))[:3])
+    return np.array(ends)
+
+
+@pytest.mark.parametrize('make', [lambda: ranger_mark1()[0], mixed_model])
+def test_visuals_follow_the_link_sketch_at_any_pose(tmp_path, make):
+    model = make()
+    robot = load(urdf_from_model(model), tmp_path)
+    rng = np.random.default_rng(8)
+    for q in random_positions_within_limits(model, rng, 3):
+        robot.update_cfg(dict(zip(model.names, q)))
+        ends = visual_endpoints(robot, model.reference_frame)
+        for point in link_sketch(model, q).points:
+            assert np.min(np.linalg.norm(ends - point, axis=1)) < 1e-9
+    bare = load(urdf_from_model(model, visuals=False), tmp_path)
+    assert all(not link.visuals for link in bare.robot.links)
