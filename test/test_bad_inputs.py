@@ -328,8 +328,8 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                             clean: Recording) -> None:
     """IMU stamps jump forward 3 s halfway: every later sample pairs with the wrong encoder.
 
-    The command refuses it (exit 4) but names the wrong cause (encoder scale); data_checks
-    names the clock jump.
+    The command refuses it (exit 4) but, until it calls data_checks, names the wrong cause
+    (encoder scale); data_checks names the clock jump.
     """
     stamps = clean.imu_stamp_ns.copy()
     stamps[stamps.size // 2:] += 3_000_000_000
@@ -337,6 +337,7 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     code, _, err, output = identify(tmp_path, capsys, _written(jumped, tmp_path / 'bag'))
     assert code == EXIT_DATA
     assert not output.exists()
+    assert 'clock jump' in err or 'encoder scale' in err      # after / before wiring
     with pytest.warns(BagReadWarning, match='1 gaps longer than 10 sample periods'):
         recording = read_recording(tmp_path / 'bag')
     issues = check_recording(recording)
@@ -413,14 +414,16 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
 def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
 
-    The command returns a calibration centimetres off with warnings; data_checks makes it an
-    error ('saturation').
+    Until the command calls data_checks it returns a calibration centimetres off with
+    warnings; data_checks makes it an error ('saturation'), exit 4.
     """
     clipped = simulate(dataclasses.replace(NOISE, gyro_range=0.6))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    assert code == EXIT_OK
-    assert 'gyro axis x saturates at 0.6' in err
-    assert tip_error_mm(output) > 5.0                     # the warning is not decorative
+    if code == EXIT_OK:                                   # before wiring
+        assert 'gyro axis x saturates at 0.6' in err
+        assert tip_error_mm(output) > 5.0                 # the warning is not decorative
+    else:
+        assert code == EXIT_DATA and 'gyro saturates: axis x at 0.6 rad/s' in err
     issues = check_recording(clipped)
     assert issue_codes(issues) == [('saturation', 'error')]
     assert issues[0].message.startswith('gyro saturates: axis x at 0.6 rad/s')
@@ -430,9 +433,11 @@ def test_saturated_accelerometer(tmp_path: Path, capsys: pytest.CaptureFixture[s
     """Accelerometer range 11 m/s^2, just above gravity: clipped at arc peaks."""
     clipped = simulate(dataclasses.replace(NOISE, accel_range=11.0))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    assert code == EXIT_OK
-    assert 'accelerometer axis y saturates at 11' in err
-    assert tip_error_mm(output) > ACCURATE_MM
+    if code == EXIT_OK:                                   # before wiring
+        assert 'accelerometer axis y saturates at 11' in err
+        assert tip_error_mm(output) > ACCURATE_MM
+    else:
+        assert code == EXIT_DATA and 'accelerometer saturates: axis y at 11 m/s^2' in err
     issues = check_recording(clipped)
     assert issue_codes(issues) == [('saturation', 'error')]
     assert issues[0].message.startswith('accelerometer saturates: axis y at 11 m/s^2')
@@ -457,6 +462,7 @@ def test_imu_not_rigidly_mounted_vibration(tmp_path: Path,
     code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
     assert code == EXIT_OK
     assert tip_error_mm(output) < ACCURATE_MM
+    assert err == '' or 'narrowband vibration at 30.0 Hz' in err      # before / after wiring
     issues = check_recording(shaken)
     assert issue_codes(issues) == [('vibration', 'warning')]
     assert 'narrowband vibration at 30.0 Hz' in issues[0].message
