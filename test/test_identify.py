@@ -14,7 +14,8 @@ from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_tab
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identify import IdentificationConfig, identify_recording
 from screw_calib.core.imu_model import STANDARD_GRAVITY
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import body_jacobian
+from screw_calib.core.model import ArmModel, Joint
 from screw_calib.core.modulating import filter_rows, make_kernel
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
@@ -358,3 +359,56 @@ def test_vibration_while_moving_is_flagged(ranger) -> None:
     assert any('joint_2: accelerometer noise above 15 Hz' in w for w in result.warnings)
     assert abs(result.model.joints[0].quality.point_std_mm
                - clean.model.joints[0].quality.point_std_mm) < 0.1
+
+
+class JogPlan(CalibrationPlan):
+    """A person jogging joints: one-way moves to random angles, never exactly back home."""
+
+    def __init__(self, home: np.ndarray, moves: list[tuple[int, float, float, float]]) -> None:
+        super().__init__(home, SHORT, [0])
+        self.moves = moves                     # (joint, start_s, duration_s, delta_rad)
+        self.duration_s = max(s + d for _, s, d, _ in moves) + 1.0
+
+    def sample(self, times_s):
+        t = np.asarray(times_s, dtype=float)
+        q = np.tile(self.home, (t.size, 1))
+        qd = np.zeros_like(q)
+        qdd = np.zeros_like(q)
+        for joint, start, duration, delta in self.moves:
+            move = minimum_jerk(t, start, duration, delta)
+            for k in range(3):
+                (q, qd, qdd)[k][:, joint] += move[k]
+        return q, qd, qdd
+
+
+def test_jogged_joints_left_off_home_give_a_consistent_chain(ranger) -> None:
+    """Irregular moves, joints left up to 0.6 deg off where they started, a 2 ms lag.
+
+    Home becomes where each joint rests longest; the screws must then be those of the true
+    chain written in the IMU frame at that home (body Jacobian of the truth at that pose).
+    """
+    model, gravity = ranger
+    rng = np.random.default_rng(2)
+    moves, t = [], 1.0
+    for joint in range(model.dof):
+        position = 0.0
+        for target in list(rng.choice([-1, 1], 5) * rng.uniform(8, 25, 5) * DEG) + [
+                rng.uniform(-0.01, 0.01)]:
+            duration = rng.uniform(0.5, 1.5)
+            moves.append((joint, t, duration, target - position))
+            position = target
+            t += duration + rng.uniform(0.1, 0.6)
+        t += 0.8
+    recording = simulate_recording(model, gravity, JogPlan(model.home, moves), None,
+                                   SimulationConfig(encoder_resolution_rad=0.0,
+                                                    imu_lag_s=0.002))
+    result = identify_recording(recording)
+    assert result.lag_s == pytest.approx(0.002, abs=2e-5)
+    assert np.abs(result.home - model.home).max() > 0.002       # home moved for some joints
+    body = body_jacobian(model, result.home)
+    truth = ArmModel(tuple(
+        Joint(name=j.name, type='revolute', axis=body[:3, i],
+              point=np.cross(body[:3, i], body[3:, i]), home=float(result.home[i]))
+        for i, j in enumerate(model.joints)))
+    assert_screws_match(result.model, truth, 0.01, 0.001)
+    assert tip_rms_error_mm(result.model, truth) < 0.01
