@@ -18,9 +18,11 @@ identifier:
     live.settle_s: 0.5              # [s] all joints still this long = a rest pose (0..60)
     live.group_end_rest_s: 1.5      # [s] back at rest this long ends a group (> rest between arcs)
     live.pre_rest_s: 1.0            # [s] rest kept before a group's first motion (0..60)
+    live.min_end_rest_s: 0.3        # [s] least rest that ends a group when another joint starts / data end
     live.min_arcs: 2                # fewest arcs per group (1..1000)
     live.min_sweep_deg: 5.0         # [deg] smallest excursion per group (0..180)
     live.home_tolerance_deg: 0.5    # [deg] a rest pose this close to home (every joint) is home
-    live.imu_wait_s: 2.0            # [s] wait for IMU samples covering a completed group
+    live.imu_wait_s: 30.0           # [s] wait for IMU samples covering a completed group
+    live.idle_flush_s: 1.0          # [s] no input this long (wall) = end of data: finish the group
     live.gravity: auto              # engine gravity model: auto | on | off (microgravity)
     live.output_file: ''            # write the live-updated calibration YAML here ('' = no)

@@ -196,3 +196,13 @@ def test_live_screws_match_offline_identification(recording: tuple, arm: tuple) 
         assert angle < 0.05 * ref.quality.axis_std_deg
         assert 1e3 * np.linalg.norm(live.point - ref.point) < 0.05 * ref.quality.point_std_mm
         assert live.quality.arcs == ref.quality.arcs
+
+
+def test_imu_starting_after_the_joints_still_gives_every_group(recording: tuple) -> None:
+    rec, _ = recording
+    # The IMU clock 2 ms behind the encoders: its first sample comes after the first joint
+    # sample; the first window must not be mistaken for overwritten history.
+    late = replace(rec, imu_stamp_ns=rec.imu_stamp_ns + 2_000_000)
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names))
+    groups = feed_recording(detector, late)
+    assert [g.joint_name for g in groups] == list(rec.joint_names), detector.status.as_dict()

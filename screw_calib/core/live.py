@@ -94,7 +94,7 @@ class LiveConfig:
     min_sweep_rad: float = math.radians(5.0)
     home: tuple[float, ...] | None = None
     home_tolerance_rad: float = math.radians(0.5)
-    imu_wait_s: float = 2.0
+    imu_wait_s: float = 30.0
 
     def __post_init__(self) -> None:
         """
@@ -576,8 +576,9 @@ class LiveArcDetector:
     def _cut(self, motion: _Motion, end_ns: int, rest: FloatArray) -> ArcGroup | None:
         j = motion.joint_index
         start_ns = motion.window_start_ns
-        oldest = max(self._imu.oldest_ns or end_ns, self._joints.oldest_ns or end_ns)
-        if oldest > start_ns:
+        # Only overwritten history is lost history: data that start late just start late.
+        if any(ring.total > ring.size and (ring.oldest_ns or end_ns) > start_ns
+               for ring in (self._imu, self._joints)):
             self._skip(j, start_ns, end_ns, 'window no longer in the buffers (buffer_s too short)')
             return None
         imu_stamps, imu_values = self._imu.window(start_ns, end_ns)

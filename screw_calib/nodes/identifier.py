@@ -84,15 +84,21 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'longer than the rests between the arcs of one joint.', 0.01, 60.0),
     ParameterSpec('live.pre_rest_s', 1.0,
                   'Rest kept in the window before the first motion of a group [s].', 0.0, 60.0),
+    ParameterSpec('live.min_end_rest_s', 0.3,
+                  'Least rest after the motion that still completes a group when another joint '
+                  'starts moving or the data end [s].', 0.0, 60.0),
     ParameterSpec('live.min_arcs', 2, 'Fewest arcs a group needs.', 1, 1000),
     ParameterSpec('live.min_sweep_deg', 5.0,
                   'Smallest largest-excursion a group needs [deg].', 0.0, 180.0),
     ParameterSpec('live.home_tolerance_deg', 0.5,
                   'A rest pose within this of home (every joint) counts as home [deg].',
                   0.001, 20.0),
-    ParameterSpec('live.imu_wait_s', 2.0,
+    ParameterSpec('live.imu_wait_s', 30.0,
                   'How far joint stamps may run past a group end while its IMU samples are '
                   'awaited [s].', 0.0, 60.0),
+    ParameterSpec('live.idle_flush_s', 1.0,
+                  'No Imu or JointState for this long (wall time) ends the data: a group whose '
+                  'joint is back at rest is completed [s].', 0.05, 3600.0),
     ParameterSpec('live.gravity', 'auto',
                   "Engine gravity model: 'auto', 'on' or 'off' (microgravity)."),
     ParameterSpec('live.output_file', '',
@@ -211,6 +217,8 @@ class IdentifierNode(Node):
         self._groups: queue.Queue[ArcGroup | None] = queue.Queue(maxsize=ENGINE_QUEUE_SIZE)
         self._worker: threading.Thread | None = None
         self._imu_frame_seen = ''
+        self._last_input_wall = math.inf
+        self._flushed = True
         self.imu_sub = None
         if self.params['live_identification']:
             self.imu_sub = self.create_subscription(t['Imu'], 'imu/data_raw', self._on_imu,
@@ -218,6 +226,8 @@ class IdentifierNode(Node):
             self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
                                             daemon=True)
             self._worker.start()
+            self._flush_timer = self.create_timer(
+                min(0.25, self.params['live.idle_flush_s'] / 2.0), self._flush_if_idle)
         if model is not None:
             self.set_model(model)
         elif not self.params['live_identification']:
@@ -320,7 +330,18 @@ class IdentifierNode(Node):
                 q = np.asarray(positions, dtype=np.float64)[columns]
                 self._publish_pose(msg.header.stamp, model, q)
         if live is not None:
+            self._last_input_wall = time.monotonic()
+            self._flushed = False
             self._feed_joint(live, msg, names)
+
+    def _flush_if_idle(self) -> None:
+        live = self._live
+        if live is None or self._flushed:
+            return
+        if time.monotonic() - self._last_input_wall >= self.params['live.idle_flush_s']:
+            self._flushed = True
+            self._dispatch(live, live.flush())
+            self._publish_status()
 
     def _publish_pose(self, stamp: Any, model: ArmModel, q: np.ndarray) -> None:
         if not np.all(np.isfinite(q)):
@@ -347,7 +368,8 @@ class IdentifierNode(Node):
             joint_rate_max_hz=p['live.joint_rate_max_hz'],
             motion_threshold_rad=math.radians(p['live.motion_threshold_deg']),
             settle_s=p['live.settle_s'], group_end_rest_s=p['live.group_end_rest_s'],
-            pre_rest_s=p['live.pre_rest_s'], min_arcs=p['live.min_arcs'],
+            pre_rest_s=p['live.pre_rest_s'], min_end_rest_s=p['live.min_end_rest_s'],
+            min_arcs=p['live.min_arcs'],
             min_sweep_rad=math.radians(p['live.min_sweep_deg']), home=home,
             home_tolerance_rad=math.radians(p['live.home_tolerance_deg']),
             imu_wait_s=p['live.imu_wait_s'])
@@ -384,6 +406,8 @@ class IdentifierNode(Node):
         live = self._live
         if live is None:
             return
+        self._last_input_wall = time.monotonic()
+        self._flushed = False
         if not self._imu_frame_seen:
             self._imu_frame_seen = msg.header.frame_id or 'imu_link'
         stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)

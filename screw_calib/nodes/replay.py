@@ -1,23 +1,356 @@
 """
-Executable `replay` (placeholder until its issue lands: answers --help, exits 2 otherwise).
+Replay a recorded rosbag2 folder (MCAP or sqlite3) on its topics, with its timing.
+
+``replay BAG [--rate R] [--topics T ...] [--clock]`` publishes the bag's ``sensor_msgs/Imu``
+and ``sensor_msgs/JointState`` messages (or the ``--topics`` given) as they were recorded:
+
+- Messages are sent as the raw CDR stored in the bag (``Publisher.publish(bytes)``), never
+  deserialised, so header stamps and values arrive bit for bit.
+- Timing: the bag's receive timestamps (as ``ros2 bag play``), scaled by ``R`` (2 = twice as
+  fast); ``R = 0``: as fast as the subscribers keep up.
+- QoS: reliable publishers. With ``R > 0`` they keep the last 1000 messages per topic (a
+  reliable subscriber that keeps up loses nothing; one that falls more than its queue behind
+  may). With ``R = 0`` they keep all: DDS blocks a publish until the reliable subscribers have
+  acknowledged enough of the earlier ones (a refused publish is retried up to
+  ``--wait-timeout``), so nothing is lost however slow a subscriber is. Acknowledgements come
+  with DDS heartbeats (Fast DDS default: every 3 s), so on the loopback profile ``R = 0``
+  sustains only a few hundred messages per second (measured: the 8252-message sample bag in
+  about 23 s); a moderate ``R`` with a reliable subscriber is faster. Best-effort
+  (sensor-data QoS) subscribers get no delivery guarantee at any rate.
+- At the end the replay waits until every reliable subscriber acknowledged everything.
+- ``--clock`` drives ``/clock`` from the bag timestamps so ``use_sim_time`` nodes follow.
+
+Memory stays bounded: the bag is streamed message by message.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
+from pathlib import Path
 import sys
+import time
+from typing import Any
+
+from rclpy.node import Node
+
+from screw_calib.core.errors import BagError, ScrewCalibError
+from screw_calib.io.bag_reader import _open_reader, _storage_path, _topic_listing
+from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE, rclpy_message_types
+from screw_calib.nodes.common import NS_PER_S, parse_cli, SENSOR_QUEUE_DEPTH, time_msg
+
+DEFAULT_TYPES = (IMU_TYPE, JOINT_STATE_TYPE)
+#: A sleep shorter than this is not worth it: publish now [s].
+MIN_SLEEP_S = 2e-4
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """
+    What and how to replay.
+
+    Attributes
+    ----------
+    bag : Path
+        rosbag2 folder (or a single .mcap/.db3 file).
+    rate : float
+        Time scale (1 = recorded speed); 0 = as fast as reliable subscribers acknowledge.
+    topics : tuple of str
+        Topics to publish; empty: every Imu and JointState topic of the bag.
+    clock : bool
+        Publish ``/clock`` from the bag timestamps.
+    clock_rate_hz : float
+        ``/clock`` messages per second of bag time.
+    wait_subscribers : int
+        Subscribers each topic must have before the replay starts.
+    wait_timeout_s : float
+        Longest wait for subscribers, and for acknowledgements at ``rate = 0`` [s].
+    start_delay_s : float
+        Pause after the publishers are created, for discovery [s].
+
+    """
+
+    bag: Path
+    rate: float = 1.0
+    topics: tuple[str, ...] = ()
+    clock: bool = False
+    clock_rate_hz: float = 100.0
+    wait_subscribers: int = 0
+    wait_timeout_s: float = 30.0
+    start_delay_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        """
+        Check the ranges; errors name the option.
+
+        """
+        if not (self.rate >= 0.0 and self.rate < float('inf')):
+            raise ValueError(f'--rate: expected a finite number >= 0, got {self.rate}')
+        if not self.clock_rate_hz > 0.0:
+            raise ValueError(f'--clock-rate: expected > 0 Hz, got {self.clock_rate_hz}')
+        if self.wait_subscribers < 0 or self.wait_timeout_s <= 0.0 or self.start_delay_s < 0.0:
+            raise ValueError('--wait-subscribers >= 0, --wait-timeout > 0 and --start-delay >= 0 '
+                             f'expected, got {self.wait_subscribers}, {self.wait_timeout_s}, '
+                             f'{self.start_delay_s}')
+
+
+@dataclass
+class ReplayStats:
+    """
+    What a replay did.
+
+    """
+
+    published: dict[str, int]
+    bag_span_s: float
+    wall_s: float
+    acknowledged: bool
+    retries: int = 0
+
+
+class ReplayNode(Node):
+    """
+    Publishes a bag's messages on their topics (see the module docstring).
+
+    Parameters
+    ----------
+    options : ReplayOptions
+        What to replay and how.
+    **kwargs
+        Passed to ``rclpy.node.Node``.
+
+    Raises
+    ------
+    BagError
+        Missing, unreadable or corrupt bag; a requested topic not in it; no Imu/JointState.
+
+    """
+
+    def __init__(self, options: ReplayOptions, **kwargs: Any) -> None:
+        """
+        Open the bag and create one publisher per replayed topic.
+
+        """
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        storage = _storage_path(Path(options.bag))
+        self.reader = _open_reader(storage)
+        super().__init__('replay', **kwargs)
+        self.options = options
+        topics = {c.topic: c.msgtype for c in self.reader.connections}
+        if options.topics:
+            missing = [t for t in options.topics if t not in topics]
+            if missing:
+                self.reader.close()
+                raise BagError(f'--topics: {missing} not found in the bag {options.bag}; '
+                               f'{_topic_listing(topics)}')
+            chosen = {t: topics[t] for t in options.topics}
+        else:
+            chosen = {t: kind for t, kind in topics.items() if kind in DEFAULT_TYPES}
+            if not chosen:
+                self.reader.close()
+                raise BagError(f'bag {options.bag}: expected {" or ".join(DEFAULT_TYPES)} '
+                               f'topics, got none; {_topic_listing(topics)}')
+        history = HistoryPolicy.KEEP_ALL if options.rate == 0.0 else HistoryPolicy.KEEP_LAST
+        qos = QoSProfile(depth=SENSOR_QUEUE_DEPTH, history=history,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.publishers_by_topic = {
+            topic: self.create_publisher(rclpy_message_types(kind), topic, qos)
+            for topic, kind in sorted(chosen.items())}
+        self.connections = [c for c in self.reader.connections if c.topic in chosen]
+        self.clock_pub = None
+        if options.clock:
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+
+    def _wait_for_subscribers(self) -> None:
+        needed = self.options.wait_subscribers
+        if needed <= 0:
+            return
+        deadline = time.monotonic() + self.options.wait_timeout_s
+        while True:
+            short = {t: p.get_subscription_count() for t, p in self.publishers_by_topic.items()
+                     if p.get_subscription_count() < needed}
+            if not short:
+                return
+            if time.monotonic() > deadline:
+                raise BagError(f'--wait-subscribers {needed}: after '
+                               f'{self.options.wait_timeout_s:g} s only {short} subscribers')
+            time.sleep(0.02)
+
+    def _wait_acked(self) -> bool:
+        from rclpy.duration import Duration
+
+        timeout = Duration(nanoseconds=int(self.options.wait_timeout_s * NS_PER_S))
+        return all(p.wait_for_all_acked(timeout) for p in self.publishers_by_topic.values())
+
+    def _publish_clock(self, stamp_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        self.clock_pub.publish(Clock(clock=time_msg(stamp_ns)))
+
+    def play(self) -> ReplayStats:
+        """
+        Publish every selected message; return counts and timing.
+
+        Raises
+        ------
+        BagError
+            If the bag cannot be read to the end, or subscribers do not show up (with
+            ``wait_subscribers``) or accept nothing for ``wait_timeout_s``.
+
+        """
+        options = self.options
+        self._wait_for_subscribers()
+        time.sleep(options.start_delay_s)
+        counts = {topic: 0 for topic in self.publishers_by_topic}
+        publishers = [(c, self.publishers_by_topic[c.topic]) for c in self.connections]
+        by_id = {id(c): p for c, p in publishers}
+        clock_step_ns = int(NS_PER_S / options.clock_rate_hz)
+        next_clock_ns = None
+        first_ns = last_ns = None
+        wall_start = time.monotonic()
+        self.retries = 0
+        context = self.context
+        try:
+            for connection, stamp_ns, raw in self.reader.messages(connections=self.connections):
+                if not context.ok():
+                    break
+                if first_ns is None:
+                    first_ns = stamp_ns
+                    wall_start = time.monotonic()
+                last_ns = stamp_ns
+                if options.rate > 0.0:
+                    due = wall_start + (stamp_ns - first_ns) / NS_PER_S / options.rate
+                    ahead = due - time.monotonic()
+                    if ahead > MIN_SLEEP_S:
+                        time.sleep(ahead)
+                if self.clock_pub is not None and (next_clock_ns is None
+                                                   or stamp_ns >= next_clock_ns):
+                    self._publish_clock(stamp_ns)
+                    next_clock_ns = stamp_ns + clock_step_ns
+                self._publish(by_id[id(connection)], bytes(raw), connection.topic)
+                counts[connection.topic] += 1
+        except BagError:
+            raise
+        except Exception as err:  # rosbags' storage readers raise many types on corrupt data
+            raise BagError(f'bag {options.bag}: cannot read messages ({type(err).__name__}: '
+                           f'{err}); is it truncated or corrupt?') from err
+        if self.clock_pub is not None and last_ns is not None:
+            self._publish_clock(last_ns)
+        acknowledged = context.ok() and self._wait_acked()
+        span = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
+        return ReplayStats(counts, span, time.monotonic() - wall_start, acknowledged,
+                           self.retries)
+
+    def _publish(self, publisher: Any, raw: bytes, topic: str) -> None:
+        """
+        Publish, retrying while a reliable subscriber's full queue makes DDS refuse it.
+
+        """
+        from rclpy._rclpy_pybind11 import RCLError
+
+        deadline = None
+        while True:
+            try:
+                publisher.publish(raw)
+                return
+            except RCLError as err:
+                now = time.monotonic()
+                deadline = deadline or now + self.options.wait_timeout_s
+                if now > deadline or not self.context.ok():
+                    raise BagError(f'{topic}: subscribers accepted nothing for '
+                                   f'{self.options.wait_timeout_s:g} s ({err})') from err
+                self.retries += 1
+                time.sleep(0.001)
+
+    def destroy_node(self) -> None:
+        """
+        Close the bag, then destroy the node.
+
+        """
+        self.reader.close()
+        super().destroy_node()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """
+    Command-line options.
+
+    """
+    parser = argparse.ArgumentParser(
+        prog='replay',
+        description='Publish a rosbag2 folder\'s Imu and JointState messages (raw CDR, header '
+                    'stamps untouched) on their topics with their recorded timing.')
+    parser.add_argument('bag', type=Path, help='rosbag2 folder (MCAP or sqlite3)')
+    parser.add_argument('--rate', type=float, default=1.0,
+                        help='time scale: 1 = recorded speed, 2 = twice as fast, 0 = as fast as '
+                             'the subscribers keep up (default 1)')
+    parser.add_argument('--topics', nargs='+', default=[],
+                        help='topics to publish (default: every Imu and JointState topic)')
+    parser.add_argument('--clock', action='store_true',
+                        help='publish /clock from the bag timestamps (for use_sim_time nodes)')
+    parser.add_argument('--clock-rate', type=float, default=100.0,
+                        help='/clock messages per second of bag time (default 100)')
+    parser.add_argument('--wait-subscribers', type=int, default=0,
+                        help='subscribers every topic needs before starting (default 0)')
+    parser.add_argument('--wait-timeout', type=float, default=30.0,
+                        help='longest wait for subscribers / acknowledgements [s] (default 30)')
+    parser.add_argument('--start-delay', type=float, default=0.5,
+                        help='pause for discovery before the first message [s] (default 0.5)')
+    return parser
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
+    Returns
+    -------
+    int
+        0 after the whole bag was published and acknowledged by the reliable subscribers;
+        1 on a bag error or missing acknowledgements; 2 on bad options.
+
     """
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog='replay', description='Not implemented yet.')
-    parser.parse_args(argv[1:])
-    print('replay: not implemented yet', file=sys.stderr)
-    return 2
+    parser = build_parser()
+    parsed = parse_cli(parser, argv)
+    try:
+        options = ReplayOptions(bag=parsed.bag, rate=parsed.rate, topics=tuple(parsed.topics),
+                                clock=parsed.clock, clock_rate_hz=parsed.clock_rate,
+                                wait_subscribers=parsed.wait_subscribers,
+                                wait_timeout_s=parsed.wait_timeout,
+                                start_delay_s=parsed.start_delay)
+    except ValueError as err:
+        parser.error(str(err))
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = ReplayNode(options)
+        stats = node.play()
+        listing = ', '.join(f'{topic}: {count}' for topic, count in stats.published.items())
+        print(f'replay: published {listing} ({stats.bag_span_s:.2f} s of bag in '
+              f'{stats.wall_s:.2f} s, {stats.retries} publish retries)')
+        if not stats.acknowledged:
+            print('replay: error: not every message was acknowledged by the subscribers',
+                  file=sys.stderr)
+            code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ScrewCalibError as err:
+        print(f'replay: error: {err}', file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
 
 
 if __name__ == '__main__':

@@ -1,0 +1,187 @@
+"""
+Replay: the sample bag through the live identifier over DDS, raw CDR fidelity, /clock, errors.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from screw_calib.core.live import (engine_from_identify, feed_recording,  # noqa: E402
+                                   LiveArcDetector, LiveConfig, merge_joint)
+from screw_calib.io.bag_reader import read_recording  # noqa: E402
+from screw_calib.io.calibration_file import read_calibration  # noqa: E402
+from screw_calib.nodes.common import latched_qos  # noqa: E402
+from screw_calib.nodes.replay import ReplayNode, ReplayOptions  # noqa: E402
+
+PROJECT = Path(__file__).resolve().parents[1]
+SAMPLE_BAG = PROJECT / 'bags' / 'ranger_mark1_sample'
+TIMEOUT_S = 120.0
+
+
+def command(module: str, *args: str) -> list[str]:
+    return [sys.executable, '-m', f'screw_calib.nodes.{module}', *args]
+
+
+def read_status(context: Any, timeout_s: float) -> dict | None:
+    node = rclpy.create_node('status_reader', context=context)
+    got: list[str] = []
+    node.create_subscription(String, '/identifier/live_status', lambda m: got.append(m.data),
+                             latched_qos())
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    return json.loads(got[-1]) if got else None
+
+
+def test_sample_bag_through_live_identifier_matches_offline(tmp_path: Path) -> None:
+    identify = pytest.importorskip('screw_calib.core.identify')
+    output = tmp_path / 'live.yaml'
+    env = dict(os.environ)
+    identifier = subprocess.Popen(
+        command('identifier', '--live', '--reliable', '--ros-args', '-p',
+                f'live.output_file:={output}'),
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        replay = subprocess.run(
+            command('replay', str(SAMPLE_BAG), '--rate', '4', '--wait-subscribers', '1'),
+            capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
+        assert replay.returncode == 0, replay.stderr
+        assert '/imu/data_raw: 6601' in replay.stdout and '/joint_states: 1651' in replay.stdout
+        context = rclpy.context.Context()
+        rclpy.init(context=context)
+        try:
+            deadline = time.monotonic() + TIMEOUT_S
+            status = None
+            while time.monotonic() < deadline:
+                status = read_status(context, 5.0)
+                if status and len(status['identified_joints']) == 6 and output.exists():
+                    break
+                time.sleep(1.0)
+        finally:
+            rclpy.try_shutdown(context=context)
+    finally:
+        identifier.terminate()
+        log, _ = identifier.communicate(timeout=30)
+    assert status is not None, log
+    # Nothing lost or reordered on the way: every message of the bag reached the detector.
+    assert (status['imu_samples'], status['joint_samples']) == (6601, 1651), status
+    assert status['imu_out_of_order'] == status['joint_out_of_order'] == 0
+    assert status['groups_completed'] == 6 and status['groups_skipped'] == 0, status
+    live = read_calibration(output)
+
+    # (1) Transport: the same detector and engine fed from the bag in-process give the same
+    # screws bit for bit (stamps decide the windows, not arrival times).
+    recording = read_recording(SAMPLE_BAG)
+    engine = engine_from_identify()
+    known: dict = {}
+    reference = None
+    for group in feed_recording(LiveArcDetector(LiveConfig(joint_names=recording.joint_names)),
+                                recording):
+        reference = merge_joint(None, engine(group.recording, group.joint_name),
+                                recording.joint_names, known)
+    assert reference is not None
+    for a, b in zip(live.joints, reference.joints):
+        np.testing.assert_allclose(a.axis, b.axis, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.point, b.point, rtol=0, atol=1e-12)
+
+    # (2) Windowing: offline identify sees the whole bag, live sees one window per joint
+    # (1 s of rest before, 1.5 s after, its own lag estimate). Same arcs, so the screws
+    # agree far inside the reported one-sigma uncertainty (~0.012 deg, ~0.2 mm).
+    offline = identify.identify_recording(recording, identify.IdentificationConfig()).model
+    for a, b in zip(live.joints, offline.joints):
+        assert a.name == b.name
+        angle = math.degrees(math.acos(min(1.0, float(a.axis @ b.axis))))
+        assert angle < 0.05 * b.quality.axis_std_deg, (a.name, angle)
+        distance_mm = 1e3 * float(np.linalg.norm(a.point - b.point))
+        assert distance_mm < 0.05 * b.quality.point_std_mm, (a.name, distance_mm)
+
+
+def test_replay_sends_the_bag_bytes_and_drives_clock() -> None:
+    from rosbags.rosbag2 import Reader
+
+    with Reader(SAMPLE_BAG) as reader:
+        connections = [c for c in reader.connections if c.topic == '/joint_states']
+        messages = list(reader.messages(connections=connections))
+    expected = [bytes(raw) for _, _, raw in messages]
+    last_stamp_ns = messages[-1][1]
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    listener = rclpy.create_node('listener', context=context)
+    received: list[bytes] = []
+    clocks: list[int] = []
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    reliable = QoSProfile(depth=5000, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE)
+    listener.create_subscription(JointState, '/joint_states', received.append, reliable,
+                                 raw=True)
+    listener.create_subscription(
+        Clock, '/clock', lambda m: clocks.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec),
+        10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(listener)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    node = ReplayNode(ReplayOptions(bag=SAMPLE_BAG, rate=20.0, topics=('/joint_states',),
+                                    clock=True, wait_subscribers=1, wait_timeout_s=30.0),
+                      context=context)
+    try:
+        stats = node.play()
+        deadline = time.monotonic() + 30.0
+        while len(received) < len(expected) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        node.destroy_node()
+        executor.shutdown()
+        listener.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert stats.published == {'/joint_states': len(expected)}
+    assert received == expected  # raw CDR, byte for byte, in order
+    assert clocks and clocks == sorted(clocks)
+    assert clocks[-1] == last_stamp_ns
+    assert math.isclose(stats.bag_span_s, 33.0, abs_tol=0.1)
+
+
+def test_missing_bag_and_topic_are_clear_errors(tmp_path: Path) -> None:
+    missing = tmp_path / 'nothing_here'
+    result = subprocess.run(command('replay', str(missing)), capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 1
+    assert str(missing) in result.stderr and 'no such file' in result.stderr
+    result = subprocess.run(command('replay', str(SAMPLE_BAG), '--topics', '/camera'),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "'/camera'" in result.stderr and '/imu/data_raw' in result.stderr
+    result = subprocess.run(command('replay', str(SAMPLE_BAG), '--rate', '-1'),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and '--rate' in result.stderr
+
+
+def test_help_needs_no_ros_graph() -> None:
+    result = subprocess.run(command('replay', '--help'), capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0 and '--rate' in result.stdout and '--clock' in result.stdout
