@@ -2,12 +2,22 @@
 Read a calibration ``Recording`` from a rosbag2 folder (MCAP or sqlite3) with rosbags.
 
 Time base: message header stamps, not bag receive times. Only the two requested topics are read
-(other connections are filtered out before any payload is touched), so memory is proportional
-to the IMU and JointState data.
+(other topics' payloads are never decoded; MCAP chunks without them are not even read), and
+messages are decoded in batches of ``DECODE_BATCH`` while reading, so memory follows the decoded
+IMU and JointState samples, not the bag.
 
-Speed: messages are decoded in bulk by ``screw_calib.io.fast_cdr`` (a self-check against rosbags'
-generic deserialiser runs on the first message of every layout); MCAP files are scanned by a
-lean chunk reader. Either falls back to rosbags' generic path on anything unexpected.
+Speed (``fast=True``, the default):
+
+1. Uncompressed MCAP bags are catalogued from ``metadata.yaml`` and the MCAP summary (topics,
+   types, counts) and read through the chunk and message indexes (``raw_reader='mcap-index'``),
+   or by a sequential scan if the indexes are missing (``'mcap-scan'``); anything else
+   (sqlite3, compressed, no summary) goes through rosbags' Reader (``'rosbags'``).
+2. Messages are decoded in bulk by ``screw_calib.io.fast_cdr``; the first message of every
+   layout is also decoded by rosbags and compared; on any disagreement that batch is decoded
+   by rosbags' generic deserialiser instead (``imu_decoder='generic'``).
+
+Truncated MCAP files (no footer) fail the catalogue and are reported by rosbags as a
+``BagError``.
 
 Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never silent):
 
