@@ -6,7 +6,8 @@ a temporary folder, then times:
 
 - rosbags' generic path: ``Reader.messages`` + ``deserialize_cdr`` of both topics (the
   reference the issue quotes, about 3.3 s here);
-- our reader (``load_bag``: MCAP index + bulk numpy decoders), in-process and as a cold process;
+- our reader (``load_bag``: MCAP index + bulk numpy decoders), in-process and as a cold process,
+  and in-process on the same data in sqlite3 storage (rosbags Reader + bulk decoders);
 - the whole ``screw-calib identify`` as a process (wall time and peak RSS), and in-process
   with its read / identify / write split;
 - the import time of the command alone;
@@ -204,6 +205,16 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     if generic_count != sum(read.message_counts.values()):
         raise RuntimeError(f'generic read saw {generic_count} messages, ours '
                            f'{read.message_counts}')
+    sqlite_bag = folder / 'bench_100s_sqlite3'
+    if sqlite_bag.exists():
+        import shutil
+
+        shutil.rmtree(sqlite_bag)
+    write_recording(recording, sqlite_bag, storage='sqlite3')
+    sqlite_times, sqlite_read = timed(lambda: load_bag(sqlite_bag), repeats)
+    figures['fast_read_sqlite3_in_process_s'] = sqlite_times
+    figures['fast_read_sqlite3_path'] = {'raw_reader': sqlite_read.raw_reader,
+                                         'imu': sqlite_read.imu_decoder}
     python = sys.executable
     cold_read = [run_process([python, '-c', 'import sys; from screw_calib.io.bag_reader '
                               'import load_bag; load_bag(sys.argv[1])', str(bag)])
@@ -270,6 +281,7 @@ def print_table(figures: dict[str, Any]) -> None:
     path = figures['fast_read_path']
     row(f"our load_bag in-process ({path['raw_reader']}, {path['imu']} decoder)",
         figures['fast_read_in_process_s'])
+    row('our load_bag in-process, same data in sqlite3', figures['fast_read_sqlite3_in_process_s'])
     row('our load_bag as a cold process (incl. imports)', figures['fast_read_cold_process_s'])
     row('  CPU time of that process', figures['fast_read_cold_process_cpu_s'])
     row('import identify + engine + reader (process)', figures['import_only_process_s'])
