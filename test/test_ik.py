@@ -7,7 +7,7 @@ import pytest
 
 from screw_calib.core.arms import ranger_mark1, seven_dof_arm, thesis_table_5_1_arm
 from screw_calib.core.errors import ConvergenceError, ShapeError
-from screw_calib.core.ik import IkResult, pose_error, solve_ik
+from screw_calib.core.ik import _error_jacobian, IkResult, pose_error, solve_ik
 from screw_calib.core.kinematics import body_jacobian, tip_pose_from_joints
 from screw_calib.core.lie import invert_transform
 from screw_calib.core.model import ArmModel
@@ -119,3 +119,21 @@ def test_pose_error_is_zero_at_the_target_and_first_order_in_the_body_twist():
     predicted = body_jacobian(model, q) @ dq
     np.testing.assert_allclose(pose_error(pose, tip_pose_from_joints(model, q + dq)), predicted,
                                atol=1e-11)
+
+
+def test_error_linearisation_matches_finite_differences():
+    model = ranger_mark1()[0]
+    rng = np.random.default_rng(12)
+    goal = tip_pose_from_joints(model, model.home + rng.uniform(-1, 1, 6))
+    q = model.home + rng.uniform(-1, 1, 6)
+    error = pose_error(tip_pose_from_joints(model, q), goal)
+    assert np.linalg.norm(error[:3]) > 0.3      # a large error: M differs from I
+    step = 1e-6
+    numeric = np.empty((6, 6))
+    for i in range(6):
+        delta = np.zeros(6)
+        delta[i] = step
+        numeric[:, i] = (pose_error(tip_pose_from_joints(model, q + delta), goal)
+                         - pose_error(tip_pose_from_joints(model, q - delta), goal)) / (2 * step)
+    np.testing.assert_allclose(-_error_jacobian(error) @ body_jacobian(model, q), numeric,
+                               atol=1e-8)

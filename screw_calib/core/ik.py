@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from screw_calib.core.errors import ConvergenceError, ShapeError
 from screw_calib.core.kinematics import chain_for, KinematicChain
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.lie import FloatArray, skew
 from screw_calib.core.model import ArmModel
 
 MIN_DAMPING = 1e-9
@@ -208,14 +208,19 @@ def _solve_from(chain: KinematicChain, goal: FloatArray, start: FloatArray, lowe
         if _within(error, position_tolerance, orientation_tolerance, use_orientation):
             break
         iteration += 1
-        jacobian_b = _body_from_space(pose, jacobian_s)
+        jacobian_b = _error_jacobian(error) @ _body_from_space(pose, jacobian_s)
         weighted = jacobian_b.T * weights
         normal = weighted @ jacobian_b
         gradient = weighted @ error
         step = np.linalg.solve(normal + (lam * lam) * np.eye(n), gradient)
-        largest = float(np.abs(step).max())
-        if largest > max_step:
-            step *= max_step / largest
+        if float(np.abs(step).max()) > max_step:
+            # Too long for the linearisation: more damping (trust region) rather than a
+            # shortened step, which near singularities points along the poorly observed
+            # directions and crawls.
+            lam = max(lam * 4.0, 1e-3)
+            if lam > MAX_DAMPING:
+                break
+            continue
         candidate = np.clip(q + step, lower, upper)
         if np.array_equal(candidate, q):
             lam *= 4.0
@@ -223,10 +228,14 @@ def _solve_from(chain: KinematicChain, goal: FloatArray, start: FloatArray, lowe
             new_pose, new_jacobian = chain.pose_and_space_jacobian(candidate)
             new_error = pose_error(new_pose, goal)
             new_cost = float(new_error @ (weights * new_error))
+            residual = error - jacobian_b @ (candidate - q)
+            predicted = cost - float(residual @ (weights * residual))
             if new_cost < cost:
+                # Nielsen's update: damping follows how well the linear model predicted.
+                ratio = (cost - new_cost) / predicted if predicted > 0.0 else 0.0
+                lam = max(lam * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), MIN_DAMPING)
                 q, pose, jacobian_s, error, cost = (candidate, new_pose, new_jacobian,
                                                     new_error, new_cost)
-                lam = max(lam / 3.0, MIN_DAMPING)
             else:
                 lam *= 4.0
         if lam > MAX_DAMPING:
@@ -255,6 +264,29 @@ def _within(error: FloatArray, position_tolerance: float, orientation_tolerance:
     if float(np.linalg.norm(error[3:])) > position_tolerance:
         return False
     return not use_orientation or float(np.linalg.norm(error[:3])) <= orientation_tolerance
+
+
+def _error_jacobian(error: FloatArray) -> FloatArray:
+    """
+    Map from the body twist to the change of the error ``[log(R^T R_d); R^T (p_d - p)]``.
+
+    To first order ``e(q + dq) = e(q) - M J_b dq`` with
+    ``M = [[I - [e_R]x / 2 + k(|e_R|) [e_R]x^2, 0], [-[e_p]x, I]]`` (the inverse Jacobian of the
+    SO(3) logarithm, checked against finite differences in the tests); at zero error ``M = I``.
+
+    """
+    out = np.eye(6)
+    rotation = error[:3]
+    angle = float(np.linalg.norm(rotation))
+    hat = skew(rotation)
+    if angle < 1e-6:
+        factor = 1.0 / 12.0
+    else:
+        factor = (1.0 / angle ** 2
+                  - (1.0 + math.cos(angle)) / (2.0 * angle * math.sin(angle)))
+    out[:3, :3] = np.eye(3) - 0.5 * hat + factor * (hat @ hat)
+    out[3:, :3] = -skew(error[3:])
+    return out
 
 
 def _body_from_space(pose: FloatArray, jacobian_s: FloatArray) -> FloatArray:
