@@ -2,11 +2,13 @@
 Damped-least-squares (Levenberg-Marquardt) inverse kinematics with joint limits.
 
 The error of a pose ``T(q) = (R, p)`` against a target ``(R_d, p_d)`` is taken in the tip (body)
-frame, ``e = [log(R^T R_d); R^T (p_d - p)]``, whose first-order change is ``J_b(q) dq``. Each
-iteration solves ``(J^T W J + lambda^2 I) dq = J^T W e`` with ``W = diag(w_o, w_o, w_o, 1, 1, 1)``,
-limits the step, clamps the positions into the joint limits and keeps the step only if the
-weighted error decreased (otherwise the damping grows). An unreachable target is not an
-exception: the result says ``converged=False`` and why, with the best positions found.
+frame, ``e = [log(R^T R_d); R^T (p_d - p)]``, whose first-order change is ``-M(e) J_b(q) dq``
+(``M`` = identity at zero error). Each iteration solves ``(J^T W J + lambda^2 I) dq = J^T W e``
+with ``J = M J_b`` and ``W = diag(w_o, w_o, w_o, 1, 1, 1)``, raises the damping while any joint
+would move more than ``max_step``, clamps the positions into the joint limits, and keeps the step
+only if the weighted error decreased (damping then adapted by the gain ratio, Nielsen's rule;
+otherwise it grows). An unreachable target is not an exception: the result says
+``converged=False`` and why, with the best positions found.
 """
 
 from __future__ import annotations
