@@ -28,7 +28,7 @@ from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints  # 
 from screw_calib.core.lie import matrix_from_quaternion  # noqa: E402
 from screw_calib.io.calibration_file import (loads_calibration,  # noqa: E402
                                              write_calibration)
-from screw_calib.io.messages import jacobian_from_message  # noqa: E402
+from screw_calib.io.messages import jacobian_from_message, pose_from_message  # noqa: E402
 from screw_calib.nodes.common import latched_qos  # noqa: E402
 from screw_calib.nodes.identifier import IdentifierNode  # noqa: E402
 
@@ -116,6 +116,7 @@ def test_tip_poses_equal_core_fk_for_any_name_order(context: Any, calibration: A
             o = pose.pose.orientation
             rotation = matrix_from_quaternion([o.x, o.y, o.z, o.w])
             np.testing.assert_allclose(rotation, expected[:3, :3], atol=1e-12)
+            np.testing.assert_allclose(pose_from_message(pose), expected, atol=1e-12)
             # Jacobian layout: 6 rows (twist), n columns (joints), row-major, labelled.
             dims = jacobian_msg.layout.dim
             assert [d.size for d in dims] == [6, model.dof]

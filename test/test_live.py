@@ -206,3 +206,44 @@ def test_imu_starting_after_the_joints_still_gives_every_group(recording: tuple)
     detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names))
     groups = feed_recording(detector, late)
     assert [g.joint_name for g in groups] == list(rec.joint_names), detector.status.as_dict()
+
+
+def test_batched_imu_input_equals_sample_by_sample(recording: tuple) -> None:
+    rec, _ = recording
+    reference = feed_recording(LiveArcDetector(LiveConfig(joint_names=rec.joint_names)), rec)
+    detector = LiveArcDetector(LiveConfig(joint_names=rec.joint_names))
+    groups = []
+    batch = 37  # IMU drained in batches (as the node does), joints one by one
+    imu_next = 0
+    stamps = rec.imu_stamp_ns
+    for j, stamp_ns in enumerate(rec.joint_stamp_ns):
+        while imu_next < stamps.size and stamps[imu_next] <= stamp_ns:
+            stop = min(imu_next + batch, stamps.size)
+            # A repeated (stale) sample inside the batch is dropped and counted.
+            index = np.r_[imu_next:stop, stop - 1]
+            groups += detector.add_imu_batch(stamps[index], rec.gyro[index], rec.accel[index])
+            imu_next = stop
+        groups += detector.add_joint_state(int(stamp_ns), rec.joint_positions[j])
+    groups += detector.add_imu_batch(stamps[imu_next:], rec.gyro[imu_next:],
+                                     rec.accel[imu_next:])
+    groups += detector.flush()
+    assert detector.status.imu_samples == stamps.size
+    assert detector.status.imu_out_of_order > 0
+    assert [(g.joint_name, g.start_ns, g.end_ns) for g in groups] == [
+        (g.joint_name, g.start_ns, g.end_ns) for g in reference]
+    for a, b in zip(groups, reference):
+        np.testing.assert_array_equal(a.recording.accel, b.recording.accel)
+
+
+def test_ring_buffer_push_many_equals_push() -> None:
+    one, many = RingBuffer(11, 1), RingBuffer(11, 1)
+    start = 0
+    for size in (3, 0, 8, 25, 1, 4):
+        stamps = np.arange(start, start + size, dtype=np.int64)
+        for s in stamps:
+            one.push(int(s), [float(s)])
+        many.push_many(stamps, stamps[:, None].astype(float))
+        start += size
+        assert (one.size, one.total, one.oldest_ns, one.newest_ns) == (
+            many.size, many.total, many.oldest_ns, many.newest_ns)
+        np.testing.assert_array_equal(one.window(0, start)[1], many.window(0, start)[1])

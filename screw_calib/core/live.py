@@ -165,6 +165,22 @@ class RingBuffer:
         self.size = min(self.size + 1, self.capacity)
         self.total += 1
 
+    def push_many(self, stamps_ns: NDArray[np.int64], values: FloatArray) -> None:
+        """
+        Append rows in order (only the last ``capacity`` of a long batch are kept).
+
+        """
+        count = int(stamps_ns.shape[0])
+        if count == 0:
+            return
+        keep = min(count, self.capacity)
+        index = (self._next + np.arange(count - keep, count)) % self.capacity
+        self._stamps[index] = stamps_ns[count - keep:]
+        self._values[index] = values[count - keep:]
+        self._next = (self._next + count) % self.capacity
+        self.size = min(self.size + count, self.capacity)
+        self.total += count
+
     @property
     def oldest_ns(self) -> int | None:
         """
@@ -375,6 +391,45 @@ class LiveArcDetector:
         self._last_imu_ns = stamp_ns
         self._imu.push(stamp_ns, row)
         self.status.imu_samples += 1
+        return self._release()
+
+    def add_imu_batch(self, stamp_ns: ArrayLike, gyro: ArrayLike,
+                      accel: ArrayLike) -> list[ArcGroup]:
+        """
+        Take many IMU samples at once (same rules as ``add_imu``, vectorised).
+
+        Parameters
+        ----------
+        stamp_ns : array_like of int64, shape (k,)
+            Header stamps [ns] in arrival order; stamps not after every earlier one are
+            counted and dropped.
+        gyro, accel : array_like, shape (k, 3)
+            Angular rate [rad/s] and specific force [m/s^2].
+
+        """
+        stamps = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
+        rows = np.concatenate([np.asarray(gyro, dtype=np.float64).reshape(-1, 3),
+                               np.asarray(accel, dtype=np.float64).reshape(-1, 3)], axis=1)
+        if rows.shape[0] != stamps.size:
+            raise ShapeError(f'gyro, accel: expected {stamps.size} rows, got {rows.shape[0]}')
+        if stamps.size == 0:
+            return []
+        bad = ~np.isfinite(rows).all(axis=1)
+        if bad.any():
+            first = int(np.flatnonzero(bad)[0])
+            raise DataError(f'imu sample at {stamps[first]} ns: expected finite values, '
+                            f'got {rows[first]}')
+        previous = np.maximum.accumulate(np.concatenate([
+            [self._last_imu_ns if self._last_imu_ns is not None else np.iinfo(np.int64).min],
+            stamps[:-1]]))
+        fresh = stamps > previous
+        self.status.imu_out_of_order += int(stamps.size - np.count_nonzero(fresh))
+        stamps, rows = stamps[fresh], rows[fresh]
+        if stamps.size == 0:
+            return []
+        self._imu.push_many(stamps, rows)
+        self._last_imu_ns = int(stamps[-1])
+        self.status.imu_samples += int(stamps.size)
         return self._release()
 
     def add_joint_state(self, stamp_ns: int, positions: ArrayLike) -> list[ArcGroup]:

@@ -34,14 +34,19 @@ from rclpy.node import Node
 
 from screw_calib.core.errors import ModelError, ScrewCalibError
 from screw_calib.core.kinematics import body_jacobian, space_jacobian, tip_pose_from_joints
+from screw_calib.core.lie import quaternion_from_matrix
 from screw_calib.core.live import (ArcGroup, engine_from_identify, LiveArcDetector, LiveConfig,
                                    merge_joint, WindowEngine)
 from screw_calib.core.model import ArmModel, Joint
-from screw_calib.io.messages import jacobian_to_message, model_markers, pose_stamped_to_message
+from screw_calib.io.fast_cdr import decode_imu, FastPathError
+from screw_calib.io.messages import jacobian_to_message, model_markers
 from screw_calib.nodes.common import (declare_parameters, latched_qos, ParameterSpec,
-                                      parse_cli, run_node, SENSOR_QUEUE_DEPTH, sensor_qos)
+                                      parse_cli, RawIntake, run_node, SENSOR_QUEUE_DEPTH,
+                                      sensor_qos)
 
 NODE_NAME = 'identifier'
+IMU_DRAIN_PERIOD_S = 0.01
+STATUS_PERIOD_S = 1.0
 ENGINE_QUEUE_SIZE = 4
 
 #: Parameters (config/identifier.yaml holds the same defaults; a test checks they agree).
@@ -219,10 +224,15 @@ class IdentifierNode(Node):
         self._imu_frame_seen = ''
         self._last_input_wall = math.inf
         self._flushed = True
-        self.imu_sub = None
+        self._imu_intake: RawIntake | None = None
+        self._live_identified: set[str] = set()
         if self.params['live_identification']:
-            self.imu_sub = self.create_subscription(t['Imu'], 'imu/data_raw', self._on_imu,
-                                                    input_qos)
+            # 2 kHz IMU: drained raw in batches and decoded with numpy, not one executor
+            # callback per message (rclpy's executor costs ~0.1-0.3 ms per callback).
+            self._imu_intake = RawIntake(f'{node_name}_imu_intake', context=self.context)
+            self._imu_topic = self.resolve_topic_name('imu/data_raw')
+            self._imu_intake.subscribe(self._imu_topic, t['Imu'], input_qos)
+            self._imu_timer = self.create_timer(IMU_DRAIN_PERIOD_S, self._drain_imu)
             self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
                                             daemon=True)
             self._worker.start()
@@ -233,6 +243,7 @@ class IdentifierNode(Node):
         elif not self.params['live_identification']:
             self.get_logger().info('no model yet: waiting for set_model()')
         self._publish_status()
+        self._status_timer = self.create_timer(STATUS_PERIOD_S, self._publish_status)
 
     # --- model ---------------------------------------------------------------------------------
 
@@ -347,9 +358,20 @@ class IdentifierNode(Node):
         if not np.all(np.isfinite(q)):
             self._warn_missing(f'JointState with non-finite positions {q.tolist()}: ignored')
             return
-        stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
         pose = tip_pose_from_joints(model, q)
-        self.tip_pose_pub.publish(pose_stamped_to_message(pose, stamp_ns, model.reference_frame))
+        quaternion = quaternion_from_matrix(pose[:3, :3])
+        # Fields set in place: io.messages.pose_stamped_to_message builds the same message
+        # by keyword but costs several times more, too much at 1 kHz (test_identifier_node
+        # checks both agree).
+        msg = self.types['PoseStamped']()
+        msg.header.stamp = stamp
+        msg.header.frame_id = model.reference_frame
+        position = msg.pose.position
+        position.x, position.y, position.z = pose[0, 3].item(), pose[1, 3].item(), \
+            pose[2, 3].item()
+        orientation = msg.pose.orientation
+        orientation.x, orientation.y, orientation.z, orientation.w = quaternion.tolist()
+        self.tip_pose_pub.publish(msg)
         self.tip_poses_published += 1
         if self.jacobian_pub is not None:
             if self.params['jacobian_frame'] == 'body':
@@ -402,22 +424,36 @@ class IdentifierNode(Node):
             return
         self._dispatch(live, live.add_joint_state(stamp_ns, q))
 
-    def _on_imu(self, msg: Any) -> None:
+    def _drain_imu(self) -> None:
+        intake = self._imu_intake
+        if intake is None:
+            return
+        taken = intake.drain(self._imu_topic)
         live = self._live
-        if live is None:
+        if not taken or live is None:
             return
         self._last_input_wall = time.monotonic()
         self._flushed = False
+        raws = [raw for raw, _ in taken]
+        try:
+            batch = decode_imu(raws)
+            stamps, gyro, accel = batch.stamp_ns, batch.gyro, batch.accel
+            frame = batch.frame_ids[0] if batch.frame_ids else ''
+        except FastPathError:
+            from rclpy.serialization import deserialize_message
+
+            messages = [deserialize_message(raw, self.types['Imu']) for raw in raws]
+            stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                               for m in messages], dtype=np.int64)
+            gyro = np.array([[m.angular_velocity.x, m.angular_velocity.y,
+                              m.angular_velocity.z] for m in messages])
+            accel = np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                               m.linear_acceleration.z] for m in messages])
+            frame = messages[0].header.frame_id
         if not self._imu_frame_seen:
-            self._imu_frame_seen = msg.header.frame_id or 'imu_link'
-        stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        w = msg.angular_velocity
-        f = msg.linear_acceleration
-        gyro = (w.x, w.y, w.z)
-        accel = (f.x, f.y, f.z)
-        if not all(math.isfinite(v) for v in gyro + accel):
-            return
-        self._dispatch(live, live.add_imu(stamp_ns, gyro, accel))
+            self._imu_frame_seen = frame or 'imu_link'
+        finite = np.isfinite(gyro).all(axis=1) & np.isfinite(accel).all(axis=1)
+        self._dispatch(live, live.add_imu_batch(stamps[finite], gyro[finite], accel[finite]))
 
     def _dispatch(self, live: LiveArcDetector, groups: list[ArcGroup]) -> None:
         for group in groups:
@@ -438,11 +474,15 @@ class IdentifierNode(Node):
             try:
                 self._identify_group(group)
             except ScrewCalibError as err:
+                self._groups.task_done()
                 self.get_logger().warning(
                     f'live: joint {group.joint_name}: identification failed: {err}')
             except Exception as err:  # noqa: BLE001 - keep serving; report what went wrong
+                self._groups.task_done()
                 self.get_logger().error(
                     f'live: joint {group.joint_name}: unexpected engine error: {err!r}')
+            else:
+                self._groups.task_done()
 
     def _identify_group(self, group: ArcGroup) -> None:
         if self._engine is None:
@@ -453,6 +493,7 @@ class IdentifierNode(Node):
         live = self._live
         with self._lock:
             chain = live.config.joint_names if live is not None else (group.joint_name,)
+            self._live_identified.add(joint.name)
             model = merge_joint(self._model, joint, chain, self._live_known,
                                 reference_frame=self.params['reference_frame'],
                                 imu_frame=self.params['imu_frame'] or self._imu_frame_seen
@@ -486,7 +527,7 @@ class IdentifierNode(Node):
             'joint_states_received': self.joint_states_received,
             'tip_poses_published': self.tip_poses_published,
             'model_updates': self.model_updates,
-            'identified_joints': sorted(self._live_known),
+            'identified_joints': sorted(self._live_identified),
         })
         self.status_pub.publish(self.types['String'](data=json.dumps(status)))
 
@@ -513,6 +554,9 @@ class IdentifierNode(Node):
             except queue.Full:
                 pass
             self._worker.join(timeout=5.0)
+        if self._imu_intake is not None:
+            self._imu_intake.destroy()
+            self._imu_intake = None
         super().destroy_node()
 
 
