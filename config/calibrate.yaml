@@ -20,7 +20,7 @@ trajectory_commander:
     max_acceleration: [10.0, 10.0, 10.0, 15.0, 15.0, 15.0]
     limit_margin: 0.05         # plans keep 5 % of the velocity/acceleration limits free
     joint_states_timeout_s: 10.0
-    watchdog_timeout_s: 1.0
+    watchdog_timeout_s: 2.0
     watch_imu: true
     tracking_error_limit_rad: 0.05
     waypoint_rate_hz: 50.0
@@ -31,7 +31,7 @@ recorder:
     autostart: false
     storage: mcap
     drain_rate_hz: 100.0
-    queue_depth: 5000
+    queue_depth: 30000
     gap_factor: 1.5
     reliability: auto     # reliable when every publisher is (the mock arm is)
     save_then: stop

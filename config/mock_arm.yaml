@@ -26,4 +26,5 @@ mock_arm:
     ground_truth_file: ''
     stats_file: ''
     imu_frame: imu_link
+    queue_depth: 30000           # 6 s of 1 kHz IMU at 5x for a slow reliable reader
     reliable: true               # reliable publishers still serve best-effort subscribers

@@ -145,14 +145,28 @@ class JointStateWatcher:
         self.intake = RawIntake('test_joint_state_watcher', context=self.context)
         self.intake.subscribe(topic, JointState)
         self.raw: list[bytes] = []
+        self.wall: list[float] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            self.raw += [raw for raw, _ in self.intake.drain(self.topic)]
+            batch = [raw for raw, _ in self.intake.drain(self.topic)]
+            self.raw += batch
+            self.wall += [time.monotonic()] * len(batch)
             time.sleep(0.01)
+
+    def wait_for(self, count: int, timeout_s: float = 30.0) -> None:
+        """
+        Wait until ``count`` messages arrived (discovery can take seconds on a busy machine).
+
+        """
+        deadline = time.monotonic() + timeout_s
+        while len(self.raw) < count:
+            if time.monotonic() > deadline:
+                raise AssertionError(f'{self.topic}: {len(self.raw)} messages in {timeout_s} s')
+            time.sleep(0.05)
 
     def close(self) -> tuple[list[int], list[list[str]], list[list[float]], list[list[float]]]:
         """

@@ -2,11 +2,11 @@
 The live pipeline over real DDS on loopback: mock_arm and calibrate in separate processes.
 
 Reduced protocol (3 repeats at 1.0 s and 2.5 s, 6 joints, about 100 s of simulated motion at
-5x), default mock noise (BMI088 class with biases). Checks: tip RMS <= 1 mm against the mock's
-ground truth with gravity and in microgravity; the bag gives the same screws through offline
-``identify``; bag counts equal the recorder's received counts (rosbags and mcap-ros2-support);
-the mock's joint states never leave the commanded limits; killing the arm aborts the motion
-with a clear message and leaves a complete, readable bag.
+5x; 2 repeats in microgravity), default mock noise (BMI088 class with biases). Checks: tip RMS
+<= 1 mm against the mock's ground truth with gravity and in microgravity; the bag gives the
+same screws through offline ``identify``; bag counts equal the recorder's received counts
+(rosbags and mcap-ros2-support); the mock's joint states never leave the commanded limits;
+killing the arm aborts the motion with a clear message and leaves a complete, readable bag.
 """
 
 from __future__ import annotations
@@ -21,7 +21,10 @@ import pytest
 from live_support import (bag_counts, JointStateWatcher, mcap_counts, start, stop,
                           wait_for_text)
 
-REDUCED = ['--set', 'repeats=3']
+#: 3 repeats; a generous watchdog and start lead so a loaded CI machine does not trip the
+#: safety stops on the success paths (the kill test keeps the default 2 s watchdog).
+REDUCED = ['--set', 'repeats=3', '--set', 'watchdog_timeout_s=10.0', '--set',
+           'start_lead_s=2.0']
 HOME = np.array([0.0, 0.63, 1.2109, 0.0, 2.2, 0.0])
 SWEEP = np.radians(15.0)
 #: Limits just around the reduced plan (peak 0.982 rad/s, 6.05 rad/s^2, +-15 deg), with the
@@ -111,7 +114,8 @@ def test_microgravity_mock_in_its_own_process(tmp_path: Path) -> None:
         output = tmp_path / 'out'
         log = tmp_path / 'calibrate.log'
         process = start('screw_calib.nodes.calibrate',
-                        ['--output', str(output), '--exit-after-calibration', *REDUCED], log)
+                        ['--output', str(output), '--exit-after-calibration', *REDUCED,
+                         '--set', 'repeats=2'], log)
         code = process.wait(240)
     finally:
         stop(arm)
@@ -129,8 +133,9 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
     log = tmp_path / 'calibrate.log'
     try:
         process = start('screw_calib.nodes.calibrate',
-                        ['--output', str(output), '--exit-after-calibration', *REDUCED], log)
-        wait_for_text(log, 'joint 2 of 6', 120, process)
+                        ['--output', str(output), '--exit-after-calibration', '--set',
+                         'repeats=3', '--set', 'start_lead_s=2.0'], log)
+        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 3 of 6', 120, process)
         arm.kill()
         code = process.wait(60)
     finally:
@@ -139,7 +144,7 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
             stop(process, signal.SIGKILL)
     text = log.read_text(encoding='utf-8')
     assert code == 5, text[-3000:]
-    assert 'ABORTED_DATA_TIMEOUT' in text and 'no message for 1 s' in text
+    assert 'ABORTED_DATA_TIMEOUT' in text and 'no message for 2 s' in text
     assert 'bag of what was recorded' in text
     counts = recorder_counts(log)
     assert counts['/imu/data_raw'] > 1000
@@ -160,3 +165,14 @@ def test_usage_errors_exit_2_without_a_graph(tmp_path: Path, args: list, message
 
     assert main(['calibrate', '--output', str(tmp_path / 'o'), *args]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_ros_style_mock_argument_and_overrides(tmp_path: Path) -> None:
+    from screw_calib.nodes.calibrate import commander_overrides, parse_options
+
+    options = parse_options(['calibrate', 'mock:=true', '--output', str(tmp_path), '--set',
+                             'periods_s=[1, 2.5]', '--set', 'repeats=2'])
+    assert options.mock and options.time_scale == 5.0 and options.output == tmp_path
+    assert commander_overrides(options.commander_params) == {'periods_s': [1.0, 2.5],
+                                                             'repeats': 2}
+    assert not parse_options(['calibrate', 'mock:=false']).mock

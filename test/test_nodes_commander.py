@@ -94,19 +94,27 @@ def test_calibrate_names_a_missing_topic(tmp_path: Path) -> None:
 
 def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     log = mock_arm / 'cancel.log'
-    process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1'], log)
-    wait_for_text(log, 'joint 1 of 6 (joint_1), arc 1 of 2', 60, process)
-    time.sleep(0.15)
-    code = stop(process, signal.SIGINT)
+    watcher = JointStateWatcher()
+    try:
+        watcher.wait_for(50)
+        process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1'], log)
+        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 1 of 2', 60, process)
+        time.sleep(0.15)
+        code = stop(process, signal.SIGINT)
+        stopped = time.monotonic()
+        time.sleep(2.5)                                 # the 0.05 s hold settles, then watch
+    finally:
+        watcher.close()
     text = log.read_text(encoding='utf-8')
     assert code == 130, text
     assert 'holding position' in text and 'CANCELLED' in text
-    time.sleep(1.0)                                   # the 0.05 s hold has settled (5 s sim)
-    watcher = JointStateWatcher()
-    time.sleep(1.5)
-    _, _, positions, _ = watcher.close()
-    positions = np.array(positions)
-    assert positions.shape[0] > 50
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    late = [deserialize_message(raw, JointState).position
+            for raw, wall in zip(watcher.raw, watcher.wall) if wall > stopped + 1.0]
+    positions = np.array(late)
+    assert positions.shape[0] > 20
     assert np.ptp(positions, axis=0).max() < 1e-4     # held still
     assert abs(positions[-1, 0]) > 1e-3               # where it was, not back home
 

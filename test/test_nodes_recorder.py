@@ -45,7 +45,7 @@ class Publisher:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(node_env()['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('test_sensor_publisher', context=self.context)
-        qos = sensor_qos(reliable=True)
+        qos = sensor_qos(10000, reliable=True)
         self.imu = self.node.create_publisher(Imu, '/imu/data_raw', qos)
         self.joints = self.node.create_publisher(JointState, '/joint_states', qos)
         self.imu_cdr = imu_serializer('imu_link', np.eye(3) * 1e-6, np.eye(3) * 1e-4)

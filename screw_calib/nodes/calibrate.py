@@ -114,7 +114,7 @@ class CalibrateOptions:
 
 def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
     """
-    The argument parser (also used for ``--help`` without a ROS graph).
+    Build the argument parser (also used for ``--help`` without a ROS graph).
 
     """
     parser = argparse.ArgumentParser(
@@ -253,14 +253,14 @@ class MockArmProcess:
 
     def alive(self) -> bool:
         """
-        True while the child runs.
+        Return True while the child runs.
 
         """
         return self.process.poll() is None
 
     def log_tail(self, lines: int = 15) -> str:
         """
-        The last lines of its log.
+        Return the last lines of its log.
 
         """
         self._log.flush()
@@ -439,7 +439,7 @@ def remove_previous_results(output: Path) -> None:
 
 def run(argv: Sequence[str]) -> int:
     """
-    The whole pipeline; returns the exit code.
+    Run the whole pipeline; return the exit code.
 
     """
     options = parse_options(argv)
@@ -469,7 +469,8 @@ def run(argv: Sequence[str]) -> int:
     from screw_calib.nodes.common import init_rclpy
 
     mock = MockArmProcess(options, output) if options.mock else None
-    shutdown = init_rclpy(argv, CONFIG_FILE)
+    # mock:=... is ours; rcl would read it as a (deprecated) remap rule.
+    shutdown = init_rclpy([a for a in argv if not a.startswith('mock:=')], CONFIG_FILE)
     executor = MultiThreadedExecutor(num_threads=3)
     thread = None
     nodes: list[Any] = []

@@ -54,7 +54,7 @@ def sensor_qos(depth: int = SENSOR_QUEUE_DEPTH, reliable: bool = False) -> Any:
 
 def latched_qos() -> Any:
     """
-    Result QoS: reliable, transient local, depth 1 (late joiners get the last value).
+    Return the result QoS: reliable, transient local, depth 1 (late joiners get the last value).
 
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -169,7 +169,7 @@ def overrides_list(overrides: dict[str, Any]) -> list[Any]:
 
 def float_list(value: Any, name: str, size: int | None = None) -> list[float]:
     """
-    A parameter holding a list of numbers as floats, optionally of a fixed length.
+    Return a parameter holding a list of numbers as floats, optionally of a fixed length.
 
     """
     try:
@@ -446,7 +446,7 @@ class RawIntake:
 
     def publishers_reliable(self, topic: str) -> bool | None:
         """
-        True if every publisher of ``topic`` is reliable, False if one is not, None if none.
+        Tell whether every publisher of ``topic`` is reliable (None: no publisher).
 
         """
         from rclpy.qos import ReliabilityPolicy
@@ -467,7 +467,7 @@ class RawIntake:
 
     def publisher_count(self, topic: str) -> int:
         """
-        Number of publishers matched on ``topic``.
+        Count the publishers matched on ``topic``.
 
         """
         return int(self._node.count_publishers(topic))

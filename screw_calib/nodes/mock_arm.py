@@ -101,6 +101,9 @@ PARAMETERS = (
     ParameterSpec('ground_truth_file', '', 'Also write the true calibration YAML here.'),
     ParameterSpec('stats_file', '', 'Write published message counts (JSON) here, each second.'),
     ParameterSpec('imu_frame', 'imu_link', 'frame_id of the IMU messages.'),
+    ParameterSpec('queue_depth', 30000, 'Publisher history depth of the sensor topics: with '
+                  'reliable delivery, how many samples a slow reader may fall behind.', 10,
+                  1_000_000),
     ParameterSpec('reliable', True, 'Publish sensor topics reliably (sensor-data depth; '
                   'best-effort subscribers are still served).'),
 )
@@ -135,6 +138,7 @@ class MockArmConfig:
     stats_file: str
     imu_frame: str
     reliable: bool = True
+    queue_depth: int = 30000
 
 
 def _names(values: Sequence[str], count: int) -> list[str] | None:
@@ -148,7 +152,7 @@ def _names(values: Sequence[str], count: int) -> list[str] | None:
 
 def build_model(values: dict[str, Any]) -> tuple[ArmModel, FloatArray]:
     """
-    The true arm and gravity in its reference frame from parameter values.
+    Build the true arm and gravity in its reference frame from parameter values.
 
     Returns
     -------
@@ -211,7 +215,7 @@ def build_model(values: dict[str, Any]) -> tuple[ArmModel, FloatArray]:
 
 def noise_profile(name: str, seed: int, rate_hz: float) -> ImuNoiseProfile:
     """
-    The named IMU noise profile with biases drawn from ``seed``.
+    Return the named IMU noise profile with biases drawn from ``seed``.
 
     """
     if name == 'bmi088':
@@ -267,7 +271,7 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
         start_time_s=float(values['start_time_s']),
         ground_truth_file=str(values['ground_truth_file']),
         stats_file=str(values['stats_file']), imu_frame=str(values['imu_frame']),
-        reliable=bool(values['reliable']))
+        reliable=bool(values['reliable']), queue_depth=int(values['queue_depth']))
 
 
 # --- joint_trajectory_controller emulation -----------------------------------------------------
@@ -525,7 +529,7 @@ class MockArmSimulator:
 
     def stamp_of(self, k: int | np.ndarray) -> Any:
         """
-        True time of sample index ``k`` [ns].
+        Return the true time of sample index ``k`` [ns].
 
         """
         return self.start_ns + (np.asarray(k, dtype=np.int64) * NS_PER_S) // int(
@@ -643,7 +647,7 @@ def _make_node_class() -> type:
             gyro_var, accel_var = cfg.noise.covariances(cfg.imu_rate_hz)
             self._imu_cdr = imu_serializer(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
             self._joint_cdr = joint_state_serializer(cfg.model.names)
-            qos = sensor_qos(reliable=cfg.reliable)
+            qos = sensor_qos(cfg.queue_depth, reliable=cfg.reliable)
             self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos)
             self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos)
             self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)

@@ -52,7 +52,7 @@ PARAMETERS = (
     ParameterSpec('storage', 'mcap', 'rosbag2 storage: mcap or sqlite3.'),
     ParameterSpec('drain_rate_hz', 100.0, 'How often queued messages are written [Hz, wall].',
                   1.0, 2000.0),
-    ParameterSpec('queue_depth', 5000, 'Subscription queue depth (messages).', 10, 1_000_000),
+    ParameterSpec('queue_depth', 30000, 'Subscription queue depth (messages).', 10, 1_000_000),
     ParameterSpec('imu_rate_hz', 0.0, 'Nominal IMU rate for gap counting [Hz] (0: measure).',
                   0.0, 100000.0),
     ParameterSpec('joint_state_rate_hz', 0.0,
@@ -259,7 +259,7 @@ def _make_node_class() -> type:
 
         def publisher_counts(self) -> dict[str, int]:
             """
-            Publishers matched per recorded topic.
+            Count the publishers matched per recorded topic.
 
             """
             return {t: self._intake.publisher_count(t) for t in (self.imu_topic,

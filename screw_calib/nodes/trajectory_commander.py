@@ -47,7 +47,10 @@ DEG = math.pi / 180.0
 POLL_S = 0.01
 #: Wall time allowed for a trajectory to reach the arm before its start stamp [s]; scaled by
 #: the arm clock's observed rate (sim seconds per wall second) into the start lead.
-DELIVERY_MARGIN_S = 0.3
+#: 1 s covers the scheduling stalls seen on a loaded 2-core machine (0.8 s measured).
+DELIVERY_MARGIN_S = 1.0
+#: Wall time the arm's clock is watched before planning, to measure its rate [s].
+CLOCK_WATCH_S = 0.5
 
 PARAMETERS = (
     ParameterSpec('joints', [], 'Joints to calibrate, base first (empty: all, in JointState '
@@ -73,7 +76,7 @@ PARAMETERS = (
                   'tracking overshoot: plans must stay within (1 - margin) x limit.', 0.0, 0.9),
     ParameterSpec('joint_states_timeout_s', 10.0,
                   'Wall time to wait for the first JointState [s].', 0.1, 3600.0),
-    ParameterSpec('watchdog_timeout_s', 1.0,
+    ParameterSpec('watchdog_timeout_s', 2.0,
                   'Abort when no JointState/IMU message arrives for this long [s, wall].',
                   0.01, 3600.0),
     ParameterSpec('watch_imu', True, 'Also abort when the IMU stops.'),
@@ -125,7 +128,7 @@ class CommanderConfig:
     max_acceleration: tuple[float, ...] = ()
     limit_margin: float = 0.05
     joint_states_timeout_s: float = 10.0
-    watchdog_timeout_s: float = 1.0
+    watchdog_timeout_s: float = 2.0
     watch_imu: bool = True
     tracking_error_limit_rad: float = 0.05
     waypoint_rate_hz: float = 50.0
@@ -279,7 +282,7 @@ class TrajectoryCommander:
         from sensor_msgs.msg import Imu, JointState
         from trajectory_msgs.msg import JointTrajectory
 
-        from screw_calib.nodes.common import command_qos, RawIntake
+        from screw_calib.nodes.common import command_qos, RawIntake, sensor_qos
 
         self.node = node
         self.config = config
@@ -287,9 +290,10 @@ class TrajectoryCommander:
         self._publisher = node.create_publisher(JointTrajectory, config.trajectory_topic,
                                                 command_qos())
         self._intake = RawIntake(f'{node.get_name()}_intake', context=node.context)
-        self._intake.subscribe(config.joint_states_topic, JointState)
+        # Only the latest sample matters here: depth 1 keeps the Python-side cost near zero.
+        self._intake.subscribe(config.joint_states_topic, JointState, sensor_qos(1))
         if config.watch_imu:
-            self._intake.subscribe(config.imu_topic, Imu)
+            self._intake.subscribe(config.imu_topic, Imu, sensor_qos(1))
         self._latest: Any = None
         self._clock_samples: list[tuple[float, int]] = []
         self._latest_wall = 0.0
@@ -346,7 +350,8 @@ class TrajectoryCommander:
             if self._latest is not None:
                 names = self.config.joints or tuple(self._latest.name)
                 measured = self._measured(names)
-                if measured is not None:
+                # Watch the arm's clock for a moment first: the start lead scales with its rate.
+                if measured is not None and self._clock_span_s() >= CLOCK_WATCH_S:
                     return (tuple(names),) + measured
             time.sleep(POLL_S)
         if self._latest is not None:
@@ -357,6 +362,11 @@ class TrajectoryCommander:
         raise _Abort(Outcome.ABORTED_DATA_TIMEOUT,
                      f'no message on {self.config.joint_states_topic} within '
                      f'{self.config.joint_states_timeout_s:g} s')
+
+    def _clock_span_s(self) -> float:
+        if len(self._clock_samples) < 2:
+            return 0.0
+        return self._clock_samples[-1][0] - self._clock_samples[0][0]
 
     def clock_rate(self) -> float:
         """
