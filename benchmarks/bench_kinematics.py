@@ -132,10 +132,17 @@ def main(argv: list[str] | None = None) -> int:
     }
     print('process CPU time (less disturbed by other load): '
           + ', '.join(f'{key} {value:.1f}' for key, value in figures['cpu_time'].items()))
-    meets = {key: (figures[key] >= goal if key.endswith('per_s') else figures[key] <= goal)
-             for key, goal in GOALS.items()}
-    print('goals: ' + ', '.join(f'{key} {"met" if ok else "MISSED"} (goal {GOALS[key]:g})'
-                                for key, ok in meets.items()))
+
+    def judge(values: dict) -> dict:
+        return {key: (values[key] >= goal if key.endswith('per_s') else values[key] <= goal)
+                for key, goal in GOALS.items()}
+
+    meets = judge(figures)
+    meets_cpu = judge(figures['cpu_time'])
+    for label, verdict in (('wall', meets), ('cpu', meets_cpu)):
+        print(f'goals ({label} time): ' + ', '.join(
+            f'{key} {"met" if ok else "MISSED"} (goal {GOALS[key]:g})'
+            for key, ok in verdict.items()))
     record = {
         'benchmark': 'kinematics',
         'model': 'ranger_mark1 (6 revolute)',
@@ -149,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
         'figures': figures,
         'goals': GOALS,
         'goals_met': meets,
+        'goals_met_cpu_time': meets_cpu,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + '\n', encoding='utf-8')
