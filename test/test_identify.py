@@ -159,7 +159,7 @@ def test_noisy_recordings_land_within_their_reported_uncertainty(ranger,
         np.testing.assert_allclose(result.metadata['gyro_bias'], profile.gyro_bias, atol=1e-4)
     for z in (np.array(point_z), np.array(axis_z)):
         assert z.max() < 4.0, z
-        assert 0.45 < math.sqrt(float(np.mean(z ** 2))) < 1.8, z
+        assert 0.55 < math.sqrt(float(np.mean(z ** 2))) < 1.6, z
 
 
 def test_unknown_lag_is_estimated_and_removed(ranger, noisy_recordings) -> None:

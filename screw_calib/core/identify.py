@@ -779,11 +779,21 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
     except np.linalg.LinAlgError:
         theta = np.linalg.lstsq(big, y, rcond=None)[0]
     resid = y - big @ theta
-    sigma_a2 = float(np.mean(resid ** 2)) / rho0
-    middle = sum(banded_gram(blocks, kernel) for blocks in block_list)
-    cov = _sandwich(normal, middle, sigma_a2)
     basis = np.stack([e1, e2], axis=1)                        # (3, 2)
     r = basis @ theta[:2]
+    # Two white noises reach the filtered rows: the accelerometer's through h, and the gyro's
+    # through the tangential regressor, -h' * n_g times (axis x r). Their shares of the
+    # residual and their different correlations both enter the covariance.
+    tangential = np.cross(axis, r)
+    gyro_share = sigma_g2 * float(tangential @ tangential) * float(
+        kernel.derivative_autocorrelation[0]) / 3.0
+    sigma_a2 = max(float(np.mean(resid ** 2)) - gyro_share, 0.1 * float(np.mean(resid ** 2)))
+    sigma_a2 /= rho0
+    middle = sigma_a2 * sum(banded_gram(blocks, kernel) for blocks in block_list)
+    middle += sigma_g2 * sum(
+        banded_gram((blocks.transpose(0, 2, 1) @ tangential)[:, None, :], kernel,
+                    kernel.derivative_autocorrelation) for blocks in block_list)
+    cov = _sandwich(normal, middle, 1.0)
     point_cov = basis @ cov[:2, :2] @ basis.T
     constant = theta[2:5]
     gravity_perp = basis @ theta[5:7] if gravity_on else np.zeros(3)

@@ -44,6 +44,8 @@ class Kernel:
         Decimation of the filtered rows [samples].
     autocorrelation : numpy.ndarray, shape (M + 1,)
         ``sum_j w_j w_{j + m stride}`` for lags m = 0..M (M = the last lag with overlap).
+    derivative_autocorrelation : numpy.ndarray, shape (M + 1,)
+        The same for ``first_derivative`` [1/s^2].
 
     """
 
@@ -53,6 +55,7 @@ class Kernel:
     dt_s: float
     stride: int
     autocorrelation: FloatArray
+    derivative_autocorrelation: FloatArray
 
     @property
     def length(self) -> int:
@@ -108,8 +111,11 @@ def make_kernel(width_s: float, dt_s: float, rows_per_width: int = 8) -> Kernel:
     stride = max(1, length // rows_per_width)
     lags = np.arange(0, length, stride)
     auto = np.array([float(weights[:length - m] @ weights[m:]) for m in lags])
-    return Kernel(weights=weights, first_derivative=h1 / norm, second_derivative=h2 / norm,
-                  dt_s=dt_s, stride=stride, autocorrelation=auto)
+    d1 = h1 / norm
+    auto_d1 = np.array([float(d1[:length - m] @ d1[m:]) for m in lags])
+    return Kernel(weights=weights, first_derivative=d1, second_derivative=h2 / norm,
+                  dt_s=dt_s, stride=stride, autocorrelation=auto,
+                  derivative_autocorrelation=auto_d1)
 
 
 def filter_rows(signal: FloatArray, taps: FloatArray, stride: int) -> FloatArray:
@@ -148,7 +154,8 @@ def row_centers(count: int, kernel: Kernel) -> FloatArray:
     return np.arange(count) * kernel.stride + kernel.center_offset
 
 
-def banded_gram(blocks: FloatArray, kernel: Kernel) -> FloatArray:
+def banded_gram(blocks: FloatArray, kernel: Kernel,
+                autocorrelation: FloatArray | None = None) -> FloatArray:
     """
     ``sum_{k,l} X_k^T rho(k - l) X_l`` for rows whose noise correlation is the kernel's.
 
@@ -158,6 +165,9 @@ def banded_gram(blocks: FloatArray, kernel: Kernel) -> FloatArray:
         Regressor blocks, one per filtered row (m equations, p unknowns).
     kernel : Kernel
         Provides the normalised autocorrelation at multiples of the stride.
+    autocorrelation : numpy.ndarray, optional
+        Use this correlation instead (e.g. ``kernel.derivative_autocorrelation`` for white
+        noise filtered by the kernel's derivative).
 
     Returns
     -------
@@ -168,12 +178,13 @@ def banded_gram(blocks: FloatArray, kernel: Kernel) -> FloatArray:
     count = blocks.shape[0]
     p = blocks.shape[2]
     flat = blocks.reshape(count * blocks.shape[1], p) if count else np.zeros((0, p))
-    gram = kernel.autocorrelation[0] * (flat.T @ flat)
-    for m in range(1, kernel.autocorrelation.size):
+    rho = kernel.autocorrelation if autocorrelation is None else autocorrelation
+    gram = rho[0] * (flat.T @ flat)
+    for m in range(1, rho.size):
         if m >= count:
             break
         a = blocks[:-m].reshape(-1, p)
         b = blocks[m:].reshape(-1, p)
         cross = a.T @ b
-        gram += kernel.autocorrelation[m] * (cross + cross.T)
+        gram += rho[m] * (cross + cross.T)
     return gram
