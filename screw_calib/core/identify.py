@@ -29,9 +29,11 @@ Pipeline (``identify_recording``; the method digest is ``METHOD.md`` of the proj
    proximal joints do not matter). Windows of a joint whose other joints stand elsewhere
    than in its longest window are skipped and reported.
 4. Quality: ``residual_rms`` is the accelerometer residual of the filtered fit expressed as a
-   white-noise level per raw sample (comparable with the IMU's per-sample noise); axis and
-   point standard deviations come from a sandwich covariance that uses the kernel's known
-   noise correlation between filtered rows (checked against errors over seeds in the tests).
+   white-noise level per raw sample, after removing the share the gyro noise explains
+   (comparable with the IMU's per-sample accelerometer noise); axis and point standard
+   deviations come from a sandwich covariance with the kernel's known noise correlation
+   between filtered rows, for the accelerometer noise (through h) and the gyro noise (through
+   h', in the tangential regressor) separately (checked against errors over seeds in tests).
 
 Decisions on bad input: a chain joint that never moves alone, or whose largest arc sweeps
 under a fifth of ``min_sweep_rad``, raises ``ObservabilityError`` naming it (no model with a
@@ -205,7 +207,8 @@ class JointDiagnostics:
     lever_arm_m : float
         Distance from the axis to the IMU [m].
     residual_rms : float
-        Accelerometer residual RMS, white-noise equivalent per sample [m/s^2].
+        Accelerometer residual RMS, white-noise equivalent per sample, gyro-noise share
+        removed [m/s^2].
     gyro_residual_rms : float
         Gyro residual RMS, white-noise equivalent per sample [rad/s].
     point_covariance : numpy.ndarray, shape (3, 3)
