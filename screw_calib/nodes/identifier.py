@@ -46,6 +46,7 @@ from screw_calib.nodes.common import (declare_parameters, latched_qos, Parameter
 
 NODE_NAME = 'identifier'
 IMU_DRAIN_PERIOD_S = 0.01
+JOINT_WAIT_TIMEOUT_NS = 50_000_000
 STATUS_PERIOD_S = 1.0
 ENGINE_QUEUE_SIZE = 4
 
@@ -214,8 +215,17 @@ class IdentifierNode(Node):
         self.calibration_pub = self.create_publisher(t['String'], '~/calibration', latched)
         self.screws_pub = self.create_publisher(t['Float64MultiArray'], '~/screws', latched)
         self.status_pub = self.create_publisher(t['String'], '~/live_status', latched)
-        self.joint_sub = self.create_subscription(t['JointState'], 'joint_states',
-                                                  self._on_joint_state, input_qos)
+        # JointState -> tip pose runs on its own thread that waits on a raw subscription of a
+        # private node: no executor in the path (the Python executor costs ~0.1-0.3 ms per
+        # callback, too much for 1 kHz within a 2 ms p99 budget on a shared machine).
+        self._input_node = Node(f'{node_name}_joint_intake', context=self.context,
+                                start_parameter_services=False)
+        self.joint_sub = self._input_node.create_subscription(
+            t['JointState'], 'joint_states', lambda _msg: None, input_qos, raw=True)
+        self._live_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._joint_thread = threading.Thread(target=self._joint_loop, name='joint_states',
+                                              daemon=True)
         self._live: LiveArcDetector | None = None
         self._live_known: dict[str, Joint] = {}
         self._engine = engine
@@ -244,6 +254,7 @@ class IdentifierNode(Node):
             self.get_logger().info('no model yet: waiting for set_model()')
         self._publish_status()
         self._status_timer = self.create_timer(STATUS_PERIOD_S, self._publish_status)
+        self._joint_thread.start()
 
     # --- model ---------------------------------------------------------------------------------
 
@@ -320,6 +331,35 @@ class IdentifierNode(Node):
             self._last_missing_warning = now
             self.get_logger().warning(text)
 
+    def _joint_loop(self) -> None:
+        """
+        Wait on the raw JointState subscription; handle every message as it arrives.
+
+        """
+        from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.serialization import deserialize_message
+
+        subscription = self.joint_sub
+        kind = self.types['JointState']
+        try:
+            wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+            while not self._stop.is_set() and self.context.ok():
+                with subscription.handle:
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(subscription.handle)
+                    wait_set.wait(JOINT_WAIT_TIMEOUT_NS)
+                    while not self._stop.is_set():
+                        taken = subscription.handle.take_message(kind, True)
+                        if taken is None:
+                            break
+                        try:
+                            self._on_joint_state(deserialize_message(taken[0], kind))
+                        except ScrewCalibError as err:
+                            self._warn_missing(f'JointState rejected: {err}')
+        except (InvalidHandle, RCLError):
+            return  # shutting down
+
     def _on_joint_state(self, msg: Any) -> None:
         self.joint_states_received += 1
         names = tuple(msg.name)
@@ -351,7 +391,9 @@ class IdentifierNode(Node):
             return
         if time.monotonic() - self._last_input_wall >= self.params['live.idle_flush_s']:
             self._flushed = True
-            self._dispatch(live, live.flush())
+            with self._live_lock:
+                groups = live.flush()
+            self._dispatch(live, groups)
             self._publish_status()
 
     def _publish_pose(self, stamp: Any, model: ArmModel, q: np.ndarray) -> None:
@@ -422,7 +464,9 @@ class IdentifierNode(Node):
         q = np.asarray(msg.position, dtype=np.float64)[columns]
         if not np.all(np.isfinite(q)):
             return
-        self._dispatch(live, live.add_joint_state(stamp_ns, q))
+        with self._live_lock:
+            groups = live.add_joint_state(stamp_ns, q)
+        self._dispatch(live, groups)
 
     def _drain_imu(self) -> None:
         intake = self._imu_intake
@@ -453,7 +497,9 @@ class IdentifierNode(Node):
         if not self._imu_frame_seen:
             self._imu_frame_seen = frame or 'imu_link'
         finite = np.isfinite(gyro).all(axis=1) & np.isfinite(accel).all(axis=1)
-        self._dispatch(live, live.add_imu_batch(stamps[finite], gyro[finite], accel[finite]))
+        with self._live_lock:
+            groups = live.add_imu_batch(stamps[finite], gyro[finite], accel[finite])
+        self._dispatch(live, groups)
 
     def _dispatch(self, live: LiveArcDetector, groups: list[ArcGroup]) -> None:
         for group in groups:
@@ -554,9 +600,13 @@ class IdentifierNode(Node):
             except queue.Full:
                 pass
             self._worker.join(timeout=5.0)
+        self._stop.set()
+        if self._joint_thread.is_alive():
+            self._joint_thread.join(timeout=2.0)
         if self._imu_intake is not None:
             self._imu_intake.destroy()
             self._imu_intake = None
+        self._input_node.destroy_node()
         super().destroy_node()
 
 
