@@ -119,6 +119,30 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     assert abs(positions[-1, 0]) > 1e-3               # where it was, not back home
 
 
+def test_imu_silence_alone_aborts_and_holds(tmp_path: Path, mock_arm: Path) -> None:
+    # A second arm on its own topics (no /clock: the module's mock owns it), whose IMU goes
+    # quiet 2 s after the motion starts while its joint states keep coming.
+    arm_log = tmp_path / 'fault_mock.log'
+    topics = ['-p', 'imu_topic:=/fault/imu', '-p', 'joint_states_topic:=/fault/joint_states',
+              '-p', 'trajectory_topic:=/fault/command']
+    arm = start('screw_calib.nodes.mock_arm', ['--ros-args', '-p', 'publish_clock:=false',
+                                               '-p', 'fault_imu_stop_after_s:=2.0', *topics],
+                arm_log)
+    try:
+        wait_for_text(arm_log, 'mock arm: 6 joints', 30, arm)
+        log = tmp_path / 'commander.log'
+        process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1', '-p',
+                                    'watchdog_timeout_s:=3.0', '-p',
+                                    'joint_states_timeout_s:=30.0', *topics], log)
+        code = process.wait(60)
+    finally:
+        stop(arm)
+    text = log.read_text(encoding='utf-8')
+    assert code == 5, text
+    assert '/fault/imu: no message for 3 s during motion of joint_1' in text
+    assert 'holding position' in text
+
+
 def test_limit_lists_must_match_the_joints() -> None:
     config = CommanderConfig(ArcProtocol(), max_velocity=(1.0, 2.0))
     with pytest.raises(PlanningError, match='max_velocity: expected 3 values'):

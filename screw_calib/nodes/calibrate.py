@@ -13,7 +13,8 @@ bag, read it back (the bag is the single source of truth), identify, and write i
 folder: ``calibration.yaml``, ``robot.urdf``, ``bag/``, ``report.md`` (per-joint table; with the
 mock also tip RMS and axis errors against its ground truth, ``ground_truth.yaml``) and, with the
 mock, ``mock_arm.log``. Unless ``--exit-after-calibration``, it then serves tip poses with the
-identifier node until SIGINT/SIGTERM.
+identifier node until SIGINT/SIGTERM. With ``--mock`` the commander's watchdog defaults to 10 s
+and its start lead to 2 s (simulated time can stall on a busy machine); ``--set`` overrides.
 
 Exit codes
 ----------
@@ -166,7 +167,7 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
             if value not in ('true', 'false', '1', '0', 'yes', 'no'):
                 raise CalibrateError(EXIT_USAGE, f'mock:= expected true or false, got {value!r}')
             mock_arg = value in ('true', '1', 'yes')
-    prog = os.path.basename(argv[0]) if argv and argv[0] else 'calibrate'
+    prog = os.path.basename(argv[0]).removesuffix('.py') if argv and argv[0] else 'calibrate'
     options = parse_cli(build_parser(prog if prog.startswith(('screw-calib', 'calibrate'))
                                      else 'calibrate'), rest)
     mock = bool(options.mock or mock_arg)
@@ -350,6 +351,11 @@ def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any
 
 # --- the pipeline ------------------------------------------------------------------------------
 
+#: With --mock the simulated arm shares the machine with everything else: a busy machine can
+#: stall simulated time for seconds, which is not an arm fault. A longer watchdog and start
+#: lead avoid false aborts (``--set`` overrides them; a real arm uses config/calibrate.yaml).
+MOCK_COMMANDER_DEFAULTS = {'watchdog_timeout_s': 10.0, 'start_lead_s': 2.0}
+
 EXIT_BY_OUTCOME = {'REFUSED_LIMITS': EXIT_REFUSED, 'ABORTED_DATA_TIMEOUT': EXIT_DATA_TIMEOUT,
                    'ABORTED_TRACKING_ERROR': EXIT_TRACKING, 'CANCELLED': EXIT_CANCELLED}
 
@@ -477,7 +483,8 @@ def run(argv: Sequence[str]) -> int:
     summary = None
     try:
         sim_time = [Parameter('use_sim_time', value=True)] if options.mock else []
-        overrides = commander_overrides(options.commander_params)
+        overrides = dict(MOCK_COMMANDER_DEFAULTS) if options.mock else {}
+        overrides.update(commander_overrides(options.commander_params))
         commander_node = commander_module._make_node_class()(**overrides)
         recorder_node = recorder_module._make_node_class()(autostart=False)
         for node in (commander_node, recorder_node):

@@ -226,8 +226,28 @@ def parse_cli(parser: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.
     """
     from rclpy.utilities import remove_ros_args
 
-    rest = remove_ros_args(list(argv))[1:]
-    return parser.parse_args([a for a in rest if ':=' not in a])
+    # name:=value outside --ros-args is ROS's deprecated remap syntax; keep it away from rcl's
+    # parser (it warns) and from argparse (the caller reads the ones it knows).
+    args = [a for a in argv if ':=' not in a or a in _ros_block_items(argv)]
+    rest = remove_ros_args(args)[1:]
+    return parser.parse_args(rest)
+
+
+def _ros_block_items(argv: Sequence[str]) -> set[str]:
+    """
+    Return the arguments inside ``--ros-args ... [--]`` blocks.
+
+    """
+    inside = False
+    items = set()
+    for item in argv:
+        if item == '--ros-args':
+            inside = True
+        elif item == '--' and inside:
+            inside = False
+        elif inside:
+            items.add(item)
+    return items
 
 
 def check_dds_environment(prog: str) -> None:

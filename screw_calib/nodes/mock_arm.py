@@ -104,6 +104,12 @@ PARAMETERS = (
     ParameterSpec('queue_depth', 30000, 'Publisher history depth of the sensor topics: with '
                   'reliable delivery, how many samples a slow reader may fall behind.', 10,
                   1_000_000),
+    ParameterSpec('imu_topic', IMU_TOPIC, 'IMU topic.'),
+    ParameterSpec('joint_states_topic', JOINT_STATES_TOPIC, 'JointState topic.'),
+    ParameterSpec('trajectory_topic', TRAJECTORY_TOPIC, 'JointTrajectory command topic.'),
+    ParameterSpec('fault_imu_stop_after_s', 0.0,
+                  'Fault injection: stop publishing IMU this long (simulated) after the first '
+                  'accepted trajectory [s] (0 = never).', 0.0, 1e6),
     ParameterSpec('reliable', True, 'Publish sensor topics reliably (sensor-data depth; '
                   'best-effort subscribers are still served).'),
 )
@@ -139,6 +145,10 @@ class MockArmConfig:
     imu_frame: str
     reliable: bool = True
     queue_depth: int = 30000
+    imu_topic: str = IMU_TOPIC
+    joint_states_topic: str = JOINT_STATES_TOPIC
+    trajectory_topic: str = TRAJECTORY_TOPIC
+    fault_imu_stop_after_s: float = 0.0
 
 
 def _names(values: Sequence[str], count: int) -> list[str] | None:
@@ -271,7 +281,10 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
         start_time_s=float(values['start_time_s']),
         ground_truth_file=str(values['ground_truth_file']),
         stats_file=str(values['stats_file']), imu_frame=str(values['imu_frame']),
-        reliable=bool(values['reliable']), queue_depth=int(values['queue_depth']))
+        reliable=bool(values['reliable']), queue_depth=int(values['queue_depth']),
+        imu_topic=str(values['imu_topic']), joint_states_topic=str(values['joint_states_topic']),
+        trajectory_topic=str(values['trajectory_topic']),
+        fault_imu_stop_after_s=float(values['fault_imu_stop_after_s']))
 
 
 # --- joint_trajectory_controller emulation -----------------------------------------------------
@@ -648,14 +661,15 @@ def _make_node_class() -> type:
             self._imu_cdr = imu_serializer(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
             self._joint_cdr = joint_state_serializer(cfg.model.names)
             qos = sensor_qos(cfg.queue_depth, reliable=cfg.reliable)
-            self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos)
-            self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos)
+            self._imu_pub = self.create_publisher(Imu, cfg.imu_topic, qos)
+            self._joint_pub = self.create_publisher(JointState, cfg.joint_states_topic, qos)
             self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
                                if cfg.publish_clock else None)
             self._truth_pub = self.create_publisher(String, '~/ground_truth', latched_qos())
-            self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+            self.create_subscription(JointTrajectory, cfg.trajectory_topic, self._on_trajectory,
                                      command_qos())
-            self.counts = {IMU_TOPIC: 0, JOINT_STATES_TOPIC: 0}
+            self.counts = {cfg.imu_topic: 0, cfg.joint_states_topic: 0}
+            self._imu_stop_ns: int | None = None
             truth = dumps_calibration(cfg.model, {
                 'source': 'mock_arm ground truth',
                 'gravity_reference': [float(g) for g in cfg.gravity_reference]})
@@ -697,6 +711,10 @@ def _make_node_class() -> type:
             self.get_logger().debug(
                 f'trajectory accepted: {trajectory.times_s.size} points, '
                 f'{trajectory.times_s[-1]:.3f} s')
+            fault_s = self.config.fault_imu_stop_after_s
+            if fault_s > 0.0 and self._imu_stop_ns is None:
+                self._imu_stop_ns = self.sim.now_ns + int(fault_s * NS_PER_S)
+                self.get_logger().warning(f'fault injection: IMU stops in {fault_s:g} s')
 
         def _tick(self) -> None:
             cfg = self.config
@@ -714,16 +732,19 @@ def _make_node_class() -> type:
             self._target_ns = min(wanted, limit)
             batch = self.sim.advance(self._target_ns)
             if batch is not None:
-                for raw in self._imu_cdr.serialize(batch.imu_stamp_ns,
-                                                   {'gyro': batch.gyro, 'accel': batch.accel}):
+                keep = (slice(None) if self._imu_stop_ns is None
+                        else batch.imu_stamp_ns < self._imu_stop_ns)
+                stamps = batch.imu_stamp_ns[keep]
+                for raw in self._imu_cdr.serialize(stamps, {'gyro': batch.gyro[keep],
+                                                            'accel': batch.accel[keep]}):
                     self._imu_pub.publish(raw)
-                self.counts[IMU_TOPIC] += batch.imu_stamp_ns.size
+                self.counts[cfg.imu_topic] += stamps.size
                 if batch.joint_stamp_ns.size:
                     for raw in self._joint_cdr.serialize(
                             batch.joint_stamp_ns, {'position': batch.joint_positions,
                                                    'velocity': batch.joint_velocities}):
                         self._joint_pub.publish(raw)
-                    self.counts[JOINT_STATES_TOPIC] += batch.joint_stamp_ns.size
+                    self.counts[cfg.joint_states_topic] += batch.joint_stamp_ns.size
                 self._publish_clock(self.sim.now_ns)
             if cfg.stats_file and time.monotonic() - self._last_stats > 1.0:
                 self.write_stats()
