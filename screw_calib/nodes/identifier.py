@@ -218,10 +218,12 @@ class IdentifierNode(Node):
         # JointState -> tip pose runs on its own thread that waits on a raw subscription of a
         # private node: no executor in the path (the Python executor costs ~0.1-0.3 ms per
         # callback, too much for 1 kHz within a 2 ms p99 budget on a shared machine).
+        # Topic names are resolved (namespace, remapping) by this node, then used as given.
         self._input_node = Node(f'{node_name}_joint_intake', context=self.context,
                                 start_parameter_services=False)
         self.joint_sub = self._input_node.create_subscription(
-            t['JointState'], 'joint_states', lambda _msg: None, input_qos, raw=True)
+            t['JointState'], self.resolve_topic_name('joint_states'), lambda _msg: None,
+            input_qos, raw=True)
         self._live_lock = threading.Lock()
         self._stop = threading.Event()
         self._joint_thread = threading.Thread(target=self._joint_loop, name='joint_states',
