@@ -157,7 +157,7 @@ class JointStateWatcher:
             self.wall += [time.monotonic()] * len(batch)
             time.sleep(0.01)
 
-    def wait_for(self, count: int, timeout_s: float = 30.0) -> None:
+    def wait_for(self, count: int, timeout_s: float = 120.0) -> None:
         """
         Wait until ``count`` messages arrived (discovery can take seconds on a busy machine).
 

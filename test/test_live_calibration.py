@@ -67,7 +67,7 @@ def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
         process = start('screw_calib.nodes.calibrate',
                         ['--mock', '--output', str(output), '--exit-after-calibration',
                          *REDUCED, *TIGHT_LIMITS], log)
-        code = process.wait(240)
+        code = process.wait(400)
     finally:
         stamps, names, positions, velocities = watcher.close()
     text = log.read_text(encoding='utf-8')
@@ -116,7 +116,7 @@ def test_microgravity_mock_in_its_own_process(tmp_path: Path) -> None:
         process = start('screw_calib.nodes.calibrate',
                         ['--output', str(output), '--exit-after-calibration', *REDUCED,
                          '--set', 'repeats=2'], log)
-        code = process.wait(240)
+        code = process.wait(400)
     finally:
         stop(arm)
     assert code == 0, log.read_text(encoding='utf-8')[-3000:]
@@ -135,9 +135,9 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
         process = start('screw_calib.nodes.calibrate',
                         ['--output', str(output), '--exit-after-calibration', '--set',
                          'repeats=3', '--set', 'start_lead_s=2.0'], log)
-        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 3 of 6', 120, process)
+        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 3 of 6', 240, process)
         arm.kill()
-        code = process.wait(60)
+        code = process.wait(120)
     finally:
         stop(arm)
         if process.poll() is None:

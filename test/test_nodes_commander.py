@@ -25,7 +25,7 @@ def mock_arm(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     folder = tmp_path_factory.mktemp('mock')
     log = folder / 'mock.log'
     process = start('screw_calib.nodes.mock_arm', ['--ros-args', '-p', 'time_scale:=5.0'], log)
-    wait_for_text(log, 'mock arm: 6 joints', 30, process)
+    wait_for_text(log, 'mock arm: 6 joints', 120, process)
     yield folder
     stop(process)
 
@@ -37,7 +37,11 @@ def run_commander(folder: Path, name: str, args: list[str]) -> tuple[int, str, n
     """
     log = folder / f'{name}.log'
     watcher = JointStateWatcher()
+    if '--ros-args' not in args:
+        args = args + ['--ros-args']
+    args = args + ['-p', 'joint_states_timeout_s:=60.0']      # discovery on a busy machine
     try:
+        watcher.wait_for(50)
         process = start(COMMANDER, args, log)
         code = process.wait(120)
     finally:
@@ -73,9 +77,11 @@ def test_dry_run_prints_the_plan_and_moves_nothing(mock_arm: Path) -> None:
 
 
 def test_missing_joint_states_time_out_with_the_topic_named(mock_arm: Path) -> None:
-    code, text, _ = run_commander(mock_arm, 'timeout', [
-        '--ros-args', '-p', 'joint_states_topic:=/no_such_joint_states',
-        '-p', 'joint_states_timeout_s:=1.0'])
+    log = mock_arm / 'timeout.log'
+    process = start(COMMANDER, ['--ros-args', '-p', 'joint_states_topic:=/no_such_joint_states',
+                                '-p', 'joint_states_timeout_s:=1.0'], log)
+    code = process.wait(180)
+    text = log.read_text(encoding='utf-8')
     assert code == 5, text
     assert 'no message on /no_such_joint_states within 1 s' in text
 
@@ -86,7 +92,7 @@ def test_calibrate_names_a_missing_topic(tmp_path: Path) -> None:
                     ['--output', str(tmp_path / 'out'), '--exit-after-calibration',
                      '--topics-timeout', '2', '--ros-args', '-p', 'imu_topic:=/no_such_imu'],
                     log)
-    code = process.wait(60)
+    code = process.wait(180)
     text = log.read_text(encoding='utf-8')
     assert code == 3, text
     assert 'no data on /no_such_imu' in text and 'within 2 s' in text
@@ -97,8 +103,9 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     watcher = JointStateWatcher()
     try:
         watcher.wait_for(50)
-        process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1'], log)
-        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 1 of 2', 60, process)
+        process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1', '-p',
+                                    'joint_states_timeout_s:=60.0'], log)
+        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 1 of 2', 180, process)
         time.sleep(0.15)
         code = stop(process, signal.SIGINT)
         stopped = time.monotonic()
@@ -129,12 +136,12 @@ def test_imu_silence_alone_aborts_and_holds(tmp_path: Path, mock_arm: Path) -> N
                                                '-p', 'fault_imu_stop_after_s:=2.0', *topics],
                 arm_log)
     try:
-        wait_for_text(arm_log, 'mock arm: 6 joints', 30, arm)
+        wait_for_text(arm_log, 'mock arm: 6 joints', 120, arm)
         log = tmp_path / 'commander.log'
         process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1', '-p',
                                     'watchdog_timeout_s:=3.0', '-p',
                                     'joint_states_timeout_s:=30.0', *topics], log)
-        code = process.wait(60)
+        code = process.wait(180)
     finally:
         stop(arm)
     text = log.read_text(encoding='utf-8')

@@ -52,7 +52,7 @@ class Publisher:
         self.joint_cdr = joint_state_serializer(['j1', 'j2'])
         self.next_ns = 1_700_000_000 * NS
 
-    def wait_for_subscriber(self, timeout_s: float = 20.0) -> None:
+    def wait_for_subscriber(self, timeout_s: float = 120.0) -> None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.imu.get_subscription_count() and self.joints.get_subscription_count():
@@ -97,7 +97,7 @@ def test_signal_leaves_a_readable_bag_with_every_message_sent(tmp_path: Path, si
                      ['--output', str(bag), '--ros-args', '-p', 'reliability:=reliable'], log)
     publisher = Publisher()
     try:
-        wait_for_text(log, 'recording to', 30, recorder)
+        wait_for_text(log, 'recording to', 120, recorder)
         publisher.wait_for_subscriber()
         imu_sent, joints_sent = publisher.send(2.0)
         time.sleep(0.3)
@@ -126,7 +126,7 @@ def test_save_service_closes_the_bag_and_rotates(tmp_path: Path) -> None:
                      ['--output', str(bag), '--ros-args', '-p', 'reliability:=reliable'], log)
     publisher = Publisher()
     try:
-        wait_for_text(log, 'recording to', 30, recorder)
+        wait_for_text(log, 'recording to', 120, recorder)
         publisher.wait_for_subscriber()
         first = publisher.send(1.0)
         time.sleep(0.3)

@@ -143,8 +143,9 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
                         help='gravity model of the identification (default: detect)')
     parser.add_argument('--method', choices=('screw', 'thesis'), default='screw',
                         help='identification method (default screw)')
-    parser.add_argument('--topics-timeout', type=float, default=20.0,
-                        help='seconds to wait for the arm topics (default 20)')
+    parser.add_argument('--topics-timeout', type=float, default=None,
+                        help='seconds to wait for the arm topics (default 20; 120 with --mock, '
+                        'whose start-up alone can take 20 s on a busy machine)')
     parser.add_argument('--mock-param', action='append', default=[], metavar='NAME:=VALUE',
                         help='extra mock_arm parameter, e.g. noise_profile:=ideal (repeatable)')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
@@ -194,7 +195,8 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
                             time_scale=time_scale,
                             gravity=tuple(options.gravity) if options.gravity else None,
                             identify_gravity=options.identify_gravity, method=options.method,
-                            topics_timeout_s=float(options.topics_timeout),
+                            topics_timeout_s=float(options.topics_timeout if options.topics_timeout
+                                                   is not None else (120.0 if mock else 20.0)),
                             mock_params=tuple(options.mock_param),
                             commander_params=tuple(options.set),
                             overwrite=bool(options.overwrite))
