@@ -61,12 +61,28 @@ def timed(function: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
     return times, result
 
 
+#: Prepended to every measured Python program: reports the process's own peak RSS (VmHWM of
+#: its memory map) at exit. ``ru_maxrss`` of a child is useless here: it includes the pages of
+#: this (large) benchmark process copied by fork before exec.
+HWM_REPORT = ("import atexit, sys\n"
+              "def _report_hwm():\n"
+              "    for line in open('/proc/self/status'):\n"
+              "        if line.startswith('VmHWM'):\n"
+              "            sys.stderr.write('BENCH_VMHWM_KB ' + line.split()[1] + '\\n')\n"
+              "atexit.register(_report_hwm)\n")
+#: The umbrella command, run as ``python -c CLI_PROGRAM identify BAG ...``.
+CLI_PROGRAM = HWM_REPORT + ("import runpy\n"
+                            "sys.argv = ['screw-calib'] + sys.argv[1:]\n"
+                            "runpy.run_module('screw_calib.cli', run_name='__main__')\n")
+
+
 def run_process(args: list[str]) -> tuple[float, float, int, str, float]:
     """
     Run a command; return wall time [s], peak RSS [MB], exit code, stderr and CPU time [s].
 
     CPU time (user + system) is less sensitive than wall time to other work on the machine;
-    the command is single-threaded, so on an idle machine wall ~ CPU + a little I/O.
+    the command is single-threaded, so on an idle machine wall ~ CPU + a little I/O. The peak
+    RSS is the child's own report (``HWM_REPORT``), NaN if it printed none.
 
     """
     start = time.perf_counter()
@@ -76,8 +92,11 @@ def run_process(args: list[str]) -> tuple[float, float, int, str, float]:
     wall = time.perf_counter() - start
     stderr = process.stderr.read() if process.stderr else ''
     process.returncode = os.waitstatus_to_exitcode(status)
-    return (wall, usage.ru_maxrss / 1024.0, process.returncode, stderr,
-            usage.ru_utime + usage.ru_stime)
+    peak = float('nan')
+    for line in stderr.splitlines():
+        if line.startswith('BENCH_VMHWM_KB '):
+            peak = int(line.split()[1]) / 1024.0
+    return wall, peak, process.returncode, stderr, usage.ru_utime + usage.ru_stime
 
 
 def generic_read(bag: Path) -> int:
@@ -216,17 +235,19 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     figures['fast_read_sqlite3_path'] = {'raw_reader': sqlite_read.raw_reader,
                                          'imu': sqlite_read.imu_decoder}
     python = sys.executable
-    cold_read = [run_process([python, '-c', 'import sys; from screw_calib.io.bag_reader '
+    cold_read = [run_process([python, '-c', HWM_REPORT + 'from screw_calib.io.bag_reader '
                               'import load_bag; load_bag(sys.argv[1])', str(bag)])
                  for _ in range(repeats)]
     figures['fast_read_cold_process_s'] = [w for w, _, _, _, _ in cold_read]
     figures['fast_read_cold_process_cpu_s'] = [c for _, _, _, _, c in cold_read]
-    imports = [run_process([python, '-c', 'import screw_calib.commands.identify, '
+    figures['fast_read_cold_process_peak_rss_mb'] = max(r for _, r, _, _, _ in cold_read)
+    imports = [run_process([python, '-c', HWM_REPORT + 'import screw_calib.commands.identify, '
                             'screw_calib.core.identify, screw_calib.io.bag_reader, '
                             'screw_calib.io.calibration_file'])
                for _ in range(repeats)]
     figures['import_only_process_s'] = [w for w, _, _, _, _ in imports]
     figures['import_only_process_cpu_s'] = [c for _, _, _, _, c in imports]
+    figures['import_only_process_peak_rss_mb'] = max(r for _, r, _, _, _ in imports)
     output = folder / 'calibration.yaml'
     in_process = []
     for _ in range(repeats):
@@ -234,8 +255,7 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
         in_process.append(outcome.timings_s)
     figures['identify_in_process_s'] = in_process
     figures['tip_rms_error_mm'] = float(tip_rms_error_mm(outcome.result.model, model))
-    command = [python, '-m', 'screw_calib.cli', 'identify', str(bag), '-o', str(output),
-               '--quiet']
+    command = [python, '-c', CLI_PROGRAM, 'identify', str(bag), '-o', str(output), '--quiet']
     end_to_end = [run_process(command) for _ in range(repeats)]
     failed = [err for _, _, code, err, _ in end_to_end if code != 0]
     if failed:
@@ -284,8 +304,10 @@ def print_table(figures: dict[str, Any]) -> None:
     row('our load_bag in-process, same data in sqlite3', figures['fast_read_sqlite3_in_process_s'])
     row('our load_bag as a cold process (incl. imports)', figures['fast_read_cold_process_s'])
     row('  CPU time of that process', figures['fast_read_cold_process_cpu_s'])
+    print(f"{'  peak RSS':<52} {figures['fast_read_cold_process_peak_rss_mb']:>8.1f}  MB")
     row('import identify + engine + reader (process)', figures['import_only_process_s'])
     row('  CPU time of that process', figures['import_only_process_cpu_s'])
+    print(f"{'  peak RSS':<52} {figures['import_only_process_peak_rss_mb']:>8.1f}  MB")
     for key in ('read_s', 'identify_s', 'write_s', 'total_s'):
         row(f'identify in-process: {key[:-2]}',
             [t[key] for t in figures['identify_in_process_s']])
