@@ -14,6 +14,7 @@ from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_tab
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identify import IdentificationConfig, identify_recording
 from screw_calib.core.imu_model import STANDARD_GRAVITY
+from screw_calib.core.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.kinematics import body_jacobian
 from screw_calib.core.model import ArmModel, Joint
 from screw_calib.core.modulating import filter_rows, make_kernel
@@ -412,3 +413,23 @@ def test_jogged_joints_left_off_home_give_a_consistent_chain(ranger) -> None:
         for i, j in enumerate(model.joints)))
     assert_screws_match(result.model, truth, 0.01, 0.001)
     assert tip_rms_error_mm(result.model, truth) < 0.01
+
+
+def test_joint_quality_counts_out_and_back_arcs_of_a_tracked_arm(ranger) -> None:
+    """
+    ``JointQuality.arcs`` is the number of planned out-and-back arcs (3 fast + 3 slow).
+
+    The 8 Hz servo settles past home after each fast arc; the live pipeline reported 9 arcs
+    for these 6 before arcs were counted as excursions from rest at home.
+    """
+    model, gravity = ranger
+    plan = plan_calibration(model.home, ArcProtocol(repeats=3, periods_s=(1.0, 2.5)),
+                            joints=[4])
+    recording = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(4),
+                                   SimulationConfig(seed=4),
+                                   tracker=SecondOrderJointTracker(model.dof))
+    name = model.names[4]
+    result = identify_recording(recording, IdentificationConfig(joint_order=(name,)))
+    assert result.model.joint(name).quality.arcs == 6
+    assert len(result.joints[0].arcs) == 6
+    assert not any('arcs' in text for text in result.warnings)

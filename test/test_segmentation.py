@@ -9,8 +9,12 @@ import math
 import numpy as np
 import pytest
 
+from screw_calib.core.arms import gravity_in_reference, ranger_mark1
 from screw_calib.core.errors import DataError, ShapeError
+from screw_calib.core.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.segmentation import dominant_position, encoder_rate, segment_motion
+from screw_calib.core.simulate import simulate_recording
+from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 
 RATE_HZ = 200.0
 NAMES = ('a', 'b', 'c')
@@ -113,3 +117,50 @@ def test_threshold_decides_what_counts_as_motion() -> None:
     q[:, 0] += bump(t, 1.0, 4.0, math.radians(1.0))     # peak ~0.0082 rad/s
     assert len(segment_motion(t, q, NAMES, motion_threshold_rad_s=0.005).windows) == 1
     assert segment_motion(t, q, NAMES, motion_threshold_rad_s=0.02).windows == ()
+
+
+@pytest.mark.parametrize('repeats, periods', [(3, (1.0, 2.5)), (6, (1.0, 2.5)), (4, (0.6,))])
+def test_arcs_are_out_and_back_excursions_of_a_tracked_plan(repeats: int,
+                                                            periods: tuple) -> None:
+    """
+    A servo (8 Hz, velocity feed-forward) settling ~1.6 mrad past home after fast arcs.
+
+    The overshoot stays inside the home band but its rate dips below the threshold at the turn:
+    it once split each fast arc in two (9 arcs for 6, 18 for 12). Every planned arc is one
+    excursion, found where the plan runs it.
+    """
+    model, base_to_reference = ranger_mark1()
+    plan = plan_calibration(model.home, ArcProtocol(repeats=repeats, periods_s=periods),
+                            joints=[1])
+    recording = simulate_recording(model, gravity_in_reference(base_to_reference), plan,
+                                   tracker=SecondOrderJointTracker(model.dof))
+    time_s = (recording.joint_stamp_ns - recording.joint_stamp_ns[0]) * 1e-9
+    seg = segment_motion(time_s, recording.joint_positions, model.names)
+    planned = [a for a in plan.arcs if a.joint_index == 1]
+    assert len(planned) == repeats * len(periods)
+    (window,) = seg.windows
+    assert window.joint == 1
+    assert len(window.arcs) == len(planned)
+    for found, arc in zip(window.arcs, planned):
+        # The tracked joint leaves home a little late and settles a little after the plan.
+        assert arc.start_s - 0.1 < found.start_s < arc.start_s + 0.1
+        assert arc.end_s - 0.1 < found.end_s < arc.end_s + 0.3
+        assert found.sweep_rad == pytest.approx(arc.sweep_rad, rel=0.06)
+
+
+def test_a_jog_out_a_pause_at_the_extreme_and_back_is_one_arc() -> None:
+    """Jogged out, held 1.5 s at the extreme, jogged back and rested, twice: two arcs."""
+    t = np.arange(0.0, 14.0, 1.0 / RATE_HZ)
+    q = np.tile(HOME, (t.size, 1))
+
+    def smoothstep(start: float) -> np.ndarray:
+        x = np.clip(t - start, 0.0, 1.0)
+        return 10 * x ** 3 - 15 * x ** 4 + 6 * x ** 5
+
+    for start in (1.0, 7.0):
+        q[:, 0] += 0.25 * (smoothstep(start) - smoothstep(start + 2.5))
+    seg = segment_motion(t, q, NAMES)
+    (window,) = seg.windows
+    assert len(window.arcs) == 2
+    np.testing.assert_allclose([a.sweep_rad for a in window.arcs], 0.25, atol=1e-6)
+    assert window.arcs[0].start_s < 1.2 and 4.4 < window.arcs[0].end_s < 4.6

@@ -4,7 +4,8 @@ Split encoder data into single-joint windows and arcs, whoever commanded the mot
 Nothing here assumes a particular protocol: a joint is "moving" where its smoothed encoder rate
 exceeds a threshold (with a margin either side); home is, per joint, the position the joint
 holds for the longest time; a window is a maximal interval in which exactly one joint moves and
-every other joint stands still; an arc is an excursion of that joint inside its window. Time
+every other joint stands still; an arc is an out-and-back excursion of that joint from home
+inside its window (leaving home, back at rest at home; ``core.trajectory.Arc``). Time
 intervals in which several joints move at once are returned as skipped, with the joints named.
 """
 
@@ -21,12 +22,19 @@ from screw_calib.core.lie import FloatArray
 
 #: Half-span of the central difference used for the encoder rate [s].
 RATE_HALF_SPAN_S = 0.02
+#: Shortest stay at home (still, within the home tolerance) that ends an arc [s]: shorter
+#: dips (a servo settling past home and back) belong to the arc.
+MIN_HOME_REST_S = 0.1
 
 
 @dataclass(frozen=True)
 class ArcInterval:
     """
-    One excursion of a joint inside its window.
+    One out-and-back excursion of a joint from home inside its window.
+
+    It starts when the joint leaves home and ends when it is back at rest at home (for at
+    least ``MIN_HOME_REST_S``), like ``core.trajectory.Arc``: a hold at the extreme or a servo
+    settling past home does not split it.
 
     Attributes
     ----------
@@ -323,6 +331,39 @@ def segment_motion(time_s: FloatArray, positions: FloatArray, joint_names: Seque
                         skipped=tuple(skipped), moving=moving, rest=rest)
 
 
+def _excursions(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, home: float,
+                home_tolerance: float) -> list[tuple[int, int]]:
+    """
+    Index ranges ``[a, b)`` of the out-and-back excursions of one joint from home.
+
+    An excursion leaves home (beyond ``home_tolerance``) and ends when the joint is back at
+    home and still for at least ``MIN_HOME_REST_S``; a hold at the extreme, a pause on the way
+    or a servo settling past home and back stays inside it. Motion that never leaves the home
+    band (settling, encoder noise) is not an excursion of its own.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Sample times [s].
+    q : numpy.ndarray, shape (K,)
+        The joint's positions [rad].
+    raw_moving : numpy.ndarray of bool, shape (K,)
+        Smoothed encoder rate above the motion threshold (no margin).
+    home, home_tolerance : float
+        Home position and the half-width of "at home" [rad].
+
+    """
+    off_home = np.abs(q - home) > home_tolerance
+    runs = _runs(raw_moving | off_home)
+    merged: list[list[int]] = []
+    for a, b in runs:
+        if merged and t[a] - t[merged[-1][1] - 1] < MIN_HOME_REST_S:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    return [(a, b) for a, b in merged if off_home[a:b].any()]
+
+
 def _make_window(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, names: tuple[str, ...],
                  joint: int, start: int, end: int, still_tolerance: float, home: float,
                  home_tolerance: float) -> JointWindow | SkippedInterval:
@@ -340,10 +381,10 @@ def _make_window(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, names: tu
             float(t[start]), float(t[end - 1]), (names[joint], names[worst]),
             f'joint {names[worst]!r} drifts by {math.degrees(drift):.3f} deg while '
             f'{names[joint]!r} moves (still tolerance {math.degrees(still_tolerance):.3f} deg)')
-    away = raw_moving[start:end, joint] | (np.abs(block[:, joint] - home) > home_tolerance)
     arcs = []
     rate = encoder_rate(t[start:end], block[:, joint:joint + 1])[:, 0]
-    for a, b in _runs(away):
+    for a, b in _excursions(t[start:end], block[:, joint], raw_moving[start:end, joint], home,
+                            home_tolerance):
         values = block[a:b, joint]
         sweep = float(max(values.max(), home) - min(values.min(), home))
         arcs.append(ArcInterval(float(t[start + a]), float(t[start + b - 1]), sweep,
