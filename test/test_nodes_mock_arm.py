@@ -193,9 +193,14 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu, JointState
 
+    from rosbags.typesys import get_typestore, Stores
+
     from screw_calib.io.messages import imu_to_message, joint_state_to_message
     from screw_calib.nodes.common import (imu_serializer, joint_state_serializer,
                                           stamp_ns_from_cdr)
+
+    # rosbags' strict deserialiser rejects trailing bytes ('CDR message size mismatch').
+    strict = get_typestore(Stores.ROS2_JAZZY)
 
     rng = np.random.default_rng(1)
     stamps = np.array([0, 1_700_000_000_123_456_789, 2 ** 31 * NS - 1], dtype=np.int64)
@@ -211,9 +216,14 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
         assert deserialize_message(raw, Imu) == reference
         assert stamp_ns_from_cdr(raw) == stamps[k]
         assert deserialize_message(raw, Imu).orientation_covariance[0] == -1.0
+        assert strict.deserialize_cdr(raw, 'sensor_msgs/msg/Imu').header.stamp.nanosec == (
+            stamps[k] % NS)
     names = ['j1', 'joint_two', 'j3']
     q, qd = rng.normal(size=(2, 3, 3))
     raws = joint_state_serializer(names).serialize(stamps, {'position': q, 'velocity': qd})
     for k, raw in enumerate(raws):
         reference = joint_state_to_message(int(stamps[k]), names, q[k], qd[k])
         assert deserialize_message(raw, JointState) == reference
+        strict_msg = strict.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
+        assert list(strict_msg.name) == names
+        assert np.array_equal(strict_msg.position, q[k])

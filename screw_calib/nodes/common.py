@@ -520,25 +520,30 @@ class CdrBatchSerializer:
         ``set_sentinels(msg, field, values)`` writes ``values`` (shape (k,)) into ``field``.
     float_fields : dict of str to int
         Field label -> number of float64 values.
+    msgtype : str
+        ROS type name of ``template`` (e.g. ``'sensor_msgs/msg/Imu'``), used to cut rclpy's
+        serialised buffer to the message's true CDR length.
 
     """
 
     _STAMP_SENTINEL = (0x12345678, 0x0ABCDEF1)
 
     def __init__(self, template: Any, set_sentinels: Callable[[Any, str, np.ndarray], None],
-                 float_fields: dict[str, int]) -> None:
+                 float_fields: dict[str, int], msgtype: str) -> None:
         """
         Locate the stamp and float fields in the serialised template.
 
         """
-        from rclpy.serialization import serialize_message
+        from screw_calib.io.messages import serialize_rclpy_message
 
         sentinel = 1.0e300
         for index, (label, size) in enumerate(float_fields.items()):
             set_sentinels(template, label, sentinel * (1.0 + 0.001 * (index * 64 + np.arange(
                 size) + 1)))
         template.header.stamp.sec, template.header.stamp.nanosec = self._STAMP_SENTINEL
-        raw = serialize_message(template)
+        # rclpy's serialize_message can append bytes past the message (8 after a JointState's
+        # empty effort sequence); strict readers such as rosbags reject such recordings.
+        raw = serialize_rclpy_message(template, msgtype)
         if raw[1] & 1 != 1:
             raise RuntimeError('CdrBatchSerializer: expected little-endian CDR from rclpy')
         self._template = np.frombuffer(raw, dtype=np.uint8)
@@ -613,7 +618,7 @@ def imu_serializer(frame_id: str, gyro_covariance: np.ndarray,
         target = message.angular_velocity if label == 'gyro' else message.linear_acceleration
         target.x, target.y, target.z = (float(v) for v in values)
 
-    return CdrBatchSerializer(msg, fill, {'gyro': 3, 'accel': 3})
+    return CdrBatchSerializer(msg, fill, {'gyro': 3, 'accel': 3}, 'sensor_msgs/msg/Imu')
 
 
 def joint_state_serializer(names: Sequence[str]) -> CdrBatchSerializer:
@@ -631,4 +636,5 @@ def joint_state_serializer(names: Sequence[str]) -> CdrBatchSerializer:
     def fill(message: Any, label: str, values: np.ndarray) -> None:
         setattr(message, label, [float(v) for v in values])
 
-    return CdrBatchSerializer(msg, fill, {'position': len(names), 'velocity': len(names)})
+    return CdrBatchSerializer(msg, fill, {'position': len(names), 'velocity': len(names)},
+                              'sensor_msgs/msg/JointState')
