@@ -304,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--keep-series', action='store_true',
                         help='store every RSS sample in the JSON (default: about 60 per run)')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if not 0 <= args.domain <= 232:
+        parser.error(f'--domain: expected 0-232 (Fast DDS port range), got {args.domain}')
     rates = [float(r) for r in args.imu_rates.split(',') if r.strip()]
     work = Path(tempfile.mkdtemp(prefix='bench_soak_'))
     results = []
