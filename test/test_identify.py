@@ -362,6 +362,35 @@ def test_vibration_while_moving_is_flagged(ranger) -> None:
                - clean.model.joints[0].quality.point_std_mm) < 0.1
 
 
+@pytest.mark.parametrize('imu_rate_hz, joint_rate_hz', [(200.0, 50.0), (1000.0, 250.0)])
+def test_fast_arcs_at_a_low_imu_rate_are_no_vibration(ranger, imu_rate_hz: float,
+                                                      joint_rate_hz: float) -> None:
+    """
+    0.5 s arcs at 200 Hz (as bags/ranger_mark1_sample) give no vibration warning; ringing does.
+
+    The arcs' own jerk steps once read as 6 x the rest noise above 15 Hz at 200 Hz (white noise
+    per sample is lower there than at 1 kHz). A 25 Hz ringing of 0.5 m/s^2 following the joint
+    speed is still flagged at both rates.
+    """
+    model, gravity = ranger
+    protocol = ArcProtocol(repeats=2, periods_s=(0.5, 1.0), rest_s=0.3, hold_s=0.1,
+                           settle_s=0.6)
+    plan = plan_calibration(model.home, protocol, joints=[2])
+    recording, truth = simulate_recording(
+        model, gravity, plan, ImuNoiseProfile.bmi088(3),
+        SimulationConfig(imu_rate_hz=imu_rate_hz, joint_rate_hz=joint_rate_hz, seed=3),
+        return_truth=True)
+    config = IdentificationConfig(joint_order=('joint_3',))
+    clean = identify_recording(recording, config)
+    assert not any('above 15 Hz' in text for text in clean.warnings), clean.warnings
+    speed = np.abs(truth.velocities[:, 2]) / np.abs(truth.velocities[:, 2]).max()
+    ringing = 0.5 * np.sin(2 * math.pi * 25.0 * truth.times_s) * speed
+    shaken = dataclasses.replace(recording,
+                                 accel=recording.accel + ringing[:, None] * [1.0, 0.5, -0.7])
+    result = identify_recording(shaken, config)
+    assert any('joint_3: accelerometer noise above 15 Hz' in w for w in result.warnings)
+
+
 class JogPlan(CalibrationPlan):
     """A person jogging joints: one-way moves to random angles, never exactly back home."""
 

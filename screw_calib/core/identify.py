@@ -79,6 +79,8 @@ SCALE_ERROR = 0.2
 RIGIDITY_RATIO = 4.0
 #: High-frequency accelerometer RMS in motion / at rest above which vibration is flagged.
 VIBRATION_RATIO = 2.0
+#: The vibration test looks at motion faster than this fraction of the joint's peak rate.
+VIBRATION_SPEED_FRACTION = 0.5
 #: Smallest rest-phase high-frequency accelerometer RMS assumed by that test [m/s^2].
 VIBRATION_FLOOR = 0.01
 
@@ -633,38 +635,51 @@ class _JointFit:
 def vibration_ratio(prep: PreparedRecording, joint: int,
                     ranges: Sequence[tuple[int, int]]) -> float:
     """
-    RMS of the accelerometer above ~15 Hz while the joint moves, over the same at rest.
+    RMS of the accelerometer above ~15 Hz while the joint moves fast, over the same at rest.
 
-    Arcs of a second or so have no content there, so white noise gives about 1; a mount that
-    rings when the arm accelerates (non-rigid, loose) gives more. NaN without rests or motion.
+    The high-pass is the residual of a local cubic fit over ~51 ms (the same span in seconds at
+    every IMU rate). A smooth arc is not free of content there: every start, stop and hold of a
+    minimum-jerk arc is a step in jerk, whose high-pass residual grows as ``1 / period^3``
+    (0.1-0.5 m/s^2 for 0.5 s arcs of 15 deg at 0.3 m lever arms). Against white noise of
+    ``density * sqrt(rate / 2)`` per sample it was hidden at 1 kHz and raised false alarms at
+    200 Hz. Those steps happen where the joint is slow, so the moving side uses only the
+    samples where the joint turns faster than ``VIBRATION_SPEED_FRACTION`` of its peak rate
+    (gyro speed, bias removed): there the arc is smooth (ratio ~1 for white noise at any rate),
+    while a mount that rings or motors that shake with the speed are seen in full.
+
+    Returns
+    -------
+    float
+        The ratio (about 1 for a rigid mount); NaN without rests or motion.
 
     """
     rec = prep.recording
-    # Residual of a local cubic fit over ~51 ms: keeps vibration above ~15 Hz and white noise,
-    # removes the smooth arc signal (its 4th derivative is tiny).
     length = max(7, int(round(0.051 / prep.dt_s)) | 1)
+    half = length // 2
     coeffs = savgol_coeffs(length, 3)
-    t_enc = prep.encoder_time
-    moving_enc = prep.segmentation.moving[:, joint]
-    sums = np.zeros(2)
-    counts = np.zeros(2)
+    rest_gyro = rec.gyro[prep.imu_rest]
+    gyro_bias = np.median(rest_gyro, axis=0) if rest_gyro.shape[0] else np.zeros(3)
+    pieces = []
     for a, b in ranges:
         if b - a <= length:
             continue
         x = rec.accel[a:b]
-        half = length // 2
         high = x[half:x.shape[0] - half] - np.stack(
             [np.convolve(x[:, c], coeffs, 'valid') for c in range(3)], axis=1)
-        index = np.clip(np.searchsorted(t_enc, prep.imu_time[a + half:b - half]), 0,
-                        t_enc.size - 1)
-        moving = moving_enc[index]
-        rest = prep.imu_rest[a + half:b - half]
-        power = np.sum(high ** 2, axis=1)
-        sums += [power[moving].sum(), power[rest].sum()]
-        counts += [moving.sum(), rest.sum()]
-    if counts.min() < 100:
+        speed = np.linalg.norm(rec.gyro[a + half:b - half] - gyro_bias, axis=1)
+        pieces.append((np.sum(high ** 2, axis=1), speed, prep.imu_rest[a + half:b - half]))
+    if not pieces:
         return math.nan
-    # Floor the rest level (10 mm/s^2 RMS): min-jerk arcs leave ~8 mm/s^2 in this band.
+    peak = max(float(speed.max()) for _, speed, _ in pieces)
+    sums = np.zeros(2)
+    counts = np.zeros(2)
+    for power, speed, rest in pieces:
+        fast = speed > VIBRATION_SPEED_FRACTION * peak
+        sums += [power[fast].sum(), power[rest].sum()]
+        counts += [fast.sum(), rest.sum()]
+    if counts.min() < 50:
+        return math.nan
+    # Floor the rest level (10 mm/s^2 RMS) for noise-free or coarsely quantised IMUs.
     rest_power = max(sums[1] / counts[1], VIBRATION_FLOOR ** 2)
     return float(math.sqrt((sums[0] / counts[0]) / rest_power))
 
@@ -1076,8 +1091,8 @@ def _joint_warnings(name: str, fit: _JointFit, arcs: Sequence[ArcInterval], swee
                        f'the rest noise: non-rigid IMU mount, vibration or unmodelled motion')
     if fit.vibration_ratio > VIBRATION_RATIO:
         out.append(f'accelerometer noise above 15 Hz is {fit.vibration_ratio:.1f} x higher '
-                   f'while the joint moves than at rest: the IMU mount rings (non-rigid or '
-                   f'loose) or the motors vibrate')
+                   f'while the joint moves fast than at rest: the IMU mount rings (non-rigid '
+                   f'or loose) or the motors vibrate')
     if math.isfinite(gyro_noise) and gyro_noise > 0:
         ratio = fit.gyro_residual_rms / gyro_noise
         if ratio > RIGIDITY_RATIO:
