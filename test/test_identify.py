@@ -462,3 +462,33 @@ def test_joint_quality_counts_out_and_back_arcs_of_a_tracked_arm(ranger) -> None
     assert result.model.joint(name).quality.arcs == 6
     assert len(result.joints[0].arcs) == 6
     assert not any('arcs' in text for text in result.warnings)
+
+
+def test_data_checks_run_inside_the_engine_for_both_methods(ranger) -> None:
+    """
+    ``core.data_checks`` errors raise and its warnings reach ``result.warnings`` (both methods).
+
+    A 3 s forward jump of the IMU clock halfway is a clock-jump ``DataError`` (the engine alone
+    called it an encoder-scale error); a 30 Hz mount vibration of 0.3 m/s^2 RMS is a
+    narrowband-vibration warning.
+    """
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=[1])
+    noise = ImuNoiseProfile.bmi088(5)
+    clean = simulate_recording(model, gravity, plan, noise, SimulationConfig(seed=5))
+    stamps = clean.imu_stamp_ns.copy()
+    stamps[stamps.size // 2:] += 3_000_000_000
+    jumped = dataclasses.replace(clean, imu_stamp_ns=stamps)
+    shaken = simulate_recording(
+        model, gravity, plan,
+        dataclasses.replace(noise, vibration_accel_rms=0.3, vibration_frequency_hz=30.0),
+        SimulationConfig(seed=5))
+    for method in ('screw', 'thesis'):
+        config = IdentificationConfig(joint_order=('joint_2',), method=method)
+        assert not any('vibration' in text for text in
+                       identify_recording(clean, config).warnings)
+        with pytest.raises(DataError, match='header stamps jump forward by 3.0'):
+            identify_recording(jumped, config)
+        warnings = identify_recording(shaken, config).warnings
+        assert any(text.startswith('accelerometer') and 'narrowband vibration at 30.0 Hz'
+                   in text for text in warnings), warnings

@@ -3,6 +3,9 @@ Identification engine: joint screws, biases and gravity from one tip IMU plus en
 
 Pipeline (``identify_recording``; the method digest is ``METHOD.md`` of the project notes):
 
+0. Data checks (``core.data_checks.check_recording``): error-severity issues (clock jumps,
+   streams on different clocks, clipped channels, implausible values) raise ``DataError``;
+   warning-severity ones (stream gaps, narrowband vibration) open ``result.warnings``.
 1. Validate the recording (NaN/Inf or bad stamps: ``DataError``); put the IMU on a uniform
    grid if its stamps are irregular (dropped messages; long gaps are excluded); segment the
    encoder data into single-joint windows (``core.segmentation``, every recorded joint takes
@@ -48,7 +51,7 @@ same result type.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Callable, Sequence
 
@@ -56,6 +59,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import oaconvolve, savgol_coeffs
 
+from screw_calib.core.data_checks import check_recording, raise_for_errors
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.lie import exp_twist, FloatArray
 from screw_calib.core.model import ArmModel, Joint, JointQuality
@@ -916,13 +920,15 @@ def identify_recording(recording: Recording,
     """
     if not isinstance(config, IdentificationConfig):
         raise DataError(f'config: expected IdentificationConfig, got {type(config).__name__}')
+    check_warnings = data_check_warnings(recording)
     if config.method == 'thesis':
         from screw_calib.core.thesis_method import identify_thesis
-        return identify_thesis(recording, config, progress)
+        result = identify_thesis(recording, config, progress)
+        return replace(result, warnings=tuple(check_warnings) + result.warnings)
     prep = prepare(recording, config)
     _report(progress, 0.1)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
-    warnings = list(prep.warnings) + saturation_warnings(recording)
+    warnings = check_warnings + list(prep.warnings) + saturation_warnings(recording)
     n = prep.columns.size
     names = prep.names
     check_observable(prep, config)
@@ -1030,6 +1036,23 @@ def identify_recording(recording: Recording,
                   'accel_bias': np.mean(accel_biases, axis=0),
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude})
+
+
+def data_check_warnings(recording: Recording) -> list[str]:
+    """
+    Run ``core.data_checks.check_recording``: raise on its errors, return its warnings.
+
+    Every caller of ``identify_recording`` (offline ``identify``, ``calibrate``, the live
+    identifier) gets the checks this way. About 20 ms on a 185 s 1 kHz recording.
+
+    Raises
+    ------
+    DataError
+        Not a ``Recording``, NaN/Inf or bad stamps, or any error-severity issue (clock jump,
+        streams on different clocks, clipped channels, implausible values), all named.
+
+    """
+    return list(raise_for_errors(check_recording(recording)))
 
 
 def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> None:
