@@ -492,3 +492,30 @@ def test_data_checks_run_inside_the_engine_for_both_methods(ranger) -> None:
         warnings = identify_recording(shaken, config).warnings
         assert any(text.startswith('accelerometer') and 'narrowband vibration at 30.0 Hz'
                    in text for text in warnings), warnings
+
+
+@pytest.mark.parametrize('tracker_rate_hz, bound_mm', [(None, 0.05), (200.0, 1.0)])
+def test_tracked_arm_at_a_200_hz_imu(ranger, tracker_rate_hz: float | None,
+                                     bound_mm: float) -> None:
+    """
+    Ideal IMU at 200 Hz, 50 Hz encoders, the 8 Hz servo: the point within 0.05 mm.
+
+    It was 4 mm off (1.6 mm tip RMS over the arm) while the simulator stepped the servo on the
+    IMU grid (``tracker_rate_hz=200``, kept here as the case the bound must catch): the
+    acceleration kinked at every sample, which no sampled integral of the motion can follow.
+    """
+    model, gravity = ranger
+    plan = plan_calibration(model.home, ArcProtocol(repeats=3), joints=[2])
+    config = SimulationConfig(imu_rate_hz=200.0, joint_rate_hz=50.0, encoder_resolution_rad=0.0)
+    if tracker_rate_hz is not None:
+        config = dataclasses.replace(config, tracker_rate_hz=tracker_rate_hz)
+    recording = simulate_recording(model, gravity, plan, None, config,
+                                   tracker=SecondOrderJointTracker(model.dof))
+    result = identify_recording(recording, IdentificationConfig(joint_order=('joint_3',)))
+    found, truth = result.model.joint('joint_3'), model.joint('joint_3')
+    error_mm = 1e3 * float(np.linalg.norm(found.point - truth.point))
+    if tracker_rate_hz is None:
+        assert error_mm < bound_mm
+        assert math.degrees(math.acos(min(1.0, float(found.axis @ truth.axis)))) < 1e-3
+    else:
+        assert error_mm > bound_mm

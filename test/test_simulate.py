@@ -5,6 +5,7 @@ Tests of the joint tracker, the IMU noise profiles, the recording simulator and 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -262,17 +263,20 @@ def test_tracker_makes_encoders_and_imu_follow_the_lagging_joint(ranger) -> None
     planned = plan.sample(truth.times_s)
     following = np.abs(planned[0][:, 1] - truth.positions[:, 1]).max()
     assert 1e-4 < following < 0.05
-    # Encoder samples at 250 Hz coincide with every 4th IMU sample.
-    np.testing.assert_allclose(recording.joint_positions, truth.positions[::4], atol=1e-12)
+    # Encoder samples at 250 Hz coincide with every 4th IMU sample (to the rounding of the
+    # tracker's recursion over its 4 kHz steps).
+    np.testing.assert_allclose(recording.joint_positions, truth.positions[::4], atol=1e-10)
     np.testing.assert_allclose(recording.gyro, truth.velocities[:, 1:2] * model.joints[1].axis,
-                               atol=1e-12)
+                               atol=1e-10)
 
 
 def test_off_grid_encoder_times_are_interpolated_accurately(ranger) -> None:
     """A joint rate that does not divide the IMU rate still gives the tracked positions."""
     model, gravity = ranger
     plan = plan_calibration(model.home, SHORT, joints=(5,))
-    config = SimulationConfig(encoder_resolution_rad=0.0, joint_rate_hz=300.0)
+    # The tracker stepped on the IMU grid itself (tracker_rate_hz = imu_rate_hz).
+    config = SimulationConfig(encoder_resolution_rad=0.0, joint_rate_hz=300.0,
+                              tracker_rate_hz=1000.0)
     recording = simulate_recording(model, gravity, plan, config=config,
                                    tracker=SecondOrderJointTracker(6))
     # Reference: step a tracker on the 1 kHz grid, then propagate a partial step exactly,
@@ -294,6 +298,41 @@ def test_off_grid_encoder_times_are_interpolated_accurately(ranger) -> None:
             checked += 1
     assert checked > 100
     assert np.abs(recording.joint_positions[:210, 5] - model.home[5]).max() > 1e-2
+
+
+@pytest.mark.parametrize('imu_rate_hz', [200.0, 1000.0])
+def test_tracked_motion_matches_a_finely_stepped_servo(ranger, imu_rate_hz: float) -> None:
+    """
+    The tracked motion at the IMU samples is that of the servo stepped 50 times finer.
+
+    Stepped on the IMU grid itself, the first-order hold put a kink in the acceleration at
+    every sample (0.14 rad/s^2 off at 200 Hz), which biased the engine by 1.6 mm of tip error.
+    """
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=(2,))
+    config = SimulationConfig(imu_rate_hz=imu_rate_hz, joint_rate_hz=50.0,
+                              encoder_resolution_rad=0.0)
+    _, truth = simulate_recording(model, gravity, plan, config=config,
+                                  tracker=SecondOrderJointTracker(6), return_truth=True)
+    fine = 50
+    grid = np.arange(1, (truth.times_s.size - 1) * fine + 1) / (imu_rate_hz * fine)
+    reference = SecondOrderJointTracker(6)
+    reference.reset(plan.home)
+    state = reference.track(1.0 / (imu_rate_hz * fine), *plan.sample(grid))
+    expected = [np.vstack([first, s[fine - 1::fine]])
+                for first, s in zip((plan.home, np.zeros(6), np.zeros(6)), state)]
+    errors = [np.abs(a - b).max() for a, b in zip(
+        (truth.positions, truth.velocities, truth.accelerations), expected)]
+    assert errors[0] < 1e-6 and errors[1] < 2e-5 and errors[2] < 3e-3, errors
+    assert np.abs(truth.accelerations[:, 2]).max() > 1.0
+    if imu_rate_hz == 200.0:
+        # The former stepping on the IMU grid itself is far off.
+        coarse = simulate_recording(model, gravity, plan, config=dataclasses.replace(
+            config, tracker_rate_hz=imu_rate_hz), tracker=SecondOrderJointTracker(6),
+            return_truth=True)[1]
+        assert np.abs(coarse.accelerations - expected[2]).max() > 10 * errors[2]
+    with pytest.raises(ShapeError, match='tracker_rate_hz'):
+        SimulationConfig(tracker_rate_hz=0.0)
 
 
 def test_simulator_rejects_mismatched_inputs(ranger) -> None:

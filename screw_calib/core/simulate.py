@@ -35,6 +35,10 @@ from screw_calib.core.recording import Recording
 from screw_calib.core.trajectory import CalibrationPlan
 
 DEG = math.pi / 180.0
+#: Default smallest rate a tracker is stepped at [Hz] (``SimulationConfig.tracker_rate_hz``).
+TRACKER_RATE_HZ = 4000.0
+#: Tracker steps per block (bounds the memory of the fine grid).
+TRACKER_BLOCK_STEPS = 65536
 MICRO_G = 1e-6 * STANDARD_GRAVITY
 MILLI_G = 1e-3 * STANDARD_GRAVITY
 
@@ -309,6 +313,13 @@ class SimulationConfig:
         Seed of the noise generator.
     imu_frame : str
         ``Recording.imu_frame``.
+    tracker_rate_hz : float
+        With a tracker: the joints are stepped at ``imu_rate_hz`` times the smallest integer
+        reaching this rate [Hz], and read at the IMU samples. The tracker's first-order hold
+        puts a kink in the joint acceleration at every step; on the IMU grid itself (the
+        former behaviour, ``tracker_rate_hz <= imu_rate_hz``) those kinks sit exactly at the
+        samples and bias every sampled integral of the motion by about ``(w dt)^2 / 12``
+        (w: tracker natural frequency), which cost 1.6 mm of tip error at 200 Hz.
 
     """
 
@@ -319,6 +330,7 @@ class SimulationConfig:
     start_stamp_ns: int = 1_700_000_000 * 1_000_000_000
     seed: int | None = 0
     imu_frame: str = 'imu_link'
+    tracker_rate_hz: float = TRACKER_RATE_HZ
 
     def __post_init__(self) -> None:
         """
@@ -329,6 +341,8 @@ class SimulationConfig:
                            _positive_rate(self.imu_rate_hz, 'SimulationConfig.imu_rate_hz'))
         object.__setattr__(self, 'joint_rate_hz',
                            _positive_rate(self.joint_rate_hz, 'SimulationConfig.joint_rate_hz'))
+        object.__setattr__(self, 'tracker_rate_hz', _positive_rate(
+            self.tracker_rate_hz, 'SimulationConfig.tracker_rate_hz'))
         object.__setattr__(self, 'encoder_resolution_rad', _nonnegative(
             'SimulationConfig.encoder_resolution_rad', self.encoder_resolution_rad))
         lag = float(self.imu_lag_s)
@@ -425,6 +439,46 @@ class SimulationTruth:
     accel: FloatArray
 
 
+def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
+           config: SimulationConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """
+    Step the tracker through the plan on a fine grid; return its state at the IMU samples.
+
+    Parameters
+    ----------
+    plan : CalibrationPlan
+        Commanded motion.
+    tracker : SecondOrderJointTracker
+        Reset to the plan's home at rest, then stepped ``substeps`` times per IMU interval.
+    count : int
+        Number of IMU samples (times ``k / imu_rate_hz``).
+    config : SimulationConfig
+        ``imu_rate_hz`` and ``tracker_rate_hz``.
+
+    Returns
+    -------
+    q, qd, qdd : numpy.ndarray, shape (count, n)
+        Joint positions [rad], velocities [rad/s] and accelerations [rad/s^2].
+
+    """
+    substeps = max(1, math.ceil(config.tracker_rate_hz / config.imu_rate_hz - 1e-9))
+    fine_rate = config.imu_rate_hz * substeps
+    tracker.reset(plan.home)
+    q = np.empty((count, plan.dof))
+    qd = np.zeros((count, plan.dof))
+    qdd = np.zeros((count, plan.dof))
+    q[0] = plan.home
+    block = max(1, TRACKER_BLOCK_STEPS // substeps)
+    for start in range(1, count, block):
+        stop = min(count, start + block)
+        # Fine steps ending at IMU samples start .. stop - 1.
+        fine = np.arange((start - 1) * substeps + 1, (stop - 1) * substeps + 1) / fine_rate
+        states = tracker.track(1.0 / fine_rate, *plan.sample(fine))
+        for out, state in zip((q, qd, qdd), states):
+            out[start:stop] = state[substeps - 1::substeps]
+    return q, qd, qdd
+
+
 def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: CalibrationPlan,
                        noise: ImuNoiseProfile | None = None,
                        config: SimulationConfig | None = None,
@@ -448,8 +502,9 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
         Rates, quantisation, lag, stamps, seed (default ``SimulationConfig()``).
     tracker : SecondOrderJointTracker, optional
         When given, the joints follow the plan through it (reset to the plan's home at rest
-        and stepped on the IMU sample grid, exact), so encoders and IMU see the lagging
-        motion as on hardware. Encoder times between IMU samples are filled by cubic Hermite
+        and stepped exactly on a grid ``ceil(tracker_rate_hz / imu_rate_hz)`` times finer
+        than the IMU's, read at the IMU samples), so encoders and IMU see the lagging motion
+        as on hardware. Encoder times between IMU samples are filled by cubic Hermite
         interpolation of the tracked state (error ~ dt^4, far below quantisation).
         Default: the joints follow the plan exactly.
     return_truth : bool
@@ -481,15 +536,7 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
             raise ShapeError(f'tracker: expected a SecondOrderJointTracker for {model.dof} '
                              f'joints, got {tracker!r}')
         dt = 1.0 / config.imu_rate_hz
-        commanded = plan.sample(imu_times)
-        tracker.reset(plan.home)
-        q = np.empty_like(commanded[0])
-        qd = np.empty_like(commanded[0])
-        qdd = np.empty_like(commanded[0])
-        q[0], qd[0], qdd[0] = plan.home, 0.0, 0.0
-        if imu_times.size > 1:
-            q[1:], qd[1:], qdd[1:] = tracker.track(dt, commanded[0][1:], commanded[1][1:],
-                                                   commanded[2][1:])
+        q, qd, qdd = _track(plan, tracker, imu_times.size, config)
         encoder = _hermite(joint_times, dt, q, qd)
     gyro_true, accel_true = ideal_imu(model, q, qd, qdd, gravity)
     gyro, accel = noise.apply(gyro_true, accel_true, config.imu_rate_hz, rng)
