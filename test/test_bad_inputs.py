@@ -164,9 +164,8 @@ def test_corrupt_sqlite3_payload(tmp_path: Path, capsys: pytest.CaptureFixture[s
                                  clean: Recording, clean_bags: dict[str, Path]) -> None:
     """64 random bytes inside one sqlite3 message blob (no checksum there).
 
-    The payload decodes to a finite accelerometer sample of ~1e286 m/s^2. data_checks refuses
-    it (implausible_values error); the command, until it calls data_checks, writes a wrong
-    calibration: the assertion below on ``read_recording`` documents exactly that input.
+    The payload decodes to a finite accelerometer sample of ~1e286 m/s^2 that the bag reader
+    accepts; data_checks (run by the engine) refuses it: exit 4, no calibration written.
     """
     bag, file = copy_bag(clean_bags['sqlite3'], tmp_path / 'bag')
     data = bytearray(file.read_bytes())
@@ -174,6 +173,10 @@ def test_corrupt_sqlite3_payload(tmp_path: Path, capsys: pytest.CaptureFixture[s
     data[middle:middle + 64] = np.random.default_rng(0).integers(0, 256, 64,
                                                                  dtype=np.uint8).tobytes()
     file.write_bytes(bytes(data))
+    code, _, err, output = identify(tmp_path, capsys, bag)
+    assert code == EXIT_DATA
+    assert 'imu linear_acceleration: 1 samples beyond 1000 m/s^2' in err
+    assert not output.exists()
     recording = read_recording(bag)
     changed = np.flatnonzero((recording.accel != clean.accel).any(axis=1))
     assert changed.size == 1 and np.abs(recording.accel[changed[0]]).max() > 1e100
@@ -328,8 +331,8 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                             clean: Recording) -> None:
     """IMU stamps jump forward 3 s halfway: every later sample pairs with the wrong encoder.
 
-    The command refuses it (exit 4) but, until it calls data_checks, names the wrong cause
-    (encoder scale); data_checks names the clock jump.
+    Exit 4 naming the clock jump (data_checks, run by the engine before the fit, which would
+    otherwise blame the encoder scale).
     """
     stamps = clean.imu_stamp_ns.copy()
     stamps[stamps.size // 2:] += 3_000_000_000
@@ -337,7 +340,8 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     code, _, err, output = identify(tmp_path, capsys, _written(jumped, tmp_path / 'bag'))
     assert code == EXIT_DATA
     assert not output.exists()
-    assert 'clock jump' in err or 'encoder scale' in err      # after / before wiring
+    assert 'imu: header stamps jump forward by 3.0' in err and 'a clock jump' in err
+    assert 'encoder scale' not in err
     with pytest.warns(BagReadWarning, match='1 gaps longer than 10 sample periods'):
         recording = read_recording(tmp_path / 'bag')
     issues = check_recording(recording)
@@ -414,16 +418,14 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
 def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
 
-    Until the command calls data_checks it returns a calibration centimetres off with
-    warnings; data_checks makes it an error ('saturation'), exit 4.
+    Before data_checks the engine returned a calibration 20 mm off with only warnings;
+    data_checks (run by the engine) makes it an error: exit 4, nothing written.
     """
     clipped = simulate(dataclasses.replace(NOISE, gyro_range=0.6))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    if code == EXIT_OK:                                   # before wiring
-        assert 'gyro axis x saturates at 0.6' in err
-        assert tip_error_mm(output) > 5.0                 # the warning is not decorative
-    else:
-        assert code == EXIT_DATA and 'gyro saturates: axis x at 0.6 rad/s' in err
+    assert code == EXIT_DATA
+    assert 'gyro saturates: axis x at 0.6 rad/s' in err
+    assert not output.exists()
     issues = check_recording(clipped)
     assert issue_codes(issues) == [('saturation', 'error')]
     assert issues[0].message.startswith('gyro saturates: axis x at 0.6 rad/s')
@@ -433,11 +435,9 @@ def test_saturated_accelerometer(tmp_path: Path, capsys: pytest.CaptureFixture[s
     """Accelerometer range 11 m/s^2, just above gravity: clipped at arc peaks."""
     clipped = simulate(dataclasses.replace(NOISE, accel_range=11.0))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    if code == EXIT_OK:                                   # before wiring
-        assert 'accelerometer axis y saturates at 11' in err
-        assert tip_error_mm(output) > ACCURATE_MM
-    else:
-        assert code == EXIT_DATA and 'accelerometer saturates: axis y at 11 m/s^2' in err
+    assert code == EXIT_DATA
+    assert 'accelerometer saturates: axis y at 11 m/s^2' in err
+    assert not output.exists()
     issues = check_recording(clipped)
     assert issue_codes(issues) == [('saturation', 'error')]
     assert issues[0].message.startswith('accelerometer saturates: axis y at 11 m/s^2')
@@ -462,7 +462,8 @@ def test_imu_not_rigidly_mounted_vibration(tmp_path: Path,
     code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
     assert code == EXIT_OK
     assert tip_error_mm(output) < ACCURATE_MM
-    assert err == '' or 'narrowband vibration at 30.0 Hz' in err      # before / after wiring
+    assert re.search(r'identify: warning: accelerometer axis [xyz]: narrowband vibration at '
+                     r'30\.0 Hz, 0\.3 m/s\^2 RMS', err)
     issues = check_recording(shaken)
     assert issue_codes(issues) == [('vibration', 'warning')]
     assert 'narrowband vibration at 30.0 Hz' in issues[0].message
