@@ -8,8 +8,8 @@ exit code and message (in-process ``main(argv)``, and via ``.venv/bin/screw-cali
 the cause, or a result whose warning is checked and whose accuracy is checked against the
 simulator's truth. ``docs/bad_inputs.md`` lists the cases with these test names.
 
-Cases whose check lives in ``core.data_checks`` (not yet called by the command) assert the
-check directly; the docs mark them "data_checks".
+Cases caught by ``core.data_checks`` (run by the engine first) assert the command's outcome and
+the check itself; the docs mark them "data_checks".
 """
 
 from __future__ import annotations
