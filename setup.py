@@ -11,10 +11,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def package_xml_version() -> str:
-    """
-    Read the version from package.xml so both manifests always agree.
-
-    """
+    """Read the version from package.xml so both manifests always agree."""
     with open(os.path.join(HERE, 'package.xml'), encoding='utf-8') as stream:
         match = re.search(r'<version>([^<]+)</version>', stream.read())
     if match is None:

@@ -23,10 +23,7 @@ ALIASES = {name.replace('_', '-'): name for name in SUBCOMMANDS}
 
 
 def usage() -> str:
-    """
-    Return the umbrella command's help text.
-
-    """
+    """Return the umbrella command's help text."""
     lines = ['usage: screw-calib <subcommand> [options]', '', 'subcommands:']
     lines += [f'  {name:<22}{text}' for name, (_, text) in SUBCOMMANDS.items()]
     lines += ['', "Run 'screw-calib <subcommand> --help' for a subcommand's options."]

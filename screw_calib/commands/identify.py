@@ -19,12 +19,12 @@ Exit codes
 from __future__ import annotations
 
 import argparse
-import os
-import sys
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+import os
 from pathlib import Path
+import sys
+import time
 from typing import Any, TextIO
 
 EXIT_OK = 0
@@ -48,17 +48,11 @@ example:
 
 
 class UsageError(Exception):
-    """
-    A command-line value is invalid (exit code 2).
-
-    """
+    """A command-line value is invalid (exit code 2)."""
 
 
 def build_parser(prog: str = 'identify') -> argparse.ArgumentParser:
-    """
-    Return the argument parser of ``identify`` (``prog`` is the name shown in usage).
-
-    """
+    """Return the argument parser of ``identify`` (``prog`` is the name shown in usage)."""
     parser = argparse.ArgumentParser(
         prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Identify joint screw axes from a rosbag2 bag of one-joint-at-a-time arcs '
@@ -89,50 +83,35 @@ def build_parser(prog: str = 'identify') -> argparse.ArgumentParser:
 
 
 def parse_joints(text: str | None) -> tuple[str, ...] | None:
-    """
-    Split a ``--joints`` value into names; UsageError on empty or repeated names.
-
-    """
+    """Split a ``--joints`` value into names; UsageError on empty or repeated names."""
     if text is None:
         return None
     names = tuple(part.strip() for part in text.split(','))
     if not names or any(not name for name in names):
-        raise UsageError(f"--joints: expected comma-separated names like j1,j2, got {text!r}")
+        raise UsageError(f'--joints: expected comma-separated names like j1,j2, got {text!r}')
     if len(set(names)) != len(names):
         raise UsageError(f'--joints: expected unique names, got {text!r}')
     return names
 
 
 class Progress:
-    """
-    A one-line progress indicator on a terminal (stderr); silent elsewhere.
-
-    """
+    """A one-line progress indicator on a terminal (stderr); silent elsewhere."""
 
     def __init__(self, stream: TextIO, enabled: bool) -> None:
-        """
-        Show progress on ``stream`` when ``enabled`` and it is a terminal.
-
-        """
+        """Show progress on ``stream`` when ``enabled`` and it is a terminal."""
         self.stream = stream
         self.enabled = enabled and hasattr(stream, 'isatty') and stream.isatty()
         self.stage = ''
         self.last = -1
 
     def start(self, stage: str) -> None:
-        """
-        Begin a stage (e.g. 'reading bag').
-
-        """
+        """Begin a stage (e.g. 'reading bag')."""
         self.stage = stage
         self.last = -1
         self(0.0)
 
     def __call__(self, fraction: float) -> None:
-        """
-        Show the completed fraction in [0, 1] of the current stage.
-
-        """
+        """Show the completed fraction in [0, 1] of the current stage."""
         if not self.enabled:
             return
         percent = int(max(0.0, min(1.0, fraction)) * 100)
@@ -142,10 +121,7 @@ class Progress:
             self.stream.flush()
 
     def done(self) -> None:
-        """
-        Clear the progress line.
-
-        """
+        """Clear the progress line."""
         if self.enabled:
             self.stream.write('\r' + ' ' * 60 + '\r')
             self.stream.flush()
@@ -153,10 +129,7 @@ class Progress:
 
 @dataclass(frozen=True)
 class IdentifyOutcome:
-    """
-    What one run produced (for callers that run ``identify`` in-process).
-
-    """
+    """What one run produced (for callers that run ``identify`` in-process)."""
 
     result: Any
     read: Any
@@ -170,10 +143,7 @@ def _format_vector(values: Sequence[float], scale: float = 1.0, digits: int = 4)
 
 
 def joint_table(result: Any) -> str:
-    """
-    Per-joint table: axis, point [mm], arcs, residual, axis/point std, warnings.
-
-    """
+    """Per-joint table: axis, point [mm], arcs, residual, axis/point std, warnings."""
     header = (f'{"joint":<12} {"axis":<29} {"point [mm]":<30} {"arcs":>4} '
               f'{"resid":>8} {"axis std":>9} {"pt std":>8}  warnings')
     units = (f'{"":<12} {"(unit, reference frame)":<29} {"":<30} {"":>4} '

@@ -77,7 +77,7 @@ def ranger_mark1(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatAr
 
 def seven_dof_arm(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatArray]:
     """
-    A 7-DOF chain: Ranger Mark I with an extra wrist roll before the tool.
+    Build a 7-DOF chain: Ranger Mark I with an extra wrist roll before the tool.
 
     Returns
     -------
@@ -97,18 +97,12 @@ def seven_dof_arm(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatA
 
 def gravity_in_reference(base_to_reference: FloatArray,
                          base_gravity: tuple[float, float, float] = BASE_GRAVITY) -> FloatArray:
-    """
-    Gravity written in the reference frame, ``R_base_ref^T g_base``, shape (3,).
-
-    """
+    """Gravity written in the reference frame, ``R_base_ref^T g_base``, shape (3,)."""
     return np.asarray(base_to_reference)[:3, :3].T @ np.asarray(base_gravity, dtype=float)
 
 
 def thesis_table_5_1_arm() -> ArmModel:
-    """
-    The 5-DOF simulated arm of thesis table 5.1 (axes and points given in the reference frame).
-
-    """
+    """Build the 5-DOF simulated arm of thesis table 5.1 (axes, points in the reference frame)."""
     axes = ((0, 1, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1))
     points = ((1.2, 0, 0), (0, 0, 0), (0.7, 0, 0), (0.6, 0, 0), (0.3, 0, 0))
     joints = tuple(Joint(name=f'joint_{i + 1}', type='revolute', axis=np.array(a, float),

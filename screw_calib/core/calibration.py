@@ -175,10 +175,7 @@ def model_from_dict(data: Any, source: str = 'calibration') -> ArmModel:
 
 
 def _joint_from_dict(entry: Any, index: int, source: str) -> Joint:
-    """
-    Validate one joint entry and build the ``Joint``.
-
-    """
+    """Validate one joint entry and build the ``Joint``."""
     if not isinstance(entry, Mapping):
         raise ModelError(f'{source}: joints[{index}]: expected a mapping, got {_describe(entry)}')
     raw_name = entry.get('name')
@@ -243,10 +240,7 @@ def _joint_from_dict(entry: Any, index: int, source: str) -> Joint:
 
 def _check_keys(mapping: Mapping, allowed: tuple[str, ...], required: tuple[str, ...],
                 label: str) -> None:
-    """
-    Raise ``ModelError`` for missing or unknown keys of a mapping.
-
-    """
+    """Raise ``ModelError`` for missing or unknown keys of a mapping."""
     missing = [key for key in required if key not in mapping]
     if missing:
         raise ModelError(f'{label}: missing field {missing[0]!r} (required: {list(required)})')
@@ -257,20 +251,14 @@ def _check_keys(mapping: Mapping, allowed: tuple[str, ...], required: tuple[str,
 
 
 def _number(value: Any, label: str) -> float:
-    """
-    Return ``value`` as a float if it is a real number (not a bool or a string).
-
-    """
+    """Return ``value`` as a float if it is a real number (not a bool or a string)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ModelError(f'{label}: expected a number, got {_describe(value)}')
     return float(value)
 
 
 def _vector3(value: Any, label: str) -> list[float]:
-    """
-    Return ``value`` as three finite floats.
-
-    """
+    """Return ``value`` as three finite floats."""
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise ModelError(f'{label}: expected a list of 3 numbers, got {_describe(value)}')
     numbers = [_number(x, label) for x in value]
@@ -280,20 +268,14 @@ def _vector3(value: Any, label: str) -> list[float]:
 
 
 def _string(value: Any, label: str) -> str:
-    """
-    Return ``value`` if it is a non-empty string.
-
-    """
+    """Return ``value`` if it is a non-empty string."""
     if not isinstance(value, str) or not value:
         raise ModelError(f'{label}: expected a non-empty string, got {_describe(value)}')
     return value
 
 
 def _plain(value: Any, label: str) -> Any:
-    """
-    Convert metadata values (numpy scalars and arrays included) to plain python types.
-
-    """
+    """Convert metadata values (numpy scalars and arrays included) to plain python types."""
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, (int, np.integer)):
@@ -316,10 +298,7 @@ def _plain(value: Any, label: str) -> Any:
 
 
 def _describe(value: Any) -> str:
-    """
-    Short description of a value for error messages.
-
-    """
+    """Short description of a value for error messages."""
     text = repr(value)
     if len(text) > 60:
         text = text[:57] + '...'

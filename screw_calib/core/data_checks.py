@@ -96,20 +96,14 @@ class DataIssue:
     message: str
 
     def __post_init__(self) -> None:
-        """
-        Check the severity.
-
-        """
+        """Check the severity."""
         if self.severity not in SEVERITIES:
             raise ValueError(f'DataIssue.severity: expected one of {SEVERITIES}, '
                              f'got {self.severity!r}')
 
 
 def _median_period_s(stamp_ns: np.ndarray) -> float:
-    """
-    Median sample interval [s] (0 for fewer than 2 samples).
-
-    """
+    """Median sample interval [s] (0 for fewer than 2 samples)."""
     if stamp_ns.size < 2:
         return 0.0
     return float(np.median(np.diff(stamp_ns))) * 1e-9
@@ -169,7 +163,7 @@ def check_stream_alignment(recording: Recording,
     if shorter > 0 and overlap < min_overlap_fraction * shorter:
         issues.append(DataIssue('stream_overlap', 'error', (
             f'imu and joint_states: stamps overlap for {max(overlap, 0.0):.3f} s of the '
-            f'shorter stream\'s {shorter:.3f} s (expected at least '
+            f"shorter stream's {shorter:.3f} s (expected at least "
             f'{100 * min_overlap_fraction:.0f}%): imu starts {start_offset:+.3f} s and ends '
             f'{end_offset:+.3f} s relative to joint_states; are the two streams stamped by '
             'different clocks (e.g. sim time vs wall time)?')))

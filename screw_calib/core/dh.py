@@ -1,6 +1,4 @@
-"""
-Modified Denavit-Hartenberg tables (Craig convention, as thesis table 6.3) turned into screws.
-"""
+"""Modified Denavit-Hartenberg tables (Craig convention, thesis table 6.3) turned into screws."""
 
 from __future__ import annotations
 
@@ -12,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.lie import FloatArray, invert_transform, adjoint
+from screw_calib.core.lie import adjoint, FloatArray, invert_transform
 from screw_calib.core.model import ArmModel, Joint
 
 
@@ -41,13 +39,10 @@ class ModifiedDHRow:
     a: float
     d: float
     theta: float = 0.0
-    type: str = 'revolute'
+    type: str = 'revolute'  # noqa: A003 (the joint type, named as in URDF and Joint)
 
     def transform(self, position: float = 0.0) -> FloatArray:
-        """
-        Return the link transform for a joint position [rad or m], shape (4, 4).
-
-        """
+        """Return the link transform for a joint position [rad or m], shape (4, 4)."""
         theta = self.theta + (position if self.type == 'revolute' else 0.0)
         d = self.d + (position if self.type == 'prismatic' else 0.0)
         ca, sa = math.cos(self.alpha), math.sin(self.alpha)

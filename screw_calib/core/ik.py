@@ -183,10 +183,7 @@ def solve_ik(model: ArmModel, target: ArrayLike, initial: ArrayLike | None = Non
 
 
 def _rank(result: IkResult) -> tuple[bool, float]:
-    """
-    Sort key: converged first, then the smaller total error.
-
-    """
+    """Sort key: converged first, then the smaller total error."""
     return (not result.converged, result.position_error_m + result.orientation_error_rad)
 
 
@@ -194,10 +191,7 @@ def _solve_from(chain: KinematicChain, goal: FloatArray, start: FloatArray, lowe
                 upper: FloatArray, weights: FloatArray, position_tolerance: float,
                 orientation_tolerance: float, use_orientation: bool, max_iterations: int,
                 damping: float, max_step: float) -> IkResult:
-    """
-    One Levenberg-Marquardt run from ``start``.
-
-    """
+    """One Levenberg-Marquardt run from ``start``."""
     n = chain.dof
     q = start.copy()
     pose, jacobian_s = chain.pose_and_space_jacobian(q)
@@ -259,10 +253,7 @@ def _solve_from(chain: KinematicChain, goal: FloatArray, start: FloatArray, lowe
 
 def _within(error: FloatArray, position_tolerance: float, orientation_tolerance: float,
             use_orientation: bool) -> bool:
-    """
-    Tell whether the error meets the tolerances.
-
-    """
+    """Tell whether the error meets the tolerances."""
     if float(np.linalg.norm(error[3:])) > position_tolerance:
         return False
     return not use_orientation or float(np.linalg.norm(error[:3])) <= orientation_tolerance
@@ -292,10 +283,7 @@ def _error_jacobian(error: FloatArray) -> FloatArray:
 
 
 def _body_from_space(pose: FloatArray, jacobian_s: FloatArray) -> FloatArray:
-    """
-    ``J_b = Ad(T^-1) J_s`` for one pose, shape (6, n).
-
-    """
+    """``J_b = Ad(T^-1) J_s`` for one pose, shape (6, n)."""
     rotation_t = pose[:3, :3].T
     position = pose[:3, 3]
     angular = rotation_t @ jacobian_s[:3]

@@ -1,6 +1,4 @@
-"""
-Exact rigid-body IMU signals of a tip-mounted IMU on a screw chain (the simulator's physics).
-"""
+"""Exact rigid-body IMU signals of a tip-mounted IMU on a screw chain (the simulator's physics)."""
 
 from __future__ import annotations
 

@@ -33,10 +33,7 @@ from screw_calib.core.lie import FloatArray
 
 def _per_joint(value: ArrayLike, n: int, name: str, minimum: float,
                allow_equal: bool) -> FloatArray:
-    """
-    Broadcast a scalar or (n,) parameter and check it is finite and above ``minimum``.
-
-    """
+    """Broadcast a scalar or (n,) parameter and check it is finite and above ``minimum``."""
     try:
         array = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
     except (TypeError, ValueError) as err:
@@ -74,10 +71,7 @@ class SecondOrderJointTracker:
                  damping: ArrayLike = 1.0, initial_positions: ArrayLike | None = None,
                  velocity_feedforward: float = 1.0,
                  acceleration_feedforward: float = 0.0) -> None:
-        """
-        Set up the joints at rest at ``initial_positions``.
-
-        """
+        """Set up the joints at rest at ``initial_positions``."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ShapeError(f'n: expected an integer >= 1, got {n!r}')
         self.n = int(n)
@@ -94,10 +88,7 @@ class SecondOrderJointTracker:
         self.reset(np.zeros(self.n) if initial_positions is None else initial_positions)
 
     def reset(self, positions: ArrayLike, velocities: ArrayLike | None = None) -> None:
-        """
-        Put the joints at ``positions`` [rad] with ``velocities`` [rad/s] (default at rest).
-
-        """
+        """Put the joints at ``positions`` [rad] with ``velocities`` [rad/s] (default at rest)."""
         self._q = self._vector(positions, 'positions')
         if velocities is None:
             self._qd = np.zeros(self.n)
@@ -108,33 +99,21 @@ class SecondOrderJointTracker:
 
     @property
     def positions(self) -> FloatArray:
-        """
-        Current joint positions [rad], shape (n,).
-
-        """
+        """Return the current joint positions [rad], shape (n,)."""
         return self._q.copy()
 
     @property
     def velocities(self) -> FloatArray:
-        """
-        Current joint velocities [rad/s], shape (n,).
-
-        """
+        """Return the current joint velocities [rad/s], shape (n,)."""
         return self._qd.copy()
 
     @property
     def accelerations(self) -> FloatArray:
-        """
-        Current joint accelerations [rad/s^2], shape (n,).
-
-        """
+        """Return the current joint accelerations [rad/s^2], shape (n,)."""
         return self._qdd.copy()
 
     def _vector(self, value: ArrayLike, name: str) -> FloatArray:
-        """
-        Validate a per-joint vector, shape (n,).
-
-        """
+        """Validate a per-joint vector, shape (n,)."""
         array = np.asarray(value, dtype=np.float64)
         if array.shape != (self.n,):
             raise ShapeError(f'{name}: expected shape ({self.n},), got {array.shape}')
@@ -144,10 +123,7 @@ class SecondOrderJointTracker:
 
     def _input(self, positions: FloatArray, velocities: FloatArray | None,
                accelerations: FloatArray | None) -> FloatArray:
-        """
-        Effective input ``u = w^2 q_c + 2 z w k_v qd_c + k_a qdd_c`` (any leading shape).
-
-        """
+        """Effective input ``u = w^2 q_c + 2 z w k_v qd_c + k_a qdd_c`` (any leading shape)."""
         w = self._omega
         u = w * w * positions
         if velocities is not None:
@@ -189,10 +165,7 @@ class SecondOrderJointTracker:
         return phi, gamma0, gamma1
 
     def _acceleration(self, q: FloatArray, qd: FloatArray, u: FloatArray) -> FloatArray:
-        """
-        ``qdd = u - w^2 q - 2 z w qd`` (any leading shape).
-
-        """
+        """``qdd = u - w^2 q - 2 z w qd`` (any leading shape)."""
         w = self._omega
         return u - w * w * q - 2.0 * self.damping * w * qd
 
@@ -317,6 +290,7 @@ class SecondOrderJointTracker:
         Parameters
         ----------
         phi : numpy.ndarray, shape (2, 2)
+            State transition matrix.
         forcing : numpy.ndarray, shape (N, 2)
             ``c_1 .. c_N``.
         state0 : numpy.ndarray, shape (2,)

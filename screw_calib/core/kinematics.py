@@ -114,10 +114,7 @@ class KinematicChain:
     """
 
     def __init__(self, model: ArmModel) -> None:
-        """
-        Precompute the per-joint constant matrices.
-
-        """
+        """Precompute the per-joint constant matrices."""
         if not isinstance(model, ArmModel):
             raise ShapeError(f'model: expected an ArmModel, got {type(model).__name__}')
         self.model = model
@@ -245,10 +242,7 @@ class KinematicChain:
     @staticmethod
     def _weights(base: FloatArray, first: FloatArray, second: FloatArray,
                  revolute: bool) -> FloatArray:
-        """
-        Contiguous ``[B^T, F^T, G^T]`` (revolute) or ``[B^T, F^T]`` (prismatic).
-
-        """
+        """Contiguous ``[B^T, F^T, G^T]`` (revolute) or ``[B^T, F^T]`` (prismatic)."""
         blocks = [base.T, first.T, second.T] if revolute else [base.T, first.T]
         return np.ascontiguousarray(np.concatenate(blocks, axis=1))
 
@@ -373,10 +367,7 @@ class KinematicChain:
     # Single pose
 
     def _group_coefficients(self, q: FloatArray) -> FloatArray:
-        """
-        Return the 27 coefficient products of every group of three joints, (27 * groups,).
-
-        """
+        """Return the 27 coefficient products of every group of three joints, (27 * groups,)."""
         argument = q.dot(self._projection) - self._shift
         c = np.cos(argument)
         if self._prismatic_slots.size:
@@ -387,10 +378,7 @@ class KinematicChain:
         return products
 
     def _tip_pose_single(self, q: FloatArray) -> FloatArray:
-        """
-        ``T(q)`` of one pose, shape (4, 4).
-
-        """
+        """``T(q)`` of one pose, shape (4, 4)."""
         if self.all_revolute:
             features = np.cos(q.dot(self._feature_projection) - self._feature_shift)
             factors = features.dot(self._folded4).reshape(self._groups, 4, 4)
@@ -402,10 +390,7 @@ class KinematicChain:
         return pose
 
     def _space_jacobian_single(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """
-        ``J_s`` of one pose, shape (6, n), and ``Ad(T(q))``, shape (6, 6).
-
-        """
+        """``J_s`` of one pose, shape (6, n), and ``Ad(T(q))``, shape (6, 6)."""
         groups = self._groups
         if self.all_revolute:
             features = np.cos(q.dot(self._feature_projection) - self._feature_shift)
@@ -428,10 +413,7 @@ class KinematicChain:
     # Batched
 
     def _coefficient_arrays(self, dq: FloatArray, i: int) -> tuple[FloatArray, FloatArray | None]:
-        """
-        Coefficients ``(a, b)`` of joint ``i`` for a chunk of displacements.
-
-        """
+        """Coefficients ``(a, b)`` of joint ``i`` for a chunk of displacements."""
         if self.revolute[i]:
             return np.cos(dq[:, i]), np.sin(dq[:, i])
         return np.ascontiguousarray(dq[:, i]), None
@@ -483,17 +465,11 @@ class KinematicChain:
         return current[:size].reshape(size, rows, count)
 
     def _chunk(self, size: int, rows: int) -> int:
-        """
-        Poses per chunk: small enough that OpenBLAS keeps the GEMM on one thread.
-
-        """
+        """Poses per chunk: small enough that OpenBLAS keeps the GEMM on one thread."""
         return int(min(BATCH_CHUNK, max(64, BLAS_SINGLE_THREAD_MNK // (3 * size * size * rows))))
 
     def _tip_pose_batch(self, q: FloatArray) -> FloatArray:
-        """
-        ``T(q)`` of many poses, shape (N, 4, 4).
-
-        """
+        """``T(q)`` of many poses, shape (N, 4, 4)."""
         count = q.shape[0]
         out = np.empty((count, 4, 4))
         out[:, 3, :3] = 0.0
@@ -507,10 +483,7 @@ class KinematicChain:
         return out
 
     def _space_jacobian_batch(self, q: FloatArray) -> FloatArray:
-        """
-        ``J_s`` of many poses, shape (N, 6, n).
-
-        """
+        """``J_s`` of many poses, shape (N, 6, n)."""
         count, n = q.shape
         out = np.empty((count, 6, n))
         dq = q - self.home
@@ -527,10 +500,7 @@ class KinematicChain:
 
 
 def _transform_from_adjoint(adjoint: FloatArray) -> FloatArray:
-    """
-    Recover ``T`` from ``Ad_T = [[R, 0], [[p]x R, R]]``, shape (4, 4).
-
-    """
+    """Recover ``T`` from ``Ad_T = [[R, 0], [[p]x R, R]]``, shape (4, 4)."""
     rotation = adjoint[:3, :3]
     p_cross = adjoint[3:, :3] @ rotation.T
     out = np.eye(4)
@@ -542,10 +512,7 @@ def _transform_from_adjoint(adjoint: FloatArray) -> FloatArray:
 
 
 def _inverse_adjoint_from_adjoint(adjoint: FloatArray) -> FloatArray:
-    """
-    ``Ad_{T^-1} = [[R^T, 0], [([p]x R)^T, R^T]]`` from ``Ad_T``, shape (6, 6).
-
-    """
+    """``Ad_{T^-1} = [[R^T, 0], [([p]x R)^T, R^T]]`` from ``Ad_T``, shape (6, 6)."""
     out = np.zeros((6, 6))
     rotation_t = adjoint[:3, :3].T
     out[:3, :3] = rotation_t
@@ -555,10 +522,7 @@ def _inverse_adjoint_from_adjoint(adjoint: FloatArray) -> FloatArray:
 
 
 def _inverse_adjoint_batch(pose: FloatArray) -> FloatArray:
-    """
-    ``Ad_{T^-1}`` of many transforms, shape (N, 6, 6).
-
-    """
+    """``Ad_{T^-1}`` of many transforms, shape (N, 6, 6)."""
     inverse = invert_transform(pose)
     rotation = inverse[:, :3, :3]
     out = np.zeros(pose.shape[:-2] + (6, 6))

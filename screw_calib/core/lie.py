@@ -208,7 +208,7 @@ def invert_transform(transform: ArrayLike) -> FloatArray:
 
 def quaternion_from_matrix(rotation: ArrayLike) -> FloatArray:
     """
-    Unit quaternion ``[x, y, z, w]`` (ROS order, ``w >= 0``) of rotation matrices (batched).
+    Return the unit quaternion ``[x, y, z, w]`` (ROS order, ``w >= 0``) of rotations (batched).
 
     Parameters
     ----------
@@ -281,7 +281,7 @@ def matrix_from_quaternion(quaternion: ArrayLike) -> FloatArray:
 
 def matrix_from_rpy(roll: float, pitch: float, yaw: float) -> FloatArray:
     """
-    Rotation matrix of fixed-axis roll, pitch, yaw (URDF / REP-103): ``Rz(yaw) Ry(pitch) Rx(roll)``.
+    Return the fixed-axis roll-pitch-yaw rotation (URDF, REP-103): ``Rz(yaw) Ry(pitch) Rx(roll)``.
 
     Parameters
     ----------

@@ -97,10 +97,7 @@ class LiveConfig:
     imu_wait_s: float = 30.0
 
     def __post_init__(self) -> None:
-        """
-        Validate ranges; errors name the field, the range and the value.
-
-        """
+        """Validate ranges; errors name the field, the range and the value."""
         names = tuple(str(name) for name in self.joint_names)
         if not names or len(set(names)) != len(names) or not all(names):
             raise ModelError(f'joint_names: expected unique non-empty names, got {names}')
@@ -140,10 +137,7 @@ class RingBuffer:
     """
 
     def __init__(self, capacity: int, width: int) -> None:
-        """
-        Preallocate the storage: memory is fixed from here on.
-
-        """
+        """Preallocate the storage: memory is fixed from here on."""
         if capacity < 2:
             raise ValueError(f'capacity: expected at least 2 rows, got {capacity}')
         self.capacity = int(capacity)
@@ -155,10 +149,7 @@ class RingBuffer:
         self.total = 0
 
     def push(self, stamp_ns: int, values: ArrayLike) -> None:
-        """
-        Append one row (the caller guarantees increasing stamps).
-
-        """
+        """Append one row (the caller guarantees increasing stamps)."""
         self._stamps[self._next] = stamp_ns
         self._values[self._next] = values
         self._next = (self._next + 1) % self.capacity
@@ -166,10 +157,7 @@ class RingBuffer:
         self.total += 1
 
     def push_many(self, stamps_ns: NDArray[np.int64], values: FloatArray) -> None:
-        """
-        Append rows in order (only the last ``capacity`` of a long batch are kept).
-
-        """
+        """Append rows in order (only the last ``capacity`` of a long batch are kept)."""
         count = int(stamps_ns.shape[0])
         if count == 0:
             return
@@ -183,20 +171,14 @@ class RingBuffer:
 
     @property
     def oldest_ns(self) -> int | None:
-        """
-        Stamp of the oldest row kept, or None when empty.
-
-        """
+        """Stamp of the oldest row kept, or None when empty."""
         if self.size == 0:
             return None
         return int(self._stamps[(self._next - self.size) % self.capacity])
 
     @property
     def newest_ns(self) -> int | None:
-        """
-        Stamp of the newest row, or None when empty.
-
-        """
+        """Stamp of the newest row, or None when empty."""
         if self.size == 0:
             return None
         return int(self._stamps[(self._next - 1) % self.capacity])
@@ -258,10 +240,7 @@ class ArcGroup:
 
 @dataclass(frozen=True)
 class SkippedGroup:
-    """
-    A motion that did not make a usable group, and why.
-
-    """
+    """A motion that did not make a usable group, and why."""
 
     joint_name: str
     start_ns: int
@@ -281,10 +260,7 @@ class _Motion:
 
 @dataclass
 class LiveStatus:
-    """
-    Counters of the detector (what the node reports on its status topic).
-
-    """
+    """Counters of the detector (what the node reports on its status topic)."""
 
     imu_samples: int = 0
     joint_samples: int = 0
@@ -296,10 +272,7 @@ class LiveStatus:
     skipped: deque = field(default_factory=lambda: deque(maxlen=MAX_REPORTED_SKIPS))
 
     def as_dict(self) -> dict:
-        """
-        Plain mapping (for JSON).
-
-        """
+        """Plain mapping (for JSON)."""
         return {
             'imu_samples': self.imu_samples, 'joint_samples': self.joint_samples,
             'imu_out_of_order': self.imu_out_of_order,
@@ -326,10 +299,7 @@ class LiveArcDetector:
     """
 
     def __init__(self, config: LiveConfig) -> None:
-        """
-        Allocate the buffers.
-
-        """
+        """Allocate the buffers."""
         self.config = config
         n = len(config.joint_names)
         self._imu = RingBuffer(int(math.ceil(config.buffer_s * config.imu_rate_max_hz)) + 2, 6)
@@ -349,18 +319,12 @@ class LiveArcDetector:
 
     @property
     def home(self) -> FloatArray | None:
-        """
-        Home pose in use (given, or the first rest pose), shape (n,); None until known.
-
-        """
+        """Home pose in use (given, or the first rest pose), shape (n,); None until known."""
         return None if self._home is None else self._home.copy()
 
     @property
     def rest_pose(self) -> FloatArray | None:
-        """
-        Current rest pose, shape (n,); None while settling.
-
-        """
+        """Return the current rest pose, shape (n,); None while settling."""
         return None if self._rest is None else self._rest.copy()
 
     # --- input ---------------------------------------------------------------------------------
@@ -492,10 +456,7 @@ class LiveArcDetector:
     # --- state machine -------------------------------------------------------------------------
 
     def _settle(self, stamp_ns: int, q: FloatArray) -> None:
-        """
-        Look for a pose all joints hold for ``settle_s``; it becomes the rest pose.
-
-        """
+        """Look for a pose all joints hold for ``settle_s``; it becomes the rest pose."""
         if self._candidate is None or np.max(np.abs(q - self._candidate)) > self._threshold:
             self._candidate = q.copy()
             self._candidate_since_ns = stamp_ns
@@ -605,10 +566,7 @@ class LiveArcDetector:
         self._pending.append((motion, stamp_ns, self._rest.copy()))
 
     def _release(self) -> list[ArcGroup]:
-        """
-        Cut out every pending group whose IMU samples have all arrived.
-
-        """
+        """Cut out every pending group whose IMU samples have all arrived."""
         done: list[ArcGroup] = []
         while self._pending:
             motion, end_ns, rest = self._pending[0]
@@ -653,10 +611,7 @@ class LiveArcDetector:
 
 
 def merged_samples(recording: Recording) -> Iterator[tuple[str, int, int]]:
-    """
-    Yield ``('imu' | 'joint', stamp_ns, row)`` of a recording in stamp order (IMU first on ties).
-
-    """
+    """Yield ``('imu' | 'joint', stamp_ns, row)`` in stamp order; IMU first on equal stamps."""
     kinds = np.concatenate([np.zeros(recording.imu_stamp_ns.size, dtype=np.int8),
                             np.ones(recording.joint_stamp_ns.size, dtype=np.int8)])
     stamps = np.concatenate([recording.imu_stamp_ns, recording.joint_stamp_ns])

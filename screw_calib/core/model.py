@@ -79,7 +79,7 @@ class Joint:
     """
 
     name: str
-    type: str
+    type: str  # noqa: A003 (a calibration-file key; the name is part of the schema)
     axis: FloatArray
     point: FloatArray
     home: float = 0.0
@@ -88,10 +88,7 @@ class Joint:
     quality: JointQuality | None = None
 
     def __post_init__(self) -> None:
-        """
-        Validate and normalise the fields.
-
-        """
+        """Validate and normalise the fields."""
         if not isinstance(self.name, str) or not self.name:
             raise ModelError(f'joint name: expected a non-empty string, got {self.name!r}')
         if self.type not in JOINT_TYPES:
@@ -140,7 +137,7 @@ class Joint:
     @property
     def screw(self) -> FloatArray:
         """
-        Unit screw ``[w; v]`` of the joint, shape (6,).
+        Return the unit screw ``[w; v]`` of the joint, shape (6,).
 
         ``v = point x axis = -axis x point`` for revolute joints; ``[0; axis]`` for prismatic.
 
@@ -172,10 +169,7 @@ class ArmModel:
     metadata: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        """
-        Validate the chain.
-
-        """
+        """Validate the chain."""
         joints = tuple(self.joints)
         if not joints:
             raise ModelError('joints: expected at least one joint, got none')
@@ -198,50 +192,32 @@ class ArmModel:
 
     @property
     def dof(self) -> int:
-        """
-        Number of joints.
-
-        """
+        """Return the number of joints."""
         return len(self.joints)
 
     @property
     def names(self) -> tuple[str, ...]:
-        """
-        Joint names in chain order.
-
-        """
+        """Joint names in chain order."""
         return tuple(j.name for j in self.joints)
 
     @property
     def screws(self) -> FloatArray:
-        """
-        Unit screws of all joints, shape (n, 6), chain order.
-
-        """
+        """Return the unit screws of all joints, shape (n, 6), chain order."""
         return np.stack([j.screw for j in self.joints])
 
     @property
     def home(self) -> FloatArray:
-        """
-        Home positions, shape (n,).
-
-        """
+        """Home positions, shape (n,)."""
         return np.array([j.home for j in self.joints])
 
     @property
     def lower(self) -> FloatArray:
-        """
-        Lower position limits, shape (n,).
-
-        """
+        """Lower position limits, shape (n,)."""
         return np.array([j.lower for j in self.joints])
 
     @property
     def upper(self) -> FloatArray:
-        """
-        Upper position limits, shape (n,).
-
-        """
+        """Upper position limits, shape (n,)."""
         return np.array([j.upper for j in self.joints])
 
     def joint(self, name: str) -> Joint:
@@ -285,9 +261,6 @@ class ArmModel:
 
 def revolute(name: str, axis: Sequence[float], point: Sequence[float],
              home: float = 0.0, **kwargs: float) -> Joint:
-    """
-    Build a revolute joint (convenience for tests and configs).
-
-    """
+    """Build a revolute joint (convenience for tests and configs)."""
     return Joint(name=name, type='revolute', axis=np.asarray(axis, dtype=float),
                  point=np.asarray(point, dtype=float), home=home, **kwargs)

@@ -1,6 +1,4 @@
-"""
-The in-memory form of a calibration recording, shared by the simulator, bag reader and engine.
-"""
+"""In-memory form of a calibration recording, shared by the simulator, bag reader and engine."""
 
 from __future__ import annotations
 
@@ -46,13 +44,11 @@ class Recording:
     imu_frame: str = ''
 
     def __post_init__(self) -> None:
-        """
-        Check shapes; leave value checks (NaN, order) to ``validate``.
-
-        """
+        """Check shapes; leave value checks (NaN, order) to ``validate``."""
         n_imu = np.shape(self.imu_stamp_ns)[0] if np.ndim(self.imu_stamp_ns) == 1 else -1
         if n_imu < 0:
-            raise ShapeError(f'imu_stamp_ns: expected shape (N,), got {np.shape(self.imu_stamp_ns)}')
+            raise ShapeError('imu_stamp_ns: expected shape (N,), got '
+                             f'{np.shape(self.imu_stamp_ns)}')
         for label in ('gyro', 'accel'):
             shape = np.shape(getattr(self, label))
             if shape != (n_imu, 3):
@@ -77,17 +73,11 @@ class Recording:
 
     @property
     def imu_time(self) -> FloatArray:
-        """
-        IMU times [s] relative to the first IMU stamp, shape (N,).
-
-        """
+        """IMU times [s] relative to the first IMU stamp, shape (N,)."""
         return (self.imu_stamp_ns - self.imu_stamp_ns[0]) * 1e-9
 
     def validate(self) -> None:
-        """
-        Raise ``DataError`` naming the first problem: too few samples, NaN/Inf, bad stamps.
-
-        """
+        """Raise ``DataError`` naming the first problem: too few samples, NaN/Inf, bad stamps."""
         if self.imu_stamp_ns.size < 2:
             raise DataError(f'imu: expected at least 2 samples, got {self.imu_stamp_ns.size}')
         if self.joint_stamp_ns.size < 2:

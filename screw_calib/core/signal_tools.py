@@ -186,10 +186,7 @@ class CubicSpline:
     """
 
     def __init__(self, x: ArrayLike, y: ArrayLike) -> None:
-        """
-        Check the knots and values, solve for the knot slopes, build the piece coefficients.
-
-        """
+        """Check the knots and values, solve for the knot slopes, build the piece coefficients."""
         knots = np.asarray(x)
         values = np.asarray(y)
         if np.iscomplexobj(knots) or np.iscomplexobj(values):

@@ -192,10 +192,7 @@ def link_sketch(model: ArmModel, positions: ArrayLike | None = None,
 
 
 def _first_point(line_points: FloatArray, index: int, tip: FloatArray) -> FloatArray:
-    """
-    Pick a point for a leading prismatic joint: the next revolute axis' point, else the tip.
-
-    """
+    """Pick a point for a leading prismatic joint: the next revolute axis' point, else the tip."""
     for point in line_points[index + 1:]:
         if not np.isnan(point[0]):
             return point.copy()

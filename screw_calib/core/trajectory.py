@@ -93,20 +93,14 @@ def _profile(kind: str, blend: float,
 
 
 def _profile_peaks(kind: str, blend: float) -> tuple[float, float]:
-    """
-    Peak ``|ds/dtau|`` and ``|d2s/dtau2|`` of a normalised profile.
-
-    """
+    """Peak ``|ds/dtau|`` and ``|d2s/dtau2|`` of a normalised profile."""
     if kind == 'minimum_jerk':
         return 1.875, 10.0 / math.sqrt(3.0)
     return 1.0 / (1.0 - blend), 2.0 / (blend * (1.0 - blend))
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> None:
-    """
-    Raise ``PlanningError`` unless ``value`` is a finite positive (or non-negative) number.
-
-    """
+    """Raise ``PlanningError`` unless ``value`` is a finite positive (or non-negative) number."""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     ok = ok and (value >= 0.0 if allow_zero else value > 0.0)
     if not ok:
@@ -155,10 +149,7 @@ class ArcProtocol:
     blend_fraction: float = 0.25
 
     def __post_init__(self) -> None:
-        """
-        Validate every field; raise ``PlanningError`` naming the field.
-
-        """
+        """Validate every field; raise ``PlanningError`` naming the field."""
         _check_positive('sweep_rad', self.sweep_rad)
         if self.sweep_rad > math.pi:
             raise PlanningError(
@@ -199,17 +190,11 @@ class ArcProtocol:
 
     @property
     def arcs_per_joint(self) -> int:
-        """
-        Number of arcs each moved joint performs.
-
-        """
+        """Return the number of arcs each moved joint performs."""
         return self.repeats * len(self.periods_s)
 
     def joint_duration_s(self) -> float:
-        """
-        Length of one joint's window [s]: settles, arcs, holds and rests.
-
-        """
+        """Length of one joint's window [s]: settles, arcs, holds and rests."""
         motion = sum(self.repeats * (p + self.hold_s) for p in self.periods_s)
         return 2.0 * self.settle_s + motion + (self.arcs_per_joint - 1) * self.rest_s
 
@@ -236,10 +221,7 @@ class JointLimits:
     max_acceleration: FloatArray
 
     def __post_init__(self) -> None:
-        """
-        Convert to float arrays of one common shape (n,) and validate.
-
-        """
+        """Convert to float arrays of one common shape (n,) and validate."""
         arrays = {}
         for label in ('lower', 'upper', 'max_velocity', 'max_acceleration'):
             try:
@@ -275,10 +257,7 @@ class JointLimits:
 
     @property
     def dof(self) -> int:
-        """
-        Number of joints.
-
-        """
+        """Return the number of joints."""
         return int(self.lower.size)
 
     @classmethod
@@ -303,10 +282,7 @@ class JointLimits:
 
     @classmethod
     def unlimited(cls, n: int) -> 'JointLimits':
-        """
-        Limits that accept any motion of ``n`` joints.
-
-        """
+        """Limits that accept any motion of ``n`` joints."""
         inf = np.full(n, np.inf)
         return cls(-inf, inf, inf, inf)
 
@@ -343,10 +319,7 @@ class Arc:
 
     @property
     def peak_time_s(self) -> float:
-        """
-        Time the arc reaches its extreme [s].
-
-        """
+        """Time the arc reaches its extreme [s]."""
         return self.start_s + 0.5 * self.period_s
 
 
@@ -376,10 +349,7 @@ class CalibrationPlan:
 
     def __init__(self, home: ArrayLike, protocol: ArcProtocol, joint_order: Sequence[int],
                  joint_names: Sequence[str] | None = None) -> None:
-        """
-        Lay out the arcs of ``joint_order`` back to back (use ``plan_calibration``).
-
-        """
+        """Lay out the arcs of ``joint_order`` back to back (use ``plan_calibration``)."""
         home = np.array(home, dtype=np.float64)
         if home.ndim != 1 or home.size == 0:
             raise ShapeError(f'home: expected shape (n,), got {home.shape}')
@@ -433,17 +403,11 @@ class CalibrationPlan:
 
     @property
     def dof(self) -> int:
-        """
-        Number of joints of the arm (moved or not).
-
-        """
+        """Return the number of joints of the arm (moved or not)."""
         return int(self.home.size)
 
     def _joint_label(self, j: int) -> str:
-        """
-        ``"joint 2 ('elbow')"``-style label for messages.
-
-        """
+        """Return a ``"joint 2 ('elbow')"``-style label for messages."""
         if self.joint_names is None:
             return f'joint {j}'
         return f'joint {j} ({self.joint_names[j]!r})'
@@ -501,10 +465,7 @@ class CalibrationPlan:
         return positions, velocities, accelerations
 
     def peak_velocity(self) -> FloatArray:
-        """
-        Largest planned ``|velocity|`` per joint [rad/s], shape (n,) (0 for unmoved joints).
-
-        """
+        """Largest planned ``|velocity|`` per joint [rad/s], shape (n,) (0 for unmoved joints)."""
         peak_ds, _ = _profile_peaks(self.protocol.profile, self.protocol.blend_fraction)
         result = np.zeros(self.dof)
         for arc in self.arcs:
@@ -513,10 +474,7 @@ class CalibrationPlan:
         return result
 
     def peak_acceleration(self) -> FloatArray:
-        """
-        Largest planned ``|acceleration|`` per joint [rad/s^2], shape (n,).
-
-        """
+        """Largest planned ``|acceleration|`` per joint [rad/s^2], shape (n,)."""
         _, peak_dds = _profile_peaks(self.protocol.profile, self.protocol.blend_fraction)
         result = np.zeros(self.dof)
         for arc in self.arcs:
@@ -525,10 +483,7 @@ class CalibrationPlan:
         return result
 
     def position_range(self) -> tuple[FloatArray, FloatArray]:
-        """
-        Lowest and highest planned position per joint [rad], each shape (n,).
-
-        """
+        """Lowest and highest planned position per joint [rad], each shape (n,)."""
         low = self.home.copy()
         high = self.home.copy()
         for arc in self.arcs:
@@ -637,10 +592,7 @@ class CalibrationPlan:
         return np.where(valid, joints[np.clip(index, 0, None)], -1)
 
     def __repr__(self) -> str:
-        """
-        Short summary.
-
-        """
+        """Short summary."""
         return (f'CalibrationPlan(joints={list(self.joint_order)}, arcs={len(self.arcs)}, '
                 f'duration_s={self.duration_s:.3f}, profile={self.protocol.profile!r})')
 

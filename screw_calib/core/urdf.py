@@ -153,10 +153,7 @@ def _add_visuals(model: ArmModel, link_elements: list[ElementTree.Element],
 
 def _cylinder(link: ElementTree.Element, start: FloatArray, end: FloatArray,
               radius: float) -> None:
-    """
-    Append a ``<visual>`` cylinder from ``start`` to ``end`` (link coordinates) unless tiny.
-
-    """
+    """Append a ``<visual>`` cylinder from ``start`` to ``end`` (link coordinates) unless tiny."""
     direction = end - start
     length = float(np.linalg.norm(direction))
     if length < 1e-6:
@@ -207,17 +204,11 @@ def rpy_from_rotation(rotation: FloatArray) -> FloatArray:
 
 def _origin(element: ElementTree.Element, translation: FloatArray,
             rotation: FloatArray) -> None:
-    """
-    Append an ``<origin xyz rpy>`` child with full float precision.
-
-    """
+    """Append an ``<origin xyz rpy>`` child with full float precision."""
     ElementTree.SubElement(element, 'origin', xyz=_numbers(translation),
                            rpy=_numbers(rpy_from_rotation(rotation)))
 
 
 def _numbers(values: FloatArray) -> str:
-    """
-    Space-separated ``repr`` of floats (round-trips exactly); ``-0.0`` written as ``0.0``.
-
-    """
+    """Space-separated ``repr`` of floats (round-trips exactly); ``-0.0`` written as ``0.0``."""
     return ' '.join(repr(float(v) + 0.0) for v in values)

@@ -35,12 +35,12 @@ Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never 
 
 from __future__ import annotations
 
-import struct
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+import struct
 from typing import Any
+import warnings
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,20 +48,16 @@ from numpy.typing import NDArray
 from screw_calib.core.errors import BagError, DataError, ScrewCalibError
 from screw_calib.core.lie import FloatArray
 from screw_calib.core.recording import Recording
-from screw_calib.io.fast_cdr import (FastPathError, ImuBatch, JointStateBatch, decode_imu,
-                                     decode_joint_states)
-from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, deserialize_cdr,
-                                     reader_typestore)
+from screw_calib.io.fast_cdr import (decode_imu, decode_joint_states, FastPathError, ImuBatch,
+                                     JointStateBatch)
+from screw_calib.io.messages import deserialize_cdr, IMU_TYPE, JOINT_STATE_TYPE, reader_typestore
 
 MAX_BACKWARD_STEP_NS = 100_000_000
 GAP_FACTOR = 10.0
 
 
 class BagReadWarning(UserWarning):
-    """
-    Something in the bag was repaired or dropped while reading (see the message).
-
-    """
+    """Something in the bag was repaired or dropped while reading (see the message)."""
 
 
 @dataclass(frozen=True)
@@ -98,10 +94,7 @@ class BagReadResult:
 # --- opening -----------------------------------------------------------------------------------
 
 def _storage_path(bag_path: Path) -> Path:
-    """
-    Return the path rosbags should open: the folder, or its storage file without metadata.yaml.
-
-    """
+    """Return the path rosbags opens: the folder, or its storage file without metadata.yaml."""
     if not bag_path.exists():
         raise BagError(f'bag {bag_path}: no such file or folder')
     if bag_path.is_dir() and not (bag_path / 'metadata.yaml').exists():
@@ -134,10 +127,7 @@ def _topic_listing(topics: dict[str, str]) -> str:
 
 def _check_topic(topic: str, msgtype: str, option: str, types: dict[str, set[str]],
                  counts: dict[str, int]) -> None:
-    """
-    Raise ``BagError`` unless ``topic`` exists with type ``msgtype`` and has messages.
-
-    """
+    """Raise ``BagError`` unless ``topic`` exists with type ``msgtype`` and has messages."""
     listing = {name: ', '.join(sorted(kinds)) for name, kinds in types.items()}
     if topic not in types:
         same_type = sorted(name for name, kinds in types.items() if msgtype in kinds)
@@ -181,10 +171,7 @@ OP_STATISTICS = 0x0B
 
 @dataclass(frozen=True)
 class _McapCatalog:
-    """
-    Topics, types and message counts of MCAP storage files, read without rosbags.
-
-    """
+    """Topics, types and message counts of MCAP storage files, read without rosbags."""
 
     files: tuple[Path, ...]
     types: dict[str, set[str]]
@@ -220,10 +207,7 @@ def _mcap_catalog(storage: Path) -> _McapCatalog:
 
 
 def _mcap_summary(path: Path, types: dict[str, set[str]], counts: dict[str, int]) -> None:
-    """
-    Add the topics, types and message counts of one MCAP file's summary section.
-
-    """
+    """Add the topics, types and message counts of one MCAP file's summary section."""
     u16 = struct.Struct('<H').unpack_from
     u32 = struct.Struct('<I').unpack_from
     u64 = struct.Struct('<Q').unpack_from
@@ -427,10 +411,7 @@ def _mcap_scan(path: Path, wanted: dict[str, list[bytes]]) -> None:
 
 def _scan_chunk(buffer: bytes | memoryview, body: int, end: int,
                 scan: Callable[[bytes | memoryview, int, int], None]) -> None:
-    """
-    Decompress one MCAP chunk record and scan its records.
-
-    """
+    """Decompress one MCAP chunk record and scan its records."""
     uncompressed_size = struct.unpack_from('<Q', buffer, body + 16)[0]
     offset = body + 28
     size = struct.unpack_from('<I', buffer, offset)[0]
@@ -475,10 +456,7 @@ class _DecodingSink:
     """
 
     def __init__(self, msgtype: str, fast: bool) -> None:
-        """
-        Collect messages of ``msgtype``, decoded with the bulk decoder when ``fast``.
-
-        """
+        """Collect messages of ``msgtype``, decoded with the bulk decoder when ``fast``."""
         self.msgtype = msgtype
         self.fast = fast
         self.pending: list[bytes] = []
@@ -487,37 +465,25 @@ class _DecodingSink:
         self.count = 0
 
     def __len__(self) -> int:
-        """
-        Messages received so far.
-
-        """
+        """Messages received so far."""
         return self.count
 
     def append(self, raw: bytes) -> None:
-        """
-        Add one message.
-
-        """
+        """Add one message."""
         self.pending.append(raw)
         self.count += 1
         if len(self.pending) >= DECODE_BATCH:
             self.flush()
 
     def extend(self, raws: Sequence[bytes]) -> None:
-        """
-        Add messages.
-
-        """
+        """Add messages."""
         self.pending.extend(raws)
         self.count += len(raws)
         if len(self.pending) >= DECODE_BATCH:
             self.flush()
 
     def flush(self) -> None:
-        """
-        Decode the buffered messages.
-
-        """
+        """Decode the buffered messages."""
         if self.pending:
             batch, decoder = _decode(self.pending, self.msgtype, self.fast)
             self.batches.append(batch)
@@ -525,10 +491,7 @@ class _DecodingSink:
             self.pending = []
 
     def result(self) -> tuple[Any, str]:
-        """
-        All messages as one ``ImuBatch`` / ``JointStateBatch`` and the decoder(s) used.
-
-        """
+        """All messages as one ``ImuBatch`` / ``JointStateBatch`` and the decoder(s) used."""
         self.flush()
         merge = _merge_imu if self.msgtype == IMU_TYPE else _merge_joint_states
         if not self.batches:
@@ -575,7 +538,7 @@ def _merge_joint_states(batches: Sequence[JointStateBatch]) -> JointStateBatch:
 def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, str],
               fast: bool) -> tuple[dict[str, _DecodingSink], str] | None:
     """
-    Decoded messages of ``topics`` (topic -> type) from MCAP files by index, else by scan.
+    Decode the messages of ``topics`` (topic -> type) from MCAP files by index, else by scan.
 
     Returns None if both fail; decoding errors (``DataError``, ``BagError``) propagate.
 
@@ -599,10 +562,7 @@ def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, s
 
 def _rosbags_raw(storage: Path, topics: dict[str, str], fast: bool
                  ) -> tuple[dict[str, _DecodingSink], dict[str, str]]:
-    """
-    Check the topics and read and decode their messages with rosbags (any storage).
-
-    """
+    """Check the topics and read and decode their messages with rosbags (any storage)."""
     imu_topic, joint_topic = topics
     reader = _open_reader(storage)
     try:
@@ -695,10 +655,7 @@ def _decode(raws: Sequence[bytes], msgtype: str, fast: bool) -> tuple[Any, str]:
 
 def _order_and_dedupe(topic: str, stamp: NDArray[np.int64], values: FloatArray,
                       notes: list[str]) -> NDArray[np.intp]:
-    """
-    Return indices that sort ``stamp`` and drop exact duplicates; raise on jumps/conflicts.
-
-    """
+    """Return indices that sort ``stamp`` and drop exact duplicates; raise on jumps/conflicts."""
     steps = np.diff(stamp)
     backward = np.flatnonzero(steps < 0)
     if backward.size:

@@ -9,9 +9,9 @@ bag use it.
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Sequence
 from pathlib import Path
+import threading
 from types import TracebackType
 from typing import Any
 
@@ -20,8 +20,8 @@ import numpy as np
 from screw_calib.core.errors import BagError
 from screw_calib.core.recording import Recording
 from screw_calib.io.fast_cdr import encode_imu, encode_joint_states
-from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, imu_to_message,
-                                     jazzy_typestore, joint_state_to_message,
+from screw_calib.io.messages import (imu_to_message, IMU_TYPE, jazzy_typestore,
+                                     joint_state_to_message, JOINT_STATE_TYPE,
                                      rosbags_message_types, serialize_rclpy_message)
 
 STORAGES = ('mcap', 'sqlite3')
@@ -30,10 +30,7 @@ COMPRESSIONS = (None, 'storage', 'file', 'message')
 
 
 def _msgtype_of(msg: Any) -> str:
-    """
-    ``'package/msg/Name'`` of a rosbags or rclpy message object.
-
-    """
+    """``'package/msg/Name'`` of a rosbags or rclpy message object."""
     msgtype = getattr(msg, '__msgtype__', None)
     if isinstance(msgtype, str):
         return msgtype
@@ -75,10 +72,7 @@ class BagWriter:
 
     def __init__(self, path: str | Path, storage: str = 'mcap', version: int = 8,
                  typestore: Any = None, compression: str | None = None) -> None:
-        """
-        Create the bag folder and open the storage (see the class docstring).
-
-        """
+        """Create the bag folder and open the storage (see the class docstring)."""
         from rosbags.rosbag2 import (CompressionFormat, CompressionMode, StoragePlugin,
                                      Writer, WriterError)
 
@@ -107,43 +101,28 @@ class BagWriter:
         self._open = True
 
     def __enter__(self) -> BagWriter:
-        """
-        Return the open writer.
-
-        """
+        """Return the open writer."""
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  traceback: TracebackType | None) -> None:
-        """
-        Close the bag, keeping every message written so far, even on an exception.
-
-        """
+        """Close the bag, keeping every message written so far, even on an exception."""
         self.close()
 
     @property
     def is_open(self) -> bool:
-        """
-        True until ``close``.
-
-        """
+        """Return True until ``close``."""
         return self._open
 
     @property
     def counts(self) -> dict[str, int]:
-        """
-        Messages written per topic (a copy).
-
-        """
+        """Messages written per topic (a copy)."""
         with self._lock:
             return dict(self._counts)
 
     @property
     def topics(self) -> dict[str, str]:
-        """
-        Message type per added topic (a copy).
-
-        """
+        """Message type per added topic (a copy)."""
         return dict(self._msgtypes)
 
     def add_topic(self, topic: str, msgtype: str, offered_qos_profiles: Sequence[Any] = ()
@@ -245,10 +224,7 @@ class BagWriter:
         self.write(topic, stamp_ns, data)
 
     def close(self) -> None:
-        """
-        Finish the bag (summary, index, metadata.yaml); idempotent.
-
-        """
+        """Finish the bag (summary, index, metadata.yaml); idempotent."""
         with self._lock:
             if not self._open:
                 return

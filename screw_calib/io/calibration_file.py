@@ -1,6 +1,4 @@
-"""
-Read and write the calibration YAML file (schema in ``screw_calib.core.calibration``).
-"""
+"""Read and write the calibration YAML file (schema in ``screw_calib.core.calibration``)."""
 
 from __future__ import annotations
 
@@ -9,11 +7,10 @@ from pathlib import Path
 import tempfile
 from typing import Any, Mapping
 
-import yaml
-
 from screw_calib.core.calibration import model_from_dict, model_to_dict
 from screw_calib.core.errors import ModelError
 from screw_calib.core.model import ArmModel
+import yaml
 
 HEADER = (
     '# screw_calib calibration (schema version 1). Screws in reference_frame (the IMU frame at\n'
@@ -23,24 +20,15 @@ HEADER = (
 
 
 class _CalibrationDumper(yaml.SafeDumper):
-    """
-    Safe YAML dumper: flow style for lists of scalars, no anchors or aliases.
-
-    """
+    """Safe YAML dumper: flow style for lists of scalars, no anchors or aliases."""
 
     def ignore_aliases(self, data: Any) -> bool:
-        """
-        Never emit aliases.
-
-        """
+        """Never emit aliases."""
         return True
 
 
 def _represent_list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
-    """
-    Represent scalar lists such as axes inline (``[0.0, 0.0, 1.0]``), others as blocks.
-
-    """
+    """Represent scalar lists such as axes inline (``[0.0, 0.0, 1.0]``), others as blocks."""
     flow = all(isinstance(item, (int, float, bool)) for item in data) and len(data) > 0
     return dumper.represent_sequence('tag:yaml.org,2002:seq', data, flow_style=flow)
 

@@ -18,9 +18,9 @@ generic path.
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+import struct
 from typing import Any
 
 import numpy as np
@@ -44,10 +44,7 @@ Deserialize = Callable[[bytes], Any]
 
 
 class FastPathError(BagError):
-    """
-    The bulk decoder met a layout it does not handle or disagreed with the reference.
-
-    """
+    """The bulk decoder met a layout it does not handle or disagreed with the reference."""
 
 
 @dataclass(frozen=True)
@@ -110,10 +107,7 @@ def _align(offset: int, size: int) -> int:
 
 def _group_by_length(raws: Sequence[bytes | memoryview]
                      ) -> list[tuple[NDArray[np.intp], NDArray[np.uint8]]]:
-    """
-    Split messages by byte length: (message indices, rows of shape (k, length)) per length.
-
-    """
+    """Split messages by byte length: (message indices, rows of shape (k, length)) per length."""
     lengths = np.array(list(map(len, raws)), dtype=np.int64).reshape(-1)
     groups = []
     for length in np.unique(lengths):
@@ -128,10 +122,7 @@ def _group_by_length(raws: Sequence[bytes | memoryview]
 
 
 def _little_endian(rows: NDArray[np.uint8]) -> NDArray[np.bool_]:
-    """
-    Byte order per row from the encapsulation header; FastPathError for non-XCDR1 data.
-
-    """
+    """Byte order per row from the encapsulation header; FastPathError for non-XCDR1 data."""
     if rows.shape[1] < HEADER_BYTES + FRAME_ID_OFFSET + 4:
         raise FastPathError(f'CDR: expected at least 16 bytes, got {rows.shape[1]}')
     if (rows[:, 0] != 0).any() or (rows[:, 1] > 1).any():
@@ -143,10 +134,7 @@ def _little_endian(rows: NDArray[np.uint8]) -> NDArray[np.bool_]:
 
 def _column(rows: NDArray[np.uint8], start: int, count: int, code: str, little: bool
             ) -> NDArray[Any]:
-    """
-    ``count`` values of type ``code`` (numpy char) from byte ``start`` of each row, native order.
-
-    """
+    """Read ``count`` values of numpy type ``code`` at byte ``start`` of each row, native order."""
     size = np.dtype(code).itemsize
     block = np.ascontiguousarray(rows[:, start:start + size * count])
     dtype = np.dtype(code).newbyteorder('<' if little else '>')
@@ -164,10 +152,7 @@ def _uint32(raw: bytes | memoryview, body_offset: int, little: bool) -> int:
 
 
 def _string(raw: bytes | memoryview, body_offset: int, little: bool) -> tuple[str, int]:
-    """
-    Read a CDR string at ``body_offset`` (4-aligned); return it and the offset after it.
-
-    """
+    """Read a CDR string at ``body_offset`` (4-aligned); return it and the offset after it."""
     offset = _align(body_offset, 4)
     size = _uint32(raw, offset, little)
     start = HEADER_BYTES + offset + 4

@@ -11,10 +11,10 @@ Conventions: stamps are int64 nanoseconds, quaternions ``[x, y, z, w]``, twists 
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+import importlib
 from typing import Any
 
 import numpy as np
@@ -34,19 +34,13 @@ NS_PER_S = 1_000_000_000
 
 @lru_cache(maxsize=None)
 def rclpy_message_types(msgtype: str) -> Any:
-    """
-    Return the rclpy (rosidl Python) class of ``msgtype``, e.g. ``'sensor_msgs/msg/Imu'``.
-
-    """
+    """Return the rclpy (rosidl Python) class of ``msgtype``, e.g. ``'sensor_msgs/msg/Imu'``."""
     package, kind, name = _split_msgtype(msgtype)
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 def rosbags_message_types(typestore: Any = None) -> MessageTypes:
-    """
-    Return a resolver to rosbags typestore classes (ROS 2 Jazzy store by default).
-
-    """
+    """Return a resolver to rosbags typestore classes (ROS 2 Jazzy store by default)."""
     store = typestore if typestore is not None else jazzy_typestore()
 
     def resolve(msgtype: str) -> Any:
@@ -57,10 +51,7 @@ def rosbags_message_types(typestore: Any = None) -> MessageTypes:
 
 @lru_cache(maxsize=1)
 def jazzy_typestore() -> Any:
-    """
-    Return the shared rosbags typestore for ROS 2 Jazzy.
-
-    """
+    """Return the shared rosbags typestore for ROS 2 Jazzy."""
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
@@ -173,10 +164,7 @@ def _split_msgtype(msgtype: str) -> tuple[str, str, str]:
 
 
 def _float_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
-    """
-    Float64 vector of a fixed length; NaN/Inf pass through (a message may carry them).
-
-    """
+    """Float64 vector of a fixed length; NaN/Inf pass through (a message may carry them)."""
     try:
         array = np.array(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as err:
@@ -189,10 +177,7 @@ def _float_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
 # --- stamps ------------------------------------------------------------------------------------
 
 def stamp_ns_from_time(stamp: Any) -> int:
-    """
-    Nanoseconds of a ``builtin_interfaces/Time`` (``sec``, ``nanosec``).
-
-    """
+    """Nanoseconds of a ``builtin_interfaces/Time`` (``sec``, ``nanosec``)."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
@@ -214,10 +199,7 @@ def time_from_stamp_ns(stamp_ns: int, types: MessageTypes = rclpy_message_types)
 
 
 def header(stamp_ns: int, frame_id: str, types: MessageTypes = rclpy_message_types) -> Any:
-    """
-    ``std_msgs/Header`` with the given stamp [ns] and frame.
-
-    """
+    """``std_msgs/Header`` with the given stamp [ns] and frame."""
     return types('std_msgs/msg/Header')(stamp=time_from_stamp_ns(stamp_ns, types),
                                         frame_id=str(frame_id))
 
@@ -249,10 +231,7 @@ class ImuSample:
 
 
 def imu_from_message(msg: Any) -> ImuSample:
-    """
-    Read the stamp, gyro, accelerometer and frame of a ``sensor_msgs/Imu``.
-
-    """
+    """Read the stamp, gyro, accelerometer and frame of a ``sensor_msgs/Imu``."""
     av = msg.angular_velocity
     la = msg.linear_acceleration
     return ImuSample(stamp_ns_from_time(msg.header.stamp),
@@ -262,10 +241,7 @@ def imu_from_message(msg: Any) -> ImuSample:
 
 
 def _covariance(value: ArrayLike | float | None, name: str) -> FloatArray:
-    """
-    Row-major 3x3 covariance from None (unknown: zeros), a variance, a diagonal or a matrix.
-
-    """
+    """Row-major 3x3 covariance from None (unknown: zeros), a variance, a diagonal or a matrix."""
     if value is None:
         return np.zeros(9)
     array = np.asarray(value, dtype=np.float64)
@@ -429,10 +405,7 @@ def pose_to_message(pose: ArrayLike, types: MessageTypes = rclpy_message_types) 
 
 def pose_stamped_to_message(pose: ArrayLike, stamp_ns: int, frame_id: str,
                             types: MessageTypes = rclpy_message_types) -> Any:
-    """
-    ``geometry_msgs/PoseStamped`` of a 4x4 transform expressed in ``frame_id``.
-
-    """
+    """``geometry_msgs/PoseStamped`` of a 4x4 transform expressed in ``frame_id``."""
     return types('geometry_msgs/msg/PoseStamped')(header=header(stamp_ns, frame_id, types),
                                                   pose=pose_to_message(pose, types))
 
@@ -572,11 +545,12 @@ def model_markers(model: ArmModel, stamp_ns: int = 0, positions: ArrayLike | Non
             centre = np.zeros(3)
         start = centre - 0.5 * axis_length_m * axis
         end = centre + 0.5 * axis_length_m * axis
-        common = dict(header=header(stamp_ns, model.reference_frame, types), ns=namespace,
-                      action=0, pose=identity, lifetime=duration(sec=0, nanosec=0),
-                      frame_locked=False, mesh_resource='', mesh_use_embedded_materials=False,
-                      mesh_file=types('visualization_msgs/msg/MeshFile')(
-                          filename='', data=np.zeros(0, dtype=np.uint8)))
+        common = {'header': header(stamp_ns, model.reference_frame, types), 'ns': namespace,
+                  'action': 0, 'pose': identity, 'lifetime': duration(sec=0, nanosec=0),
+                  'frame_locked': False, 'mesh_resource': '',
+                  'mesh_use_embedded_materials': False,
+                  'mesh_file': types('visualization_msgs/msg/MeshFile')(
+                      filename='', data=np.zeros(0, dtype=np.uint8))}
         shade = color(r=0.1, g=0.4, b=1.0, a=1.0) if joint.type == 'revolute' else \
             color(r=1.0, g=0.5, b=0.0, a=1.0)
         markers.append(marker(

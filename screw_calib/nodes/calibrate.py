@@ -33,8 +33,8 @@ Exit codes
 from __future__ import annotations
 
 import argparse
-import datetime
 from dataclasses import dataclass
+import datetime
 import math
 import os
 from pathlib import Path
@@ -79,26 +79,17 @@ examples:
 
 
 class CalibrateError(Exception):
-    """
-    A failure of the pipeline with its exit code.
-
-    """
+    """A failure of the pipeline with its exit code."""
 
     def __init__(self, code: int, message: str) -> None:
-        """
-        Keep the exit code.
-
-        """
+        """Keep the exit code."""
         super().__init__(message)
         self.code = code
 
 
 @dataclass(frozen=True)
 class CalibrateOptions:
-    """
-    Command-line options of ``calibrate``.
-
-    """
+    """Command-line options of ``calibrate``."""
 
     mock: bool
     output: Path
@@ -114,10 +105,7 @@ class CalibrateOptions:
 
 
 def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
-    """
-    Build the argument parser (also used for ``--help`` without a ROS graph).
-
-    """
+    """Build the argument parser (also used for ``--help`` without a ROS graph)."""
     parser = argparse.ArgumentParser(
         prog=prog, description='Run the calibration arcs on an arm (or the mock arm), record '
         'IMU + JointState to a bag, identify the joint screws, write calibration.yaml, '
@@ -154,10 +142,7 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
 
 
 def parse_options(argv: Sequence[str]) -> CalibrateOptions:
-    """
-    Parse the non-ROS part of ``argv`` (full vector); ``mock:=true`` is accepted too.
-
-    """
+    """Parse the non-ROS part of ``argv`` (full vector); ``mock:=true`` is accepted too."""
     from screw_calib.nodes.common import parse_cli
 
     rest = list(argv)
@@ -212,10 +197,7 @@ def _yaml_value(text: str) -> Any:
 
 
 def commander_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """
-    ``NAME=VALUE`` strings to parameter values (YAML syntax: ``periods_s=[1.0, 2.0]``).
-
-    """
+    """``NAME=VALUE`` strings to parameter values (YAML syntax: ``periods_s=[1.0, 2.0]``)."""
     overrides: dict[str, Any] = {}
     for item in items:
         name, text = item.split('=', 1)
@@ -230,16 +212,10 @@ def commander_overrides(items: Sequence[str]) -> dict[str, Any]:
 # --- the mock arm subprocess -------------------------------------------------------------------
 
 class MockArmProcess:
-    """
-    ``mock_arm`` as a child process of the same Python, logging to a file.
-
-    """
+    """``mock_arm`` as a child process of the same Python, logging to a file."""
 
     def __init__(self, options: CalibrateOptions, output: Path) -> None:
-        """
-        Start it (publishing /clock at ``options.time_scale``, ground truth to a file).
-
-        """
+        """Start it (publishing /clock at ``options.time_scale``, ground truth to a file)."""
         self.log_path = output / 'mock_arm.log'
         self.truth_path = output / 'ground_truth.yaml'
         command = [sys.executable, '-m', 'screw_calib.nodes.mock_arm', '--ros-args',
@@ -255,17 +231,11 @@ class MockArmProcess:
                                         env=dict(os.environ))
 
     def alive(self) -> bool:
-        """
-        Return True while the child runs.
-
-        """
+        """Return True while the child runs."""
         return self.process.poll() is None
 
     def log_tail(self, lines: int = 15) -> str:
-        """
-        Return the last lines of its log.
-
-        """
+        """Return the last lines of its log."""
         self._log.flush()
         try:
             text = self.log_path.read_text(encoding='utf-8', errors='replace')
@@ -274,10 +244,7 @@ class MockArmProcess:
         return '\n'.join(text.splitlines()[-lines:])
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
-        """
-        SIGINT, then SIGKILL after ``timeout_s``; returns the exit code.
-
-        """
+        """SIGINT, then SIGKILL after ``timeout_s``; returns the exit code."""
         import signal
 
         if self.alive():
@@ -316,10 +283,7 @@ def truth_errors(model: Any, truth: Any) -> dict[str, Any]:
 
 def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any] | None,
                 output: Path) -> str:
-    """
-    ``report.md``: motion outcome, recording counts, per-joint table, errors vs truth.
-
-    """
+    """``report.md``: motion outcome, recording counts, per-joint table, errors vs truth."""
     from screw_calib.commands.identify import joint_table
 
     lines = ['# screw_calib calibration report', '',
@@ -446,10 +410,7 @@ def remove_previous_results(output: Path) -> None:
 
 
 def run(argv: Sequence[str]) -> int:
-    """
-    Run the whole pipeline; return the exit code.
-
-    """
+    """Run the whole pipeline; return the exit code."""
     options = parse_options(argv)
     from screw_calib.nodes.common import check_dds_environment
 
@@ -559,10 +520,7 @@ def run(argv: Sequence[str]) -> int:
 
 def write_results(output: Path, result: Any, read: Any, motion: Any, summary: Any,
                   errors: dict[str, Any] | None, bag: Path, topics: tuple[str, str]) -> None:
-    """
-    Write calibration.yaml, robot.urdf and report.md.
-
-    """
+    """Write calibration.yaml, robot.urdf and report.md."""
     from screw_calib.commands.identify import _metadata
     from screw_calib.core.urdf import urdf_from_model
     from screw_calib.io.calibration_file import write_calibration
@@ -584,10 +542,7 @@ def write_results(output: Path, result: Any, read: Any, motion: Any, summary: An
 
 def serve(executor: Any, model: Any, shutdown: Any, log: Any, nodes: list[Any],
           overrides: list[Any]) -> None:
-    """
-    Serve tip poses of ``model`` with the identifier node until SIGINT/SIGTERM.
-
-    """
+    """Serve tip poses of ``model`` with the identifier node until SIGINT/SIGTERM."""
     from screw_calib.nodes.identifier import IdentifierNode
 
     identifier = IdentifierNode(model=model, parameter_overrides=list(overrides))

@@ -53,10 +53,7 @@ def sensor_qos(depth: int = SENSOR_QUEUE_DEPTH, reliable: bool = False) -> Any:
 
 
 def latched_qos() -> Any:
-    """
-    Return the result QoS: reliable, transient local, depth 1 (late joiners get the last value).
-
-    """
+    """Return the result QoS: reliable, transient local, depth 1 (late joiners get the last)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -65,10 +62,7 @@ def latched_qos() -> Any:
 
 
 def command_qos() -> Any:
-    """
-    Command QoS (reliable, volatile, depth 10), as joint_trajectory_controller subscribes.
-
-    """
+    """Command QoS (reliable, volatile, depth 10), as joint_trajectory_controller subscribes."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
@@ -158,20 +152,14 @@ def declare_parameters(node: Any, specs: Sequence[ParameterSpec]) -> dict[str, A
 
 
 def overrides_list(overrides: dict[str, Any]) -> list[Any]:
-    """
-    ``rclpy.parameter.Parameter`` overrides (they win over parameter files and defaults).
-
-    """
+    """``rclpy.parameter.Parameter`` overrides (they win over parameter files and defaults)."""
     from rclpy.parameter import Parameter
 
     return [Parameter(name, value=value) for name, value in overrides.items()]
 
 
 def float_list(value: Any, name: str, size: int | None = None) -> list[float]:
-    """
-    Return a parameter holding a list of numbers as floats, optionally of a fixed length.
-
-    """
+    """Return a parameter holding a list of numbers as floats, optionally of a fixed length."""
     try:
         items = [float(v) for v in value]
     except (TypeError, ValueError) as err:
@@ -184,10 +172,7 @@ def float_list(value: Any, name: str, size: int | None = None) -> list[float]:
 # --- argv and configuration files --------------------------------------------------------------
 
 def config_path(filename: str) -> Path:
-    """
-    Installed (colcon share/) or source-tree path of ``config/<filename>``.
-
-    """
+    """Installed (colcon share/) or source-tree path of ``config/<filename>``."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
@@ -234,10 +219,7 @@ def parse_cli(parser: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.
 
 
 def _ros_block_items(argv: Sequence[str]) -> set[str]:
-    """
-    Return the arguments inside ``--ros-args ... [--]`` blocks.
-
-    """
+    """Return the arguments inside ``--ros-args ... [--]`` blocks."""
     inside = False
     items = set()
     for item in argv:
@@ -278,10 +260,7 @@ class ShutdownRequest:
     """
 
     def __init__(self) -> None:
-        """
-        Install the handlers (main thread only).
-
-        """
+        """Install the handlers (main thread only)."""
         import signal
         import threading
 
@@ -305,17 +284,11 @@ class ShutdownRequest:
 
     @property
     def requested(self) -> bool:
-        """
-        True once a signal arrived.
-
-        """
+        """Return True once a signal arrived."""
         return self.event.is_set()
 
     def restore(self) -> None:
-        """
-        Put the previous handlers back.
-
-        """
+        """Put the previous handlers back."""
         import signal
 
         for number, handler in self._previous.items():
@@ -323,10 +296,7 @@ class ShutdownRequest:
 
 
 def init_rclpy(argv: Sequence[str], config_file: str | None) -> ShutdownRequest:
-    """
-    ``rclpy.init`` with the default parameter file and the orderly-shutdown signal handlers.
-
-    """
+    """``rclpy.init`` with the default parameter file and the orderly-shutdown signal handlers."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -392,10 +362,7 @@ def stamp_ns_from_cdr(raw: bytes) -> int:
 
 
 def time_msg(stamp_ns: int) -> Any:
-    """
-    ``builtin_interfaces/Time`` of a nanosecond stamp.
-
-    """
+    """``builtin_interfaces/Time`` of a nanosecond stamp."""
     from builtin_interfaces.msg import Time
 
     sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
@@ -421,20 +388,14 @@ class RawIntake:
     """
 
     def __init__(self, node_name: str, context: Any = None) -> None:
-        """
-        Create the helper node.
-
-        """
+        """Create the helper node."""
         from rclpy.node import Node
 
         self._node = Node(node_name, context=context, start_parameter_services=False)
         self._subscriptions: dict[str, Any] = {}
 
     def subscribe(self, topic: str, msg_type: Any, qos: Any = None) -> None:
-        """
-        Subscribe to ``topic`` with raw CDR delivery (sensor-data QoS by default).
-
-        """
+        """Subscribe to ``topic`` with raw CDR delivery (sensor-data QoS by default)."""
         self._subscriptions[topic] = self._node.create_subscription(
             msg_type, topic, lambda _msg: None, sensor_qos() if qos is None else qos, raw=True)
 
@@ -465,10 +426,7 @@ class RawIntake:
         return taken
 
     def publishers_reliable(self, topic: str) -> bool | None:
-        """
-        Tell whether every publisher of ``topic`` is reliable (None: no publisher).
-
-        """
+        """Tell whether every publisher of ``topic`` is reliable (None: no publisher)."""
         from rclpy.qos import ReliabilityPolicy
 
         infos = self._node.get_publishers_info_by_topic(topic)
@@ -477,26 +435,17 @@ class RawIntake:
         return all(info.qos_profile.reliability == ReliabilityPolicy.RELIABLE for info in infos)
 
     def unsubscribe(self, topic: str) -> None:
-        """
-        Destroy the subscription of ``topic`` (its queued messages are dropped).
-
-        """
+        """Destroy the subscription of ``topic`` (its queued messages are dropped)."""
         subscription = self._subscriptions.pop(topic, None)
         if subscription is not None:
             self._node.destroy_subscription(subscription)
 
     def publisher_count(self, topic: str) -> int:
-        """
-        Count the publishers matched on ``topic``.
-
-        """
+        """Count the publishers matched on ``topic``."""
         return int(self._node.count_publishers(topic))
 
     def destroy(self) -> None:
-        """
-        Destroy the helper node and its subscriptions.
-
-        """
+        """Destroy the helper node and its subscriptions."""
         self._subscriptions.clear()
         self._node.destroy_node()
 
@@ -530,10 +479,7 @@ class CdrBatchSerializer:
 
     def __init__(self, template: Any, set_sentinels: Callable[[Any, str, np.ndarray], None],
                  float_fields: dict[str, int], msgtype: str) -> None:
-        """
-        Locate the stamp and float fields in the serialised template.
-
-        """
+        """Locate the stamp and float fields in the serialised template."""
         from screw_calib.io.messages import serialize_rclpy_message
 
         sentinel = 1.0e300

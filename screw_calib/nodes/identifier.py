@@ -40,9 +40,8 @@ from screw_calib.core.live import (ArcGroup, engine_from_identify, LiveArcDetect
 from screw_calib.core.model import ArmModel, Joint
 from screw_calib.io.fast_cdr import decode_imu, FastPathError
 from screw_calib.io.messages import jacobian_to_message, model_markers
-from screw_calib.nodes.common import (declare_parameters, latched_qos, ParameterSpec,
-                                      parse_cli, RawIntake, run_node, SENSOR_QUEUE_DEPTH,
-                                      sensor_qos)
+from screw_calib.nodes.common import (declare_parameters, latched_qos, ParameterSpec, parse_cli,
+                                      RawIntake, run_node, sensor_qos, SENSOR_QUEUE_DEPTH)
 
 NODE_NAME = 'identifier'
 IMU_DRAIN_PERIOD_S = 0.01
@@ -128,7 +127,7 @@ def _message_types() -> dict[str, Any]:
 
 def labelled_array(values: np.ndarray, labels: tuple[str, str], types: dict[str, Any]) -> Any:
     """
-    A row-major 2-D ``Float64MultiArray`` whose two dimensions carry the given labels.
+    Build a row-major 2-D ``Float64MultiArray`` whose two dimensions carry the given labels.
 
     Parameters
     ----------
@@ -136,6 +135,8 @@ def labelled_array(values: np.ndarray, labels: tuple[str, str], types: dict[str,
         The matrix.
     labels : tuple of str
         Labels of the row and column dimensions (e.g. ``'twist:wx,wy,wz,vx,vy,vz'``).
+    types : dict of str to type
+        Message classes by name; ``'MultiArrayDimension'`` and ``'Float64MultiArray'`` are used.
 
     """
     rows, columns = values.shape
@@ -172,10 +173,7 @@ class IdentifierNode(Node):
 
     def __init__(self, model: ArmModel | None = None, engine: WindowEngine | None = None,
                  node_name: str = NODE_NAME, **kwargs: Any) -> None:
-        """
-        Create the node, declare parameters, load the model and start publishing.
-
-        """
+        """Create the node, declare parameters, load the model and start publishing."""
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         super().__init__(node_name, **kwargs)
@@ -262,17 +260,11 @@ class IdentifierNode(Node):
 
     @property
     def model(self) -> ArmModel | None:
-        """
-        The model being served (None until one is known).
-
-        """
+        """Return the model being served (None until one is known)."""
         return self._model
 
     def set_model(self, model: ArmModel) -> None:
-        """
-        Serve ``model`` from now on and republish the latched topics.
-
-        """
+        """Serve ``model`` from now on and republish the latched topics."""
         if not isinstance(model, ArmModel):
             raise ModelError(f'model: expected an ArmModel, got {type(model).__name__}')
         with self._lock:
@@ -311,10 +303,7 @@ class IdentifierNode(Node):
     # --- tip poses -----------------------------------------------------------------------------
 
     def _columns(self, model: ArmModel, names: tuple[str, ...]) -> np.ndarray | list[str]:
-        """
-        Indices of the model's joints in a JointState's name list, or the missing names.
-
-        """
+        """Return the model joints' indices in a JointState's name list, or the missing names."""
         cached = self._index_cache.get(names)
         if cached is not None:
             return cached
@@ -334,10 +323,7 @@ class IdentifierNode(Node):
             self.get_logger().warning(text)
 
     def _joint_loop(self) -> None:
-        """
-        Wait on the raw JointState subscription; handle every message as it arrives.
-
-        """
+        """Wait on the raw JointState subscription; handle every message as it arrives."""
         from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         from rclpy.serialization import deserialize_message
@@ -451,7 +437,7 @@ class IdentifierNode(Node):
                 given = tuple(n.strip() for n in self.params['joints'].split(',') if n.strip())
                 chain, home = (given or names), None
             self._live = LiveArcDetector(self._live_config(chain, home))
-            self.get_logger().info(f"live identification watching joints {list(chain)}")
+            self.get_logger().info(f'live identification watching joints {list(chain)}')
             return self._live
 
     def _feed_joint(self, live: LiveArcDetector, msg: Any, names: tuple[str, ...]) -> None:
@@ -580,10 +566,7 @@ class IdentifierNode(Node):
         self.status_pub.publish(self.types['String'](data=json.dumps(status)))
 
     def wait_idle(self, timeout_s: float) -> bool:
-        """
-        Wait until the live engine has no queued group (True) or ``timeout_s`` passes (False).
-
-        """
+        """Wait until the live engine has no queued group (True) or ``timeout_s`` ends (False)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self._groups.unfinished_tasks == 0:
@@ -592,10 +575,7 @@ class IdentifierNode(Node):
         return False
 
     def destroy_node(self) -> None:
-        """
-        Stop the engine thread, then destroy the node.
-
-        """
+        """Stop the engine thread, then destroy the node."""
         if self._worker is not None:
             try:
                 self._groups.put(None, timeout=1.0)
@@ -613,10 +593,7 @@ class IdentifierNode(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """
-    Command-line options (ROS parameters can also be given with ``--ros-args -p``).
-
-    """
+    """Command-line options (ROS parameters can also be given with ``--ros-args -p``)."""
     parser = argparse.ArgumentParser(
         prog='identifier',
         description='Serve tip poses (~/tip_pose), Jacobians, screw axes, URDF and the '

@@ -119,10 +119,7 @@ PARAMETERS = (
 
 @dataclass(frozen=True)
 class MockArmConfig:
-    """
-    Frozen mock-arm configuration, built from the ROS parameters.
-
-    """
+    """Frozen mock-arm configuration, built from the ROS parameters."""
 
     model: ArmModel
     gravity_reference: FloatArray
@@ -224,10 +221,7 @@ def build_model(values: dict[str, Any]) -> tuple[ArmModel, FloatArray]:
 
 
 def noise_profile(name: str, seed: int, rate_hz: float) -> ImuNoiseProfile:
-    """
-    Return the named IMU noise profile with biases drawn from ``seed``.
-
-    """
+    """Return the named IMU noise profile with biases drawn from ``seed``."""
     if name == 'bmi088':
         return ImuNoiseProfile.bmi088(seed)
     if name == 'icm42688':
@@ -355,10 +349,7 @@ class CommandTrajectory:
     def __init__(self, start_ns: int, times_s: FloatArray, positions: FloatArray,
                  velocities: FloatArray | None = None,
                  accelerations: FloatArray | None = None) -> None:
-        """
-        Precompute the segment polynomials.
-
-        """
+        """Precompute the segment polynomials."""
         self.start_ns = int(start_ns)
         self.times_s = np.asarray(times_s, dtype=np.float64)
         self.positions = np.asarray(positions, dtype=np.float64)
@@ -370,25 +361,16 @@ class CommandTrajectory:
 
     @classmethod
     def hold(cls, start_ns: int, positions: FloatArray) -> 'CommandTrajectory':
-        """
-        Hold ``positions`` from ``start_ns`` on.
-
-        """
+        """Hold ``positions`` from ``start_ns`` on."""
         return cls(start_ns, np.zeros(1), np.asarray(positions, dtype=np.float64)[None])
 
     @property
     def end_ns(self) -> int:
-        """
-        Time of the last point [ns].
-
-        """
+        """Time of the last point [ns]."""
         return self.start_ns + int(round(self.times_s[-1] * NS_PER_S))
 
     def sample(self, stamps_ns: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """
-        Commanded positions, velocities, accelerations at the given times, shape (N, n) each.
-
-        """
+        """Commanded positions, velocities, accelerations at the given times, shape (N, n) each."""
         s = (np.asarray(stamps_ns, dtype=np.int64) - self.start_ns) * 1e-9
         n = self.positions.shape[1]
         q = np.repeat(self.positions[-1][None], s.size, axis=0)
@@ -519,10 +501,7 @@ class MockArmSimulator:
     """
 
     def __init__(self, config: MockArmConfig, start_ns: int) -> None:
-        """
-        Start at rest at ``config.initial_positions``.
-
-        """
+        """Start at rest at ``config.initial_positions``."""
         self.config = config
         self.start_ns = int(start_ns)
         self.names = config.model.names
@@ -541,35 +520,23 @@ class MockArmSimulator:
         self.last_joint_positions = config.initial_positions.copy()
 
     def stamp_of(self, k: int | np.ndarray) -> Any:
-        """
-        Return the true time of sample index ``k`` [ns].
-
-        """
+        """Return the true time of sample index ``k`` [ns]."""
         return self.start_ns + (np.asarray(k, dtype=np.int64) * NS_PER_S) // int(
             round(self.config.imu_rate_hz)) if float(self.config.imu_rate_hz).is_integer() \
             else self.start_ns + np.round(np.asarray(k) * self._dt * NS_PER_S).astype(np.int64)
 
     @property
     def now_ns(self) -> int:
-        """
-        Time of the last generated sample [ns] (simulated clock).
-
-        """
+        """Time of the last generated sample [ns] (simulated clock)."""
         return int(self.stamp_of(max(self._next - 1, 0)))
 
     def command_state(self, stamp_ns: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """
-        Commanded (q, qd, qdd) at ``stamp_ns``, each shape (n,).
-
-        """
+        """Commanded (q, qd, qdd) at ``stamp_ns``, each shape (n,)."""
         q, qd, qdd = self._command(np.array([stamp_ns], dtype=np.int64))
         return q[0], qd[0], qdd[0]
 
     def accept(self, msg: Any) -> CommandTrajectory:
-        """
-        Queue a ``JointTrajectory`` (replaces the current command from its start time on).
-
-        """
+        """Queue a ``JointTrajectory`` (replaces the current command from its start time on)."""
         now = self.now_ns
         stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
         start = now if stamp_ns == 0 else max(stamp_ns, now)
@@ -638,16 +605,10 @@ def _make_node_class() -> type:
                                           time_msg)
 
     class MockArmNode(Node):
-        """
-        ROS wrapper of ``MockArmSimulator``: command subscription, sensor and clock publishers.
-
-        """
+        """ROS wrapper of ``MockArmSimulator``: command subscription, sensor, clock publishers."""
 
         def __init__(self) -> None:
-            """
-            Declare parameters, build the simulator, start the wall-clock tick.
-
-            """
+            """Declare parameters, build the simulator, start the wall-clock tick."""
             super().__init__(NODE_NAME)
             if self.get_parameter('use_sim_time').value:
                 raise ValueError('parameter use_sim_time: expected false for mock_arm (it '
@@ -750,10 +711,7 @@ def _make_node_class() -> type:
                 self.write_stats()
 
         def write_stats(self) -> None:
-            """
-            Write the published counts to ``stats_file`` (atomically).
-
-            """
+            """Write the published counts to ``stats_file`` (atomically)."""
             self._last_stats = time.monotonic()
             path = Path(self.config.stats_file)
             tmp = path.with_suffix(path.suffix + '.tmp')
@@ -762,10 +720,7 @@ def _make_node_class() -> type:
             tmp.replace(path)
 
         def destroy_node(self) -> None:
-            """
-            Write final counts, then destroy.
-
-            """
+            """Write final counts, then destroy."""
             if getattr(self, 'config', None) is not None and self.config.stats_file:
                 self.write_stats()
             super().destroy_node()

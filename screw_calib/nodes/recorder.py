@@ -102,10 +102,7 @@ class TopicStats:
     _steps: list[int] = field(default_factory=list, repr=False)
 
     def update(self, stamps_ns: list[int], gap_factor: float) -> None:
-        """
-        Account for a batch of header stamps [ns] in arrival order.
-
-        """
+        """Account for a batch of header stamps [ns] in arrival order."""
         for stamp in stamps_ns:
             if self.received:
                 step = stamp - self.last_stamp_ns
@@ -126,10 +123,7 @@ class TopicStats:
             self.received += 1
 
     def as_dict(self) -> dict[str, Any]:
-        """
-        Counters as a plain dict (for logs, reports and the ~/save reply).
-
-        """
+        """Counters as a plain dict (for logs, reports and the ~/save reply)."""
         return {'received': self.received, 'written': self.written, 'gaps': self.gaps,
                 'missing': self.missing, 'non_increasing': self.non_increasing,
                 'duration_s': round((self.last_stamp_ns - self.first_stamp_ns) / NS_PER_S, 6)}
@@ -156,20 +150,14 @@ class RecordingSummary:
     bag_counts: dict[str, int]
 
     def line(self) -> str:
-        """
-        One-line human summary.
-
-        """
+        """One-line human summary."""
         parts = [f'{topic}: {s["received"]} received, {s["written"]} written, {s["gaps"]} gaps, '
                  f'{s["missing"]} missing' for topic, s in self.topics.items()]
         return f'bag {self.path}: ' + '; '.join(parts)
 
 
 def default_bag_path() -> Path:
-    """
-    ``recording_<UTC timestamp>`` in the working directory.
-
-    """
+    """``recording_<UTC timestamp>`` in the working directory."""
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
     return Path(f'recording_{stamp}')
 
@@ -185,16 +173,10 @@ def _make_node_class() -> type:
                                           sensor_qos)
 
     class RecorderNode(Node):
-        """
-        Drains raw Imu/JointState messages into a rosbag2 folder; ``~/save`` closes it.
-
-        """
+        """Drains raw Imu/JointState messages into a rosbag2 folder; ``~/save`` closes it."""
 
         def __init__(self, **overrides: Any) -> None:
-            """
-            Declare parameters (``overrides`` replace their defaults), subscribe, maybe start.
-
-            """
+            """Declare parameters (``overrides`` replace defaults), subscribe, maybe start."""
             super().__init__(NODE_NAME, parameter_overrides=overrides_list(overrides))
             values = declare_parameters(self, PARAMETERS)
             if values['save_then'] not in ('rotate', 'stop'):
@@ -224,10 +206,7 @@ def _make_node_class() -> type:
                 self.start(Path(values['output']) if values['output'] else default_bag_path())
 
         def _subscribe(self) -> None:
-            """
-            (Re)create the subscriptions with the reliability the publishers allow.
-
-            """
+            """(Re)create the subscriptions with the reliability the publishers allow."""
             setting = self.values['reliability']
             depth = int(self.values['queue_depth'])
             for topic, msg_type in ((self.imu_topic, Imu), (self.joint_topic, JointState)):
@@ -243,25 +222,16 @@ def _make_node_class() -> type:
 
         @property
         def recording(self) -> bool:
-            """
-            True while a bag is open.
-
-            """
+            """Return True while a bag is open."""
             return self._writer is not None
 
         @property
         def path(self) -> Path | None:
-            """
-            Folder of the open (or last) bag.
-
-            """
+            """Folder of the open (or last) bag."""
             return self._writer.path if self._writer is not None else self._base_path
 
         def publisher_counts(self) -> dict[str, int]:
-            """
-            Count the publishers matched per recorded topic.
-
-            """
+            """Count the publishers matched per recorded topic."""
             return {t: self._intake.publisher_count(t) for t in (self.imu_topic,
                                                                  self.joint_topic)}
 
@@ -299,10 +269,7 @@ def _make_node_class() -> type:
             return path
 
         def drain(self) -> int:
-            """
-            Write every queued message to the open bag; returns how many were written.
-
-            """
+            """Write every queued message to the open bag; returns how many were written."""
             with self._lock:
                 writer = self._writer
                 if writer is None:
@@ -323,10 +290,7 @@ def _make_node_class() -> type:
                 return written
 
         def stop(self) -> RecordingSummary | None:
-            """
-            Drain, close the bag (readable from now on) and return what it holds.
-
-            """
+            """Drain, close the bag (readable from now on) and return what it holds."""
             with self._lock:
                 if self._writer is None:
                     return None
@@ -361,10 +325,7 @@ def _make_node_class() -> type:
             return response
 
         def destroy_node(self) -> None:
-            """
-            Close the bag with everything received, then destroy the node.
-
-            """
+            """Close the bag with everything received, then destroy the node."""
             try:
                 self.stop()
             finally:

@@ -80,10 +80,7 @@ class ReplayOptions:
     start_delay_s: float = 0.5
 
     def __post_init__(self) -> None:
-        """
-        Check the ranges; errors name the option.
-
-        """
+        """Check the ranges; errors name the option."""
         if not (self.rate >= 0.0 and self.rate < float('inf')):
             raise ValueError(f'--rate: expected a finite number >= 0, got {self.rate}')
         if not self.clock_rate_hz > 0.0:
@@ -96,10 +93,7 @@ class ReplayOptions:
 
 @dataclass
 class ReplayStats:
-    """
-    What a replay did.
-
-    """
+    """What a replay did."""
 
     published: dict[str, int]
     bag_span_s: float
@@ -127,10 +121,7 @@ class ReplayNode(Node):
     """
 
     def __init__(self, options: ReplayOptions, **kwargs: Any) -> None:
-        """
-        Open the bag and create one publisher per replayed topic.
-
-        """
+        """Open the bag and create one publisher per replayed topic."""
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         storage = _storage_path(Path(options.bag))
@@ -246,10 +237,7 @@ class ReplayNode(Node):
                            self.retries)
 
     def _publish(self, publisher: Any, raw: bytes, topic: str) -> None:
-        """
-        Publish, retrying while a reliable subscriber's full queue makes DDS refuse it.
-
-        """
+        """Publish, retrying while a reliable subscriber's full queue makes DDS refuse it."""
         from rclpy._rclpy_pybind11 import RCLError
 
         deadline = None
@@ -267,22 +255,16 @@ class ReplayNode(Node):
                 time.sleep(0.001)
 
     def destroy_node(self) -> None:
-        """
-        Close the bag, then destroy the node.
-
-        """
+        """Close the bag, then destroy the node."""
         self.reader.close()
         super().destroy_node()
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """
-    Command-line options.
-
-    """
+    """Command-line options."""
     parser = argparse.ArgumentParser(
         prog='replay',
-        description='Publish a rosbag2 folder\'s Imu and JointState messages (raw CDR, header '
+        description="Publish a rosbag2 folder's Imu and JointState messages (raw CDR, header "
                     'stamps untouched) on their topics with their recorded timing.')
     parser.add_argument('bag', type=Path, help='rosbag2 folder (MCAP or sqlite3)')
     parser.add_argument('--rate', type=float, default=1.0,

@@ -72,7 +72,7 @@ PARAMETERS = (
     ParameterSpec('max_acceleration', [], 'Acceleration limits per joint [rad/s^2] '
                   '(empty: none).'),
     ParameterSpec('limit_margin', 0.05,
-                  'Fraction of the velocity/acceleration limits kept free for the servo\'s '
+                  "Fraction of the velocity/acceleration limits kept free for the servo's "
                   'tracking overshoot: plans must stay within (1 - margin) x limit.', 0.0, 0.9),
     ParameterSpec('joint_states_timeout_s', 10.0,
                   'Wall time to wait for the first JointState [s].', 0.1, 3600.0),
@@ -93,10 +93,7 @@ PARAMETERS = (
 
 
 class Outcome(enum.Enum):
-    """
-    How a calibration motion ended.
-
-    """
+    """How a calibration motion ended."""
 
     SUCCEEDED = 'succeeded'
     DRY_RUN = 'dry_run'
@@ -114,10 +111,7 @@ EXIT_CODES = {Outcome.SUCCEEDED: 0, Outcome.DRY_RUN: 0, Outcome.REFUSED_LIMITS: 
 
 @dataclass(frozen=True)
 class CommanderConfig:
-    """
-    Frozen commander settings (from ROS parameters or built directly).
-
-    """
+    """Frozen commander settings (from ROS parameters or built directly)."""
 
     protocol: ArcProtocol
     joints: tuple[str, ...] = ()
@@ -228,24 +222,20 @@ class CommanderResult:
 
     @property
     def exit_code(self) -> int:
-        """
-        Process exit code of the outcome.
-
-        """
+        """Process exit code of the outcome."""
         return EXIT_CODES[self.outcome]
 
 
 class _Abort(Exception):
+    """Unwind the run with its outcome and a message."""
+
     def __init__(self, outcome: Outcome, message: str) -> None:
         super().__init__(message)
         self.outcome = outcome
 
 
 def describe_plan(plan: CalibrationPlan, names: Sequence[str]) -> str:
-    """
-    Multi-line description of a plan (dry run and logs).
-
-    """
+    """Multi-line description of a plan (dry run and logs)."""
     low, high = plan.position_range()
     velocity = plan.peak_velocity()
     acceleration = plan.peak_acceleration()
@@ -275,10 +265,7 @@ class TrajectoryCommander:
     """
 
     def __init__(self, node: Any, config: CommanderConfig) -> None:
-        """
-        Create the command publisher and the raw sensor subscriptions.
-
-        """
+        """Create the command publisher and the raw sensor subscriptions."""
         from sensor_msgs.msg import Imu, JointState
         from trajectory_msgs.msg import JointTrajectory
 
@@ -369,10 +356,7 @@ class TrajectoryCommander:
         return self._clock_samples[-1][0] - self._clock_samples[0][0]
 
     def clock_rate(self) -> float:
-        """
-        Observed arm-clock seconds per wall second (1.0 until measurable).
-
-        """
+        """Observed arm-clock seconds per wall second (1.0 until measurable)."""
         if len(self._clock_samples) < 2:
             return 1.0
         (wall0, stamp0), (wall1, stamp1) = self._clock_samples[0], self._clock_samples[-1]
@@ -417,10 +401,7 @@ class TrajectoryCommander:
         self._publisher.publish(msg)
 
     def hold(self, names: Sequence[str]) -> None:
-        """
-        Command the arm to stay at its last measured position (start now).
-
-        """
+        """Command the arm to stay at its last measured position (start now)."""
         measured = self._measured(names)
         if measured is None:
             return
@@ -508,10 +489,7 @@ class TrajectoryCommander:
 
     def _move_to(self, names: Sequence[str], start: FloatArray, goal: FloatArray,
                  cancel: threading.Event, plan: CalibrationPlan) -> None:
-        """
-        Minimum-jerk move from ``start`` to ``goal`` within the limits, then wait for it.
-
-        """
+        """Minimum-jerk move from ``start`` to ``goal`` within the limits, then wait for it."""
         distance = np.abs(goal - start)
         limits = self.config.limits(len(names))
         duration = 1.0
@@ -621,10 +599,7 @@ class TrajectoryCommander:
             time.sleep(POLL_S)
 
     def destroy(self) -> None:
-        """
-        Release the raw subscriptions.
-
-        """
+        """Release the raw subscriptions."""
         self._intake.destroy()
 
 
@@ -634,25 +609,16 @@ def _make_node_class() -> type:
     from screw_calib.nodes.common import declare_parameters, overrides_list
 
     class TrajectoryCommanderNode(Node):
-        """
-        Node holding the commander's parameters and a ``TrajectoryCommander``.
-
-        """
+        """Node holding the commander's parameters and a ``TrajectoryCommander``."""
 
         def __init__(self, **overrides: Any) -> None:
-            """
-            Declare parameters (``overrides`` replace defaults) and build the commander.
-
-            """
+            """Declare parameters (``overrides`` replace defaults) and build the commander."""
             super().__init__(NODE_NAME, parameter_overrides=overrides_list(overrides))
             self.config = config_from_parameters(declare_parameters(self, PARAMETERS))
             self.commander = TrajectoryCommander(self, self.config)
 
         def destroy_node(self) -> None:
-            """
-            Release the commander, then destroy.
-
-            """
+            """Release the commander, then destroy."""
             self.commander.destroy()
             super().destroy_node()
 
@@ -660,10 +626,7 @@ def _make_node_class() -> type:
 
 
 def spin_in_background(executor: Any) -> threading.Thread:
-    """
-    Spin ``executor`` in a daemon thread until the context shuts down.
-
-    """
+    """Spin ``executor`` in a daemon thread until the context shuts down."""
     from rclpy.executors import ExternalShutdownException
 
     def spin() -> None:
@@ -678,10 +641,7 @@ def spin_in_background(executor: Any) -> threading.Thread:
 
 
 def stop_background(executor: Any, thread: threading.Thread | None) -> None:
-    """
-    Stop an executor spun by ``spin_in_background`` and wait for its thread.
-
-    """
+    """Stop an executor spun by ``spin_in_background`` and wait for its thread."""
     executor.shutdown(timeout_sec=2.0)
     if thread is not None:
         thread.join(timeout=5.0)
