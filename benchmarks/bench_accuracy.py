@@ -34,7 +34,7 @@ from screw_calib.core.arms import (gravity_in_reference, ranger_mark1, seven_dof
 from screw_calib.core.identify import IdentificationConfig, identify_recording
 from screw_calib.core.imu_model import STANDARD_GRAVITY
 from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       SimulationConfig, simulate_recording, tip_rms_error_mm)
+                                       simulate_recording, SimulationConfig, tip_rms_error_mm)
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,7 +79,7 @@ def ranger(gravity: bool) -> tuple:
 
 
 def seven(gravity: bool) -> tuple:
-    """The 7-DOF arm and gravity in its reference frame."""
+    """Return the 7-DOF arm and gravity in its reference frame."""
     model, base_to_reference = seven_dof_arm()
     return model, gravity_in_reference(base_to_reference) if gravity else np.zeros(3)
 
@@ -224,10 +224,10 @@ def main() -> None:
 
     reference = table_5_1()
     print('\nThesis table 5.1 arm, noise-free, microgravity (table 5.2 beside ours):')
-    print(f"  thesis table 5.2 (published): max |s0 error| "
+    print(f'  thesis table 5.2 (published): max |s0 error| '
           f"{reference['thesis_table_5_2_max_error_mm']:.4f} mm, axes exact")
     for label in ('thesis', 'screw'):
-        print(f"  {label:6s} (this code):           max point error "
+        print(f'  {label:6s} (this code):           max point error '
               f"{reference[label]['max_point_error_mm']:.4f} mm, max axis error "
               f"{reference[label]['max_axis_error_deg']:.2e} deg")
     print('\nThesis figures 5.2-5.12 (trends, from the text):')

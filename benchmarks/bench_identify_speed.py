@@ -22,21 +22,21 @@ Usage: ``python benchmarks/bench_identify_speed.py [--repeats 3] [--no-images] [
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 import json
 import os
+from pathlib import Path
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-from screw_calib.core.simulate import (ImuNoiseProfile, SimulationConfig, simulate_recording,
+from screw_calib.core.simulate import (ImuNoiseProfile, simulate_recording, SimulationConfig,
                                        tip_rms_error_mm)
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 
@@ -48,10 +48,7 @@ IMAGE_BYTES = 200_000
 
 
 def timed(function: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
-    """
-    Wall times [s] of ``repeats`` calls and the last result.
-
-    """
+    """Wall times [s] of ``repeats`` calls and the last result."""
     times = []
     result = None
     for _ in range(repeats):
@@ -64,14 +61,14 @@ def timed(function: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
 #: Prepended to every measured Python program: reports the process's own peak RSS (VmHWM of
 #: its memory map) at exit. ``ru_maxrss`` of a child is useless here: it includes the pages of
 #: this (large) benchmark process copied by fork before exec.
-HWM_REPORT = ("import atexit, sys\n"
-              "def _report_hwm():\n"
+HWM_REPORT = ('import atexit, sys\n'
+              'def _report_hwm():\n'
               "    for line in open('/proc/self/status'):\n"
               "        if line.startswith('VmHWM'):\n"
               "            sys.stderr.write('BENCH_VMHWM_KB ' + line.split()[1] + '\\n')\n"
-              "atexit.register(_report_hwm)\n")
+              'atexit.register(_report_hwm)\n')
 #: The umbrella command, run as ``python -c CLI_PROGRAM identify BAG ...``.
-CLI_PROGRAM = HWM_REPORT + ("import runpy\n"
+CLI_PROGRAM = HWM_REPORT + ('import runpy\n'
                             "sys.argv = ['screw-calib'] + sys.argv[1:]\n"
                             "runpy.run_module('screw_calib.cli', run_name='__main__')\n")
 
@@ -100,10 +97,7 @@ def run_process(args: list[str]) -> tuple[float, float, int, str, float]:
 
 
 def generic_read(bag: Path) -> int:
-    """
-    Read both topics with rosbags' Reader and generic deserialiser into arrays.
-
-    """
+    """Read both topics with rosbags' Reader and generic deserialiser into arrays."""
     from rosbags.rosbag2 import Reader
 
     from screw_calib.io.messages import jazzy_typestore
@@ -127,10 +121,7 @@ def generic_read(bag: Path) -> int:
 
 
 def add_image_topic(source: Path, target: Path, duration_s: float) -> int:
-    """
-    Copy ``source`` into ``target`` plus a CompressedImage topic; return its message count.
-
-    """
+    """Copy ``source`` into ``target`` plus a CompressedImage topic; return its message count."""
     from rosbags.rosbag2 import Reader
 
     from screw_calib.io.bag_writer import BagWriter
@@ -159,10 +150,7 @@ def add_image_topic(source: Path, target: Path, duration_s: float) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """
-    Run the benchmark, print a table, write JSON.
-
-    """
+    """Run the benchmark, print a table, write JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--repeats', type=int, default=3, help='timing repeats (default 3)')
     parser.add_argument('--no-images', action='store_true',
@@ -186,10 +174,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
-    """
-    Make the bags and take every measurement.
-
-    """
+    """Make the bags and take every measurement."""
     from screw_calib.commands.identify import run_identify
     from screw_calib.io.bag_reader import load_bag
     from screw_calib.io.bag_writer import write_recording
@@ -284,10 +269,7 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
 
 
 def print_table(figures: dict[str, Any]) -> None:
-    """
-    Print the figures as a table (best / median of the repeats).
-
-    """
+    """Print the figures as a table (best / median of the repeats)."""
     def row(label: str, values: list[float], unit: str = 's') -> None:
         print(f'{label:<52} {min(values):>8.3f} {statistics.median(values):>8.3f}  {unit}')
 

@@ -40,10 +40,7 @@ NS = 1_000_000_000
 
 
 def ros_env() -> dict[str, str]:
-    """
-    Child environment: loopback profile, Fast DDS, one domain.
-
-    """
+    """Child environment: loopback profile, Fast DDS, one domain."""
     env = dict(os.environ)
     env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(ROOT / 'config' / 'fastdds_loopback.xml')
     env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
@@ -53,10 +50,7 @@ def ros_env() -> dict[str, str]:
 
 
 def cpu_seconds(pid: int) -> float:
-    """
-    User plus system CPU time of a process so far [s] (Linux /proc).
-
-    """
+    """User plus system CPU time of a process so far [s] (Linux /proc)."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
@@ -64,10 +58,7 @@ def cpu_seconds(pid: int) -> float:
 # --- roles (each runs in its own process) -------------------------------------------------------
 
 def role_receiver(args: argparse.Namespace) -> dict:
-    """
-    Take tip poses raw; latency = receipt wall time minus the header stamp.
-
-    """
+    """Take tip poses raw; latency = receipt wall time minus the header stamp."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -117,10 +108,7 @@ def role_receiver(args: argparse.Namespace) -> dict:
 
 
 def role_joint_publisher(args: argparse.Namespace) -> dict:
-    """
-    Publish JointState at ``rate`` Hz for ``duration`` s, stamped with the wall clock.
-
-    """
+    """Publish JointState at ``rate`` Hz for ``duration`` s, stamped with the wall clock."""
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -161,10 +149,7 @@ def role_joint_publisher(args: argparse.Namespace) -> dict:
 
 
 def role_live_publisher(args: argparse.Namespace) -> dict:
-    """
-    Publish a simulated calibration (IMU 2 kHz, JointState 1 kHz) in real time, raw CDR.
-
-    """
+    """Publish a simulated calibration (IMU 2 kHz, JointState 1 kHz) in real time, raw CDR."""
     import rclpy
 
     from screw_calib.core.arms import gravity_in_reference, ranger_mark1
@@ -225,10 +210,7 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
 
 
 def role_status(args: argparse.Namespace) -> dict:
-    """
-    Read the identifier's latched ~/live_status.
-
-    """
+    """Read the identifier's latched ~/live_status."""
     import rclpy
     from std_msgs.msg import String
 
@@ -254,19 +236,13 @@ ROLES = {'receiver': role_receiver, 'joint_publisher': role_joint_publisher,
 # --- orchestration ------------------------------------------------------------------------------
 
 def run_role(role: str, options: list[str], work: Path, env: dict) -> subprocess.Popen:
-    """
-    Start one role in its own process; its JSON result goes to ``work/<role>.json``.
-
-    """
+    """Start one role in its own process; its JSON result goes to ``work/<role>.json``."""
     return subprocess.Popen([sys.executable, __file__, '--role', role, '--out',
                              str(work / f'{role}.json')] + options, env=env)
 
 
 def wait_file(path: Path, timeout_s: float) -> None:
-    """
-    Wait for a file to appear (or raise after ``timeout_s``).
-
-    """
+    """Wait for a file to appear (or raise after ``timeout_s``)."""
     deadline = time.monotonic() + timeout_s
     while not path.exists():
         if time.monotonic() > deadline:
@@ -276,10 +252,7 @@ def wait_file(path: Path, timeout_s: float) -> None:
 
 def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts: list[str],
           expected: int, args: argparse.Namespace, work: Path, env: dict) -> dict:
-    """
-    Run identifier + receiver + one publisher; return their figures.
-
-    """
+    """Run identifier + receiver + one publisher; return their figures."""
     from screw_calib.core.arms import ranger_mark1
     from screw_calib.io.calibration_file import write_calibration
 
@@ -332,10 +305,7 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """
-    Run both phases (or one role when called with ``--role``).
-
-    """
+    """Run both phases (or one role when called with ``--role``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=60.0,
                         help='phase 1 length [s] (default 60)')

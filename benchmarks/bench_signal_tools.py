@@ -54,10 +54,7 @@ IDENTIFY_PATCH = (
 
 
 def best_time(function: Callable[[], object], repeats: int, number: int = 1) -> float:
-    """
-    Best mean wall time of ``number`` calls over ``repeats`` repeats [s per call].
-
-    """
+    """Best mean wall time of ``number`` calls over ``repeats`` repeats [s per call]."""
     best = float('inf')
     for _ in range(repeats):
         start = time.perf_counter()
@@ -68,10 +65,7 @@ def best_time(function: Callable[[], object], repeats: int, number: int = 1) -> 
 
 
 def import_seconds(modules: str, repeats: int) -> list[float]:
-    """
-    Wall times [s] of ``import <modules>`` in fresh interpreters, numpy imported beforehand.
-
-    """
+    """Wall times [s] of ``import <modules>`` in fresh interpreters, numpy imported beforehand."""
     code = ('import time, numpy; start = time.perf_counter(); import ' + modules
             + '; print(time.perf_counter() - start)')
     times = []
@@ -83,18 +77,12 @@ def import_seconds(modules: str, repeats: int) -> list[float]:
 
 
 def relative_difference(ours: np.ndarray, reference: np.ndarray) -> float:
-    """
-    Largest absolute difference over the largest reference magnitude.
-
-    """
+    """Largest absolute difference over the largest reference magnitude."""
     return float(np.max(np.abs(ours - reference)) / np.max(np.abs(reference)))
 
 
 def run_identify(tree: Path, bag: Path, output: Path) -> tuple[float, str]:
-    """
-    Run ``screw_calib.cli identify`` from source tree ``tree``; return wall time [s], stdout.
-
-    """
+    """Run ``screw_calib.cli identify`` from source tree ``tree``; return wall time [s], stdout."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     start = time.perf_counter()
     out = subprocess.run([sys.executable, '-m', 'screw_calib.cli', 'identify', str(bag), '-o',
@@ -106,10 +94,7 @@ def run_identify(tree: Path, bag: Path, output: Path) -> tuple[float, str]:
 
 
 def end_to_end(bag: Path, repeats: int) -> dict:
-    """
-    Identify ``bag`` with the committed tree before and after the identify.py switch.
-
-    """
+    """Identify ``bag`` with the committed tree before and after the identify.py switch."""
     work = Path(tempfile.mkdtemp(prefix='bench_signal_tools_'))
     try:
         trees = {}

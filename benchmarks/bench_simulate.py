@@ -18,7 +18,7 @@ import numpy as np
 from screw_calib.core.arms import gravity_in_reference, ranger_mark1
 from screw_calib.core.imu_model import ideal_imu
 from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.simulate import ImuNoiseProfile, SimulationConfig, simulate_recording
+from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 
 RESULTS = Path(__file__).resolve().parents[1] / 'bench-results' / 'simulate.json'

@@ -43,10 +43,7 @@ START_TIME_S = 1_700_000_000.0
 
 
 def node_env(domain: int) -> dict[str, str]:
-    """
-    Environment of every node: loopback Fast DDS profile, the given domain, enforced.
-
-    """
+    """Environment of every node: loopback Fast DDS profile, the given domain, enforced."""
     if not PROFILE.is_file():
         raise SystemExit(f'bench_soak: loopback profile {PROFILE} missing')
     env = dict(os.environ)
@@ -57,20 +54,14 @@ def node_env(domain: int) -> dict[str, str]:
 
 
 def start(module: str, args: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen:
-    """
-    ``python -m module args`` with output in ``log``.
-
-    """
+    """``python -m module args`` with output in ``log``."""
     stream = open(log, 'w', encoding='utf-8')
     return subprocess.Popen([sys.executable, '-m', module, *args], stdout=stream,
                             stderr=subprocess.STDOUT, env=env, cwd=PROJECT_ROOT)
 
 
 def stop(process: subprocess.Popen, timeout_s: float = 60.0) -> int:
-    """
-    SIGINT, wait, SIGKILL after ``timeout_s``; returns the exit code.
-
-    """
+    """SIGINT, wait, SIGKILL after ``timeout_s``; returns the exit code."""
     if process.poll() is None:
         process.send_signal(signal.SIGINT)
         try:
@@ -82,10 +73,7 @@ def stop(process: subprocess.Popen, timeout_s: float = 60.0) -> int:
 
 
 def rss_kib(pid: int) -> int:
-    """
-    Resident set size [KiB] of a live process (0 once it is gone).
-
-    """
+    """Resident set size [KiB] of a live process (0 once it is gone)."""
     try:
         for line in Path(f'/proc/{pid}/status').read_text().splitlines():
             if line.startswith('VmRSS:'):
@@ -96,10 +84,7 @@ def rss_kib(pid: int) -> int:
 
 
 def wait_for(predicate: Any, timeout_s: float, what: str, processes: dict[str, Any]) -> None:
-    """
-    Poll ``predicate()`` every 0.1 s; raise naming ``what`` after ``timeout_s``.
-
-    """
+    """Poll ``predicate()`` every 0.1 s; raise naming ``what`` after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
@@ -113,10 +98,7 @@ def wait_for(predicate: Any, timeout_s: float, what: str, processes: dict[str, A
 
 
 def read_stats(path: Path) -> dict[str, Any]:
-    """
-    The mock's stats file ({} while absent or being replaced).
-
-    """
+    """Read the mock's stats file ({} while absent or being replaced)."""
     try:
         return json.loads(path.read_text(encoding='utf-8'))
     except (OSError, ValueError):
@@ -124,10 +106,7 @@ def read_stats(path: Path) -> dict[str, Any]:
 
 
 def bag_stamps(bag: Path) -> dict[str, Any]:
-    """
-    Header stamps [ns] per topic of the recorded bag (numpy arrays), via the project's reader.
-
-    """
+    """Return the header stamps [ns] per topic of the recorded bag (project's reader)."""
     import numpy as np
     from screw_calib.io.bag_reader import load_bag
 
@@ -159,10 +138,7 @@ def loss_split(stamps: Any, published: int, rate_hz: float) -> dict[str, int]:
 
 
 def run_rate(imu_rate_hz: float, args: argparse.Namespace, work: Path) -> dict[str, Any]:
-    """
-    One soak run at one IMU rate; returns its figures.
-
-    """
+    """One soak run at one IMU rate; returns its figures."""
     env = node_env(args.domain)
     tag = f'imu{int(imu_rate_hz)}'
     bag = work / f'{tag}_bag'
@@ -254,10 +230,7 @@ def run_rate(imu_rate_hz: float, args: argparse.Namespace, work: Path) -> dict[s
 
 
 def print_table(results: list[dict[str, Any]]) -> None:
-    """
-    Print the figures as a table.
-
-    """
+    """Print the figures as a table."""
     print()
     print(f'{"IMU Hz":>7} {"sim s":>7} {"sim/wall":>8} {"topic":<15} {"published":>10} '
           f'{"recorded":>9} {"startup":>8} {"inside":>7} {"end":>5}')
@@ -278,10 +251,7 @@ def print_table(results: list[dict[str, Any]]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """
-    Run the soak at each IMU rate, print the table, write bench-results/soak.json.
-
-    """
+    """Run the soak at each IMU rate, print the table, write bench-results/soak.json."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration-s', type=float, default=600.0,
                         help='simulated seconds per rate (default: %(default)s)')

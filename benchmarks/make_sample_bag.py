@@ -41,10 +41,7 @@ PROTOCOL = ArcProtocol(sweep_rad=math.radians(15.0), repeats=2, periods_s=(0.5, 
 
 
 def make(output: Path, force: bool) -> dict:
-    """
-    Simulate, write the bag and the truth, identify the bag; return the figures.
-
-    """
+    """Simulate, write the bag and the truth, identify the bag; return the figures."""
     bag = output / BAG_NAME
     if bag.exists():
         if not force:
@@ -98,10 +95,7 @@ def make(output: Path, force: bool) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """
-    Command line.
-
-    """
+    """Command line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--output', type=Path,
                         default=Path(__file__).resolve().parents[1] / 'bags')

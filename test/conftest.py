@@ -1,6 +1,4 @@
-"""
-Shared pytest set-up: every node a test starts stays on loopback, in its own DDS domain.
-"""
+"""Shared pytest set-up: every node a test starts stays on loopback, in its own DDS domain."""
 
 from __future__ import annotations
 

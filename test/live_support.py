@@ -19,10 +19,7 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def node_env() -> dict[str, str]:
-    """
-    Environment of a node subprocess: loopback profile, test domain, loopback enforced.
-
-    """
+    """Environment of a node subprocess: loopback profile, test domain, loopback enforced."""
     env = dict(os.environ)
     if env.get('SCREW_CALIB_TEST_DOMAIN'):
         env['ROS_DOMAIN_ID'] = env['SCREW_CALIB_TEST_DOMAIN']
@@ -35,20 +32,14 @@ def node_env() -> dict[str, str]:
 
 
 def start(module: str, args: Sequence[str], log: Path) -> subprocess.Popen:
-    """
-    Start ``python -m module args...`` with stdout and stderr in ``log``.
-
-    """
+    """Start ``python -m module args...`` with stdout and stderr in ``log``."""
     stream = open(log, 'w', encoding='utf-8')
     return subprocess.Popen([sys.executable, '-m', module, *args], stdout=stream,
                             stderr=subprocess.STDOUT, env=node_env(), cwd=PROJECT_ROOT)
 
 
 def stop(process: subprocess.Popen, sig: int = signal.SIGINT, timeout_s: float = 20.0) -> int:
-    """
-    Send ``sig`` and wait; kill after ``timeout_s``. Returns the exit code.
-
-    """
+    """Send ``sig`` and wait; kill after ``timeout_s``. Returns the exit code."""
     if process.poll() is None:
         process.send_signal(sig)
         try:
@@ -60,10 +51,7 @@ def stop(process: subprocess.Popen, sig: int = signal.SIGINT, timeout_s: float =
 
 
 def wait_for_text(log: Path, text: str, timeout_s: float, process: subprocess.Popen) -> None:
-    """
-    Wait until ``text`` appears in ``log`` (fails if the process exits first).
-
-    """
+    """Wait until ``text`` appears in ``log`` (fails if the process exits first)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         content = log.read_text(encoding='utf-8', errors='replace') if log.exists() else ''
@@ -78,10 +66,7 @@ def wait_for_text(log: Path, text: str, timeout_s: float, process: subprocess.Po
 
 
 def bag_counts(bag: Path) -> dict[str, int]:
-    """
-    Messages per topic of a rosbag2 folder, read with rosbags.
-
-    """
+    """Messages per topic of a rosbag2 folder, read with rosbags."""
     from rosbags.rosbag2 import Reader
 
     with Reader(bag) as reader:
@@ -92,10 +77,7 @@ def bag_counts(bag: Path) -> dict[str, int]:
 
 
 def mcap_counts(bag: Path) -> dict[str, int]:
-    """
-    Messages per topic read with the mcap reader; every 500th decoded with mcap-ros2-support.
-
-    """
+    """Messages per topic read with the mcap reader; every 500th decoded with mcap-ros2-support."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -121,16 +103,10 @@ def mcap_counts(bag: Path) -> dict[str, int]:
 
 
 class JointStateWatcher:
-    """
-    Collects every ``/joint_states`` message in a background thread (own rclpy context).
-
-    """
+    """Collects every ``/joint_states`` message in a background thread (own rclpy context)."""
 
     def __init__(self, topic: str = '/joint_states') -> None:
-        """
-        Start watching.
-
-        """
+        """Start watching."""
         import threading
 
         import rclpy
@@ -158,10 +134,7 @@ class JointStateWatcher:
             time.sleep(0.01)
 
     def wait_for(self, count: int, timeout_s: float = 120.0) -> None:
-        """
-        Wait until ``count`` messages arrived (discovery can take seconds on a busy machine).
-
-        """
+        """Wait until ``count`` messages arrived (discovery can take seconds on a busy machine)."""
         deadline = time.monotonic() + timeout_s
         while len(self.raw) < count:
             if time.monotonic() > deadline:
@@ -169,10 +142,7 @@ class JointStateWatcher:
             time.sleep(0.05)
 
     def close(self) -> tuple[list[int], list[list[str]], list[list[float]], list[list[float]]]:
-        """
-        Stop and decode: stamps [ns], names, positions, velocities per message.
-
-        """
+        """Stop and decode: stamps [ns], names, positions, velocities per message."""
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import JointState
 

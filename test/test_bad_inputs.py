@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from pathlib import Path
+import re
 import shutil
 import subprocess
 import sys
@@ -38,8 +38,8 @@ from screw_calib.io.bag_reader import BagReadWarning, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import (dumps_calibration, loads_calibration,
                                              read_calibration)
-from screw_calib.io.messages import (header, IMU_TYPE, imu_to_message, JOINT_STATE_TYPE,
-                                     joint_state_to_message, rosbags_message_types)
+from screw_calib.io.messages import (header, imu_to_message, IMU_TYPE, joint_state_to_message,
+                                     JOINT_STATE_TYPE, rosbags_message_types)
 from test_data_checks import CONFIG, GRAVITY, MODEL, NOISE, PROTOCOL, simulate
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
@@ -59,7 +59,7 @@ def clean() -> Recording:
 
 @pytest.fixture(scope='module')
 def clean_bags(tmp_path_factory: pytest.TempPathFactory, clean: Recording) -> dict[str, Path]:
-    """The clean recording as an MCAP and a sqlite3 bag (copied, then corrupted, by tests)."""
+    """Write the clean recording as MCAP and sqlite3 bags (copied, then corrupted, by tests)."""
     root = tmp_path_factory.mktemp('clean')
     return {storage: _written(clean, root / storage, storage) for storage in ('mcap', 'sqlite3')}
 
@@ -92,7 +92,7 @@ def copy_bag(bag: Path, destination: Path) -> tuple[Path, Path]:
 
 def write_custom_bag(path: Path, recording: Recording,
                      joint_messages: list[tuple[int, list[str], list[float]]]) -> None:
-    """A bag with the recording's IMU messages and explicit JointState messages."""
+    """Write a bag with the recording's IMU messages and explicit JointState messages."""
     types = rosbags_message_types()
     with BagWriter(path) as writer:
         serialize = writer.typestore.serialize_cdr
@@ -162,10 +162,12 @@ def test_corrupt_mcap_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
 
 def test_corrupt_sqlite3_payload(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                  clean: Recording, clean_bags: dict[str, Path]) -> None:
-    """64 random bytes inside one sqlite3 message blob (no checksum there).
+    """
+    64 random bytes inside one sqlite3 message blob (no checksum there).
 
     The payload decodes to a finite accelerometer sample of ~1e286 m/s^2 that the bag reader
     accepts; data_checks (run by the engine) refuses it: exit 4, no calibration written.
+
     """
     bag, file = copy_bag(clean_bags['sqlite3'], tmp_path / 'bag')
     data = bytearray(file.read_bytes())
@@ -236,7 +238,7 @@ def test_wrong_message_type_on_topic(tmp_path: Path, capsys: pytest.CaptureFixtu
                                           ('joint_positions', 'positions of')])
 def test_nan_inf_samples(tmp_path: Path, capsys: pytest.CaptureFixture[str], clean: Recording,
                          field: str, label: str) -> None:
-    """NaN in 3 IMU samples / Inf in 2 encoder samples: exit 4 with the topic and count."""
+    """Three IMU samples with NaN / two encoder samples with Inf: exit 4, topic and count named."""
     values = getattr(clean, field).copy()
     bad = [5, 900, 1800] if field == 'accel' else [40, 41]
     values[bad, 1] = math.nan if field == 'accel' else math.inf
@@ -251,9 +253,11 @@ def test_nan_inf_samples(tmp_path: Path, capsys: pytest.CaptureFixture[str], cle
 
 def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                            clean: Recording) -> None:
-    """1% of IMU messages recorded twice: copies dropped with a warning; still accurate.
+    """
+    1% of IMU messages recorded twice: copies dropped with a warning; still accurate.
 
     The same stamp with different values is ambiguous (two publishers?): exit 4.
+
     """
     rows = np.sort(np.concatenate([np.arange(clean.imu_stamp_ns.size),
                                    np.arange(0, clean.imu_stamp_ns.size, 100)]))
@@ -313,7 +317,7 @@ def test_imu_gaps_dropped_messages(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_clock_jump_backward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                              clean: Recording) -> None:
-    """JointState stamps jump back 5 s halfway (clock reset): exit 4 naming the jump."""
+    """Encoder (JointState) stamps jump back 5 s halfway (clock reset): exit 4 naming the jump."""
     half = clean.joint_stamp_ns.size // 2
     stamps = clean.joint_stamp_ns.copy()
     stamps[half:] -= 5_000_000_000
@@ -329,10 +333,12 @@ def test_clock_jump_backward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
 
 def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                             clean: Recording) -> None:
-    """IMU stamps jump forward 3 s halfway: every later sample pairs with the wrong encoder.
+    """
+    IMU stamps jump forward 3 s halfway: every later sample pairs with the wrong encoder.
 
     Exit 4 naming the clock jump (data_checks, run by the engine before the fit, which would
     otherwise blame the encoder scale).
+
     """
     stamps = clean.imu_stamp_ns.copy()
     stamps[stamps.size // 2:] += 3_000_000_000
@@ -416,10 +422,12 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
 # ------------------------------------------------------------------------------- sensors
 
 def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
+    """
+    Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
 
     Before data_checks the engine returned a calibration 20 mm off with only warnings;
     data_checks (run by the engine) makes it an error: exit 4, nothing written.
+
     """
     clipped = simulate(dataclasses.replace(NOISE, gyro_range=0.6))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
@@ -526,7 +534,7 @@ def test_name_order_changing_between_messages(tmp_path: Path,
 
 @pytest.fixture()
 def calibration_text() -> str:
-    """A valid calibration YAML of the test arm."""
+    """Return a valid calibration YAML of the test arm."""
     return dumps_calibration(MODEL)
 
 
@@ -580,12 +588,12 @@ def test_subprocess_exit_codes(tmp_path: Path, clean_bags: dict[str, Path]) -> N
     assert tip_error_mm(tmp_path / 'c.yaml') < ACCURATE_MM
 
 
-PEAK_RSS_SCRIPT = '''
+PEAK_RSS_SCRIPT = """
 import resource, subprocess, sys
 code = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL).returncode
 print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
 sys.exit(code)
-'''
+"""
 
 
 def peak_rss_kib(*args: str) -> int:
@@ -597,12 +605,14 @@ def peak_rss_kib(*args: str) -> int:
 
 
 def test_large_extra_topic_memory_stays_bounded(tmp_path: Path, clean: Recording) -> None:
-    """192 MB of 3 MB camera images interleaved with the IMU: memory does not follow them.
+    """
+    192 MB of 3 MB camera images interleaved with the IMU: memory does not follow them.
 
     The same recording with and without the images: both identify to the same screws, and
     the peak RSS of the identify process grows by less than a quarter of the images' size
     (structural bound: the reader skips other topics' messages; MCAP chunks are read one at a
     time).
+
     """
     plain = _written(clean, tmp_path / 'plain')
     types = rosbags_message_types()

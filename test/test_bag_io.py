@@ -1,6 +1,4 @@
-"""
-Bag writer and reader: round trips in both storages, readability by other tools, bad inputs.
-"""
+"""Bag writer and reader: round trips in both storages, readability by other tools, bad inputs."""
 
 from __future__ import annotations
 
@@ -13,7 +11,7 @@ from rosbags.highlevel import AnyReader
 
 from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.recording import Recording
-from screw_calib.io.bag_reader import (BagReadWarning, _mcap_catalog, _mcap_indexed, _mcap_scan,
+from screw_calib.io.bag_reader import (_mcap_catalog, _mcap_indexed, _mcap_scan, BagReadWarning,
                                        load_bag, read_recording)
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.messages import (imu_to_message, jazzy_typestore, joint_state_to_message,
@@ -23,10 +21,7 @@ JOINTS = ('j1', 'j2', 'j3')
 
 
 def make_recording(seed: int = 0, n_imu: int = 400, n_joint: int = 97) -> Recording:
-    """
-    Seeded random recording with awkward stamps (not multiples of a period).
-
-    """
+    """Seeded random recording with awkward stamps (not multiples of a period)."""
     rng = np.random.default_rng(seed)
     start = 1_765_000_000_123_456_789
     imu_stamp = start + np.cumsum(rng.integers(900_000, 1_100_000, n_imu))
@@ -36,10 +31,7 @@ def make_recording(seed: int = 0, n_imu: int = 400, n_joint: int = 97) -> Record
 
 
 def read_all(path: Path) -> dict[str, list[tuple[int, object]]]:
-    """
-    Every message per topic, deserialised by rosbags' generic deserialiser.
-
-    """
+    """Every message per topic, deserialised by rosbags' generic deserialiser."""
     out: dict[str, list[tuple[int, object]]] = {}
     with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
         for connection, stamp, raw in reader.messages():
@@ -208,10 +200,7 @@ def test_joint_chain_order_from_argument_and_selection(tmp_path: Path) -> None:
 def write_messages(path: Path, imu: list[tuple[int, list[float], list[float], str]],
                    joint: list[tuple[int, list[str], list[float]]],
                    extra_topics: bool = False) -> None:
-    """
-    A bag from explicit Imu (stamp, gyro, accel, frame) and JointState tuples.
-
-    """
+    """Write a bag from explicit Imu (stamp, gyro, accel, frame) and JointState tuples."""
     types = rosbags_message_types()
     with BagWriter(path) as writer:
         writer.add_topic('/imu/data_raw', 'sensor_msgs/msg/Imu')
@@ -296,7 +285,7 @@ def test_nan_samples_are_counted_per_topic(tmp_path: Path) -> None:
     joints = simple_joints()
     joints[5] = (joints[5][0], ['a', 'b'], [math.inf, 0.0])
     write_messages(tmp_path / 'bag2', simple_imu(), joints)
-    with pytest.raises(DataError, match=r"/joint_states: 1 of 20 messages have NaN/Inf "
+    with pytest.raises(DataError, match=r'/joint_states: 1 of 20 messages have NaN/Inf '
                                         r"positions of \['a', 'b'\]"):
         read_recording(tmp_path / 'bag2')
 

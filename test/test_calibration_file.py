@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 from screw_calib.core.arms import ranger_mark1, thesis_table_5_1_arm
 from screw_calib.core.calibration import model_from_dict, model_to_dict
@@ -15,6 +14,7 @@ from screw_calib.core.kinematics import tip_pose_from_joints
 from screw_calib.core.model import ArmModel, Joint, JointQuality
 from screw_calib.io.calibration_file import (
     dumps_calibration, loads_calibration, read_calibration, write_calibration)
+import yaml
 
 ISSUE_EXAMPLE = """
 screw_calib:
@@ -50,7 +50,7 @@ def assert_models_identical(a: ArmModel, b: ArmModel) -> None:
 
 
 def random_model(seed: int) -> ArmModel:
-    """A random chain with limits, quality, a prismatic joint and metadata."""
+    """Build a random chain with limits, quality, a prismatic joint and metadata."""
     rng = np.random.default_rng(seed)
     joints = []
     for i in range(6):
@@ -115,7 +115,7 @@ def test_file_layout_matches_the_schema():
 
 
 def valid_dict() -> dict:
-    """A valid two-joint mapping to corrupt."""
+    """Return a valid two-joint mapping to corrupt."""
     return model_to_dict(random_model(1))
 
 

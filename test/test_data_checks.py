@@ -1,6 +1,4 @@
-"""
-Recording checks (core.data_checks): clock jumps, stream overlap, gaps, saturation, vibration.
-"""
+"""Recording checks (core.data_checks): clock jumps, overlap, gaps, saturation, vibration."""
 
 from __future__ import annotations
 
@@ -17,7 +15,7 @@ from screw_calib.core.data_checks import (check_plausible_values, check_recordin
 from screw_calib.core.errors import DataError
 from screw_calib.core.model import ArmModel, revolute
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import ImuNoiseProfile, SimulationConfig, simulate_recording
+from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 
 MODEL = ArmModel((revolute('j1', (0, 0, 1), (0.35, 0.1, 0.0), home=0.1),
@@ -162,7 +160,7 @@ def test_vibration_rms_matches_parseval_on_a_known_signal() -> None:
 
 
 def test_check_recording_validates_and_orders_errors_first(clean: Recording) -> None:
-    """NaN input raises DataError; errors come before warnings."""
+    """Input with a NaN raises DataError; errors come before warnings."""
     bad = clean.gyro.copy()
     bad[10, 1] = math.nan
     with pytest.raises(DataError, match='gyro: expected finite samples'):

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import (
-    DEG, imu_mount_transform, RANGER_MARK1_DH, RANGER_MARK1_HOME, ranger_mark1, seven_dof_arm)
+from screw_calib.core.arms import (DEG, imu_mount_transform, ranger_mark1, RANGER_MARK1_DH,
+                                   RANGER_MARK1_HOME, seven_dof_arm)
 from screw_calib.core.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints

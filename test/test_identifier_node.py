@@ -1,6 +1,4 @@
-"""
-Identifier node over real DDS (loopback): tip poses, Jacobian layout, latched topics, errors.
-"""
+"""Identifier node over real DDS (loopback): tip poses, Jacobian layout, latched topics, errors."""
 
 from __future__ import annotations
 
@@ -16,13 +14,10 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from geometry_msgs.msg import PoseStamped  # noqa: E402
+# These need rclpy, so they follow the skip; geometry_msgs sorts before pytest (I100).
+from geometry_msgs.msg import PoseStamped  # noqa: E402, I100
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
-
 from screw_calib.core.arms import ranger_mark1  # noqa: E402
 from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints  # noqa: E402
 from screw_calib.core.lie import matrix_from_quaternion  # noqa: E402
@@ -31,6 +26,9 @@ from screw_calib.io.calibration_file import (loads_calibration,  # noqa: E402
 from screw_calib.io.messages import jacobian_from_message, pose_from_message  # noqa: E402
 from screw_calib.nodes.common import latched_qos  # noqa: E402
 from screw_calib.nodes.identifier import IdentifierNode  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 TIMEOUT_S = 20.0
 

@@ -1,13 +1,11 @@
-"""
-The ``identify`` command end to end on simulated bags: output file, table, exit codes.
-"""
+"""The ``identify`` command end to end on simulated bags: output file, table, exit codes."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +14,7 @@ from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_OU
                                            EXIT_USAGE, main)
 from screw_calib.core.arms import gravity_in_reference, ranger_mark1
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import ImuNoiseProfile, SimulationConfig, simulate_recording
+from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 from screw_calib.io.bag_writer import write_recording
 from screw_calib.io.calibration_file import read_calibration

@@ -14,7 +14,7 @@ from screw_calib.core.model import ArmModel
 
 
 def check_reaches(model: ArmModel, result: IkResult, target: np.ndarray) -> None:
-    """The returned positions really put the tip at the target (independent FK check)."""
+    """Check the returned positions really put the tip at the target (independent FK)."""
     assert result.converged, result.message
     reached = tip_pose_from_joints(model, result.positions)
     difference = invert_transform(reached) @ target

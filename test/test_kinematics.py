@@ -8,8 +8,8 @@ import pytest
 from scipy.linalg import expm
 
 from screw_calib.core import kinematics
-from screw_calib.core.arms import (
-    RANGER_MARK1_DH, RANGER_MARK1_HOME, ranger_mark1, seven_dof_arm, thesis_table_5_1_arm)
+from screw_calib.core.arms import (ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
+                                   thesis_table_5_1_arm)
 from screw_calib.core.dh import dh_frames
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import (
@@ -50,12 +50,12 @@ def model_from_space_screws(screws: np.ndarray, home_pose: np.ndarray,
 
 
 def ur5() -> ArmModel:
-    """The UR5 in its tool-at-home frame."""
+    """Return the UR5 in its tool-at-home frame."""
     return model_from_space_screws(UR5_SPACE_SCREWS, UR5_M)
 
 
 def prismatic_mix() -> ArmModel:
-    """A 5-joint chain with two prismatic joints and non-zero home offsets."""
+    """Build a 5-joint chain with two prismatic joints and non-zero home offsets."""
     joints = (
         Joint('base', 'revolute', np.array([0.0, 0.0, 1.0]), np.array([0.3, -0.2, 0.0]),
               home=0.4),
@@ -69,7 +69,7 @@ def prismatic_mix() -> ArmModel:
 
 
 def one_joint() -> ArmModel:
-    """A single revolute joint with a home offset (one group, two padding joints)."""
+    """Build a single revolute joint with a home offset (one group, two padding joints)."""
     return ArmModel((Joint('only', 'revolute', np.array([0.0, 0.6, 0.8]),
                            np.array([0.2, -0.1, 0.075]), home=0.9),))
 

@@ -1,6 +1,4 @@
-"""
-Live arc-group detection (core/live.py): windows, interleaving, skips, bounded memory, engine.
-"""
+"""Live arc-group detection (core/live.py): windows, interleaving, skips, memory, engine."""
 
 from __future__ import annotations
 

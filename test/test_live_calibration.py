@@ -15,11 +15,10 @@ from pathlib import Path
 import re
 import signal
 
-import numpy as np
-import pytest
-
 from live_support import (bag_counts, JointStateWatcher, mcap_counts, start, stop,
                           wait_for_text)
+import numpy as np
+import pytest
 
 #: 3 repeats; a generous watchdog and start lead so a loaded CI machine does not trip the
 #: safety stops on the success paths (the kill test keeps the default 2 s watchdog).

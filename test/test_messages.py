@@ -1,6 +1,4 @@
-"""
-Message conversions (rclpy and rosbags flavours) and the bulk CDR decoders against rosbags.
-"""
+"""Message conversions (rclpy and rosbags flavours) and the bulk CDR decoders against rosbags."""
 
 from __future__ import annotations
 
@@ -13,14 +11,13 @@ from rclpy.serialization import serialize_message
 from screw_calib.core.arms import ranger_mark1
 from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.lie import exp_twist, matrix_from_rpy, transform_from
-from screw_calib.io.fast_cdr import FastPathError, decode_imu, decode_joint_states
-from screw_calib.io.messages import (IMU_TYPE, JOINT_STATE_TYPE, imu_from_message,
-                                     imu_to_message, jacobian_from_message, jacobian_to_message,
-                                     deserialize_cdr, jazzy_typestore, joint_state_from_message,
-                                     joint_state_to_message, model_markers, pose_from_message,
+from screw_calib.io.fast_cdr import decode_imu, decode_joint_states, FastPathError
+from screw_calib.io.messages import (deserialize_cdr, imu_from_message, imu_to_message, IMU_TYPE,
+                                     jacobian_from_message, jacobian_to_message, jazzy_typestore,
+                                     joint_state_from_message, joint_state_to_message,
+                                     JOINT_STATE_TYPE, model_markers, pose_from_message,
                                      pose_stamped_to_message, pose_to_message,
-                                     rosbags_message_types, stamp_ns_from_time,
-                                     time_from_stamp_ns)
+                                     rosbags_message_types, stamp_ns_from_time, time_from_stamp_ns)
 
 ROSBAGS = rosbags_message_types()
 STORE = jazzy_typestore()
@@ -57,10 +54,7 @@ def test_imu_message_round_trip_and_rep145() -> None:
 
 
 def _same_message(a: object, b: object) -> bool:
-    """
-    Field-by-field equality of two rosbags messages (arrays compared by value).
-
-    """
+    """Field-by-field equality of two rosbags messages (arrays compared by value)."""
     fields = [f for f in a.__dataclass_fields__ if f != '__msgtype__']
     for name in fields:
         x, y = getattr(a, name), getattr(b, name)

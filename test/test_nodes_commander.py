@@ -1,6 +1,4 @@
-"""
-Trajectory commander against a live mock arm: refusal before motion, dry run, hold on cancel.
-"""
+"""Trajectory commander against a live mock arm: refusal before motion, dry run, hold on cancel."""
 
 from __future__ import annotations
 
@@ -9,10 +7,10 @@ import signal
 import time
 from typing import Iterator
 
+from live_support import JointStateWatcher, start, stop, wait_for_text
 import numpy as np
 import pytest
 
-from live_support import JointStateWatcher, start, stop, wait_for_text
 from screw_calib.core.errors import PlanningError
 from screw_calib.core.trajectory import ArcProtocol
 from screw_calib.nodes.trajectory_commander import CommanderConfig
@@ -31,10 +29,7 @@ def mock_arm(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
 
 
 def run_commander(folder: Path, name: str, args: list[str]) -> tuple[int, str, np.ndarray]:
-    """
-    Run the commander to completion while watching the joint states from outside.
-
-    """
+    """Run the commander to completion while watching the joint states from outside."""
     log = folder / f'{name}.log'
     watcher = JointStateWatcher()
     if '--ros-args' not in args:

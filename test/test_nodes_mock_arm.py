@@ -1,6 +1,4 @@
-"""
-Mock arm without a ROS graph: trajectory interpolation, simulator physics, batch CDR.
-"""
+"""Mock arm without a ROS graph: trajectory interpolation, simulator physics, batch CDR."""
 
 from __future__ import annotations
 
@@ -19,20 +17,14 @@ NS = 1_000_000_000
 
 
 def default_values(**changes: object) -> dict:
-    """
-    Parameter values as the node would declare them, with changes.
-
-    """
+    """Parameter values as the node would declare them, with changes."""
     values = {spec.name: spec.default for spec in PARAMETERS}
     values.update(changes)
     return values
 
 
 def trajectory_msg(names, times, positions, velocities=None, accelerations=None, stamp_ns=0):
-    """
-    A trajectory_msgs/JointTrajectory.
-
-    """
+    """Build a trajectory_msgs/JointTrajectory."""
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 

@@ -11,10 +11,10 @@ from pathlib import Path
 import signal
 import time
 
+from live_support import bag_counts, mcap_counts, node_env, start, stop, wait_for_text
 import numpy as np
 import pytest
 
-from live_support import bag_counts, mcap_counts, node_env, start, stop, wait_for_text
 from screw_calib.nodes.recorder import TopicStats
 
 NS = 1_000_000_000
@@ -31,10 +31,7 @@ def test_gap_counting_uses_the_median_step_and_counts_missing_samples() -> None:
 
 
 class Publisher:
-    """
-    Imu + JointState publishers in their own rclpy context (reliable, sensor-data depth).
-
-    """
+    """Imu + JointState publishers in their own rclpy context (reliable, sensor-data depth)."""
 
     def __init__(self) -> None:
         import rclpy
@@ -62,10 +59,7 @@ class Publisher:
         raise AssertionError('recorder subscriptions did not appear')
 
     def send(self, seconds: float) -> tuple[int, int]:
-        """
-        Publish ``seconds`` of 1 kHz IMU and 250 Hz JointState in 10 ms bursts.
-
-        """
+        """Publish ``seconds`` of 1 kHz IMU and 250 Hz JointState in 10 ms bursts."""
         rng = np.random.default_rng(0)
         imu_count = joint_count = 0
         for _ in range(int(seconds * 100)):

@@ -86,7 +86,7 @@ def runtime_imports(package: Path) -> dict[str, set[str]]:
 
 
 def rosdep_key(module: str) -> str | None:
-    """The rosdep key of a Python module, or None if unknown."""
+    """Return the rosdep key of a Python module, or None if unknown."""
     if module in ROSDEP_KEYS:
         return ROSDEP_KEYS[module]
     return module if ROS_PACKAGE.match(module) else None

@@ -1,6 +1,4 @@
-"""
-Replay: the sample bag through the live identifier over DDS, raw CDR fidelity, /clock, errors.
-"""
+"""Replay: the sample bag through the live identifier over DDS, raw CDR, /clock, errors."""
 
 from __future__ import annotations
 
@@ -21,15 +19,14 @@ rclpy = pytest.importorskip('rclpy')
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
-
 from screw_calib.core.live import (engine_from_identify, feed_recording,  # noqa: E402
                                    LiveArcDetector, LiveConfig, merge_joint)
 from screw_calib.io.bag_reader import read_recording  # noqa: E402
 from screw_calib.io.calibration_file import read_calibration  # noqa: E402
 from screw_calib.nodes.common import latched_qos  # noqa: E402
 from screw_calib.nodes.replay import ReplayNode, ReplayOptions  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
 
 PROJECT = Path(__file__).resolve().parents[1]
 SAMPLE_BAG = PROJECT / 'bags' / 'ranger_mark1_sample'

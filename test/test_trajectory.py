@@ -1,6 +1,4 @@
-"""
-Tests of the calibration motion planner (screw_calib.core.trajectory).
-"""
+"""Tests of the calibration motion planner (screw_calib.core.trajectory)."""
 
 from __future__ import annotations
 

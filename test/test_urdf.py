@@ -7,7 +7,6 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 import pytest
-import yourdfpy
 
 from screw_calib.core.arms import ranger_mark1, seven_dof_arm, thesis_table_5_1_arm
 from screw_calib.core.errors import ModelError
@@ -16,6 +15,7 @@ from screw_calib.core.lie import matrix_from_rpy
 from screw_calib.core.model import ArmModel, Joint
 from screw_calib.core.sketch import link_sketch
 from screw_calib.core.urdf import rpy_from_rotation, urdf_from_model
+import yourdfpy
 
 
 def mixed_model() -> ArmModel:
