@@ -1,6 +1,4 @@
-"""
-Tests of the identification engine on simulated recordings (core.simulate is independent code).
-"""
+"""Tests of the identification engine on simulated recordings (core.simulate is independent)."""
 
 from __future__ import annotations
 
@@ -20,7 +18,7 @@ from screw_calib.core.model import ArmModel, Joint
 from screw_calib.core.modulating import filter_rows, make_kernel
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       SimulationConfig, simulate_recording, tip_rms_error_mm)
+                                       simulate_recording, SimulationConfig, tip_rms_error_mm)
 from screw_calib.core.trajectory import ArcProtocol, CalibrationPlan, plan_calibration
 
 DEG = math.pi / 180.0
@@ -132,7 +130,7 @@ def test_distal_joint_parked_away_from_home_is_compensated(ranger) -> None:
     parked = ParkedPlan(plan.home, plan.protocol, plan.joint_order)
     recording = simulate_recording(model, gravity, parked, None, EXACT)
     result = identify_recording(recording)
-    window = [w for w in result.joints[1].windows]
+    window = list(result.joints[1].windows)
     assert len(window) == 1
     assert_screws_match(result.model, model, 0.01, 0.001)
 
@@ -250,7 +248,7 @@ def test_small_and_tiny_arcs(ranger) -> None:
 
 @pytest.fixture(scope='module')
 def one_joint_recording(ranger) -> Recording:
-    """A noise-free recording of joint 2 only."""
+    """Simulate a noise-free recording of joint 2 only."""
     model, gravity = ranger
     return simulate_recording(model, gravity, plan_calibration(model.home, SHORT, joints=[1]),
                               None, EXACT)
@@ -309,7 +307,7 @@ def test_progress_is_reported_up_to_one(one_joint_recording: Recording) -> None:
 
 
 def test_kernel_moves_the_derivative_exactly_onto_itself() -> None:
-    """h * xdot = -h' * x and h * xddot = h'' * x for a smooth signal (to 1e-9 relative)."""
+    """Check h * xdot = -h' * x and h * xddot = h'' * x for a smooth signal (1e-9 relative)."""
     dt = 1e-3
     t = np.arange(0.0, 3.0, dt)
     x = np.sin(2.0 * t) + 0.3 * np.cos(5.0 * t)
@@ -412,7 +410,8 @@ class JogPlan(CalibrationPlan):
 
 
 def test_jogged_joints_left_off_home_give_a_consistent_chain(ranger) -> None:
-    """Irregular moves, joints left up to 0.6 deg off where they started, a 2 ms lag.
+    """
+    Irregular moves, joints left up to 0.6 deg off where they started, a 2 ms lag.
 
     Home becomes where each joint rests longest; the screws must then be those of the true
     chain written in the IMU frame at that home (body Jacobian of the truth at that pose).

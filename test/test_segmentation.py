@@ -1,6 +1,4 @@
-"""
-Tests of the motion segmentation on hand-made encoder data (any commander, overlaps, drift).
-"""
+"""Tests of the motion segmentation on hand-made encoder data (any commander, overlaps, drift)."""
 
 from __future__ import annotations
 
@@ -22,14 +20,14 @@ HOME = np.array([0.3, -1.0, 2.0])
 
 
 def bump(t: np.ndarray, start: float, duration: float, amplitude: float) -> np.ndarray:
-    """A rest-to-rest minimum-jerk excursion out and back (0 outside [start, start+duration])."""
+    """Return a rest-to-rest min-jerk excursion out and back (0 outside [start, start + T])."""
     tau = np.clip((t - start) / (0.5 * duration), 0.0, 2.0)
     out = np.where(tau <= 1.0, tau, 2.0 - tau)
     return amplitude * (10 * out ** 3 - 15 * out ** 4 + 6 * out ** 5)
 
 
 def timeline(events: list[tuple[int, float, float, float]], duration: float) -> tuple:
-    """Encoder samples at RATE_HZ: HOME plus the given (joint, start, duration, amp) bumps."""
+    """Return encoder samples at RATE_HZ: HOME plus (joint, start, duration, amp) bumps."""
     t = np.arange(0.0, duration, 1.0 / RATE_HZ)
     q = np.tile(HOME, (t.size, 1))
     for joint, start, length, amplitude in events:

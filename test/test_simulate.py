@@ -1,6 +1,4 @@
-"""
-Tests of the joint tracker, the IMU noise profiles, the recording simulator and the metrics.
-"""
+"""Tests of the joint tracker, the IMU noise profiles, the recording simulator and the metrics."""
 
 from __future__ import annotations
 
@@ -19,7 +17,7 @@ from screw_calib.core.kinematics import tip_pose_from_joints
 from screw_calib.core.lie import rotation_about_axis
 from screw_calib.core.model import ArmModel, Joint, revolute
 from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       quantise, SimulationConfig, simulate_recording,
+                                       quantise, simulate_recording, SimulationConfig,
                                        tip_rms_error_mm)
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 

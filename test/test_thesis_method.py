@@ -1,6 +1,4 @@
-"""
-Tests of the thesis recipe (method='thesis'): table 5.2 precision, its slow-pass flaw, helpers.
-"""
+"""Tests of the thesis recipe (method='thesis'): table 5.2 precision, slow-pass flaw, helpers."""
 
 from __future__ import annotations
 
@@ -14,8 +12,8 @@ from screw_calib.core.identify import IdentificationConfig, IdentificationResult
 from screw_calib.core.identify import identify_recording
 from screw_calib.core.imu_model import STANDARD_GRAVITY
 from screw_calib.core.lie import skew
-from screw_calib.core.simulate import (axis_errors_deg, point_errors_mm, SimulationConfig,
-                                       simulate_recording)
+from screw_calib.core.simulate import (axis_errors_deg, point_errors_mm, simulate_recording,
+                                       SimulationConfig)
 from screw_calib.core.thesis_method import moving_average, truncated_svd_solve
 from screw_calib.core.trajectory import ArcProtocol, plan_calibration
 
@@ -29,7 +27,7 @@ NO_SMOOTHING = IdentificationConfig(method='thesis', thesis_smoothing_s=0.0)
 
 @pytest.fixture(scope='module')
 def arm():
-    """The 5-DOF arm of thesis table 5.1."""
+    """Return the 5-DOF arm of thesis table 5.1."""
     return thesis_table_5_1_arm()
 
 
@@ -53,7 +51,8 @@ def test_noise_free_table_5_1_arm_to_table_5_2_precision(arm) -> None:
 
 
 def test_slow_pass_subtraction_carries_the_slow_pass_dynamics(arm) -> None:
-    """With gravity, the slow pass's own dynamics, (T_fast / T_slow)^2 of the fast ones, bias r.
+    """
+    With gravity, the slow pass's own dynamics, (T_fast / T_slow)^2 of the fast ones, bias r.
 
     The thesis subtracts the slow pass sample by sample. Its centripetal and tangential terms
     are those of the fast arcs scaled by (1/6)^2, so the point comes out short by |r|/36.

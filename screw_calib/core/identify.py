@@ -65,8 +65,8 @@ from screw_calib.core.lie import exp_twist, FloatArray
 from screw_calib.core.model import ArmModel, Joint, JointQuality
 from screw_calib.core.modulating import banded_gram, filter_rows, Kernel, make_kernel
 from screw_calib.core.recording import Recording
-from screw_calib.core.segmentation import (ArcInterval, JointWindow, Segmentation,
-                                           segment_motion, SkippedInterval)
+from screw_calib.core.segmentation import (ArcInterval, JointWindow, segment_motion,
+                                           Segmentation, SkippedInterval)
 
 GRAVITY_MODES = ('auto', 'on', 'off')
 METHODS = ('screw', 'thesis')
@@ -143,10 +143,7 @@ class IdentificationConfig:
     thesis_smoothing_s: float = 0.08
 
     def __post_init__(self) -> None:
-        """
-        Validate every field; raise ``ValueError`` (``DataError``) naming it.
-
-        """
+        """Validate every field; raise ``ValueError`` (``DataError``) naming it."""
         if self.gravity not in GRAVITY_MODES:
             raise DataError(f'IdentificationConfig.gravity: expected one of {GRAVITY_MODES}, '
                             f'got {self.gravity!r}')
@@ -303,10 +300,7 @@ ProgressCallback = Callable[[float], None] | None
 
 @dataclass
 class PreparedRecording:
-    """
-    Validated, time-based view of a recording, shared by both methods (internal).
-
-    """
+    """Validated, time-based view of a recording, shared by both methods (internal)."""
 
     recording: Recording
     names: tuple[str, ...]
@@ -439,10 +433,7 @@ def _uniform_imu(recording: Recording, warnings: list[str]
 
 
 def _restrict_segmentation(seg: Segmentation, columns: np.ndarray) -> Segmentation:
-    """
-    Re-index a segmentation of all recorded joints to the chain's columns.
-
-    """
+    """Re-index a segmentation of all recorded joints to the chain's columns."""
     position = {int(c): k for k, c in enumerate(columns)}
     windows = []
     for w in seg.windows:
@@ -456,10 +447,7 @@ def _restrict_segmentation(seg: Segmentation, columns: np.ndarray) -> Segmentati
 
 
 def saturation_warnings(recording: Recording) -> list[str]:
-    """
-    Warnings for channels that sit at their extreme value for several samples (clipping).
-
-    """
+    """Warnings for channels that sit at their extreme value for several samples (clipping)."""
     out = []
     for label, data in (('gyro', recording.gyro), ('accelerometer', recording.accel)):
         for axis in range(3):
@@ -614,10 +602,7 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
 
 @dataclass
 class _JointFit:
-    """
-    Body-frame fit of one joint (internal).
-
-    """
+    """Body-frame fit of one joint (internal)."""
 
     axis: FloatArray
     point: FloatArray
@@ -689,10 +674,7 @@ def vibration_ratio(prep: PreparedRecording, joint: int,
 
 
 def _basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """
-    Two unit vectors with ``e1 x e2 = axis``.
-
-    """
+    """Two unit vectors with ``e1 x e2 = axis``."""
     helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
     e1 = np.cross(axis, helper)
     e1 /= np.linalg.norm(e1)
@@ -701,10 +683,7 @@ def _basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def _sandwich(normal: FloatArray, middle: FloatArray, variance: float) -> FloatArray:
-    """
-    ``variance * B^-1 M B^-1`` (pseudo-inverse when singular).
-
-    """
+    """``variance * B^-1 M B^-1`` (pseudo-inverse when singular)."""
     inv = np.linalg.pinv(normal)
     return variance * inv @ middle @ inv
 
@@ -861,10 +840,7 @@ def rest_statistics(prep: PreparedRecording) -> tuple[FloatArray, float, float]:
 
 def _select_windows(prep: PreparedRecording, joint: int, tolerance: float
                     ) -> tuple[list[JointWindow], list[SkippedInterval]]:
-    """
-    Keep the joint's windows whose other joints stand where they stand in its largest window.
-
-    """
+    """Keep the joint's windows whose other joints stand where they stand in its largest window."""
     windows = list(prep.segmentation.windows_of(joint))
     if not windows:
         return [], []
@@ -1086,10 +1062,7 @@ def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> N
 def _joint_warnings(name: str, fit: _JointFit, arcs: Sequence[ArcInterval], sweep: float,
                     config: IdentificationConfig, gyro_noise: float,
                     accel_noise: float) -> list[str]:
-    """
-    Observability and data-quality warnings of one joint.
-
-    """
+    """Observability and data-quality warnings of one joint."""
     out = []
     if abs(fit.scale - 1.0) > SCALE_ERROR:
         raise DataError(

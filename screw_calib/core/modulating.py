@@ -59,18 +59,12 @@ class Kernel:
 
     @property
     def length(self) -> int:
-        """
-        Kernel support in samples.
-
-        """
+        """Kernel support in samples."""
         return int(self.weights.size)
 
     @property
     def center_offset(self) -> float:
-        """
-        Offset of the kernel centre from its first sample [samples].
-
-        """
+        """Offset of the kernel centre from its first sample [samples]."""
         return 0.5 * (self.weights.size - 1)
 
 
@@ -147,10 +141,7 @@ def filter_rows(signal: FloatArray, taps: FloatArray, stride: int) -> FloatArray
 
 
 def row_centers(count: int, kernel: Kernel) -> FloatArray:
-    """
-    Sample index (fractional) of the centre of each filtered row, shape (count,).
-
-    """
+    """Sample index (fractional) of the centre of each filtered row, shape (count,)."""
     return np.arange(count) * kernel.stride + kernel.center_offset
 
 

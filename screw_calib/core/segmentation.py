@@ -133,10 +133,7 @@ class Segmentation:
     rest: np.ndarray
 
     def windows_of(self, joint: int) -> tuple[JointWindow, ...]:
-        """
-        Return the windows in which joint ``joint`` moves, in time order.
-
-        """
+        """Return the windows in which joint ``joint`` moves, in time order."""
         return tuple(w for w in self.windows if w.joint == joint)
 
 
@@ -175,10 +172,7 @@ def encoder_rate(time_s: FloatArray, positions: FloatArray,
 
 
 def _dilate(mask: np.ndarray, time_s: FloatArray, margin_s: float) -> np.ndarray:
-    """
-    Grow the True runs of a per-sample mask by ``margin_s`` on both sides.
-
-    """
+    """Grow the True runs of a per-sample mask by ``margin_s`` on both sides."""
     if not mask.any() or margin_s <= 0:
         return mask.copy()
     change = np.diff(mask.astype(np.int8), prepend=0, append=0)
@@ -193,10 +187,7 @@ def _dilate(mask: np.ndarray, time_s: FloatArray, margin_s: float) -> np.ndarray
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """
-    Inclusive-exclusive index ranges of the True runs of a mask.
-
-    """
+    """Inclusive-exclusive index ranges of the True runs of a mask."""
     change = np.diff(mask.astype(np.int8), prepend=0, append=0)
     return list(zip(np.flatnonzero(change == 1).tolist(),
                     np.flatnonzero(change == -1).tolist()))
@@ -367,10 +358,7 @@ def _excursions(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, home: floa
 def _make_window(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, names: tuple[str, ...],
                  joint: int, start: int, end: int, still_tolerance: float, home: float,
                  home_tolerance: float) -> JointWindow | SkippedInterval:
-    """
-    Build one window (index range ``[start, end)``), or a skip record if others drift.
-
-    """
+    """Build one window (index range ``[start, end)``), or a skip record if others drift."""
     block = q[start:end]
     spans = block.max(axis=0) - block.min(axis=0)
     others = np.delete(np.arange(q.shape[1]), joint)

@@ -44,10 +44,7 @@ MILLI_G = 1e-3 * STANDARD_GRAVITY
 
 
 def _nonnegative(name: str, value: float) -> float:
-    """
-    Return ``value`` as float, raising ``ShapeError`` unless finite and >= 0.
-
-    """
+    """Return ``value`` as float, raising ``ShapeError`` unless finite and >= 0."""
     try:
         number = float(value)
     except (TypeError, ValueError) as err:
@@ -58,10 +55,7 @@ def _nonnegative(name: str, value: float) -> float:
 
 
 def _uniform_bias(rng: np.random.Generator, magnitude: float) -> FloatArray:
-    """
-    Per-axis bias drawn uniformly in ``[-magnitude, magnitude]``, shape (3,).
-
-    """
+    """Per-axis bias drawn uniformly in ``[-magnitude, magnitude]``, shape (3,)."""
     return rng.uniform(-magnitude, magnitude, size=3)
 
 
@@ -105,10 +99,7 @@ class ImuNoiseProfile:
     name: str = 'custom'
 
     def __post_init__(self) -> None:
-        """
-        Validate and freeze the fields.
-
-        """
+        """Validate and freeze the fields."""
         for label in ('gyro_noise_density', 'accel_noise_density', 'vibration_accel_rms',
                       'vibration_frequency_hz'):
             object.__setattr__(self, label, _nonnegative(f'ImuNoiseProfile.{label}',
@@ -131,10 +122,7 @@ class ImuNoiseProfile:
 
     @classmethod
     def ideal(cls) -> 'ImuNoiseProfile':
-        """
-        A perfect IMU: no noise, no bias, no saturation.
-
-        """
+        """Return a perfect IMU: no noise, no bias, no saturation."""
         return cls(name='ideal')
 
     @classmethod
@@ -194,10 +182,7 @@ class ImuNoiseProfile:
                    gyro_range=300.0 * DEG, accel_range=5.0 * STANDARD_GRAVITY, name='nimu')
 
     def noise_std(self, rate_hz: float) -> tuple[float, float]:
-        """
-        Per-sample white-noise standard deviations (gyro [rad/s], accel [m/s^2]) at a rate.
-
-        """
+        """Per-sample white-noise standard deviations (gyro [rad/s], accel [m/s^2]) at a rate."""
         root = math.sqrt(_positive_rate(rate_hz))
         return self.gyro_noise_density * root, self.accel_noise_density * root
 
@@ -278,10 +263,7 @@ class ImuNoiseProfile:
 
 
 def _positive_rate(rate_hz: float, name: str = 'rate_hz') -> float:
-    """
-    Return ``rate_hz`` as a float, raising ``ShapeError`` unless finite and > 0.
-
-    """
+    """Return ``rate_hz`` as a float, raising ``ShapeError`` unless finite and > 0."""
     try:
         rate = float(rate_hz)
     except (TypeError, ValueError) as err:
@@ -333,10 +315,7 @@ class SimulationConfig:
     tracker_rate_hz: float = TRACKER_RATE_HZ
 
     def __post_init__(self) -> None:
-        """
-        Validate the fields.
-
-        """
+        """Validate the fields."""
         object.__setattr__(self, 'imu_rate_hz',
                            _positive_rate(self.imu_rate_hz, 'SimulationConfig.imu_rate_hz'))
         object.__setattr__(self, 'joint_rate_hz',
@@ -357,10 +336,7 @@ class SimulationConfig:
 
 
 def quantise(positions: ArrayLike, resolution_rad: float) -> FloatArray:
-    """
-    Round positions to the nearest multiple of ``resolution_rad`` (0 = unchanged).
-
-    """
+    """Round positions to the nearest multiple of ``resolution_rad`` (0 = unchanged)."""
     positions = np.asarray(positions, dtype=np.float64)
     if resolution_rad <= 0.0:
         return positions.copy()
@@ -368,19 +344,13 @@ def quantise(positions: ArrayLike, resolution_rad: float) -> FloatArray:
 
 
 def _sample_times(duration_s: float, rate_hz: float) -> FloatArray:
-    """
-    ``k / rate_hz`` for every k with ``k / rate_hz <= duration_s``, shape (K,).
-
-    """
+    """``k / rate_hz`` for every k with ``k / rate_hz <= duration_s``, shape (K,)."""
     count = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
     return np.arange(count) / rate_hz
 
 
 def _stamps(start_ns: int, times_s: FloatArray) -> np.ndarray:
-    """
-    Integer stamps ``start_ns + round(t * 1e9)`` [ns], int64.
-
-    """
+    """Integer stamps ``start_ns + round(t * 1e9)`` [ns], int64."""
     return np.int64(start_ns) + np.round(times_s * 1e9).astype(np.int64)
 
 
@@ -592,10 +562,7 @@ def tip_rms_error_mm(estimated: ArmModel, truth: ArmModel, n_poses: int = 200,
 
 
 def axis_errors_deg(estimated: ArmModel, truth: ArmModel) -> FloatArray:
-    """
-    Angle between estimated and true joint axes [deg], shape (n,); a flipped axis gives 180.
-
-    """
+    """Angle between estimated and true joint axes [deg], shape (n,); a flipped axis gives 180."""
     if estimated.dof != truth.dof:
         raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
                          f'got {estimated.dof}')

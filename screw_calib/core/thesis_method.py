@@ -33,11 +33,10 @@ import math
 import numpy as np
 
 from screw_calib.core.errors import ObservabilityError
-from screw_calib.core.identify import (check_observable, encoder_at, IdentificationConfig,
-                                       IdentificationResult, JointDiagnostics, prepare,
-                                       PreparedRecording,
-                                       ProgressCallback, rest_statistics, saturation_warnings,
-                                       _report)
+from screw_calib.core.identify import (_report, check_observable, encoder_at,
+                                       IdentificationConfig, IdentificationResult,
+                                       JointDiagnostics, prepare, PreparedRecording,
+                                       ProgressCallback, rest_statistics, saturation_warnings)
 from screw_calib.core.lie import FloatArray, skew
 from screw_calib.core.model import ArmModel, Joint, JointQuality
 from screw_calib.core.recording import Recording
@@ -105,10 +104,7 @@ def truncated_svd_solve(matrices: FloatArray, rhs: FloatArray,
 
 
 def _slow_pass_table(angles: FloatArray, accel: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """
-    Mean accelerometer per angle bin of the slow pass: (bin centres, means (B, 3)).
-
-    """
+    """Mean accelerometer per angle bin of the slow pass: (bin centres, means (B, 3))."""
     bins = np.round(angles / SLOW_PASS_BIN_RAD).astype(np.int64)
     unique, inverse = np.unique(bins, return_inverse=True)
     sums = np.zeros((unique.size, 3))
@@ -230,10 +226,7 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
 
 
 def _arc_indices(prep: PreparedRecording, arcs: list[ArcInterval]) -> np.ndarray:
-    """
-    IMU sample indices inside the given arcs (encoder time base, no lag), sorted.
-
-    """
+    """IMU sample indices inside the given arcs (encoder time base, no lag), sorted."""
     t = prep.imu_time
     parts = []
     for arc in arcs:
@@ -245,10 +238,7 @@ def _arc_indices(prep: PreparedRecording, arcs: list[ArcInterval]) -> np.ndarray
 
 
 def _gradient_runs(values: FloatArray, index: np.ndarray, dt: float) -> FloatArray:
-    """
-    ``numpy.gradient`` of ``values`` within each run of consecutive sample indices.
-
-    """
+    """``numpy.gradient`` of ``values`` within each run of consecutive sample indices."""
     out = np.zeros_like(values)
     breaks = np.flatnonzero(np.diff(index) != 1) + 1
     for lo, hi in zip(np.r_[0, breaks], np.r_[breaks, index.size]):
