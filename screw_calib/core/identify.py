@@ -56,8 +56,6 @@ import math
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.signal import oaconvolve, savgol_coeffs
 
 from screw_calib.core.data_checks import check_recording, raise_for_errors
 from screw_calib.core.errors import DataError, ObservabilityError
@@ -67,6 +65,7 @@ from screw_calib.core.modulating import banded_gram, filter_rows, Kernel, make_k
 from screw_calib.core.recording import Recording
 from screw_calib.core.segmentation import (ArcInterval, JointWindow, segment_motion,
                                            Segmentation, SkippedInterval)
+from screw_calib.core.signal_tools import CubicSpline, oaconvolve_valid, savgol_coeffs
 
 GRAVITY_MODES = ('auto', 'on', 'off')
 METHODS = ('screw', 'thesis')
@@ -530,8 +529,8 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
             t = prep.imu_time[a:b]
             # Only the window's joint moves: the other joints' rates are zero there.
             q = encoder_at(prep, window.joint, t)
-            rate = oaconvolve(q, -kernel.first_derivative[::-1], 'valid')
-            acc = oaconvolve(q, kernel.second_derivative[::-1], 'valid')
+            rate = oaconvolve_valid(q, -kernel.first_derivative[::-1])
+            acc = oaconvolve_valid(q, kernel.second_derivative[::-1])
             t_fine = t[0] + (np.arange(rate.shape[0]) + kernel.center_offset) * prep.dt_s
             g = filter_rows(rec.gyro[a:b] - gyro_bias, kernel.weights, kernel.stride)
             c = t[0] + (np.arange(g.shape[0]) * kernel.stride + kernel.center_offset) * prep.dt_s
