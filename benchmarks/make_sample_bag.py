@@ -53,8 +53,7 @@ def make(output: Path, force: bool) -> dict:
     noise = ImuNoiseProfile.bmi088(NOISE_SEED)
     config = SimulationConfig(imu_rate_hz=IMU_RATE_HZ, joint_rate_hz=JOINT_RATE_HZ,
                               imu_lag_s=IMU_LAG_S, seed=SIMULATION_SEED)
-    # The joints follow the plan exactly (no servo tracker): at this low IMU rate the tracked
-    # simulation costs the engine about 1.3 mm (seen with the ideal IMU too), see bags/README.md.
+    # The joints follow the plan exactly (no servo tracker), as when the bag was first made.
     recording = simulate_recording(model, gravity, plan, noise, config)
     gyro_variance, accel_variance = noise.covariances(IMU_RATE_HZ)
     counts = write_recording(recording, bag, storage='mcap',
