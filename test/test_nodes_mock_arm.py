@@ -219,3 +219,27 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
         strict_msg = strict.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
         assert list(strict_msg.name) == names
         assert np.array_equal(strict_msg.position, q[k])
+
+
+def test_servo_is_stepped_finer_than_the_imu_grid() -> None:
+    """The mock's joint acceleration equals a servo stepped 40x finer (no IMU-grid kinks)."""
+    from screw_calib.core.joint_tracker import SecondOrderJointTracker
+
+    config = config_from_parameters(default_values(noise_profile='ideal', imu_rate_hz=200.0,
+                                                   joint_state_rate_hz=50.0))
+    home = config.initial_positions.copy()
+    sim = MockArmSimulator(config, 0)
+    goal = home.copy()
+    goal[1] += 0.25
+    sim.accept(trajectory_msg(config.model.names, [0.6], [goal], [np.zeros(6)],
+                              [np.zeros(6)]))
+    sim.advance(15 * NS // 100)                # the joint accelerates here
+    # The same command through a servo stepped at 8 kHz up to the same instant.
+    fine_rate = 8000.0
+    stamps = np.arange(1, int(0.15 * fine_rate) + 1) * (NS // int(fine_rate))
+    reference = SecondOrderJointTracker(config.model.dof, config.tracker_natural_frequency_hz,
+                                        config.tracker_damping, home)
+    _, _, qdd = reference.track(1.0 / fine_rate, *sim.active.sample(stamps))
+    assert abs(qdd[-1][1]) > 0.5
+    np.testing.assert_allclose(sim._tracker.accelerations, qdd[-1], atol=2e-3)
+    np.testing.assert_allclose(sim._tracker.positions, reference.positions, atol=1e-6)

@@ -41,7 +41,7 @@ from screw_calib.core.imu_model import ideal_imu
 from screw_calib.core.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.lie import FloatArray
 from screw_calib.core.model import ArmModel, Joint
-from screw_calib.core.simulate import ImuNoiseProfile, quantise
+from screw_calib.core.simulate import ImuNoiseProfile, quantise, TRACKER_RATE_HZ
 from screw_calib.nodes.common import (float_list, IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S,
                                       ParameterSpec, TRAJECTORY_TOPIC)
 
@@ -508,6 +508,10 @@ class MockArmSimulator:
         self._next = 0
         self._ratio = int(round(config.imu_rate_hz / config.joint_state_rate_hz))
         self._dt = 1.0 / config.imu_rate_hz
+        # Step the servo on a grid finer than the IMU's: stepped on the IMU grid, its first-order
+        # hold kinks the acceleration at every sample and biases the identification (see
+        # core.simulate.SimulationConfig.tracker_rate_hz).
+        self._substeps = max(1, math.ceil(TRACKER_RATE_HZ / config.imu_rate_hz - 1e-9))
         self._tracker = SecondOrderJointTracker(
             config.model.dof, config.tracker_natural_frequency_hz, config.tracker_damping,
             config.initial_positions)
@@ -570,10 +574,15 @@ class MockArmSimulator:
         k = np.arange(self._next, last + 1)
         self._next = last + 1
         stamps = self.stamp_of(k)
-        qc, qdc, qddc = self._command(stamps)
+        substeps = self._substeps
+        previous = self.stamp_of(k - 1)
+        fraction = np.arange(1, substeps + 1) / substeps
+        fine = np.round(previous[:, None] + fraction[None, :] * (stamps - previous)[:, None])
+        qc, qdc, qddc = self._command(fine.astype(np.int64).reshape(-1))
         while self.pending and self.pending[0].start_ns <= stamps[-1]:
             self.active = self.pending.pop(0)
-        q, qd, qdd = self._tracker.track(self._dt, qc, qdc, qddc)
+        q, qd, qdd = (state[substeps - 1::substeps] for state in self._tracker.track(
+            self._dt / substeps, qc, qdc, qddc))
         gyro, accel = ideal_imu(self.config.model, q, qd, qdd, self.config.gravity_reference)
         gyro, accel = self._noise.apply(gyro, accel, self.config.imu_rate_hz, self._rng)
         vibration = self.config.noise.vibration_accel_rms
