@@ -11,7 +11,7 @@ export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: venv demo test bench bench-accuracy bench-live bench-soak lint clean
+.PHONY: venv demo test bench bench-accuracy bench-identify bench-live bench-soak lint clean
 
 venv: $(STAMP)
 
@@ -33,6 +33,9 @@ bench: venv
 
 bench-accuracy: venv
 	$(BIN)/python benchmarks/bench_accuracy.py
+
+bench-identify: venv
+	$(BIN)/python benchmarks/bench_identify_speed.py
 
 bench-live: venv
 	$(BIN)/python benchmarks/bench_live.py
