@@ -101,7 +101,17 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
         process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1', '-p',
                                     'joint_states_timeout_s:=60.0'], log)
         wait_for_text(log, 'joint 1 of 6 (joint_1), arc 1 of 2', 180, process)
-        time.sleep(0.15)
+        # Interrupt once the arm is seen moving (a fixed delay raced the settle phase on a
+        # loaded machine), so 'held where it was' is distinguishable from 'never left home'.
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            raws = list(watcher.raw)
+            if raws and abs(deserialize_message(raws[-1], JointState).position[0]) > 3e-3:
+                break
+            time.sleep(0.01)
         code = stop(process, signal.SIGINT)
         stopped = time.monotonic()
         time.sleep(2.5)                                 # the 0.05 s hold settles, then watch
@@ -110,9 +120,6 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     text = log.read_text(encoding='utf-8')
     assert code == 130, text
     assert 'holding position' in text and 'CANCELLED' in text
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-
     late = [deserialize_message(raw, JointState).position
             for raw, wall in zip(watcher.raw, watcher.wall) if wall > stopped + 1.0]
     positions = np.array(late)
