@@ -11,10 +11,10 @@ import pytest
 from screw_calib.core.arms import ranger_mark1, seven_dof_arm, thesis_table_5_1_arm
 from screw_calib.core.errors import ModelError
 from screw_calib.core.kinematics import tip_pose_from_joints
-from screw_calib.core.lie import matrix_from_rpy
+from screw_calib.core.lie import matrix_from_rpy, rpy_from_matrix
 from screw_calib.core.model import ArmModel, Joint
 from screw_calib.core.sketch import link_sketch
-from screw_calib.core.urdf import rpy_from_rotation, urdf_from_model
+from screw_calib.core.urdf import urdf_from_model
 import yourdfpy
 
 
@@ -107,9 +107,9 @@ def test_name_collisions_are_rejected():
 
 @pytest.mark.parametrize('rpy', [(0.3, -0.2, 1.1), (-2.9, 1.2, -0.4), (0.5, math.pi / 2, 0.2),
                                  (0.1, -math.pi / 2 + 1e-9, 0.7), (3.0, 0.0, -3.0)])
-def test_rpy_from_rotation_recomposes_the_matrix(rpy):
+def test_rpy_from_matrix_recomposes_the_matrix(rpy):
     rotation = matrix_from_rpy(*rpy)
-    np.testing.assert_allclose(matrix_from_rpy(*rpy_from_rotation(rotation)), rotation,
+    np.testing.assert_allclose(matrix_from_rpy(*rpy_from_matrix(rotation)), rotation,
                                rtol=0, atol=1e-14)
 
 

@@ -6,6 +6,8 @@ All functions accept single items; functions documented as batched accept leadin
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -308,6 +310,9 @@ def rpy_from_matrix(rotation: ArrayLike) -> FloatArray:
     """
     Fixed-axis roll, pitch, yaw of a rotation matrix (inverse of ``matrix_from_rpy``).
 
+    URDF convention ``R = Rz(yaw) Ry(pitch) Rx(roll)``; the pitch comes from ``atan2``, so it
+    stays accurate close to +-90 degrees.
+
     Parameters
     ----------
     rotation : array_like, shape (3, 3)
@@ -322,12 +327,13 @@ def rpy_from_matrix(rotation: ArrayLike) -> FloatArray:
     r = np.asarray(rotation, dtype=np.float64)
     if r.shape != (3, 3):
         raise ShapeError(f'rotation: expected shape (3, 3), got {r.shape}')
-    pitch = np.arcsin(np.clip(-r[2, 0], -1.0, 1.0))
-    if abs(np.cos(pitch)) > 1e-9:
-        roll = np.arctan2(r[2, 1], r[2, 2])
-        yaw = np.arctan2(r[1, 0], r[0, 0])
+    cos_pitch = math.hypot(r[0, 0], r[1, 0])
+    pitch = math.atan2(-r[2, 0], cos_pitch)
+    if cos_pitch > 1e-12:
+        roll = math.atan2(r[2, 1], r[2, 2])
+        yaw = math.atan2(r[1, 0], r[0, 0])
     else:
-        roll = np.arctan2(-r[1, 2], r[1, 1])
+        roll = math.atan2(-r[1, 2], r[1, 1])
         yaw = 0.0
     return np.array([roll, pitch, yaw])
 

@@ -27,7 +27,7 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 
 from screw_calib.core.errors import ModelError
-from screw_calib.core.lie import FloatArray, rotation_about_axis
+from screw_calib.core.lie import FloatArray, rotation_about_axis, rpy_from_matrix
 from screw_calib.core.model import ArmModel
 from screw_calib.core.sketch import link_sketch
 
@@ -173,40 +173,11 @@ def _cylinder(link: ElementTree.Element, start: FloatArray, end: FloatArray,
                            length=repr(length))
 
 
-def rpy_from_rotation(rotation: FloatArray) -> FloatArray:
-    """
-    URDF roll, pitch, yaw (``R = Rz(yaw) Ry(pitch) Rx(roll)``) of a rotation matrix.
-
-    Uses ``atan2`` for the pitch, so it stays accurate close to +-90 degrees.
-
-    Parameters
-    ----------
-    rotation : numpy.ndarray, shape (3, 3)
-        Rotation matrix.
-
-    Returns
-    -------
-    numpy.ndarray, shape (3,)
-        ``[roll, pitch, yaw]`` [rad].
-
-    """
-    r = np.asarray(rotation, dtype=np.float64)
-    cos_pitch = math.hypot(r[0, 0], r[1, 0])
-    pitch = math.atan2(-r[2, 0], cos_pitch)
-    if cos_pitch > 1e-12:
-        roll = math.atan2(r[2, 1], r[2, 2])
-        yaw = math.atan2(r[1, 0], r[0, 0])
-    else:
-        roll = math.atan2(-r[1, 2], r[1, 1])
-        yaw = 0.0
-    return np.array([roll, pitch, yaw])
-
-
 def _origin(element: ElementTree.Element, translation: FloatArray,
             rotation: FloatArray) -> None:
     """Append an ``<origin xyz rpy>`` child with full float precision."""
     ElementTree.SubElement(element, 'origin', xyz=_numbers(translation),
-                           rpy=_numbers(rpy_from_rotation(rotation)))
+                           rpy=_numbers(rpy_from_matrix(rotation)))
 
 
 def _numbers(values: FloatArray) -> str:
