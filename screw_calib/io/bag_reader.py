@@ -35,11 +35,11 @@ Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 import struct
-from typing import Any
+from typing import Any, BinaryIO
 import warnings
 
 import numpy as np
@@ -93,8 +93,30 @@ class BagReadResult:
 
 # --- opening -----------------------------------------------------------------------------------
 
-def _storage_path(bag_path: Path) -> Path:
-    """Return the path rosbags opens: the folder, or its storage file without metadata.yaml."""
+def resolve_bag_storage(bag_path: str | Path) -> Path:
+    """
+    Return the path rosbags opens for a bag.
+
+    Parameters
+    ----------
+    bag_path : str or Path
+        A rosbag2 folder with ``metadata.yaml``, a folder holding exactly one ``.mcap`` or
+        ``.db3`` file without metadata, or a single storage file.
+
+    Returns
+    -------
+    Path
+        The folder itself, or its one storage file when it has no ``metadata.yaml``.
+        Resolving an already resolved path returns it unchanged.
+
+    Raises
+    ------
+    BagError
+        If the path does not exist, or a folder without metadata holds no or several storage
+        files.
+
+    """
+    bag_path = Path(bag_path)
     if not bag_path.exists():
         raise BagError(f'bag {bag_path}: no such file or folder')
     if bag_path.is_dir() and not (bag_path / 'metadata.yaml').exists():
@@ -106,9 +128,30 @@ def _storage_path(bag_path: Path) -> Path:
     return bag_path
 
 
-def _open_reader(path: Path) -> Any:
+def open_bag(bag_path: str | Path) -> Any:
+    """
+    Open a bag with rosbags' ``Reader`` (MCAP or sqlite3 storage).
+
+    Parameters
+    ----------
+    bag_path : str or Path
+        Anything ``resolve_bag_storage`` accepts.
+
+    Returns
+    -------
+    rosbags.rosbag2.Reader
+        The opened reader; the caller closes it (``reader.close()``).
+
+    Raises
+    ------
+    BagError
+        If the path does not resolve (see ``resolve_bag_storage``) or rosbags cannot open it
+        (truncated, corrupt, unknown storage).
+
+    """
     from rosbags.rosbag2 import Reader
 
+    path = resolve_bag_storage(bag_path)
     try:
         reader = Reader(path)
         reader.open()
@@ -118,7 +161,22 @@ def _open_reader(path: Path) -> Any:
     return reader
 
 
-def _topic_listing(topics: dict[str, str]) -> str:
+def describe_topics(topics: Mapping[str, str]) -> str:
+    """
+    List a bag's topics for an error message.
+
+    Parameters
+    ----------
+    topics : mapping of str to str
+        Topic name to message type (several types joined by ``', '``).
+
+    Returns
+    -------
+    str
+        ``'topics in the bag: /a (pkg/msg/A), /b (pkg/msg/B)'`` sorted by name, or
+        ``'the bag has no topics'``.
+
+    """
     if not topics:
         return 'the bag has no topics'
     return 'topics in the bag: ' + ', '.join(f'{name} ({kind})' for name, kind in
@@ -133,12 +191,12 @@ def _check_topic(topic: str, msgtype: str, option: str, types: dict[str, set[str
         same_type = sorted(name for name, kinds in types.items() if msgtype in kinds)
         hint = (f'; {msgtype} topics present: {same_type} (choose one with {option})'
                 if same_type else f'; no {msgtype} topic in the bag')
-        raise BagError(f'topic {topic!r} not found in the bag; {_topic_listing(listing)}{hint}')
+        raise BagError(f'topic {topic!r} not found in the bag; {describe_topics(listing)}{hint}')
     if types[topic] != {msgtype}:
         raise BagError(f'topic {topic!r}: expected type {msgtype}, got {listing[topic]}')
     if counts.get(topic, 0) == 0:
         raise BagError(f'topic {topic!r}: the bag has no messages on it; '
-                       f'{_topic_listing(listing)}')
+                       f'{describe_topics(listing)}')
 
 
 def _check_topics(imu_topic: str, joint_topic: str, types: dict[str, set[str]],
@@ -153,20 +211,61 @@ def _check_topics(imu_topic: str, joint_topic: str, types: dict[str, set[str]],
 # --- raw message access --------------------------------------------------------------------------
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+FOOTER_BYTES = 37
+OP_FOOTER = 0x02
+OP_SCHEMA = 0x03
 OP_CHANNEL = 0x04
 OP_MESSAGE = 0x05
 OP_CHUNK = 0x06
-OP_DATA_END = 0x0F
-OP_FOOTER = 0x02
-
-
 OP_MESSAGE_INDEX = 0x07
 OP_CHUNK_INDEX = 0x08
-FOOTER_BYTES = 37
-
-
-OP_SCHEMA = 0x03
 OP_STATISTICS = 0x0B
+OP_DATA_END = 0x0F
+
+
+_u16 = struct.Struct('<H').unpack_from
+_u32 = struct.Struct('<I').unpack_from
+_u64 = struct.Struct('<Q').unpack_from
+_op_len = struct.Struct('<BQ').unpack_from
+
+
+def _read_summary_section(stream: BinaryIO, size: int) -> bytes:
+    """
+    Check an open MCAP file's magic and footer and return its summary section.
+
+    Parameters
+    ----------
+    stream : binary file
+        The MCAP file, opened for reading; left positioned after the summary.
+    size : int
+        File size [bytes].
+
+    Raises
+    ------
+    FastPathError
+        Bad magic, no footer (truncated file) or no summary section.
+
+    """
+    if stream.read(8) != MCAP_MAGIC:
+        raise FastPathError('MCAP: bad magic')
+    stream.seek(size - FOOTER_BYTES)
+    footer = stream.read(FOOTER_BYTES)
+    if len(footer) != FOOTER_BYTES or footer[-8:] != MCAP_MAGIC or footer[0] != OP_FOOTER:
+        raise FastPathError('MCAP: no footer (truncated?)')
+    summary_start = _u64(footer, 9)[0]
+    if not 8 < summary_start < size - FOOTER_BYTES:
+        raise FastPathError('MCAP: no summary section')
+    stream.seek(summary_start)
+    return stream.read(size - FOOTER_BYTES - summary_start)
+
+
+def _summary_records(summary: bytes) -> Iterator[tuple[int, int]]:
+    """Yield ``(opcode, body offset)`` of every record in an MCAP summary section."""
+    offset = 0
+    while offset + 9 <= len(summary):
+        op, length = _op_len(summary, offset)
+        yield op, offset + 9
+        offset += 9 + length
 
 
 @dataclass(frozen=True)
@@ -208,45 +307,26 @@ def _mcap_catalog(storage: Path) -> _McapCatalog:
 
 def _mcap_summary(path: Path, types: dict[str, set[str]], counts: dict[str, int]) -> None:
     """Add the topics, types and message counts of one MCAP file's summary section."""
-    u16 = struct.Struct('<H').unpack_from
-    u32 = struct.Struct('<I').unpack_from
-    u64 = struct.Struct('<Q').unpack_from
-    op_len = struct.Struct('<BQ').unpack_from
-    size = path.stat().st_size
     with path.open('rb') as stream:
-        if stream.read(8) != MCAP_MAGIC:
-            raise FastPathError('MCAP: bad magic')
-        stream.seek(size - FOOTER_BYTES)
-        footer = stream.read(FOOTER_BYTES)
-        if len(footer) != FOOTER_BYTES or footer[-8:] != MCAP_MAGIC or footer[0] != OP_FOOTER:
-            raise FastPathError('MCAP: no footer')
-        summary_start = u64(footer, 9)[0]
-        if not 8 < summary_start < size - FOOTER_BYTES:
-            raise FastPathError('MCAP: no summary section')
-        stream.seek(summary_start)
-        summary = stream.read(size - FOOTER_BYTES - summary_start)
+        summary = _read_summary_section(stream, path.stat().st_size)
 
     def text(offset: int) -> tuple[str, int]:
-        length = u32(summary, offset)[0]
+        length = _u32(summary, offset)[0]
         return summary[offset + 4:offset + 4 + length].decode('utf-8'), offset + 4 + length
 
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, int, str]] = {}
     channel_counts: dict[int, int] | None = None
-    offset = 0
-    while offset + 9 <= len(summary):
-        op, length = op_len(summary, offset)
-        body = offset + 9
-        offset = body + length
+    for op, body in _summary_records(summary):
         if op == OP_SCHEMA:
-            schemas[u16(summary, body)[0]] = text(body + 2)[0]
+            schemas[_u16(summary, body)[0]] = text(body + 2)[0]
         elif op == OP_CHANNEL:
             topic, after = text(body + 4)
             encoding, _ = text(after)
-            channels[u16(summary, body)[0]] = (topic, u16(summary, body + 2)[0], encoding)
+            channels[_u16(summary, body)[0]] = (topic, _u16(summary, body + 2)[0], encoding)
         elif op == OP_STATISTICS:
-            map_size = u32(summary, body + 42)[0]
-            channel_counts = {u16(summary, k)[0]: u64(summary, k + 2)[0]
+            map_size = _u32(summary, body + 42)[0]
+            channel_counts = {_u16(summary, k)[0]: _u64(summary, k + 2)[0]
                               for k in range(body + 46, body + 46 + map_size, 10)}
     if channel_counts is None:
         raise FastPathError('MCAP: no statistics record')
@@ -266,42 +346,24 @@ def _mcap_indexed(path: Path, wanted: dict[str, list[bytes]]) -> None:
     when the file has no summary, chunk index or message index (the caller then scans).
 
     """
-    u16 = struct.Struct('<H').unpack_from
-    u32 = struct.Struct('<I').unpack_from
-    u64 = struct.Struct('<Q').unpack_from
-    op_len = struct.Struct('<BQ').unpack_from
     size = path.stat().st_size
     with path.open('rb') as stream:
-        if stream.read(8) != MCAP_MAGIC:
-            raise FastPathError('MCAP: bad magic')
-        stream.seek(size - FOOTER_BYTES)
-        footer = stream.read(FOOTER_BYTES)
-        if footer[-8:] != MCAP_MAGIC or footer[0] != OP_FOOTER:
-            raise FastPathError('MCAP: no footer (truncated?)')
-        summary_start = u64(footer, 9)[0]
-        if not 8 < summary_start < size - FOOTER_BYTES:
-            raise FastPathError('MCAP: no summary section')
-        stream.seek(summary_start)
-        summary = stream.read(size - FOOTER_BYTES - summary_start)
+        summary = _read_summary_section(stream, size)
         channels: dict[int, list[bytes]] = {}
         chunks: list[tuple[int, int, dict[int, int], int]] = []
-        offset = 0
-        while offset + 9 <= len(summary):
-            op, length = op_len(summary, offset)
-            body = offset + 9
-            offset = body + length
+        for op, body in _summary_records(summary):
             if op == OP_CHANNEL:
-                topic_size = u32(summary, body + 4)[0]
+                topic_size = _u32(summary, body + 4)[0]
                 topic = summary[body + 8:body + 8 + topic_size].decode('utf-8')
                 if topic in wanted:
-                    channels[u16(summary, body)[0]] = wanted[topic]
+                    channels[_u16(summary, body)[0]] = wanted[topic]
             elif op == OP_CHUNK_INDEX:
-                start, length_ = u64(summary, body + 16)[0], u64(summary, body + 24)[0]
-                map_size = u32(summary, body + 32)[0]
+                start, length_ = _u64(summary, body + 16)[0], _u64(summary, body + 24)[0]
+                map_size = _u32(summary, body + 32)[0]
                 index_offsets = {}
                 for k in range(body + 36, body + 36 + map_size, 10):
-                    index_offsets[u16(summary, k)[0]] = u64(summary, k + 2)[0]
-                index_length = u64(summary, body + 36 + map_size)[0]
+                    index_offsets[_u16(summary, k)[0]] = _u64(summary, k + 2)[0]
+                index_length = _u64(summary, body + 36 + map_size)[0]
                 chunks.append((start, length_, index_offsets, index_length))
         if not chunks:
             raise FastPathError('MCAP: no chunk index')
@@ -325,10 +387,10 @@ def _mcap_indexed(path: Path, wanted: dict[str, list[bytes]]) -> None:
             for cid in used:
                 stream.seek(index_offsets[cid])
                 head = stream.read(15)
-                op, _ = op_len(head, 0)
-                if op != OP_MESSAGE_INDEX or u16(head, 9)[0] != cid:
+                op, _ = _op_len(head, 0)
+                if op != OP_MESSAGE_INDEX or _u16(head, 9)[0] != cid:
                     raise FastPathError('MCAP: bad message index record')
-                entries = np.frombuffer(stream.read(u32(head, 11)[0]), dtype='<u8')
+                entries = np.frombuffer(stream.read(_u32(head, 11)[0]), dtype='<u8')
                 message_offsets = np.sort(entries.reshape(-1, 2)[:, 1].astype(np.int64))
                 if message_offsets.size == 0:
                     continue
@@ -564,7 +626,7 @@ def _rosbags_raw(storage: Path, topics: dict[str, str], fast: bool
                  ) -> tuple[dict[str, _DecodingSink], dict[str, str]]:
     """Check the topics and read and decode their messages with rosbags (any storage)."""
     imu_topic, joint_topic = topics
-    reader = _open_reader(storage)
+    reader = open_bag(storage)
     try:
         types: dict[str, set[str]] = {}
         counts: dict[str, int] = {}
@@ -802,7 +864,7 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
 
     """
     path = Path(bag_path)
-    storage = _storage_path(path)
+    storage = resolve_bag_storage(path)
     wanted = {imu_topic: IMU_TYPE, joint_topic: JOINT_STATE_TYPE}
     sinks: dict[str, _DecodingSink] | None = None
     if fast:

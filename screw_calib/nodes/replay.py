@@ -35,7 +35,7 @@ from typing import Any
 from rclpy.node import Node
 
 from screw_calib.core.errors import BagError, ScrewCalibError
-from screw_calib.io.bag_reader import _open_reader, _storage_path, _topic_listing
+from screw_calib.io.bag_reader import describe_topics, open_bag
 from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE, rclpy_message_types
 from screw_calib.nodes.common import NS_PER_S, parse_cli, SENSOR_QUEUE_DEPTH, time_msg
 
@@ -124,8 +124,7 @@ class ReplayNode(Node):
         """Open the bag and create one publisher per replayed topic."""
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        storage = _storage_path(Path(options.bag))
-        self.reader = _open_reader(storage)
+        self.reader = open_bag(options.bag)
         super().__init__('replay', **kwargs)
         self.options = options
         topics = {c.topic: c.msgtype for c in self.reader.connections}
@@ -134,14 +133,14 @@ class ReplayNode(Node):
             if missing:
                 self.reader.close()
                 raise BagError(f'--topics: {missing} not found in the bag {options.bag}; '
-                               f'{_topic_listing(topics)}')
+                               f'{describe_topics(topics)}')
             chosen = {t: topics[t] for t in options.topics}
         else:
             chosen = {t: kind for t, kind in topics.items() if kind in DEFAULT_TYPES}
             if not chosen:
                 self.reader.close()
                 raise BagError(f'bag {options.bag}: expected {" or ".join(DEFAULT_TYPES)} '
-                               f'topics, got none; {_topic_listing(topics)}')
+                               f'topics, got none; {describe_topics(topics)}')
         history = HistoryPolicy.KEEP_ALL if options.rate == 0.0 else HistoryPolicy.KEEP_LAST
         qos = QoSProfile(depth=SENSOR_QUEUE_DEPTH, history=history,
                          reliability=ReliabilityPolicy.RELIABLE,
