@@ -6,6 +6,7 @@ import modern_robotics as mr
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from scipy.spatial.transform import Rotation
 
 from screw_calib.core import kinematics
 from screw_calib.core.arms import (ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
@@ -14,7 +15,8 @@ from screw_calib.core.dh import dh_frames
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import (
     body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
-from screw_calib.core.lie import adjoint, exp_twist, invert_transform, skew
+from screw_calib.core.lie import (adjoint, exp_twist, invert_transform, matrix_from_quaternion,
+                                  quaternion_from_matrix, skew)
 from screw_calib.core.model import ArmModel, Joint
 from screw_calib.core.sketch import common_normal_feet, link_sketch, project_point_onto_line
 
@@ -339,3 +341,23 @@ def test_sketch_handles_prismatic_joints():
     sketch = link_sketch(model, random_positions(model, 3, 1)[0])
     assert np.all(np.isfinite(sketch.points))
     assert sketch.axis_points.shape == (model.dof, 3)
+
+
+def test_quaternion_from_matrix_matches_scipy_on_every_branch() -> None:
+    rng = np.random.default_rng(21)
+    # Random rotations, plus half turns about x, y, z and near them (the trace <= 0 branches).
+    rotations = list(Rotation.random(200, random_state=5).as_matrix())
+    for axis in np.eye(3):
+        for angle in (math.pi, math.pi - 1e-3, -math.pi + 0.2):
+            tilt = axis + 0.05 * rng.normal(size=3)
+            rotations.append(Rotation.from_rotvec(angle * tilt / np.linalg.norm(tilt)).as_matrix())
+    rotations = np.asarray(rotations)
+    expected = Rotation.from_matrix(rotations).as_quat()  # x, y, z, w like ROS
+    expected[expected[:, 3] < 0] *= -1.0
+    got = quaternion_from_matrix(rotations)
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    assert np.all(got[:, 3] >= 0.0)
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-15)
+    np.testing.assert_allclose(quaternion_from_matrix(rotations[0]), got[0], atol=0)
+    np.testing.assert_allclose(matrix_from_quaternion(got), rotations, atol=1e-12)
+    assert quaternion_from_matrix(rotations[:200].reshape(5, 40, 3, 3)).shape == (5, 40, 4)

@@ -226,27 +226,26 @@ def quaternion_from_matrix(rotation: ArrayLike) -> FloatArray:
     r = np.asarray(rotation, dtype=np.float64)
     flat = r.reshape(-1, 3, 3)
     out = np.empty((flat.shape[0], 4))
-    for i, m in enumerate(flat):
-        trace = m[0, 0] + m[1, 1] + m[2, 2]
+    # Plain floats (not numpy scalars): a single rotation costs ~3 us, which the 1 kHz tip-pose
+    # path of the identifier node needs.
+    for i, ((m00, m01, m02), (m10, m11, m12), (m20, m21, m22)) in enumerate(flat.tolist()):
+        trace = m00 + m11 + m22
         if trace > 0.0:
-            s = 2.0 * np.sqrt(trace + 1.0)
-            q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s,
-                 0.25 * s]
-        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s,
-                 (m[2, 1] - m[1, 2]) / s]
-        elif m[1, 1] > m[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-            q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s,
-                 (m[0, 2] - m[2, 0]) / s]
+            s = 2.0 * math.sqrt(trace + 1.0)
+            x, y, z, w = (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s
+        elif m00 > m11 and m00 > m22:
+            s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+            x, y, z, w = 0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s
+        elif m11 > m22:
+            s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+            x, y, z, w = (m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s
         else:
-            s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-            q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s,
-                 (m[1, 0] - m[0, 1]) / s]
-        q = np.asarray(q)
-        q /= np.linalg.norm(q)
-        out[i] = -q if q[3] < 0.0 else q
+            s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+            x, y, z, w = (m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        if w < 0.0:
+            norm = -norm
+        out[i] = (x / norm, y / norm, z / norm, w / norm)
     return out.reshape(r.shape[:-2] + (4,))
 
 
