@@ -250,12 +250,12 @@ def _check_imu(raw: bytes | memoryview, reference: Deserialize, stamp_ns: int,
                             f'{msg.header.frame_id!r})')
 
 
-def _joint_state_layout(raw: bytes | memoryview, little: bool
-                        ) -> tuple[tuple[str, ...], NDArray[np.intp], int]:
+def _joint_state_spans(raw: bytes | memoryview, little: bool
+                       ) -> tuple[tuple[str, ...], list[tuple[int, int]], int]:
     """
-    Names, the significant byte columns that fix the layout, body offset of the positions.
+    Names, the body-offset spans of the bytes that fix the layout, body offset of positions.
 
-    The significant columns are the frame_id, the name strings with their lengths and counts
+    The significant spans are the frame_id, the name strings with their lengths and counts
     and the position count; alignment padding is left out because rmw_fastrtps leaves it
     uninitialised (it differs between otherwise identical messages).
 
@@ -284,8 +284,15 @@ def _joint_state_layout(raw: bytes | memoryview, little: bool
     data = _align(offset + 4, 8) if count else offset + 4
     if HEADER_BYTES + data + 8 * count > len(raw):
         raise FastPathError('JointState CDR: positions exceed the message')
+    return tuple(names), spans, data
+
+
+def _joint_state_layout(raw: bytes | memoryview, little: bool
+                        ) -> tuple[tuple[str, ...], NDArray[np.intp], int]:
+    """Names, the significant byte columns (message offsets), body offset of the positions."""
+    names, spans, data = _joint_state_spans(raw, little)
     columns = np.concatenate([np.arange(a, b) for a, b in spans]) + HEADER_BYTES
-    return tuple(names), columns, data
+    return names, columns, data
 
 
 def decode_joint_states(raws: Sequence[bytes | memoryview],
@@ -446,3 +453,123 @@ def encode_joint_states(template: bytes, stamp_ns: NDArray[np.int64],
     if names:
         _patch_doubles(rows, HEADER_BYTES + data_offset, values)
     return rows
+
+
+# --- one message at a time (the identifier's 1 kHz tip-pose path) -------------------------------
+
+class JointStateDecoder:
+    """
+    Decode one ``sensor_msgs/JointState`` CDR message at a time, layouts cached.
+
+    A stream's messages share one layout (frame_id, names, counts); only the stamp and the
+    numbers change. The first message of each layout is parsed in full (and checked against
+    ``reference`` when given); later ones are recognised by comparing the layout's
+    significant bytes and read with ``struct``, about 3 us instead of rclpy's ~30 us.
+
+    Parameters
+    ----------
+    reference : callable, optional
+        Generic deserialiser (``raw -> message``) for the self-check of each new layout.
+
+    """
+
+    def __init__(self, reference: Deserialize | None = None) -> None:
+        """Start with no known layout."""
+        self._reference = reference
+        self._layouts: dict[tuple[int, bool], list[tuple[tuple[tuple[int, int, bytes], ...],
+                                                         tuple[str, ...], str, int]]] = {}
+        self._count = 0
+
+    def decode(self, raw: bytes) -> tuple[int, tuple[str, ...], tuple[float, ...]]:
+        """
+        Return ``(stamp_ns, names, positions)`` of one serialised JointState.
+
+        Raises
+        ------
+        FastPathError
+            On a layout the decoder does not handle (names and positions of different
+            lengths, big-endian cross-check failure, too many layouts...) or a disagreement
+            with ``reference``; the caller falls back to the generic deserialiser.
+
+        """
+        if len(raw) < HEADER_BYTES + FRAME_ID_OFFSET + 4 or raw[0] != 0 or raw[1] > 1:
+            raise FastPathError('JointState CDR: expected plain CDR encapsulation and at least '
+                                f'16 bytes, got {bytes(raw[:2]).hex()} and {len(raw)} bytes')
+        little = raw[1] == 1
+        key = (len(raw), little)
+        for checks, names, code, offset in self._layouts.get(key, ()):
+            if all(raw[a:b] == ref for a, b, ref in checks):
+                break
+        else:
+            checks, names, code, offset = self._learn(raw, little)
+        values = struct.unpack_from(code, raw, 4)
+        sec, nanosec = values[0], values[1]
+        return sec * 1_000_000_000 + nanosec, names, values[2:]
+
+    def _learn(self, raw: bytes, little: bool
+               ) -> tuple[tuple[tuple[int, int, bytes], ...], tuple[str, ...], str, int]:
+        if self._count >= MAX_LAYOUTS:
+            raise FastPathError(f'JointState CDR: more than {MAX_LAYOUTS} layouts')
+        names, spans, data = _joint_state_spans(raw, little)
+        merged: list[list[int]] = []
+        for a, b in spans:
+            if merged and merged[-1][1] == a:
+                merged[-1][1] = b
+            else:
+                merged.append([a, b])
+        checks = tuple((a + HEADER_BYTES, b + HEADER_BYTES,
+                        bytes(raw[a + HEADER_BYTES:b + HEADER_BYTES])) for a, b in merged)
+        endian = '<' if little else '>'
+        # From byte 4 (the body): int32 sec, uint32 nanosec, skip to the positions, n doubles.
+        code = f'{endian}iI{data - 8}x{len(names)}d'
+        if self._reference is not None:
+            sec, nanosec, *positions = struct.unpack_from(code, raw, 4)
+            _check_joint_state(bytes(raw), self._reference, sec * 1_000_000_000 + nanosec,
+                               names, np.asarray(positions, dtype=np.float64))
+        entry = (checks, names, code, data)
+        self._layouts.setdefault((len(raw), little), []).append(entry)
+        self._count += 1
+        return entry
+
+
+class PoseStampedEncoder:
+    """
+    Serialise ``geometry_msgs/PoseStamped`` to little-endian CDR with one ``struct`` call.
+
+    About 2 us per message instead of ~35 us for building the message object and letting
+    rclpy serialise it; the bytes are published with ``Publisher.publish(raw)``.
+
+    Parameters
+    ----------
+    frame_id : str
+        ``header.frame_id`` of every message.
+
+    """
+
+    def __init__(self, frame_id: str) -> None:
+        """Precompute the layout for ``frame_id``."""
+        encoded = frame_id.encode('utf-8') + b'\0'
+        after_frame = FRAME_ID_OFFSET + 4 + len(encoded)
+        padding = _align(after_frame, 8) - after_frame
+        self.frame_id = frame_id
+        self._prefix = encoded
+        self._struct = struct.Struct(f'<4siII{len(encoded)}s{padding}x7d')
+
+    def encode(self, stamp_ns: int, position: Sequence[float],
+               quaternion: Sequence[float]) -> bytes:
+        """
+        Return the CDR bytes of one pose.
+
+        Parameters
+        ----------
+        stamp_ns : int
+            Header stamp [ns], 0 <= stamp < 2**31 s.
+        position : sequence of float, length 3
+            Position [m].
+        quaternion : sequence of float, length 4
+            Orientation ``[x, y, z, w]``.
+
+        """
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        return self._struct.pack(b'\x00\x01\x00\x00', sec, nanosec, len(self._prefix),
+                                 self._prefix, *position, *quaternion)
