@@ -40,3 +40,7 @@ class PlanningError(ScrewCalibError, ValueError):
 
 class ConvergenceError(ScrewCalibError):
     """An iterative solver (e.g. inverse kinematics) did not converge."""
+
+
+class EngineError(ScrewCalibError):
+    """The identification engine's worker process failed, died or did not answer in time."""

@@ -1,0 +1,354 @@
+"""
+Identification engine in a worker process, so the caller's threads never wait on it.
+
+The live identifier serves tip poses at 1 kHz from a Python thread. Run in a thread of the same
+process, the engine holds the GIL for tens of milliseconds at a time and stalls that stream for
+the whole identification (about 0.5 s on a loaded machine). ``EngineProcess`` runs
+``screw_calib.core.identify`` in a child Python process instead: the caller sends one window
+(a ``Recording`` and a joint name) over a pipe and blocks in ``read`` (GIL released) until the
+identified ``Joint`` comes back. The child runs at a lower scheduling priority and with one BLAS
+thread, so on a small machine it takes the spare CPU and leaves the serving process alone; its
+memory is its own, so the caller's heap does not grow with identification work, and the child
+is replaced after ``max_tasks`` windows to bound its own.
+
+Protocol: frames of an 8-byte little-endian length then a pickle, over the child's stdin and
+stdout. The child sends ``('ready', pid)`` once its imports are done, then answers each
+``('identify', recording, joint_name)`` with ``('ok', joint)`` or ``('error', exception)``.
+End of stdin (the parent closed the pipe or died) makes the child exit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import pickle
+import select
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from typing import Any, BinaryIO
+
+from screw_calib.core.errors import EngineError, ScrewCalibError
+from screw_calib.core.model import Joint
+from screw_calib.core.recording import Recording
+
+_HEADER = struct.Struct('<Q')
+#: Largest frame accepted from the pipe [bytes] (a 120 s window at 2.5 kHz is ~20 MB).
+MAX_FRAME_BYTES = 1 << 30
+#: Variables that make numpy's BLAS/OpenMP run one thread in the child.
+SINGLE_THREAD_ENV = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1',
+                     'MKL_NUM_THREADS': '1'}
+GRAVITY_CHOICES = ('auto', 'on', 'off')
+
+
+@dataclass(frozen=True)
+class EngineProcessConfig:
+    """
+    Settings of the engine worker process.
+
+    Attributes
+    ----------
+    gravity : str
+        Engine gravity model: ``'auto'``, ``'on'`` or ``'off'`` (microgravity).
+    timeout_s : float
+        Longest wait for one identification (and for the child's start-up) [s].
+    niceness : int
+        Increment of the child's scheduling niceness (0-19; higher yields more CPU).
+    max_tasks : int
+        Windows one child identifies before it is replaced by a fresh one.
+
+    """
+
+    gravity: str = 'auto'
+    timeout_s: float = 120.0
+    niceness: int = 10
+    max_tasks: int = 100
+
+    def __post_init__(self) -> None:
+        """Check ranges (EngineError names the field)."""
+        if self.gravity not in GRAVITY_CHOICES:
+            raise EngineError(f'gravity: expected one of {GRAVITY_CHOICES}, '
+                              f'got {self.gravity!r}')
+        if not self.timeout_s > 0.0:
+            raise EngineError(f'timeout_s: expected > 0 s, got {self.timeout_s}')
+        if not 0 <= self.niceness <= 19:
+            raise EngineError(f'niceness: expected 0..19, got {self.niceness}')
+        if self.max_tasks < 1:
+            raise EngineError(f'max_tasks: expected >= 1, got {self.max_tasks}')
+
+
+def write_frame(stream: BinaryIO, payload: object) -> None:
+    """Write one length-prefixed pickle frame and flush."""
+    data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(_HEADER.pack(len(data)))
+    stream.write(data)
+    stream.flush()
+
+
+def _read_exact(fd: int, size: int, deadline: float | None) -> bytes:
+    """Read ``size`` bytes from ``fd``; EngineError on end of file or past ``deadline``."""
+    chunks: list[bytes] = []
+    remaining = size
+    while remaining:
+        if deadline is not None:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                raise TimeoutError
+            ready, _, _ = select.select([fd], [], [], left)
+            if not ready:
+                raise TimeoutError
+        chunk = os.read(fd, min(remaining, 1 << 20))
+        if not chunk:
+            raise EOFError
+        chunks.append(chunk)
+        remaining -= len(chunk)
+    return b''.join(chunks)
+
+
+def read_frame(fd: int, deadline: float | None = None) -> Any:
+    """
+    Read one frame from a file descriptor.
+
+    Raises
+    ------
+    EOFError
+        If the other side closed the pipe.
+    TimeoutError
+        If ``deadline`` (``time.monotonic()`` seconds) passes first.
+    EngineError
+        If the frame header announces an implausible length.
+
+    """
+    (size,) = _HEADER.unpack(_read_exact(fd, _HEADER.size, deadline))
+    if size > MAX_FRAME_BYTES:
+        raise EngineError(f'engine pipe: expected a frame of at most {MAX_FRAME_BYTES} bytes, '
+                          f'got a header announcing {size}')
+    return pickle.loads(_read_exact(fd, size, deadline))
+
+
+class EngineProcess:
+    """
+    Identify single-joint windows in a child process; ``engine(recording, joint_name) -> Joint``.
+
+    Instances are callables with the ``screw_calib.core.live.WindowEngine`` signature. Calls are
+    serialised (one window at a time). The child starts in the constructor, so its imports
+    (about a second) overlap with whatever the caller does next.
+
+    Parameters
+    ----------
+    config : EngineProcessConfig, optional
+        Gravity model, timeout, niceness and recycling.
+
+    """
+
+    def __init__(self, config: EngineProcessConfig | None = None) -> None:
+        """Start the child."""
+        self.config = config or EngineProcessConfig()
+        self._lock = threading.Lock()
+        self._child: subprocess.Popen | None = None
+        self._ready = False
+        self._closed = False
+        self._tasks = 0
+        self.child_pids: list[int] = []
+        self.restarts = 0
+        self._start()
+
+    @property
+    def pid(self) -> int | None:
+        """Return the running child's process id (None when none runs)."""
+        child = self._child
+        return child.pid if child is not None and child.poll() is None else None
+
+    def _start(self) -> None:
+        env = dict(os.environ)
+        env.update(SINGLE_THREAD_ENV)
+        # The child imports this very package, wherever the parent found it.
+        package_root = str(Path(__file__).resolve().parents[2])
+        env['PYTHONPATH'] = os.pathsep.join(
+            [package_root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
+        command = [sys.executable, '-m', 'screw_calib.core.engine_process',
+                   '--gravity', self.config.gravity, '--niceness', str(self.config.niceness)]
+        try:
+            self._child = subprocess.Popen(command, stdin=subprocess.PIPE,
+                                           stdout=subprocess.PIPE, env=env, close_fds=True)
+        except OSError as err:
+            raise EngineError(f'engine process: could not start {command[:3]}: {err}') from err
+        self._ready = False
+        self._tasks = 0
+        self.child_pids.append(self._child.pid)
+
+    def _stop_child(self, kill: bool) -> None:
+        child, self._child = self._child, None
+        if child is None:
+            return
+        try:
+            if child.stdin is not None:
+                child.stdin.close()
+        except OSError:
+            pass
+        if kill:
+            child.kill()
+        try:
+            child.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait(timeout=5.0)
+        if child.stdout is not None:
+            child.stdout.close()
+
+    def _receive(self, deadline: float, what: str) -> Any:
+        child = self._child
+        try:
+            return read_frame(child.stdout.fileno(), deadline)
+        except TimeoutError as err:
+            self._stop_child(kill=True)
+            self.restarts += 1
+            raise EngineError(f'engine process: expected {what} within '
+                              f'{self.config.timeout_s} s, got none (worker killed)') from err
+        except (EOFError, OSError, pickle.UnpicklingError) as err:
+            code = child.poll()
+            self._stop_child(kill=True)
+            self.restarts += 1
+            raise EngineError(f'engine process: expected {what}, got the worker gone '
+                              f'(exit code {code})') from err
+
+    def __call__(self, recording: Recording, joint_name: str) -> Joint:
+        """
+        Identify ``joint_name`` from a single-joint window in the child.
+
+        Raises
+        ------
+        ScrewCalibError
+            The engine's own error for this window (DataError, ObservabilityError, ...).
+        EngineError
+            If the child cannot be started, dies, or does not answer within ``timeout_s``
+            (it is then killed; the next call starts a fresh one).
+
+        """
+        with self._lock:
+            if self._closed:
+                raise EngineError('engine process: expected an open engine, got one closed')
+            if self._child is None or self._child.poll() is not None:
+                if self._child is not None:
+                    self._stop_child(kill=True)
+                    self.restarts += 1
+                self._start()
+            deadline = time.monotonic() + self.config.timeout_s
+            if not self._ready:
+                hello = self._receive(deadline, "the worker's ready message")
+                if not (isinstance(hello, tuple) and hello[:1] == ('ready',)):
+                    self._stop_child(kill=True)
+                    raise EngineError(f"engine process: expected ('ready', pid), got {hello!r}")
+                self._ready = True
+            try:
+                write_frame(self._child.stdin, ('identify', recording, joint_name))
+            except (BrokenPipeError, OSError) as err:
+                code = self._child.poll()
+                self._stop_child(kill=True)
+                self.restarts += 1
+                raise EngineError(f'engine process: could not send the window of '
+                                  f'{joint_name} (worker exit code {code})') from err
+            answer = self._receive(deadline, f'the result for {joint_name}')
+            self._tasks += 1
+            if self._tasks >= self.config.max_tasks and not self._closed:
+                self._stop_child(kill=False)
+                self._start()
+        kind = answer[0] if isinstance(answer, tuple) and answer else None
+        if kind == 'ok' and isinstance(answer[1], Joint):
+            return answer[1]
+        if kind == 'error' and isinstance(answer[1], BaseException):
+            raise answer[1]
+        raise EngineError(f"engine process: expected ('ok', Joint) or ('error', exception), "
+                          f'got {answer!r:.200}')
+
+    def close(self) -> None:
+        """
+        Stop the child; safe to call twice, and from another thread during a call.
+
+        An idle child exits on end of stdin; a busy one is killed, and the call in progress
+        raises EngineError at once instead of finishing its window.
+
+        """
+        self._closed = True
+        if self._lock.acquire(blocking=False):
+            try:
+                self._stop_child(kill=False)
+            finally:
+                self._lock.release()
+            return
+        child = self._child
+        if child is not None:
+            try:
+                child.kill()
+            except OSError:
+                pass
+
+    def __enter__(self) -> EngineProcess:
+        """Return self (the child is already started)."""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Close the child."""
+        self.close()
+
+
+def _serve(gravity: str, stdin: BinaryIO, stdout: BinaryIO) -> int:
+    """Child loop: answer identify requests until stdin ends."""
+    from screw_calib.core.identify import IdentificationConfig, identify_recording
+
+    write_frame(stdout, ('ready', os.getpid()))
+    fd = stdin.fileno()
+    while True:
+        try:
+            request = read_frame(fd)
+        except EOFError:
+            return 0
+        if not (isinstance(request, tuple) and len(request) == 3 and request[0] == 'identify'):
+            write_frame(stdout, ('error', EngineError(
+                f"engine process: expected ('identify', Recording, joint name), got "
+                f'{request!r:.200}')))
+            continue
+        _, recording, joint_name = request
+        try:
+            config = IdentificationConfig(joint_order=(joint_name,), gravity=gravity)
+            result = identify_recording(recording, config)
+            answer: tuple = ('ok', result.model.joint(joint_name))
+        except ScrewCalibError as err:
+            answer = ('error', err)
+        except Exception as err:  # noqa: BLE001 - report anything to the parent, keep serving
+            answer = ('error', EngineError(f'engine process: unexpected {err!r}'))
+        try:
+            pickle.dumps(answer)
+        except Exception:  # noqa: BLE001 - an exception that does not pickle
+            answer = ('error', EngineError(f'{type(answer[1]).__name__}: {answer[1]}'))
+        write_frame(stdout, answer)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Child entry point (``python -m screw_calib.core.engine_process``)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description='screw_calib engine worker (pipe protocol)')
+    parser.add_argument('--gravity', choices=GRAVITY_CHOICES, default='auto')
+    parser.add_argument('--niceness', type=int, default=0)
+    options = parser.parse_args(argv)
+    # Ctrl-C in a terminal reaches the whole process group: the parent shuts down and closes
+    # the pipe, which ends this loop; the child itself must not die mid-frame.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if options.niceness:
+        try:
+            os.nice(options.niceness)
+        except OSError:
+            pass
+    stdout = sys.stdout.buffer
+    # Anything the engine prints must not corrupt the frame stream.
+    sys.stdout = sys.stderr
+    return _serve(options.gravity, sys.stdin.buffer, stdout)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
