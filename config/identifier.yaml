@@ -25,4 +25,7 @@ identifier:
     live.imu_wait_s: 30.0           # [s] wait for IMU samples covering a completed group
     live.idle_flush_s: 1.0          # [s] no input this long (wall) = end of data: finish the group
     live.gravity: auto              # engine gravity model: auto | on | off (microgravity)
+    live.engine_process: true       # engine in a child process (tip poses never wait on it); false = thread
+    live.engine_timeout_s: 120.0    # [s] longest identification; the worker is then killed and restarted
+    live.engine_niceness: 10        # niceness added to the engine process (0..19)
     live.output_file: ''            # write the live-updated calibration YAML here ('' = no)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import subprocess
@@ -231,3 +232,43 @@ def test_config_file_matches_declared_defaults(project_root: Path) -> None:
     assert values == {spec.name: spec.default for spec in PARAMETERS}
     for spec in PARAMETERS:
         assert spec.description
+
+
+def _process_state(pid: int) -> tuple[str, int] | None:
+    """(state letter, parent pid) of a process, None once it is gone."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except FileNotFoundError:
+        return None
+    return fields[0], int(fields[1])
+
+
+@pytest.mark.parametrize('in_process', [False, True])
+def test_live_engine_is_a_child_process_that_ends_with_the_node(context: Any,
+                                                                in_process: bool) -> None:
+    overrides = [Parameter('live_identification', value=True)]
+    if in_process:
+        overrides.append(Parameter('live.engine_process', value=False))
+    identifier = IdentifierNode(context=context, parameter_overrides=overrides)
+    client = rclpy.create_node('status_client', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    executor.add_node(client)
+    statuses: list[dict] = []
+    client.create_subscription(String, '/identifier/live_status',
+                               lambda msg: statuses.append(json.loads(msg.data)), latched_qos())
+    try:
+        assert spin_until(executor, lambda: bool(statuses))
+        status = statuses[-1]
+        if in_process:
+            assert status['engine'] == 'thread' and 'engine_pid' not in status
+            return
+        assert status['engine'] == 'process' and status['engine_restarts'] == 0
+        pid = status['engine_pid']
+        assert _process_state(pid)[1] == os.getpid()
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        client.destroy_node()
+    # destroy_node closes the child's stdin and reaps it.
+    assert _process_state(pid) is None, f'engine process {pid} outlived its node'

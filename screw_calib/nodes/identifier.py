@@ -14,8 +14,9 @@ Latched (transient local) and republished whenever the model changes:
 
 With ``live_identification`` it also subscribes to ``imu/data_raw`` and identifies joints on the
 fly: ``screw_calib.core.live`` recognises completed single-joint arc groups, the engine runs on
-each group's window in a worker thread, and the joint's screw is replaced and everything
-republished. ``~/live_status`` (latched std_msgs/String, JSON) reports counters and skipped groups.
+each group's window in a child process (``screw_calib.core.engine_process``; a thread with
+``live.engine_process:=false``), and the joint's screw is replaced and everything republished.
+``~/live_status`` (latched std_msgs/String, JSON) reports counters and skipped groups.
 """
 
 from __future__ import annotations
@@ -32,13 +33,15 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
-from screw_calib.core.errors import ModelError, ScrewCalibError
+from screw_calib.core.engine_process import EngineProcess, EngineProcessConfig
+from screw_calib.core.errors import EngineError, ModelError, ScrewCalibError
 from screw_calib.core.kinematics import body_jacobian, space_jacobian, tip_pose_from_joints
 from screw_calib.core.lie import quaternion_from_matrix
 from screw_calib.core.live import (ArcGroup, engine_from_identify, LiveArcDetector, LiveConfig,
                                    merge_joint, WindowEngine)
 from screw_calib.core.model import ArmModel, Joint
-from screw_calib.io.fast_cdr import decode_imu, FastPathError
+from screw_calib.io.fast_cdr import (decode_imu, FastPathError, JointStateDecoder,
+                                     PoseStampedEncoder)
 from screw_calib.io.messages import jacobian_to_message, model_markers
 from screw_calib.nodes.common import (declare_parameters, latched_qos, ParameterSpec, parse_cli,
                                       RawIntake, run_node, sensor_qos, SENSOR_QUEUE_DEPTH)
@@ -106,6 +109,15 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'joint is back at rest is completed [s].', 0.05, 3600.0),
     ParameterSpec('live.gravity', 'auto',
                   "Engine gravity model: 'auto', 'on' or 'off' (microgravity)."),
+    ParameterSpec('live.engine_process', True,
+                  'Run the identification engine in a child process (tip poses never wait on '
+                  'it; its memory is its own); false: in a thread of this process.'),
+    ParameterSpec('live.engine_timeout_s', 120.0,
+                  'Longest wait for one identification; the worker is then killed and '
+                  'restarted [s].', 1.0, 3600.0),
+    ParameterSpec('live.engine_niceness', 10,
+                  'Niceness added to the engine process, so serving keeps the CPU it needs.',
+                  0, 19),
     ParameterSpec('live.output_file', '',
                   'Write the live-updated calibration YAML here after every update; empty: do '
                   'not write.'),
@@ -193,6 +205,8 @@ class IdentifierNode(Node):
         self._lock = threading.Lock()
         self._model: ArmModel | None = None
         self._index_cache: dict[tuple[str, ...], np.ndarray | list[str]] = {}
+        self._live_columns: dict[tuple[str, ...], np.ndarray] = {}
+        self._pose_encoder: PoseStampedEncoder | None = None
         self._last_missing_warning = -math.inf
         self.tip_poses_published = 0
         self.joint_states_received = 0
@@ -229,6 +243,7 @@ class IdentifierNode(Node):
         self._live: LiveArcDetector | None = None
         self._live_known: dict[str, Joint] = {}
         self._engine = engine
+        self._engine_process: EngineProcess | None = None
         self._groups: queue.Queue[ArcGroup | None] = queue.Queue(maxsize=ENGINE_QUEUE_SIZE)
         self._worker: threading.Thread | None = None
         self._imu_frame_seen = ''
@@ -243,6 +258,16 @@ class IdentifierNode(Node):
             self._imu_topic = self.resolve_topic_name('imu/data_raw')
             self._imu_intake.subscribe(self._imu_topic, t['Imu'], input_qos)
             self._imu_timer = self.create_timer(IMU_DRAIN_PERIOD_S, self._drain_imu)
+            if self._engine is None and self.params['live.engine_process']:
+                # Started now so its imports are done before the first group completes.
+                try:
+                    self._engine_process = EngineProcess(EngineProcessConfig(
+                        gravity=self.params['live.gravity'],
+                        timeout_s=self.params['live.engine_timeout_s'],
+                        niceness=self.params['live.engine_niceness']))
+                except EngineError as err:
+                    raise ModelError(f'live.engine_process: {err}') from err
+                self._engine = self._engine_process
             self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
                                             daemon=True)
             self._worker.start()
@@ -330,6 +355,9 @@ class IdentifierNode(Node):
 
         subscription = self.joint_sub
         kind = self.types['JointState']
+        # CDR read with struct (~3 us) rather than rclpy's message objects (~30 us); the
+        # first message of every layout is checked against rclpy's own deserialiser.
+        decoder = JointStateDecoder(reference=lambda raw: deserialize_message(raw, kind))
         try:
             wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
             while not self._stop.is_set() and self.context.ok():
@@ -341,17 +369,24 @@ class IdentifierNode(Node):
                         taken = subscription.handle.take_message(kind, True)
                         if taken is None:
                             break
+                        raw = taken[0]
                         try:
-                            self._on_joint_state(deserialize_message(taken[0], kind))
+                            stamp_ns, names, positions = decoder.decode(raw)
+                        except FastPathError:
+                            msg = deserialize_message(raw, kind)
+                            stamp_ns = (int(msg.header.stamp.sec) * 1_000_000_000
+                                        + int(msg.header.stamp.nanosec))
+                            names, positions = tuple(msg.name), tuple(msg.position)
+                        try:
+                            self._on_joint_state(stamp_ns, names, positions)
                         except ScrewCalibError as err:
                             self._warn_missing(f'JointState rejected: {err}')
         except (InvalidHandle, RCLError):
             return  # shutting down
 
-    def _on_joint_state(self, msg: Any) -> None:
+    def _on_joint_state(self, stamp_ns: int, names: tuple[str, ...],
+                        positions: tuple[float, ...]) -> None:
         self.joint_states_received += 1
-        names = tuple(msg.name)
-        positions = msg.position
         if len(positions) != len(names):
             self._warn_missing(f'JointState with {len(names)} names but {len(positions)} '
                                f'positions: ignored')
@@ -367,11 +402,11 @@ class IdentifierNode(Node):
                                    f'pose published')
             else:
                 q = np.asarray(positions, dtype=np.float64)[columns]
-                self._publish_pose(msg.header.stamp, model, q)
+                self._publish_pose(stamp_ns, model, q)
         if live is not None:
             self._last_input_wall = time.monotonic()
             self._flushed = False
-            self._feed_joint(live, msg, names)
+            self._feed_joint(live, stamp_ns, names, positions)
 
     def _flush_if_idle(self) -> None:
         live = self._live
@@ -384,24 +419,20 @@ class IdentifierNode(Node):
             self._dispatch(live, groups)
             self._publish_status()
 
-    def _publish_pose(self, stamp: Any, model: ArmModel, q: np.ndarray) -> None:
+    def _publish_pose(self, stamp_ns: int, model: ArmModel, q: np.ndarray) -> None:
         if not np.all(np.isfinite(q)):
             self._warn_missing(f'JointState with non-finite positions {q.tolist()}: ignored')
             return
         pose = tip_pose_from_joints(model, q)
         quaternion = quaternion_from_matrix(pose[:3, :3])
-        # Fields set in place: io.messages.pose_stamped_to_message builds the same message
-        # by keyword but costs several times more, too much at 1 kHz (test_identifier_node
-        # checks both agree).
-        msg = self.types['PoseStamped']()
-        msg.header.stamp = stamp
-        msg.header.frame_id = model.reference_frame
-        position = msg.pose.position
-        position.x, position.y, position.z = pose[0, 3].item(), pose[1, 3].item(), \
-            pose[2, 3].item()
-        orientation = msg.pose.orientation
-        orientation.x, orientation.y, orientation.z, orientation.w = quaternion.tolist()
-        self.tip_pose_pub.publish(msg)
+        encoder = self._pose_encoder
+        if encoder is None or encoder.frame_id != model.reference_frame:
+            encoder = self._pose_encoder = PoseStampedEncoder(model.reference_frame)
+        # Serialised here and published raw: building the PoseStamped object and letting
+        # rclpy serialise it costs ~35 us more per message (test_identifier_node checks the
+        # bytes decode to core FK).
+        self.tip_pose_pub.publish(encoder.encode(stamp_ns, pose[:3, 3].tolist(),
+                                                 quaternion.tolist()))
         self.tip_poses_published += 1
         if self.jacobian_pub is not None:
             if self.params['jacobian_frame'] == 'body':
@@ -437,19 +468,25 @@ class IdentifierNode(Node):
                 given = tuple(n.strip() for n in self.params['joints'].split(',') if n.strip())
                 chain, home = (given or names), None
             self._live = LiveArcDetector(self._live_config(chain, home))
+            self._live_columns = {}
             self.get_logger().info(f'live identification watching joints {list(chain)}')
             return self._live
 
-    def _feed_joint(self, live: LiveArcDetector, msg: Any, names: tuple[str, ...]) -> None:
-        where = {name: i for i, name in enumerate(names)}
-        try:
-            columns = [where[name] for name in live.config.joint_names]
-        except KeyError:
-            self._warn_missing(f'JointState lacks some of {list(live.config.joint_names)}: '
-                               f'not used for live identification')
-            return
-        stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        q = np.asarray(msg.position, dtype=np.float64)[columns]
+    def _feed_joint(self, live: LiveArcDetector, stamp_ns: int, names: tuple[str, ...],
+                    positions: tuple[float, ...]) -> None:
+        columns = self._live_columns.get(names)
+        if columns is None:
+            where = {name: i for i, name in enumerate(names)}
+            try:
+                columns = np.array([where[name] for name in live.config.joint_names], dtype=int)
+            except KeyError:
+                self._warn_missing(f'JointState lacks some of {list(live.config.joint_names)}: '
+                                   f'not used for live identification')
+                return
+            if len(self._live_columns) > 64:
+                self._live_columns.clear()
+            self._live_columns[names] = columns
+        q = np.asarray(positions, dtype=np.float64)[columns]
         if not np.all(np.isfinite(q)):
             return
         with self._live_lock:
@@ -563,6 +600,12 @@ class IdentifierNode(Node):
             'model_updates': self.model_updates,
             'identified_joints': sorted(self._live_identified),
         })
+        if self.params['live_identification']:
+            process = self._engine_process
+            status['engine'] = 'process' if process is not None else 'thread'
+            if process is not None:
+                status['engine_pid'] = process.pid
+                status['engine_restarts'] = process.restarts
         self.status_pub.publish(self.types['String'](data=json.dumps(status)))
 
     def wait_idle(self, timeout_s: float) -> bool:
@@ -575,12 +618,15 @@ class IdentifierNode(Node):
         return False
 
     def destroy_node(self) -> None:
-        """Stop the engine thread, then destroy the node."""
+        """Stop the engine (process and thread), then destroy the node."""
         if self._worker is not None:
             try:
                 self._groups.put(None, timeout=1.0)
             except queue.Full:
                 pass
+        if self._engine_process is not None:
+            self._engine_process.close()
+        if self._worker is not None:
             self._worker.join(timeout=5.0)
         self._stop.set()
         if self._joint_thread.is_alive():
