@@ -1,0 +1,143 @@
+"""
+``calibrate`` exits without rclpy's "exception was never retrieved" noise.
+
+Cause (rclpy 7.1.6, Jazzy): ``Executor.shutdown`` called from another thread while a
+``MultiThreadedExecutor`` spins neither waits for the callbacks already handed to its worker
+pool nor stops them; it destroys the executor guard condition that each callback handler
+triggers after taking its message. A handler that starts after that raises ``InvalidHandle:
+cannot use Destroyable because destruction was requested``; the spin loop is gone, nobody
+retrieves the exception, and the task prints it when collected. ``BackgroundExecutor.stop``
+ends the spin loop, waits for the handed callbacks, and only then shuts the executor down.
+
+The first test forces the race (every worker busy, one more callback queued at ``stop``); the
+others run the real ``calibrate --mock`` process through an abort and through serving.
+"""
+
+from __future__ import annotations
+
+import gc
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from live_support import node_env, PROJECT_ROOT
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from screw_calib.nodes.calibrate import BackgroundExecutor  # noqa: E402, I100
+
+NOISE = ('never retrieved', 'Destroyable', 'Traceback')
+#: Workers of the executor under test; one more timer than workers keeps a handler queued.
+WORKERS = 3
+CALLBACK_S = 0.3
+
+
+def _noise(text: str) -> list[str]:
+    return [line for line in text.splitlines() if any(word in line for word in NOISE)]
+
+
+def test_stop_waits_for_queued_callbacks_before_the_executor_goes(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    from rclpy.callback_groups import ReentrantCallbackGroup
+    from rclpy.node import Node
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(node_env()['ROS_DOMAIN_ID']))
+    node = None
+    started: list[int] = []
+    finished: list[int] = []
+    lock = threading.Lock()
+    all_busy = threading.Event()
+
+    def slow(index: int) -> None:
+        with lock:
+            started.append(index)
+            if len(started) >= WORKERS:
+                all_busy.set()
+        time.sleep(CALLBACK_S)
+        with lock:
+            finished.append(index)
+
+    try:
+        node = Node('calibrate_exit_probe', context=context, start_parameter_services=False)
+        group = ReentrantCallbackGroup()
+        for index in range(WORKERS + 1):
+            node.create_timer(0.005, lambda i=index: slow(i), callback_group=group)
+        background = BackgroundExecutor(WORKERS, context=context)
+        background.add_node(node)
+        background.start()
+        assert all_busy.wait(10.0), 'the timers never occupied every worker'
+        time.sleep(0.05)   # the spin loop hands the next ready timer to the (full) pool
+        background.stop()
+        with lock:
+            assert sorted(finished) == sorted(started), (
+                f'stop returned while callbacks ran: started {started}, finished {finished}')
+        node.destroy_node()
+        node = None
+        del background
+        gc.collect()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+    gc.collect()
+    err = capfd.readouterr().err
+    assert not _noise(err), err
+
+
+def _calibrate(tmp_path: Path, args: list[str]) -> tuple[subprocess.Popen, Path, Path]:
+    out = tmp_path / 'stdout.txt'
+    err = tmp_path / 'stderr.txt'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'screw_calib.nodes.calibrate', '--mock', '--output',
+         str(tmp_path / 'out'), *args], stdout=open(out, 'w', encoding='utf-8'),
+        stderr=open(err, 'w', encoding='utf-8'), env=node_env(), cwd=PROJECT_ROOT)
+    return process, out, err
+
+
+def _finish(process: subprocess.Popen, timeout_s: float) -> int:
+    try:
+        return process.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(10)
+        raise
+
+
+def test_abort_exit_is_quiet(tmp_path: Path) -> None:
+    """A plan refused by the limits (exit 4) after the nodes spun with the mock's /clock."""
+    process, _, err = _calibrate(tmp_path, ['--exit-after-calibration', '--set',
+                                            'max_velocity=[0.1, 0.1, 0.1, 0.1, 0.1, 0.1]'])
+    code = _finish(process, 300)
+    text = err.read_text(encoding='utf-8')
+    assert code == 4, text[-3000:]
+    assert 'REFUSED_LIMITS' in text
+    assert not _noise(text), text[-3000:]
+
+
+def test_serving_exit_is_quiet(tmp_path: Path) -> None:
+    """Calibrate with a short plan, serve tip poses, stop with SIGINT: exit 0, clean stderr."""
+    process, out, err = _calibrate(tmp_path, [
+        '--set', 'repeats=1', '--set', 'periods_s=[1.0]', '--set', 'rest_s=0.2', '--set',
+        'settle_s=0.3'])
+    try:
+        deadline = time.monotonic() + 300
+        while 'serving tip poses' not in err.read_text(encoding='utf-8'):
+            assert process.poll() is None, err.read_text(encoding='utf-8')[-3000:]
+            assert time.monotonic() < deadline, 'calibrate never started serving'
+            time.sleep(0.2)
+        time.sleep(2.0)    # serve a while: /clock and JointState callbacks keep running
+        process.send_signal(signal.SIGINT)
+        code = _finish(process, 60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(10)
+    text = err.read_text(encoding='utf-8')
+    assert code == 0, text[-3000:]
+    assert 'calibrate: results in' in out.read_text(encoding='utf-8')
+    assert not _noise(text), text[-3000:]
