@@ -182,3 +182,51 @@ def test_help_needs_no_ros_graph() -> None:
     result = subprocess.run(command('replay', '--help'), capture_output=True, text=True,
                             timeout=60)
     assert result.returncode == 0 and '--rate' in result.stdout and '--clock' in result.stdout
+
+
+def test_rate_zero_loses_nothing_to_a_slower_reliable_subscriber() -> None:
+    # rate 0 publishes as fast as flow control lets it: the replay process can publish this bag
+    # in about 0.1 s with nobody listening, far faster than this Python subscriber takes
+    # messages, so the reliable keep-all path is what keeps every message. Each payload must
+    # arrive exactly once and in bag order on its topic.
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.rosbag2 import Reader
+    from sensor_msgs.msg import Imu
+
+    with Reader(SAMPLE_BAG) as reader:
+        expected: dict[str, list[bytes]] = {'/imu/data_raw': [], '/joint_states': []}
+        for connection, _, raw in reader.messages():
+            expected[connection.topic].append(bytes(raw))
+    assert {t: len(v) for t, v in expected.items()} == {'/imu/data_raw': 6601,
+                                                         '/joint_states': 1651}
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    listener = rclpy.create_node('rate_zero_listener', context=context)
+    received: dict[str, list[bytes]] = {topic: [] for topic in expected}
+    keep_all = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE)
+    for topic, kind in (('/imu/data_raw', Imu), ('/joint_states', JointState)):
+        listener.create_subscription(kind, topic, received[topic].append, keep_all, raw=True)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(listener)
+    try:
+        replay = subprocess.Popen(
+            command('replay', str(SAMPLE_BAG), '--rate', '0', '--wait-subscribers', '1',
+                    '--start-delay', '0.2'),
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + TIMEOUT_S
+        while replay.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        # The replay exits once everything is acknowledged; take what is still queued here.
+        while (any(len(received[t]) < len(expected[t]) for t in expected)
+               and time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.05)
+        stdout, stderr = replay.communicate(timeout=30)
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert replay.returncode == 0, stderr
+    assert '/imu/data_raw: 6601' in stdout and '/joint_states: 1651' in stdout, stdout
+    assert {t: len(v) for t, v in received.items()} == {t: len(v) for t, v in expected.items()}
+    assert received == expected
