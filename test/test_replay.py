@@ -197,8 +197,8 @@ def test_rate_zero_loses_nothing_to_a_slower_reliable_subscriber() -> None:
         expected: dict[str, list[bytes]] = {'/imu/data_raw': [], '/joint_states': []}
         for connection, _, raw in reader.messages():
             expected[connection.topic].append(bytes(raw))
-    assert {t: len(v) for t, v in expected.items()} == {'/imu/data_raw': 6601,
-                                                         '/joint_states': 1651}
+    bag_counts = {topic: len(raws) for topic, raws in expected.items()}
+    assert bag_counts == {'/imu/data_raw': 6601, '/joint_states': 1651}
     context = rclpy.context.Context()
     rclpy.init(context=context)
     listener = rclpy.create_node('rate_zero_listener', context=context)
@@ -228,5 +228,5 @@ def test_rate_zero_loses_nothing_to_a_slower_reliable_subscriber() -> None:
         rclpy.try_shutdown(context=context)
     assert replay.returncode == 0, stderr
     assert '/imu/data_raw: 6601' in stdout and '/joint_states: 1651' in stdout, stdout
-    assert {t: len(v) for t, v in received.items()} == {t: len(v) for t, v in expected.items()}
+    assert {topic: len(raws) for topic, raws in received.items()} == bag_counts
     assert received == expected
