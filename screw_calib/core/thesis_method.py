@@ -36,7 +36,7 @@ from screw_calib.core.errors import ObservabilityError
 from screw_calib.core.identify import (_report, check_observable, encoder_at,
                                        IdentificationConfig, IdentificationResult,
                                        JointDiagnostics, prepare, PreparedRecording,
-                                       ProgressCallback, rest_statistics, saturation_warnings)
+                                       ProgressCallback, rest_statistics)
 from screw_calib.core.lie import FloatArray, skew
 from screw_calib.core.model import ArmModel, Joint, JointQuality
 from screw_calib.core.recording import Recording
@@ -127,7 +127,7 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
     check_observable(prep, config)
     _report(progress, 0.1)
     rec = recording
-    warnings = list(prep.warnings) + saturation_warnings(rec)
+    warnings = list(prep.warnings)   # saturation: core.data_checks (an error)
     dt = prep.dt_s
     width = max(1, int(round(config.thesis_smoothing_s / dt)))
     gyro_all = moving_average(rec.gyro, width)
