@@ -477,6 +477,32 @@ def test_imu_not_rigidly_mounted_vibration(tmp_path: Path,
     assert 'narrowband vibration at 30.0 Hz' in issues[0].message
 
 
+def test_motor_vibration_following_the_speed(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str],
+                                             clean: Recording) -> None:
+    """
+    A vibration whose frequency follows the joint speed (20-60 Hz, 0.5 m/s^2 at full speed).
+
+    No steady tone, so the data checks stay quiet; the engine warns per joint that moving
+    that joint shakes the IMU, and the result is still accurate (the kernel filters it out).
+    """
+    rate = np.linalg.norm(clean.gyro, axis=1)
+    speed = np.convolve(rate, np.ones(25) / 25, 'same')
+    speed /= speed.max()
+    dt_s = float(np.median(np.diff(clean.imu_stamp_ns))) * 1e-9
+    motor = 0.5 * np.sin(2 * math.pi * np.cumsum(20.0 + 40.0 * speed) * dt_s) * speed
+    shaken = dataclasses.replace(clean, accel=clean.accel + motor[:, None] * [1.0, 0.5, -0.7])
+    assert check_recording(shaken) == []
+    code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
+    assert code == EXIT_OK
+    assert tip_error_mm(output) < ACCURATE_MM
+    for name in MODEL.names:
+        assert re.search(f'identify: warning: {name}: motion-excited vibration: accelerometer '
+                         r'content above 15 Hz is [0-9.]+ x higher while this joint moves fast '
+                         'than at rest, with no steady tone', err), err
+    assert 'narrowband vibration' not in err
+
+
 def test_imu_wobbling_at_low_frequency(tmp_path: Path,
                                        capsys: pytest.CaptureFixture[str]) -> None:
     """A 5 Hz wobble of 3 m/s^2 RMS passes the kernel: a wrong result, warned per joint."""

@@ -11,7 +11,8 @@ import pytest
 from screw_calib.core.data_checks import (check_plausible_values, check_recording,
                                           check_saturation,
                                           check_stream_alignment, check_stream_gaps,
-                                          check_vibration, DataIssue, raise_for_errors)
+                                          check_vibration, DataIssue, raise_for_errors,
+                                          reports_accelerometer_tone)
 from screw_calib.core.errors import DataError
 from screw_calib.core.model import ArmModel, revolute
 from screw_calib.core.recording import Recording
@@ -157,6 +158,12 @@ def test_vibration_rms_matches_parseval_on_a_known_signal() -> None:
     assert issues[0].message.startswith('gyro axis y: narrowband vibration at 47.0 Hz, ')
     rms = float(issues[0].message.split(' Hz, ')[1].split(' ')[0])
     assert rms == pytest.approx(0.02, rel=0.05)
+    # A gyro tone leaves the engine's accelerometer test free to speak; an accelerometer one
+    # does not (the engine would report the same cause again).
+    assert not reports_accelerometer_tone(issues)
+    shaken = simulate(dataclasses.replace(NOISE, vibration_accel_rms=0.3,
+                                          vibration_frequency_hz=30.0))
+    assert reports_accelerometer_tone(check_vibration(shaken))
 
 
 def test_check_recording_validates_and_orders_errors_first(clean: Recording) -> None:

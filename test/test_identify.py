@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Sequence
 
 import numpy as np
 import pytest
@@ -284,15 +285,34 @@ def test_unknown_joint_and_bad_config() -> None:
         IdentificationConfig(joint_order=('a', 'a'))
 
 
-def test_unknown_joint_name_and_saturation(one_joint_recording: Recording) -> None:
-    """A chain joint missing from the recording raises; a clipped gyro is warned about."""
+def test_unknown_joint_name(one_joint_recording: Recording) -> None:
+    """A chain joint missing from the recording raises."""
     with pytest.raises(DataError, match="unknown \\['elbow'\\]"):
         identify_recording(one_joint_recording, IdentificationConfig(joint_order=('elbow',)))
-    gyro = one_joint_recording.gyro.copy()
+
+
+@pytest.mark.parametrize('method', ['screw', 'thesis'])
+def test_clipped_gyro_is_one_saturation_error(ranger, method: str) -> None:
+    """
+    A noisy gyro clipped at 80 % of its peak: one ``DataError`` from the data checks.
+
+    Saturation has one owner (``core.data_checks.check_saturation``); the engine's former
+    warning of its own ('gyro axis x saturates at ...') is gone for both methods.
+    """
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=[1])
+    recording = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(6),
+                                   SimulationConfig(seed=6))
+    config = IdentificationConfig(joint_order=('joint_2',), method=method)
+    assert not any('saturat' in text for text in identify_recording(recording, config).warnings)
+    gyro = recording.gyro.copy()
     limit = 0.8 * np.abs(gyro[:, 0]).max()
-    clipped = dataclasses.replace(one_joint_recording, gyro=np.clip(gyro, -limit, limit))
-    result = identify_recording(clipped, IdentificationConfig(joint_order=('joint_2',)))
-    assert any('gyro axis x saturates' in w for w in result.warnings)
+    clipped = dataclasses.replace(recording, gyro=np.clip(gyro, -limit, limit))
+    with pytest.raises(DataError) as raised:
+        identify_recording(clipped, config)
+    message = str(raised.value)
+    assert message.startswith(f'gyro saturates: axis x at {limit:.4g} rad/s')
+    assert message.count('saturates') == 1
 
 
 def test_progress_is_reported_up_to_one(one_joint_recording: Recording) -> None:
@@ -341,8 +361,20 @@ def test_dropped_imu_samples_and_a_gap_are_resampled(ranger) -> None:
     assert np.all(axis_errors_deg(result.model, truth) < 0.001)
 
 
-def test_vibration_while_moving_is_flagged(ranger) -> None:
-    """A 25 Hz ringing of 1 m/s^2 that follows the joint speed is warned about, not fatal."""
+def _vibration_warnings(warnings: Sequence[str]) -> list[str]:
+    return [text for text in warnings if 'vibration' in text]
+
+
+def test_vibration_is_reported_once_per_cause(ranger) -> None:
+    """
+    Steady tones belong to the data checks, motion-excited vibration to the engine, never both.
+
+    BMI088 noise, joint 2 alone. A 25 Hz ringing of 1 m/s^2 that follows the joint speed is a
+    tone: only the data checks' narrowband warning (the engine's per-joint test sees it too and
+    stays quiet). The same ringing at 0.5 m/s^2 is below the narrowband floor: only the
+    engine's motion-excited warning. A vibration whose frequency follows the speed (a motor,
+    20-60 Hz) has no tone: only the engine's warning. The fit is unchanged in every case.
+    """
     model, gravity = ranger
     plan = plan_calibration(model.home, SHORT, joints=[1])
     recording, truth = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(4),
@@ -351,13 +383,22 @@ def test_vibration_while_moving_is_flagged(ranger) -> None:
     clean = identify_recording(recording, config)
     assert clean.warnings == ()
     speed = np.abs(truth.velocities[:, 1]) / np.abs(truth.velocities[:, 1]).max()
-    ringing = np.sin(2 * math.pi * 25.0 * truth.times_s) * speed
-    shaken = dataclasses.replace(recording,
-                                 accel=recording.accel + ringing[:, None] * [1.0, 0.5, -0.7])
-    result = identify_recording(shaken, config)
-    assert any('joint_2: accelerometer noise above 15 Hz' in w for w in result.warnings)
-    assert abs(result.model.joints[0].quality.point_std_mm
-               - clean.model.joints[0].quality.point_std_mm) < 0.1
+    direction = np.array([1.0, 0.5, -0.7])
+    dt = float(np.median(np.diff(truth.times_s)))
+    motor = np.sin(2 * math.pi * np.cumsum(20.0 + 40.0 * speed) * dt) * speed
+    cases = {
+        'tone': (np.sin(2 * math.pi * 25.0 * truth.times_s) * speed, 'narrowband vibration'),
+        'weak tone': (0.5 * np.sin(2 * math.pi * 25.0 * truth.times_s) * speed,
+                      'joint_2: motion-excited vibration'),
+        'motor': (motor, 'joint_2: motion-excited vibration'),
+    }
+    for label, (shake, expected) in cases.items():
+        shaken = dataclasses.replace(recording, accel=recording.accel + shake[:, None] * direction)
+        result = identify_recording(shaken, config)
+        found = _vibration_warnings(result.warnings)
+        assert len(found) == 1 and expected in found[0], (label, result.warnings)
+        assert abs(result.model.joints[0].quality.point_std_mm
+                   - clean.model.joints[0].quality.point_std_mm) < 0.1, label
 
 
 @pytest.mark.parametrize('imu_rate_hz, joint_rate_hz', [(200.0, 50.0), (1000.0, 250.0)])
@@ -380,13 +421,13 @@ def test_fast_arcs_at_a_low_imu_rate_are_no_vibration(ranger, imu_rate_hz: float
         return_truth=True)
     config = IdentificationConfig(joint_order=('joint_3',))
     clean = identify_recording(recording, config)
-    assert not any('above 15 Hz' in text for text in clean.warnings), clean.warnings
+    assert not _vibration_warnings(clean.warnings), clean.warnings
     speed = np.abs(truth.velocities[:, 2]) / np.abs(truth.velocities[:, 2]).max()
     ringing = 0.5 * np.sin(2 * math.pi * 25.0 * truth.times_s) * speed
     shaken = dataclasses.replace(recording,
                                  accel=recording.accel + ringing[:, None] * [1.0, 0.5, -0.7])
     result = identify_recording(shaken, config)
-    assert any('joint_3: accelerometer noise above 15 Hz' in w for w in result.warnings)
+    assert any('joint_3: motion-excited vibration' in w for w in result.warnings)
 
 
 class JogPlan(CalibrationPlan):

@@ -3,9 +3,9 @@ Checks of a calibration ``Recording`` for faults the engine does not detect or m
 
 Each check is a pure function of the recording (numpy only) returning ``DataIssue`` objects; it
 never modifies data. ``check_recording`` runs them all; ``raise_for_errors`` turns the
-error-severity issues into one ``DataError``. Callers (the offline ``identify`` command, the
-live pipeline) run them before ``core.identify.identify_recording`` and append the warnings to
-the result's warnings.
+error-severity issues into one ``DataError``. ``core.identify.identify_recording`` runs them
+first (both methods) and appends the warnings to the result's warnings, so the offline
+``identify`` command, ``calibrate`` and the live pipeline all get them.
 
 Checks
 ------
@@ -17,7 +17,7 @@ Checks
   keeps publishing (dropped messages, a stalled driver).
 - ``check_saturation`` (error): a gyro or accelerometer channel held at its extreme value for
   runs of consecutive samples (clipping). Clipped samples bias the screws by millimetres to
-  centimetres; the engine only warns.
+  centimetres. This is the only saturation check (the engine has none of its own).
 - ``check_plausible_values`` (error): finite but physically impossible samples (a gyro faster
   than any MEMS range, an accelerometer beyond 100 g, encoder positions beyond 10^4 rad).
   Corrupted payload bytes in a bag
@@ -26,7 +26,9 @@ Checks
 - ``check_vibration`` (warning): a narrowband component well above the white-noise floor in the
   gyro or accelerometer above the arc band (an IMU that is not rigidly mounted, or a motor
   shaking it). The engine's kernel filters such content out, so the screws may still be right;
-  the user is told to check the mount.
+  the user is told to check the mount. It owns steady tones: the engine's per-joint
+  motion-excited vibration warning (high-frequency content growing with a joint's speed, e.g.
+  a motor whose vibration frequency follows its speed) stays quiet when this check fired.
 """
 
 from __future__ import annotations
@@ -71,6 +73,8 @@ VIBRATION_PROMINENCE = 10.0
 #: Welch segment length [s], and most segments averaged (spread over the record).
 VIBRATION_SEGMENT_S = 1.0
 VIBRATION_MAX_SEGMENTS = 48
+#: First word of an accelerometer vibration warning (``reports_accelerometer_tone`` reads it).
+ACCEL_VIBRATION_LABEL = 'accelerometer'
 
 
 @dataclass(frozen=True)
@@ -342,7 +346,7 @@ def check_vibration(recording: Recording,
     band = np.flatnonzero(frequencies >= min_frequency_hz)[:-1]
     if band.size < 20:
         return issues
-    for label, data, unit, floor in (('accelerometer', recording.accel, 'm/s^2',
+    for label, data, unit, floor in ((ACCEL_VIBRATION_LABEL, recording.accel, 'm/s^2',
                                       VIBRATION_ACCEL_FLOOR),
                                      ('gyro', recording.gyro, 'rad/s', VIBRATION_GYRO_FLOOR)):
         power = _welch_power(data, segment)
@@ -371,6 +375,18 @@ def check_vibration(recording: Recording,
                 'rigidly mounted or a motor shakes it; the identification filters it out, but '
                 'check the mount (a loose mount also bends at low frequency)')))
     return issues
+
+
+def reports_accelerometer_tone(issues: list[DataIssue]) -> bool:
+    """
+    Tell whether ``check_vibration`` found a steady tone in the accelerometer among ``issues``.
+
+    The engine's per-joint motion-excited vibration warning stays quiet then (one warning per
+    cause: the tone is this module's).
+
+    """
+    return any(issue.code == 'vibration' and issue.message.startswith(ACCEL_VIBRATION_LABEL)
+               for issue in issues)
 
 
 def check_recording(recording: Recording) -> list[DataIssue]:

@@ -5,7 +5,10 @@ Pipeline (``identify_recording``; the method digest is ``METHOD.md`` of the proj
 
 0. Data checks (``core.data_checks.check_recording``): error-severity issues (clock jumps,
    streams on different clocks, clipped channels, implausible values) raise ``DataError``;
-   warning-severity ones (stream gaps, narrowband vibration) open ``result.warnings``.
+   warning-severity ones (stream gaps, narrowband vibration) open ``result.warnings``. The
+   data checks own saturation (an error) and steady narrowband vibration (a warning); the
+   engine adds only what needs its segmentation: per joint, high-frequency accelerometer
+   content that grows with that joint's speed without a steady tone (``vibration_ratio``).
 1. Validate the recording (NaN/Inf or bad stamps: ``DataError``); put the IMU on a uniform
    grid if its stamps are irregular (dropped messages; long gaps are excluded); segment the
    encoder data into single-joint windows (``core.segmentation``, every recorded joint takes
@@ -41,8 +44,9 @@ Pipeline (``identify_recording``; the method digest is ``METHOD.md`` of the proj
 Decisions on bad input: a chain joint that never moves alone, or whose largest arc sweeps
 under a fifth of ``min_sweep_rad``, raises ``ObservabilityError`` naming it (no model with a
 made-up screw is returned; leave the joint out of ``joint_order`` to identify the others);
-sweeps under ``min_sweep_rad``, fewer than 3 arcs, a lever arm under 2 cm, clipped channels,
-vibration while moving and residuals far above the rest noise give warnings. All times in
+sweeps under ``min_sweep_rad``, fewer than 3 arcs, a lever arm under 2 cm, vibration excited
+by a joint's motion (unless the data checks already reported a steady accelerometer tone: one
+warning per cause) and residuals far above the rest noise give warnings. All times in
 the result are seconds since the first IMU stamp (``start_stamp_ns``).
 
 ``method='thesis'`` runs the published recipe instead (``core.thesis_method``) and returns the
@@ -57,7 +61,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from screw_calib.core.data_checks import check_recording, raise_for_errors
+from screw_calib.core.data_checks import (check_recording, raise_for_errors,
+                                          reports_accelerometer_tone)
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.lie import exp_twist, FloatArray
 from screw_calib.core.model import ArmModel, Joint, JointQuality
@@ -80,7 +85,8 @@ SCALE_WARN = 0.02
 SCALE_ERROR = 0.2
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0
-#: High-frequency accelerometer RMS in motion / at rest above which vibration is flagged.
+#: High-frequency accelerometer RMS in motion / at rest above which motion-excited vibration
+#: is flagged (when ``core.data_checks`` found no steady accelerometer tone).
 VIBRATION_RATIO = 2.0
 #: The vibration test looks at motion faster than this fraction of the joint's peak rate.
 VIBRATION_SPEED_FRACTION = 0.5
@@ -443,24 +449,6 @@ def _restrict_segmentation(seg: Segmentation, columns: np.ndarray) -> Segmentati
     return Segmentation(joint_names=tuple(seg.joint_names[c] for c in columns),
                         home=seg.home[columns], windows=tuple(windows), skipped=seg.skipped,
                         moving=seg.moving[:, columns], rest=seg.rest)
-
-
-def saturation_warnings(recording: Recording) -> list[str]:
-    """Warnings for channels that sit at their extreme value for several samples (clipping)."""
-    out = []
-    for label, data in (('gyro', recording.gyro), ('accelerometer', recording.accel)):
-        for axis in range(3):
-            x = data[:, axis]
-            peak = float(np.max(np.abs(x)))
-            if peak == 0.0:
-                continue
-            at_peak = np.abs(x) >= peak * (1.0 - 1e-9)
-            # Clipping holds the limit for consecutive samples; a smooth peak does not.
-            held = at_peak[1:] & at_peak[:-1]
-            if held.sum() >= 2:
-                out.append(f'{label} axis {"xyz"[axis]} saturates at {peak:.4g} '
-                           f'({int(at_peak.sum())} samples at the limit)')
-    return out
 
 
 def window_index_ranges(prep: PreparedRecording, window: JointWindow, lag_s: float,
@@ -888,14 +876,22 @@ def identify_recording(recording: Recording,
     Raises
     ------
     DataError
-        NaN/Inf samples, bad stamps, unknown joints, encoders not in radians.
+        NaN/Inf samples, bad stamps, unknown joints, encoders not in radians, or any
+        error-severity ``core.data_checks`` issue (clock jump, streams on different clocks,
+        clipped channels, implausible values), all named. The checks run first for both
+        methods (about 20 ms on a 185 s 1 kHz recording), so ``identify``, ``calibrate`` and
+        the live identifier all get them.
     ObservabilityError
         A joint of the chain never moves alone, or its arcs are far too small.
 
     """
     if not isinstance(config, IdentificationConfig):
         raise DataError(f'config: expected IdentificationConfig, got {type(config).__name__}')
-    check_warnings = data_check_warnings(recording)
+    issues = check_recording(recording)
+    check_warnings = raise_for_errors(issues)
+    # A steady accelerometer tone is the data checks' warning; the engine's motion-excited
+    # vibration test would report the same cause again.
+    tone_reported = reports_accelerometer_tone(issues)
     if config.method == 'thesis':
         from screw_calib.core.thesis_method import identify_thesis
         result = identify_thesis(recording, config, progress)
@@ -903,7 +899,7 @@ def identify_recording(recording: Recording,
     prep = prepare(recording, config)
     _report(progress, 0.1)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
-    warnings = check_warnings + list(prep.warnings) + saturation_warnings(recording)
+    warnings = check_warnings + list(prep.warnings)
     n = prep.columns.size
     names = prep.names
     check_observable(prep, config)
@@ -950,7 +946,7 @@ def identify_recording(recording: Recording,
         fits[j] = fit
         screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
         joint_warnings[j] = _joint_warnings(names[j], fit, arcs, sweep, config, gyro_noise,
-                                            accel_noise)
+                                            accel_noise, tone_reported)
         _report(progress, 0.25 + 0.7 * (n - j) / n)
     # Orientation of each joint's window frame in the reference frame (needs all screws).
     gravity_ref = np.zeros(3)
@@ -1013,23 +1009,6 @@ def identify_recording(recording: Recording,
                   'rest_accel_magnitude': prep.rest_accel_magnitude})
 
 
-def data_check_warnings(recording: Recording) -> list[str]:
-    """
-    Run ``core.data_checks.check_recording``: raise on its errors, return its warnings.
-
-    Every caller of ``identify_recording`` (offline ``identify``, ``calibrate``, the live
-    identifier) gets the checks this way. About 20 ms on a 185 s 1 kHz recording.
-
-    Raises
-    ------
-    DataError
-        Not a ``Recording``, NaN/Inf or bad stamps, or any error-severity issue (clock jump,
-        streams on different clocks, clipped channels, implausible values), all named.
-
-    """
-    return list(raise_for_errors(check_recording(recording)))
-
-
 def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> None:
     """
     Raise ``ObservabilityError`` for a chain joint that never moves alone or barely moves.
@@ -1059,9 +1038,15 @@ def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> N
 
 
 def _joint_warnings(name: str, fit: _JointFit, arcs: Sequence[ArcInterval], sweep: float,
-                    config: IdentificationConfig, gyro_noise: float,
-                    accel_noise: float) -> list[str]:
-    """Observability and data-quality warnings of one joint."""
+                    config: IdentificationConfig, gyro_noise: float, accel_noise: float,
+                    tone_reported: bool = False) -> list[str]:
+    """
+    Observability and data-quality warnings of one joint.
+
+    ``tone_reported``: ``core.data_checks`` already warned about a steady accelerometer tone,
+    so the motion-excited vibration test stays quiet (one warning per cause).
+
+    """
     out = []
     if abs(fit.scale - 1.0) > SCALE_ERROR:
         raise DataError(
@@ -1084,10 +1069,11 @@ def _joint_warnings(name: str, fit: _JointFit, arcs: Sequence[ArcInterval], swee
         if ratio > RIGIDITY_RATIO:
             out.append(f'accelerometer residual {fit.residual_rms:.4g} m/s^2 is {ratio:.1f} x '
                        f'the rest noise: non-rigid IMU mount, vibration or unmodelled motion')
-    if fit.vibration_ratio > VIBRATION_RATIO:
-        out.append(f'accelerometer noise above 15 Hz is {fit.vibration_ratio:.1f} x higher '
-                   f'while the joint moves fast than at rest: the IMU mount rings (non-rigid '
-                   f'or loose) or the motors vibrate')
+    if fit.vibration_ratio > VIBRATION_RATIO and not tone_reported:
+        out.append(f'motion-excited vibration: accelerometer content above 15 Hz is '
+                   f'{fit.vibration_ratio:.1f} x higher while this joint moves fast than at '
+                   f'rest, with no steady tone: its motor or gears shake the IMU, or the mount '
+                   f'rings when the joint moves (check the mount and the drive)')
     if math.isfinite(gyro_noise) and gyro_noise > 0:
         ratio = fit.gyro_residual_rms / gyro_noise
         if ratio > RIGIDITY_RATIO:
