@@ -9,10 +9,18 @@ Reports p50/p99/max latency, drops (published minus received, split into JointSt
 identifier never got and poses that never arrived) and the identifier's CPU use.
 
 Phase 2, live identification: the publisher replays a simulated Ranger Mark I calibration in
-real time with a 2 kHz IMU and 1 kHz JointState (two joints' arc groups) to an identifier in
-live mode (sensor-data QoS, as on a robot). Reports IMU and JointState messages received by the
-identifier against those sent, groups identified, the identifier's CPU use and the tip-pose
-latency meanwhile.
+real time with a 2 kHz IMU and 1 kHz JointState (``--live-joints`` joints' arc groups, default
+all six, about 40 s) to an identifier in live mode (sensor-data QoS, as on a robot). Reports
+IMU and JointState messages received by the identifier against those sent, groups identified,
+the identifier's and the engine process's CPU and memory, and the tip-pose latency meanwhile,
+measured from each JointState's actual publish (so the publisher's own lag behind its schedule,
+reported apart, is not counted), overall and for the poses whose JointState went out while a
+group was being identified (windows taken from the identifier's log). ``--engine thread`` runs
+the engine in a thread of the identifier instead (``live.engine_process:=false``), the
+design this replaced, for comparison (written to ``bench-results/live_thread.json``).
+
+The receiver also takes the JointStates themselves with the identifier's QoS: their latency is
+what DDS and the machine alone cost, the floor under the tip-pose figures.
 
 Prints a table and writes the same figures to ``bench-results/live.json``. Every process runs
 on the loopback DDS profile in one ``ROS_DOMAIN_ID`` (the caller's, or 229). Timing figures
@@ -26,6 +34,7 @@ import json
 import math
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 import tempfile
@@ -34,7 +43,7 @@ import time
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / 'bench-results' / 'live.json'
+RESULTS = ROOT / 'bench-results' / 'live.json'  # live_<engine>.json for --engine thread
 LOGS = ROOT / 'bench-results' / 'live_logs'
 NS = 1_000_000_000
 
@@ -49,6 +58,35 @@ def ros_env() -> dict[str, str]:
     return env
 
 
+def percentiles(values: np.ndarray) -> dict:
+    """p50 / p99 / max and count of a latency sample [same unit]."""
+    if not values.size:
+        return {'p50': math.nan, 'p99': math.nan, 'max': math.nan, 'samples': 0}
+    return {'p50': float(np.percentile(values, 50)), 'p99': float(np.percentile(values, 99)),
+            'max': float(values.max()), 'samples': int(values.size)}
+
+
+def identification_windows(log: Path) -> list[tuple[int, int]]:
+    """(start, end) wall times [ns] of the live identifications logged by the identifier."""
+    pattern = re.compile(r'\[(\d+)\.(\d+)\] \[[^]]*\]: live: joint \S+ identified from .* '
+                         r'in ([0-9.]+) s:')
+    windows = []
+    for line in log.read_text(errors='replace').splitlines():
+        match = pattern.search(line)
+        if match:
+            end_ns = int(match.group(1)) * NS + int(match.group(2).ljust(9, '0')[:9])
+            windows.append((end_ns - int(float(match.group(3)) * NS), end_ns))
+    return windows
+
+
+def rss_mib(pid: int) -> float:
+    """Resident memory of a process [MiB] (Linux /proc)."""
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
 def cpu_seconds(pid: int) -> float:
     """User plus system CPU time of a process so far [s] (Linux /proc)."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -58,53 +96,79 @@ def cpu_seconds(pid: int) -> float:
 # --- roles (each runs in its own process) -------------------------------------------------------
 
 def role_receiver(args: argparse.Namespace) -> dict:
-    """Take tip poses raw; latency = receipt wall time minus the header stamp."""
+    """
+    Take tip poses raw, and the JointStates themselves as a transport-only reference.
+
+    For each message: header stamp and receipt wall time. The JointStates are taken with the
+    identifier's sensor-data QoS, so their latency is what DDS alone costs on this machine.
+
+    """
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
 
-    from screw_calib.nodes.common import stamp_ns_from_cdr
+    from screw_calib.nodes.common import sensor_qos, stamp_ns_from_cdr
 
     rclpy.init()
     node = rclpy.create_node('bench_receiver')
     capacity = int(args.expected * 1.2) + 1000
-    latency_ns = np.zeros(capacity, dtype=np.int64)
-    count = [0]
+    series = {kind: (np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64),
+                     [0]) for kind in ('pose', 'joint')}
     last = [time.monotonic()]
 
-    def on_pose(raw: bytes) -> None:
+    def on_message(kind: str, raw: bytes) -> None:
         now = time.time_ns()
+        stamps, receipts, count = series[kind]
         if count[0] < capacity:
-            latency_ns[count[0]] = now - stamp_ns_from_cdr(raw)
+            receipts[count[0]] = now
+            stamps[count[0]] = stamp_ns_from_cdr(raw)
         count[0] += 1
-        last[0] = time.monotonic()
+        if kind == 'pose':
+            last[0] = time.monotonic()
 
     qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE)
-    subscription = node.create_subscription(PoseStamped, '/identifier/tip_pose', on_pose, qos,
-                                            raw=True)
+    subscriptions = [
+        ('pose', PoseStamped, node.create_subscription(
+            PoseStamped, '/identifier/tip_pose', lambda _m: None, qos, raw=True)),
+        ('joint', JointState, node.create_subscription(
+            JointState, '/joint_states', lambda _m: None, sensor_qos(), raw=True)),
+    ]
     Path(args.ready).write_text('ready')
     # Take messages straight off a wait set (no executor), so the receiver adds little.
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-    wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, node.context.handle)
     deadline = time.monotonic() + args.timeout
-    with subscription.handle:
+    handles = [sub.handle for _, _, sub in subscriptions]
+    for handle in handles:
+        handle.__enter__()
+    try:
         while time.monotonic() < deadline:
             wait_set.clear_entities()
-            wait_set.add_subscription(subscription.handle)
+            for handle in handles:
+                wait_set.add_subscription(handle)
             wait_set.wait(100_000_000)
-            while True:
-                taken = subscription.handle.take_message(PoseStamped, True)
-                if taken is None:
-                    break
-                on_pose(taken[0])
-            if count[0] and time.monotonic() - last[0] > args.quiet:
+            for kind, msg_type, sub in subscriptions:
+                while True:
+                    taken = sub.handle.take_message(msg_type, True)
+                    if taken is None:
+                        break
+                    on_message(kind, taken[0])
+            if series['pose'][2][0] and time.monotonic() - last[0] > args.quiet:
                 break
+    finally:
+        for handle in handles:
+            handle.__exit__(None, None, None)
     node.destroy_node()
     rclpy.try_shutdown()
-    lat = latency_ns[:min(count[0], capacity)] / 1e3
-    return {'received': count[0], 'latency_us': lat.tolist()}
+    result: dict = {'received': series['pose'][2][0]}
+    for kind, (stamps, receipts, count) in series.items():
+        kept = min(count[0], capacity)
+        result[f'{kind}_stamp_ns'] = stamps[:kept].tolist()
+        result[f'{kind}_receipt_ns'] = receipts[:kept].tolist()
+    return result
 
 
 def role_joint_publisher(args: argparse.Namespace) -> dict:
@@ -190,8 +254,11 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
     order = np.lexsort((kinds, stamps))
     first = int(stamps[order[0]])
     wall_start = time.monotonic()
-    # Message i goes out at wall_start + (stamp_i - first): receipt - stamp - offset = latency.
+    # Message i is due at wall_start + (stamp_i - first); the wall clock at each JointState's
+    # actual publish is kept, so latency = receipt - publish excludes this process's own lag.
     offset_ns = time.time_ns() - first
+    publish_ns = np.zeros(len(joint_raw), dtype=np.int64)
+    lag_s = np.zeros(len(joint_raw))
     for i in order:
         due = wall_start + (int(stamps[i]) - first) / NS
         ahead = due - time.monotonic()
@@ -200,13 +267,21 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
         if kinds[i] == 0:
             imu_pub.publish(imu_raw[index[i]])
         else:
-            joint_pub.publish(joint_raw[index[i]])
+            j = index[i]
+            lag_s[j] = time.monotonic() - due
+            publish_ns[j] = time.time_ns()
+            joint_pub.publish(joint_raw[j])
     elapsed = time.monotonic() - wall_start
     node.destroy_node()
     rclpy.try_shutdown()
     return {'imu_published': len(imu_raw), 'joint_published': len(joint_raw),
             'duration_s': elapsed, 'bag_span_s': (int(stamps.max()) - first) / NS,
-            'groups_expected': args.live_joints, 'stamp_offset_ns': offset_ns}
+            'groups_expected': args.live_joints, 'stamp_offset_ns': offset_ns,
+            'joint_stamp_ns': recording.joint_stamp_ns.tolist(),
+            'joint_publish_ns': publish_ns.tolist(),
+            'publisher_lag_ms': {'p50': float(np.percentile(lag_s, 50) * 1e3),
+                                 'p99': float(np.percentile(lag_s, 99) * 1e3),
+                                 'max': float(lag_s.max() * 1e3)}}
 
 
 def role_status(args: argparse.Namespace) -> dict:
@@ -277,6 +352,11 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
     time.sleep(2.0 if name == 'tip_pose' else 4.0)
     status_proc = run_role('status', [], work, env)
     status_proc.wait(timeout=60)
+    memory = {'identifier_rss_mib': rss_mib(identifier.pid)}
+    engine_pid = json.loads((work / 'status.json').read_text()).get('engine_pid')
+    if engine_pid:
+        memory['engine_rss_mib'] = rss_mib(engine_pid)
+        memory['engine_cpu_s'] = cpu_seconds(engine_pid)
     identifier.terminate()
     try:
         identifier.wait(timeout=20)
@@ -289,17 +369,49 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
                for key in ('receiver', publisher, 'status')}
     for key in ('receiver', publisher, 'status'):
         (work / f'{key}.json').rename(work / f'{name}_{key}.json')
-    latency = np.asarray(results['receiver'].pop('latency_us'))
-    latency = latency - results[publisher].get('stamp_offset_ns', 0) / 1e3
+    receiver = results['receiver']
+    sent = results[publisher]
+    sent_stamp = np.asarray(sent.pop('joint_stamp_ns', []), dtype=np.int64)
+    sent_wall = np.asarray(sent.pop('joint_publish_ns', []), dtype=np.int64)
+
+    def latency_of(kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Publish wall time [ns] and receipt minus publish [us] of one kind's messages."""
+        stamp = np.asarray(receiver.pop(f'{kind}_stamp_ns'), dtype=np.int64)
+        receipt = np.asarray(receiver.pop(f'{kind}_receipt_ns'), dtype=np.int64)
+        if not sent_stamp.size:
+            return stamp, (receipt - stamp) / 1e3  # stamped with the wall clock at publish
+        where = np.clip(np.searchsorted(sent_stamp, stamp), 0, sent_stamp.size - 1)
+        matched = sent_stamp[where] == stamp
+        published = sent_wall[where[matched]]
+        return published, (receipt[matched] - published) / 1e3
+
+    published, latency = latency_of('pose')
+    _, transport = latency_of('joint')
+    # Poses whose JointState went out while the engine was identifying a group (from the
+    # identifier's log: end time and duration of each identification), plus 50 ms after.
+    windows = identification_windows(LOGS / f'{name}_identifier.log')
+    during = np.zeros(latency.size, dtype=bool)
+    for start_ns, end_ns in windows:
+        during |= (published >= start_ns) & (published <= end_ns + 50_000_000)
+
     figures = {
         'publisher': results[publisher], 'identifier_status': results['status'],
         'poses_received': results['receiver']['received'],
-        'identifier_cpu_percent': 100.0 * cpu_identifier / wall,
+        'identifier_cpu_percent': 100.0 * cpu_identifier / wall, **memory,
         'latency_us': {
             'p50': float(np.percentile(latency, 50)) if latency.size else math.nan,
             'p99': float(np.percentile(latency, 99)) if latency.size else math.nan,
+            'p999': float(np.percentile(latency, 99.9)) if latency.size else math.nan,
             'max': float(latency.max()) if latency.size else math.nan,
             'samples': int(latency.size)},
+        'identifications': len(windows),
+        'identification_s': [round((b - a) / NS, 4) for a, b in windows],
+        'latency_during_identification_us': percentiles(latency[during]),
+        'transport_latency_us': {
+            'p50': float(np.percentile(transport, 50)) if transport.size else math.nan,
+            'p99': float(np.percentile(transport, 99)) if transport.size else math.nan,
+            'max': float(transport.max()) if transport.size else math.nan,
+            'samples': int(transport.size)},
     }
     return figures
 
@@ -313,9 +425,12 @@ def main(argv: list[str] | None = None) -> int:
                         help='JointState rate [Hz] (default 1000)')
     parser.add_argument('--imu-rate', type=float, default=2000.0,
                         help='phase 2 IMU rate [Hz] (default 2000)')
-    parser.add_argument('--live-joints', type=int, default=2,
-                        help='joints moved in phase 2 (default 2, about 13 s)')
+    parser.add_argument('--live-joints', type=int, default=6,
+                        help='joints moved in phase 2 (default 6, about 40 s)')
     parser.add_argument('--skip-live', action='store_true', help='phase 1 only')
+    parser.add_argument('--engine', choices=('process', 'thread'), default='process',
+                        help="phase 2 engine: the default child 'process' or the in-process "
+                             "'thread' (live.engine_process:=false), for comparison")
     parser.add_argument('--role', choices=sorted(ROLES), help=argparse.SUPPRESS)
     parser.add_argument('--out', help=argparse.SUPPRESS)
     parser.add_argument('--expected', type=int, default=0, help=argparse.SUPPRESS)
@@ -336,10 +451,13 @@ def main(argv: list[str] | None = None) -> int:
                     int(args.duration * args.rate), args, work, env)
         live = None
         if not args.skip_live:
-            live = phase('live', ['--live'], 'live_publisher',
+            engine_args = ([] if args.engine == 'process'
+                           else ['--ros-args', '-p', 'live.engine_process:=false'])
+            live = phase('live', ['--live'] + engine_args, 'live_publisher',
                          common + ['--imu-rate', str(args.imu_rate), '--live-joints',
                                    str(args.live_joints)],
-                         int(args.duration * args.rate), args, work, env)
+                         int(max(args.duration, 15.0 * args.live_joints) * args.rate), args, work,
+                         env)
     sent = tip['publisher']['published']
     status = tip['identifier_status']
     results = {
@@ -352,7 +470,9 @@ def main(argv: list[str] | None = None) -> int:
             'drops': sent - tip['poses_received'],
             'drops_before_identifier': sent - status.get('joint_states_received', 0),
             'latency_us': tip['latency_us'],
+            'transport_latency_us': tip['transport_latency_us'],
             'identifier_cpu_percent': tip['identifier_cpu_percent'],
+            'identifier_rss_mib': tip['identifier_rss_mib'],
         },
     }
     if live is not None:
@@ -369,10 +489,20 @@ def main(argv: list[str] | None = None) -> int:
             'groups_skipped': status.get('groups_skipped'),
             'identified_joints': status.get('identified_joints'),
             'tip_latency_us': live['latency_us'],
+            'transport_latency_us': live['transport_latency_us'],
+            'identification_s': live['identification_s'],
+            'tip_latency_during_identification_us': live['latency_during_identification_us'],
+            'publisher_lag_ms': pub['publisher_lag_ms'],
             'identifier_cpu_percent': live['identifier_cpu_percent'],
+            'identifier_rss_mib': live['identifier_rss_mib'],
+            'engine': status.get('engine'),
+            'engine_rss_mib': live.get('engine_rss_mib'),
+            'engine_cpu_s': live.get('engine_cpu_s'),
         }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2))
+    results['engine'] = args.engine
+    target = RESULTS if args.engine == 'process' else RESULTS.with_name('live_thread.json')
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(json.dumps(results, indent=2))
     t = results['tip_pose']
     lat = t['latency_us']
     print(f'load average {results["load_average"][0]:.1f} (2 cores; figures are noisy when '
@@ -384,11 +514,15 @@ def main(argv: list[str] | None = None) -> int:
         ('tip pose: achieved publish rate [Hz]', f'{t["achieved_rate_hz"]:.1f}', ''),
         ('tip pose: latency p50 [ms]', f'{lat["p50"] / 1e3:.3f}', ''),
         ('tip pose: latency p99 [ms]', f'{lat["p99"] / 1e3:.3f}', '<= 2'),
+        ('tip pose: latency p99.9 [ms]', f'{lat["p999"] / 1e3:.3f}', ''),
         ('tip pose: latency max [ms]', f'{lat["max"] / 1e3:.3f}', ''),
+        ('  DDS alone (JointState to the receiver) p99 [ms]',
+         f'{t["transport_latency_us"]["p99"] / 1e3:.3f}', ''),
         ('tip pose: drops (sent - poses received)', f'{t["drops"]}', '0'),
         ('tip pose: of which never reached the identifier', f'{t["drops_before_identifier"]}',
          ''),
         ('tip pose: identifier CPU [% of one core]', f'{t["identifier_cpu_percent"]:.1f}', ''),
+        ('tip pose: identifier RSS at the end [MiB]', f'{t["identifier_rss_mib"]:.0f}', ''),
     ]
     if live is not None:
         v = results['live_identification']
@@ -399,13 +533,32 @@ def main(argv: list[str] | None = None) -> int:
              f'{v["joint_received"]}/{v["joint_published"]}', 'all'),
             ('live: groups identified / expected',
              f'{len(v["identified_joints"] or [])}/{v["groups_expected"]}', 'all'),
+            (f'live: engine ({v["engine"]}) CPU [s] / RSS [MiB]',
+             f'{v["engine_cpu_s"] or math.nan:.1f} / {v["engine_rss_mib"] or math.nan:.0f}', ''),
+            ('live: tip latency p50 meanwhile [ms]', f'{v["tip_latency_us"]["p50"] / 1e3:.3f}',
+             ''),
             ('live: tip latency p99 meanwhile [ms]', f'{v["tip_latency_us"]["p99"] / 1e3:.3f}',
              ''),
+            ('live: tip latency max meanwhile [ms]', f'{v["tip_latency_us"]["max"] / 1e3:.3f}',
+             ''),
+            ('live: identifications / longest [s]',
+             f'{len(v["identification_s"])} / {max(v["identification_s"] or [math.nan]):.3f}',
+             ''),
+            ('live: tip latency max while identifying [ms]',
+             f'{v["tip_latency_during_identification_us"]["max"] / 1e3:.3f}', ''),
+            ('  DDS alone (JointState to the receiver) p99 / max [ms]',
+             f'{v["transport_latency_us"]["p99"] / 1e3:.3f} / '
+             f'{v["transport_latency_us"]["max"] / 1e3:.3f}', ''),
+            ('live: tip poses received / JointState sent',
+             f'{v["tip_latency_us"]["samples"]}/{v["joint_published"]}', ''),
+            ('live: publisher lag behind schedule p99 [ms]', f'{v["publisher_lag_ms"]["p99"]:.3f}',
+             ''),
             ('live: identifier CPU [% of one core]', f'{v["identifier_cpu_percent"]:.1f}', ''),
+            ('live: identifier RSS at the end [MiB]', f'{v["identifier_rss_mib"]:.0f}', ''),
         ]
     for label, value, goal in rows:
         print(f'{label:<52}{value:>14}{goal:>12}')
-    print(f'written {RESULTS}')
+    print(f'written {target}')
     return 0
 
 

@@ -571,7 +571,7 @@ class IdentifierNode(Node):
                                 or 'imu_link')
         self.get_logger().info(
             f'live: joint {group.joint_name} identified from {group.arcs} arcs '
-            f'({group.recording.imu_stamp_ns.size} IMU samples) in {elapsed:.2f} s: '
+            f'({group.recording.imu_stamp_ns.size} IMU samples) in {elapsed:.3f} s: '
             f'axis {np.round(joint.axis, 5).tolist()}, point {np.round(joint.point, 5).tolist()}')
         if model is not None:
             self.set_model(model)
