@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,6 +53,30 @@ def test_ring_buffer_wraps_and_windows_like_a_list() -> None:
             assert stamps.tolist() == [s for s, _ in expected]
             assert values.tolist() == [v for _, v in expected]
     assert ring.size == 7 and ring.total == 23
+    # Windows are copies: writing to one leaves the ring alone.
+    stamps, values = ring.window(0, 1000)
+    values[:] = 99.0
+    assert ring.window(0, 1000)[1].tolist() == [v for _, v in kept]
+
+
+def _rss_bytes() -> int:
+    for line in Path('/proc/self/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) * 1024
+    raise AssertionError('no VmRSS in /proc/self/status')
+
+
+def test_ring_memory_is_resident_from_construction() -> None:
+    # A soak test once read lazily mapped np.zeros pages filling up as a leak: the storage is
+    # written at construction, so resident memory does not grow while the ring fills.
+    before = _rss_bytes()
+    ring = RingBuffer(capacity=1_000_000, width=6)
+    grown = _rss_bytes() - before
+    assert ring.nbytes == 1_000_000 * (8 + 6 * 8)
+    assert grown >= 0.9 * ring.nbytes, f'only {grown} of {ring.nbytes} bytes resident'
+    detector = LiveArcDetector(LiveConfig(joint_names=('a', 'b'), buffer_s=10.0,
+                                          imu_rate_max_hz=1000.0, joint_rate_max_hz=500.0))
+    assert detector.buffer_bytes == (10_002 * 7 + 5_002 * 3) * 8
 
 
 def test_one_group_per_joint_covering_its_arcs(recording: tuple) -> None:

@@ -137,13 +137,22 @@ class RingBuffer:
     """
 
     def __init__(self, capacity: int, width: int) -> None:
-        """Preallocate the storage: memory is fixed from here on."""
+        """
+        Preallocate the storage: memory is fixed from here on.
+
+        The arrays are written once here, so their pages are resident from the start: the
+        process's memory does not creep up while the ring fills (np.zeros alone maps pages
+        lazily, which looked like a leak in a soak test).
+
+        """
         if capacity < 2:
             raise ValueError(f'capacity: expected at least 2 rows, got {capacity}')
         self.capacity = int(capacity)
         self.width = int(width)
-        self._stamps = np.zeros(self.capacity, dtype=np.int64)
-        self._values = np.zeros((self.capacity, self.width))
+        self._stamps = np.empty(self.capacity, dtype=np.int64)
+        self._stamps.fill(0)
+        self._values = np.empty((self.capacity, self.width))
+        self._values.fill(0.0)
         self._next = 0
         self.size = 0
         self.total = 0
@@ -183,14 +192,23 @@ class RingBuffer:
             return None
         return int(self._stamps[(self._next - 1) % self.capacity])
 
-    def _ordered(self) -> tuple[NDArray[np.int64], FloatArray]:
+    @property
+    def nbytes(self) -> int:
+        """Bytes of storage held (fixed at construction)."""
+        return int(self._stamps.nbytes + self._values.nbytes)
+
+    def _segments(self) -> list[tuple[int, int]]:
+        """Index ranges of the kept rows in the storage, oldest first (one, or two if wrapped)."""
         start = (self._next - self.size) % self.capacity
-        index = (start + np.arange(self.size)) % self.capacity
-        return self._stamps[index], self._values[index]
+        if start + self.size <= self.capacity:
+            return [(start, start + self.size)]
+        return [(start, self.capacity), (0, self._next)]
 
     def window(self, start_ns: int, end_ns: int) -> tuple[NDArray[np.int64], FloatArray]:
         """
         Copy of the rows with ``start_ns <= stamp <= end_ns``, oldest first.
+
+        Only the window is copied (the ring is searched in place).
 
         Returns
         -------
@@ -198,10 +216,14 @@ class RingBuffer:
         values : numpy.ndarray, shape (k, width)
 
         """
-        stamps, values = self._ordered()
-        first = int(np.searchsorted(stamps, start_ns, side='left'))
-        last = int(np.searchsorted(stamps, end_ns, side='right'))
-        return stamps[first:last].copy(), values[first:last].copy()
+        stamps, values = [], []
+        for first, last in self._segments():
+            segment = self._stamps[first:last]
+            a = first + int(np.searchsorted(segment, start_ns, side='left'))
+            b = first + int(np.searchsorted(segment, end_ns, side='right'))
+            stamps.append(self._stamps[a:b])
+            values.append(self._values[a:b])
+        return np.concatenate(stamps), np.concatenate(values)
 
 
 @dataclass(frozen=True)
@@ -316,6 +338,11 @@ class LiveArcDetector:
         self._last_imu_ns: int | None = None
         self._last_joint_ns: int | None = None
         self.status = LiveStatus()
+
+    @property
+    def buffer_bytes(self) -> int:
+        """Bytes held by the two ring buffers (fixed at construction)."""
+        return self._imu.nbytes + self._joints.nbytes
 
     @property
     def home(self) -> FloatArray | None:

@@ -268,6 +268,10 @@ class IdentifierNode(Node):
                 except EngineError as err:
                     raise ModelError(f'live.engine_process: {err}') from err
                 self._engine = self._engine_process
+            elif self._engine is None:
+                # Import the engine now, not while the first group waits (the import holds
+                # the GIL for a good part of a second).
+                self._engine = self._default_engine()
             self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
                                             daemon=True)
             self._worker.start()
@@ -557,7 +561,7 @@ class IdentifierNode(Node):
 
     def _identify_group(self, group: ArcGroup) -> None:
         if self._engine is None:
-            self._engine = self._default_engine()
+            self._engine = self._default_engine()  # set_model() from nothing, no live config
         started = time.monotonic()
         joint = self._engine(group.recording, group.joint_name)
         elapsed = time.monotonic() - started
@@ -593,6 +597,8 @@ class IdentifierNode(Node):
     def _publish_status(self) -> None:
         live = self._live
         status = live.status.as_dict() if live is not None else {}
+        if live is not None:
+            status['buffer_mib'] = round(live.buffer_bytes / 2**20, 1)
         status.update({
             'live_identification': bool(self.params['live_identification']),
             'joint_states_received': self.joint_states_received,
