@@ -10,13 +10,23 @@ and ``sensor_msgs/JointState`` messages (or the ``--topics`` given) as they were
   fast); ``R = 0``: as fast as the subscribers keep up.
 - QoS: reliable publishers. With ``R > 0`` they keep the last 1000 messages per topic (a
   reliable subscriber that keeps up loses nothing; one that falls more than its queue behind
-  may). With ``R = 0`` they keep all: DDS blocks a publish until the reliable subscribers have
-  acknowledged enough of the earlier ones (a refused publish is retried up to
-  ``--wait-timeout``), so nothing is lost however slow a subscriber is. Acknowledgements come
-  with DDS heartbeats (Fast DDS default: every 3 s), so on the loopback profile ``R = 0``
-  sustains only a few hundred messages per second (measured: the 8252-message sample bag in
-  about 23 s); a moderate ``R`` with a reliable subscriber is faster. Best-effort
-  (sensor-data QoS) subscribers get no delivery guarantee at any rate.
+  may). With ``R = 0`` they keep all: a publish blocks while DDS holds too many messages not
+  yet acknowledged by the reliable subscribers (a refused publish is retried up to
+  ``--wait-timeout``), so a reliable keep-all subscriber (``identifier --reliable``) gets
+  every message however slow it is. A reliable keep-last subscriber acknowledges on arrival
+  and may drop from its own queue if it falls more than its depth behind. Best-effort
+  (sensor-data) subscribers get no delivery guarantee at any rate.
+- Speed at ``R = 0`` (loopback profile, 2 shared cores, measured with the replay alone
+  publishing about 60 000 messages/s): the subscriber sets the pace. Sample bag (8252
+  messages): live identifier 3.0 s, a Python keep-all subscriber with one executor callback
+  per message 2.4-4.5 s. The final acknowledgement wait ends with a periodic DDS heartbeat
+  (Fast DDS default: every 3 s), so it adds up to 3 s once per replay (measured 1.5-2.6 s).
+  The same bag 8 times over (66 016 messages): live identifier 9-12 s (5500-7300
+  messages/s); the per-callback subscriber 78-90 s (740-840 messages/s, stalls up to 1.9 s),
+  seemingly because once a slow subscriber's own queue is full the repairs wait for
+  heartbeats. Waiting for acknowledgements between windows of messages pays that heartbeat
+  every window: measured 143 messages/s with 256-message windows, 343 with 1024, 917 with
+  1000-message windows over a transient-local keep-last queue.
 - At the end the replay waits until every reliable subscriber acknowledged everything.
 - ``--clock`` drives ``/clock`` from the bag timestamps so ``use_sim_time`` nodes follow.
 
@@ -93,13 +103,32 @@ class ReplayOptions:
 
 @dataclass
 class ReplayStats:
-    """What a replay did."""
+    """
+    What a replay did.
+
+    Attributes
+    ----------
+    published : dict of str to int
+        Messages published per topic.
+    bag_span_s : float
+        Bag time from the first to the last published message [s].
+    wall_s : float
+        Wall time from the first message to the end of the acknowledgement wait [s].
+    acknowledged : bool
+        Every reliable subscriber acknowledged every message within ``wait_timeout_s``.
+    retries : int
+        Publishes refused by DDS (full keep-all queue) and retried.
+    ack_wait_s : float
+        Part of ``wall_s`` spent in the final acknowledgement wait [s].
+
+    """
 
     published: dict[str, int]
     bag_span_s: float
     wall_s: float
     acknowledged: bool
     retries: int = 0
+    ack_wait_s: float = 0.0
 
 
 class ReplayNode(Node):
@@ -230,10 +259,12 @@ class ReplayNode(Node):
                            f'{err}); is it truncated or corrupt?') from err
         if self.clock_pub is not None and last_ns is not None:
             self._publish_clock(last_ns)
+        ack_start = time.monotonic()
         acknowledged = context.ok() and self._wait_acked()
+        end = time.monotonic()
         span = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
-        return ReplayStats(counts, span, time.monotonic() - wall_start, acknowledged,
-                           self.retries)
+        return ReplayStats(counts, span, end - wall_start, acknowledged, self.retries,
+                           end - ack_start)
 
     def _publish(self, publisher: Any, raw: bytes, topic: str) -> None:
         """Publish, retrying while a reliable subscriber's full queue makes DDS refuse it."""
@@ -317,7 +348,8 @@ def main(args: list[str] | None = None) -> int:
         stats = node.play()
         listing = ', '.join(f'{topic}: {count}' for topic, count in stats.published.items())
         print(f'replay: published {listing} ({stats.bag_span_s:.2f} s of bag in '
-              f'{stats.wall_s:.2f} s, {stats.retries} publish retries)')
+              f'{stats.wall_s:.2f} s, of which {stats.ack_wait_s:.2f} s waiting for '
+              f'acknowledgements; {stats.retries} publish retries)')
         if not stats.acknowledged:
             print('replay: error: not every message was acknowledged by the subscribers',
                   file=sys.stderr)
