@@ -169,7 +169,8 @@ class EngineProcess:
         # The child imports this very package, wherever the parent found it.
         package_root = str(Path(__file__).resolve().parents[2])
         env['PYTHONPATH'] = os.pathsep.join(
-            [package_root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
+            [package_root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep)
+                              if p and p != package_root])
         command = [sys.executable, '-m', 'screw_calib.core.engine_process',
                    '--gravity', self.config.gravity, '--niceness', str(self.config.niceness)]
         try:
