@@ -272,3 +272,47 @@ def test_live_engine_is_a_child_process_that_ends_with_the_node(context: Any,
         client.destroy_node()
     # destroy_node closes the child's stdin and reaps it.
     assert _process_state(pid) is None, f'engine process {pid} outlived its node'
+
+
+def test_imu_before_the_first_joint_state_is_kept(context: Any) -> None:
+    # Live identification from scratch learns its chain from the first JointState; IMU
+    # samples that come earlier must wait for the detector, not be dropped.
+    from sensor_msgs.msg import Imu
+
+    identifier = IdentifierNode(context=context, parameter_overrides=[
+        Parameter('live_identification', value=True), Parameter('reliable_input', value=True),
+        Parameter('live.engine_process', value=False)])
+    client = rclpy.create_node('imu_first_client', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    executor.add_node(client)
+    statuses: list[dict] = []
+    client.create_subscription(String, '/identifier/live_status',
+                               lambda msg: statuses.append(json.loads(msg.data)), latched_qos())
+    imu_pub = client.create_publisher(Imu, '/imu/data_raw', 1000)
+    joint_pub = client.create_publisher(JointState, '/joint_states', 1000)
+    try:
+        assert spin_until(executor, lambda: imu_pub.get_subscription_count() > 0
+                          and joint_pub.get_subscription_count() > 0)
+        base_ns = 1_700_000_000_000_000_000
+        for k in range(300):
+            msg = Imu()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(base_ns + k * 1_000_000,
+                                                                     1_000_000_000)
+            msg.header.frame_id = 'imu_link'
+            msg.linear_acceleration.z = 9.81 if k != 7 else float('nan')
+            imu_pub.publish(msg)
+        spin_until(executor, lambda: False, 0.5)  # the IMU is drained before any JointState
+        assert identifier._live is None
+        for k in range(5):
+            joint_pub.publish(joint_state(base_ns + 300_000_000 + k * 1_000_000, ['a', 'b'],
+                                          np.zeros(2)))
+        assert spin_until(executor, lambda: bool(statuses)
+                          and statuses[-1].get('joint_samples') == 5)
+        status = statuses[-1]
+        assert status['imu_samples'] == 299 and status['imu_non_finite'] == 1
+        assert status['imu_dropped_before_joints'] == 0
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        client.destroy_node()

@@ -250,6 +250,10 @@ class IdentifierNode(Node):
         self._last_input_wall = math.inf
         self._flushed = True
         self._imu_intake: RawIntake | None = None
+        self._imu_backlog: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._imu_backlog_samples = 0
+        self.imu_dropped_before_joints = 0
+        self.imu_non_finite = 0
         self._live_identified: set[str] = set()
         if self.params['live_identification']:
             # 2 kHz IMU: drained raw in batches and decoded with numpy, not one executor
@@ -281,6 +285,10 @@ class IdentifierNode(Node):
             self.set_model(model)
         elif not self.params['live_identification']:
             self.get_logger().info('no model yet: waiting for set_model()')
+        if self.params['live_identification'] and self._chain_known():
+            # Rings allocated (and their pages touched) now, not on the pose thread when the
+            # first JointState arrives.
+            self._start_live(())
         self._publish_status()
         self._status_timer = self.create_timer(STATUS_PERIOD_S, self._publish_status)
         self._joint_thread.start()
@@ -471,10 +479,25 @@ class IdentifierNode(Node):
             else:
                 given = tuple(n.strip() for n in self.params['joints'].split(',') if n.strip())
                 chain, home = (given or names), None
-            self._live = LiveArcDetector(self._live_config(chain, home))
+            detector = LiveArcDetector(self._live_config(chain, home))
             self._live_columns = {}
+            with self._live_lock:
+                for stamps, gyro, accel in self._imu_backlog:
+                    detector.add_imu_batch(stamps, gyro, accel)
+                self._imu_backlog.clear()
+                self._imu_backlog_samples = 0
+                self._live = detector
+            if self.imu_dropped_before_joints:
+                self.get_logger().warning(
+                    f'live: {self.imu_dropped_before_joints} IMU samples arrived more than '
+                    f"live.buffer_s={self.params['live.buffer_s']} s before the first "
+                    f'JointState and were not kept')
             self.get_logger().info(f'live identification watching joints {list(chain)}')
-            return self._live
+            return detector
+
+    def _chain_known(self) -> bool:
+        """Whether live identification knows its joint chain before any JointState."""
+        return self._model is not None or bool(self.params['joints'].strip(' ,'))
 
     def _feed_joint(self, live: LiveArcDetector, stamp_ns: int, names: tuple[str, ...],
                     positions: tuple[float, ...]) -> None:
@@ -502,8 +525,7 @@ class IdentifierNode(Node):
         if intake is None:
             return
         taken = intake.drain(self._imu_topic)
-        live = self._live
-        if not taken or live is None:
+        if not taken:
             return
         self._last_input_wall = time.monotonic()
         self._flushed = False
@@ -526,9 +548,26 @@ class IdentifierNode(Node):
         if not self._imu_frame_seen:
             self._imu_frame_seen = frame or 'imu_link'
         finite = np.isfinite(gyro).all(axis=1) & np.isfinite(accel).all(axis=1)
+        self.imu_non_finite += int(finite.size - np.count_nonzero(finite))
         with self._live_lock:
+            live = self._live
+            if live is None:
+                # No detector until the chain is known (first JointState): keep the samples.
+                self._keep_imu_backlog(stamps[finite], gyro[finite], accel[finite])
+                return
             groups = live.add_imu_batch(stamps[finite], gyro[finite], accel[finite])
         self._dispatch(live, groups)
+
+    def _keep_imu_backlog(self, stamps: np.ndarray, gyro: np.ndarray,
+                          accel: np.ndarray) -> None:
+        """Hold IMU samples that arrive before the detector exists (bounded like its ring)."""
+        self._imu_backlog.append((stamps, gyro, accel))
+        self._imu_backlog_samples += stamps.size
+        limit = int(math.ceil(self.params['live.buffer_s'] * self.params['live.imu_rate_max_hz']))
+        while self._imu_backlog_samples > limit and self._imu_backlog:
+            dropped = self._imu_backlog.pop(0)[0].size
+            self._imu_backlog_samples -= dropped
+            self.imu_dropped_before_joints += dropped
 
     def _dispatch(self, live: LiveArcDetector, groups: list[ArcGroup]) -> None:
         for group in groups:
@@ -599,6 +638,9 @@ class IdentifierNode(Node):
         status = live.status.as_dict() if live is not None else {}
         if live is not None:
             status['buffer_mib'] = round(live.buffer_bytes / 2**20, 1)
+        if self.params['live_identification']:
+            status['imu_non_finite'] = self.imu_non_finite
+            status['imu_dropped_before_joints'] = self.imu_dropped_before_joints
         status.update({
             'live_identification': bool(self.params['live_identification']),
             'joint_states_received': self.joint_states_received,
