@@ -297,8 +297,8 @@ def test_imu_before_the_first_joint_state_is_kept(context: Any) -> None:
         base_ns = 1_700_000_000_000_000_000
         for k in range(300):
             msg = Imu()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(base_ns + k * 1_000_000,
-                                                                     1_000_000_000)
+            stamp_ns = base_ns + k * 1_000_000
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
             msg.header.frame_id = 'imu_link'
             msg.linear_acceleration.z = 9.81 if k != 7 else float('nan')
             imu_pub.publish(msg)
