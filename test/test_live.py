@@ -73,7 +73,9 @@ def test_ring_memory_is_resident_from_construction() -> None:
     ring = RingBuffer(capacity=1_000_000, width=6)
     grown = _rss_bytes() - before
     assert ring.nbytes == 1_000_000 * (8 + 6 * 8)
-    assert grown >= 0.9 * ring.nbytes, f'only {grown} of {ring.nbytes} bytes resident'
+    # The 48 MB value array is above glibc's largest mmap threshold (32 MiB), so it always
+    # gets fresh pages; the 8 MB stamps may reuse resident heap: at least 80 % must show.
+    assert grown >= 0.8 * ring.nbytes, f'only {grown} of {ring.nbytes} bytes resident'
     detector = LiveArcDetector(LiveConfig(joint_names=('a', 'b'), buffer_s=10.0,
                                           imu_rate_max_hz=1000.0, joint_rate_max_hz=500.0))
     assert detector.buffer_bytes == (10_002 * 7 + 5_002 * 3) * 8
