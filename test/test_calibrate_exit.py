@@ -28,7 +28,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from screw_calib.nodes.calibrate import BackgroundExecutor  # noqa: E402, I100
+from screw_calib.nodes.common import BackgroundExecutor  # noqa: E402, I100
 
 NOISE = ('never retrieved', 'Destroyable', 'Traceback')
 #: Workers of the executor under test; one more timer than workers keeps a handler queued.
@@ -87,6 +87,88 @@ def test_stop_waits_for_queued_callbacks_before_the_executor_goes(
     gc.collect()
     err = capfd.readouterr().err
     assert not _noise(err), err
+
+
+def test_single_threaded_stop_lets_the_spin_thread_finish_before_the_guard_goes(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    """
+    num_threads=1 (the trajectory commander): the spin thread is stalled mid-cycle at ``stop``.
+
+    A callback group that blocks in ``can_execute`` (called by the spin thread while it builds
+    the wait set and picks ready entities) holds the spin thread between its shutdown check
+    and its next use of the executor guard until ``stop`` has been called. Shutting the
+    executor down first (the old ``stop_background``) destroys the guard under it: the thread
+    dies with a traceback (AttributeError on the guard set to None, or InvalidHandle).
+
+    """
+    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    class StallOnce(MutuallyExclusiveCallbackGroup):
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.armed = threading.Event()
+            self.stalled = threading.Event()
+            self.release = threading.Event()
+
+        def can_execute(self, entity: object) -> bool:
+            if (self.armed.is_set() and not self.stalled.is_set()
+                    and threading.current_thread().name == 'ros-executor'):
+                self.stalled.set()
+                self.release.wait(10.0)     # set just before stop()
+                time.sleep(0.2)             # a shutdown-first stop has destroyed the guard
+            return super().can_execute(entity)
+
+    # pytest turns an exception that ends a thread into a warning, not stderr: collect them.
+    thread_errors: list[str] = []
+    previous_hook = threading.excepthook
+    threading.excepthook = lambda args: thread_errors.append(
+        f'{args.thread.name if args.thread else "?"}: {args.exc_type.__name__}: '
+        f'{args.exc_value}')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(node_env()['ROS_DOMAIN_ID']))
+    node = None
+    ticks: list[float] = []
+    try:
+        node = Node('commander_exit_probe', context=context, start_parameter_services=False)
+        group = StallOnce()
+        node.create_timer(0.01, lambda: ticks.append(time.monotonic()), callback_group=group)
+        background = BackgroundExecutor(1, context=context)
+        assert isinstance(background.executor, SingleThreadedExecutor)
+        background.add_node(node)
+        background.start()
+        deadline = time.monotonic() + 10.0
+        while not ticks and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert ticks, 'the timer never ran'
+        group.armed.set()
+        assert group.stalled.wait(10.0), 'the spin thread never asked the callback group'
+        group.release.set()
+        background.stop()
+        assert background._thread is not None and not background._thread.is_alive()
+        count = len(ticks)
+        time.sleep(0.1)
+        assert len(ticks) == count, 'a callback ran after stop'
+        node.destroy_node()
+        node = None
+        del background
+        gc.collect()
+    finally:
+        threading.excepthook = previous_hook
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+    gc.collect()
+    assert not thread_errors, thread_errors
+    err = capfd.readouterr().err
+    assert not _noise(err), err
+
+
+def test_thread_count_below_one_is_refused() -> None:
+    with pytest.raises(ValueError, match='num_threads: expected 1 or more, got 0'):
+        BackgroundExecutor(0)
 
 
 def _calibrate(tmp_path: Path, args: list[str]) -> tuple[subprocess.Popen, Path, Path]:

@@ -40,7 +40,6 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import threading
 import time
 from typing import Any, Sequence
 
@@ -316,93 +315,6 @@ def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any
     return '\n'.join(lines) + '\n'
 
 
-# --- the executor ------------------------------------------------------------------------------
-
-#: Longest wait for callbacks already handed to the executor's worker threads at shutdown [s].
-CALLBACK_DRAIN_TIMEOUT_S = 5.0
-
-
-class BackgroundExecutor:
-    """
-    A ``MultiThreadedExecutor`` spun in a thread, stopped so that no callback outlives it.
-
-    rclpy 7.1 (Jazzy) ``Executor.shutdown`` does not wait for running callbacks (its wait sits
-    behind ``if not self._is_shutdown`` right after setting that flag) and destroys the
-    executor's guard condition, which every callback handler triggers after taking its
-    message. Called from another thread while ``spin`` runs, callbacks still queued in the
-    worker pool (``/clock`` under ``use_sim_time``, the recorder's drain timer, parameter
-    services) then fail with ``InvalidHandle: cannot use Destroyable because destruction was
-    requested``; the spin loop has ended, so nobody retrieves that exception and rclpy prints
-    ``The following exception was never retrieved`` when the task is collected (and the spin
-    thread itself can die on the guard set to None). ``stop`` therefore ends the spin loop
-    first (no new callbacks), waits for the callbacks already handed to the pool, reports any
-    that failed, and only then shuts the executor down; the caller destroys the nodes after.
-
-    Parameters
-    ----------
-    num_threads : int
-        Worker threads of the executor.
-    context : rclpy.context.Context, optional
-        Context of the executor (default context).
-
-    """
-
-    def __init__(self, num_threads: int, context: Any = None) -> None:
-        """Create the executor (rclpy must be initialised)."""
-        from rclpy.executors import MultiThreadedExecutor
-
-        self.executor = MultiThreadedExecutor(num_threads=num_threads, context=context)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def add_node(self, node: Any) -> None:
-        """Let the executor run ``node``'s callbacks."""
-        self.executor.add_node(node)
-
-    def start(self) -> None:
-        """Spin in a daemon thread until ``stop`` (or the context shuts down)."""
-        from rclpy.executors import ExternalShutdownException
-
-        def spin() -> None:
-            try:
-                while not self._stop.is_set() and self.executor.context.ok():
-                    self.executor.spin_once(timeout_sec=0.1)
-            except (ExternalShutdownException, KeyboardInterrupt):
-                pass
-
-        self._thread = threading.Thread(target=spin, name='ros-executor', daemon=True)
-        self._thread.start()
-
-    def stop(self, timeout_s: float = CALLBACK_DRAIN_TIMEOUT_S) -> None:
-        """
-        End the spin loop, wait for the callbacks in flight, then shut the executor down.
-
-        Parameters
-        ----------
-        timeout_s : float
-            Longest wait for the spin thread and, separately, for the callbacks in flight [s].
-
-        """
-        self._stop.set()
-        self.executor.wake()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-        # Handlers handed to the worker pool (rclpy keeps them in ``_futures`` until the next
-        # spin_once, which will not come): let them finish while the guard and nodes exist.
-        handed: list[Any] = list(getattr(self.executor, '_futures', ()))
-        deadline = time.monotonic() + timeout_s
-        while not all(task.done() for task in handed) and time.monotonic() < deadline:
-            time.sleep(0.005)
-        for task in handed:
-            if task.done() and task.exception() is not None:
-                print(f'calibrate: a ROS callback failed: {task.exception()!r}',
-                      file=sys.stderr)
-        pool = getattr(self.executor, '_executor', None)
-        if pool is not None:
-            pool.shutdown(wait=False)
-        self.executor.shutdown(timeout_sec=timeout_s)
-
-
 # --- the pipeline ------------------------------------------------------------------------------
 
 #: With --mock the simulated arm shares the machine with everything else: a busy machine can
@@ -522,12 +434,12 @@ def run(argv: Sequence[str]) -> int:
 
     from screw_calib.nodes import recorder as recorder_module
     from screw_calib.nodes import trajectory_commander as commander_module
-    from screw_calib.nodes.common import init_rclpy
+    from screw_calib.nodes.common import BackgroundExecutor, init_rclpy
 
     mock = MockArmProcess(options, output) if options.mock else None
     # mock:=... is ours; rcl would read it as a (deprecated) remap rule.
     shutdown = init_rclpy([a for a in argv if not a.startswith('mock:=')], CONFIG_FILE)
-    executor = BackgroundExecutor(num_threads=3)
+    executor = BackgroundExecutor(num_threads=3, prog=NODE_NAME)
     nodes: list[Any] = []
     summary = None
     try:
