@@ -1,13 +1,25 @@
-"""Trajectory commander against a live mock arm: refusal before motion, dry run, hold on cancel."""
+"""
+Trajectory commander against a live mock arm: refusal before motion, dry run, hold on cancel.
+
+Every run's output is also checked for exit noise ('never retrieved', 'Destroyable',
+'Traceback'): rclpy 7.1.6 ``Executor.shutdown`` called from another thread while the executor
+spins destroys the guard condition the spin loop and every callback handler use, without
+waiting for them. ``test_sigint_while_parameter_services_are_busy_exits_quietly`` keeps the
+commander's executor busy with parameter requests at the moment it stops.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 import signal
+import subprocess
+import sys
+import threading
 import time
 from typing import Iterator
 
-from live_support import JointStateWatcher, start, stop, wait_for_text
+from live_support import (JointStateWatcher, node_env, PROJECT_ROOT, start, stop,
+                          wait_for_text)
 import numpy as np
 import pytest
 
@@ -16,6 +28,12 @@ from screw_calib.core.trajectory import ArcProtocol
 from screw_calib.nodes.trajectory_commander import CommanderConfig
 
 COMMANDER = 'screw_calib.nodes.trajectory_commander'
+NOISE = ('never retrieved', 'Destroyable', 'Traceback')
+
+
+def noise(text: str) -> list[str]:
+    """Return the lines of ``text`` that show exit noise: unretrieved task errors, tracebacks."""
+    return [line for line in text.splitlines() if any(word in line for word in NOISE)]
 
 
 @pytest.fixture(scope='module')
@@ -52,6 +70,7 @@ def test_limits_refusal_happens_before_any_motion(mock_arm: Path) -> None:
     assert "joint 0 ('joint_1') velocity: planned peak 3.92699 rad/s exceeds" in text
     assert positions.shape[0] > 50
     assert np.ptp(positions, axis=0).max() == 0.0          # the arm never moved
+    assert not noise(text), text
 
 
 def test_margin_refuses_a_plan_within_the_bare_limit(mock_arm: Path) -> None:
@@ -69,6 +88,7 @@ def test_dry_run_prints_the_plan_and_moves_nothing(mock_arm: Path) -> None:
     assert 'DRY_RUN' in text and 'plan: 6 joints, 72 arcs' in text
     assert 'joint_6: t = ' in text
     assert positions.shape[0] > 50 and np.ptp(positions, axis=0).max() == 0.0
+    assert not noise(text), text
 
 
 def test_missing_joint_states_time_out_with_the_topic_named(mock_arm: Path) -> None:
@@ -79,6 +99,7 @@ def test_missing_joint_states_time_out_with_the_topic_named(mock_arm: Path) -> N
     text = log.read_text(encoding='utf-8')
     assert code == 5, text
     assert 'no message on /no_such_joint_states within 1 s' in text
+    assert not noise(text), text
 
 
 def test_calibrate_names_a_missing_topic(tmp_path: Path) -> None:
@@ -126,6 +147,7 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     assert positions.shape[0] > 20
     assert np.ptp(positions, axis=0).max() < 1e-4     # held still
     assert abs(positions[-1, 0]) > 1e-3               # where it was, not back home
+    assert not noise(text), text
 
 
 def test_imu_silence_alone_aborts_and_holds(tmp_path: Path, mock_arm: Path) -> None:
@@ -150,6 +172,106 @@ def test_imu_silence_alone_aborts_and_holds(tmp_path: Path, mock_arm: Path) -> N
     assert code == 5, text
     assert '/fault/imu: no message for 3 s during motion of joint_1' in text
     assert 'holding position' in text
+    assert not noise(text), text
+
+
+class ParameterRequests:
+    """
+    Keeps requests to a node's ``get_parameters`` service in flight, from a thread.
+
+    Own rclpy context, so the test process's other nodes are not involved. Each answered
+    request is counted; once the server is gone the outstanding requests simply stay open.
+
+    """
+
+    def __init__(self, node_name: str, in_flight: int = 4) -> None:
+        """Start requesting."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rcl_interfaces.srv import GetParameters
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(node_env()['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('test_parameter_requests', context=self.context,
+                                      start_parameter_services=False)
+        self.client = self.node.create_client(GetParameters, f'/{node_name}/get_parameters')
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.request = GetParameters.Request(names=['sweep_deg', 'repeats'])
+        self.in_flight = in_flight
+        self.answered = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        pending: list = []
+        while not self._stop.is_set():
+            if self.client.service_is_ready():
+                while len(pending) < self.in_flight:
+                    pending.append(self.client.call_async(self.request))
+            # Spun and shut down in this one thread: no executor race on the test side.
+            self.executor.spin_once(timeout_sec=0.005)
+            done = [future for future in pending if future.done()]
+            self.answered += len(done)
+            pending = [future for future in pending if not future.done()]
+
+    def close(self) -> None:
+        """Stop requesting and release the context."""
+        self._stop.set()
+        self._thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+#: Rounds of the busy-exit test; each is one commander process stopped by SIGINT.
+BUSY_ROUNDS = 4
+
+
+def start_commander_switching_fast(args: list[str], log: Path) -> subprocess.Popen:
+    """
+    Run the commander's ``main`` in a child whose interpreter switches threads every 1 us.
+
+    Only the child's GIL switch interval changes (default 5 ms): the executor thread is then
+    preempted between its shutdown check and its use of the guard often enough that the old
+    stop order showed the race in about 1 of 5 exits (0 of 20 at the default interval).
+
+    """
+    launch = ('import sys; sys.setswitchinterval(1e-6); '
+              f'from {COMMANDER} import main; sys.exit(main(sys.argv))')
+    stream = open(log, 'w', encoding='utf-8')
+    return subprocess.Popen([sys.executable, '-c', launch, *args], stdout=stream,
+                            stderr=subprocess.STDOUT, env=node_env(), cwd=PROJECT_ROOT)
+
+
+def test_sigint_while_parameter_services_are_busy_exits_quietly(tmp_path: Path) -> None:
+    # The commander waits for joint states that never come while parameter requests keep its
+    # executor handling service callbacks; SIGINT then ends main (CANCELLED, 130) with the
+    # executor busy. The old stop (Executor.shutdown from the main thread while the executor
+    # spun) destroyed the guard under the spinning thread: 'Exception in thread ros-executor',
+    # InvalidHandle 'cannot use Destroyable' or AttributeError on the guard set to None.
+    for round_index in range(BUSY_ROUNDS):
+        log = tmp_path / f'busy_{round_index}.log'
+        process = start_commander_switching_fast(
+            ['--ros-args', '-p', 'joint_states_topic:=/no_joint_states', '-p',
+             'joint_states_timeout_s:=600.0'], log)
+        requests = ParameterRequests('trajectory_commander', in_flight=16)
+        try:
+            deadline = time.monotonic() + 120.0
+            while requests.answered < 200:
+                assert process.poll() is None, log.read_text(encoding='utf-8')
+                assert time.monotonic() < deadline, (
+                    f'only {requests.answered} parameter requests answered in 120 s')
+                time.sleep(0.05)
+            code = stop(process, signal.SIGINT)
+        finally:
+            requests.close()
+            stop(process, signal.SIGKILL)
+        text = log.read_text(encoding='utf-8')
+        assert code == 130, text
+        assert 'CANCELLED' in text and 'cancelled while waiting for joint states' in text
+        assert not noise(text), f'round {round_index + 1}:\n{text}'
 
 
 def test_limit_lists_must_match_the_joints() -> None:

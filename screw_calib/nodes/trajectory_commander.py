@@ -625,28 +625,6 @@ def _make_node_class() -> type:
     return TrajectoryCommanderNode
 
 
-def spin_in_background(executor: Any) -> threading.Thread:
-    """Spin ``executor`` in a daemon thread until the context shuts down."""
-    from rclpy.executors import ExternalShutdownException
-
-    def spin() -> None:
-        try:
-            executor.spin()
-        except (ExternalShutdownException, KeyboardInterrupt):
-            pass
-
-    thread = threading.Thread(target=spin, name='ros-executor', daemon=True)
-    thread.start()
-    return thread
-
-
-def stop_background(executor: Any, thread: threading.Thread | None) -> None:
-    """Stop an executor spun by ``spin_in_background`` and wait for its thread."""
-    executor.shutdown(timeout_sec=2.0)
-    if thread is not None:
-        thread.join(timeout=5.0)
-
-
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
@@ -655,7 +633,8 @@ def main(args: list[str] | None = None) -> int:
     data stopped, 6 aborted: tracking error, 130 cancelled (SIGINT/SIGTERM; arm held).
 
     """
-    from screw_calib.nodes.common import check_dds_environment, init_rclpy, parse_cli
+    from screw_calib.nodes.common import (BackgroundExecutor, check_dds_environment,
+                                          init_rclpy, parse_cli)
 
     argv = list(sys.argv if args is None else args)
     parser = argparse.ArgumentParser(
@@ -668,16 +647,16 @@ def main(args: list[str] | None = None) -> int:
     options = parse_cli(parser, argv)
     check_dds_environment('trajectory_commander')
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     shutdown = init_rclpy(argv, CONFIG_FILE)
     node = None
-    executor = SingleThreadedExecutor()
-    thread = None
+    # Single-threaded: the node's only executor callbacks are its parameter services (the
+    # sensors are drained raw by the commander's own loop).
+    executor = BackgroundExecutor(num_threads=1, prog='trajectory_commander')
     try:
         node = _make_node_class()(**({'dry_run': True} if options.dry_run else {}))
         executor.add_node(node)
-        thread = spin_in_background(executor)
+        executor.start()
         result = node.commander.run(shutdown.event)
         print(f'trajectory_commander: {result.outcome.name}: {result.message}')
         if result.outcome == Outcome.DRY_RUN and result.plan is not None:
@@ -687,7 +666,8 @@ def main(args: list[str] | None = None) -> int:
         print(f'trajectory_commander: {err}', file=sys.stderr)
         return 2
     finally:
-        stop_background(executor, thread)
+        # Executor first (no callback may run on a destroyed node), then the node, then rclpy.
+        executor.stop()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
