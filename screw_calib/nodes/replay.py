@@ -19,14 +19,16 @@ and ``sensor_msgs/JointState`` messages (or the ``--topics`` given) as they were
 - Speed at ``R = 0`` (loopback profile, 2 shared cores, measured with the replay alone
   publishing about 60 000 messages/s): the subscriber sets the pace. Sample bag (8252
   messages): live identifier 3.0 s, a Python keep-all subscriber with one executor callback
-  per message 2.4-4.5 s. The final acknowledgement wait ends with a periodic DDS heartbeat
-  (Fast DDS default: every 3 s), so it adds up to 3 s once per replay (measured 1.5-2.6 s).
-  The same bag 8 times over (66 016 messages): live identifier 9-12 s (5500-7300
-  messages/s); the per-callback subscriber 78-90 s (740-840 messages/s, stalls up to 1.9 s),
-  seemingly because once a slow subscriber's own queue is full the repairs wait for
-  heartbeats. Waiting for acknowledgements between windows of messages pays that heartbeat
-  every window: measured 143 messages/s with 256-message windows, 343 with 1024, 917 with
-  1000-message windows over a transient-local keep-last queue.
+  per message 2.4-4.5 s. The final acknowledgement wait ends with a periodic DDS heartbeat:
+  with Fast DDS's default period (3 s) it took 1.5-2.6 s, with the 100 ms the project's
+  profile sets 0.1-1.2 s. A 100 s, 1 kHz bag (126 002 messages) into ``identifier --live
+  --reliable``: 17.6 s with 3 s heartbeats, 10.5 s with 100 ms. With 3 s heartbeats the
+  same sample bag 8 times over (66 016 messages) took 78-90 s (740-840 messages/s, stalls up
+  to 1.9 s) into the per-callback subscriber, seemingly because once a slow subscriber's
+  queue is full the repairs wait for heartbeats. Waiting for acknowledgements between
+  windows of messages pays that heartbeat every window: measured 143 messages/s with
+  256-message windows, 343 with 1024, 917 with 1000-message windows over a transient-local
+  keep-last queue (3 s heartbeats), so it is not used.
 - At the end the replay waits until every reliable subscriber acknowledged everything.
 - ``--clock`` drives ``/clock`` from the bag timestamps so ``use_sim_time`` nodes follow.
 
