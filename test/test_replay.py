@@ -8,7 +8,6 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import threading
 import time
 from typing import Any
 
@@ -23,7 +22,7 @@ from screw_calib.core.live import (engine_from_identify, feed_recording,  # noqa
                                    LiveArcDetector, LiveConfig, merge_joint)
 from screw_calib.io.bag_reader import read_recording  # noqa: E402
 from screw_calib.io.calibration_file import read_calibration  # noqa: E402
-from screw_calib.nodes.common import latched_qos  # noqa: E402
+from screw_calib.nodes.common import BackgroundExecutor, latched_qos  # noqa: E402
 from screw_calib.nodes.replay import ReplayNode, ReplayOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
@@ -139,9 +138,10 @@ def test_replay_sends_the_bag_bytes_and_drives_clock() -> None:
     listener.create_subscription(
         Clock, '/clock', lambda m: clocks.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec),
         10)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(listener)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    # Spun in a thread and stopped in order (spin loop joined before shutdown): rclpy's own
+    # Executor.shutdown from another thread races with the running callbacks.
+    spinner = BackgroundExecutor(num_threads=1, context=context, prog='test_replay')
+    spinner.add_node(listener)
     spinner.start()
     node = ReplayNode(ReplayOptions(bag=SAMPLE_BAG, rate=20.0, topics=('/joint_states',),
                                     clock=True, wait_subscribers=1, wait_timeout_s=30.0),
@@ -153,7 +153,7 @@ def test_replay_sends_the_bag_bytes_and_drives_clock() -> None:
             time.sleep(0.05)
     finally:
         node.destroy_node()
-        executor.shutdown()
+        spinner.stop()
         listener.destroy_node()
         rclpy.try_shutdown(context=context)
     assert stats.published == {'/joint_states': len(expected)}
