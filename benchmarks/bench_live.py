@@ -391,8 +391,17 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
     # identifier's log: end time and duration of each identification), plus 50 ms after.
     windows = identification_windows(LOGS / f'{name}_identifier.log')
     during = np.zeros(latency.size, dtype=bool)
+    around = []
     for start_ns, end_ns in windows:
         during |= (published >= start_ns) & (published <= end_ns + 50_000_000)
+        # Worst pose delay in the 200 ms before, while the engine ran, and the 50 ms after.
+        parts = {}
+        for label, a, b in (('before', start_ns - 200_000_000, start_ns),
+                            ('engine', start_ns, end_ns),
+                            ('after', end_ns, end_ns + 50_000_000)):
+            part = latency[(published >= a) & (published < b)]
+            parts[f'{label}_max_us'] = float(part.max()) if part.size else None
+        around.append(parts)
 
     figures = {
         'publisher': results[publisher], 'identifier_status': results['status'],
@@ -406,6 +415,7 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
             'samples': int(latency.size)},
         'identifications': len(windows),
         'identification_s': [round((b - a) / NS, 4) for a, b in windows],
+        'latency_around_identifications': around,
         'latency_during_identification_us': percentiles(latency[during]),
         'transport_latency_us': {
             'p50': float(np.percentile(transport, 50)) if transport.size else math.nan,
@@ -492,6 +502,7 @@ def main(argv: list[str] | None = None) -> int:
             'transport_latency_us': live['transport_latency_us'],
             'identification_s': live['identification_s'],
             'tip_latency_during_identification_us': live['latency_during_identification_us'],
+            'tip_latency_around_identifications': live['latency_around_identifications'],
             'publisher_lag_ms': pub['publisher_lag_ms'],
             'identifier_cpu_percent': live['identifier_cpu_percent'],
             'identifier_rss_mib': live['identifier_rss_mib'],

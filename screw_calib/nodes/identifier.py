@@ -51,6 +51,7 @@ IMU_DRAIN_PERIOD_S = 0.01
 JOINT_WAIT_TIMEOUT_NS = 50_000_000
 STATUS_PERIOD_S = 1.0
 ENGINE_QUEUE_SIZE = 4
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 #: Parameters (config/identifier.yaml holds the same defaults; a test checks they agree).
 PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -718,6 +719,11 @@ def main(args: list[str] | None = None) -> int:
     """
     argv = list(sys.argv if args is None else args)
     options = parse_cli(build_parser(), argv)
+    # The pose thread waits for the GIL whenever another thread runs Python (IMU drain,
+    # republishing after a live identification); hand it over every 0.5 ms instead of 5 ms.
+    # Measured in bench_live phase 2: worst tip-pose delay around a re-identification
+    # 23-33 ms -> 13-14 ms.
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     from rclpy.parameter import Parameter
 
     overrides = []
