@@ -35,7 +35,8 @@ from rclpy.node import Node
 
 from screw_calib.core.engine_process import EngineProcess, EngineProcessConfig
 from screw_calib.core.errors import EngineError, ModelError, ScrewCalibError
-from screw_calib.core.kinematics import body_jacobian, space_jacobian, tip_pose_from_joints
+from screw_calib.core.kinematics import (body_jacobian, chain_for, space_jacobian,
+                                         tip_pose_from_joints)
 from screw_calib.core.lie import quaternion_from_matrix
 from screw_calib.core.live import (ArcGroup, engine_from_identify, LiveArcDetector, LiveConfig,
                                    merge_joint, WindowEngine)
@@ -305,6 +306,8 @@ class IdentifierNode(Node):
         """Serve ``model`` from now on and republish the latched topics."""
         if not isinstance(model, ArmModel):
             raise ModelError(f'model: expected an ArmModel, got {type(model).__name__}')
+        # Build the kinematic chain here (about 2 ms), not on the pose thread's first message.
+        chain_for(model)
         with self._lock:
             self._model = model
             self._index_cache = {}
