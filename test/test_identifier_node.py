@@ -243,12 +243,9 @@ def _process_state(pid: int) -> tuple[str, int] | None:
     return fields[0], int(fields[1])
 
 
-@pytest.mark.parametrize('in_process', [False, True])
-def test_live_engine_is_a_child_process_that_ends_with_the_node(context: Any,
-                                                                in_process: bool) -> None:
-    overrides = [Parameter('live_identification', value=True)]
-    if in_process:
-        overrides.append(Parameter('live.engine_process', value=False))
+def live_identifier(context: Any, overrides: list[Any]
+                    ) -> tuple[IdentifierNode, Any, SingleThreadedExecutor, list[dict]]:
+    """Start an identifier and a client node on one executor; collect live_status messages."""
     identifier = IdentifierNode(context=context, parameter_overrides=overrides)
     client = rclpy.create_node('status_client', context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -257,6 +254,16 @@ def test_live_engine_is_a_child_process_that_ends_with_the_node(context: Any,
     statuses: list[dict] = []
     client.create_subscription(String, '/identifier/live_status',
                                lambda msg: statuses.append(json.loads(msg.data)), latched_qos())
+    return identifier, client, executor, statuses
+
+
+@pytest.mark.parametrize('in_process', [False, True])
+def test_live_engine_is_a_child_process_that_ends_with_the_node(context: Any,
+                                                                in_process: bool) -> None:
+    overrides = [Parameter('live_identification', value=True)]
+    if in_process:
+        overrides.append(Parameter('live.engine_process', value=False))
+    identifier, client, executor, statuses = live_identifier(context, overrides)
     try:
         assert spin_until(executor, lambda: bool(statuses))
         status = statuses[-1]
@@ -279,16 +286,9 @@ def test_imu_before_the_first_joint_state_is_kept(context: Any) -> None:
     # samples that come earlier must wait for the detector, not be dropped.
     from sensor_msgs.msg import Imu
 
-    identifier = IdentifierNode(context=context, parameter_overrides=[
+    identifier, client, executor, statuses = live_identifier(context, [
         Parameter('live_identification', value=True), Parameter('reliable_input', value=True),
         Parameter('live.engine_process', value=False)])
-    client = rclpy.create_node('imu_first_client', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(identifier)
-    executor.add_node(client)
-    statuses: list[dict] = []
-    client.create_subscription(String, '/identifier/live_status',
-                               lambda msg: statuses.append(json.loads(msg.data)), latched_qos())
     imu_pub = client.create_publisher(Imu, '/imu/data_raw', 1000)
     joint_pub = client.create_publisher(JointState, '/joint_states', 1000)
     try:
