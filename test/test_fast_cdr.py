@@ -11,6 +11,7 @@ rclpy = pytest.importorskip('rclpy')
 
 from geometry_msgs.msg import PoseStamped  # noqa: E402, I100
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from screw_calib.core.errors import DataError, ShapeError  # noqa: E402
 from screw_calib.io.fast_cdr import (FastPathError, JointStateDecoder,  # noqa: E402
                                      PoseStampedEncoder)
 from screw_calib.io.messages import (deserialize_cdr, jazzy_typestore,  # noqa: E402
@@ -51,6 +52,22 @@ def test_decoder_equals_rclpy_for_random_layouts() -> None:
         assert list(got_positions) == positions
 
 
+def test_cached_layout_reads_every_new_stamp_and_position() -> None:
+    # The 1 kHz case: one layout, new numbers every message, negative seconds included.
+    rng = np.random.default_rng(12)
+    decoder = JointStateDecoder(reference)
+    names = ['joint_1', 'joint_2', 'j3']
+    for _ in range(500):
+        stamp_ns = int(rng.integers(-2**31, 2**31)) * 10**9 + int(rng.integers(0, 10**9))
+        positions = rng.normal(size=3).tolist()
+        msg = joint_state(stamp_ns, names, positions)
+        raw = serialize_message(msg)
+        expected = (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, tuple(names),
+                    tuple(positions))
+        assert decoder.decode(raw) == expected
+    assert decoder._count == 1  # learnt once, then read from the cache
+
+
 def test_decoder_tells_layouts_apart_when_lengths_agree() -> None:
     decoder = JointStateDecoder(reference)
     first = serialize_message(joint_state(5, ['ab', 'cd'], [1.0, 2.0]))
@@ -58,7 +75,8 @@ def test_decoder_tells_layouts_apart_when_lengths_agree() -> None:
     assert len(first) == len(second)
     assert decoder.decode(first) == (5, ('ab', 'cd'), (1.0, 2.0))
     assert decoder.decode(second) == (6, ('cd', 'ab'), (3.0, 4.0))
-    assert decoder.decode(first)[1] == ('ab', 'cd')
+    assert decoder.decode(first) == (5, ('ab', 'cd'), (1.0, 2.0))
+    assert decoder.decode(second) == (6, ('cd', 'ab'), (3.0, 4.0))
 
 
 def test_decoder_reads_big_endian_and_rosbags_bytes() -> None:
@@ -91,6 +109,14 @@ def test_decoder_refuses_what_it_does_not_handle() -> None:
         decoder.decode(b'\x00\x02' + bytes(30))
     with pytest.raises(FastPathError, match='16 bytes'):
         decoder.decode(b'\x00\x01\x00\x00')
+    # A name that is not UTF-8 (rclpy replaces the bytes; we leave it to rclpy).
+    good = serialize_message(joint_state(1, ['ab'], [1.0]))
+    at = good.index(b'ab\x00')
+    with pytest.raises(FastPathError, match='UTF-8'):
+        decoder.decode(good[:at] + b'\xff' + good[at + 1:])
+    # Cut short: the counts run past the end.
+    with pytest.raises(FastPathError):
+        JointStateDecoder().decode(good[:at - 2])
 
 
 def test_decoder_self_check_catches_a_disagreeing_reference() -> None:
@@ -103,7 +129,8 @@ def test_decoder_self_check_catches_a_disagreeing_reference() -> None:
         JointStateDecoder(lying).decode(serialize_message(joint_state(1, ['a'], [1.0])))
 
 
-@pytest.mark.parametrize('frame', ['', 'w', 'imu_home', 'a_frame_name_of_odd_length'])
+@pytest.mark.parametrize('frame', ['', 'w', 'ab', 'abc', 'abcd', 'abcde', 'abcdef', 'abcdefg',
+                                   'imu_home', 'a_frame_name_of_odd_length'])
 def test_pose_encoder_bytes_decode_to_the_pose(frame: str) -> None:
     rng = np.random.default_rng(len(frame))
     encoder = PoseStampedEncoder(frame)
@@ -121,3 +148,14 @@ def test_pose_encoder_bytes_decode_to_the_pose(frame: str) -> None:
         assert [o.x, o.y, o.z, o.w] == quaternion
         # Same length as the message's own serialisation (cut to its true length).
         assert len(raw) == len(serialize_rclpy_message(msg, 'geometry_msgs/msg/PoseStamped'))
+
+
+def test_pose_encoder_refuses_bad_lengths_and_stamps() -> None:
+    encoder = PoseStampedEncoder('f')
+    with pytest.raises(ShapeError, match='position, quaternion'):
+        encoder.encode(0, (1.0, 2.0, 3.0, 4.0), (0.0, 0.0, 1.0))
+    with pytest.raises(DataError, match='stamp_ns'):
+        encoder.encode(2**31 * 10**9, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+    raw = encoder.encode(-3 * 10**9 + 5, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+    msg = deserialize_message(raw, PoseStamped)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (-3, 5)

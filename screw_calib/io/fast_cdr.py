@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from screw_calib.core.errors import BagError
+from screw_calib.core.errors import BagError, DataError, ShapeError
 from screw_calib.core.lie import FloatArray
 
 HEADER_BYTES = 4
@@ -148,7 +148,11 @@ def _stamps(rows: NDArray[np.uint8], little: bool) -> NDArray[np.int64]:
 
 
 def _uint32(raw: bytes | memoryview, body_offset: int, little: bool) -> int:
-    return struct.unpack_from('<I' if little else '>I', raw, HEADER_BYTES + body_offset)[0]
+    try:
+        return struct.unpack_from('<I' if little else '>I', raw, HEADER_BYTES + body_offset)[0]
+    except struct.error as err:
+        raise FastPathError(f'CDR: expected a uint32 at body offset {body_offset}, got the end '
+                            f'of a {len(raw)}-byte message') from err
 
 
 def _string(raw: bytes | memoryview, body_offset: int, little: bool) -> tuple[str, int]:
@@ -158,7 +162,12 @@ def _string(raw: bytes | memoryview, body_offset: int, little: bool) -> tuple[st
     start = HEADER_BYTES + offset + 4
     if size < 1 or start + size > len(raw) or raw[start + size - 1] != 0:
         raise FastPathError(f'CDR string at body offset {offset}: bad length {size}')
-    return bytes(raw[start:start + size - 1]).decode('utf-8'), offset + 4 + size
+    try:
+        text = bytes(raw[start:start + size - 1]).decode('utf-8')
+    except UnicodeDecodeError as err:
+        raise FastPathError(f'CDR string at body offset {offset}: expected UTF-8, got '
+                            f'{bytes(raw[start:start + size - 1])!r:.80}') from err
+    return text, offset + 4 + size
 
 
 def _same(a: float, b: float) -> bool:
@@ -484,6 +493,20 @@ class JointStateDecoder:
         """
         Return ``(stamp_ns, names, positions)`` of one serialised JointState.
 
+        Parameters
+        ----------
+        raw : bytes
+            One CDR message (XCDR1, either byte order).
+
+        Returns
+        -------
+        stamp_ns : int
+            Header stamp [ns] (negative seconds allowed, as ``builtin_interfaces/Time``).
+        names : tuple of str
+            Joint names, in message order.
+        positions : tuple of float
+            Positions, same order and length as ``names``.
+
         Raises
         ------
         FastPathError
@@ -563,13 +586,31 @@ class PoseStampedEncoder:
         Parameters
         ----------
         stamp_ns : int
-            Header stamp [ns], 0 <= stamp < 2**31 s.
+            Header stamp [ns]; its seconds must fit int32.
         position : sequence of float, length 3
             Position [m].
         quaternion : sequence of float, length 4
             Orientation ``[x, y, z, w]``.
 
+        Returns
+        -------
+        bytes
+            The CDR message, ready for ``Publisher.publish``.
+
+        Raises
+        ------
+        ShapeError
+            If ``position`` or ``quaternion`` has the wrong length.
+        DataError
+            If ``stamp_ns`` does not fit ``builtin_interfaces/Time`` (int32 seconds).
+
         """
+        if len(position) != 3 or len(quaternion) != 4:
+            raise ShapeError(f'position, quaternion: expected lengths 3 and 4, got '
+                             f'{len(position)} and {len(quaternion)}')
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        if not -2**31 <= sec < 2**31:
+            raise DataError(f'stamp_ns: expected int32 seconds for builtin_interfaces/Time, got '
+                            f'{sec} s')
         return self._struct.pack(b'\x00\x01\x00\x00', sec, nanosec, len(self._prefix),
                                  self._prefix, *position, *quaternion)
