@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import subprocess
+import sys
 import threading
 import time
 
@@ -70,6 +72,29 @@ def test_child_is_niced_and_single_threaded(groups: list) -> None:
         assert int(fields[16]) == os.nice(0) + 7
         environ = Path(f'/proc/{engine.pid}/environ').read_bytes().split(b'\0')
         assert b'OPENBLAS_NUM_THREADS=1' in environ
+        # Its own process group and session: a terminal's Ctrl-C does not reach it.
+        assert int(fields[2]) != os.getpgrp() and int(fields[3]) != os.getsid(0)
+
+
+def test_the_child_ends_when_its_parent_is_killed() -> None:
+    parent = subprocess.Popen(
+        [sys.executable, '-c',
+         'import sys, time\n'
+         'from screw_calib.core.engine_process import EngineProcess\n'
+         'engine = EngineProcess()\n'
+         'print(engine.pid, flush=True)\n'
+         'time.sleep(60)\n'],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(parent.stdout.readline())
+        assert alive(child)
+    finally:
+        parent.kill()
+        parent.wait(timeout=10)
+    deadline = time.monotonic() + 30.0  # end of stdin, once its own imports are done
+    while alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not alive(child), f'engine child {child} outlived its killed parent'
 
 
 def test_engine_errors_come_back_with_their_type_and_message(groups: list) -> None:
@@ -146,7 +171,7 @@ def test_children_are_recycled_after_max_tasks(groups: list) -> None:
         engine(groups[1].recording, 'joint_2')
         assert len(engine.child_pids) == 3  # one per task, and the next one already started
         assert len(set(engine.child_pids)) == 3
-        assert not any(alive(pid) for pid in engine.child_pids[:2])
+        assert not any(alive(pid) for pid in list(engine.child_pids)[:2])
 
 
 def test_config_ranges_are_checked() -> None:
@@ -162,9 +187,9 @@ def test_config_ranges_are_checked() -> None:
 
 def test_frames_round_trip_and_bad_lengths_are_refused() -> None:
     read_fd, write_fd = os.pipe()
-    with os.fdopen(write_fd, 'wb') as stream:
-        write_frame(stream, ('ok', np.arange(5)))
-        stream.write((2**62).to_bytes(8, 'little'))
+    write_frame(write_fd, ('ok', np.arange(5)))
+    os.write(write_fd, (2**62).to_bytes(8, 'little'))
+    os.close(write_fd)
     kind, values = read_frame(read_fd, time.monotonic() + 5.0)
     assert kind == 'ok' and values.tolist() == [0, 1, 2, 3, 4]
     with pytest.raises(EngineError, match='frame of at most'):
@@ -172,3 +197,23 @@ def test_frames_round_trip_and_bad_lengths_are_refused() -> None:
     with pytest.raises(EOFError):
         read_frame(read_fd, time.monotonic() + 5.0)
     os.close(read_fd)
+
+
+def test_waits_on_a_silent_pipe_end_at_their_deadline() -> None:
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    try:
+        # Far more than a pipe holds (64 KiB here), and nobody reads.
+        with pytest.raises(TimeoutError):
+            write_frame(write_fd, np.zeros(1_000_000), time.monotonic() + 0.2)
+    finally:
+        os.close(read_fd)
+        os.close(write_fd)
+    read_fd, write_fd = os.pipe()
+    try:
+        # Open but silent: the reader gives up at its deadline.
+        with pytest.raises(TimeoutError):
+            read_frame(read_fd, time.monotonic() + 0.05)
+    finally:
+        os.close(read_fd)
+        os.close(write_fd)

@@ -19,7 +19,9 @@ End of stdin (the parent closed the pipe or died) makes the child exit.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
+import math
 import os
 from pathlib import Path
 import pickle
@@ -30,7 +32,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Any, BinaryIO
+from typing import Any
 
 from screw_calib.core.errors import EngineError, ScrewCalibError
 from screw_calib.core.model import Joint
@@ -43,6 +45,8 @@ MAX_FRAME_BYTES = 1 << 30
 SINGLE_THREAD_ENV = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1',
                      'MKL_NUM_THREADS': '1'}
 GRAVITY_CHOICES = ('auto', 'on', 'off')
+#: Longest wait in ``close()`` for a call in progress to give the child up [s].
+CLOSE_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -81,26 +85,60 @@ class EngineProcessConfig:
             raise EngineError(f'max_tasks: expected >= 1, got {self.max_tasks}')
 
 
-def write_frame(stream: BinaryIO, payload: object) -> None:
-    """Write one length-prefixed pickle frame and flush."""
+def _wait_fd(poller: select.poll, deadline: float | None) -> None:
+    """Wait until ``poller``'s one descriptor is ready; TimeoutError past ``deadline``."""
+    if deadline is None:
+        poller.poll()
+        return
+    left = deadline - time.monotonic()
+    if left <= 0.0 or not poller.poll(max(1, int(math.ceil(left * 1000.0)))):
+        raise TimeoutError
+
+
+def write_frame(fd: int, payload: object, deadline: float | None = None) -> None:
+    """
+    Write one length-prefixed pickle frame to a file descriptor.
+
+    Parameters
+    ----------
+    fd : int
+        Pipe to write to; with a ``deadline`` it should be non-blocking
+        (``os.set_blocking(fd, False)``) so a stalled reader cannot hold the writer.
+    payload : object
+        Anything picklable.
+    deadline : float, optional
+        ``time.monotonic()`` time by which the frame must be written.
+
+    Raises
+    ------
+    TimeoutError
+        If ``deadline`` passes first.
+    BrokenPipeError
+        If the reader is gone.
+
+    """
     data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-    stream.write(_HEADER.pack(len(data)))
-    stream.write(data)
-    stream.flush()
+    view = memoryview(_HEADER.pack(len(data)) + data)
+    poller = select.poll()
+    poller.register(fd, select.POLLOUT)
+    while view:
+        try:
+            written = os.write(fd, view[:1 << 20])
+        except BlockingIOError:
+            _wait_fd(poller, deadline)
+            continue
+        view = view[written:]
 
 
 def _read_exact(fd: int, size: int, deadline: float | None) -> bytes:
-    """Read ``size`` bytes from ``fd``; EngineError on end of file or past ``deadline``."""
+    """Read ``size`` bytes from ``fd``; EOFError at end of file, TimeoutError past deadline."""
     chunks: list[bytes] = []
     remaining = size
+    poller = select.poll()
+    poller.register(fd, select.POLLIN)
     while remaining:
         if deadline is not None:
-            left = deadline - time.monotonic()
-            if left <= 0.0:
-                raise TimeoutError
-            ready, _, _ = select.select([fd], [], [], left)
-            if not ready:
-                raise TimeoutError
+            _wait_fd(poller, deadline)
         chunk = os.read(fd, min(remaining, 1 << 20))
         if not chunk:
             raise EOFError
@@ -113,12 +151,24 @@ def read_frame(fd: int, deadline: float | None = None) -> Any:
     """
     Read one frame from a file descriptor.
 
+    Parameters
+    ----------
+    fd : int
+        Pipe to read from.
+    deadline : float, optional
+        ``time.monotonic()`` time by which the frame must have arrived.
+
+    Returns
+    -------
+    object
+        The unpickled payload.
+
     Raises
     ------
     EOFError
         If the other side closed the pipe.
     TimeoutError
-        If ``deadline`` (``time.monotonic()`` seconds) passes first.
+        If ``deadline`` passes first.
     EngineError
         If the frame header announces an implausible length.
 
@@ -153,7 +203,7 @@ class EngineProcess:
         self._ready = False
         self._closed = False
         self._tasks = 0
-        self.child_pids: list[int] = []
+        self.child_pids: deque[int] = deque(maxlen=16)
         self.restarts = 0
         self._start()
 
@@ -173,11 +223,17 @@ class EngineProcess:
                               if p and p != package_root])
         command = [sys.executable, '-m', 'screw_calib.core.engine_process',
                    '--gravity', self.config.gravity, '--niceness', str(self.config.niceness)]
+        if self._closed:
+            raise EngineError('engine process: expected an open engine, got one closed')
         try:
+            # Its own session: a terminal's Ctrl-C goes to the parent, which then closes the
+            # pipe; the child ends on end of stdin (also when the parent dies).
             self._child = subprocess.Popen(command, stdin=subprocess.PIPE,
-                                           stdout=subprocess.PIPE, env=env, close_fds=True)
+                                           stdout=subprocess.PIPE, env=env, close_fds=True,
+                                           start_new_session=True)
         except OSError as err:
             raise EngineError(f'engine process: could not start {command[:3]}: {err}') from err
+        os.set_blocking(self._child.stdin.fileno(), False)
         self._ready = False
         self._tasks = 0
         self.child_pids.append(self._child.pid)
@@ -210,7 +266,7 @@ class EngineProcess:
             self.restarts += 1
             raise EngineError(f'engine process: expected {what} within '
                               f'{self.config.timeout_s} s, got none (worker killed)') from err
-        except (EOFError, OSError, pickle.UnpicklingError) as err:
+        except Exception as err:  # noqa: BLE001 - EOF, OSError or a frame that does not load
             code = child.poll()
             self._stop_child(kill=True)
             self.restarts += 1
@@ -246,7 +302,14 @@ class EngineProcess:
                     raise EngineError(f"engine process: expected ('ready', pid), got {hello!r}")
                 self._ready = True
             try:
-                write_frame(self._child.stdin, ('identify', recording, joint_name))
+                write_frame(self._child.stdin.fileno(), ('identify', recording, joint_name),
+                            deadline)
+            except TimeoutError as err:
+                self._stop_child(kill=True)
+                self.restarts += 1
+                raise EngineError(f'engine process: expected the worker to take the window of '
+                                  f'{joint_name} within {self.config.timeout_s} s, got no read '
+                                  f'(worker killed)') from err
             except (BrokenPipeError, OSError) as err:
                 code = self._child.poll()
                 self._stop_child(kill=True)
@@ -255,9 +318,12 @@ class EngineProcess:
                                   f'{joint_name} (worker exit code {code})') from err
             answer = self._receive(deadline, f'the result for {joint_name}')
             self._tasks += 1
-            if self._tasks >= self.config.max_tasks and not self._closed:
+            if self._tasks >= self.config.max_tasks:
                 self._stop_child(kill=False)
-                self._start()
+                try:
+                    self._start()
+                except EngineError:
+                    pass  # closed meanwhile, or it cannot start: the next call says so
         kind = answer[0] if isinstance(answer, tuple) and answer else None
         if kind == 'ok' and isinstance(answer[1], Joint):
             return answer[1]
@@ -275,18 +341,20 @@ class EngineProcess:
 
         """
         self._closed = True
-        if self._lock.acquire(blocking=False):
-            try:
-                self._stop_child(kill=False)
-            finally:
-                self._lock.release()
-            return
-        child = self._child
-        if child is not None:
-            try:
-                child.kill()
-            except OSError:
-                pass
+        if not self._lock.acquire(blocking=False):
+            child = self._child
+            if child is not None:
+                try:
+                    child.kill()
+                except OSError:
+                    pass
+            # The call in progress now fails fast and releases the lock.
+            if not self._lock.acquire(timeout=CLOSE_TIMEOUT_S):
+                return
+        try:
+            self._stop_child(kill=False)
+        finally:
+            self._lock.release()
 
     def __enter__(self) -> EngineProcess:
         """Return self (the child is already started)."""
@@ -297,36 +365,39 @@ class EngineProcess:
         self.close()
 
 
-def _serve(gravity: str, stdin: BinaryIO, stdout: BinaryIO) -> int:
-    """Child loop: answer identify requests until stdin ends."""
+def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
+    """Child loop: answer identify requests until the request pipe ends."""
     from screw_calib.core.identify import IdentificationConfig, identify_recording
 
-    write_frame(stdout, ('ready', os.getpid()))
-    fd = stdin.fileno()
-    while True:
-        try:
-            request = read_frame(fd)
-        except EOFError:
-            return 0
-        if not (isinstance(request, tuple) and len(request) == 3 and request[0] == 'identify'):
-            write_frame(stdout, ('error', EngineError(
-                f"engine process: expected ('identify', Recording, joint name), got "
-                f'{request!r:.200}')))
-            continue
-        _, recording, joint_name = request
-        try:
-            config = IdentificationConfig(joint_order=(joint_name,), gravity=gravity)
-            result = identify_recording(recording, config)
-            answer: tuple = ('ok', result.model.joint(joint_name))
-        except ScrewCalibError as err:
-            answer = ('error', err)
-        except Exception as err:  # noqa: BLE001 - report anything to the parent, keep serving
-            answer = ('error', EngineError(f'engine process: unexpected {err!r}'))
-        try:
-            pickle.dumps(answer)
-        except Exception:  # noqa: BLE001 - an exception that does not pickle
-            answer = ('error', EngineError(f'{type(answer[1]).__name__}: {answer[1]}'))
-        write_frame(stdout, answer)
+    try:
+        write_frame(answer_fd, ('ready', os.getpid()))
+        while True:
+            try:
+                request = read_frame(request_fd)
+            except EOFError:
+                return 0
+            if not (isinstance(request, tuple) and len(request) == 3
+                    and request[0] == 'identify'):
+                write_frame(answer_fd, ('error', EngineError(
+                    f"engine process: expected ('identify', Recording, joint name), got "
+                    f'{request!r:.200}')))
+                continue
+            _, recording, joint_name = request
+            try:
+                config = IdentificationConfig(joint_order=(joint_name,), gravity=gravity)
+                result = identify_recording(recording, config)
+                answer: tuple = ('ok', result.model.joint(joint_name))
+            except ScrewCalibError as err:
+                answer = ('error', err)
+            except Exception as err:  # noqa: BLE001 - report anything to the parent
+                answer = ('error', EngineError(f'engine process: unexpected {err!r}'))
+            try:
+                pickle.dumps(answer)
+            except Exception:  # noqa: BLE001 - an exception that does not pickle
+                answer = ('error', EngineError(f'{type(answer[1]).__name__}: {answer[1]}'))
+            write_frame(answer_fd, answer)
+    except BrokenPipeError:
+        return 0  # the parent is gone: nobody wants the answer
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -337,18 +408,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--gravity', choices=GRAVITY_CHOICES, default='auto')
     parser.add_argument('--niceness', type=int, default=0)
     options = parser.parse_args(argv)
-    # Ctrl-C in a terminal reaches the whole process group: the parent shuts down and closes
-    # the pipe, which ends this loop; the child itself must not die mid-frame.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when this ends
     if options.niceness:
         try:
             os.nice(options.niceness)
         except OSError:
             pass
-    stdout = sys.stdout.buffer
-    # Anything the engine prints must not corrupt the frame stream.
+    # Frames go to a private copy of fd 1; fd 1 itself (print, C libraries) goes to stderr,
+    # so nothing else can land in the frame stream.
+    sys.stdout.flush()
+    answer_fd = os.dup(1)
+    os.dup2(2, 1)
     sys.stdout = sys.stderr
-    return _serve(options.gravity, sys.stdin.buffer, stdout)
+    return _serve(options.gravity, sys.stdin.fileno(), answer_fd)
 
 
 if __name__ == '__main__':
