@@ -302,7 +302,8 @@ def test_imu_before_the_first_joint_state_is_kept(context: Any) -> None:
             msg.header.frame_id = 'imu_link'
             msg.linear_acceleration.z = 9.81 if k != 7 else float('nan')
             imu_pub.publish(msg)
-        spin_until(executor, lambda: False, 0.5)  # the IMU is drained before any JointState
+        # Drained into the backlog before any JointState (so that path is what is tested).
+        assert spin_until(executor, lambda: identifier._imu_backlog_samples == 299)
         assert identifier._live is None
         for k in range(5):
             joint_pub.publish(joint_state(base_ns + 300_000_000 + k * 1_000_000, ['a', 'b'],
@@ -312,6 +313,38 @@ def test_imu_before_the_first_joint_state_is_kept(context: Any) -> None:
         status = statuses[-1]
         assert status['imu_samples'] == 299 and status['imu_non_finite'] == 1
         assert status['imu_dropped_before_joints'] == 0
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        client.destroy_node()
+
+
+def test_malformed_joint_states_do_not_stop_the_pose_stream(context: Any,
+                                                            calibration: Any) -> None:
+    from rclpy.serialization import serialize_message
+
+    path, truth = calibration
+    identifier = make_identifier(context, path)
+    client = rclpy.create_node('malformed_client', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    executor.add_node(client)
+    poses: list[PoseStamped] = []
+    client.create_subscription(PoseStamped, '/identifier/tip_pose', poses.append, 100)
+    publisher = client.create_publisher(JointState, '/joint_states', 100)
+    try:
+        assert spin_until(executor, lambda: publisher.get_subscription_count() > 0
+                          and client.count_publishers('/identifier/tip_pose') > 0)
+        good = serialize_message(joint_state(1_000, list(truth.names), truth.home))
+        at = good.index(truth.names[0].encode())
+        bad_name = good[:at] + b'\xff' + good[at + 1:]  # not UTF-8
+        truncated = good[:at + 2]  # the name list runs past the end
+        for raw in (bad_name, truncated, good):
+            publisher.publish(raw)
+        assert spin_until(executor, lambda: len(poses) == 1)
+        assert identifier.joint_states_received >= 2
+        assert poses[0].header.stamp.nanosec == 1_000
+        assert identifier._joint_thread.is_alive()
     finally:
         executor.shutdown()
         identifier.destroy_node()

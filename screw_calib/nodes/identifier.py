@@ -385,20 +385,27 @@ class IdentifierNode(Node):
                         taken = subscription.handle.take_message(kind, True)
                         if taken is None:
                             break
-                        raw = taken[0]
                         try:
-                            stamp_ns, names, positions = decoder.decode(raw)
-                        except FastPathError:
-                            msg = deserialize_message(raw, kind)
-                            stamp_ns = (int(msg.header.stamp.sec) * 1_000_000_000
-                                        + int(msg.header.stamp.nanosec))
-                            names, positions = tuple(msg.name), tuple(msg.position)
-                        try:
-                            self._on_joint_state(stamp_ns, names, positions)
+                            self._handle_raw_joint_state(taken[0], decoder, kind,
+                                                         deserialize_message)
                         except ScrewCalibError as err:
                             self._warn_missing(f'JointState rejected: {err}')
+                        except Exception as err:  # noqa: BLE001 - one bad message must not
+                            # end the pose stream; say what happened and keep serving.
+                            self._warn_missing(f'JointState could not be handled: {err!r}')
         except (InvalidHandle, RCLError):
             return  # shutting down
+
+    def _handle_raw_joint_state(self, raw: bytes, decoder: JointStateDecoder, kind: Any,
+                                deserialize: Any) -> None:
+        try:
+            stamp_ns, names, positions = decoder.decode(raw)
+        except FastPathError:
+            msg = deserialize(raw, kind)
+            stamp_ns = (int(msg.header.stamp.sec) * 1_000_000_000
+                        + int(msg.header.stamp.nanosec))
+            names, positions = tuple(msg.name), tuple(msg.position)
+        self._on_joint_state(stamp_ns, names, positions)
 
     def _on_joint_state(self, stamp_ns: int, names: tuple[str, ...],
                         positions: tuple[float, ...]) -> None:
@@ -671,14 +678,23 @@ class IdentifierNode(Node):
 
     def destroy_node(self) -> None:
         """Stop the engine (process and thread), then destroy the node."""
+        if self._engine_process is not None:
+            self._engine_process.close()  # a group in progress ends at once
         if self._worker is not None:
+            dropped = 0
+            while True:  # queued groups are not identified any more: make room for the stop
+                try:
+                    dropped += self._groups.get_nowait() is not None
+                    self._groups.task_done()
+                except queue.Empty:
+                    break
+            if dropped:
+                self.get_logger().warning(f'live: {dropped} queued group(s) not identified '
+                                          f'(shutting down)')
             try:
                 self._groups.put(None, timeout=1.0)
             except queue.Full:
                 pass
-        if self._engine_process is not None:
-            self._engine_process.close()
-        if self._worker is not None:
             self._worker.join(timeout=5.0)
         self._stop.set()
         if self._joint_thread.is_alive():
