@@ -22,6 +22,7 @@ each group's window in a child process (``screw_calib.core.engine_process``; a t
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import queue
@@ -760,6 +761,12 @@ def main(args: list[str] | None = None) -> int:
             node.destroy_node()
             raise ModelError('calibration_file: expected a calibration YAML (or '
                              'live_identification:=true), got none')
+        # Everything alive now (modules, rclpy, the node) lives as long as the process: keep
+        # it out of the cyclic collector, so a full collection (triggered by the allocations
+        # of a model republish) scans only what came later and cannot hold the GIL for the
+        # ~13 ms it took over the whole heap.
+        gc.collect()
+        gc.freeze()
         return node
 
     try:
