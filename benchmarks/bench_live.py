@@ -183,7 +183,8 @@ def role_joint_publisher(args: argparse.Namespace) -> dict:
     node = rclpy.create_node('bench_joint_publisher')
     publisher = node.create_publisher(JointState, '/joint_states', sensor_qos())
     deadline = time.monotonic() + 30.0
-    while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+    # Two readers of /joint_states: the identifier and the receiver's transport reference.
+    while publisher.get_subscription_count() < 2 and time.monotonic() < deadline:
         time.sleep(0.01)
     time.sleep(args.settle)
     model, _ = ranger_mark1()
@@ -243,7 +244,7 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
     imu_pub = node.create_publisher(Imu, '/imu/data_raw', sensor_qos())
     joint_pub = node.create_publisher(JointState, '/joint_states', sensor_qos())
     deadline = time.monotonic() + 30.0
-    while (imu_pub.get_subscription_count() < 1 or joint_pub.get_subscription_count() < 1) \
+    while (imu_pub.get_subscription_count() < 1 or joint_pub.get_subscription_count() < 2) \
             and time.monotonic() < deadline:
         time.sleep(0.01)
     time.sleep(args.settle)
