@@ -5,8 +5,10 @@ import os
 from pathlib import Path
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ElementTree
 
 import pytest
@@ -169,3 +171,47 @@ def test_colcon_build_installs_runnable_executables(tmp_path):
     assert identify_help.startswith('usage: identify')
     # The executables run the installed copy, not the source tree.
     assert str(workspace / 'install') in module_path
+
+    # The live identifier's engine worker starts from the installed tree too (a child Python
+    # running ``-m screw_calib.core.engine_process``): it imports, then waits on its pipe.
+    identifier = subprocess.Popen(
+        ['bash', '-c', 'source install/local_setup.bash && '
+                       'exec install/screw_calib/lib/screw_calib/identifier --live'],
+        cwd=workspace, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        worker, waiting = None, False
+        deadline = time.monotonic() + 60.0
+        while not waiting and time.monotonic() < deadline and identifier.poll() is None:
+            time.sleep(0.1)
+            worker = worker or engine_child_of(identifier.pid)
+            if worker is not None:
+                try:
+                    waiting = 'pipe' in Path(f'/proc/{worker}/wchan').read_text()
+                except FileNotFoundError:
+                    break  # the worker died: its import failed
+        assert waiting, f'no engine worker waiting on its pipe (worker {worker})'
+        environ = Path(f'/proc/{worker}/environ').read_bytes().split(b'\0')
+        path = next(e for e in environ if e.startswith(b'PYTHONPATH=')).decode()
+        assert path.split('=', 1)[1].startswith(str(workspace / 'install'))
+    finally:
+        identifier.send_signal(signal.SIGINT)
+        out, err = identifier.communicate(timeout=30)
+    assert identifier.returncode == 0, out + err
+    assert 'Traceback' not in err, err
+    assert worker is not None and not Path(f'/proc/{worker}').exists()
+
+
+def engine_child_of(pid: int) -> int | None:
+    """Process id of the engine worker child of ``pid``, or None."""
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+            cmdline = (entry / 'cmdline').read_bytes()
+        except OSError:
+            continue
+        if int(stat.rsplit(')', 1)[1].split()[1]) == pid and \
+                b'screw_calib.core.engine_process' in cmdline:
+            return int(entry.name)
+    return None
