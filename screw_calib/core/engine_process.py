@@ -214,6 +214,8 @@ class EngineProcess:
         return child.pid if child is not None and child.poll() is None else None
 
     def _start(self) -> None:
+        if self._closed:
+            raise EngineError('engine process: expected an open engine, got one closed')
         env = dict(os.environ)
         env.update(SINGLE_THREAD_ENV)
         # The child imports this very package, wherever the parent found it.
@@ -223,8 +225,6 @@ class EngineProcess:
                               if p and p != package_root])
         command = [sys.executable, '-m', 'screw_calib.core.engine_process',
                    '--gravity', self.config.gravity, '--niceness', str(self.config.niceness)]
-        if self._closed:
-            raise EngineError('engine process: expected an open engine, got one closed')
         try:
             # Its own session: a terminal's Ctrl-C goes to the parent, which then closes the
             # pipe; the child ends on end of stdin (also when the parent dies).
@@ -257,19 +257,22 @@ class EngineProcess:
         if child.stdout is not None:
             child.stdout.close()
 
+    def _discard_child(self) -> int | None:
+        """Kill the failed child (the next call starts a fresh one); return its exit code."""
+        code = self._child.poll() if self._child is not None else None
+        self._stop_child(kill=True)
+        self.restarts += 1
+        return code
+
     def _receive(self, deadline: float, what: str) -> Any:
-        child = self._child
         try:
-            return read_frame(child.stdout.fileno(), deadline)
+            return read_frame(self._child.stdout.fileno(), deadline)
         except TimeoutError as err:
-            self._stop_child(kill=True)
-            self.restarts += 1
+            self._discard_child()
             raise EngineError(f'engine process: expected {what} within '
                               f'{self.config.timeout_s} s, got none (worker killed)') from err
         except Exception as err:  # noqa: BLE001 - EOF, OSError or a frame that does not load
-            code = child.poll()
-            self._stop_child(kill=True)
-            self.restarts += 1
+            code = self._discard_child()
             raise EngineError(f'engine process: expected {what}, got the worker gone '
                               f'(exit code {code})') from err
 
@@ -291,8 +294,7 @@ class EngineProcess:
                 raise EngineError('engine process: expected an open engine, got one closed')
             if self._child is None or self._child.poll() is not None:
                 if self._child is not None:
-                    self._stop_child(kill=True)
-                    self.restarts += 1
+                    self._discard_child()
                 self._start()
             deadline = time.monotonic() + self.config.timeout_s
             if not self._ready:
@@ -305,15 +307,12 @@ class EngineProcess:
                 write_frame(self._child.stdin.fileno(), ('identify', recording, joint_name),
                             deadline)
             except TimeoutError as err:
-                self._stop_child(kill=True)
-                self.restarts += 1
+                self._discard_child()
                 raise EngineError(f'engine process: expected the worker to take the window of '
                                   f'{joint_name} within {self.config.timeout_s} s, got no read '
                                   f'(worker killed)') from err
             except (BrokenPipeError, OSError) as err:
-                code = self._child.poll()
-                self._stop_child(kill=True)
-                self.restarts += 1
+                code = self._discard_child()
                 raise EngineError(f'engine process: could not send the window of '
                                   f'{joint_name} (worker exit code {code})') from err
             answer = self._receive(deadline, f'the result for {joint_name}')
@@ -367,8 +366,9 @@ class EngineProcess:
 
 def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
     """Child loop: answer identify requests until the request pipe ends."""
-    from screw_calib.core.identify import IdentificationConfig, identify_recording
+    from screw_calib.core.live import engine_from_identify
 
+    engine = engine_from_identify(gravity=gravity)
     try:
         write_frame(answer_fd, ('ready', os.getpid()))
         while True:
@@ -384,9 +384,7 @@ def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
                 continue
             _, recording, joint_name = request
             try:
-                config = IdentificationConfig(joint_order=(joint_name,), gravity=gravity)
-                result = identify_recording(recording, config)
-                answer: tuple = ('ok', result.model.joint(joint_name))
+                answer: tuple = ('ok', engine(recording, joint_name))
             except ScrewCalibError as err:
                 answer = ('error', err)
             except Exception as err:  # noqa: BLE001 - report anything to the parent

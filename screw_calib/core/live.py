@@ -681,7 +681,8 @@ def feed_recording(detector: LiveArcDetector, recording: Recording,
 WindowEngine = Callable[[Recording, str], Joint]
 
 
-def engine_from_identify(config_factory: Callable[[str], object] | None = None) -> WindowEngine:
+def engine_from_identify(config_factory: Callable[[str], object] | None = None,
+                         gravity: str = 'auto') -> WindowEngine:
     """
     Window engine built on ``screw_calib.core.identify.identify_recording``.
 
@@ -689,13 +690,15 @@ def engine_from_identify(config_factory: Callable[[str], object] | None = None) 
     ----------
     config_factory : callable, optional
         ``config_factory(joint_name) -> IdentificationConfig`` for one window; by default
-        ``IdentificationConfig(joint_order=(joint_name,))``.
+        ``IdentificationConfig(joint_order=(joint_name,), gravity=gravity)``.
+    gravity : str
+        Gravity model of the default configuration: ``'auto'``, ``'on'`` or ``'off'``.
 
     """
     from screw_calib.core import identify
 
     def factory(name: str) -> object:
-        return identify.IdentificationConfig(joint_order=(name,))
+        return identify.IdentificationConfig(joint_order=(name,), gravity=gravity)
 
     make_config = config_factory or factory
 
