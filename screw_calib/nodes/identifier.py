@@ -208,7 +208,7 @@ class IdentifierNode(Node):
         self._lock = threading.Lock()
         self._model: ArmModel | None = None
         self._index_cache: dict[tuple[str, ...], np.ndarray | list[str]] = {}
-        self._live_columns: dict[tuple[str, ...], np.ndarray] = {}
+        self._live_columns: dict[tuple[str, ...], np.ndarray | list[str]] = {}
         self._pose_encoder: PoseStampedEncoder | None = None
         self._last_missing_warning = -math.inf
         self.tip_poses_published = 0
@@ -278,7 +278,7 @@ class IdentifierNode(Node):
             elif self._engine is None:
                 # Import the engine now, not while the first group waits (the import holds
                 # the GIL for a good part of a second).
-                self._engine = self._default_engine()
+                self._engine = engine_from_identify(gravity=self.params['live.gravity'])
             self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
                                             daemon=True)
             self._worker.start()
@@ -344,18 +344,21 @@ class IdentifierNode(Node):
 
     # --- tip poses -----------------------------------------------------------------------------
 
-    def _columns(self, model: ArmModel, names: tuple[str, ...]) -> np.ndarray | list[str]:
-        """Return the model joints' indices in a JointState's name list, or the missing names."""
-        cached = self._index_cache.get(names)
+    @staticmethod
+    def _indices_in(wanted: tuple[str, ...], names: tuple[str, ...],
+                    cache: dict[tuple[str, ...], np.ndarray | list[str]]
+                    ) -> np.ndarray | list[str]:
+        """Return where ``wanted`` sit in a JointState's names, or the missing names."""
+        cached = cache.get(names)
         if cached is not None:
             return cached
         where = {name: i for i, name in enumerate(names)}
-        missing = [name for name in model.names if name not in where]
+        missing = [name for name in wanted if name not in where]
         result: np.ndarray | list[str] = (
-            missing if missing else np.array([where[name] for name in model.names], dtype=int))
-        if len(self._index_cache) > 64:
-            self._index_cache.clear()
-        self._index_cache[names] = result
+            missing if missing else np.array([where[name] for name in wanted], dtype=int))
+        if len(cache) > 64:
+            cache.clear()
+        cache[names] = result
         return result
 
     def _warn_missing(self, text: str) -> None:
@@ -420,7 +423,7 @@ class IdentifierNode(Node):
         if live is None and self.params['live_identification']:
             live = self._start_live(names)
         if model is not None:
-            columns = self._columns(model, names)
+            columns = self._indices_in(model.names, names, self._index_cache)
             if isinstance(columns, list):
                 self._warn_missing(f'JointState lacks joint(s) {columns} of the model: no tip '
                                    f'pose published')
@@ -513,18 +516,11 @@ class IdentifierNode(Node):
 
     def _feed_joint(self, live: LiveArcDetector, stamp_ns: int, names: tuple[str, ...],
                     positions: tuple[float, ...]) -> None:
-        columns = self._live_columns.get(names)
-        if columns is None:
-            where = {name: i for i, name in enumerate(names)}
-            try:
-                columns = np.array([where[name] for name in live.config.joint_names], dtype=int)
-            except KeyError:
-                self._warn_missing(f'JointState lacks some of {list(live.config.joint_names)}: '
-                                   f'not used for live identification')
-                return
-            if len(self._live_columns) > 64:
-                self._live_columns.clear()
-            self._live_columns[names] = columns
+        columns = self._indices_in(live.config.joint_names, names, self._live_columns)
+        if isinstance(columns, list):
+            self._warn_missing(f'JointState lacks some of {list(live.config.joint_names)}: '
+                               f'not used for live identification')
+            return
         q = np.asarray(positions, dtype=np.float64)[columns]
         if not np.all(np.isfinite(q)):
             return
@@ -611,8 +607,6 @@ class IdentifierNode(Node):
                 self._groups.task_done()
 
     def _identify_group(self, group: ArcGroup) -> None:
-        if self._engine is None:
-            self._engine = self._default_engine()  # set_model() from nothing, no live config
         started = time.monotonic()
         joint = self._engine(group.recording, group.joint_name)
         elapsed = time.monotonic() - started
@@ -635,24 +629,11 @@ class IdentifierNode(Node):
             self.get_logger().info(f'live: waiting for joints {missing}')
         self._publish_status()
 
-    def _default_engine(self) -> WindowEngine:
-        gravity = self.params['live.gravity']
-
-        def factory(name: str) -> object:
-            from screw_calib.core.identify import IdentificationConfig
-
-            return IdentificationConfig(joint_order=(name,), gravity=gravity)
-
-        return engine_from_identify(factory)
-
     def _publish_status(self) -> None:
         live = self._live
         status = live.status.as_dict() if live is not None else {}
         if live is not None:
             status['buffer_mib'] = round(live.buffer_bytes / 2**20, 1)
-        if self.params['live_identification']:
-            status['imu_non_finite'] = self.imu_non_finite
-            status['imu_dropped_before_joints'] = self.imu_dropped_before_joints
         status.update({
             'live_identification': bool(self.params['live_identification']),
             'joint_states_received': self.joint_states_received,
@@ -661,6 +642,8 @@ class IdentifierNode(Node):
             'identified_joints': sorted(self._live_identified),
         })
         if self.params['live_identification']:
+            status['imu_non_finite'] = self.imu_non_finite
+            status['imu_dropped_before_joints'] = self.imu_dropped_before_joints
             process = self._engine_process
             status['engine'] = 'process' if process is not None else 'thread'
             if process is not None:
