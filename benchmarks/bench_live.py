@@ -59,10 +59,12 @@ def ros_env() -> dict[str, str]:
 
 
 def percentiles(values: np.ndarray) -> dict:
-    """p50 / p99 / max and count of a latency sample [same unit]."""
+    """p50 / p99 / p99.9 / max and count of a latency sample [same unit]."""
     if not values.size:
-        return {'p50': math.nan, 'p99': math.nan, 'max': math.nan, 'samples': 0}
-    return {'p50': float(np.percentile(values, 50)), 'p99': float(np.percentile(values, 99)),
+        return {'p50': math.nan, 'p99': math.nan, 'p999': math.nan, 'max': math.nan,
+                'samples': 0}
+    p50, p99, p999 = np.percentile(values, (50, 99, 99.9))
+    return {'p50': float(p50), 'p99': float(p99), 'p999': float(p999),
             'max': float(values.max()), 'samples': int(values.size)}
 
 
@@ -408,21 +410,12 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
         'publisher': results[publisher], 'identifier_status': results['status'],
         'poses_received': results['receiver']['received'],
         'identifier_cpu_percent': 100.0 * cpu_identifier / wall, **memory,
-        'latency_us': {
-            'p50': float(np.percentile(latency, 50)) if latency.size else math.nan,
-            'p99': float(np.percentile(latency, 99)) if latency.size else math.nan,
-            'p999': float(np.percentile(latency, 99.9)) if latency.size else math.nan,
-            'max': float(latency.max()) if latency.size else math.nan,
-            'samples': int(latency.size)},
+        'latency_us': percentiles(latency),
         'identifications': len(windows),
         'identification_s': [round((b - a) / NS, 4) for a, b in windows],
         'latency_around_identifications': around,
         'latency_during_identification_us': percentiles(latency[during]),
-        'transport_latency_us': {
-            'p50': float(np.percentile(transport, 50)) if transport.size else math.nan,
-            'p99': float(np.percentile(transport, 99)) if transport.size else math.nan,
-            'max': float(transport.max()) if transport.size else math.nan,
-            'samples': int(transport.size)},
+        'transport_latency_us': percentiles(transport),
     }
     return figures
 
