@@ -29,13 +29,14 @@ import time
 
 import numpy as np
 
-from screw_calib.core.arms import (gravity_in_reference, ranger_mark1, seven_dof_arm,
-                                   thesis_table_5_1_arm)
-from screw_calib.core.identify import IdentificationConfig, identify_recording
-from screw_calib.core.imu_model import STANDARD_GRAVITY
-from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       simulate_recording, SimulationConfig, tip_rms_error_mm)
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.kinematics import (
+    gravity_in_reference, ranger_mark1, seven_dof_arm, thesis_table_5_1_arm)
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.sensors import STANDARD_GRAVITY
+from screw_calib.core.simulation import (
+    axis_errors_deg, ImuNoiseProfile, point_errors_mm, simulate_recording, SimulationConfig,
+    tip_rms_error_mm)
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'accuracy.json'

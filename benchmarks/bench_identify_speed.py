@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-from screw_calib.core.simulate import (ImuNoiseProfile, simulate_recording, SimulationConfig,
-                                       tip_rms_error_mm)
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import (
+    ImuNoiseProfile, simulate_recording, SimulationConfig, tip_rms_error_mm)
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'identify_speed.json'
@@ -227,7 +227,7 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     figures['fast_read_cold_process_cpu_s'] = [c for _, _, _, _, c in cold_read]
     figures['fast_read_cold_process_peak_rss_mb'] = max(r for _, r, _, _, _ in cold_read)
     imports = [run_process([python, '-c', HWM_REPORT + 'import screw_calib.commands.identify, '
-                            'screw_calib.core.identify, screw_calib.io.bag_reader, '
+                            'screw_calib.core.identification.engine, screw_calib.io.bag_reader, '
                             'screw_calib.io.calibration_file'])
                for _ in range(repeats)]
     figures['import_only_process_s'] = [w for w, _, _, _, _ in imports]

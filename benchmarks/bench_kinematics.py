@@ -21,10 +21,8 @@ from typing import Callable
 
 import numpy as np
 
-from screw_calib.core.arms import ranger_mark1
-from screw_calib.core.ik import solve_ik
 from screw_calib.core.kinematics import (
-    body_jacobian, chain_for, space_jacobian, tip_pose_from_joints)
+    body_jacobian, chain_for, ranger_mark1, solve_ik, space_jacobian, tip_pose_from_joints)
 
 ROOT = Path(__file__).resolve().parents[1]
 GOALS = {'batched_fk_poses_per_s': 1_000_000, 'single_fk_us': 20.0, 'space_jacobian_us': 30.0}

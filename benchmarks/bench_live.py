@@ -178,7 +178,7 @@ def role_joint_publisher(args: argparse.Namespace) -> dict:
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from screw_calib.core.arms import ranger_mark1
+    from screw_calib.core.kinematics import ranger_mark1
     from screw_calib.nodes.common import sensor_qos
 
     rclpy.init()
@@ -219,10 +219,10 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
     """Publish a simulated calibration (IMU 2 kHz, JointState 1 kHz) in real time, raw CDR."""
     import rclpy
 
-    from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-    from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
-    from screw_calib.core.trajectory import ArcProtocol, plan_calibration
-    from screw_calib.nodes.common import (imu_serializer, joint_state_serializer, sensor_qos)
+    from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+    from screw_calib.core.planning import ArcProtocol, plan_calibration
+    from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
+    from screw_calib.nodes.common import imu_serializer, joint_state_serializer, sensor_qos
     from sensor_msgs.msg import Imu, JointState
 
     model, base = ranger_mark1()
@@ -331,7 +331,7 @@ def wait_file(path: Path, timeout_s: float) -> None:
 def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts: list[str],
           expected: int, args: argparse.Namespace, work: Path, env: dict) -> dict:
     """Run identifier + receiver + one publisher; return their figures."""
-    from screw_calib.core.arms import ranger_mark1
+    from screw_calib.core.kinematics import ranger_mark1
     from screw_calib.io.calibration_file import write_calibration
 
     model, _ = ranger_mark1()

@@ -3,11 +3,12 @@ Signal-tools benchmark: numpy-only spline, convolution and Savitzky-Golay beside
 
 Measures, in the same run:
 
-- run time of ``screw_calib.core.signal_tools`` (``CubicSpline``, ``oaconvolve_valid``,
+- run time of ``screw_calib.core.signals.primitives`` (``CubicSpline``, ``oaconvolve_valid``,
   ``savgol_coeffs``) against ``scipy.interpolate.CubicSpline``, ``scipy.signal.oaconvolve`` /
   ``np.convolve`` and ``scipy.signal.savgol_coeffs``, with the largest difference seen;
 - import cost in fresh interpreters (numpy already imported, as in the identification):
-  ``import screw_calib.core.signal_tools`` against ``import scipy.interpolate, scipy.signal``;
+  ``import screw_calib.core.signals.primitives`` against
+  ``import scipy.interpolate, scipy.signal``;
 - with ``--bag``, the end-to-end ``screw-calib identify <bag>`` wall time of the committed tree
   (``git archive HEAD``) before and after switching ``core/identify.py`` to this module (a
   patched temporary copy; the working tree is not touched), and whether both print the same.
@@ -36,16 +37,17 @@ import numpy as np
 from scipy.interpolate import CubicSpline as ScipyCubicSpline
 from scipy.signal import oaconvolve, savgol_coeffs as scipy_savgol_coeffs
 
-from screw_calib.core.signal_tools import CubicSpline, oaconvolve_valid, savgol_coeffs
+from screw_calib.core.signals import CubicSpline, oaconvolve_valid, savgol_coeffs
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The change that moves core/identify.py onto signal_tools (old text, new text).
 IDENTIFY_PATCH = (
     ('from scipy.interpolate import CubicSpline\nfrom scipy.signal import oaconvolve, '
      'savgol_coeffs\n', ''),
-    ('from screw_calib.core.segmentation import',
-     'from screw_calib.core.signal_tools import CubicSpline, oaconvolve_valid, savgol_coeffs\n'
-     'from screw_calib.core.segmentation import'),
+    ('from screw_calib.core.identification.segmentation import',
+     'from screw_calib.core.signals.primitives import '
+     'CubicSpline, oaconvolve_valid, savgol_coeffs\n'
+     'from screw_calib.core.identification.segmentation import'),
     ("rate = oaconvolve(q, -kernel.first_derivative[::-1], 'valid')",
      'rate = oaconvolve_valid(q, -kernel.first_derivative[::-1])'),
     ("acc = oaconvolve(q, kernel.second_derivative[::-1], 'valid')",
@@ -186,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
                                          scipy_savgol_coeffs(length, 3))))
 
     import_repeats = 3 if args.quick else 5
-    ours_import = import_seconds('screw_calib.core.signal_tools', import_repeats)
+    ours_import = import_seconds('screw_calib.core.signals.primitives', import_repeats)
     scipy_import = import_seconds('scipy.interpolate, scipy.signal', import_repeats)
     rows.append(('import (fresh interpreter)', min(ours_import), min(scipy_import), 0.0))
 

@@ -15,11 +15,11 @@ import time
 
 import numpy as np
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-from screw_calib.core.imu_model import ideal_imu
-from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import (
+    ImuNoiseProfile, SecondOrderJointTracker, simulate_recording, SimulationConfig)
 
 RESULTS = Path(__file__).resolve().parents[1] / 'bench-results' / 'simulate.json'
 

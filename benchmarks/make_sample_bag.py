@@ -20,10 +20,11 @@ import sys
 
 import numpy as np
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       simulate_recording, SimulationConfig, tip_rms_error_mm)
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import (
+    axis_errors_deg, ImuNoiseProfile, point_errors_mm, simulate_recording, SimulationConfig,
+    tip_rms_error_mm)
 from screw_calib.io.bag_writer import write_recording
 from screw_calib.io.calibration_file import write_calibration
 
@@ -63,7 +64,7 @@ def make(output: Path, force: bool) -> dict:
                       metadata={'source': 'benchmarks/make_sample_bag.py: simulator truth'})
     size = sum(f.stat().st_size for f in bag.iterdir())
 
-    from screw_calib.core.identify import IdentificationConfig, identify_recording
+    from screw_calib.core.identification import IdentificationConfig, identify_recording
     from screw_calib.io.bag_reader import read_recording
 
     result = identify_recording(read_recording(bag), IdentificationConfig())

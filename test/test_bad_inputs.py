@@ -27,19 +27,18 @@ import pytest
 
 from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_USAGE,
                                            main as identify_main)
-from screw_calib.core.data_checks import check_recording, DataIssue
 from screw_calib.core.errors import BagError, DataError, ModelError
-from screw_calib.core.identify import identify_recording
-from screw_calib.core.imu_model import ideal_imu
+from screw_calib.core.identification import check_recording, DataIssue, identify_recording
+from screw_calib.core.planning import plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import simulate_recording, tip_rms_error_mm
-from screw_calib.core.trajectory import plan_calibration
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import simulate_recording, tip_rms_error_mm
 from screw_calib.io.bag_reader import BagReadWarning, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
-from screw_calib.io.calibration_file import (dumps_calibration, loads_calibration,
-                                             read_calibration)
-from screw_calib.io.messages import (header, imu_to_message, IMU_TYPE, joint_state_to_message,
-                                     JOINT_STATE_TYPE, rosbags_message_types)
+from screw_calib.io.calibration_file import dumps_calibration, loads_calibration, read_calibration
+from screw_calib.io.messages import (
+    header, imu_to_message, IMU_TYPE, joint_state_to_message, JOINT_STATE_TYPE,
+    rosbags_message_types)
 from test_data_checks import CONFIG, GRAVITY, MODEL, NOISE, PROTOCOL, simulate
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]

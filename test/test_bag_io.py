@@ -11,11 +11,11 @@ from rosbags.highlevel import AnyReader
 
 from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.recording import Recording
-from screw_calib.io.bag_reader import (_mcap_catalog, _mcap_indexed, _mcap_scan, BagReadWarning,
-                                       load_bag, read_recording)
+from screw_calib.io.bag_reader import (
+    _mcap_catalog, _mcap_indexed, _mcap_scan, BagReadWarning, load_bag, read_recording)
 from screw_calib.io.bag_writer import BagWriter, write_recording
-from screw_calib.io.messages import (imu_to_message, jazzy_typestore, joint_state_to_message,
-                                     rosbags_message_types)
+from screw_calib.io.messages import (
+    imu_to_message, jazzy_typestore, joint_state_to_message, rosbags_message_types)
 
 JOINTS = ('j1', 'j2', 'j3')
 

@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import ranger_mark1, thesis_table_5_1_arm
-from screw_calib.core.calibration import model_from_dict, model_to_dict
+from screw_calib.core.description import model_from_dict, model_to_dict
 from screw_calib.core.errors import ModelError
-from screw_calib.core.kinematics import tip_pose_from_joints
-from screw_calib.core.model import ArmModel, Joint, JointQuality
+from screw_calib.core.kinematics import (
+    ArmModel, Joint, JointQuality, ranger_mark1, thesis_table_5_1_arm, tip_pose_from_joints)
 from screw_calib.io.calibration_file import (
     dumps_calibration, loads_calibration, read_calibration, write_calibration)
 import yaml

@@ -8,16 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.data_checks import (check_plausible_values, check_recording,
-                                          check_saturation,
-                                          check_stream_alignment, check_stream_gaps,
-                                          check_vibration, DataIssue, raise_for_errors,
-                                          reports_accelerometer_tone)
 from screw_calib.core.errors import DataError
-from screw_calib.core.model import ArmModel, revolute
+from screw_calib.core.identification import (
+    check_plausible_values, check_recording, check_saturation, check_stream_alignment,
+    check_stream_gaps, check_vibration, DataIssue, raise_for_errors, reports_accelerometer_tone)
+from screw_calib.core.kinematics import ArmModel, revolute
+from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
 MODEL = ArmModel((revolute('j1', (0, 0, 1), (0.35, 0.1, 0.0), home=0.1),
                   revolute('j2', (0, 1, 0), (0.2, 0.0, 0.15), home=-0.2),

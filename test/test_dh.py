@@ -5,12 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import (DEG, imu_mount_transform, ranger_mark1, RANGER_MARK1_DH,
-                                   RANGER_MARK1_HOME, seven_dof_arm)
-from screw_calib.core.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints
-from screw_calib.core.lie import invert_transform
+from screw_calib.core.kinematics import (
+    arm_from_modified_dh, DEG, dh_frames, imu_mount_transform, invert_transform, ModifiedDHRow,
+    ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm, space_jacobian,
+    tip_pose_from_joints)
 
 
 def dh_tip(rows, mount: np.ndarray, q: np.ndarray) -> np.ndarray:

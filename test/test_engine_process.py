@@ -12,15 +12,14 @@ import time
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-from screw_calib.core.engine_process import (EngineProcess, EngineProcessConfig, read_frame,
-                                             write_frame)
 from screw_calib.core.errors import DataError, EngineError
-from screw_calib.core.live import (engine_from_identify, feed_recording, LiveArcDetector,
-                                   LiveConfig)
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.live import (
+    engine_from_identify, EngineProcess, EngineProcessConfig, feed_recording, LiveArcDetector,
+    LiveConfig, read_frame, write_frame)
+from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
 
 @pytest.fixture(scope='module')
@@ -80,7 +79,7 @@ def test_the_child_ends_when_its_parent_is_killed() -> None:
     parent = subprocess.Popen(
         [sys.executable, '-c',
          'import sys, time\n'
-         'from screw_calib.core.engine_process import EngineProcess\n'
+         'from screw_calib.core.live.engine_process import EngineProcess\n'
          'engine = EngineProcess()\n'
          'print(engine.pid, flush=True)\n'
          'time.sleep(60)\n'],

@@ -19,11 +19,9 @@ rclpy = pytest.importorskip('rclpy')
 from geometry_msgs.msg import PoseStamped  # noqa: E402, I100
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from screw_calib.core.arms import ranger_mark1  # noqa: E402
-from screw_calib.core.kinematics import space_jacobian, tip_pose_from_joints  # noqa: E402
-from screw_calib.core.lie import matrix_from_quaternion  # noqa: E402
-from screw_calib.io.calibration_file import (loads_calibration,  # noqa: E402
-                                             write_calibration)
+from screw_calib.core.kinematics import (  # noqa: E402
+    matrix_from_quaternion, ranger_mark1, space_jacobian, tip_pose_from_joints)
+from screw_calib.io.calibration_file import loads_calibration, write_calibration  # noqa: E402
 from screw_calib.io.messages import jacobian_from_message, pose_from_message  # noqa: E402
 from screw_calib.nodes.common import latched_qos  # noqa: E402
 from screw_calib.nodes.identifier import IdentifierNode  # noqa: E402

@@ -9,18 +9,17 @@ from typing import Sequence
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_table_5_1_arm
 from screw_calib.core.errors import DataError, ObservabilityError
-from screw_calib.core.identify import IdentificationConfig, identify_recording
-from screw_calib.core.imu_model import STANDARD_GRAVITY
-from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.kinematics import body_jacobian
-from screw_calib.core.model import ArmModel, Joint
-from screw_calib.core.modulating import filter_rows, make_kernel
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.kinematics import (
+    ArmModel, body_jacobian, gravity_in_reference, Joint, ranger_mark1, thesis_table_5_1_arm)
+from screw_calib.core.planning import ArcProtocol, CalibrationPlan, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       simulate_recording, SimulationConfig, tip_rms_error_mm)
-from screw_calib.core.trajectory import ArcProtocol, CalibrationPlan, plan_calibration
+from screw_calib.core.sensors import STANDARD_GRAVITY
+from screw_calib.core.signals import filter_rows, make_kernel
+from screw_calib.core.simulation import (
+    axis_errors_deg, ImuNoiseProfile, point_errors_mm, SecondOrderJointTracker, simulate_recording,
+    SimulationConfig, tip_rms_error_mm)
 
 DEG = math.pi / 180.0
 SHORT = ArcProtocol(repeats=2, periods_s=(1.0, 2.0), settle_s=0.5, rest_s=0.3)

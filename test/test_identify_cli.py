@@ -10,12 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_OUTPUT,
-                                           EXIT_USAGE, main)
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
+from screw_calib.commands.identify import (
+    EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, main)
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.io.bag_writer import write_recording
 from screw_calib.io.calibration_file import read_calibration
 

@@ -5,12 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import ranger_mark1, seven_dof_arm, thesis_table_5_1_arm
 from screw_calib.core.errors import ConvergenceError, ShapeError
-from screw_calib.core.ik import _error_jacobian, IkResult, pose_error, solve_ik
-from screw_calib.core.kinematics import body_jacobian, tip_pose_from_joints
-from screw_calib.core.lie import invert_transform
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import (
+    ArmModel, body_jacobian, invert_transform, ranger_mark1, seven_dof_arm, thesis_table_5_1_arm,
+    tip_pose_from_joints)
+from screw_calib.core.kinematics.ik import _error_jacobian, IkResult, pose_error, solve_ik
 
 
 def check_reaches(model: ArmModel, result: IkResult, target: np.ndarray) -> None:

@@ -8,17 +8,14 @@ import pytest
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
-from screw_calib.core import kinematics
-from screw_calib.core.arms import (ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
-                                   thesis_table_5_1_arm)
-from screw_calib.core.dh import dh_frames
+from screw_calib.core.description import common_normal_feet, link_sketch, project_point_onto_line
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import (
-    body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
-from screw_calib.core.lie import (adjoint, exp_twist, invert_transform, matrix_from_quaternion,
-                                  quaternion_from_matrix, skew)
-from screw_calib.core.model import ArmModel, Joint
-from screw_calib.core.sketch import common_normal_feet, link_sketch, project_point_onto_line
+    adjoint, ArmModel, body_jacobian, chain_for, dh_frames, exp_twist, invert_transform, Joint,
+    KinematicChain, matrix_from_quaternion, quaternion_from_matrix, ranger_mark1, RANGER_MARK1_DH,
+    RANGER_MARK1_HOME, seven_dof_arm, skew, space_jacobian, thesis_table_5_1_arm,
+    tip_pose_from_joints)
+from screw_calib.core.kinematics import chain as kinematics
 
 # Modern Robotics (Lynch & Park), Example 4.5 / 4.7 depending on the edition: the UR5 6R arm.
 UR5_W1, UR5_W2, UR5_L1, UR5_L2, UR5_H1, UR5_H2 = 0.109, 0.082, 0.425, 0.392, 0.089, 0.095

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
 from screw_calib.core.errors import DataError, ModelError
-from screw_calib.core.live import (feed_recording, LiveArcDetector, LiveConfig, merge_joint,
-                                   merged_samples, RingBuffer)
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.live import (
+    feed_recording, LiveArcDetector, LiveConfig, merge_joint, merged_samples, RingBuffer)
+from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulate import ImuNoiseProfile, simulate_recording, SimulationConfig
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
 NS = 1_000_000_000
 PROTOCOL = ArcProtocol(repeats=2, periods_s=(0.5, 1.0), rest_s=0.3, hold_s=0.1, settle_s=0.6)
@@ -201,7 +201,7 @@ def test_bad_samples_are_reported() -> None:
 
 
 def test_live_screws_match_offline_identification(recording: tuple, arm: tuple) -> None:
-    identify = pytest.importorskip('screw_calib.core.identify')
+    identify = pytest.importorskip('screw_calib.core.identification.engine')
     from screw_calib.core.live import engine_from_identify
 
     rec, _ = recording

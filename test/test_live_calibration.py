@@ -40,7 +40,7 @@ CLOSED = re.compile(r'closed bag (\S+): /imu/data_raw: (\d+) received, (\d+) wri
 
 
 def tip_rms(output: Path, truth_file: Path) -> float:
-    from screw_calib.core.simulate import tip_rms_error_mm
+    from screw_calib.core.simulation import tip_rms_error_mm
     from screw_calib.io.calibration_file import read_calibration
 
     return tip_rms_error_mm(read_calibration(output / 'calibration.yaml'),

@@ -8,16 +8,14 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from screw_calib.core.arms import ranger_mark1
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.lie import exp_twist, matrix_from_rpy, transform_from
+from screw_calib.core.kinematics import exp_twist, matrix_from_rpy, ranger_mark1, transform_from
 from screw_calib.io.fast_cdr import decode_imu, decode_joint_states, FastPathError
-from screw_calib.io.messages import (deserialize_cdr, imu_from_message, imu_to_message, IMU_TYPE,
-                                     jacobian_from_message, jacobian_to_message, jazzy_typestore,
-                                     joint_state_from_message, joint_state_to_message,
-                                     JOINT_STATE_TYPE, model_markers, pose_from_message,
-                                     pose_stamped_to_message, pose_to_message,
-                                     rosbags_message_types, stamp_ns_from_time, time_from_stamp_ns)
+from screw_calib.io.messages import (
+    deserialize_cdr, imu_from_message, imu_to_message, IMU_TYPE, jacobian_from_message,
+    jacobian_to_message, jazzy_typestore, joint_state_from_message, joint_state_to_message,
+    JOINT_STATE_TYPE, model_markers, pose_from_message, pose_stamped_to_message, pose_to_message,
+    rosbags_message_types, stamp_ns_from_time, time_from_stamp_ns)
 
 ROSBAGS = rosbags_message_types()
 STORE = jazzy_typestore()

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import PlanningError
-from screw_calib.core.trajectory import ArcProtocol
+from screw_calib.core.planning import ArcProtocol
 from screw_calib.nodes.trajectory_commander import CommanderConfig
 
 COMMANDER = 'screw_calib.nodes.trajectory_commander'

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
-from screw_calib.core.imu_model import ideal_imu
-from screw_calib.core.kinematics import tip_pose_from_joints
-from screw_calib.nodes.mock_arm import (build_model, CommandTrajectory, config_from_parameters,
-                                        MockArmSimulator, PARAMETERS, trajectory_from_message)
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1, tip_pose_from_joints
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.nodes.mock_arm import (
+    build_model, CommandTrajectory, config_from_parameters, MockArmSimulator, PARAMETERS,
+    trajectory_from_message)
 
 NS = 1_000_000_000
 
@@ -188,8 +188,7 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
     from rosbags.typesys import get_typestore, Stores
 
     from screw_calib.io.messages import imu_to_message, joint_state_to_message
-    from screw_calib.nodes.common import (imu_serializer, joint_state_serializer,
-                                          stamp_ns_from_cdr)
+    from screw_calib.nodes.common import imu_serializer, joint_state_serializer, stamp_ns_from_cdr
 
     # rosbags' strict deserialiser rejects trailing bytes ('CDR message size mismatch').
     strict = get_typestore(Stores.ROS2_JAZZY)
@@ -223,7 +222,7 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
 
 def test_servo_is_stepped_finer_than_the_imu_grid() -> None:
     """The mock's joint acceleration equals a servo stepped 40x finer (no IMU-grid kinks)."""
-    from screw_calib.core.joint_tracker import SecondOrderJointTracker
+    from screw_calib.core.simulation import SecondOrderJointTracker
 
     config = config_from_parameters(default_values(noise_profile='ideal', imu_rate_hz=200.0,
                                                    joint_state_rate_hz=50.0))

@@ -173,7 +173,7 @@ def test_colcon_build_installs_runnable_executables(tmp_path):
     assert str(workspace / 'install') in module_path
 
     # The live identifier's engine worker starts from the installed tree too (a child Python
-    # running ``-m screw_calib.core.engine_process``): it imports, then waits on its pipe.
+    # running ``-m screw_calib.core.live.engine_process``): it imports, then waits on its pipe.
     identifier = subprocess.Popen(
         ['bash', '-c', 'source install/local_setup.bash && '
                        'exec install/screw_calib/lib/screw_calib/identifier --live'],
@@ -212,6 +212,6 @@ def engine_child_of(pid: int) -> int | None:
         except OSError:
             continue
         if int(stat.rsplit(')', 1)[1].split()[1]) == pid and \
-                b'screw_calib.core.engine_process' in cmdline:
+                b'screw_calib.core.live.engine_process' in cmdline:
             return int(entry.name)
     return None

@@ -18,8 +18,8 @@ rclpy = pytest.importorskip('rclpy')
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from screw_calib.core.live import (engine_from_identify, feed_recording,  # noqa: E402
-                                   LiveArcDetector, LiveConfig, merge_joint)
+from screw_calib.core.live import (  # noqa: E402
+    engine_from_identify, feed_recording, LiveArcDetector, LiveConfig, merge_joint)
 from screw_calib.io.bag_reader import read_recording  # noqa: E402
 from screw_calib.io.calibration_file import read_calibration  # noqa: E402
 from screw_calib.nodes.common import BackgroundExecutor, latched_qos  # noqa: E402
@@ -54,7 +54,7 @@ def read_status(context: Any, timeout_s: float) -> dict | None:
 
 
 def test_sample_bag_through_live_identifier_matches_offline(tmp_path: Path) -> None:
-    identify = pytest.importorskip('screw_calib.core.identify')
+    identify = pytest.importorskip('screw_calib.core.identification.engine')
     output = tmp_path / 'live.yaml'
     env = dict(os.environ)
     identifier = subprocess.Popen(

@@ -7,12 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.segmentation import dominant_position, encoder_rate, segment_motion
-from screw_calib.core.simulate import simulate_recording
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.identification import dominant_position, encoder_rate, segment_motion
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import SecondOrderJointTracker, simulate_recording
 
 RATE_HZ = 200.0
 NAMES = ('a', 'b', 'c')

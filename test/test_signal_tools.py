@@ -9,7 +9,7 @@ from scipy.interpolate import CubicSpline as ScipyCubicSpline
 from scipy.signal import oaconvolve, savgol_coeffs as scipy_savgol_coeffs
 
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.signal_tools import (
+from screw_calib.core.signals import (
     CubicSpline, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid, savgol_coeffs,
     solve_tridiagonal)
 
@@ -203,7 +203,7 @@ def test_savgol_rejects_bad_input():
 
 
 def test_module_does_not_import_scipy():
-    code = ('import sys, screw_calib.core.signal_tools; '
+    code = ('import sys, screw_calib.core.signals.primitives; '
             'print(sorted(m for m in sys.modules if m.split(".")[0] == "scipy"))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True)

@@ -9,17 +9,15 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import gravity_in_reference, ranger_mark1, thesis_table_5_1_arm
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.imu_model import ideal_imu
-from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.kinematics import tip_pose_from_joints
-from screw_calib.core.lie import rotation_about_axis
-from screw_calib.core.model import ArmModel, Joint, revolute
-from screw_calib.core.simulate import (axis_errors_deg, ImuNoiseProfile, point_errors_mm,
-                                       quantise, simulate_recording, SimulationConfig,
-                                       tip_rms_error_mm)
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.kinematics import (
+    ArmModel, gravity_in_reference, Joint, ranger_mark1, revolute, rotation_about_axis,
+    thesis_table_5_1_arm, tip_pose_from_joints)
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import (
+    axis_errors_deg, ImuNoiseProfile, point_errors_mm, quantise, SecondOrderJointTracker,
+    simulate_recording, SimulationConfig, tip_rms_error_mm)
 
 DEG = math.pi / 180.0
 SHORT = ArcProtocol(repeats=2, periods_s=(1.0, 0.6), settle_s=0.3, rest_s=0.2)

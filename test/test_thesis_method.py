@@ -7,15 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import thesis_table_5_1_arm
-from screw_calib.core.identify import IdentificationConfig, IdentificationResult
-from screw_calib.core.identify import identify_recording
-from screw_calib.core.imu_model import STANDARD_GRAVITY
-from screw_calib.core.lie import skew
-from screw_calib.core.simulate import (axis_errors_deg, point_errors_mm, simulate_recording,
-                                       SimulationConfig)
-from screw_calib.core.thesis_method import moving_average, truncated_svd_solve
-from screw_calib.core.trajectory import ArcProtocol, plan_calibration
+from screw_calib.core.identification import (
+    IdentificationConfig, IdentificationResult, identify_recording, moving_average,
+    truncated_svd_solve)
+from screw_calib.core.kinematics import skew, thesis_table_5_1_arm
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.sensors import STANDARD_GRAVITY
+from screw_calib.core.simulation import (
+    axis_errors_deg, point_errors_mm, simulate_recording, SimulationConfig)
 
 EXACT = SimulationConfig(encoder_resolution_rad=0.0)
 #: Table 5.1 arm: reference frame (IMU at home, arm flat) with z up, gravity -z.

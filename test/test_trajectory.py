@@ -1,4 +1,4 @@
-"""Tests of the calibration motion planner (screw_calib.core.trajectory)."""
+"""Tests of the calibration motion planner (screw_calib.core.planning.trajectory)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import PlanningError, ShapeError
-from screw_calib.core.model import ArmModel, revolute
-from screw_calib.core.trajectory import ArcProtocol, JointLimits, plan_calibration
+from screw_calib.core.kinematics import ArmModel, revolute
+from screw_calib.core.planning import ArcProtocol, JointLimits, plan_calibration
 
 DEG = math.pi / 180.0
 HOME = np.array([0.1, -0.4, 1.2])

@@ -8,13 +8,11 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 import pytest
 
-from screw_calib.core.arms import ranger_mark1, seven_dof_arm, thesis_table_5_1_arm
+from screw_calib.core.description import link_sketch, urdf_from_model
 from screw_calib.core.errors import ModelError
-from screw_calib.core.kinematics import tip_pose_from_joints
-from screw_calib.core.lie import matrix_from_rpy, rpy_from_matrix
-from screw_calib.core.model import ArmModel, Joint
-from screw_calib.core.sketch import link_sketch
-from screw_calib.core.urdf import urdf_from_model
+from screw_calib.core.kinematics import (
+    ArmModel, Joint, matrix_from_rpy, ranger_mark1, rpy_from_matrix, seven_dof_arm,
+    thesis_table_5_1_arm, tip_pose_from_joints)
 import yourdfpy
 
 

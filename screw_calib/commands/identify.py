@@ -204,7 +204,7 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
         An output file cannot be written.
 
     """
-    from screw_calib.core.identify import IdentificationConfig, identify_recording
+    from screw_calib.core.identification import IdentificationConfig, identify_recording
     from screw_calib.io.bag_reader import load_bag
     from screw_calib.io.calibration_file import write_calibration
 
@@ -226,7 +226,7 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     written = write_calibration(output, result.model, metadata)
     urdf_path = None
     if urdf is not None:
-        from screw_calib.core.urdf import urdf_from_model
+        from screw_calib.core.description import urdf_from_model
 
         urdf_path = Path(urdf)
         text = urdf_from_model(result.model)
@@ -240,7 +240,7 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
 def _urdf_available() -> bool:
     import importlib.util
 
-    return importlib.util.find_spec('screw_calib.core.urdf') is not None
+    return importlib.util.find_spec('screw_calib.core.description.urdf') is not None
 
 
 def main(args: list[str] | None = None) -> int:
@@ -263,7 +263,8 @@ def main(args: list[str] | None = None) -> int:
     try:
         joints = parse_joints(options.joints)
         if options.urdf is not None and not _urdf_available():
-            raise UsageError('--urdf: URDF export (screw_calib.core.urdf) is not available in '
+            raise UsageError('--urdf: URDF export (screw_calib.core.description.urdf) is not '
+                             'available in '
                              'this installation')
     except UsageError as err:
         parser.print_usage(sys.stderr)

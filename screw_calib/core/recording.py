@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 
 
 @dataclass(frozen=True)

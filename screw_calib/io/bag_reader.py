@@ -46,10 +46,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from screw_calib.core.errors import BagError, DataError, ScrewCalibError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
-from screw_calib.io.fast_cdr import (decode_imu, decode_joint_states, FastPathError, ImuBatch,
-                                     JointStateBatch)
+from screw_calib.io.fast_cdr import (
+    decode_imu, decode_joint_states, FastPathError, ImuBatch, JointStateBatch)
 from screw_calib.io.messages import deserialize_cdr, IMU_TYPE, JOINT_STATE_TYPE, reader_typestore
 
 MAX_BACKWARD_STEP_NS = 100_000_000

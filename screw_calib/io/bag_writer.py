@@ -20,9 +20,9 @@ import numpy as np
 from screw_calib.core.errors import BagError
 from screw_calib.core.recording import Recording
 from screw_calib.io.fast_cdr import encode_imu, encode_joint_states
-from screw_calib.io.messages import (imu_to_message, IMU_TYPE, jazzy_typestore,
-                                     joint_state_to_message, JOINT_STATE_TYPE,
-                                     rosbags_message_types, serialize_rclpy_message)
+from screw_calib.io.messages import (
+    imu_to_message, IMU_TYPE, jazzy_typestore, joint_state_to_message, JOINT_STATE_TYPE,
+    rosbags_message_types, serialize_rclpy_message)
 
 STORAGES = ('mcap', 'sqlite3')
 VERSIONS = (8, 9)

@@ -1,4 +1,4 @@
-"""Read and write the calibration YAML file (schema in ``screw_calib.core.calibration``)."""
+"""Read and write the calibration YAML file (schema in ``screw_calib.core.description.schema``)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 import tempfile
 from typing import Any, Mapping
 
-from screw_calib.core.calibration import model_from_dict, model_to_dict
+from screw_calib.core.description import model_from_dict, model_to_dict
 from screw_calib.core.errors import ModelError
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import ArmModel
 import yaml
 
 HEADER = (

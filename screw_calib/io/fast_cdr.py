@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from screw_calib.core.errors import BagError, DataError, ShapeError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 
 HEADER_BYTES = 4
 #: Body offset of the first field after Header's stamp: the frame_id length.

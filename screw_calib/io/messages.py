@@ -21,8 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.lie import FloatArray, quaternion_from_matrix
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import ArmModel, FloatArray, quaternion_from_matrix
 
 #: Resolves a message type name such as ``'sensor_msgs/msg/Imu'`` to its class.
 MessageTypes = Callable[[str], Any]
@@ -420,7 +419,7 @@ def pose_from_message(msg: Any) -> FloatArray:
         If the quaternion has zero or non-finite norm.
 
     """
-    from screw_calib.core.lie import matrix_from_quaternion
+    from screw_calib.core.kinematics import matrix_from_quaternion
 
     pose = getattr(msg, 'pose', msg)
     o = pose.orientation

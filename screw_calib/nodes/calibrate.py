@@ -274,7 +274,7 @@ def truth_errors(model: Any, truth: Any) -> dict[str, Any]:
         ``tip_rms_mm`` (float) and per joint ``axis_deg`` / ``point_mm`` lists.
 
     """
-    from screw_calib.core.simulate import axis_errors_deg, point_errors_mm, tip_rms_error_mm
+    from screw_calib.core.simulation import axis_errors_deg, point_errors_mm, tip_rms_error_mm
 
     return {'tip_rms_mm': float(tip_rms_error_mm(model, truth)),
             'axis_deg': [float(v) for v in axis_errors_deg(model, truth)],
@@ -377,7 +377,7 @@ def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
     read : the bag reader's result (recording + repair warnings)
 
     """
-    from screw_calib.core.identify import IdentificationConfig, identify_recording
+    from screw_calib.core.identification import IdentificationConfig, identify_recording
     from screw_calib.io.bag_reader import load_bag
 
     read = load_bag(bag, topics[0], topics[1], tuple(names))
@@ -521,7 +521,7 @@ def write_results(output: Path, result: Any, read: Any, motion: Any, summary: An
                   errors: dict[str, Any] | None, bag: Path, topics: tuple[str, str]) -> None:
     """Write calibration.yaml, robot.urdf and report.md."""
     from screw_calib.commands.identify import _metadata
-    from screw_calib.core.urdf import urdf_from_model
+    from screw_calib.core.description import urdf_from_model
     from screw_calib.io.calibration_file import write_calibration
 
     try:

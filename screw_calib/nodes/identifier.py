@@ -13,9 +13,10 @@ Latched (transient local) and republished whenever the model changes:
 ``~/screws`` (std_msgs/Float64MultiArray, n x 6 rows ``[w; v]`` in chain order).
 
 With ``live_identification`` it also subscribes to ``imu/data_raw`` and identifies joints on the
-fly: ``screw_calib.core.live`` recognises completed single-joint arc groups, the engine runs on
-each group's window in a child process (``screw_calib.core.engine_process``; a thread with
-``live.engine_process:=false``), and the joint's screw is replaced and everything republished.
+fly: ``screw_calib.core.live.detector`` recognises completed single-joint arc groups, the engine
+runs on each group's window in a child process (``screw_calib.core.live.engine_process``; a
+thread with ``live.engine_process:=false``), and the joint's screw is replaced and everything
+republished.
 ``~/live_status`` (latched std_msgs/String, JSON) reports counters and skipped groups.
 """
 
@@ -34,19 +35,19 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
-from screw_calib.core.engine_process import EngineProcess, EngineProcessConfig
 from screw_calib.core.errors import EngineError, ModelError, ScrewCalibError
-from screw_calib.core.kinematics import (body_jacobian, chain_for, space_jacobian,
-                                         tip_pose_from_joints)
-from screw_calib.core.lie import quaternion_from_matrix
-from screw_calib.core.live import (ArcGroup, engine_from_identify, LiveArcDetector, LiveConfig,
-                                   merge_joint, WindowEngine)
-from screw_calib.core.model import ArmModel, Joint
-from screw_calib.io.fast_cdr import (decode_imu, FastPathError, JointStateDecoder,
-                                     PoseStampedEncoder)
+from screw_calib.core.kinematics import (
+    ArmModel, body_jacobian, chain_for, Joint, quaternion_from_matrix, space_jacobian,
+    tip_pose_from_joints)
+from screw_calib.core.live import (
+    ArcGroup, engine_from_identify, EngineProcess, EngineProcessConfig, LiveArcDetector,
+    LiveConfig, merge_joint, WindowEngine)
+from screw_calib.io.fast_cdr import (
+    decode_imu, FastPathError, JointStateDecoder, PoseStampedEncoder)
 from screw_calib.io.messages import jacobian_to_message, model_markers
-from screw_calib.nodes.common import (declare_parameters, latched_qos, ParameterSpec, parse_cli,
-                                      RawIntake, run_node, sensor_qos, SENSOR_QUEUE_DEPTH)
+from screw_calib.nodes.common import (
+    declare_parameters, latched_qos, ParameterSpec, parse_cli, RawIntake, run_node, sensor_qos,
+    SENSOR_QUEUE_DEPTH)
 
 NODE_NAME = 'identifier'
 IMU_DRAIN_PERIOD_S = 0.01
@@ -175,7 +176,7 @@ class IdentifierNode(Node):
         ``calibration_file``.
     engine : callable, optional
         ``engine(window_recording, joint_name) -> Joint`` for live identification; default the
-        identification engine (``screw_calib.core.identify``).
+        identification engine (``screw_calib.core.identification.engine``).
     **kwargs
         Passed to ``rclpy.node.Node`` (``parameter_overrides``, ``context``, ``namespace``...).
 
@@ -334,7 +335,7 @@ class IdentifierNode(Node):
 
     @staticmethod
     def _urdf(model: ArmModel) -> str:
-        from screw_calib.core.urdf import urdf_from_model
+        from screw_calib.core.description import urdf_from_model
 
         return urdf_from_model(model)
 

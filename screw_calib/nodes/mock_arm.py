@@ -32,18 +32,15 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from screw_calib.core.arms import (DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ,
-                                   gravity_in_reference, imu_mount_transform, ranger_mark1,
-                                   seven_dof_arm)
-from screw_calib.core.dh import arm_from_modified_dh, ModifiedDHRow
 from screw_calib.core.errors import ModelError, ScrewCalibError
-from screw_calib.core.imu_model import ideal_imu
-from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.lie import FloatArray
-from screw_calib.core.model import ArmModel, Joint
-from screw_calib.core.simulate import ImuNoiseProfile, quantise, TRACKER_RATE_HZ
-from screw_calib.nodes.common import (float_list, IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S,
-                                      ParameterSpec, TRAJECTORY_TOPIC)
+from screw_calib.core.kinematics import (
+    arm_from_modified_dh, ArmModel, DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, FloatArray,
+    gravity_in_reference, imu_mount_transform, Joint, ModifiedDHRow, ranger_mark1, seven_dof_arm)
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import (
+    ImuNoiseProfile, quantise, SecondOrderJointTracker, TRACKER_RATE_HZ)
+from screw_calib.nodes.common import (
+    float_list, IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, TRAJECTORY_TOPIC)
 
 NODE_NAME = 'mock_arm'
 CONFIG_FILE = 'mock_arm.yaml'
@@ -609,9 +606,9 @@ def _make_node_class() -> type:
     from trajectory_msgs.msg import JointTrajectory
 
     from screw_calib.io.calibration_file import dumps_calibration
-    from screw_calib.nodes.common import (command_qos, declare_parameters, imu_serializer,
-                                          joint_state_serializer, latched_qos, sensor_qos,
-                                          time_msg)
+    from screw_calib.nodes.common import (
+        command_qos, declare_parameters, imu_serializer, joint_state_serializer, latched_qos,
+        sensor_qos, time_msg)
 
     class MockArmNode(Node):
         """ROS wrapper of ``MockArmSimulator``: command subscription, sensor, clock publishers."""

@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 
 from screw_calib.core.errors import BagError, ScrewCalibError
-from screw_calib.nodes.common import (IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec,
-                                      stamp_ns_from_cdr)
+from screw_calib.nodes.common import (
+    IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, stamp_ns_from_cdr)
 
 NODE_NAME = 'recorder'
 CONFIG_FILE = None
@@ -169,8 +169,7 @@ def _make_node_class() -> type:
     from std_srvs.srv import Trigger
 
     from screw_calib.io.bag_writer import BagWriter
-    from screw_calib.nodes.common import (declare_parameters, overrides_list, RawIntake,
-                                          sensor_qos)
+    from screw_calib.nodes.common import declare_parameters, overrides_list, RawIntake, sensor_qos
 
     class RecorderNode(Node):
         """Drains raw Imu/JointState messages into a rosbag2 folder; ``~/save`` closes it."""

@@ -2,7 +2,7 @@
 Executable ``trajectory_commander``: drives one joint at a time through calibration arcs.
 
 ``TrajectoryCommander`` (library class, usable in any process with a node) plans the motion
-with ``screw_calib.core.trajectory`` (``ArcProtocol`` from rest to rest, at every speed of
+with ``screw_calib.core.planning.trajectory`` (``ArcProtocol`` from rest to rest, at every speed of
 ``periods_s``), refuses a plan that leaves the position, velocity or acceleration limits before
 anything moves, then sends one ``trajectory_msgs/JointTrajectory`` per joint window to
 ``/joint_trajectory_controller/joint_trajectory`` and watches ``/joint_states`` (and
@@ -35,11 +35,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from screw_calib.core.errors import PlanningError, ScrewCalibError
-from screw_calib.core.lie import FloatArray
-from screw_calib.core.trajectory import (ArcProtocol, CalibrationPlan, JointLimits,
-                                         plan_calibration)
-from screw_calib.nodes.common import (IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec,
-                                      TRAJECTORY_TOPIC)
+from screw_calib.core.kinematics import FloatArray
+from screw_calib.core.planning import ArcProtocol, CalibrationPlan, JointLimits, plan_calibration
+from screw_calib.nodes.common import (
+    IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, TRAJECTORY_TOPIC)
 
 NODE_NAME = 'trajectory_commander'
 CONFIG_FILE = 'calibrate.yaml'

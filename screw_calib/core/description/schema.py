@@ -36,7 +36,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from screw_calib.core.errors import ModelError
-from screw_calib.core.model import ArmModel, Joint, JOINT_TYPES, JointQuality, UNIT_TOLERANCE
+from screw_calib.core.kinematics import ArmModel, Joint, JOINT_TYPES, JointQuality, UNIT_TOLERANCE
 
 SCHEMA_VERSION = 1
 ROOT_KEY = 'screw_calib'

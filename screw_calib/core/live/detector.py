@@ -30,8 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from screw_calib.core.errors import DataError, ModelError, ShapeError
-from screw_calib.core.lie import FloatArray
-from screw_calib.core.model import ArmModel, Joint
+from screw_calib.core.kinematics import ArmModel, FloatArray, Joint
 from screw_calib.core.recording import Recording
 
 NS_PER_S = 1_000_000_000
@@ -684,7 +683,7 @@ WindowEngine = Callable[[Recording, str], Joint]
 def engine_from_identify(config_factory: Callable[[str], object] | None = None,
                          gravity: str = 'auto') -> WindowEngine:
     """
-    Window engine built on ``screw_calib.core.identify.identify_recording``.
+    Window engine built on ``screw_calib.core.identification.engine.identify_recording``.
 
     Parameters
     ----------
@@ -695,7 +694,7 @@ def engine_from_identify(config_factory: Callable[[str], object] | None = None,
         Gravity model of the default configuration: ``'auto'``, ``'on'`` or ``'off'``.
 
     """
-    from screw_calib.core import identify
+    from screw_calib.core.identification import engine as identify
 
     def factory(name: str) -> object:
         return identify.IdentificationConfig(joint_order=(name,), gravity=gravity)

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.lie import as_vector, FloatArray
+from screw_calib.core.kinematics.lie import as_vector, FloatArray
 
 JOINT_TYPES = ('revolute', 'prismatic')
 UNIT_TOLERANCE = 1e-6

@@ -33,14 +33,12 @@ import math
 import numpy as np
 
 from screw_calib.core.errors import ObservabilityError
-from screw_calib.core.identify import (_report, check_observable, encoder_at,
-                                       IdentificationConfig, IdentificationResult,
-                                       JointDiagnostics, prepare, PreparedRecording,
-                                       ProgressCallback, rest_statistics)
-from screw_calib.core.lie import FloatArray, skew
-from screw_calib.core.model import ArmModel, Joint, JointQuality
+from screw_calib.core.identification.engine import (
+    _report, check_observable, encoder_at, IdentificationConfig, IdentificationResult,
+    JointDiagnostics, prepare, PreparedRecording, ProgressCallback, rest_statistics)
+from screw_calib.core.identification.segmentation import ArcInterval
+from screw_calib.core.kinematics import ArmModel, FloatArray, Joint, JointQuality, skew
 from screw_calib.core.recording import Recording
-from screw_calib.core.segmentation import ArcInterval
 
 #: Arcs at least this much longer than the fastest ones form the slow (gravity) pass.
 SLOW_PASS_RATIO = 1.5

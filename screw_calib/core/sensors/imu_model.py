@@ -6,8 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.lie import as_vector, FloatArray, skew
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray, skew
 
 STANDARD_GRAVITY = 9.80665
 #: Samples per internal pass (bounds the memory of the batched arrays).

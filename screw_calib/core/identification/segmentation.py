@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 
 #: Half-span of the central difference used for the encoder rate [s].
 RATE_HALF_SPAN_S = 0.02

@@ -28,7 +28,7 @@ from scipy.linalg import expm
 from scipy.signal import lfilter, lfiltic
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 
 
 def _per_joint(value: ArrayLike, n: int, name: str, minimum: float,

@@ -26,10 +26,9 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
+from screw_calib.core.description.sketch import link_sketch
 from screw_calib.core.errors import ModelError
-from screw_calib.core.lie import FloatArray, rotation_about_axis, rpy_from_matrix
-from screw_calib.core.model import ArmModel
-from screw_calib.core.sketch import link_sketch
+from screw_calib.core.kinematics import ArmModel, FloatArray, rotation_about_axis, rpy_from_matrix
 
 #: Stand-in for an infinite prismatic limit [m] (URDF has no way to say "unbounded").
 UNBOUNDED_PRISMATIC_M = 1.0e9

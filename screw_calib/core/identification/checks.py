@@ -39,7 +39,7 @@ import math
 import numpy as np
 
 from screw_calib.core.errors import DataError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 
 SEVERITIES = ('error', 'warning')

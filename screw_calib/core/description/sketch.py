@@ -24,9 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ModelError
-from screw_calib.core.kinematics import chain_for
-from screw_calib.core.lie import FloatArray
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import ArmModel, chain_for, FloatArray
 
 #: Axes whose directions' cross product is below this are treated as parallel.
 PARALLEL_TOLERANCE = 1e-9

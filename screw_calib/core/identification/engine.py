@@ -61,16 +61,15 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from screw_calib.core.data_checks import (check_recording, raise_for_errors,
-                                          reports_accelerometer_tone)
 from screw_calib.core.errors import DataError, ObservabilityError
-from screw_calib.core.lie import exp_twist, FloatArray
-from screw_calib.core.model import ArmModel, Joint, JointQuality
-from screw_calib.core.modulating import banded_gram, filter_rows, Kernel, make_kernel
+from screw_calib.core.identification.checks import (
+    check_recording, raise_for_errors, reports_accelerometer_tone)
+from screw_calib.core.identification.segmentation import (
+    ArcInterval, JointWindow, segment_motion, Segmentation, SkippedInterval)
+from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
 from screw_calib.core.recording import Recording
-from screw_calib.core.segmentation import (ArcInterval, JointWindow, segment_motion,
-                                           Segmentation, SkippedInterval)
-from screw_calib.core.signal_tools import CubicSpline, oaconvolve_valid, savgol_coeffs
+from screw_calib.core.signals import (
+    banded_gram, CubicSpline, filter_rows, Kernel, make_kernel, oaconvolve_valid, savgol_coeffs)
 
 GRAVITY_MODES = ('auto', 'on', 'off')
 METHODS = ('screw', 'thesis')
@@ -893,7 +892,7 @@ def identify_recording(recording: Recording,
     # vibration test would report the same cause again.
     tone_reported = reports_accelerometer_tone(issues)
     if config.method == 'thesis':
-        from screw_calib.core.thesis_method import identify_thesis
+        from screw_calib.core.identification.thesis_method import identify_thesis
         result = identify_thesis(recording, config, progress)
         return replace(result, warnings=tuple(check_warnings) + result.warnings)
     prep = prepare(recording, config)

@@ -2,14 +2,14 @@
 Identification engine in a worker process, so the caller's threads never wait on it.
 
 The live identifier serves tip poses at 1 kHz from a Python thread. Run in a thread of the same
-process, the engine holds the GIL for tens of milliseconds at a time and stalls that stream for
-the whole identification (about 0.5 s on a loaded machine). ``EngineProcess`` runs
-``screw_calib.core.identify`` in a child Python process instead: the caller sends one window
-(a ``Recording`` and a joint name) over a pipe and blocks in ``read`` (GIL released) until the
-identified ``Joint`` comes back. The child runs at a lower scheduling priority and with one BLAS
-thread, so on a small machine it takes the spare CPU and leaves the serving process alone; its
-memory is its own, so the caller's heap does not grow with identification work, and the child
-is replaced after ``max_tasks`` windows to bound its own.
+process, the engine holds the GIL for tens of milliseconds at a time and stalls that stream for the
+whole identification (about 0.5 s on a loaded machine). ``EngineProcess`` runs
+``screw_calib.core.identification.engine`` in a child Python process instead: the caller sends one
+window (a ``Recording`` and a joint name) over a pipe and blocks in ``read`` (GIL released) until
+the identified ``Joint`` comes back. The child runs at a lower scheduling priority and with one
+BLAS thread, so on a small machine it takes the spare CPU and leaves the serving process alone; its
+memory is its own, so the caller's heap does not grow with identification work, and the child is
+replaced after ``max_tasks`` windows to bound its own.
 
 Protocol: frames of an 8-byte little-endian length then a pickle, over the child's stdin and
 stdout. The child sends ``('ready', pid)`` once its imports are done, then answers each
@@ -35,7 +35,7 @@ import time
 from typing import Any
 
 from screw_calib.core.errors import EngineError, ScrewCalibError
-from screw_calib.core.model import Joint
+from screw_calib.core.kinematics import Joint
 from screw_calib.core.recording import Recording
 
 _HEADER = struct.Struct('<Q')
@@ -184,9 +184,9 @@ class EngineProcess:
     """
     Identify single-joint windows in a child process; ``engine(recording, joint_name) -> Joint``.
 
-    Instances are callables with the ``screw_calib.core.live.WindowEngine`` signature. Calls are
-    serialised (one window at a time). The child starts in the constructor, so its imports
-    (about a second) overlap with whatever the caller does next.
+    Instances are callables with the ``screw_calib.core.live.detector.WindowEngine`` signature.
+    Calls are serialised (one window at a time). The child starts in the constructor, so its
+    imports (about a second) overlap with whatever the caller does next.
 
     Parameters
     ----------
@@ -223,7 +223,7 @@ class EngineProcess:
         env['PYTHONPATH'] = os.pathsep.join(
             [package_root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep)
                               if p and p != package_root])
-        command = [sys.executable, '-m', 'screw_calib.core.engine_process',
+        command = [sys.executable, '-m', 'screw_calib.core.live.engine_process',
                    '--gravity', self.config.gravity, '--niceness', str(self.config.niceness)]
         try:
             # Its own session: a terminal's Ctrl-C goes to the parent, which then closes the
@@ -366,7 +366,7 @@ class EngineProcess:
 
 def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
     """Child loop: answer identify requests until the request pipe ends."""
-    from screw_calib.core.live import engine_from_identify
+    from screw_calib.core.live.detector import engine_from_identify
 
     engine = engine_from_identify(gravity=gravity)
     try:
@@ -399,7 +399,7 @@ def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Child entry point (``python -m screw_calib.core.engine_process``)."""
+    """Child entry point (``python -m screw_calib.core.live.engine_process``)."""
     import argparse
 
     parser = argparse.ArgumentParser(description='screw_calib engine worker (pipe protocol)')

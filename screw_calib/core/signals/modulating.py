@@ -22,7 +22,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from screw_calib.core.errors import DataError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 
 
 @dataclass(frozen=True)

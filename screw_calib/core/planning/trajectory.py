@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import PlanningError, ShapeError
-from screw_calib.core.lie import FloatArray
+from screw_calib.core.kinematics import FloatArray
 
 PROFILES = ('minimum_jerk', 'trapezoid')
 DEG = math.pi / 180.0

@@ -29,8 +29,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.lie import FloatArray, invert_transform, skew
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics.lie import FloatArray, invert_transform, skew
+from screw_calib.core.kinematics.model import ArmModel
 
 #: Largest number of poses per chunk of the batched paths (keeps the working set in cache).
 BATCH_CHUNK = 8192

@@ -21,9 +21,9 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from screw_calib.core.errors import ConvergenceError, ShapeError
-from screw_calib.core.kinematics import chain_for, KinematicChain
-from screw_calib.core.lie import FloatArray, skew
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics.chain import chain_for, KinematicChain
+from screw_calib.core.kinematics.lie import FloatArray, skew
+from screw_calib.core.kinematics.model import ArmModel
 
 MIN_DAMPING = 1e-9
 MAX_DAMPING = 1e6

@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.lie import adjoint, FloatArray, invert_transform
-from screw_calib.core.model import ArmModel, Joint
+from screw_calib.core.kinematics.lie import adjoint, FloatArray, invert_transform
+from screw_calib.core.kinematics.model import ArmModel, Joint
 
 
 @dataclass(frozen=True)

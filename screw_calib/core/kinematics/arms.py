@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from screw_calib.core.dh import arm_from_modified_dh, ModifiedDHRow
-from screw_calib.core.lie import FloatArray, matrix_from_rpy, transform_from
-from screw_calib.core.model import ArmModel, Joint
+from screw_calib.core.kinematics.dh import arm_from_modified_dh, ModifiedDHRow
+from screw_calib.core.kinematics.lie import FloatArray, matrix_from_rpy, transform_from
+from screw_calib.core.kinematics.model import ArmModel, Joint
 
 DEG = math.pi / 180.0
 

@@ -26,13 +26,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.imu_model import ideal_imu, STANDARD_GRAVITY
-from screw_calib.core.joint_tracker import SecondOrderJointTracker
-from screw_calib.core.kinematics import tip_pose_from_joints
-from screw_calib.core.lie import as_vector, FloatArray
-from screw_calib.core.model import ArmModel
+from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray, tip_pose_from_joints
+from screw_calib.core.planning import CalibrationPlan
 from screw_calib.core.recording import Recording
-from screw_calib.core.trajectory import CalibrationPlan
+from screw_calib.core.sensors import ideal_imu, STANDARD_GRAVITY
+from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
 
 DEG = math.pi / 180.0
 #: Default smallest rate a tracker is stepped at [Hz] (``SimulationConfig.tracker_rate_hz``).

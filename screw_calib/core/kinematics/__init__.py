@@ -1,0 +1,60 @@
+"""
+Screw-chain kinematics.
+
+SE(3) helpers, the arm model, PoE forward kinematics, Jacobians, inverse kinematics, modified DH
+and the reference arms.
+"""
+
+from screw_calib.core.kinematics.arms import (
+    DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, DEG, gravity_in_reference, imu_mount_transform,
+    ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm, thesis_table_5_1_arm)
+from screw_calib.core.kinematics.chain import (
+    body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
+from screw_calib.core.kinematics.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
+from screw_calib.core.kinematics.ik import solve_ik
+from screw_calib.core.kinematics.lie import (
+    adjoint, as_vector, exp_twist, FloatArray, invert_transform, matrix_from_quaternion,
+    matrix_from_rpy, quaternion_from_matrix, rotation_about_axis, rpy_from_matrix, skew,
+    transform_from)
+from screw_calib.core.kinematics.model import (
+    ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
+
+__all__ = [
+    'adjoint',
+    'arm_from_modified_dh',
+    'ArmModel',
+    'as_vector',
+    'body_jacobian',
+    'chain_for',
+    'DEFAULT_IMU_MOUNT_RPY',
+    'DEFAULT_IMU_MOUNT_XYZ',
+    'DEG',
+    'dh_frames',
+    'exp_twist',
+    'FloatArray',
+    'gravity_in_reference',
+    'imu_mount_transform',
+    'invert_transform',
+    'Joint',
+    'JOINT_TYPES',
+    'JointQuality',
+    'KinematicChain',
+    'matrix_from_quaternion',
+    'matrix_from_rpy',
+    'ModifiedDHRow',
+    'quaternion_from_matrix',
+    'ranger_mark1',
+    'RANGER_MARK1_DH',
+    'RANGER_MARK1_HOME',
+    'revolute',
+    'rotation_about_axis',
+    'rpy_from_matrix',
+    'seven_dof_arm',
+    'skew',
+    'solve_ik',
+    'space_jacobian',
+    'thesis_table_5_1_arm',
+    'tip_pose_from_joints',
+    'transform_from',
+    'UNIT_TOLERANCE',
+]

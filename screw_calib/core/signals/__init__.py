@@ -1,0 +1,24 @@
+"""
+Signal primitives of the engine.
+
+Numpy-only spline, convolution and Savitzky-Golay coefficients, and the modulating-function kernels
+that replace numerical differentiation.
+"""
+
+from screw_calib.core.signals.modulating import banded_gram, filter_rows, Kernel, make_kernel
+from screw_calib.core.signals.primitives import (
+    CubicSpline, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid, savgol_coeffs,
+    solve_tridiagonal)
+
+__all__ = [
+    'banded_gram',
+    'CubicSpline',
+    'DIRECT_CONVOLVE_MAX_TAPS',
+    'fft_block_size',
+    'filter_rows',
+    'Kernel',
+    'make_kernel',
+    'oaconvolve_valid',
+    'savgol_coeffs',
+    'solve_tridiagonal',
+]
