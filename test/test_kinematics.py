@@ -13,8 +13,8 @@ from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import (
     adjoint, ArmModel, body_jacobian, chain_for, dh_frames, exp_twist, invert_transform, Joint,
     KinematicChain, matrix_from_quaternion, quaternion_from_matrix, ranger_mark1, RANGER_MARK1_DH,
-    RANGER_MARK1_HOME, seven_dof_arm, skew, space_jacobian, thesis_table_5_1_arm,
-    tip_pose_from_joints)
+    RANGER_MARK1_HOME, rotation_vector_from_matrix, seven_dof_arm, skew, space_jacobian,
+    thesis_table_5_1_arm, tip_pose_from_joints)
 from screw_calib.core.kinematics import chain as kinematics
 
 # Modern Robotics (Lynch & Park), Example 4.5 / 4.7 depending on the edition: the UR5 6R arm.
@@ -358,3 +358,19 @@ def test_quaternion_from_matrix_matches_scipy_on_every_branch() -> None:
     np.testing.assert_allclose(quaternion_from_matrix(rotations[0]), got[0], atol=0)
     np.testing.assert_allclose(matrix_from_quaternion(got), rotations, atol=1e-12)
     assert quaternion_from_matrix(rotations[:200].reshape(5, 40, 3, 3)).shape == (5, 40, 4)
+
+
+def test_rotation_vector_is_the_inverse_of_the_exponential_near_zero_generic_and_pi():
+    rng = np.random.default_rng(7)
+    axes = rng.normal(size=(400, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([rng.uniform(0.0, math.pi, 394),
+                             [0.0, 1e-9, 1e-5, math.pi - 1e-9, math.pi - 1e-5, math.pi]])
+    rotvecs = axes * angles[:, None]
+    matrices = Rotation.from_rotvec(rotvecs).as_matrix()
+    got = rotation_vector_from_matrix(matrices)
+    # Equal up to the sign ambiguity at exactly pi (r and -r are the same rotation).
+    same = np.minimum(np.linalg.norm(got - rotvecs, axis=1), np.linalg.norm(got + rotvecs, axis=1))
+    assert same.max() < 1e-7
+    np.testing.assert_allclose(Rotation.from_rotvec(got).as_matrix(), matrices, atol=1e-12)
+    assert rotation_vector_from_matrix(np.eye(3)).tolist() == [0.0, 0.0, 0.0]

@@ -18,11 +18,10 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from screw_calib.core.errors import ConvergenceError, ShapeError
 from screw_calib.core.kinematics.chain import chain_for, KinematicChain
-from screw_calib.core.kinematics.lie import FloatArray, skew
+from screw_calib.core.kinematics.lie import FloatArray, rotation_vector_from_matrix, skew
 from screw_calib.core.kinematics.model import ArmModel
 
 MIN_DAMPING = 1e-9
@@ -76,7 +75,7 @@ def pose_error(pose: FloatArray, target: FloatArray) -> FloatArray:
     """
     rotation_t = pose[:3, :3].T
     error = np.empty(6)
-    error[:3] = Rotation.from_matrix(rotation_t @ target[:3, :3]).as_rotvec()
+    error[:3] = rotation_vector_from_matrix(rotation_t @ target[:3, :3])
     error[3:] = rotation_t @ (target[:3, 3] - pose[:3, 3])
     return error
 

@@ -249,6 +249,33 @@ def quaternion_from_matrix(rotation: ArrayLike) -> FloatArray:
     return out.reshape(r.shape[:-2] + (4,))
 
 
+def rotation_vector_from_matrix(rotation: ArrayLike) -> FloatArray:
+    """
+    Return the rotation vector ``log(R)`` (axis times angle, angle in [0, pi]) of rotations.
+
+    Computed from the ``w >= 0`` quaternion, ``2 atan2(|v|, w) v / |v|``, which is accurate near
+    0 and near pi alike (the inverse of ``exp_twist`` / ``rotation_about_axis``).
+
+    Parameters
+    ----------
+    rotation : array_like, shape (..., 3, 3)
+        Rotation matrices.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3)
+        Rotation vectors [rad].
+
+    """
+    quaternion = quaternion_from_matrix(rotation)
+    vector, w = quaternion[..., :3], quaternion[..., 3]
+    sine_half = np.linalg.norm(vector, axis=-1)
+    angle = 2.0 * np.arctan2(sine_half, w)
+    # angle / sin(angle / 2) -> 2 as the angle -> 0 (w -> 1).
+    scale = np.where(sine_half > 1e-12, angle / np.maximum(sine_half, 1e-300), 2.0 / w)
+    return vector * scale[..., None]
+
+
 def matrix_from_quaternion(quaternion: ArrayLike) -> FloatArray:
     """
     Rotation matrices of quaternions ``[x, y, z, w]`` (batched; normalised first).
