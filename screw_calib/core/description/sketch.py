@@ -9,8 +9,12 @@ consecutive joint axes ``i`` and ``i+1`` (moved to the pose ``q``), the common n
 
 Parallel axes have no unique common normal; as in thesis appendix B (equations B.1-B.9), the
 link then runs from the previous point perpendicular onto the next axis:
-``L = s0_i + K s``, ``K = (P_prev - s0_i) . s / (s . s)``. Intersecting axes give
-``a_i = b_{i+1}``.
+``L = s0_i + K s``, ``K = (P_prev - s0_i) . s / (s . s)``. Near-parallel axes (identified
+parallel joints never are exactly parallel) do have a common normal, but its feet lie up to
+``offset / sin(angle)`` away, kilometres for a thousandth of a degree; a common normal whose feet
+leave the arm's extent (the largest distance between the joint lines' points and the tip) is
+treated as parallel, so the link leaves from the foot nearest the previous link. Intersecting
+axes give ``a_i = b_{i+1}``.
 A prismatic joint has no line; it is drawn through the previous sketch point along its direction.
 ``method='thesis'`` applies the appendix-B projection at every joint (each point is the foot of
 the perpendicular from the previous point onto the next axis), starting from joint 1's point.
@@ -159,6 +163,7 @@ def link_sketch(model: ArmModel, positions: ArrayLike | None = None,
             line_points[i] = np.cross(w, v)     # foot of the perpendicular from the origin
         else:
             axes[i] = v
+    extent = _arm_extent(line_points, tip)
     points: list[FloatArray] = []
     labels: list[str] = []
     axis_points = np.empty((n, 3))
@@ -173,7 +178,7 @@ def link_sketch(model: ArmModel, positions: ArrayLike | None = None,
         leave = None
         if method == 'common_normal' and i + 1 < n and not np.isnan(line_points[i + 1, 0]):
             feet = common_normal_feet(line_points[i], axes[i], line_points[i + 1], axes[i + 1])
-            if feet is not None:
+            if feet is not None and _within(feet, entry, extent):
                 leave = feet[0]
         if leave is None:
             leave = entry if i + 1 < n else project_point_onto_line(tip, line_points[i], axes[i])
@@ -195,3 +200,16 @@ def _first_point(line_points: FloatArray, index: int, tip: FloatArray) -> FloatA
         if not np.isnan(point[0]):
             return point.copy()
     return tip.copy()
+
+
+def _arm_extent(line_points: FloatArray, tip: FloatArray) -> float:
+    """Largest distance between the revolute lines' points and the tip [m] (a size scale)."""
+    known = np.vstack([line_points[~np.isnan(line_points[:, 0])], tip])
+    spans = known[:, None, :] - known[None, :, :]
+    return float(np.sqrt(np.max(np.einsum('ijk,ijk->ij', spans, spans))))
+
+
+def _within(feet: tuple[FloatArray, FloatArray], entry: FloatArray, extent: float) -> bool:
+    """Whether a common normal stays on the arm: its feet within ``extent`` of the entry point."""
+    return (float(np.linalg.norm(feet[0] - entry)) <= extent
+            and float(np.linalg.norm(feet[1] - feet[0])) <= extent)
