@@ -4,8 +4,8 @@ Speed and memory of ``identify`` on a 100 s, 1 kHz IMU + 250 Hz JointState, 6-jo
 Writes the bag with the simulator (Ranger Mark I, BMI088 noise, 9 arcs of 15 deg per joint) in
 a temporary folder, then times:
 
-- rosbags' generic path: ``Reader.messages`` + ``deserialize_cdr`` of both topics (the
-  reference the issue quotes, about 3.3 s here);
+- rosbags' generic path: ``Reader.messages`` + ``deserialize_cdr`` of both topics (a generic
+  reader, for reference);
 - our reader (``load_bag``: MCAP index + bulk numpy decoders), in-process and as a cold process,
   and in-process on the same data in sqlite3 storage (rosbags Reader + bulk decoders);
 - the whole ``screw-calib identify`` as a process (wall time and peak RSS), and in-process

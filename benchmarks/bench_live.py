@@ -16,8 +16,8 @@ the identifier's and the engine process's CPU and memory, and the tip-pose laten
 measured from each JointState's actual publish (so the publisher's own lag behind its schedule,
 reported apart, is not counted), overall and for the poses whose JointState went out while a
 group was being identified (windows taken from the identifier's log). ``--engine thread`` runs
-the engine in a thread of the identifier instead (``live.engine_process:=false``), the
-design this replaced, for comparison (written to ``bench-results/live_thread.json``).
+the engine in a thread of the identifier instead (``live.engine_process:=false``), for
+comparison (written to ``bench-results/live_thread.json``).
 
 The receiver also takes the JointStates themselves with the identifier's QoS: their latency is
 what DDS and the machine alone cost, the floor under the tip-pose figures.

@@ -9,7 +9,8 @@ stays at home. Each joint's window is::
 and one arc is ``home -> home + direction * sweep`` (half a period) ``-> hold ->`` back to home
 (half a period). Both one-way moves are smooth rest-to-rest profiles: position, velocity and
 acceleration are continuous, and velocity and acceleration are zero at both ends, so the arcs
-start and end at rest (see ``/work/shared/METHOD.md``, pitfalls).
+start and end at rest (an arc that starts at full speed leaves filter transients in the
+identification that cost millimetres).
 
 Profiles (``s(tau)`` on ``tau in [0, 1]``, from 0 to 1):
 
