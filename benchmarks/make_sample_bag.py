@@ -54,7 +54,7 @@ def make(output: Path, force: bool) -> dict:
     noise = ImuNoiseProfile.bmi088(NOISE_SEED)
     config = SimulationConfig(imu_rate_hz=IMU_RATE_HZ, joint_rate_hz=JOINT_RATE_HZ,
                               imu_lag_s=IMU_LAG_S, seed=SIMULATION_SEED)
-    # The joints follow the plan exactly (no servo tracker), as when the bag was first made.
+    # The joints follow the plan exactly (no servo tracker): the committed bag is this output.
     recording = simulate_recording(model, gravity, plan, noise, config)
     gyro_variance, accel_variance = noise.covariances(IMU_RATE_HZ)
     counts = write_recording(recording, bag, storage='mcap',
