@@ -1,0 +1,203 @@
+"""The abb_imu_dataset converter against the facts its README states about the recordings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from screw_calib.commands.identify import EXIT_OK, main
+from screw_calib.core.errors import DataError
+from screw_calib.core.kinematics import rotation_about_axis
+from screw_calib.core.sensors import STANDARD_GRAVITY
+from screw_calib.io.abb_imu_dataset import (
+    BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
+    load_dataset_file, locate_dataset, rotations_from_quaternions, VARIABLES, write_dataset_bag)
+from screw_calib.io.bag_reader import read_recording
+from screw_calib.io.calibration_file import read_calibration
+
+DATASET = locate_dataset(Path(__file__))
+needs_dataset = pytest.mark.skipif(
+    DATASET is None, reason='shared/real/abb_imu_dataset not found beside the repository or its '
+                            'parents (a clone outside the workspace): real-data tests skipped')
+DEG = np.pi / 180.0
+
+
+@pytest.fixture(scope='module')
+def files() -> list[Path]:
+    return dataset_files(DATASET)
+
+
+@pytest.fixture(scope='module')
+def converted(files: list[Path]) -> dict:
+    return {path: load_dataset_file(path) for path in files}
+
+
+def test_quaternion_to_matrix_matches_the_axis_angle_form() -> None:
+    axis = np.array([1.0, 2.0, -2.0]) / 3.0
+    angle = 0.7
+    q = np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+    assert np.allclose(rotations_from_quaternions(q[None])[0], rotation_about_axis(axis, angle),
+                       atol=1e-12)
+
+
+def test_joint_angles_unwrap_a_half_turn_past_pi_and_flag_two_axis_rotations() -> None:
+    angles = np.radians(np.arange(0.0, 200.0, 10.0))
+    rotations = np.stack([rotation_about_axis(BASE_AXES[1], a) for a in angles])
+    # A sample half way between q and -q: a rotation about x and z at once.
+    mixed = rotation_about_axis(BASE_AXES[2], 0.3) @ rotation_about_axis(BASE_AXES[1], 0.3)
+    rotations = np.concatenate([rotations, mixed[None]])
+    out, glitch = joint_angles(rotations)
+    assert glitch.tolist() == [False] * angles.size + [True]
+    assert np.allclose(out[:-1, 1], angles, atol=1e-9)
+    assert np.allclose(out[:-1, [0, 2]], 0.0, atol=1e-9)
+    assert np.isnan(out[-1]).all()
+
+
+def test_rotation_centre_fit_recovers_a_known_centre() -> None:
+    centre = np.array([0.8, -0.1, 1.4])
+    start = centre + np.array([0.3, 0.05, -0.2])
+    rotations = np.stack([rotation_about_axis(BASE_AXES[0], a) for a in np.linspace(0, 2, 9)])
+    positions = centre + np.einsum('kij,j->ki', rotations, start - centre)
+    fitted, residuals = fit_rotation_centre(rotations, positions)
+    # Along the axis (y) the centre is not observable: the fit returns the minimum-norm one.
+    assert np.allclose(fitted[[0, 2]], centre[[0, 2]], atol=1e-12)
+    assert np.abs(residuals).max() < 1e-12
+
+
+def test_locate_dataset_returns_none_without_a_shared_folder(tmp_path: Path) -> None:
+    assert locate_dataset(tmp_path / 'repo' / 'test' / 'x.py') is None
+    with pytest.raises(DataError, match='root'):
+        dataset_files(tmp_path)
+
+
+@needs_dataset
+def test_eight_recordings_convert_with_three_virtual_joints(converted: dict) -> None:
+    assert len(converted) == 8
+    for item in converted.values():
+        recording = item.recording
+        recording.validate()
+        assert recording.joint_names == JOINT_NAMES
+        # The robot's own reports, about 13 Hz on the host clock.
+        interval = np.median(np.diff(recording.joint_stamp_ns)) * 1e-9
+        assert 0.05 < interval < 0.1, item.label
+        assert item.glitch_reports == 0
+
+
+@needs_dataset
+def test_only_the_conjugate_quaternion_gives_a_rotation_about_a_fixed_centre(
+        files: list[Path]) -> None:
+    from scipy.io import loadmat
+
+    for path in files:
+        data = loadmat(path, variable_names=VARIABLES)
+        tokens = np.asarray(data['TokenPosition']).ravel().astype(int) - 1
+        tokens = tokens[tokens < data['MATLABtime'].size]
+        positions = 1e-3 * data['ABBposition'][:, tokens].T
+        stored = rotations_from_quaternions(data['ABBquaternion'][:, tokens].T)
+        rms = {}
+        for label, tool in (('as stored', stored), ('conjugate', stored.transpose(0, 2, 1))):
+            relative = tool @ tool[0].T
+            _, residuals = fit_rotation_centre(relative, positions)
+            rms[label] = 1e3 * np.sqrt(np.mean(np.sum(residuals ** 2, axis=1)))
+        # The README: about 0.15 mm with the conjugate; the stored one is no fixed-centre motion.
+        assert rms['conjugate'] < 0.5, path
+        assert rms['as stored'] > 20.0, path
+
+
+@needs_dataset
+def test_truth_axes_meet_in_one_point_285_mm_from_the_tool_for_y_and_x(converted: dict) -> None:
+    for item in converted.values():
+        truth = item.truth
+        assert np.allclose(truth.axes @ truth.axes.T, np.eye(3))
+        assert (truth.fit_residual_mm < 0.5).all(), item.label
+        # Each phase's line passes within 1 mm of the common centre.
+        assert np.linalg.norm(truth.points - truth.centre, axis=1).max() < 1e-3, item.label
+        offset = truth.tool_start - truth.centre
+        distance = np.linalg.norm(offset - (offset @ truth.axes.T)[:, None] * truth.axes,
+                                  axis=1)
+        assert abs(distance[0] - 0.285) < 0.01 and abs(distance[2] - 0.285) < 0.01, item.label
+        assert distance[1] < 0.005, item.label
+
+
+@needs_dataset
+def test_joint_angles_cover_the_three_phases_of_path_1(converted: dict) -> None:
+    for item in converted.values():
+        q = item.recording.joint_positions / DEG
+        assert -155 < q[:, 0].min() < -145 and q[:, 0].max() < 2, item.label
+        assert 175 < np.abs(q[:, 1]).max() < 185, item.label
+        assert 130 < q[:, 2].max() < 140 and -140 < q[:, 2].min() < -130, item.label
+        # One joint at a time: at every report at most one is away from zero.
+        assert (np.sum(np.abs(q) > 1.0, axis=1) <= 1).all(), item.label
+        # The phases come in the order y, z, x.
+        first_move = [np.flatnonzero(np.abs(q[:, j]) > 5)[0] for j in range(3)]
+        assert first_move == sorted(first_move), item.label
+
+
+@needs_dataset
+def test_imu_is_in_si_units(converted: dict) -> None:
+    for item in converted.values():
+        recording = item.recording
+        rate = np.linalg.norm(recording.gyro, axis=1)
+        rest = rate < 1.5 * DEG
+        magnitude = np.median(np.linalg.norm(recording.accel[rest], axis=1))
+        # The README: 0.99-1.01 g at rest.
+        assert abs(magnitude / STANDARD_GRAVITY - 1.0) < 0.012, item.label
+        # Gyro against the robot: the angle turned in the y phase (300 deg there and back).
+        t = recording.imu_time
+        joints = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+        moving = np.flatnonzero(np.abs(recording.joint_positions[:, 0]) > 2 * DEG)
+        window = (t > joints[moving[0] - 1]) & (t < joints[moving[-1] + 1])
+        turned = np.trapezoid(rate[window], t[window])
+        assert 0.75 < turned / (300 * DEG) < 1.1, item.label
+
+
+@needs_dataset
+def test_gyro_axes_of_the_three_phases_are_not_quite_orthogonal(converted: dict) -> None:
+    for item in converted.values():
+        recording = item.recording
+        joints = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+        axes = []
+        for column in range(3):
+            q = recording.joint_positions[:, column]
+            direction = np.sign(np.interp(recording.imu_time, joints, np.gradient(q, joints)))
+            moving = np.linalg.norm(recording.gyro, axis=1) > 10 * DEG
+            moving &= np.abs(np.interp(recording.imu_time, joints, q)) > 5 * DEG
+            vectors = recording.gyro[moving] * direction[moving, None]
+            axes.append(np.mean(vectors / np.linalg.norm(vectors, axis=1)[:, None], axis=0))
+        axes = np.array(axes) / np.linalg.norm(axes, axis=1)[:, None]
+        angles = np.degrees(np.arccos(np.abs(axes @ axes.T)[np.triu_indices(3, 1)]))
+        # The README: 86.5-89.9 deg instead of 90.
+        assert (angles > 85.5).all() and (angles < 90.0).all(), (item.label, angles)
+
+
+@needs_dataset
+def test_clean_leaves_out_the_nan_row_and_the_stamp_that_goes_back(files: list[Path]) -> None:
+    fast = [path for path in files if path.parent.name == 'V_800']
+    for path in fast:
+        cleaned = load_dataset_file(path)
+        raw = load_dataset_file(path, clean=False)
+        assert cleaned.nonfinite_rows.size == 1 and cleaned.nonincreasing_rows.size == 1
+        assert raw.recording.imu_stamp_ns.size == cleaned.recording.imu_stamp_ns.size + 1
+        with pytest.raises(DataError):
+            raw.recording.validate()
+        cleaned.recording.validate()
+        assert np.array_equal(raw.recording.joint_positions, cleaned.recording.joint_positions)
+
+
+@needs_dataset
+def test_identify_runs_on_a_converted_bag(files: list[Path], tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    source = next(path for path in files if path.parent.name == 'V_800')
+    bag = tmp_path / 'real_bag'
+    converted = write_dataset_bag(source, bag)
+    read = read_recording(bag)
+    assert np.array_equal(read.imu_stamp_ns, converted.recording.imu_stamp_ns)
+    assert np.allclose(read.gyro, converted.recording.gyro)
+    assert np.allclose(read.joint_positions, converted.recording.joint_positions)
+    output = tmp_path / 'calibration.yaml'
+    code = main(['identify', str(bag), '-o', str(output), '--quiet'])
+    capsys.readouterr()
+    assert code == EXIT_OK
+    assert read_calibration(output).names == JOINT_NAMES
