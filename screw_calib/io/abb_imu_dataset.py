@@ -31,7 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from screw_calib.core.errors import DataError
-from screw_calib.core.kinematics import FloatArray, matrix_from_quaternion
+from screw_calib.core.kinematics import (
+    FloatArray, matrix_from_quaternion, rotation_vector_from_matrix)
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import STANDARD_GRAVITY
 
@@ -177,13 +178,6 @@ def rotations_from_quaternions(quaternions_wxyz: FloatArray) -> FloatArray:
                                           axis=-1))
 
 
-def rotation_vectors(rotations: FloatArray) -> FloatArray:
-    """Rotation vectors (axis times angle in [0, pi]) of rotation matrices, shape (N, 3)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(np.asarray(rotations, dtype=np.float64)).as_rotvec()
-
-
 def fit_rotation_centre(rotations: FloatArray,
                         positions: FloatArray) -> tuple[FloatArray, FloatArray]:
     """
@@ -233,7 +227,7 @@ def joint_angles(relative_rotations: FloatArray) -> tuple[FloatArray, NDArray[np
         Rotations more than ``GLITCH_TOLERANCE_RAD`` off every single base axis.
 
     """
-    vectors = rotation_vectors(relative_rotations)
+    vectors = rotation_vector_from_matrix(relative_rotations)
     projections = vectors @ BASE_AXES.T
     dominant = np.argmax(np.abs(projections), axis=1)
     along = projections[np.arange(dominant.size), dominant]
