@@ -11,7 +11,7 @@ export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: venv demo test bench bench-accuracy bench-identify bench-live bench-soak lint clean
+.PHONY: venv demo test bench bench-accuracy bench-identify bench-live bench-real bench-soak lint clean
 
 venv: $(STAMP)
 
@@ -39,6 +39,9 @@ bench-identify: venv
 
 bench-live: venv
 	$(BIN)/python benchmarks/bench_live.py
+
+bench-real: venv
+	$(BIN)/python benchmarks/bench_real.py
 
 bench-soak: venv
 	$(BIN)/python benchmarks/bench_soak.py

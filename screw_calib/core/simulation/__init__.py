@@ -1,11 +1,18 @@
 """Simulated calibration recordings (arm, servo, IMU and encoders) and accuracy metrics."""
 
+from screw_calib.core.simulation.alignment import (
+    align_lines, aligned_tip_rms_error_mm, best_rotation, line_invariants, LineAlignment)
 from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.simulation.simulate import (
     axis_errors_deg, ImuNoiseProfile, point_errors_mm, quantise, simulate_recording,
     SimulationConfig, tip_rms_error_mm, TRACKER_RATE_HZ)
 
 __all__ = [
+    'align_lines',
+    'aligned_tip_rms_error_mm',
+    'best_rotation',
+    'line_invariants',
+    'LineAlignment',
     'axis_errors_deg',
     'ImuNoiseProfile',
     'point_errors_mm',
