@@ -22,8 +22,12 @@ $(STAMP): requirements.txt requirements-test.txt setup.py package.xml
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation --use-pep517 -e .
 	touch $(STAMP)
 
+# Sensor and arm error profile of the mock arm: none | ideal | industrial | consumer | hobby.
+IMU_PROFILE ?= none
+
 demo: venv
-	$(BIN)/screw-calib calibrate --mock --output demo_output --overwrite --exit-after-calibration
+	$(BIN)/screw-calib calibrate --mock --output demo_output --overwrite --exit-after-calibration \
+		--mock-param imu_profile:=$(IMU_PROFILE)
 
 test: venv
 	$(BIN)/python -m pytest -q test

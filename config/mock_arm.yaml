@@ -12,6 +12,7 @@ mock_arm:
     joint_state_rate_hz: 250.0
     imu_time_offset_s: 0.0
     noise_profile: bmi088        # bmi088 | icm42688 | nimu | ideal
+    imu_profile: none            # none (noise_profile) | ideal | industrial | consumer | hobby
     vibration_accel_rms: 0.0
     vibration_frequency_hz: 50.0
     seed: 0

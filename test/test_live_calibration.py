@@ -175,3 +175,7 @@ def test_ros_style_mock_argument_and_overrides(tmp_path: Path) -> None:
     assert commander_overrides(options.commander_params) == {'periods_s': [1.0, 2.5],
                                                              'repeats': 2}
     assert not parse_options(['calibrate', 'mock:=false']).mock
+    # NAME:=VALUE as an option's value reaches the option (not taken for a ROS remap rule).
+    options = parse_options(['calibrate', '--mock', '--mock-param', 'imu_profile:=consumer',
+                             '--mock-param=seed:=3'])
+    assert options.mock_params == ('imu_profile:=consumer', 'seed:=3')

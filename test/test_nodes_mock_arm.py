@@ -166,6 +166,26 @@ def test_noise_profile_adds_bias_and_noise() -> None:
     assert batch.gyro.std(axis=0).min() > 0.5 * config.noise.noise_std(1000.0)[0]
 
 
+def test_imu_profile_applies_the_datasheet_terms() -> None:
+    config = config_from_parameters(default_values(imu_profile='consumer', seed=4))
+    errors = config.sensor_errors.imu
+    simulator = MockArmSimulator(config, 0)
+    first = simulator.advance(NS // 2)
+    second = simulator.advance(NS)
+    accel = np.concatenate([first.accel, second.accel])
+    stamps = np.concatenate([first.imu_stamp_ns, second.imu_stamp_ns])
+    # At rest: scale and cross-axis act on the specific force, plus the (warming) bias.
+    at_rest = -config.gravity_reference
+    expected = errors.accel_matrix() @ at_rest + errors.accel_bias
+    np.testing.assert_allclose(accel.mean(axis=0), expected, atol=2e-3)
+    assert np.abs(accel.mean(axis=0) - at_rest - errors.accel_bias).max() > 5e-3
+    # Receipt-time stamps: later than the sample, in order across batches, 300 ppm stretched.
+    assert (np.diff(stamps) > 0).all()
+    assert stamps[-1] - NS == pytest.approx(300e-6 * NS, abs=2e5)
+    with pytest.raises(ValueError, match='imu_profile'):
+        config_from_parameters(default_values(imu_profile='military'))
+
+
 def test_model_from_screws_and_bad_parameters() -> None:
     values = default_values(model='screws', screw_axes=[0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
                             screw_points=[0.1, 0.0, 0.0, 0.0, 0.2, 0.0],

@@ -212,9 +212,23 @@ def parse_cli(parser: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.
     from rclpy.utilities import remove_ros_args
 
     # name:=value outside --ros-args is ROS's deprecated remap syntax; keep it away from rcl's
-    # parser (it warns) and from argparse (the caller reads the ones it knows).
-    args = [a for a in argv if ':=' not in a or a in _ros_block_items(argv)]
-    rest = remove_ros_args(args)[1:]
+    # parser (it warns) and from argparse (the caller reads the ones it knows), unless it is the
+    # value of an option (``--mock-param imu_profile:=consumer``).
+    valued = {flag for action in parser._actions if action.nargs != 0
+              for flag in action.option_strings}
+    ros_items = _ros_block_items(argv)
+    args: list[str] = []
+    protected: dict[str, str] = {}
+    for k, item in enumerate(argv):
+        if ':=' in item and item not in ros_items:
+            if not ((k > 0 and argv[k - 1] in valued) or item.split('=', 1)[0] in valued):
+                continue
+            # An option's value: hidden from rcl, which would take it for a remap rule.
+            placeholder = f'__screw_calib_value_{k}__'
+            protected[placeholder] = item
+            item = placeholder
+        args.append(item)
+    rest = [protected.get(a, a) for a in remove_ros_args(args)[1:]]
     return parser.parse_args(rest)
 
 

@@ -36,9 +36,10 @@ from screw_calib.core.errors import ModelError, ScrewCalibError
 from screw_calib.core.kinematics import (
     arm_from_modified_dh, ArmModel, DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, FloatArray,
     gravity_in_reference, imu_mount_transform, Joint, ModifiedDHRow, ranger_mark1, seven_dof_arm)
-from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.sensors import ideal_imu, ImuErrorStream
 from screw_calib.core.simulation import (
-    ImuNoiseProfile, quantise, SecondOrderJointTracker, TRACKER_RATE_HZ)
+    ArmErrorModel, backlash_offsets, ImuNoiseProfile, PROFILE_NAMES, quantise,
+    SecondOrderJointTracker, sensor_profile, SensorProfile, TRACKER_RATE_HZ)
 from screw_calib.nodes.common import (
     float_list, IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, TRAJECTORY_TOPIC)
 
@@ -46,6 +47,8 @@ NODE_NAME = 'mock_arm'
 CONFIG_FILE = 'mock_arm.yaml'
 MODELS = ('ranger_mark1', 'seven_dof', 'dh', 'screws', 'file')
 NOISE_PROFILES = ('bmi088', 'icm42688', 'nimu', 'ideal')
+#: ``imu_profile`` values: 'none' keeps ``noise_profile``; the others are datasheet profiles.
+IMU_PROFILES = ('none',) + PROFILE_NAMES
 DEG = math.pi / 180.0
 
 PARAMETERS = (
@@ -76,6 +79,13 @@ PARAMETERS = (
     ParameterSpec('imu_time_offset_s', 0.0,
                   'IMU stamps minus true sample time [s] (simulated clock offset).', -1.0, 1.0),
     ParameterSpec('noise_profile', 'bmi088', f'IMU noise profile: one of {NOISE_PROFILES}.'),
+    ParameterSpec('imu_profile', 'none',
+                  f'Datasheet sensor and arm error profile: one of {IMU_PROFILES}. Any but '
+                  "'none' replaces noise_profile with the profile's IMU terms (scale, "
+                  'cross-axis, triad rotation, g-sensitivity, bias drift and random walk, '
+                  'low-pass, saturation, quantisation, clock rate, jitter, drops, NaN) and '
+                  'adds its arm terms (backlash, compliance, controller rate); imu_rate_hz '
+                  'and joint_state_rate_hz stay as set.'),
     ParameterSpec('vibration_accel_rms', 0.0,
                   'Extra accelerometer vibration RMS per axis [m/s^2].', 0.0, 1000.0),
     ParameterSpec('vibration_frequency_hz', 50.0, 'Vibration frequency [Hz].', 0.0, 10000.0),
@@ -138,6 +148,7 @@ class MockArmConfig:
     stats_file: str
     imu_frame: str
     reliable: bool = True
+    sensor_errors: SensorProfile | None = None
     queue_depth: int = 30000
     imu_topic: str = IMU_TOPIC
     joint_states_topic: str = JOINT_STATES_TOPIC
@@ -256,6 +267,14 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
         raise ValueError(f'parameter time_scale: expected 1.0 without publish_clock, '
                          f'got {values["time_scale"]}')
     noise = noise_profile(values['noise_profile'], int(values['seed']), imu_rate)
+    profile_name = str(values['imu_profile'])
+    if profile_name not in IMU_PROFILES:
+        raise ModelError(f'parameter imu_profile: expected one of {IMU_PROFILES}, '
+                         f'got {profile_name!r}')
+    errors = None if profile_name == 'none' else sensor_profile(profile_name,
+                                                                int(values['seed']))
+    if errors is not None:
+        noise = ImuNoiseProfile.ideal()
     if values['vibration_accel_rms'] > 0.0:
         noise = replace(noise, vibration_accel_rms=float(values['vibration_accel_rms']),
                         vibration_frequency_hz=float(values['vibration_frequency_hz']))
@@ -275,7 +294,8 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
         reliable=bool(values['reliable']), queue_depth=int(values['queue_depth']),
         imu_topic=str(values['imu_topic']), joint_states_topic=str(values['joint_states_topic']),
         trajectory_topic=str(values['trajectory_topic']),
-        fault_imu_stop_after_s=float(values['fault_imu_stop_after_s']))
+        fault_imu_stop_after_s=float(values['fault_imu_stop_after_s']),
+        sensor_errors=errors)
 
 
 # --- joint_trajectory_controller emulation -----------------------------------------------------
@@ -514,6 +534,11 @@ class MockArmSimulator:
             config.initial_positions)
         self._rng = np.random.default_rng(config.seed + 1)
         self._noise = replace(config.noise, vibration_accel_rms=0.0)
+        errors = config.sensor_errors
+        self._arm = errors.arm if errors is not None else ArmErrorModel()
+        self._imu_errors = None if errors is None else ImuErrorStream(
+            errors.imu, config.imu_rate_hz, self._rng)
+        self._follower = config.initial_positions.copy()
         self._vibration_phase = self._rng.uniform(0.0, 2.0 * math.pi, size=3)
         self._offset_ns = int(round(config.imu_time_offset_s * NS_PER_S))
         self.active = CommandTrajectory.hold(self.start_ns, config.initial_positions)
@@ -575,24 +600,48 @@ class MockArmSimulator:
         previous = self.stamp_of(k - 1)
         fraction = np.arange(1, substeps + 1) / substeps
         fine = np.round(previous[:, None] + fraction[None, :] * (stamps - previous)[:, None])
-        qc, qdc, qddc = self._command(fine.astype(np.int64).reshape(-1))
+        fine = fine.astype(np.int64).reshape(-1)
+        if self._arm.controller_rate_hz > 0.0:
+            # The servo's command only changes at controller ticks (zero-order hold).
+            tick_ns = NS_PER_S / self._arm.controller_rate_hz
+            fine = self.start_ns + (np.floor((fine - self.start_ns) / tick_ns + 1e-9)
+                                    * tick_ns).astype(np.int64)
+        qc, qdc, qddc = self._command(fine)
         while self.pending and self.pending[0].start_ns <= stamps[-1]:
             self.active = self.pending.pop(0)
         q, qd, qdd = (state[substeps - 1::substeps] for state in self._tracker.track(
             self._dt / substeps, qc, qdc, qddc))
         gyro, accel = ideal_imu(self.config.model, q, qd, qdd, self.config.gravity_reference)
-        gyro, accel = self._noise.apply(gyro, accel, self.config.imu_rate_hz, self._rng)
+        imu_stamps = stamps + self._offset_ns
+        if self._imu_errors is None:
+            gyro, accel = self._noise.apply(gyro, accel, self.config.imu_rate_hz, self._rng)
+        else:
+            gyro, accel = self._imu_errors.apply(gyro, accel)
+            host_s, delivered, nan = self._imu_errors.deliver((stamps - self.start_ns) * 1e-9)
+            gyro[nan] = np.nan
+            accel[nan] = np.nan
+            imu_stamps = self.start_ns + self._offset_ns + np.round(host_s * NS_PER_S).astype(
+                np.int64)
         vibration = self.config.noise.vibration_accel_rms
         if vibration > 0.0:
             angle = 2.0 * math.pi * self.config.noise.vibration_frequency_hz * k * self._dt
             accel = accel + math.sqrt(2.0) * vibration * np.sin(
                 angle[:, None] + self._vibration_phase[None, :])
         joint = (k % self._ratio) == 0
-        encoders = quantise(q[joint], self.config.encoder_resolution_rad)
+        links = q[joint]
+        readings = self._arm.without('backlash').encoder_readings(
+            self.config.model, links, self.config.gravity_reference)
+        if self._arm.backlash_rad > 0.0 and links.shape[0]:
+            offsets = backlash_offsets(np.vstack([self._follower, links]), self._arm.backlash_rad)
+            readings += offsets[1:]
+            self._follower = links[-1] - offsets[-1]
+        encoders = quantise(readings, self.config.encoder_resolution_rad)
         if encoders.shape[0]:
             self.last_joint_positions = encoders[-1].copy()
-        return SampleBatch(stamps + self._offset_ns, gyro, accel, stamps[joint], encoders,
-                           qd[joint])
+        if self._imu_errors is not None:
+            imu_stamps, gyro, accel = (imu_stamps[delivered], gyro[delivered],
+                                       accel[delivered])
+        return SampleBatch(imu_stamps, gyro, accel, stamps[joint], encoders, qd[joint])
 
 
 # --- the node ----------------------------------------------------------------------------------

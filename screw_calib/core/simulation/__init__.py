@@ -2,7 +2,11 @@
 
 from screw_calib.core.simulation.alignment import (
     align_lines, aligned_tip_rms_error_mm, best_rotation, line_invariants, LineAlignment)
+from screw_calib.core.simulation.arm_errors import (
+    ARM_TERMS, ArmErrorModel, backlash_offsets, gravity_torques)
 from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
+from screw_calib.core.simulation.profiles import (
+    ARM_TERM_MAGNITUDES, PROFILE_NAMES, sensor_profile, SensorProfile)
 from screw_calib.core.simulation.simulate import (
     axis_errors_deg, ImuNoiseProfile, point_errors_mm, quantise, simulate_recording,
     SimulationConfig, tip_rms_error_mm, TRACKER_RATE_HZ)
@@ -10,14 +14,22 @@ from screw_calib.core.simulation.simulate import (
 __all__ = [
     'align_lines',
     'aligned_tip_rms_error_mm',
+    'ARM_TERM_MAGNITUDES',
+    'ARM_TERMS',
+    'ArmErrorModel',
+    'backlash_offsets',
     'best_rotation',
     'line_invariants',
     'LineAlignment',
     'axis_errors_deg',
+    'gravity_torques',
     'ImuNoiseProfile',
     'point_errors_mm',
+    'PROFILE_NAMES',
     'quantise',
     'SecondOrderJointTracker',
+    'sensor_profile',
+    'SensorProfile',
     'simulate_recording',
     'SimulationConfig',
     'tip_rms_error_mm',

@@ -29,7 +29,8 @@ from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray, tip_pose_from_joints
 from screw_calib.core.planning import CalibrationPlan
 from screw_calib.core.recording import Recording
-from screw_calib.core.sensors import ideal_imu, STANDARD_GRAVITY
+from screw_calib.core.sensors import ideal_imu, ImuErrorModel, STANDARD_GRAVITY
+from screw_calib.core.simulation.arm_errors import ArmErrorModel
 from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
 
 DEG = math.pi / 180.0
@@ -408,7 +409,8 @@ class SimulationTruth:
 
 
 def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
-           config: SimulationConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
+           config: SimulationConfig, controller_rate_hz: float = 0.0
+           ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """
     Step the tracker through the plan on a fine grid; return its state at the IMU samples.
 
@@ -422,6 +424,8 @@ def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
         Number of IMU samples (times ``k / imu_rate_hz``).
     config : SimulationConfig
         ``imu_rate_hz`` and ``tracker_rate_hz``.
+    controller_rate_hz : float
+        The command is held between ticks of a position controller at this rate (0: none).
 
     Returns
     -------
@@ -441,7 +445,9 @@ def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
         stop = min(count, start + block)
         # Fine steps ending at IMU samples start .. stop - 1.
         fine = np.arange((start - 1) * substeps + 1, (stop - 1) * substeps + 1) / fine_rate
-        states = tracker.track(1.0 / fine_rate, *plan.sample(fine))
+        commanded = fine if controller_rate_hz <= 0.0 else (
+            np.floor(fine * controller_rate_hz + 1e-9) / controller_rate_hz)
+        states = tracker.track(1.0 / fine_rate, *plan.sample(commanded))
         for out, state in zip((q, qd, qdd), states):
             out[start:stop] = state[substeps - 1::substeps]
     return q, qd, qdd
@@ -451,8 +457,10 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
                        noise: ImuNoiseProfile | None = None,
                        config: SimulationConfig | None = None,
                        tracker: SecondOrderJointTracker | None = None,
-                       return_truth: bool = False) -> Recording | tuple[Recording,
-                                                                        SimulationTruth]:
+                       return_truth: bool = False,
+                       imu_errors: ImuErrorModel | None = None,
+                       arm_errors: ArmErrorModel | None = None
+                       ) -> Recording | tuple[Recording, SimulationTruth]:
     """
     Simulate the IMU and encoder streams of an arm executing a calibration plan.
 
@@ -477,6 +485,14 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
         Default: the joints follow the plan exactly.
     return_truth : bool
         Also return a ``SimulationTruth``.
+    imu_errors : ImuErrorModel, optional
+        Datasheet IMU errors (``core.sensors``), applied instead of ``noise`` (which must then
+        be None): axis errors, biases, noise, filters, saturation and quantisation on
+        the samples; clock rate, receipt jitter, dropped and NaN samples on the delivery.
+    arm_errors : ArmErrorModel, optional
+        Encoder backlash and compliance, a stepped position controller (a default
+        ``SecondOrderJointTracker`` is used when none is given), the JointState rate and its
+        stamp jitter.
 
     Returns
     -------
@@ -484,8 +500,12 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
         Joint names from ``model``; stamps as in the module docstring.
 
     """
+    if imu_errors is not None and noise is not None:
+        raise ShapeError('noise: expected None with imu_errors (imu_errors has its own noise '
+                         f'terms), got {noise.name!r}')
     noise = ImuNoiseProfile.ideal() if noise is None else noise
     config = SimulationConfig() if config is None else config
+    arm = ArmErrorModel() if arm_errors is None else arm_errors
     if not isinstance(model, ArmModel):
         raise ModelError(f'model: expected ArmModel, got {type(model).__name__}')
     if not isinstance(plan, CalibrationPlan):
@@ -495,7 +515,9 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
     gravity = as_vector(gravity_reference, 3, 'gravity_reference')
     rng = np.random.default_rng(config.seed)
     imu_times = _sample_times(plan.duration_s, config.imu_rate_hz)
-    joint_times = _sample_times(plan.duration_s, config.joint_rate_hz)
+    joint_times = _sample_times(plan.duration_s, arm.joint_rate_hz or config.joint_rate_hz)
+    if tracker is None and arm.controller_rate_hz > 0.0:
+        tracker = SecondOrderJointTracker(model.dof)
     if tracker is None:
         q, qd, qdd = plan.sample(imu_times)
         encoder = plan.sample(joint_times)[0]
@@ -504,14 +526,30 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
             raise ShapeError(f'tracker: expected a SecondOrderJointTracker for {model.dof} '
                              f'joints, got {tracker!r}')
         dt = 1.0 / config.imu_rate_hz
-        q, qd, qdd = _track(plan, tracker, imu_times.size, config)
+        q, qd, qdd = _track(plan, tracker, imu_times.size, config, arm.controller_rate_hz)
         encoder = _hermite(joint_times, dt, q, qd)
+    encoder = arm.encoder_readings(model, encoder, gravity)
     gyro_true, accel_true = ideal_imu(model, q, qd, qdd, gravity)
-    gyro, accel = noise.apply(gyro_true, accel_true, config.imu_rate_hz, rng)
+    imu_stamp_times = imu_times
+    if imu_errors is None:
+        gyro, accel = noise.apply(gyro_true, accel_true, config.imu_rate_hz, rng)
+    else:
+        gyro, accel = imu_errors.apply(gyro_true, accel_true, config.imu_rate_hz, rng)
+        imu_stamp_times, delivered, nan = imu_errors.deliver(imu_times, rng)
+        gyro[nan] = np.nan
+        accel[nan] = np.nan
+        imu_stamp_times, gyro, accel = imu_stamp_times[delivered], gyro[delivered], accel[
+            delivered]
+    joint_stamp_times = joint_times
+    if arm.joint_stamp_jitter_s > 0.0:
+        late = joint_times + np.abs(rng.standard_normal(joint_times.size)) * (
+            arm.joint_stamp_jitter_s)
+        step = 1e-9 * np.arange(joint_times.size)
+        joint_stamp_times = np.maximum.accumulate(late - step) + step
     recording = Recording(
-        imu_stamp_ns=_stamps(config.start_stamp_ns, imu_times + config.imu_lag_s),
+        imu_stamp_ns=_stamps(config.start_stamp_ns, imu_stamp_times + config.imu_lag_s),
         gyro=gyro, accel=accel,
-        joint_stamp_ns=_stamps(config.start_stamp_ns, joint_times),
+        joint_stamp_ns=_stamps(config.start_stamp_ns, joint_stamp_times),
         joint_names=model.names,
         joint_positions=quantise(encoder, config.encoder_resolution_rad),
         imu_frame=config.imu_frame)

@@ -1,0 +1,156 @@
+"""
+Arm-side error terms of a simulated recording: what the encoders and the servo add.
+
+- encoder on the motor, before a gearbox with backlash: the reading leads or trails the link
+  by up to half the play, depending on the direction the motor last pushed;
+- joint compliance under gravity: the link sags by ``tau_gravity / k`` below what the motor
+  encoder reads (a point mass at the tip loads every joint);
+- a position controller stepped at a finite rate: the servo sees its command held between
+  controller ticks (``simulate_recording`` feeds the tracker a zero-order-held plan);
+- JointState at its own rate, stamped on receipt with jitter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from screw_calib.core.errors import ShapeError
+from screw_calib.core.kinematics import ArmModel, FloatArray, tip_pose_from_joints
+from screw_calib.core.sensors import SwitchableTerms
+
+#: Term name -> the ``ArmErrorModel`` fields it switches.
+ARM_TERMS = {
+    'backlash': ('backlash_rad',),
+    'compliance': ('compliance_rad_per_nm',),
+    'controller_rate': ('controller_rate_hz',),
+    'joint_rate': ('joint_rate_hz',),
+    'joint_jitter': ('joint_stamp_jitter_s',),
+}
+
+
+@dataclass(frozen=True)
+class ArmErrorModel(SwitchableTerms):
+    """
+    Arm and encoder errors (defaults: none).
+
+    Attributes
+    ----------
+    backlash_rad : float
+        Gearbox play between motor and link [rad] (the encoder reads the motor).
+    compliance_rad_per_nm : float
+        Joint deflection per gravity torque [rad/(N m)].
+    tip_mass_kg : float
+        Point mass at the tip (IMU origin) whose weight loads the joints [kg].
+    controller_rate_hz : float
+        Position controller update rate [Hz]; 0 = continuous command.
+    joint_rate_hz : float
+        JointState rate [Hz]; 0 = the simulation's ``joint_rate_hz``.
+    joint_stamp_jitter_s : float
+        Each JointState stamp is late by ``|N(0, jitter)|`` [s], in arrival order.
+    name : str
+        Label for reports.
+
+    """
+
+    backlash_rad: float = 0.0
+    compliance_rad_per_nm: float = 0.0
+    tip_mass_kg: float = 1.0
+    controller_rate_hz: float = 0.0
+    joint_rate_hz: float = 0.0
+    joint_stamp_jitter_s: float = 0.0
+    name: str = 'ideal'
+    TERMS = ARM_TERMS
+
+    def __post_init__(self) -> None:
+        """Check every number is finite and >= 0."""
+        for label in ('backlash_rad', 'compliance_rad_per_nm', 'tip_mass_kg',
+                      'controller_rate_hz', 'joint_rate_hz', 'joint_stamp_jitter_s'):
+            value = float(getattr(self, label))
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ShapeError(f'ArmErrorModel.{label}: expected a finite number >= 0, '
+                                 f'got {getattr(self, label)!r}')
+            object.__setattr__(self, label, value)
+
+    def encoder_readings(self, model: ArmModel, positions: ArrayLike,
+                         gravity_reference: ArrayLike) -> FloatArray:
+        """
+        Return what motor-side encoders read while the links are at ``positions``.
+
+        Parameters
+        ----------
+        model : ArmModel
+            True chain.
+        positions : array_like, shape (M, n)
+            True link positions [rad], in time order.
+        gravity_reference : array_like, shape (3,)
+            Gravity in the reference frame [m/s^2].
+
+        Returns
+        -------
+        numpy.ndarray, shape (M, n)
+
+        """
+        q = np.array(positions, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != model.dof:
+            raise ShapeError(f'positions: expected shape (M, {model.dof}), got {q.shape}')
+        reading = q.copy()
+        if self.compliance_rad_per_nm > 0.0 and q.shape[0]:
+            reading += self.compliance_rad_per_nm * gravity_torques(
+                model, q, gravity_reference, self.tip_mass_kg)
+        if self.backlash_rad > 0.0 and q.shape[0]:
+            reading += backlash_offsets(q, self.backlash_rad)
+        return reading
+
+
+def gravity_torques(model: ArmModel, positions: FloatArray, gravity_reference: ArrayLike,
+                    mass_kg: float) -> FloatArray:
+    """
+    Torque [N m] about each joint axis of a tip point mass's weight, shape (M, n).
+
+    The weight ``m g`` acts at the tip; the load a joint's motor holds is the moment about the
+    joint's current axis, ``((p_tip - p_j) x m g) . w_j``. Revolute joints only (prismatic
+    columns get the force along the axis).
+    """
+    g = np.asarray(gravity_reference, dtype=np.float64)
+    tip = tip_pose_from_joints(model, positions)[:, :3, 3]
+    weight = mass_kg * g
+    torques = np.empty(positions.shape)
+    # Current joint axes: the prefix exp([S_1] dq_1) ... exp([S_{j-1}] dq_{j-1}) moves joint j.
+    for j, joint in enumerate(model.joints):
+        if j == 0:
+            rotation = np.broadcast_to(np.eye(3), (positions.shape[0], 3, 3))
+            origin = np.zeros((positions.shape[0], 3))
+        else:
+            prefix = ArmModel(model.joints[:j])
+            pose = tip_pose_from_joints(prefix, positions[:, :j])
+            rotation, origin = pose[:, :3, :3], pose[:, :3, 3]
+        axis = rotation @ joint.axis
+        point = np.einsum('nij,j->ni', rotation, joint.point) + origin
+        if joint.type == 'prismatic':
+            torques[:, j] = axis @ weight
+            continue
+        torques[:, j] = np.sum(np.cross(tip - point, weight) * axis, axis=1)
+    return torques
+
+
+def backlash_offsets(positions: FloatArray, play_rad: float) -> FloatArray:
+    """
+    Motor minus link angle through a gearbox with ``play_rad`` of backlash, shape (M, n).
+
+    The motor pushes the link from one side of the play: while the link turns positive the
+    motor leads by half the play, while it turns negative it trails by half; while the link
+    stands still the motor stays where it was (starting centred).
+    """
+    half = 0.5 * play_rad
+    # A follower dragged along by the link within +-half trails it by half the play; the
+    # motor sits on the other side of the link, leading by the same amount.
+    follower = np.empty_like(positions)
+    current = positions[0].copy()
+    for k, link in enumerate(positions):
+        current = np.clip(current, link - half, link + half)
+        follower[k] = current
+    return positions - follower
