@@ -13,8 +13,14 @@ Cases: Ranger Mark I with gravity and in microgravity (BMI088); the same with a 
 noise-free thesis table 5.1 arm beside table 5.2, and trend runs (sweep angle, repeats, one or
 two speeds) beside the thesis's figures 5.2-5.12.
 
-Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends]``. Prints a table and
-writes the same figures to ``bench-results/accuracy.json``. Timings are wall-clock on a shared
+Then the error budget (``error_budget.py``): every sensor and arm error source alone at its
+datasheet magnitude, and each sensor profile with all its sources at once, beside the saved
+figures of the engine before the real-sensor work (``benchmarks/baselines/``).
+
+Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
+[--no-budget | --budget-only] [--save-baseline]``. Prints the tables and writes the same
+figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
+``--budget-only``). Timings are wall-clock on a shared
 2-core machine (noisy).
 """
 
@@ -27,6 +33,7 @@ import os
 from pathlib import Path
 import time
 
+from error_budget import BASELINE, load_baseline, print_budget, run_budget
 import numpy as np
 
 from screw_calib.core.identification import IdentificationConfig, identify_recording
@@ -40,6 +47,7 @@ from screw_calib.core.simulation import (
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'accuracy.json'
+BUDGET_RESULTS = ROOT / 'bench-results' / 'accuracy_budget.json'
 DEG = math.pi / 180.0
 
 #: Thesis table 5.2(b), noise-free s0 of the table 5.1 arm (x, y, z per joint) [m].
@@ -170,7 +178,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--seeds', type=int, default=3, help='recordings per case')
     parser.add_argument('--no-trends', action='store_true', help='skip the trend runs')
+    parser.add_argument('--budget-seeds', type=int, default=2,
+                        help='recordings per error-budget row')
+    parser.add_argument('--no-budget', action='store_true', help='skip the error budget')
+    parser.add_argument('--budget-only', action='store_true', help='run only the error budget')
+    parser.add_argument('--save-baseline', action='store_true',
+                        help=f'also write the budget as the baseline ({BASELINE.name})')
     args = parser.parse_args()
+    if args.budget_only:
+        budget_main(args)
+        return
     default = ArcProtocol()
     slow_pass = ArcProtocol(periods_s=(1.0, 6.0))
     cases = {
@@ -244,15 +261,34 @@ def main() -> None:
             cells = ', '.join(f'{value}: {fmt(summary, "tip_mm")}'
                               for value, summary in trend[key].items())
             print(f'  {label:36s} {cells}')
+    budget = None if args.no_budget else budget_main(args, write=False)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
-    payload = {'cases': cases, 'goals': GOALS,
+    payload = {'cases': cases, 'goals': GOALS, 'budget': budget,
                'checks': {k: bool(v) for k, v in checks.items()},
                'table_5_1': reference, 'thesis_trends': dict(THESIS_TRENDS),
                'trends': trend, 'seeds': args.seeds, 'load_average': load,
                'standard_gravity': STANDARD_GRAVITY}
     RESULTS.write_text(json.dumps(payload, indent=2, default=str))
     print(f'\nwrote {RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+
+
+def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
+    """Run and print the error budget; save it as the baseline if asked."""
+    budget = run_budget(args.budget_seeds)
+    print_budget(budget, load_baseline())
+    load = os.getloadavg()
+    if args.save_baseline:
+        BASELINE.parent.mkdir(parents=True, exist_ok=True)
+        BASELINE.write_text(json.dumps({'budget': budget, 'seeds': args.budget_seeds,
+                                        'load_average': load}, indent=2))
+        print(f'\nwrote {BASELINE.relative_to(ROOT)}')
+    if write:
+        BUDGET_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        BUDGET_RESULTS.write_text(json.dumps({'budget': budget, 'seeds': args.budget_seeds,
+                                              'load_average': load}, indent=2, default=str))
+        print(f'\nwrote {BUDGET_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+    return budget
 
 
 if __name__ == '__main__':
