@@ -32,6 +32,8 @@ from screw_calib.io.bag_writer import write_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'bench_real.json'
+#: ``bench_real.json`` of the engine before the real-sensor work, printed beside each run.
+BASELINE = ROOT / 'benchmarks' / 'baselines' / 'bench_real_before.json'
 METHODS = ('screw', 'thesis')
 #: Pairs of joints whose invariants are reported (rot_y-rot_z, rot_y-rot_x, rot_z-rot_x).
 PAIRS = ((0, 1), (0, 2), (1, 2))
@@ -106,6 +108,15 @@ def summary(rows: list[dict], method: str) -> dict:
     return out
 
 
+def _round(value: object) -> object:
+    """Round the floats of a figure for printing (dicts and lists of floats too)."""
+    if isinstance(value, dict):
+        return {k: _round(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_round(v) for v in value]
+    return round(value, 2) if isinstance(value, float) else value
+
+
 def print_table(rows: list[dict], methods: tuple[str, ...]) -> None:
     """One line per recording and method."""
     names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
@@ -149,11 +160,15 @@ def main() -> None:
           'the best rigid motion; truth: angles 90 deg, distances 0 mm\n')
     print_table(rows, methods)
     summaries = {method: summary(rows, method) for method in methods}
+    before = json.loads(BASELINE.read_text())['summary'] if BASELINE.is_file() else {}
     print()
     for method, figures in summaries.items():
-        text = ', '.join(f'{k} {v}' if not isinstance(v, float) else f'{k} {v:.2f}'
-                         for k, v in figures.items())
-        print(f'{method}: {text}')
+        for label, values in (('now', figures), ('before', before.get(method))):
+            if values is None:
+                continue
+            text = ', '.join(f'{k} {v:.2f}' if isinstance(v, float) else f'{k} {_round(v)}'
+                             for k, v in values.items())
+            print(f'{method:7s} {label:7s} {text}')
     checks = {}
     if 'screw' in summaries and summaries['screw']['calibrated']:
         screw = summaries['screw']
