@@ -10,7 +10,7 @@ the axes, translation from the lines) and by the mount-free invariants: the angl
 the three identified axes (truth 90 deg) and the distances between their lines (truth 0 mm).
 
 Usage: ``python benchmarks/bench_real.py [--data DIR] [--methods screw,thesis]
-[--output FILE]``. Prints a table and writes ``bench-results/bench_real.json``.
+[--output FILE] [--raw]``. Prints a table and writes ``bench-results/bench_real.json``.
 """
 
 from __future__ import annotations
@@ -70,11 +70,11 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
     }
 
 
-def run(data: Path, methods: tuple[str, ...]) -> list[dict]:
-    """Convert and identify every recording with every method."""
+def run(data: Path, methods: tuple[str, ...], clean: bool = True) -> list[dict]:
+    """Convert (``clean``: without NaN rows and stamps going back) and identify every file."""
     rows = []
     for path in dataset_files(data):
-        converted = load_dataset_file(path)
+        converted = load_dataset_file(path, clean=clean)
         row = {'recording': converted.label,
                'imu_samples': int(converted.recording.imu_stamp_ns.size),
                'robot_reports': int(converted.recording.joint_stamp_ns.size),
@@ -150,17 +150,22 @@ def main() -> None:
     parser.add_argument('--methods', default=','.join(METHODS),
                         help='comma-separated methods (default: %(default)s)')
     parser.add_argument('--output', type=Path, default=RESULTS, help='JSON to write')
+    parser.add_argument('--raw', action='store_true',
+                        help='keep the NaN rows and the stamp that goes back, for the engine '
+                             'to handle (default: the converter leaves them out)')
     args = parser.parse_args()
     data = args.data or locate_dataset(ROOT / 'benchmarks')
     if data is None:
         parser.error('shared/real/abb_imu_dataset not found beside the repository; pass --data')
     methods = tuple(m for m in args.methods.split(',') if m)
-    rows = run(data, methods)
+    rows = run(data, methods, clean=not args.raw)
     print(f'\nReal recordings ({data}): axis errors after the best rotation, line errors after '
           'the best rigid motion; truth: angles 90 deg, distances 0 mm\n')
     print_table(rows, methods)
     summaries = {method: summary(rows, method) for method in methods}
-    before = json.loads(BASELINE.read_text())['summary'] if BASELINE.is_file() else {}
+    # The baseline is of the cleaned conversion: compared only with cleaned runs.
+    before = (json.loads(BASELINE.read_text())['summary']
+              if BASELINE.is_file() and not args.raw else {})
     print()
     for method, figures in summaries.items():
         for label, values in (('now', figures), ('before', before.get(method))):
@@ -186,7 +191,7 @@ def main() -> None:
     args.output.parent.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
     args.output.write_text(json.dumps({
-        'rows': rows, 'summary': summaries, 'goals': GOALS,
+        'raw': bool(args.raw), 'rows': rows, 'summary': summaries, 'goals': GOALS,
         'checks': {k: bool(v) for k, v in checks.items()}, 'load_average': load}, indent=2))
     print(f'\nwrote {args.output} (load average {load[0]:.2f})')
 
