@@ -36,11 +36,11 @@ import time
 from error_budget import BASELINE, load_baseline, print_budget, run_budget
 import numpy as np
 
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import (
     gravity_in_reference, ranger_mark1, seven_dof_arm, thesis_table_5_1_arm)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
-from screw_calib.core.sensors import STANDARD_GRAVITY
 from screw_calib.core.simulation import (
     axis_errors_deg, ImuNoiseProfile, point_errors_mm, simulate_recording, SimulationConfig,
     tip_rms_error_mm)

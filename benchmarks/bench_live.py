@@ -42,10 +42,11 @@ import time
 
 import numpy as np
 
+from screw_calib.core.constants import NS_PER_S, split_stamp_ns
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'live.json'  # live_<engine>.json for --engine thread
 LOGS = ROOT / 'bench-results' / 'live_logs'
-NS = 1_000_000_000
 
 
 def ros_env() -> dict[str, str]:
@@ -76,8 +77,8 @@ def identification_windows(log: Path) -> list[tuple[int, int]]:
     for line in log.read_text(errors='replace').splitlines():
         match = pattern.search(line)
         if match:
-            end_ns = int(match.group(1)) * NS + int(match.group(2).ljust(9, '0')[:9])
-            windows.append((end_ns - int(float(match.group(3)) * NS), end_ns))
+            end_ns = int(match.group(1)) * NS_PER_S + int(match.group(2).ljust(9, '0')[:9])
+            windows.append((end_ns - int(float(match.group(3)) * NS_PER_S), end_ns))
     return windows
 
 
@@ -207,7 +208,7 @@ def role_joint_publisher(args: argparse.Namespace) -> dict:
         q = home + 0.3 * np.sin(2 * np.pi * 0.2 * k * period + np.arange(home.size))
         msg.position = q.tolist()
         stamp = time.time_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp_ns(stamp)
         publisher.publish(msg)
     elapsed = time.monotonic() - start
     node.destroy_node()
@@ -230,7 +231,7 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
                            settle_s=1.0)
     plan = plan_calibration(model.home, protocol, joints=list(range(args.live_joints)))
     noise = ImuNoiseProfile.bmi088(1)
-    start_ns = time.time_ns() + int(5 * NS)
+    start_ns = time.time_ns() + int(5 * NS_PER_S)
     recording = simulate_recording(model, gravity_in_reference(base), plan, noise,
                                    SimulationConfig(imu_rate_hz=args.imu_rate,
                                                     joint_rate_hz=args.rate, seed=1,
@@ -263,7 +264,7 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
     publish_ns = np.zeros(len(joint_raw), dtype=np.int64)
     lag_s = np.zeros(len(joint_raw))
     for i in order:
-        due = wall_start + (int(stamps[i]) - first) / NS
+        due = wall_start + (int(stamps[i]) - first) / NS_PER_S
         ahead = due - time.monotonic()
         if ahead > 2e-4:
             time.sleep(ahead)
@@ -278,7 +279,7 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
     node.destroy_node()
     rclpy.try_shutdown()
     return {'imu_published': len(imu_raw), 'joint_published': len(joint_raw),
-            'duration_s': elapsed, 'bag_span_s': (int(stamps.max()) - first) / NS,
+            'duration_s': elapsed, 'bag_span_s': (int(stamps.max()) - first) / NS_PER_S,
             'groups_expected': args.live_joints, 'stamp_offset_ns': offset_ns,
             'joint_stamp_ns': recording.joint_stamp_ns.tolist(),
             'joint_publish_ns': publish_ns.tolist(),
@@ -412,7 +413,7 @@ def phase(name: str, identifier_args: list[str], publisher: str, publisher_opts:
         'identifier_cpu_percent': 100.0 * cpu_identifier / wall, **memory,
         'latency_us': percentiles(latency),
         'identifications': len(windows),
-        'identification_s': [round((b - a) / NS, 4) for a, b in windows],
+        'identification_s': [round((b - a) / NS_PER_S, 4) for a, b in windows],
         'latency_around_identifications': around,
         'latency_during_identification_us': percentiles(latency[during]),
         'transport_latency_us': percentiles(transport),

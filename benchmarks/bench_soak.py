@@ -36,9 +36,10 @@ import tempfile
 import time
 from typing import Any
 
+from screw_calib.core.constants import NS_PER_S
+
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PROFILE = PROJECT_ROOT / 'config' / 'fastdds_loopback.xml'
-NS_PER_S = 1_000_000_000
 START_TIME_S = 1_700_000_000.0
 
 

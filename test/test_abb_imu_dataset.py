@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from screw_calib.commands.identify import EXIT_OK, main
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import rotation_about_axis
-from screw_calib.core.sensors import STANDARD_GRAVITY
 from screw_calib.io.abb_imu_dataset import (
     BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
     load_dataset_file, locate_dataset, rotations_from_quaternions, VARIABLES, write_dataset_bag)

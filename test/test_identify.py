@@ -9,13 +9,13 @@ from typing import Sequence
 import numpy as np
 import pytest
 
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import (
     ArmModel, body_jacobian, gravity_in_reference, Joint, ranger_mark1, thesis_table_5_1_arm)
 from screw_calib.core.planning import ArcProtocol, CalibrationPlan, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.sensors import STANDARD_GRAVITY
 from screw_calib.core.signals import filter_rows, make_kernel
 from screw_calib.core.simulation import (
     axis_errors_deg, ImuNoiseProfile, point_errors_mm, SecondOrderJointTracker, simulate_recording,

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import (
     IdentificationConfig, IdentificationResult, identify_recording, moving_average,
     truncated_svd_solve)
 from screw_calib.core.kinematics import skew, thesis_table_5_1_arm
 from screw_calib.core.planning import ArcProtocol, plan_calibration
-from screw_calib.core.sensors import STANDARD_GRAVITY
 from screw_calib.core.simulation import (
     axis_errors_deg, point_errors_mm, simulate_recording, SimulationConfig)
 

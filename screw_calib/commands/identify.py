@@ -27,6 +27,8 @@ import sys
 import time
 from typing import Any, TextIO
 
+from screw_calib.core.constants import GRAVITY_MODES, S_PER_NS
+
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_USAGE = 2
@@ -69,7 +71,7 @@ def build_parser(prog: str = 'identify') -> argparse.ArgumentParser:
     parser.add_argument('--joints', default=None, metavar='j1,j2,...',
                         help='chain order, base first (default: names of the first '
                              'JointState message)')
-    parser.add_argument('--gravity', choices=('auto', 'on', 'off'), default='auto',
+    parser.add_argument('--gravity', choices=GRAVITY_MODES, default='auto',
                         help="gravity model: 'off' for microgravity (default: %(default)s, "
                              'detected from the rest accelerometer magnitude)')
     parser.add_argument('--method', choices=('screw', 'thesis'), default='screw',
@@ -166,7 +168,7 @@ def _metadata(result: Any, read: Any, bag: Path, imu_topic: str, joint_topic: st
     from screw_calib import __version__
 
     recording = read.recording
-    duration = float((recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9)
+    duration = float((recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS)
     return {
         'tool': f'screw_calib {__version__} identify',
         'method': str(result.method),
@@ -309,7 +311,7 @@ def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
     warnings = tuple(read.warnings) + tuple(result.warnings)
     if not options.quiet:
         recording = read.recording
-        duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9
+        duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS
         print(f'bag: {options.bag} ({duration:.1f} s, {recording.imu_stamp_ns.size} IMU, '
               f'{recording.joint_stamp_ns.size} JointState messages; frame '
               f'{recording.imu_frame!r})')

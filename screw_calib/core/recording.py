@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.kinematics import FloatArray
 
@@ -74,7 +75,7 @@ class Recording:
     @property
     def imu_time(self) -> FloatArray:
         """IMU times [s] relative to the first IMU stamp, shape (N,)."""
-        return (self.imu_stamp_ns - self.imu_stamp_ns[0]) * 1e-9
+        return (self.imu_stamp_ns - self.imu_stamp_ns[0]) * S_PER_NS
 
     def validate(self) -> None:
         """Raise ``DataError`` naming the first problem: too few samples, NaN/Inf, bad stamps."""

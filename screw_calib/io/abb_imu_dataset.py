@@ -30,11 +30,11 @@ import sys
 import numpy as np
 from numpy.typing import NDArray
 
+from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import (
     FloatArray, matrix_from_quaternion, rotation_vector_from_matrix)
 from screw_calib.core.recording import Recording
-from screw_calib.core.sensors import STANDARD_GRAVITY
 
 #: Folder of the dataset below a ``shared`` directory.
 DATASET_SUBPATH = Path('real') / 'abb_imu_dataset'
@@ -51,7 +51,7 @@ GLITCH_TOLERANCE_RAD = np.radians(1.0)
 #: Reports with a larger rotation than this about a base axis belong to its joint's phase [rad].
 PHASE_ANGLE_RAD = np.radians(2.0)
 #: Stamp of dataset time 0 [ns].
-START_STAMP_NS = 1_700_000_000 * 1_000_000_000
+START_STAMP_NS = 1_700_000_000 * NS_PER_S
 VARIABLES = ('MATLABtime', 'SENSgyro', 'SENSacc', 'ABBposition', 'ABBquaternion',
              'TokenPosition')
 
@@ -328,7 +328,7 @@ def load_dataset_file(path: str | Path, clean: bool = True) -> DatasetRecording:
     angles, glitch = joint_angles(relative)
     truth = _truth(relative[~glitch], positions[tokens][~glitch], angles[~glitch])
     good = tokens[~glitch]
-    stamps = START_STAMP_NS + np.round(np.nan_to_num(times) * 1e9).astype(np.int64)
+    stamps = START_STAMP_NS + np.round(np.nan_to_num(times) * NS_PER_S).astype(np.int64)
     recording = Recording(
         imu_stamp_ns=stamps[keep], gyro=gyro[keep], accel=accel[keep],
         joint_stamp_ns=stamps[good], joint_names=JOINT_NAMES,

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from screw_calib.core.constants import NS_PER_S, split_stamp_ns, stamp_ns_from_time
 from screw_calib.core.errors import BagError, DataError, ShapeError
 from screw_calib.core.kinematics import FloatArray
 
@@ -144,7 +145,7 @@ def _column(rows: NDArray[np.uint8], start: int, count: int, code: str, little: 
 def _stamps(rows: NDArray[np.uint8], little: bool) -> NDArray[np.int64]:
     sec = _column(rows, HEADER_BYTES, 1, 'i4', little)[:, 0].astype(np.int64)
     nanosec = _column(rows, HEADER_BYTES + 4, 1, 'u4', little)[:, 0].astype(np.int64)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NS_PER_S + nanosec
 
 
 def _uint32(raw: bytes | memoryview, body_offset: int, little: bool) -> int:
@@ -251,7 +252,7 @@ def _check_imu(raw: bytes | memoryview, reference: Deserialize, stamp_ns: int,
                 msg.linear_acceleration.x, msg.linear_acceleration.y,
                 msg.linear_acceleration.z]
     got = list(gyro) + list(accel)
-    ref_stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    ref_stamp = stamp_ns_from_time(msg.header.stamp)
     if (ref_stamp != stamp_ns or msg.header.frame_id != frame_id
             or not all(_same(a, b) for a, b in zip(expected, got))):
         raise FastPathError('Imu CDR: bulk decoder disagrees with the generic deserialiser '
@@ -369,7 +370,7 @@ def decode_joint_states(raws: Sequence[bytes | memoryview],
 def _check_joint_state(raw: bytes, reference: Deserialize, stamp_ns: int,
                        names: tuple[str, ...], positions: FloatArray) -> None:
     msg = reference(raw)
-    ref_stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    ref_stamp = stamp_ns_from_time(msg.header.stamp)
     if (ref_stamp != stamp_ns or tuple(msg.name) != names
             or len(msg.position) != len(positions)
             or not all(_same(a, b) for a, b in zip(msg.position, positions))):
@@ -381,7 +382,7 @@ def _check_joint_state(raw: bytes, reference: Deserialize, stamp_ns: int,
 # --- bulk encoders -------------------------------------------------------------------------------
 
 def _patch_stamps(rows: NDArray[np.uint8], stamp_ns: NDArray[np.int64]) -> None:
-    sec, nanosec = np.divmod(np.asarray(stamp_ns, dtype=np.int64), 1_000_000_000)
+    sec, nanosec = np.divmod(np.asarray(stamp_ns, dtype=np.int64), NS_PER_S)
     if sec.size and (sec.min() < 0 or sec.max() >= 2**31):
         raise BagError('stamp_ns: expected 0 <= stamp < 2**31 s for builtin_interfaces/Time')
     rows[:, HEADER_BYTES:HEADER_BYTES + 4] = sec.astype('<i4').view(np.uint8).reshape(-1, 4)
@@ -527,7 +528,7 @@ class JointStateDecoder:
             checks, names, code, offset = self._learn(raw, little)
         values = struct.unpack_from(code, raw, 4)
         sec, nanosec = values[0], values[1]
-        return sec * 1_000_000_000 + nanosec, names, values[2:]
+        return sec * NS_PER_S + nanosec, names, values[2:]
 
     def _learn(self, raw: bytes, little: bool
                ) -> tuple[tuple[tuple[int, int, bytes], ...], tuple[str, ...], str, int]:
@@ -547,7 +548,7 @@ class JointStateDecoder:
         code = f'{endian}iI{data - 8}x{len(names)}d'
         if self._reference is not None:
             sec, nanosec, *positions = struct.unpack_from(code, raw, 4)
-            _check_joint_state(bytes(raw), self._reference, sec * 1_000_000_000 + nanosec,
+            _check_joint_state(bytes(raw), self._reference, sec * NS_PER_S + nanosec,
                                names, np.asarray(positions, dtype=np.float64))
         entry = (checks, names, code, data)
         self._layouts.setdefault((len(raw), little), []).append(entry)
@@ -608,7 +609,7 @@ class PoseStampedEncoder:
         if len(position) != 3 or len(quaternion) != 4:
             raise ShapeError(f'position, quaternion: expected lengths 3 and 4, got '
                              f'{len(position)} and {len(quaternion)}')
-        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        sec, nanosec = split_stamp_ns(stamp_ns)
         if not -2**31 <= sec < 2**31:
             raise DataError(f'stamp_ns: expected int32 seconds for builtin_interfaces/Time, got '
                             f'{sec} s')

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from screw_calib.core.constants import split_stamp_ns, stamp_ns_from_time
 from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.kinematics import ArmModel, FloatArray, quaternion_from_matrix
 
@@ -28,7 +29,6 @@ MessageTypes = Callable[[str], Any]
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-NS_PER_S = 1_000_000_000
 
 
 @lru_cache(maxsize=None)
@@ -175,11 +175,6 @@ def _float_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
 
 # --- stamps ------------------------------------------------------------------------------------
 
-def stamp_ns_from_time(stamp: Any) -> int:
-    """Nanoseconds of a ``builtin_interfaces/Time`` (``sec``, ``nanosec``)."""
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
-
-
 def time_from_stamp_ns(stamp_ns: int, types: MessageTypes = rclpy_message_types) -> Any:
     """
     ``builtin_interfaces/Time`` of an integer nanosecond stamp (floor division for sec).
@@ -191,7 +186,7 @@ def time_from_stamp_ns(stamp_ns: int, types: MessageTypes = rclpy_message_types)
 
     """
     value = int(stamp_ns)
-    sec, nanosec = divmod(value, NS_PER_S)
+    sec, nanosec = split_stamp_ns(value)
     if not 0 <= sec < 2**31:
         raise DataError(f'stamp_ns: expected 0 <= stamp < 2**31 s, got {value} ns')
     return types('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)

@@ -43,6 +43,7 @@ import sys
 import time
 from typing import Any, Sequence
 
+from screw_calib.core.constants import GRAVITY_MODES
 from screw_calib.core.errors import BagError, DataError, ModelError, ScrewCalibError
 
 NODE_NAME = 'calibrate'
@@ -127,7 +128,7 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
     parser.add_argument('--gravity', type=float, nargs=3, metavar=('X', 'Y', 'Z'),
                         default=None, help='mock only: gravity in the base frame [m/s^2] '
                         '(0 0 0 = microgravity; default 0 0 -9.80665)')
-    parser.add_argument('--identify-gravity', choices=('auto', 'on', 'off'), default='auto',
+    parser.add_argument('--identify-gravity', choices=GRAVITY_MODES, default='auto',
                         help='gravity model of the identification (default: detect)')
     parser.add_argument('--method', choices=('screw', 'thesis'), default='screw',
                         help='identification method (default screw)')

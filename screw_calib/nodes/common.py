@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from screw_calib.core.constants import NS_PER_S, split_stamp_ns, stamp_ns
+
 ROS_PACKAGE = 'screw_calib'
-NS_PER_S = 1_000_000_000
 
 #: Depth of sensor-topic queues: 1 s of a 1 kHz IMU, so a busy reader loses nothing.
 SENSOR_QUEUE_DEPTH = 1000
@@ -487,14 +488,14 @@ def stamp_ns_from_cdr(raw: bytes) -> int:
         raise ValueError(f'raw message: expected at least 12 bytes of CDR, got {len(raw)}')
     endian = '<' if raw[1] & 1 else '>'
     sec, nanosec = struct.unpack_from(endian + 'iI', raw, 4)
-    return sec * NS_PER_S + nanosec
+    return stamp_ns(sec, nanosec)
 
 
 def time_msg(stamp_ns: int) -> Any:
     """``builtin_interfaces/Time`` of a nanosecond stamp."""
     from builtin_interfaces.msg import Time
 
-    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    sec, nanosec = split_stamp_ns(stamp_ns)
     return Time(sec=sec, nanosec=nanosec)
 
 

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
+from screw_calib.core.constants import GRAVITY_MODES, stamp_ns_from_time
 from screw_calib.core.errors import EngineError, ModelError, ScrewCalibError
 from screw_calib.core.kinematics import (
     ArmModel, body_jacobian, chain_for, Joint, quaternion_from_matrix, space_jacobian,
@@ -127,7 +128,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'not write.'),
 )
 #: Parameters restricted to a set of strings.
-CHOICES = {'jacobian_frame': ('space', 'body'), 'live.gravity': ('auto', 'on', 'off')}
+CHOICES = {'jacobian_frame': ('space', 'body'), 'live.gravity': GRAVITY_MODES}
 
 
 def _message_types() -> dict[str, Any]:
@@ -407,8 +408,7 @@ class IdentifierNode(Node):
             stamp_ns, names, positions = decoder.decode(raw)
         except FastPathError:
             msg = deserialize(raw, kind)
-            stamp_ns = (int(msg.header.stamp.sec) * 1_000_000_000
-                        + int(msg.header.stamp.nanosec))
+            stamp_ns = stamp_ns_from_time(msg.header.stamp)
             names, positions = tuple(msg.name), tuple(msg.position)
         self._on_joint_state(stamp_ns, names, positions)
 
@@ -547,8 +547,8 @@ class IdentifierNode(Node):
             from rclpy.serialization import deserialize_message
 
             messages = [deserialize_message(raw, self.types['Imu']) for raw in raws]
-            stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                               for m in messages], dtype=np.int64)
+            stamps = np.array([stamp_ns_from_time(m.header.stamp) for m in messages],
+                              dtype=np.int64)
             gyro = np.array([[m.angular_velocity.x, m.angular_velocity.y,
                               m.angular_velocity.z] for m in messages])
             accel = np.array([[m.linear_acceleration.x, m.linear_acceleration.y,

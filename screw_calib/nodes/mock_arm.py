@@ -32,6 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from screw_calib.core.constants import NS_PER_S, S_PER_NS, stamp_ns_from_time, STANDARD_GRAVITY
 from screw_calib.core.errors import ModelError, ScrewCalibError
 from screw_calib.core.kinematics import (
     arm_from_modified_dh, ArmModel, DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, FloatArray,
@@ -41,7 +42,7 @@ from screw_calib.core.simulation import (
     ArmErrorModel, backlash_offsets, ImuNoiseProfile, PROFILE_NAMES, quantise,
     SecondOrderJointTracker, sensor_profile, SensorProfile, TRACKER_RATE_HZ)
 from screw_calib.nodes.common import (
-    float_list, IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, TRAJECTORY_TOPIC)
+    float_list, IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, TRAJECTORY_TOPIC)
 
 NODE_NAME = 'mock_arm'
 CONFIG_FILE = 'mock_arm.yaml'
@@ -69,7 +70,7 @@ PARAMETERS = (
                   'IMU position in the tool frame [m] (DH models).'),
     ParameterSpec('imu_mount_rpy', list(DEFAULT_IMU_MOUNT_RPY),
                   'IMU orientation in the tool frame, fixed-axis roll-pitch-yaw [rad].'),
-    ParameterSpec('gravity', [0.0, 0.0, -9.80665],
+    ParameterSpec('gravity', [0.0, 0.0, -STANDARD_GRAVITY],
                   'Gravity in the base frame [m/s^2] (reference frame for screw models); '
                   'zeros = microgravity.'),
     ParameterSpec('initial_positions', [], 'Start positions [rad] (empty: home).'),
@@ -388,7 +389,7 @@ class CommandTrajectory:
 
     def sample(self, stamps_ns: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Commanded positions, velocities, accelerations at the given times, shape (N, n) each."""
-        s = (np.asarray(stamps_ns, dtype=np.int64) - self.start_ns) * 1e-9
+        s = (np.asarray(stamps_ns, dtype=np.int64) - self.start_ns) * S_PER_NS
         n = self.positions.shape[1]
         q = np.repeat(self.positions[-1][None], s.size, axis=0)
         qd = np.zeros((s.size, n))
@@ -437,7 +438,7 @@ def trajectory_from_message(msg: Any, joint_names: Sequence[str], now_ns: int,
         raise ValueError(f'joint_names: expected unique names, got {list(msg.joint_names)}')
     if not msg.points:
         raise ValueError('points: expected at least one point, got none')
-    stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+    stamp_ns = stamp_ns_from_time(msg.header.stamp)
     start_ns = now_ns if stamp_ns == 0 else stamp_ns
     q_now, qd_now, qdd_now = current
     count = len(msg.points)
@@ -448,7 +449,7 @@ def trajectory_from_message(msg: Any, joint_names: Sequence[str], now_ns: int,
     velocities = np.zeros((count, len(names)))
     accelerations = np.zeros((count, len(names)))
     for k, point in enumerate(msg.points):
-        times[k] = point.time_from_start.sec + point.time_from_start.nanosec * 1e-9
+        times[k] = point.time_from_start.sec + point.time_from_start.nanosec * S_PER_NS
         if len(point.positions) != len(index):
             raise ValueError(f'points[{k}].positions: expected {len(index)} values, '
                              f'got {len(point.positions)}')
@@ -466,7 +467,7 @@ def trajectory_from_message(msg: Any, joint_names: Sequence[str], now_ns: int,
     if not np.all(np.isfinite(positions)) or not np.all(np.isfinite(velocities)) \
             or not np.all(np.isfinite(accelerations)):
         raise ValueError('points: expected finite positions/velocities/accelerations')
-    elapsed = max(0.0, (now_ns - start_ns) * 1e-9)
+    elapsed = max(0.0, (now_ns - start_ns) * S_PER_NS)
     keep = times > elapsed + 1e-9
     if not keep.any():
         return CommandTrajectory.hold(now_ns, positions[-1])
@@ -564,7 +565,7 @@ class MockArmSimulator:
     def accept(self, msg: Any) -> CommandTrajectory:
         """Queue a ``JointTrajectory`` (replaces the current command from its start time on)."""
         now = self.now_ns
-        stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        stamp_ns = stamp_ns_from_time(msg.header.stamp)
         start = now if stamp_ns == 0 else max(stamp_ns, now)
         trajectory = trajectory_from_message(msg, self.names, now, self.command_state(start))
         self.pending = [t for t in self.pending if t.start_ns < trajectory.start_ns]
@@ -589,7 +590,7 @@ class MockArmSimulator:
             None when no sample falls due.
 
         """
-        last = int(math.floor((until_ns - self.start_ns) * 1e-9 * self.config.imu_rate_hz
+        last = int(math.floor((until_ns - self.start_ns) * S_PER_NS * self.config.imu_rate_hz
                               + 1e-9))
         if last < self._next:
             return None
@@ -714,11 +715,11 @@ def _make_node_class() -> type:
                 self._clock_pub.publish(ClockMsg(clock=time_msg(stamp_ns)))
 
         def _on_trajectory(self, msg: Any) -> None:
-            stamp_ns = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+            stamp_ns = stamp_ns_from_time(msg.header.stamp)
             if stamp_ns and stamp_ns < self.sim.now_ns:
                 self.get_logger().warning(
-                    f'trajectory starts {(self.sim.now_ns - stamp_ns) * 1e-9:.3f} s in the past: '
-                    'the points already due are skipped')
+                    f'trajectory starts {(self.sim.now_ns - stamp_ns) * S_PER_NS:.3f} s in the '
+                    'past: the points already due are skipped')
             try:
                 trajectory = self.sim.accept(msg)
             except (ValueError, ScrewCalibError) as err:

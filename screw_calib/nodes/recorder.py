@@ -34,9 +34,10 @@ from typing import Any
 
 import numpy as np
 
+from screw_calib.core.constants import NS_PER_S
 from screw_calib.core.errors import BagError, ScrewCalibError
 from screw_calib.nodes.common import (
-    IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, stamp_ns_from_cdr)
+    IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, stamp_ns_from_cdr)
 
 NODE_NAME = 'recorder'
 CONFIG_FILE = None

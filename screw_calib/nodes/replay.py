@@ -46,10 +46,11 @@ from typing import Any
 
 from rclpy.node import Node
 
+from screw_calib.core.constants import NS_PER_S
 from screw_calib.core.errors import BagError, ScrewCalibError
 from screw_calib.io.bag_reader import describe_topics, open_bag
 from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE, rclpy_message_types
-from screw_calib.nodes.common import NS_PER_S, parse_cli, SENSOR_QUEUE_DEPTH, time_msg
+from screw_calib.nodes.common import parse_cli, SENSOR_QUEUE_DEPTH, time_msg
 
 DEFAULT_TYPES = (IMU_TYPE, JOINT_STATE_TYPE)
 #: A sleep shorter than this is not worth it: publish now [s].

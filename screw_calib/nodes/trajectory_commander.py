@@ -34,11 +34,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from screw_calib.core.constants import NS_PER_S, S_PER_NS, split_stamp_ns, stamp_ns_from_time
 from screw_calib.core.errors import PlanningError, ScrewCalibError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.planning import ArcProtocol, CalibrationPlan, JointLimits, plan_calibration
 from screw_calib.nodes.common import (
-    IMU_TOPIC, JOINT_STATES_TOPIC, NS_PER_S, ParameterSpec, TRAJECTORY_TOPIC)
+    IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, TRAJECTORY_TOPIC)
 
 NODE_NAME = 'trajectory_commander'
 CONFIG_FILE = 'calibrate.yaml'
@@ -298,7 +299,7 @@ class TrajectoryCommander:
             self._latest = deserialize_message(batch[-1][0], JointState)
             self._latest_wall = now
             stamp = self._latest.header.stamp
-            self._clock_samples.append((now, int(stamp.sec) * NS_PER_S + int(stamp.nanosec)))
+            self._clock_samples.append((now, stamp_ns_from_time(stamp)))
             while len(self._clock_samples) > 2 and now - self._clock_samples[1][0] > 1.0:
                 self._clock_samples.pop(0)
         if self.config.watch_imu and self._intake.drain(self.config.imu_topic):
@@ -311,7 +312,7 @@ class TrajectoryCommander:
         mapping = dict(zip(msg.name, msg.position))
         if any(name not in mapping for name in names):
             return None
-        stamp = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        stamp = stamp_ns_from_time(msg.header.stamp)
         return stamp, np.array([mapping[name] for name in names], dtype=float)
 
     def wait_for_joint_states(self, cancel: threading.Event) -> tuple[tuple[str, ...], int,
@@ -361,7 +362,7 @@ class TrajectoryCommander:
         (wall0, stamp0), (wall1, stamp1) = self._clock_samples[0], self._clock_samples[-1]
         if wall1 - wall0 < 0.2:
             return 1.0
-        return max((stamp1 - stamp0) * 1e-9 / (wall1 - wall0), 0.0)
+        return max((stamp1 - stamp0) * S_PER_NS / (wall1 - wall0), 0.0)
 
     def start_lead_ns(self) -> int:
         """
@@ -388,7 +389,7 @@ class TrajectoryCommander:
         msg.joint_names = list(names)
         points = []
         for k, t in enumerate(times_s):
-            sec, nanosec = divmod(int(round(float(t) * NS_PER_S)), NS_PER_S)
+            sec, nanosec = split_stamp_ns(round(float(t) * NS_PER_S))
             point = JointTrajectoryPoint(positions=q[k].tolist(),
                                          time_from_start=Duration(sec=sec, nanosec=nanosec))
             if qd is not None:
@@ -581,7 +582,7 @@ class TrajectoryCommander:
             measured = self._measured(names)
             if measured is not None:
                 stamp_ns, q = measured
-                t_s = (stamp_ns - start_ns) * 1e-9
+                t_s = (stamp_ns - start_ns) * S_PER_NS
                 # Before its start the arm holds the previous command, which ended where this
                 # trajectory begins; after its end it holds the last point.
                 error = np.abs(q - expected(min(max(t_s, 0.0), duration_s)))

@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
@@ -110,7 +111,7 @@ def _median_period_s(stamp_ns: np.ndarray) -> float:
     """Median sample interval [s] (0 for fewer than 2 samples)."""
     if stamp_ns.size < 2:
         return 0.0
-    return float(np.median(np.diff(stamp_ns))) * 1e-9
+    return float(np.median(np.diff(stamp_ns))) * S_PER_NS
 
 
 def check_stream_alignment(recording: Recording,
@@ -139,12 +140,12 @@ def check_stream_alignment(recording: Recording,
     joint = recording.joint_stamp_ns
     if imu.size < 2 or joint.size < 2:
         return issues
-    start_offset = float(imu[0] - joint[0]) * 1e-9
-    end_offset = float(imu[-1] - joint[-1]) * 1e-9
+    start_offset = float(imu[0] - joint[0]) * S_PER_NS
+    end_offset = float(imu[-1] - joint[-1]) * S_PER_NS
     drift = end_offset - start_offset
     jumped = False
     for label, stamps, later_end in (('imu', imu, drift), ('joint_states', joint, -drift)):
-        steps = np.diff(stamps) * 1e-9
+        steps = np.diff(stamps) * S_PER_NS
         longest = int(np.argmax(steps))
         step = float(steps[longest])
         if step < max(long_gap_s, 50.0 * _median_period_s(stamps)):
@@ -162,8 +163,8 @@ def check_stream_alignment(recording: Recording,
             jumped = True
     if jumped:
         return issues
-    overlap = (min(imu[-1], joint[-1]) - max(imu[0], joint[0])) * 1e-9
-    shorter = min(imu[-1] - imu[0], joint[-1] - joint[0]) * 1e-9
+    overlap = (min(imu[-1], joint[-1]) - max(imu[0], joint[0])) * S_PER_NS
+    shorter = min(imu[-1] - imu[0], joint[-1] - joint[0]) * S_PER_NS
     if shorter > 0 and overlap < min_overlap_fraction * shorter:
         issues.append(DataIssue('stream_overlap', 'error', (
             f'imu and joint_states: stamps overlap for {max(overlap, 0.0):.3f} s of the '
@@ -200,7 +201,7 @@ def check_stream_gaps(recording: Recording, long_gap_s: float = LONG_GAP_S) -> l
                      - np.searchsorted(other, stamps[k], side='right'))
         issues.append(DataIssue('stream_gap', 'warning', (
             f'{label}: {gaps.size} gaps of {threshold:.3g} s or more without samples (longest '
-            f'{steps[k] * 1e-9:.3f} s after sample {k}, while {other_label} has {inside} '
+            f'{steps[k] * S_PER_NS:.3f} s after sample {k}, while {other_label} has {inside} '
             'samples in it): dropped messages or a stalled driver; the engine uses the data '
             'on either side')))
     return issues

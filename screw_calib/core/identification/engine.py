@@ -61,6 +61,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from screw_calib.core.constants import GRAVITY_MODES, NS_PER_S, S_PER_NS
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.checks import (
     check_recording, raise_for_errors, reports_accelerometer_tone)
@@ -71,7 +72,6 @@ from screw_calib.core.recording import Recording
 from screw_calib.core.signals import (
     banded_gram, CubicSpline, filter_rows, Kernel, make_kernel, oaconvolve_valid, savgol_coeffs)
 
-GRAVITY_MODES = ('auto', 'on', 'off')
 METHODS = ('screw', 'thesis')
 #: Rest accelerometer magnitude above which 'auto' decides gravity is present [m/s^2].
 GRAVITY_DETECT_THRESHOLD = 2.0
@@ -349,7 +349,7 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
     columns = np.array([available.index(n) for n in names], dtype=np.intp)
     warnings: list[str] = []
     recording, t_imu, dt, valid = _uniform_imu(recording, warnings)
-    t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+    t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * S_PER_NS
     positions = recording.joint_positions[:, columns]
     # Segment on every recorded joint, so that motion of a joint left out of the chain still
     # disqualifies the interval; then keep the chain's columns.
@@ -422,7 +422,7 @@ def _uniform_imu(recording: Recording, warnings: list[str]
     valid = gap <= MAX_INTERPOLATED_GAP * dt + 1e-12
     gyro = np.stack([np.interp(grid, t, recording.gyro[:, c]) for c in range(3)], axis=1)
     accel = np.stack([np.interp(grid, t, recording.accel[:, c]) for c in range(3)], axis=1)
-    stamps = recording.imu_stamp_ns[0] + np.round(grid * 1e9).astype(np.int64)
+    stamps = recording.imu_stamp_ns[0] + np.round(grid * NS_PER_S).astype(np.int64)
     resampled = Recording(imu_stamp_ns=stamps, gyro=gyro, accel=accel,
                           joint_stamp_ns=recording.joint_stamp_ns,
                           joint_names=recording.joint_names,

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.kinematics.dh import arm_from_modified_dh, ModifiedDHRow
 from screw_calib.core.kinematics.lie import FloatArray, matrix_from_rpy, transform_from
 from screw_calib.core.kinematics.model import ArmModel, Joint
@@ -37,7 +38,7 @@ DEFAULT_IMU_MOUNT_XYZ = (0.021, -0.014, 0.032)
 DEFAULT_IMU_MOUNT_RPY = (0.35, -0.6, 1.2)
 
 #: Gravity in the DH base frame (z up) [m/s^2].
-BASE_GRAVITY = (0.0, 0.0, -9.80665)
+BASE_GRAVITY = (0.0, 0.0, -STANDARD_GRAVITY)
 
 
 def imu_mount_transform(xyz: tuple[float, float, float] = DEFAULT_IMU_MOUNT_XYZ,

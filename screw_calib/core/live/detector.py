@@ -29,11 +29,11 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from screw_calib.core.constants import NS_PER_S
 from screw_calib.core.errors import DataError, ModelError, ShapeError
 from screw_calib.core.kinematics import ArmModel, FloatArray, Joint
 from screw_calib.core.recording import Recording
 
-NS_PER_S = 1_000_000_000
 MAX_PENDING_GROUPS = 8
 MAX_REPORTED_SKIPS = 32
 

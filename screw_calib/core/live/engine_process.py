@@ -34,6 +34,7 @@ import threading
 import time
 from typing import Any
 
+from screw_calib.core.constants import GRAVITY_MODES
 from screw_calib.core.errors import EngineError, ScrewCalibError
 from screw_calib.core.kinematics import Joint
 from screw_calib.core.recording import Recording
@@ -44,7 +45,6 @@ MAX_FRAME_BYTES = 1 << 30
 #: Variables that make numpy's BLAS/OpenMP run one thread in the child.
 SINGLE_THREAD_ENV = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1',
                      'MKL_NUM_THREADS': '1'}
-GRAVITY_CHOICES = ('auto', 'on', 'off')
 #: Longest wait in ``close()`` for a call in progress to give the child up [s].
 CLOSE_TIMEOUT_S = 10.0
 
@@ -74,8 +74,8 @@ class EngineProcessConfig:
 
     def __post_init__(self) -> None:
         """Check ranges (EngineError names the field)."""
-        if self.gravity not in GRAVITY_CHOICES:
-            raise EngineError(f'gravity: expected one of {GRAVITY_CHOICES}, '
+        if self.gravity not in GRAVITY_MODES:
+            raise EngineError(f'gravity: expected one of {GRAVITY_MODES}, '
                               f'got {self.gravity!r}')
         if not self.timeout_s > 0.0:
             raise EngineError(f'timeout_s: expected > 0 s, got {self.timeout_s}')
@@ -403,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
 
     parser = argparse.ArgumentParser(description='screw_calib engine worker (pipe protocol)')
-    parser.add_argument('--gravity', choices=GRAVITY_CHOICES, default='auto')
+    parser.add_argument('--gravity', choices=GRAVITY_MODES, default='auto')
     parser.add_argument('--niceness', type=int, default=0)
     options = parser.parse_args(argv)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when this ends

@@ -3,7 +3,7 @@
 from screw_calib.core.sensors.imu_errors import (
     first_order_lowpass, FirstOrderLowpass, IMU_TERMS, ImuErrorModel, ImuErrorStream,
     SwitchableTerms)
-from screw_calib.core.sensors.imu_model import ideal_imu, STANDARD_GRAVITY
+from screw_calib.core.sensors.imu_model import ideal_imu
 
 __all__ = [
     'first_order_lowpass',
@@ -12,6 +12,5 @@ __all__ = [
     'IMU_TERMS',
     'ImuErrorModel',
     'ImuErrorStream',
-    'STANDARD_GRAVITY',
     'SwitchableTerms',
 ]

@@ -8,7 +8,6 @@ from numpy.typing import ArrayLike
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray, skew
 
-STANDARD_GRAVITY = 9.80665
 #: Samples per internal pass (bounds the memory of the batched arrays).
 CHUNK_SAMPLES = 20000
 

@@ -39,8 +39,9 @@ import math
 
 import numpy as np
 
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.sensors import ImuErrorModel, STANDARD_GRAVITY
+from screw_calib.core.sensors import ImuErrorModel
 from screw_calib.core.simulation.arm_errors import ArmErrorModel
 
 DEG = math.pi / 180.0

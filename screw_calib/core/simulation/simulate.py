@@ -25,11 +25,12 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray, tip_pose_from_joints
 from screw_calib.core.planning import CalibrationPlan
 from screw_calib.core.recording import Recording
-from screw_calib.core.sensors import ideal_imu, ImuErrorModel, STANDARD_GRAVITY
+from screw_calib.core.sensors import ideal_imu, ImuErrorModel
 from screw_calib.core.simulation.arm_errors import ArmErrorModel
 from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
 
@@ -308,7 +309,7 @@ class SimulationConfig:
     joint_rate_hz: float = 250.0
     encoder_resolution_rad: float = 2.0 * math.pi / 2 ** 18
     imu_lag_s: float = 0.0
-    start_stamp_ns: int = 1_700_000_000 * 1_000_000_000
+    start_stamp_ns: int = 1_700_000_000 * NS_PER_S
     seed: int | None = 0
     imu_frame: str = 'imu_link'
     tracker_rate_hz: float = TRACKER_RATE_HZ
@@ -349,8 +350,8 @@ def _sample_times(duration_s: float, rate_hz: float) -> FloatArray:
 
 
 def _stamps(start_ns: int, times_s: FloatArray) -> np.ndarray:
-    """Integer stamps ``start_ns + round(t * 1e9)`` [ns], int64."""
-    return np.int64(start_ns) + np.round(times_s * 1e9).astype(np.int64)
+    """Integer stamps ``start_ns + round(t * NS_PER_S)`` [ns], int64."""
+    return np.int64(start_ns) + np.round(times_s * NS_PER_S).astype(np.int64)
 
 
 def _hermite(times: FloatArray, grid_dt: float, q: FloatArray, qd: FloatArray) -> FloatArray:
