@@ -13,14 +13,17 @@ from screw_calib.core.identification import (
     truncated_svd_solve)
 from screw_calib.core.kinematics import skew, thesis_table_5_1_arm
 from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.recording import Recording
 from screw_calib.core.simulation import (
     axis_errors_deg, point_errors_mm, simulate_recording, SimulationConfig)
 
 EXACT = SimulationConfig(encoder_resolution_rad=0.0)
 #: Table 5.1 arm: reference frame (IMU at home, arm flat) with z up, gravity -z.
 THESIS_GRAVITY = np.array([0.0, 0.0, -STANDARD_GRAVITY])
-#: Thesis table 5.2(b): the s0 the thesis computed, noise-free (x components) [m].
-TABLE_5_2_X = np.array([1.20007398, 0.0, 0.7000432, 0.60003699, 0.3000185])
+#: Thesis table 5.2(b): the s0 the thesis computed for the table 5.1 arm, noise-free [m].
+TABLE_5_2 = np.array([[1.20007398, 0.0, 0.000003669], [0.0, 0.0, 0.0],
+                      [0.7000432, -0.0000021398, 0.0], [0.60003699, 0.0, 0.000001835],
+                      [0.3000185, -0.000000918, 0.0]])
 NO_SMOOTHING = IdentificationConfig(method='thesis', thesis_smoothing_s=0.0)
 
 
@@ -30,23 +33,57 @@ def arm():
     return thesis_table_5_1_arm()
 
 
-def test_noise_free_table_5_1_arm_to_table_5_2_precision(arm) -> None:
-    """Noise-free microgravity: axes exact, points within 0.1 mm (as the thesis's table 5.2)."""
+def noise_free_recording(arm, imu_rate_hz: float) -> Recording:
+    """Noise-free microgravity recording of two 1 s arcs per joint at ``imu_rate_hz``."""
     protocol = ArcProtocol(repeats=2, periods_s=(1.0,), settle_s=0.5, rest_s=0.3)
-    recording = simulate_recording(arm, np.zeros(3), plan_calibration(arm.home, protocol),
-                                   None, EXACT)
+    return simulate_recording(
+        arm, np.zeros(3), plan_calibration(arm.home, protocol), None,
+        SimulationConfig(encoder_resolution_rad=0.0, imu_rate_hz=imu_rate_hz))
+
+
+def test_noise_free_table_5_1_arm_to_table_5_2_precision(arm) -> None:
+    """
+    Noise-free microgravity: axes exact, points off by the recipe's differentiation error only.
+
+    As in table 5.2, each point misses along its lever, by one fraction of the lever for every
+    joint, and by less than the table's largest miss. That miss is the central difference of
+    the angular rate (``numpy.gradient``): it scales with the sample interval squared, so
+    halving the IMU rate multiplies it by 4. The exact truth, another differentiation scheme
+    or a point shifted by a few micrometres all fail these checks.
+    """
+    recording = noise_free_recording(arm, 1000.0)
     result = identify_recording(recording, NO_SMOOTHING)
+    points = np.stack([j.point for j in result.model.joints])
     assert isinstance(result, IdentificationResult) and result.method == 'thesis'
     assert result.model.metadata['method'] == 'thesis'
     assert np.all(axis_errors_deg(result.model, arm) < 1e-3)
-    errors = point_errors_mm(result.model, arm)
-    assert np.all(errors < 0.1), errors
-    points_x = np.array([j.point[0] for j in result.model.joints])
-    np.testing.assert_allclose(points_x, TABLE_5_2_X, atol=1e-4)
-    # Numerical differentiation leaves a residual error the engine does not have.
-    assert errors.max() > 1e-3
+    half_rate = identify_recording(noise_free_recording(arm, 500.0), NO_SMOOTHING)
+    points_half_rate = np.stack([j.point for j in half_rate.model.joints])
+    truth = np.stack([j.point for j in arm.joints])
+    lever = np.linalg.norm(truth, axis=1)
+    offset = lever > 0                           # joint 2's axis passes through the IMU
+    table_misses = np.linalg.norm(TABLE_5_2 - truth, axis=1)
+    assert np.all(np.linalg.norm(points - truth, axis=1) < table_misses.max())
+
+    def lever_fraction(estimate: np.ndarray) -> np.ndarray:
+        """Miss along each lever / lever length; asserts the miss across it is negligible."""
+        miss = estimate[offset] - truth[offset]
+        along = np.sum(miss * truth[offset], axis=1) / lever[offset] ** 2
+        across = miss - along[:, None] * truth[offset]
+        assert np.all(np.linalg.norm(across, axis=1) < 1e-3 * np.abs(along) * lever[offset])
+        return along
+
+    fraction = lever_fraction(points)
+    # Measured: -1.39e-5 .. -1.34e-5 at 1 kHz (3.4 % apart); table 5.2: 6.17e-5 (0.1 %).
+    assert np.all(np.abs(fraction) > 5e-6), fraction
+    assert np.ptp(fraction) < 0.06 * np.abs(fraction).mean(), fraction
+    # Measured ratio 3.98-3.99 for every joint (second-order central difference).
+    np.testing.assert_allclose(lever_fraction(points_half_rate) / fraction, 4.0, rtol=0.03)
+    assert point_errors_mm(result.model, arm)[1] < 1e-6
+    # The engine has no numerical differentiation: measured 0.0044 mm against 0.0167 mm.
     screw = identify_recording(recording)
-    assert point_errors_mm(screw.model, arm).max() < errors.max()
+    assert point_errors_mm(screw.model, arm).max() < 0.5 * point_errors_mm(
+        result.model, arm).max()
 
 
 def test_slow_pass_subtraction_carries_the_slow_pass_dynamics(arm) -> None:
