@@ -25,10 +25,8 @@ import time
 
 from live_support import node_env, PROJECT_ROOT
 import pytest
-
-rclpy = pytest.importorskip('rclpy')
-
-from screw_calib.nodes.common import BackgroundExecutor  # noqa: E402, I100
+import rclpy
+from screw_calib.nodes.common import BackgroundExecutor
 
 NOISE = ('never retrieved', 'Destroyable', 'Traceback')
 #: Workers of the executor under test; one more timer than workers keeps a handler queued.

@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import struct
 
+from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
-
-rclpy = pytest.importorskip('rclpy')
-
-from geometry_msgs.msg import PoseStamped  # noqa: E402, I100
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from screw_calib.core.errors import DataError, ShapeError  # noqa: E402
-from screw_calib.io.fast_cdr import (  # noqa: E402
-    FastPathError, JointStateDecoder, PoseStampedEncoder)
-from screw_calib.io.messages import (  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message
+from screw_calib.core.errors import DataError, ShapeError
+from screw_calib.io.fast_cdr import FastPathError, JointStateDecoder, PoseStampedEncoder
+from screw_calib.io.messages import (
     deserialize_cdr, jazzy_typestore, JOINT_STATE_TYPE, serialize_rclpy_message)
-from sensor_msgs.msg import JointState  # noqa: E402
+from sensor_msgs.msg import JointState
 
 
 def joint_state(stamp_ns: int, names: list[str], positions: list[float],

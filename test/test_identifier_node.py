@@ -10,24 +10,21 @@ import sys
 import time
 from typing import Any, Callable
 
+from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
-
-rclpy = pytest.importorskip('rclpy')
-
-# These need rclpy, so they follow the skip; geometry_msgs sorts before pytest (I100).
-from geometry_msgs.msg import PoseStamped  # noqa: E402, I100
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from screw_calib.core.kinematics import (  # noqa: E402
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from screw_calib.core.kinematics import (
     matrix_from_quaternion, ranger_mark1, space_jacobian, tip_pose_from_joints)
-from screw_calib.io.calibration_file import loads_calibration, write_calibration  # noqa: E402
-from screw_calib.io.messages import jacobian_from_message, pose_from_message  # noqa: E402
-from screw_calib.nodes.common import latched_qos  # noqa: E402
-from screw_calib.nodes.identifier import IdentifierNode  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
+from screw_calib.io.calibration_file import loads_calibration, write_calibration
+from screw_calib.io.messages import jacobian_from_message, pose_from_message
+from screw_calib.nodes.common import latched_qos
+from screw_calib.nodes.identifier import IdentifierNode
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
 TIMEOUT_S = 20.0
 

@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import DataError, ModelError
+from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.live import (
-    feed_recording, LiveArcDetector, LiveConfig, merge_joint, merged_samples, RingBuffer)
+    engine_from_identify, feed_recording, LiveArcDetector, LiveConfig, merge_joint,
+    merged_samples, RingBuffer)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
@@ -201,12 +203,9 @@ def test_bad_samples_are_reported() -> None:
 
 
 def test_live_screws_match_offline_identification(recording: tuple, arm: tuple) -> None:
-    identify = pytest.importorskip('screw_calib.core.identification.engine')
-    from screw_calib.core.live import engine_from_identify
-
     rec, _ = recording
     truth, _ = arm
-    offline = identify.identify_recording(rec, identify.IdentificationConfig()).model
+    offline = identify_recording(rec, IdentificationConfig()).model
     engine = engine_from_identify()
     known: dict = {}
     model = None

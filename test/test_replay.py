@@ -12,20 +12,18 @@ import time
 from typing import Any
 
 import numpy as np
-import pytest
-
-rclpy = pytest.importorskip('rclpy')
-
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from screw_calib.core.live import (  # noqa: E402
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.live import (
     engine_from_identify, feed_recording, LiveArcDetector, LiveConfig, merge_joint)
-from screw_calib.io.bag_reader import read_recording  # noqa: E402
-from screw_calib.io.calibration_file import read_calibration  # noqa: E402
-from screw_calib.nodes.common import BackgroundExecutor, latched_qos  # noqa: E402
-from screw_calib.nodes.replay import ReplayNode, ReplayOptions  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
+from screw_calib.io.bag_reader import read_recording
+from screw_calib.io.calibration_file import read_calibration
+from screw_calib.nodes.common import BackgroundExecutor, latched_qos
+from screw_calib.nodes.replay import ReplayNode, ReplayOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 PROJECT = Path(__file__).resolve().parents[1]
 SAMPLE_BAG = PROJECT / 'bags' / 'ranger_mark1_sample'
@@ -54,7 +52,6 @@ def read_status(context: Any, timeout_s: float) -> dict | None:
 
 
 def test_sample_bag_through_live_identifier_matches_offline(tmp_path: Path) -> None:
-    identify = pytest.importorskip('screw_calib.core.identification.engine')
     output = tmp_path / 'live.yaml'
     env = dict(os.environ)
     identifier = subprocess.Popen(
@@ -107,7 +104,7 @@ def test_sample_bag_through_live_identifier_matches_offline(tmp_path: Path) -> N
     # (2) Windowing: offline identify sees the whole bag, live sees one window per joint
     # (1 s of rest before, 1.5 s after, its own lag estimate). Same arcs, so the screws
     # agree far inside the reported one-sigma uncertainty (~0.012 deg, ~0.2 mm).
-    offline = identify.identify_recording(recording, identify.IdentificationConfig()).model
+    offline = identify_recording(recording, IdentificationConfig()).model
     for a, b in zip(live.joints, offline.joints):
         assert a.name == b.name
         angle = math.degrees(math.acos(min(1.0, float(a.axis @ b.axis))))
