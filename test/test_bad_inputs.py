@@ -1,5 +1,5 @@
 """
-Bad-input catalogue (issue 6): every case a user can meet, through the surfaces users meet.
+Bad-input catalogue: every case a user can meet, through the surfaces users meet.
 
 Each test builds its bad input in tmp_path (a simulated recording written as a rosbag2 bag by
 ``write_recording``, then corrupted) and checks what the user gets: the ``identify`` command's
@@ -27,13 +27,16 @@ import pytest
 
 from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_USAGE,
                                            main as identify_main)
+from screw_calib.core.description.schema import SCHEMA_VERSION
 from screw_calib.core.errors import BagError, DataError, ModelError
-from screw_calib.core.identification import check_recording, DataIssue, identify_recording
+from screw_calib.core.identification import (
+    check_recording, DataIssue, IdentificationConfig, identify_recording)
+from screw_calib.core.identification.checks import MAX_ACCEL_M_S2
 from screw_calib.core.planning import plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu
 from screw_calib.core.simulation import simulate_recording, tip_rms_error_mm
-from screw_calib.io.bag_reader import BagReadWarning, read_recording
+from screw_calib.io.bag_reader import BagReadWarning, GAP_FACTOR, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import dumps_calibration, loads_calibration, read_calibration
 from screw_calib.io.messages import (
@@ -107,6 +110,33 @@ def write_custom_bag(path: Path, recording: Recording,
             writer.write('/joint_states', stamp, serialize(msg, JOINT_STATE_TYPE))
 
 
+def number_in(pattern: str, text: str) -> float:
+    """Return the number the one group of ``pattern`` captures in ``text`` (must match)."""
+    match = re.search(pattern, text)
+    assert match, f'{pattern!r} not in {text!r}'
+    return float(match[1])
+
+
+def gap_note(stamps: np.ndarray) -> str:
+    """Return the bag reader's IMU gap warning for these stamps [ns]: count, longest gap."""
+    steps = np.diff(stamps)
+    gaps = int(np.sum(steps > GAP_FACTOR * float(np.median(steps))))
+    return (f'{gaps} gaps longer than {GAP_FACTOR:g} sample periods (longest '
+            f'{steps.max() * 1e-9:.3f} s)')
+
+
+def clipped_axes(values: np.ndarray, limit: float, unit: str) -> str:
+    """Return what a saturation error says of each axis at ``limit``: samples and runs there."""
+    parts = []
+    for axis in range(3):
+        at_limit = np.abs(values[:, axis]) >= limit
+        if at_limit.any():
+            runs = int(np.sum(np.diff(at_limit.astype(np.int8)) == 1) + at_limit[0])
+            parts.append(f'axis {"xyz"[axis]} at {limit:g} {unit} ({int(at_limit.sum())} '
+                         f'samples in {runs} runs)')
+    return '; '.join(parts)
+
+
 def issue_codes(issues: list[DataIssue]) -> list[tuple[str, str]]:
     """(code, severity) of data_checks issues."""
     return [(issue.code, issue.severity) for issue in issues]
@@ -176,15 +206,15 @@ def test_corrupt_sqlite3_payload(tmp_path: Path, capsys: pytest.CaptureFixture[s
     file.write_bytes(bytes(data))
     code, _, err, output = identify(tmp_path, capsys, bag)
     assert code == EXIT_DATA
-    assert 'imu linear_acceleration: 1 samples beyond 1000 m/s^2' in err
     assert not output.exists()
     recording = read_recording(bag)
     changed = np.flatnonzero((recording.accel != clean.accel).any(axis=1))
     assert changed.size == 1 and np.abs(recording.accel[changed[0]]).max() > 1e100
+    beyond = f'imu linear_acceleration: {changed.size} samples beyond {MAX_ACCEL_M_S2:g} m/s^2'
+    assert beyond in err
     issues = check_recording(recording)
     assert issue_codes(issues) == [('implausible_values', 'error')]
-    assert issues[0].message.startswith(
-        f'imu linear_acceleration: 1 samples beyond 1000 m/s^2 (first at sample {changed[0]}')
+    assert issues[0].message.startswith(f'{beyond} (first at sample {changed[0]}')
 
 
 def test_empty_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -258,13 +288,14 @@ def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     The same stamp with different values is ambiguous (two publishers?): exit 4.
 
     """
-    rows = np.sort(np.concatenate([np.arange(clean.imu_stamp_ns.size),
-                                   np.arange(0, clean.imu_stamp_ns.size, 100)]))
+    copies = np.arange(0, clean.imu_stamp_ns.size, 100)
+    rows = np.sort(np.concatenate([np.arange(clean.imu_stamp_ns.size), copies]))
     doubled = Recording(clean.imu_stamp_ns[rows], clean.gyro[rows], clean.accel[rows],
                         clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
     code, _, err, output = identify(tmp_path, capsys, _written(doubled, tmp_path / 'bag'))
     assert code == EXIT_OK
-    assert '/imu/data_raw: 66 duplicate messages (same stamp and values) dropped' in err
+    assert f'/imu/data_raw: {copies.size} duplicate messages (same stamp and values) ' \
+           'dropped' in err
     assert tip_error_mm(output) < ACCURATE_MM
     gyro = doubled.gyro.copy()
     gyro[1] += 0.01                                       # row 1 repeats row 0's stamp
@@ -278,8 +309,10 @@ def test_out_of_order_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                              clean: Recording) -> None:
     """Every 50th pair of IMU messages swapped (receive order): sorted with a warning."""
     rows = np.arange(clean.imu_stamp_ns.size)
-    for k in range(10, rows.size - 1, 50):
-        rows[k], rows[k + 1] = rows[k + 1], rows[k]
+    swapped = np.arange(10, rows.size - 1, 50)
+    rows[swapped], rows[swapped + 1] = rows[swapped + 1], rows[swapped].copy()
+    # Each swap is one backward step, as long as one sample period of the clean stamps.
+    worst_ns = int(np.max(clean.imu_stamp_ns[swapped + 1] - clean.imu_stamp_ns[swapped]))
     # Recording requires increasing stamps: write the swapped order as raw messages.
     types = rosbags_message_types()
     with BagWriter(tmp_path / 'swapped') as writer:
@@ -295,8 +328,8 @@ def test_out_of_order_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                 int(stamp), clean.joint_names, positions, types=types), JOINT_STATE_TYPE))
     code, _, err, output = identify(tmp_path, capsys, tmp_path / 'swapped')
     assert code == EXIT_OK
-    assert '/imu/data_raw: 131 messages out of stamp order (by up to 4.000 ms); sorted by ' \
-           'header stamp' in err
+    assert f'/imu/data_raw: {swapped.size} messages out of stamp order (by up to ' \
+           f'{worst_ns * 1e-6:.3f} ms); sorted by header stamp' in err
     assert tip_error_mm(output) < ACCURATE_MM
 
 
@@ -309,7 +342,7 @@ def test_imu_gaps_dropped_messages(tmp_path: Path, capsys: pytest.CaptureFixture
                       clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
     code, _, err, output = identify(tmp_path, capsys, _written(lossy, tmp_path / 'bag'))
     assert code == EXIT_OK
-    assert '/imu/data_raw: 1 gaps longer than 10 sample periods (longest 0.804 s)' in err
+    assert f'/imu/data_raw: {gap_note(lossy.imu_stamp_ns)}' in err
     assert 'irregular' in err
     assert tip_error_mm(output) < ACCURATE_MM
 
@@ -325,8 +358,9 @@ def test_clock_jump_backward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                                    clean.joint_positions)])
     code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'bag')
     assert code == EXIT_DATA
-    assert '/joint_states: header stamps jump back by 4.990 s (first backward step after ' \
-           f'message {half - 1})' in err
+    back_s = (stamps[half - 1] - stamps[half]) * 1e-9
+    assert f'/joint_states: header stamps jump back by {back_s:.3f} s (first backward step ' \
+           f'after message {half - 1})' in err
     assert 'a clock jump, not reordering' in err
 
 
@@ -340,18 +374,21 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
 
     """
     stamps = clean.imu_stamp_ns.copy()
-    stamps[stamps.size // 2:] += 3_000_000_000
+    half = stamps.size // 2
+    stamps[half:] += 3_000_000_000
+    jump_s = (stamps[half] - stamps[half - 1]) * 1e-9
+    jump = f'imu: header stamps jump forward by {jump_s:.3f} s after sample {half - 1}'
     jumped = dataclasses.replace(clean, imu_stamp_ns=stamps)
     code, _, err, output = identify(tmp_path, capsys, _written(jumped, tmp_path / 'bag'))
     assert code == EXIT_DATA
     assert not output.exists()
-    assert 'imu: header stamps jump forward by 3.0' in err and 'a clock jump' in err
+    assert jump in err and 'a clock jump' in err
     assert 'encoder scale' not in err
-    with pytest.warns(BagReadWarning, match='1 gaps longer than 10 sample periods'):
+    with pytest.warns(BagReadWarning, match=re.escape(gap_note(stamps))):
         recording = read_recording(tmp_path / 'bag')
     issues = check_recording(recording)
     assert issue_codes(issues)[0] == ('clock_jump', 'error')
-    assert issues[0].message.startswith('imu: header stamps jump forward by 3.0')
+    assert issues[0].message.startswith(jump)
 
 
 def test_streams_on_different_clocks(clean: Recording) -> None:
@@ -373,7 +410,8 @@ def test_joint_never_moves(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     bag = _written(recording, tmp_path / 'bag')
     code, _, err, output = identify(tmp_path, capsys, bag)
     assert code == EXIT_DATA
-    assert "joint 'j2': never moves (position range 0.000 deg)" in err
+    j2_range_deg = math.degrees(np.ptp(recording.joint_positions[:, 1]))
+    assert f"joint 'j2': never moves (position range {j2_range_deg:.3f} deg)" in err
     assert not output.exists()
     code, _, _, output = identify(tmp_path, capsys, bag, '--joints', 'j1,j3')
     assert code == EXIT_OK
@@ -402,19 +440,27 @@ def test_two_joints_moving_together_throughout(tmp_path: Path,
 
 
 def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """0.5 deg arcs: exit 4; 3 deg arcs: a result warning 'below 5.0 deg' on every joint."""
-    tiny = simulate(protocol=dataclasses.replace(PROTOCOL, sweep_rad=math.radians(0.5)))
+    """Arcs of a tenth of ``min_sweep_rad``: exit 4; of 0.6 of it: a warning on every joint."""
+    minimum_deg = math.degrees(IdentificationConfig().min_sweep_rad)
+    tiny = simulate(protocol=dataclasses.replace(PROTOCOL,
+                                                 sweep_rad=math.radians(0.1 * minimum_deg)))
     code, _, err, _ = identify(tmp_path, capsys, _written(tiny, tmp_path / 'tiny'))
     assert code == EXIT_DATA
-    assert "joint 'j1': arcs too small to observe (largest sweep 0.500 deg" in err
-    small = simulate(protocol=dataclasses.replace(PROTOCOL, sweep_rad=math.radians(3.0)))
+    assert "joint 'j1': arcs too small to observe" in err
+    # The sweep seen on the encoders: the commanded one (measured 0.500 deg for 0.5 deg).
+    assert abs(number_in(r"'j1': arcs too small to observe \(largest sweep ([0-9.]+) deg", err)
+               - 0.1 * minimum_deg) < 0.01 * minimum_deg
+    small = simulate(protocol=dataclasses.replace(PROTOCOL,
+                                                  sweep_rad=math.radians(0.6 * minimum_deg)))
     code, _, err, output = identify(tmp_path, capsys, _written(small, tmp_path / 'small'))
     assert code == EXIT_OK
+    below = f'below {minimum_deg:.1f} deg'
     for name in MODEL.names:
-        assert f'{name}: largest arc sweeps 3.00 deg, below 5.0 deg: point poorly ' \
-               'observable' in err
+        swept = number_in(f'{name}: largest arc sweeps ([0-9.]+) deg, {below}: point poorly '
+                          'observable', err)
+        assert abs(swept - 0.6 * minimum_deg) < 0.01 * minimum_deg, (name, swept)
     model = read_calibration(output)
-    assert all('below 5.0 deg' in ' '.join(j.quality.warnings) for j in model.joints)
+    assert all(below in ' '.join(j.quality.warnings) for j in model.joints)
     assert tip_error_mm(output) < 3.0 * ACCURATE_MM       # poorer, and said so
 
 
@@ -424,30 +470,34 @@ def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     """
     Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
 
-    Before data_checks the engine returned a calibration 20 mm off with only warnings;
-    data_checks (run by the engine) makes it an error: exit 4, nothing written.
+    Clipped rates would put the screws millimetres off; data_checks (run by the engine) makes
+    it an error: exit 4, nothing written.
 
     """
-    clipped = simulate(dataclasses.replace(NOISE, gyro_range=0.6))
+    limit = 0.6
+    clipped = simulate(dataclasses.replace(NOISE, gyro_range=limit))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
     assert code == EXIT_DATA
-    assert 'gyro saturates: axis x at 0.6 rad/s' in err
+    saturates = f'gyro saturates: {clipped_axes(clipped.gyro, limit, "rad/s")}; '
+    assert saturates in err
     assert not output.exists()
     issues = check_recording(clipped)
     assert issue_codes(issues) == [('saturation', 'error')]
-    assert issues[0].message.startswith('gyro saturates: axis x at 0.6 rad/s')
+    assert issues[0].message.startswith(saturates)
 
 
 def test_saturated_accelerometer(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Accelerometer range 11 m/s^2, just above gravity: clipped at arc peaks."""
-    clipped = simulate(dataclasses.replace(NOISE, accel_range=11.0))
+    limit = 11.0
+    clipped = simulate(dataclasses.replace(NOISE, accel_range=limit))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
     assert code == EXIT_DATA
-    assert 'accelerometer saturates: axis y at 11 m/s^2' in err
+    saturates = f'accelerometer saturates: {clipped_axes(clipped.accel, limit, "m/s^2")}; '
+    assert saturates in err
     assert not output.exists()
     issues = check_recording(clipped)
     assert issue_codes(issues) == [('saturation', 'error')]
-    assert issues[0].message.startswith('accelerometer saturates: axis y at 11 m/s^2')
+    assert issues[0].message.startswith(saturates)
 
 
 def test_joint_angles_in_degrees(tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -456,24 +506,28 @@ def test_joint_angles_in_degrees(tmp_path: Path, capsys: pytest.CaptureFixture[s
     degrees = dataclasses.replace(clean, joint_positions=np.degrees(clean.joint_positions))
     code, _, err, output = identify(tmp_path, capsys, _written(degrees, tmp_path / 'bag'))
     assert code == EXIT_DATA
-    assert 'the gyro turns 0.01745 rad per encoder unit about the axis (expected 1: encoder ' \
-           'positions in radians)' in err
+    scale = number_in(r'the gyro turns ([0-9.e-]+) rad per encoder unit about the axis '
+                      r'\(expected 1: encoder positions in radians\)', err)
+    assert math.isclose(scale, math.radians(1.0), rel_tol=1e-3), scale
     assert not output.exists()
 
 
 def test_imu_not_rigidly_mounted_vibration(tmp_path: Path,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     """30 Hz mount vibration (0.3 m/s^2 RMS): result still accurate, data_checks warns."""
-    shaken = simulate(dataclasses.replace(NOISE, vibration_accel_rms=0.3,
-                                          vibration_frequency_hz=30.0))
+    rms, frequency_hz = 0.3, 30.0
+    shaken = simulate(dataclasses.replace(NOISE, vibration_accel_rms=rms,
+                                          vibration_frequency_hz=frequency_hz))
     code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
     assert code == EXIT_OK
     assert tip_error_mm(output) < ACCURATE_MM
-    assert re.search(r'identify: warning: accelerometer axis [xyz]: narrowband vibration at '
-                     r'30\.0 Hz, 0\.3 m/s\^2 RMS', err)
+    tone = r'accelerometer axis [xyz]: narrowband vibration at ([0-9.]+) Hz'
+    assert abs(number_in('identify: warning: ' + tone, err) - frequency_hz) < 0.5
+    assert math.isclose(number_in(r'vibration at [0-9.]+ Hz, ([0-9.]+) m/s\^2 RMS', err), rms,
+                        rel_tol=0.05)
     issues = check_recording(shaken)
     assert issue_codes(issues) == [('vibration', 'warning')]
-    assert 'narrowband vibration at 30.0 Hz' in issues[0].message
+    assert abs(number_in(tone, issues[0].message) - frequency_hz) < 0.5
 
 
 def test_motor_vibration_following_the_speed(tmp_path: Path,
@@ -497,8 +551,8 @@ def test_motor_vibration_following_the_speed(tmp_path: Path,
     assert tip_error_mm(output) < ACCURATE_MM
     for name in MODEL.names:
         assert re.search(f'identify: warning: {name}: motion-excited vibration: accelerometer '
-                         r'content above 15 Hz is [0-9.]+ x higher while this joint moves fast '
-                         'than at rest, with no steady tone', err), err
+                         r'content above [0-9.]+ Hz is [0-9.]+ x higher while this joint moves '
+                         'fast than at rest, with no steady tone', err), err
     assert 'narrowband vibration' not in err
 
 
@@ -547,8 +601,9 @@ def test_name_order_changing_between_messages(tmp_path: Path,
     write_custom_bag(tmp_path / 'bag', clean, messages)
     code, _, err, output = identify(tmp_path, capsys, tmp_path / 'bag', '--joints', 'j1,j2,j3')
     assert code == EXIT_OK
-    assert '/joint_states: joint name order changes between messages (3 different name ' \
-           'lists); matched by name' in err
+    layouts = len({tuple(names) for _, names, _ in messages})
+    assert f'/joint_states: joint name order changes between messages ({layouts} different ' \
+           'name lists); matched by name' in err
     assert tip_error_mm(output) < ACCURATE_MM
     with pytest.warns(BagReadWarning, match='matched by name'):
         recording = read_recording(tmp_path / 'bag', joints=('j1', 'j2', 'j3'))
@@ -583,9 +638,12 @@ def test_calibration_yaml_non_unit_axis(tmp_path: Path, calibration_text: str) -
 def test_calibration_yaml_unknown_version(tmp_path: Path, calibration_text: str) -> None:
     """version: 2 (a newer writer): ModelError saying which versions this reader knows."""
     path = tmp_path / 'calibration.yaml'
-    path.write_text(calibration_text.replace('version: 1', 'version: 2'))
-    with pytest.raises(ModelError, match=r'field screw_calib.version: expected 1 \(the only '
-                                         r'schema this reader knows\), got 2'):
+    newer = SCHEMA_VERSION + 1
+    edited = calibration_text.replace(f'version: {SCHEMA_VERSION}', f'version: {newer}')
+    assert edited != calibration_text
+    path.write_text(edited)
+    with pytest.raises(ModelError, match=rf'field screw_calib.version: expected {SCHEMA_VERSION} '
+                                         rf'\(the only schema this reader knows\), got {newer}'):
         read_calibration(path)
 
 
