@@ -13,7 +13,7 @@ import signal
 import subprocess
 import sys
 import time
-from typing import Sequence
+from typing import Callable, Sequence
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,6 +48,22 @@ def stop(process: subprocess.Popen, sig: int = signal.SIGINT, timeout_s: float =
             process.kill()
             process.wait(timeout_s)
     return process.returncode
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str | Callable[[], str],
+               poll_s: float = 0.02) -> None:
+    """
+    Poll ``predicate`` until it returns True; after ``timeout_s`` fail naming ``what``.
+
+    ``what`` may be a callable, evaluated at the failure, to report the state reached.
+
+    """
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            detail = what() if callable(what) else what
+            raise AssertionError(f'timed out after {timeout_s:g} s waiting for {detail}')
+        time.sleep(poll_s)
 
 
 def wait_for_text(log: Path, text: str, timeout_s: float, process: subprocess.Popen) -> None:
@@ -135,11 +151,8 @@ class JointStateWatcher:
 
     def wait_for(self, count: int, timeout_s: float = 120.0) -> None:
         """Wait until ``count`` messages arrived (discovery can take seconds on a busy machine)."""
-        deadline = time.monotonic() + timeout_s
-        while len(self.raw) < count:
-            if time.monotonic() > deadline:
-                raise AssertionError(f'{self.topic}: {len(self.raw)} messages in {timeout_s} s')
-            time.sleep(0.05)
+        wait_until(lambda: len(self.raw) >= count, timeout_s,
+                   lambda: f'{count} messages on {self.topic} ({len(self.raw)} arrived)')
 
     def close(self) -> tuple[list[int], list[list[str]], list[list[float]], list[list[float]]]:
         """Stop and decode: stamps [ns], names, positions, velocities per message."""

@@ -19,7 +19,7 @@ import time
 from typing import Iterator
 
 from live_support import (JointStateWatcher, node_env, PROJECT_ROOT, start, stop,
-                          wait_for_text)
+                          wait_for_text, wait_until)
 import numpy as np
 import pytest
 
@@ -127,15 +127,16 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import JointState
 
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
+        def moving() -> bool:
             raws = list(watcher.raw)
-            if raws and abs(deserialize_message(raws[-1], JointState).position[0]) > 3e-3:
-                break
-            time.sleep(0.01)
+            return bool(raws) and abs(deserialize_message(raws[-1], JointState).position[0]) > 3e-3
+
+        wait_until(moving, 60.0, 'joint_1 to leave home by 3 mrad')
         code = stop(process, signal.SIGINT)
         stopped = time.monotonic()
-        time.sleep(2.5)                                 # the 0.05 s hold settles, then watch
+        # The 0.05 s hold settles within 1 s; then watch the arm for 1.5 s of messages.
+        wait_until(lambda: bool(watcher.wall) and watcher.wall[-1] > stopped + 2.5, 60.0,
+                   'joint states arriving 2.5 s after the stop')
     finally:
         watcher.close()
     text = log.read_text(encoding='utf-8')
@@ -258,12 +259,12 @@ def test_sigint_while_parameter_services_are_busy_exits_quietly(tmp_path: Path) 
              'joint_states_timeout_s:=600.0'], log)
         requests = ParameterRequests('trajectory_commander', in_flight=16)
         try:
-            deadline = time.monotonic() + 120.0
-            while requests.answered < 200:
+            def busy() -> bool:
                 assert process.poll() is None, log.read_text(encoding='utf-8')
-                assert time.monotonic() < deadline, (
-                    f'only {requests.answered} parameter requests answered in 120 s')
-                time.sleep(0.05)
+                return requests.answered >= 200
+
+            wait_until(busy, 120.0, lambda: f'200 parameter requests answered '
+                       f'({requests.answered} were)')
             code = stop(process, signal.SIGINT)
         finally:
             requests.close()

@@ -11,9 +11,11 @@ from pathlib import Path
 import signal
 import time
 
-from live_support import bag_counts, mcap_counts, node_env, start, stop, wait_for_text
+from live_support import (bag_counts, mcap_counts, node_env, start, stop, wait_for_text,
+                          wait_until)
 import numpy as np
 import pytest
+from rclpy.duration import Duration
 
 from screw_calib.nodes.recorder import TopicStats
 
@@ -50,13 +52,23 @@ class Publisher:
         self.next_ns = 1_700_000_000 * NS
 
     def wait_for_subscriber(self, timeout_s: float = 120.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.imu.get_subscription_count() and self.joints.get_subscription_count():
-                time.sleep(0.5)             # let the reader's side of discovery finish too
-                return
-            time.sleep(0.05)
-        raise AssertionError('recorder subscriptions did not appear')
+        """Wait until both publishers have matched the recorder's subscriptions."""
+        wait_until(lambda: bool(self.imu.get_subscription_count()
+                                and self.joints.get_subscription_count()), timeout_s,
+                   'the recorder to subscribe to /imu/data_raw and /joint_states')
+
+    def wait_delivered(self, timeout_s: float = 60.0) -> None:
+        """
+        Wait until the recorder's readers acknowledged every message sent (reliable QoS).
+
+        An acknowledged message is in the reader's queue, which the recorder drains into the
+        bag before it closes it, so the bag then holds every message sent.
+
+        """
+        for publisher in (self.imu, self.joints):
+            assert publisher.wait_for_all_acked(Duration(seconds=timeout_s)), (
+                f'{publisher.topic_name}: the recorder did not acknowledge every message '
+                f'within {timeout_s:g} s')
 
     def send(self, seconds: float) -> tuple[int, int]:
         """Publish ``seconds`` of 1 kHz IMU and 250 Hz JointState in 10 ms bursts."""
@@ -94,7 +106,7 @@ def test_signal_leaves_a_readable_bag_with_every_message_sent(tmp_path: Path, si
         wait_for_text(log, 'recording to', 120, recorder)
         publisher.wait_for_subscriber()
         imu_sent, joints_sent = publisher.send(2.0)
-        time.sleep(0.3)
+        publisher.wait_delivered()
         code = stop(recorder, sig)
     finally:
         publisher.close()
@@ -123,7 +135,7 @@ def test_save_service_closes_the_bag_and_rotates(tmp_path: Path) -> None:
         wait_for_text(log, 'recording to', 120, recorder)
         publisher.wait_for_subscriber()
         first = publisher.send(1.0)
-        time.sleep(0.3)
+        publisher.wait_delivered()
         client = publisher.node.create_client(Trigger, '/recorder/save')
         assert client.wait_for_service(timeout_sec=10.0)
         future = client.call_async(Trigger.Request())
@@ -136,10 +148,9 @@ def test_save_service_closes_the_bag_and_rotates(tmp_path: Path) -> None:
         assert f'{first[0]} written' in response.message
         # The first bag is complete and readable while the recorder goes on.
         assert bag_counts(bag) == {'/imu/data_raw': first[0], '/joint_states': first[1]}
-        wait_for_text(log, 'bag_1', 10, recorder)
-        time.sleep(0.3)
+        wait_for_text(log, 'bag_1', 10, recorder)      # logged once bag_1 is open
         second = publisher.send(1.0)
-        time.sleep(0.3)
+        publisher.wait_delivered()
         assert stop(recorder, signal.SIGINT) == 0
     finally:
         publisher.close()
