@@ -27,6 +27,13 @@ EXACT = SimulationConfig(encoder_resolution_rad=0.0)
 #: Gravity for the thesis table 5.1 arm: its reference frame (the IMU at home, arm lying
 #: "flat" as in appendix E) is taken with z up, so gravity is -z.
 THESIS_GRAVITY = np.array([0.0, 0.0, -STANDARD_GRAVITY])
+#: Noise-free recordings: point and axis bounds [mm, deg]. Measured over the six noise-free
+#: cases below: points 0.0016-0.0039 mm, axes <= 6e-12 deg.
+NOISE_FREE_POINT_MM = 0.006
+NOISE_FREE_AXIS_DEG = 1e-6
+#: Tip RMS bound of the noisy Ranger recordings [mm]: measured 0.25-0.40 mm over BMI088
+#: seeds 0-7, 0.28-0.40 mm with a 3 ms IMU lag (seeds 7-10).
+NOISY_TIP_MM = 0.6
 
 
 @pytest.fixture(scope='module')
@@ -61,12 +68,12 @@ def assert_screws_match(estimated, truth, point_mm: float, axis_deg: float) -> N
 
 @pytest.mark.parametrize('gravity_on', [True, False])
 def test_noise_free_ranger_recovers_screws(ranger, gravity_on: bool) -> None:
-    """Noise-free Ranger Mark I: screws to 0.01 mm and 0.001 deg, gravity found or not."""
+    """Noise-free Ranger Mark I: screws to micrometres, gravity found or not."""
     model, gravity = ranger
     g = gravity if gravity_on else np.zeros(3)
     recording = simulate_recording(model, g, plan_calibration(model.home, SHORT), None, EXACT)
     result = identify_recording(recording)
-    assert_screws_match(result.model, model, 0.01, 0.001)
+    assert_screws_match(result.model, model, NOISE_FREE_POINT_MM, NOISE_FREE_AXIS_DEG)
     assert result.gravity_detected is gravity_on
     if gravity_on:
         assert result.gravity_magnitude == pytest.approx(STANDARD_GRAVITY, abs=1e-4)
@@ -89,7 +96,7 @@ def test_thesis_table_5_1_arm(gravity: np.ndarray) -> None:
     recording = simulate_recording(model, gravity, plan_calibration(model.home, SHORT), None,
                                    EXACT)
     result = identify_recording(recording)
-    assert_screws_match(result.model, model, 0.01, 0.001)
+    assert_screws_match(result.model, model, NOISE_FREE_POINT_MM, NOISE_FREE_AXIS_DEG)
     expected_points = np.array([[1.2, 0, 0], [0, 0, 0], [0.7, 0, 0], [0.6, 0, 0], [0.3, 0, 0]])
     np.testing.assert_allclose([j.point for j in result.model.joints], expected_points,
                                atol=1e-5)
@@ -132,7 +139,7 @@ def test_distal_joint_parked_away_from_home_is_compensated(ranger) -> None:
     result = identify_recording(recording)
     window = list(result.joints[1].windows)
     assert len(window) == 1
-    assert_screws_match(result.model, model, 0.01, 0.001)
+    assert_screws_match(result.model, model, NOISE_FREE_POINT_MM, NOISE_FREE_AXIS_DEG)
 
 
 # ----------------------------------------------------------------------------- noisy
@@ -150,8 +157,8 @@ def test_noisy_recordings_land_within_their_reported_uncertainty(ranger,
                         np.array([q.point_std_mm for q in quality]))
         axis_z += list(axis_errors_deg(result.model, model) /
                        np.array([q.axis_std_deg for q in quality]))
-        assert tip_rms_error_mm(result.model, model) < 0.8
-        assert np.all(axis_errors_deg(result.model, model) < 0.05)
+        assert tip_rms_error_mm(result.model, model) < NOISY_TIP_MM
+        assert np.all(axis_errors_deg(result.model, model) < 0.05)    # measured <= 0.035 deg
         assert result.gravity_magnitude == pytest.approx(STANDARD_GRAVITY, abs=0.05)
         profile = ImuNoiseProfile.bmi088(seed)
         np.testing.assert_allclose(result.metadata['accel_bias'], profile.accel_bias, atol=0.01)
@@ -169,7 +176,7 @@ def test_unknown_lag_is_estimated_and_removed(ranger, noisy_recordings) -> None:
     assert result.lag_s == pytest.approx(0.003, abs=1e-4)
     assert result.model.metadata['lag_s'] == result.lag_s
     tip = tip_rms_error_mm(result.model, model)
-    assert tip < 0.8
+    assert tip < NOISY_TIP_MM
     ignored = identify_recording(recording, IdentificationConfig(estimate_lag=False))
     assert ignored.lag_s == 0.0
     assert tip_rms_error_mm(ignored.model, model) > tip
@@ -205,7 +212,7 @@ def test_overlapping_motion_is_skipped_and_the_rest_still_used(ranger) -> None:
     assert len(skipped) == 1 and set(skipped[0].joints) == {'joint_2', 'joint_3'}
     assert skipped[0].start_s <= arc.start_s + 0.3 and skipped[0].end_s >= arc.end_s - 0.3
     assert result.model.joints[1].quality.arcs == 3
-    assert_screws_match(result.model, model, 0.01, 0.001)
+    assert_screws_match(result.model, model, NOISE_FREE_POINT_MM, NOISE_FREE_AXIS_DEG)
 
 
 def test_joint_that_never_moves_is_an_error_naming_it(ranger) -> None:
@@ -342,7 +349,7 @@ def test_kernel_moves_the_derivative_exactly_onto_itself() -> None:
 
 
 def test_dropped_imu_samples_and_a_gap_are_resampled(ranger) -> None:
-    """3 % of IMU messages dropped plus a 0.2 s gap: warned, screws still to 0.01 mm."""
+    """3 % of IMU messages dropped plus a 0.2 s gap: warned, screws still to micrometres."""
     model, gravity = ranger
     plan = plan_calibration(model.home, SHORT, joints=[1, 2])
     recording = simulate_recording(model, gravity, plan, None, EXACT)
@@ -356,8 +363,9 @@ def test_dropped_imu_samples_and_a_gap_are_resampled(ranger) -> None:
     result = identify_recording(thinned, config)
     assert any('resampled on a uniform grid; 1 gaps longer' in w for w in result.warnings)
     truth = ArmModel(model.joints[1:3])
-    assert np.all(point_errors_mm(result.model, truth) < 0.01)
-    assert np.all(axis_errors_deg(result.model, truth) < 0.001)
+    # Measured 0.0012-0.0023 mm over drop seeds 11-15; axes <= 3e-14 deg.
+    assert np.all(point_errors_mm(result.model, truth) < 0.004)
+    assert np.all(axis_errors_deg(result.model, truth) < NOISE_FREE_AXIS_DEG)
 
 
 def _vibration_warnings(warnings: Sequence[str]) -> list[str]:
@@ -479,8 +487,8 @@ def test_jogged_joints_left_off_home_give_a_consistent_chain(ranger) -> None:
         Joint(name=j.name, type='revolute', axis=body[:3, i],
               point=np.cross(body[:3, i], body[3:, i]), home=float(result.home[i]))
         for i, j in enumerate(model.joints)))
-    assert_screws_match(result.model, truth, 0.01, 0.001)
-    assert tip_rms_error_mm(result.model, truth) < 0.01
+    assert_screws_match(result.model, truth, NOISE_FREE_POINT_MM, NOISE_FREE_AXIS_DEG)
+    assert tip_rms_error_mm(result.model, truth) < 2e-4           # measured 9.0e-5 mm
 
 
 def test_joint_quality_counts_out_and_back_arcs_of_a_tracked_arm(ranger) -> None:
@@ -533,11 +541,12 @@ def test_data_checks_run_inside_the_engine_for_both_methods(ranger) -> None:
                    in text for text in warnings), warnings
 
 
-@pytest.mark.parametrize('tracker_rate_hz, bound_mm', [(None, 0.05), (200.0, 1.0)])
+# Measured 0.0084 mm with the servo stepped between IMU samples, 4.03 mm on the IMU grid.
+@pytest.mark.parametrize('tracker_rate_hz, bound_mm', [(None, 0.015), (200.0, 1.0)])
 def test_tracked_arm_at_a_200_hz_imu(ranger, tracker_rate_hz: float | None,
                                      bound_mm: float) -> None:
     """
-    Ideal IMU at 200 Hz, 50 Hz encoders, the 8 Hz servo: the point within 0.05 mm.
+    Ideal IMU at 200 Hz, 50 Hz encoders, the 8 Hz servo: the point within 0.015 mm.
 
     It was 4 mm off (1.6 mm tip RMS over the arm) while the simulator stepped the servo on the
     IMU grid (``tracker_rate_hz=200``, kept here as the case the bound must catch): the
