@@ -46,9 +46,11 @@ from test_data_checks import CONFIG, GRAVITY, MODEL, NOISE, PROTOCOL, simulate
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 SCREW_CALIB = PROJECT_ROOT / '.venv' / 'bin' / 'screw-calib'
-#: Tip RMS [mm] a clean recording of this arm reaches (0.17 mm measured); results of repaired
-#: inputs must stay below it.
-ACCURATE_MM = 1.0
+#: Tip RMS [mm] results of clean and repaired inputs must stay below: measured 0.13-0.35 mm
+#: over noise and simulation seeds 1-5 (0.17 mm at the seed used here).
+ACCURATE_MM = 0.6
+#: Tip RMS [mm] of arcs at 0.6 of the minimum sweep: measured 0.81-1.68 mm over seeds 1-5.
+SMALL_ARCS_MM = 3.0
 
 
 # --------------------------------------------------------------------------------- helpers
@@ -144,7 +146,7 @@ def issue_codes(issues: list[DataIssue]) -> list[tuple[str, str]]:
 
 def test_clean_bag_is_accurate_and_silent(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                           clean_bags: dict[str, Path]) -> None:
-    """Reference point of the catalogue: the clean bag gives exit 0, no warning, < 1 mm."""
+    """Reference point of the catalogue: the clean bag gives exit 0, no warning, accurate."""
     code, _, err, output = identify(tmp_path, capsys, clean_bags['mcap'])
     assert (code, err) == (EXIT_OK, '')
     assert tip_error_mm(output) < ACCURATE_MM
@@ -461,7 +463,7 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
         assert abs(swept - 0.6 * minimum_deg) < 0.01 * minimum_deg, (name, swept)
     model = read_calibration(output)
     assert all(below in ' '.join(j.quality.warnings) for j in model.joints)
-    assert tip_error_mm(output) < 3.0 * ACCURATE_MM       # poorer, and said so
+    assert tip_error_mm(output) < SMALL_ARCS_MM           # poorer, and said so
 
 
 # ------------------------------------------------------------------------------- sensors

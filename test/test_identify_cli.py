@@ -63,8 +63,9 @@ def test_identify_writes_a_calibration_that_round_trips(
     calibration = read_calibration(output)
     assert calibration.names == model.names
     for got, truth in zip(calibration.joints, model.joints):
-        angle = math.degrees(math.acos(min(1.0, abs(float(got.axis @ truth.axis)))))
-        assert angle < 0.5, got.name
+        # Signed: a flipped axis is 180 deg off. Measured <= 0.031 deg over seeds 5-9.
+        angle = math.degrees(math.acos(min(1.0, float(got.axis @ truth.axis))))
+        assert angle < 0.06, (got.name, angle)
         assert got.quality is not None and got.quality.arcs == 3
         # the printed table shows the file's values
         assert f'{got.name:<12} [{got.axis[0]:+.4f}' in out
