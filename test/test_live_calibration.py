@@ -3,7 +3,7 @@ The live pipeline over real DDS on loopback: mock_arm and calibrate in separate 
 
 Reduced protocol (3 repeats at 1.0 s and 2.5 s, 6 joints, about 100 s of simulated motion at
 5x; 2 repeats in microgravity), default mock noise (BMI088 class with biases). Checks: tip RMS
-<= 1 mm against the mock's ground truth with gravity and in microgravity; the bag gives the
+against the mock's ground truth with gravity and in microgravity; the bag gives the
 same screws through offline ``identify``; bag counts equal the recorder's received counts
 (rosbags and mcap-ros2-support); the mock's joint states never leave the commanded limits;
 killing the arm aborts the motion with a clear message and leaves a complete, readable bag.
@@ -35,6 +35,10 @@ MAX_ACCELERATION = 6.4
 TIGHT_LIMITS = ['--set', f'limits_lower={LOWER.tolist()}', '--set',
                 f'limits_upper={UPPER.tolist()}', '--set', f'max_velocity={[MAX_VELOCITY] * 6}',
                 '--set', f'max_acceleration={[MAX_ACCELERATION] * 6}']
+#: Tip RMS bounds [mm]: measured 0.23-0.28 mm with gravity, 0.32-0.39 mm in microgravity
+#: (three runs each).
+GRAVITY_TIP_MM = 0.5
+MICROGRAVITY_TIP_MM = 0.7
 CLOSED = re.compile(r'closed bag (\S+): /imu/data_raw: (\d+) received, (\d+) written, (\d+) gaps'
                     r', \d+ missing; /joint_states: (\d+) received, (\d+) written, (\d+) gaps')
 
@@ -74,7 +78,7 @@ def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
     for name in ('calibration.yaml', 'robot.urdf', 'report.md', 'ground_truth.yaml'):
         assert (output / name).is_file()
     error_mm = tip_rms(output, output / 'ground_truth.yaml')
-    assert error_mm <= 1.0, f'tip RMS {error_mm:.3f} mm'
+    assert error_mm < GRAVITY_TIP_MM, f'tip RMS {error_mm:.3f} mm'
     report = (output / 'report.md').read_text(encoding='utf-8')
     assert 'Tip RMS position error' in report and 'joint_6' in report
     # The bag holds exactly what the recorder received; two independent readers agree.
@@ -121,7 +125,7 @@ def test_microgravity_mock_in_its_own_process(tmp_path: Path) -> None:
     assert code == 0, log.read_text(encoding='utf-8')[-3000:]
     assert 'gravity not detected' in (output / 'report.md').read_text(encoding='utf-8')
     error_mm = tip_rms(output, truth)
-    assert error_mm <= 1.0, f'tip RMS {error_mm:.3f} mm'
+    assert error_mm < MICROGRAVITY_TIP_MM, f'tip RMS {error_mm:.3f} mm'
 
 
 def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None:
