@@ -76,7 +76,7 @@ class SwitchableTerms:
 
     @property
     def active_terms(self) -> tuple[str, ...]:
-        """The terms that differ from the error-free model, in ``TERMS`` order."""
+        """Return the terms that differ from the error-free model, in ``TERMS`` order."""
         ideal = type(self)()
         return tuple(term for term, names in self.TERMS.items() if any(
             not np.array_equal(getattr(self, n), getattr(ideal, n)) for n in names))
