@@ -11,9 +11,9 @@ from rosbags.highlevel import AnyReader
 
 from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.recording import Recording
-from screw_calib.io.bag_reader import (
-    _mcap_catalog, _mcap_indexed, _mcap_scan, BagReadWarning, load_bag, read_recording)
+from screw_calib.io.bag_reader import BagReadWarning, load_bag, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
+from screw_calib.io.mcap_reader import mcap_catalog, read_indexed, read_sequentially
 from screw_calib.io.messages import (
     imu_to_message, jazzy_typestore, joint_state_to_message, rosbags_message_types)
 
@@ -167,7 +167,7 @@ def test_read_recording_round_trip_is_exact(tmp_path: Path, storage: str) -> Non
     assert_same_recording(read_recording(tmp_path / 'bag'), recording)
 
 
-def test_mcap_scanners_match_rosbags(tmp_path: Path) -> None:
+def test_mcap_readers_match_rosbags(tmp_path: Path) -> None:
     from rosbags.rosbag2 import Reader
 
     write_recording(make_recording(3), tmp_path / 'bag')
@@ -176,14 +176,50 @@ def test_mcap_scanners_match_rosbags(tmp_path: Path) -> None:
         for connection, _, raw in reader.messages():
             expected[connection.topic].append(bytes(raw))
     (file,) = (tmp_path / 'bag').glob('*.mcap')
-    for scanner in (_mcap_indexed, _mcap_scan):
+    for method in (read_indexed, read_sequentially):
         got: dict[str, list[bytes]] = {'/imu/data_raw': [], '/joint_states': []}
-        scanner(file, got)
+        method(file, got)
         # rosbags yields log-time order; both topics were written in that order too
-        assert got == expected, scanner.__name__
+        assert got == expected, method.__name__
     only_imu: dict[str, list[bytes]] = {'/imu/data_raw': []}
-    _mcap_indexed(file, only_imu)
+    read_indexed(file, only_imu)
     assert only_imu['/imu/data_raw'] == expected['/imu/data_raw']
+
+
+def rewrite_mcap(source: Path, target: Path, **options: object) -> None:
+    """Copy an MCAP file with the ``mcap`` library's writer (``options``: its arguments)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with source.open('rb') as stream, target.open('wb') as out:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        writer = Writer(out, **options)
+        writer.start(profile='ros2')
+        schemas = {sid: writer.register_schema(s.name, s.encoding, s.data)
+                   for sid, s in summary.schemas.items()}
+        channels = {cid: writer.register_channel(c.topic, c.message_encoding,
+                                                 schemas[c.schema_id], c.metadata)
+                    for cid, c in summary.channels.items()}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            writer.add_message(channels[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+
+
+@pytest.mark.parametrize('index_types', ['NONE', 'CHUNK', 'ALL'])
+def test_mcap_without_message_indexes_is_read_in_file_order(tmp_path: Path,
+                                                            index_types: str) -> None:
+    from mcap.writer import CompressionType, IndexType
+
+    recording = make_recording(9)
+    write_recording(recording, tmp_path / 'bag')
+    (file,) = (tmp_path / 'bag').glob('*.mcap')
+    rewrite_mcap(file, tmp_path / 'single.mcap', chunk_size=8192,
+                 compression=CompressionType.LZ4, index_types=IndexType[index_types])
+    result = load_bag(tmp_path / 'single.mcap')
+    assert result.raw_reader == ('mcap-index' if index_types == 'ALL' else 'mcap-library')
+    assert_same_recording(result.recording, recording)
 
 
 def test_joint_chain_order_from_argument_and_selection(tmp_path: Path) -> None:
@@ -385,7 +421,7 @@ def test_mcap_catalog_matches_rosbags(tmp_path: Path) -> None:
     from rosbags.rosbag2 import Reader
 
     write_messages(tmp_path / 'bag', simple_imu(), simple_joints(), extra_topics=True)
-    catalog = _mcap_catalog(tmp_path / 'bag')
+    catalog = mcap_catalog(tmp_path / 'bag')
     with Reader(tmp_path / 'bag') as reader:
         assert catalog.types == {c.topic: {c.msgtype} for c in reader.connections}
         assert catalog.counts == {c.topic: c.msgcount for c in reader.connections}

@@ -9,9 +9,10 @@ IMU and JointState samples, not the bag.
 Speed (``fast=True``, the default):
 
 1. Uncompressed MCAP bags are catalogued from ``metadata.yaml`` and the MCAP summary (topics,
-   types, counts) and read through the chunk and message indexes (``raw_reader='mcap-index'``),
-   or by a sequential scan if the indexes are missing (``'mcap-scan'``); anything else
-   (sqlite3, compressed, no summary) goes through rosbags' Reader (``'rosbags'``).
+   types, counts) and read with the ``mcap`` library through the chunk and message indexes
+   (``raw_reader='mcap-index'``), or with its ``iter_messages`` if the indexes are missing
+   (``'mcap-library'``; see ``screw_calib.io.mcap_reader``); anything else (sqlite3,
+   compressed, no summary) goes through rosbags' Reader (``'rosbags'``).
 2. Messages are decoded in bulk by ``screw_calib.io.fast_cdr``; the first message of every
    layout is also decoded by rosbags and compared; on any disagreement that batch is decoded
    by rosbags' generic deserialiser instead (``imu_decoder='generic'``).
@@ -35,11 +36,10 @@ Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-import struct
-from typing import Any, BinaryIO
+from typing import Any
 import warnings
 
 import numpy as np
@@ -50,6 +50,8 @@ from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.io.fast_cdr import (
     decode_imu, decode_joint_states, FastPathError, ImuBatch, JointStateBatch)
+from screw_calib.io.mcap_reader import (
+    mcap_catalog, McapCatalog, read_indexed, read_sequentially)
 from screw_calib.io.messages import deserialize_cdr, IMU_TYPE, JOINT_STATE_TYPE, reader_typestore
 
 MAX_BACKWARD_STEP_NS = 100_000_000
@@ -76,7 +78,8 @@ class BagReadResult:
     imu_decoder, joint_decoder : str
         ``'fast'`` (bulk numpy decoder) or ``'generic'`` (rosbags deserialiser).
     raw_reader : str
-        ``'mcap-scan'`` (lean chunk reader) or ``'rosbags'``.
+        ``'mcap-index'``, ``'mcap-library'`` (see ``screw_calib.io.mcap_reader``) or
+        ``'rosbags'``.
     message_counts : dict of str to int
         Messages read per topic before any repair.
 
@@ -210,299 +213,6 @@ def _check_topics(imu_topic: str, joint_topic: str, types: dict[str, set[str]],
 
 # --- raw message access --------------------------------------------------------------------------
 
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-FOOTER_BYTES = 37
-OP_FOOTER = 0x02
-OP_SCHEMA = 0x03
-OP_CHANNEL = 0x04
-OP_MESSAGE = 0x05
-OP_CHUNK = 0x06
-OP_MESSAGE_INDEX = 0x07
-OP_CHUNK_INDEX = 0x08
-OP_STATISTICS = 0x0B
-OP_DATA_END = 0x0F
-
-
-_u16 = struct.Struct('<H').unpack_from
-_u32 = struct.Struct('<I').unpack_from
-_u64 = struct.Struct('<Q').unpack_from
-_op_len = struct.Struct('<BQ').unpack_from
-
-
-def _read_summary_section(stream: BinaryIO, size: int) -> bytes:
-    """
-    Check an open MCAP file's magic and footer and return its summary section.
-
-    Parameters
-    ----------
-    stream : binary file
-        The MCAP file, opened for reading; left positioned after the summary.
-    size : int
-        File size [bytes].
-
-    Raises
-    ------
-    FastPathError
-        Bad magic, no footer (truncated file) or no summary section.
-
-    """
-    if stream.read(8) != MCAP_MAGIC:
-        raise FastPathError('MCAP: bad magic')
-    stream.seek(size - FOOTER_BYTES)
-    footer = stream.read(FOOTER_BYTES)
-    if len(footer) != FOOTER_BYTES or footer[-8:] != MCAP_MAGIC or footer[0] != OP_FOOTER:
-        raise FastPathError('MCAP: no footer (truncated?)')
-    summary_start = _u64(footer, 9)[0]
-    if not 8 < summary_start < size - FOOTER_BYTES:
-        raise FastPathError('MCAP: no summary section')
-    stream.seek(summary_start)
-    return stream.read(size - FOOTER_BYTES - summary_start)
-
-
-def _summary_records(summary: bytes) -> Iterator[tuple[int, int]]:
-    """Yield ``(opcode, body offset)`` of every record in an MCAP summary section."""
-    offset = 0
-    while offset + 9 <= len(summary):
-        op, length = _op_len(summary, offset)
-        yield op, offset + 9
-        offset += 9 + length
-
-
-@dataclass(frozen=True)
-class _McapCatalog:
-    """Topics, types and message counts of MCAP storage files, read without rosbags."""
-
-    files: tuple[Path, ...]
-    types: dict[str, set[str]]
-    counts: dict[str, int]
-
-
-def _mcap_catalog(storage: Path) -> _McapCatalog:
-    """
-    Catalogue an MCAP bag from metadata.yaml and the files' summary sections.
-
-    Raises ``FastPathError`` for anything else (sqlite3, compressed files or messages, no
-    summary or statistics, non-CDR channels): the caller then opens the bag with rosbags.
-
-    """
-    if storage.is_dir():
-        import yaml
-
-        info = yaml.safe_load((storage / 'metadata.yaml').read_text(encoding='utf-8'))
-        info = info['rosbag2_bagfile_information']
-        if info.get('storage_identifier') != 'mcap' or info.get('compression_mode') or \
-                info.get('compression_format'):
-            raise FastPathError('bag: not uncompressed MCAP')
-        files = tuple(storage / Path(name).name for name in info['relative_file_paths'])
-    elif storage.suffix == '.mcap':
-        files = (storage,)
-    else:
-        raise FastPathError('bag: not MCAP')
-    types: dict[str, set[str]] = {}
-    counts: dict[str, int] = {}
-    for file in files:
-        _mcap_summary(file, types, counts)
-    return _McapCatalog(files, types, counts)
-
-
-def _mcap_summary(path: Path, types: dict[str, set[str]], counts: dict[str, int]) -> None:
-    """Add the topics, types and message counts of one MCAP file's summary section."""
-    with path.open('rb') as stream:
-        summary = _read_summary_section(stream, path.stat().st_size)
-
-    def text(offset: int) -> tuple[str, int]:
-        length = _u32(summary, offset)[0]
-        return summary[offset + 4:offset + 4 + length].decode('utf-8'), offset + 4 + length
-
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, int, str]] = {}
-    channel_counts: dict[int, int] | None = None
-    for op, body in _summary_records(summary):
-        if op == OP_SCHEMA:
-            schemas[_u16(summary, body)[0]] = text(body + 2)[0]
-        elif op == OP_CHANNEL:
-            topic, after = text(body + 4)
-            encoding, _ = text(after)
-            channels[_u16(summary, body)[0]] = (topic, _u16(summary, body + 2)[0], encoding)
-        elif op == OP_STATISTICS:
-            map_size = _u32(summary, body + 42)[0]
-            channel_counts = {_u16(summary, k)[0]: _u64(summary, k + 2)[0]
-                              for k in range(body + 46, body + 46 + map_size, 10)}
-    if channel_counts is None:
-        raise FastPathError('MCAP: no statistics record')
-    for cid, (topic, schema_id, encoding) in channels.items():
-        if encoding != 'cdr' or schema_id not in schemas:
-            raise FastPathError(f'MCAP: channel {topic!r} is not CDR with a schema')
-        types.setdefault(topic, set()).add(schemas[schema_id])
-        counts[topic] = counts.get(topic, 0) + int(channel_counts.get(cid, 0))
-
-
-def _mcap_indexed(path: Path, wanted: dict[str, list[bytes]]) -> None:
-    """
-    Collect raw payloads of the ``wanted`` topics through the MCAP summary and message indexes.
-
-    Only chunks holding a wanted channel are read and decompressed; payload offsets come from
-    the message index records, so no per-record Python loop runs. Raises ``FastPathError``
-    when the file has no summary, chunk index or message index (the caller then scans).
-
-    """
-    size = path.stat().st_size
-    with path.open('rb') as stream:
-        summary = _read_summary_section(stream, size)
-        channels: dict[int, list[bytes]] = {}
-        chunks: list[tuple[int, int, dict[int, int], int]] = []
-        for op, body in _summary_records(summary):
-            if op == OP_CHANNEL:
-                topic_size = _u32(summary, body + 4)[0]
-                topic = summary[body + 8:body + 8 + topic_size].decode('utf-8')
-                if topic in wanted:
-                    channels[_u16(summary, body)[0]] = wanted[topic]
-            elif op == OP_CHUNK_INDEX:
-                start, length_ = _u64(summary, body + 16)[0], _u64(summary, body + 24)[0]
-                map_size = _u32(summary, body + 32)[0]
-                index_offsets = {}
-                for k in range(body + 36, body + 36 + map_size, 10):
-                    index_offsets[_u16(summary, k)[0]] = _u64(summary, k + 2)[0]
-                index_length = _u64(summary, body + 36 + map_size)[0]
-                chunks.append((start, length_, index_offsets, index_length))
-        if not chunks:
-            raise FastPathError('MCAP: no chunk index')
-        for start, length, index_offsets, index_length in chunks:
-            used = sorted(set(index_offsets) & set(channels))
-            if not used:
-                continue
-            if index_length == 0:
-                raise FastPathError('MCAP: chunk without message index')
-            stream.seek(start)
-            record = stream.read(length)
-            if len(record) != length or record[0] != OP_CHUNK:
-                raise FastPathError('MCAP: chunk index points at no chunk')
-            holder: list[bytes | memoryview] = []
-
-            def keep(buffer: bytes | memoryview, begin: int, end: int) -> None:
-                holder.append(memoryview(buffer)[begin:end])
-
-            _scan_chunk(record, 9, length, keep)
-            records = bytes(holder[0])
-            for cid in used:
-                stream.seek(index_offsets[cid])
-                head = stream.read(15)
-                op, _ = _op_len(head, 0)
-                if op != OP_MESSAGE_INDEX or _u16(head, 9)[0] != cid:
-                    raise FastPathError('MCAP: bad message index record')
-                entries = np.frombuffer(stream.read(_u32(head, 11)[0]), dtype='<u8')
-                message_offsets = np.sort(entries.reshape(-1, 2)[:, 1].astype(np.int64))
-                if message_offsets.size == 0:
-                    continue
-                if message_offsets[-1] + 31 > len(records):
-                    raise FastPathError('MCAP: message index offset past the chunk')
-                heads = np.frombuffer(records, dtype=np.uint8)[
-                    message_offsets[:, None] + np.arange(9)]
-                if (heads[:, 0] != OP_MESSAGE).any():
-                    raise FastPathError('MCAP: message index points at no message')
-                lengths = np.ascontiguousarray(heads[:, 1:9]).view('<u8')[:, 0].astype(
-                    np.int64)
-                begins = (message_offsets + 31).tolist()
-                ends = (message_offsets + 9 + lengths).tolist()
-                channels[cid].extend([records[a:b] for a, b in zip(begins, ends)])
-
-
-def _mcap_scan(path: Path, wanted: dict[str, list[bytes]]) -> None:
-    """
-    Collect raw payloads of the ``wanted`` topics from an MCAP file in file order.
-
-    Streams the data section record by record: channel and message records, inside chunks
-    (uncompressed, zstd or lz4) or outside; other records are skipped with a seek, so memory
-    holds one chunk at a time plus the wanted payloads. Raises ``FastPathError`` on anything it
-    does not expect, so the caller can use rosbags instead.
-
-    """
-    channel_topic: dict[int, list[bytes]] = {}
-    unpack_op = struct.Struct('<BQ').unpack_from
-    unpack_u16 = struct.Struct('<H').unpack_from
-    unpack_u32 = struct.Struct('<I').unpack_from
-
-    def scan(buffer: bytes | memoryview, start: int, end: int) -> None:
-        offset = start
-        while offset < end:
-            if offset + 9 > end:
-                raise FastPathError('MCAP: record header past the end of a chunk')
-            op, length = unpack_op(buffer, offset)
-            body = offset + 9
-            offset = body + length
-            if offset > end:
-                raise FastPathError('MCAP: record past the end of a chunk')
-            if op == OP_MESSAGE:
-                sink = channel_topic.get(unpack_u16(buffer, body)[0])
-                if sink is not None:
-                    sink.append(bytes(buffer[body + 22:offset]))
-            elif op == OP_CHANNEL:
-                register(buffer, body)
-
-    def register(buffer: bytes | memoryview, body: int) -> None:
-        cid = unpack_u16(buffer, body)[0]
-        size = unpack_u32(buffer, body + 4)[0]
-        topic = bytes(buffer[body + 8:body + 8 + size]).decode('utf-8')
-        if topic in wanted:
-            channel_topic[cid] = wanted[topic]
-
-    size = path.stat().st_size
-    with path.open('rb') as stream:
-        if stream.read(8) != MCAP_MAGIC:
-            raise FastPathError('MCAP: bad magic')
-        position = 8
-        while True:
-            head = stream.read(9)
-            if len(head) < 9:
-                raise FastPathError('MCAP: file ends inside the data section (truncated)')
-            op, length = unpack_op(head, 0)
-            position += 9 + length
-            if position > size:
-                raise FastPathError('MCAP: record past the end of the file (truncated)')
-            if op in (OP_MESSAGE, OP_CHANNEL, OP_CHUNK):
-                body = stream.read(length)
-                if op == OP_CHUNK:
-                    _scan_chunk(body, 0, length, scan)
-                else:
-                    scan(head + body, 0, 9 + length)
-            elif op in (OP_DATA_END, OP_FOOTER):
-                return
-            else:
-                stream.seek(length, 1)
-
-
-def _scan_chunk(buffer: bytes | memoryview, body: int, end: int,
-                scan: Callable[[bytes | memoryview, int, int], None]) -> None:
-    """Decompress one MCAP chunk record and scan its records."""
-    uncompressed_size = struct.unpack_from('<Q', buffer, body + 16)[0]
-    offset = body + 28
-    size = struct.unpack_from('<I', buffer, offset)[0]
-    compression = bytes(buffer[offset + 4:offset + 4 + size]).decode()
-    offset += 4 + size
-    records_size = struct.unpack_from('<Q', buffer, offset)[0]
-    offset += 8
-    if offset + records_size > end:
-        raise FastPathError('MCAP: chunk records past the chunk')
-    records: bytes | memoryview
-    if compression == '':
-        records = memoryview(buffer)[offset:offset + records_size]
-    elif compression == 'zstd':
-        try:
-            from compression import zstd  # type: ignore[import-not-found]
-        except ImportError:
-            from backports import zstd  # type: ignore[no-redef]
-        records = zstd.decompress(bytes(buffer[offset:offset + records_size]))
-    elif compression == 'lz4':
-        import lz4.frame
-
-        records = lz4.frame.decompress(bytes(buffer[offset:offset + records_size]))
-    else:
-        raise FastPathError(f'MCAP: unknown chunk compression {compression!r}')
-    if len(records) != uncompressed_size:
-        raise FastPathError('MCAP: chunk size mismatch')
-    scan(records, 0, len(records))
-
-
 #: Raw messages buffered per topic before they are decoded (bounds memory to decoded arrays).
 DECODE_BATCH = 16384
 
@@ -511,7 +221,7 @@ class _DecodingSink:
     """
     List-like collector of one topic's raw messages that decodes them in batches.
 
-    The scanners only ``append``/``extend``; every ``DECODE_BATCH`` messages the raw bytes are
+    The raw readers only ``append``/``extend``; every ``DECODE_BATCH`` messages the raw bytes are
     decoded into arrays and dropped, so memory follows the decoded samples (about 56 bytes per
     IMU sample) rather than the serialised messages.
 
@@ -600,22 +310,18 @@ def _merge_joint_states(batches: Sequence[JointStateBatch]) -> JointStateBatch:
 def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, str],
               fast: bool) -> tuple[dict[str, _DecodingSink], str] | None:
     """
-    Decode the messages of ``topics`` (topic -> type) from MCAP files by index, else by scan.
+    Decode the messages of ``topics`` (topic -> type) from MCAP files by index, else in order.
 
-    Returns None if both fail; decoding errors (``DataError``, ``BagError``) propagate.
+    Returns None if both readers fail or miss messages of the catalogue; decoding errors
+    (``DataError``, ``BagError``) propagate.
 
     """
-    for name, method in (('mcap-index', _mcap_indexed), ('mcap-scan', _mcap_scan)):
+    for name, method in (('mcap-index', read_indexed), ('mcap-library', read_sequentially)):
         sinks = {topic: _DecodingSink(msgtype, fast) for topic, msgtype in topics.items()}
         try:
             for file in files:
-                method(file, sinks)  # type: ignore[arg-type]
+                method(file, sinks)
         except FastPathError:
-            continue
-        except ScrewCalibError:
-            raise
-        except (struct.error, UnicodeDecodeError, ImportError, OSError, IndexError,
-                ValueError):
             continue
         if all(len(sinks[t]) == counts[t] for t in topics):
             return sinks, name
@@ -848,7 +554,7 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
     joints : sequence of str, optional
         Joint chain order, base first; default: the names of the first JointState message.
     fast : bool
-        Use the bulk decoder and MCAP scanner (False: rosbags' generic path only).
+        Use the bulk decoder and MCAP readers (False: rosbags' generic path only).
 
     Returns
     -------
@@ -869,8 +575,8 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
     sinks: dict[str, _DecodingSink] | None = None
     if fast:
         try:
-            catalog: _McapCatalog | None = _mcap_catalog(storage)
-        except Exception:  # FastPathError, or metadata/summary not as expected: use rosbags
+            catalog: McapCatalog | None = mcap_catalog(storage)
+        except FastPathError:  # not uncompressed MCAP with a summary: rosbags reads it
             catalog = None
         if catalog is not None:
             _check_topics(imu_topic, joint_topic, catalog.types, catalog.counts)
