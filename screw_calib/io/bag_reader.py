@@ -18,7 +18,8 @@ Speed (``fast=True``, the default):
    by rosbags' generic deserialiser instead (``imu_decoder='generic'``).
 
 Truncated MCAP files (no footer) fail the catalogue and are reported by rosbags as a
-``BagError``.
+``BagError``. An MCAP chunk that fails its CRC check is a ``BagError`` too (test/test_bag_fuzz.py
+reads a few hundred mutated files).
 
 Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never silent):
 

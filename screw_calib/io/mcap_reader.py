@@ -13,7 +13,8 @@ statistics, chunk indexes), chunk records and their decompression. Two readers s
 The first is the fast path: on the 100 s, 1 kHz benchmark bag it reads both topics several
 times faster than the second (``benchmarks/bench_identify_speed.py`` prints the two side by
 side). Both raise ``FastPathError`` for anything they do not handle, so the caller can fall back
-to rosbags.
+to rosbags. Chunk CRCs are checked where the writer stored them (rosbags stores none; the
+rosbag2 MCAP plugin does): a mismatch is a ``BagError``.
 """
 
 from __future__ import annotations
@@ -28,11 +29,11 @@ from typing import BinaryIO, Protocol
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Chunk, ChunkIndex
-from mcap.stream_reader import get_chunk_data_stream, StreamReader
+from mcap.stream_reader import CRCValidationError, get_chunk_data_stream, StreamReader
 from mcap.summary import Summary
 import numpy as np
 
-from screw_calib.core.errors import ScrewCalibError
+from screw_calib.core.errors import BagError, ScrewCalibError
 from screw_calib.io.fast_cdr import FastPathError
 import yaml
 
@@ -136,12 +137,17 @@ def _library_errors(path: Path) -> Iterator[None]:
 
     Its readers raise ``McapError``, ``ValueError``, ``KeyError``, ``struct.error``, zstd/lz4
     errors and more on bad bytes; errors of this package (decoding in the sinks) pass through.
+    A chunk whose CRC does not match is a ``BagError``: rosbags does not check CRCs and would
+    read the corrupt bytes as data.
 
     """
     try:
         yield
     except ScrewCalibError:
         raise
+    except CRCValidationError as err:  # the bytes are wrong: no other reader can do better
+        raise BagError(f'bag {path}: a chunk fails its CRC check ({err}); the file is '
+                       'corrupt') from err
     except Exception as err:
         raise FastPathError(f'MCAP {path.name}: {type(err).__name__}: {err}') from err
 
@@ -156,8 +162,8 @@ def _summary(path: Path) -> Summary:
 
 
 def _reader(stream: BinaryIO, path: Path) -> SeekingReader:
-    """Open a seeking reader that refuses records longer than the file (corrupt lengths)."""
-    return SeekingReader(stream, record_size_limit=path.stat().st_size)
+    """Open a seeking reader that checks chunk CRCs and refuses records longer than the file."""
+    return SeekingReader(stream, validate_crcs=True, record_size_limit=path.stat().st_size)
 
 
 def read_indexed(path: Path, sinks: Mapping[str, RawSink]) -> None:
@@ -208,7 +214,7 @@ def _chunk_records(stream: BinaryIO, chunk_index: ChunkIndex, size: int) -> byte
                                record_size_limit=size).records)
     if not isinstance(record, Chunk):
         raise FastPathError('MCAP: chunk index points at no chunk')
-    data, length = get_chunk_data_stream(record)
+    data, length = get_chunk_data_stream(record, validate_crc=True)
     records = data.read(length) if length else b''
     if len(records) != record.uncompressed_size:
         raise FastPathError('MCAP: chunk size differs from its header')
