@@ -6,11 +6,18 @@ a temporary folder, then times:
 
 - rosbags' generic path: ``Reader.messages`` + ``deserialize_cdr`` of both topics (a generic
   reader, for reference);
+- the two MCAP readers of ``screw_calib.io.mcap_reader`` side by side, each followed by the bulk
+  numpy decoders: ``read_indexed`` (the ``mcap`` library for the file structure, payloads cut
+  out at the message-index offsets with numpy; what ``load_bag`` uses) and
+  ``read_sequentially`` (the library's ``iter_messages``, one object per message);
 - our reader (``load_bag``: MCAP index + bulk numpy decoders), in-process and as a cold process,
   and in-process on the same data in sqlite3 storage (rosbags Reader + bulk decoders);
 - the whole ``screw-calib identify`` as a process (wall time and peak RSS), and in-process
   with its read / identify / write split;
 - the import time of the command alone;
+- the rosbags typestore ``load_bag`` builds (Imu and JointState only, ``reader_typestore``)
+  beside rosbags' full Jazzy store (``jazzy_typestore``), each in a fresh interpreter that has
+  already imported the reader;
 - the same identify on the bag plus a 200 MB image topic (memory must not follow it).
 
 Prints a table and writes the figures to ``bench-results/identify_speed.json``. Timings are
@@ -120,6 +127,33 @@ def generic_read(bag: Path) -> int:
     return len(gyro) + len(positions)
 
 
+#: The typestores a reader could use, timed after the reader's own imports.
+TYPESTORES = {'reader_typestore (Imu + JointState)': 'reader_typestore',
+              'jazzy_typestore (rosbags ROS2_JAZZY)': 'jazzy_typestore'}
+
+
+def typestore_seconds(function: str, repeats: int) -> list[float]:
+    """Wall times [s] of building a typestore of ``screw_calib.io.messages`` in fresh processes."""
+    code = ('import sys, time\n'
+            'import screw_calib.io.bag_reader, screw_calib.io.messages as messages\n'
+            'start = time.perf_counter()\n'
+            f'messages.{function}()\n'
+            'print(time.perf_counter() - start)\n')
+    return [float(subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                                 check=True).stdout) for _ in range(repeats)]
+
+
+def mcap_read_and_decode(file: Path, method: Callable[[Path, dict], None]) -> int:
+    """Read both topics' payloads with an ``mcap_reader`` method, bulk-decode; return count."""
+    from screw_calib.io.fast_cdr import decode_imu, decode_joint_states
+
+    raws: dict[str, list[bytes]] = {'/imu/data_raw': [], '/joint_states': []}
+    method(file, raws)
+    imu = decode_imu(raws['/imu/data_raw'])
+    joints = decode_joint_states(raws['/joint_states'])
+    return imu.stamp_ns.size + joints.stamp_ns.size
+
+
 def add_image_topic(source: Path, target: Path, duration_s: float) -> int:
     """Copy ``source`` into ``target`` plus a CompressedImage topic; return its message count."""
     from rosbags.rosbag2 import Reader
@@ -178,6 +212,7 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     from screw_calib.commands.identify import run_identify
     from screw_calib.io.bag_reader import load_bag
     from screw_calib.io.bag_writer import write_recording
+    from screw_calib.io.mcap_reader import read_indexed, read_sequentially
 
     model, base = ranger_mark1()
     plan = plan_calibration(model.home, ArcProtocol(repeats=9, periods_s=(1.0,)))
@@ -202,6 +237,13 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     }
     generic_times, generic_count = timed(lambda: generic_read(bag), max(1, repeats - 1))
     figures['rosbags_generic_read_s'] = generic_times
+    (mcap_file,) = bag.glob('*.mcap')
+    figures['mcap_readers_read_decode_s'] = {}
+    for name, method in (('read_indexed', read_indexed), ('read_sequentially', read_sequentially)):
+        times, count = timed(lambda: mcap_read_and_decode(mcap_file, method), repeats)
+        if count != generic_count:
+            raise RuntimeError(f'{name} decoded {count} messages, rosbags {generic_count}')
+        figures['mcap_readers_read_decode_s'][name] = times
     fast_times, read = timed(lambda: load_bag(bag), repeats)
     figures['fast_read_in_process_s'] = fast_times
     figures['fast_read_path'] = {'raw_reader': read.raw_reader, 'imu': read.imu_decoder,
@@ -233,6 +275,8 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     figures['import_only_process_s'] = [w for w, _, _, _, _ in imports]
     figures['import_only_process_cpu_s'] = [c for _, _, _, _, c in imports]
     figures['import_only_process_peak_rss_mb'] = max(r for _, r, _, _, _ in imports)
+    figures['typestore_build_s'] = {label: typestore_seconds(function, repeats)
+                                    for label, function in TYPESTORES.items()}
     output = folder / 'calibration.yaml'
     in_process = []
     for _ in range(repeats):
@@ -280,6 +324,9 @@ def print_table(figures: dict[str, Any]) -> None:
           f"{figures['setup_s']['write_recording']:.2f} s")
     print(f'{"measurement":<52} {"best":>8} {"median":>8}')
     row('rosbags generic read + deserialise (both topics)', figures['rosbags_generic_read_s'])
+    readers = figures['mcap_readers_read_decode_s']
+    row('MCAP read_indexed + bulk decode (library + numpy)', readers['read_indexed'])
+    row('MCAP read_sequentially + bulk decode (iter_messages)', readers['read_sequentially'])
     path = figures['fast_read_path']
     row(f"our load_bag in-process ({path['raw_reader']}, {path['imu']} decoder)",
         figures['fast_read_in_process_s'])
@@ -290,6 +337,8 @@ def print_table(figures: dict[str, Any]) -> None:
     row('import identify + engine + reader (process)', figures['import_only_process_s'])
     row('  CPU time of that process', figures['import_only_process_cpu_s'])
     print(f"{'  peak RSS':<52} {figures['import_only_process_peak_rss_mb']:>8.1f}  MB")
+    for label, times in figures['typestore_build_s'].items():
+        row(f'typestore {label}', times)
     for key in ('read_s', 'identify_s', 'write_s', 'total_s'):
         row(f'identify in-process: {key[:-2]}',
             [t[key] for t in figures['identify_in_process_s']])

@@ -3,20 +3,17 @@ Signal-tools benchmark: numpy-only spline, convolution and Savitzky-Golay beside
 
 Measures, in the same run:
 
-- run time of ``screw_calib.core.signals.primitives`` (``CubicSpline``, ``oaconvolve_valid``,
+- run time of ``screw_calib.core.signals`` (``CubicSpline``, ``oaconvolve_valid``,
   ``savgol_coeffs``) against ``scipy.interpolate.CubicSpline``, ``scipy.signal.oaconvolve`` /
   ``np.convolve`` and ``scipy.signal.savgol_coeffs``, with the largest difference seen;
-- import cost in fresh interpreters (numpy already imported, as in the identification):
-  ``import screw_calib.core.signals.primitives`` against
-  ``import scipy.interpolate, scipy.signal``;
-- with ``--bag``, the end-to-end ``screw-calib identify <bag>`` wall time of the committed tree
-  (``git archive HEAD``) before and after switching ``core/identify.py`` to this module (a
-  patched temporary copy; the working tree is not touched), and whether both print the same.
+- what using scipy instead would add to the start-up of ``screw-calib identify``: the import
+  time of ``scipy.interpolate`` and of ``scipy.signal`` in fresh interpreters that have already
+  imported everything ``identify`` imports (which includes no scipy module).
 
 Timings are the best of several repeats; the load average is recorded because the machine may
 be shared. Prints a table and writes the same figures to ``bench-results/signal_tools.json``.
 
-Usage: ``python benchmarks/bench_signal_tools.py [--quick] [--bag bags/ranger_mark1_sample]``
+Usage: ``python benchmarks/bench_signal_tools.py [--quick]``
 """
 
 from __future__ import annotations
@@ -26,10 +23,8 @@ import json
 import os
 from pathlib import Path
 import platform
-import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from typing import Callable
 
@@ -40,19 +35,9 @@ from scipy.signal import oaconvolve, savgol_coeffs as scipy_savgol_coeffs
 from screw_calib.core.signals import CubicSpline, oaconvolve_valid, savgol_coeffs
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The change that moves core/identify.py onto signal_tools (old text, new text).
-IDENTIFY_PATCH = (
-    ('from scipy.interpolate import CubicSpline\nfrom scipy.signal import oaconvolve, '
-     'savgol_coeffs\n', ''),
-    ('from screw_calib.core.identification.segmentation import',
-     'from screw_calib.core.signals.primitives import '
-     'CubicSpline, oaconvolve_valid, savgol_coeffs\n'
-     'from screw_calib.core.identification.segmentation import'),
-    ("rate = oaconvolve(q, -kernel.first_derivative[::-1], 'valid')",
-     'rate = oaconvolve_valid(q, -kernel.first_derivative[::-1])'),
-    ("acc = oaconvolve(q, kernel.second_derivative[::-1], 'valid')",
-     'acc = oaconvolve_valid(q, kernel.second_derivative[::-1])'),
-)
+#: What ``screw-calib identify`` imports before it reads a bag.
+IDENTIFY_IMPORTS = ('screw_calib.commands.identify, screw_calib.core.identification, '
+                    'screw_calib.io.bag_reader, screw_calib.io.calibration_file')
 
 
 def best_time(function: Callable[[], object], repeats: int, number: int = 1) -> float:
@@ -66,10 +51,10 @@ def best_time(function: Callable[[], object], repeats: int, number: int = 1) -> 
     return best
 
 
-def import_seconds(modules: str, repeats: int) -> list[float]:
-    """Wall times [s] of ``import <modules>`` in fresh interpreters, numpy imported beforehand."""
-    code = ('import time, numpy; start = time.perf_counter(); import ' + modules
-            + '; print(time.perf_counter() - start)')
+def import_seconds(modules: str, repeats: int, preamble: str = 'numpy') -> list[float]:
+    """Wall times [s] of ``import <modules>`` in fresh interpreters after ``import <preamble>``."""
+    code = (f'import time, {preamble}; start = time.perf_counter(); import {modules}; '
+            'print(time.perf_counter() - start)')
     times = []
     for _ in range(repeats):
         out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
@@ -83,69 +68,10 @@ def relative_difference(ours: np.ndarray, reference: np.ndarray) -> float:
     return float(np.max(np.abs(ours - reference)) / np.max(np.abs(reference)))
 
 
-def run_identify(tree: Path, bag: Path, output: Path) -> tuple[float, str]:
-    """Run ``screw_calib.cli identify`` from source tree ``tree``; return wall time [s], stdout."""
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    start = time.perf_counter()
-    out = subprocess.run([sys.executable, '-m', 'screw_calib.cli', 'identify', str(bag), '-o',
-                          str(output)], capture_output=True, text=True, check=True, env=env,
-                         cwd=tree)
-    seconds = time.perf_counter() - start
-    table = '\n'.join(line for line in out.stdout.splitlines() if not line.startswith('wrote'))
-    return seconds, table
-
-
-def end_to_end(bag: Path, repeats: int) -> dict:
-    """Identify ``bag`` with the committed tree before and after the identify.py switch."""
-    work = Path(tempfile.mkdtemp(prefix='bench_signal_tools_'))
-    try:
-        trees = {}
-        for name in ('before', 'after'):
-            tree = work / name
-            tree.mkdir()
-            archive = subprocess.run(['git', 'archive', 'HEAD', 'screw_calib'], cwd=ROOT,
-                                     capture_output=True, check=True).stdout
-            subprocess.run(['tar', '-x', '-C', str(tree)], input=archive, check=True)
-            shutil.copy(ROOT / 'screw_calib' / 'core' / 'signal_tools.py',
-                        tree / 'screw_calib' / 'core' / 'signal_tools.py')
-            trees[name] = tree
-        identify = trees['after'] / 'screw_calib' / 'core' / 'identify.py'
-        source = identify.read_text(encoding='utf-8')
-        if 'from scipy.interpolate import CubicSpline' not in source:
-            return {'skipped': 'HEAD core/identify.py no longer imports scipy.interpolate'}
-        for old, new in IDENTIFY_PATCH:
-            if old not in source:
-                return {'skipped': f'identify.py changed: {old!r} not found'}
-            source = source.replace(old, new, 1)
-        identify.write_text(source, encoding='utf-8')
-        for tree in trees.values():
-            where = subprocess.run(
-                [sys.executable, '-c', 'import screw_calib; print(screw_calib.__file__)'],
-                capture_output=True, text=True, check=True, cwd=tree,
-                env=dict(os.environ, PYTHONPATH=str(tree))).stdout.strip()
-            if not where.startswith(str(tree)):
-                return {'skipped': f'PYTHONPATH did not take precedence: {where}'}
-        result = {}
-        tables = {}
-        for name, tree in trees.items():
-            times = []
-            for _ in range(repeats):
-                seconds, tables[name] = run_identify(tree, bag, work / f'{name}.yaml')
-                times.append(seconds)
-            result[f'{name}_s'] = min(times)
-            result[f'{name}_all_s'] = times
-        result['same_output'] = tables['before'] == tables['after']
-        return result
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark, print the table, write the JSON file."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--quick', action='store_true', help='fewer repeats, no 10^6 spline')
-    parser.add_argument('--bag', type=Path, default=None,
-                        help='also time `identify BAG` end to end before/after the switch')
     parser.add_argument('--output', type=Path,
                         default=ROOT / 'bench-results' / 'signal_tools.json')
     args = parser.parse_args(argv)
@@ -188,9 +114,12 @@ def main(argv: list[str] | None = None) -> int:
                                          scipy_savgol_coeffs(length, 3))))
 
     import_repeats = 3 if args.quick else 5
-    ours_import = import_seconds('screw_calib.core.signals.primitives', import_repeats)
+    ours_import = import_seconds('screw_calib.core.signals', import_repeats)
     scipy_import = import_seconds('scipy.interpolate, scipy.signal', import_repeats)
     rows.append(('import (fresh interpreter)', min(ours_import), min(scipy_import), 0.0))
+    identify_imports = import_seconds(IDENTIFY_IMPORTS, import_repeats)
+    added = {module: import_seconds(module, import_repeats, IDENTIFY_IMPORTS)
+             for module in ('scipy.interpolate', 'scipy.signal')}
 
     print(f'{"case":<34}{"ours [ms]":>12}{"reference [ms]":>16}{"speed-up":>10}'
           f'{"rel. diff":>11}')
@@ -198,22 +127,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f'{name:<34}{ours_s * 1e3:>12.3f}{reference_s * 1e3:>16.3f}'
               f'{reference_s / ours_s:>10.2f}{difference:>11.1e}')
 
+    print(f"import of identify's modules: {min(identify_imports) * 1e3:.0f} ms; scipy would add "
+          + ', '.join(f'{module} {min(times) * 1e3:.0f} ms' for module, times in added.items())
+          + f' on top (fresh interpreters, best of {import_repeats})')
     results = {
         'cases': [{'case': name, 'ours_s': ours_s, 'reference_s': reference_s,
                    'speedup': reference_s / ours_s, 'relative_difference': difference}
                   for name, ours_s, reference_s, difference in rows],
-        'import_signal_tools_s': ours_import,
+        'import_signals_s': ours_import,
         'import_scipy_interpolate_signal_s': scipy_import,
+        'import_identify_s': identify_imports,
+        'import_after_identify_s': added,
     }
-    if args.bag is not None:
-        e2e = end_to_end(args.bag.resolve(), 2 if args.quick else 3)
-        results['identify_end_to_end'] = e2e
-        if 'skipped' in e2e:
-            print(f'identify end to end: skipped ({e2e["skipped"]})')
-        else:
-            print(f'identify {args.bag} end to end: before {e2e["before_s"]:.2f} s, after '
-                  f'{e2e["after_s"]:.2f} s (best of {len(e2e["before_all_s"])}), same printed '
-                  f'table: {e2e["same_output"]}')
     results.update({
         'load_average': list(os.getloadavg()), 'cpu_count': os.cpu_count(),
         'python': platform.python_version(), 'numpy': np.__version__,
