@@ -135,7 +135,7 @@ TYPESTORES = {'reader_typestore (Imu + JointState)': 'reader_typestore',
 def typestore_seconds(function: str, repeats: int) -> list[float]:
     """Wall times [s] of building a typestore of ``screw_calib.io.messages`` in fresh processes."""
     code = ('import sys, time\n'
-            'import screw_calib.io.bag_reader, screw_calib.io.messages as messages\n'
+            'import screw_calib.io, screw_calib.io.messages as messages\n'
             'start = time.perf_counter()\n'
             f'messages.{function}()\n'
             'print(time.perf_counter() - start)\n')
@@ -158,8 +158,8 @@ def add_image_topic(source: Path, target: Path, duration_s: float) -> int:
     """Copy ``source`` into ``target`` plus a CompressedImage topic; return its message count."""
     from rosbags.rosbag2 import Reader
 
-    from screw_calib.io.bag_writer import BagWriter
-    from screw_calib.io.messages import header, rosbags_message_types
+    from screw_calib.io import BagWriter, rosbags_message_types
+    from screw_calib.io.messages import header
 
     types = rosbags_message_types()
     image_type = 'sensor_msgs/msg/CompressedImage'
@@ -210,8 +210,7 @@ def main(argv: list[str] | None = None) -> int:
 def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     """Make the bags and take every measurement."""
     from screw_calib.commands.identify import run_identify
-    from screw_calib.io.bag_reader import load_bag
-    from screw_calib.io.bag_writer import write_recording
+    from screw_calib.io import load_bag, write_recording
     from screw_calib.io.mcap_reader import read_indexed, read_sequentially
 
     model, base = ranger_mark1()
@@ -262,15 +261,14 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     figures['fast_read_sqlite3_path'] = {'raw_reader': sqlite_read.raw_reader,
                                          'imu': sqlite_read.imu_decoder}
     python = sys.executable
-    cold_read = [run_process([python, '-c', HWM_REPORT + 'from screw_calib.io.bag_reader '
+    cold_read = [run_process([python, '-c', HWM_REPORT + 'from screw_calib.io '
                               'import load_bag; load_bag(sys.argv[1])', str(bag)])
                  for _ in range(repeats)]
     figures['fast_read_cold_process_s'] = [w for w, _, _, _, _ in cold_read]
     figures['fast_read_cold_process_cpu_s'] = [c for _, _, _, _, c in cold_read]
     figures['fast_read_cold_process_peak_rss_mb'] = max(r for _, r, _, _, _ in cold_read)
     imports = [run_process([python, '-c', HWM_REPORT + 'import screw_calib.commands.identify, '
-                            'screw_calib.core.identification.engine, screw_calib.io.bag_reader, '
-                            'screw_calib.io.calibration_file'])
+                            'screw_calib.core.identification, screw_calib.io'])
                for _ in range(repeats)]
     figures['import_only_process_s'] = [w for w, _, _, _, _ in imports]
     figures['import_only_process_cpu_s'] = [c for _, _, _, _, c in imports]

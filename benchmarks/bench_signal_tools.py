@@ -37,7 +37,7 @@ from screw_calib.core.signals import CubicSpline, oaconvolve_valid, savgol_coeff
 ROOT = Path(__file__).resolve().parents[1]
 #: What ``screw-calib identify`` imports before it reads a bag.
 IDENTIFY_IMPORTS = ('screw_calib.commands.identify, screw_calib.core.identification, '
-                    'screw_calib.io.bag_reader, screw_calib.io.calibration_file')
+                    'screw_calib.io')
 
 
 def best_time(function: Callable[[], object], repeats: int, number: int = 1) -> float:

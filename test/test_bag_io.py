@@ -451,7 +451,7 @@ def test_messages_with_trailing_bytes_are_read_by_both_paths(tmp_path: Path) -> 
 def test_decoding_in_small_batches_gives_the_same_result(tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch
                                                          ) -> None:
-    import screw_calib.io.bag_reader as bag_reader
+    import screw_calib.io.decoding as decoding
 
     joints = []
     for stamp, names, positions in simple_joints(40):
@@ -466,7 +466,7 @@ def test_decoding_in_small_batches_gives_the_same_result(tmp_path: Path,
     write_messages(tmp_path / 'bag', imu, joints)
     write_recording(make_recording(8), tmp_path / 'sql', storage='sqlite3')
     whole = [load_bag(tmp_path / 'bag'), load_bag(tmp_path / 'sql', fast=False)]
-    monkeypatch.setattr(bag_reader, 'DECODE_BATCH', 7)
+    monkeypatch.setattr(decoding, 'DECODE_BATCH', 7)
     batched = [load_bag(tmp_path / 'bag'), load_bag(tmp_path / 'sql', fast=False)]
     for a, b in zip(whole, batched):
         assert_same_recording(b.recording, a.recording)

@@ -207,8 +207,7 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
 
     """
     from screw_calib.core.identification import IdentificationConfig, identify_recording
-    from screw_calib.io.bag_reader import load_bag
-    from screw_calib.io.calibration_file import write_calibration
+    from screw_calib.io import load_bag, write_calibration
 
     progress = progress or Progress(sys.stderr, False)
     timings: dict[str, float] = {}

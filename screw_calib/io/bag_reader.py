@@ -37,23 +37,25 @@ Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 import warnings
 
 import numpy as np
 from numpy.typing import NDArray
 
-from screw_calib.core.errors import BagError, DataError, ScrewCalibError
+from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
-from screw_calib.io.fast_cdr import (
-    decode_imu, decode_joint_states, FastPathError, ImuBatch, JointStateBatch)
+from screw_calib.io.decoding import DecodingSink
+from screw_calib.io.fast_cdr import FastPathError, ImuBatch, JointStateBatch
 from screw_calib.io.mcap_reader import (
     mcap_catalog, McapCatalog, read_indexed, read_sequentially)
-from screw_calib.io.messages import deserialize_cdr, IMU_TYPE, JOINT_STATE_TYPE, reader_typestore
+from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE
+from screw_calib.io.rosbags_reader import read_with_rosbags
+from screw_calib.io.storage import resolve_bag_storage
+from screw_calib.io.topics import check_topics
 
 MAX_BACKWARD_STEP_NS = 100_000_000
 GAP_FACTOR = 10.0
@@ -95,221 +97,8 @@ class BagReadResult:
     message_counts: dict[str, int] = field(default_factory=dict)
 
 
-# --- opening -----------------------------------------------------------------------------------
-
-def resolve_bag_storage(bag_path: str | Path) -> Path:
-    """
-    Return the path rosbags opens for a bag.
-
-    Parameters
-    ----------
-    bag_path : str or Path
-        A rosbag2 folder with ``metadata.yaml``, a folder holding exactly one ``.mcap`` or
-        ``.db3`` file without metadata, or a single storage file.
-
-    Returns
-    -------
-    Path
-        The folder itself, or its one storage file when it has no ``metadata.yaml``.
-        Resolving an already resolved path returns it unchanged.
-
-    Raises
-    ------
-    BagError
-        If the path does not exist, or a folder without metadata holds no or several storage
-        files.
-
-    """
-    bag_path = Path(bag_path)
-    if not bag_path.exists():
-        raise BagError(f'bag {bag_path}: no such file or folder')
-    if bag_path.is_dir() and not (bag_path / 'metadata.yaml').exists():
-        files = sorted(bag_path.glob('*.mcap')) + sorted(bag_path.glob('*.db3'))
-        if len(files) == 1:
-            return files[0]
-        raise BagError(f'bag {bag_path}: expected a rosbag2 folder with metadata.yaml or one '
-                       f'.mcap/.db3 file, got {[p.name for p in bag_path.iterdir()]}')
-    return bag_path
-
-
-def open_bag(bag_path: str | Path) -> Any:
-    """
-    Open a bag with rosbags' ``Reader`` (MCAP or sqlite3 storage).
-
-    Parameters
-    ----------
-    bag_path : str or Path
-        Anything ``resolve_bag_storage`` accepts.
-
-    Returns
-    -------
-    rosbags.rosbag2.Reader
-        The opened reader; the caller closes it (``reader.close()``).
-
-    Raises
-    ------
-    BagError
-        If the path does not resolve (see ``resolve_bag_storage``) or rosbags cannot open it
-        (truncated, corrupt, unknown storage).
-
-    """
-    from rosbags.rosbag2 import Reader
-
-    path = resolve_bag_storage(bag_path)
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as err:  # rosbags raises ReaderError, OSError, sqlite3, yaml, struct ...
-        raise BagError(f'bag {path}: cannot open it ({type(err).__name__}: {err}); '
-                       'is it truncated or corrupt?') from err
-    return reader
-
-
-def describe_topics(topics: Mapping[str, str]) -> str:
-    """
-    List a bag's topics for an error message.
-
-    Parameters
-    ----------
-    topics : mapping of str to str
-        Topic name to message type (several types joined by ``', '``).
-
-    Returns
-    -------
-    str
-        ``'topics in the bag: /a (pkg/msg/A), /b (pkg/msg/B)'`` sorted by name, or
-        ``'the bag has no topics'``.
-
-    """
-    if not topics:
-        return 'the bag has no topics'
-    return 'topics in the bag: ' + ', '.join(f'{name} ({kind})' for name, kind in
-                                             sorted(topics.items()))
-
-
-def _check_topic(topic: str, msgtype: str, option: str, types: dict[str, set[str]],
-                 counts: dict[str, int]) -> None:
-    """Raise ``BagError`` unless ``topic`` exists with type ``msgtype`` and has messages."""
-    listing = {name: ', '.join(sorted(kinds)) for name, kinds in types.items()}
-    if topic not in types:
-        same_type = sorted(name for name, kinds in types.items() if msgtype in kinds)
-        hint = (f'; {msgtype} topics present: {same_type} (choose one with {option})'
-                if same_type else f'; no {msgtype} topic in the bag')
-        raise BagError(f'topic {topic!r} not found in the bag; {describe_topics(listing)}{hint}')
-    if types[topic] != {msgtype}:
-        raise BagError(f'topic {topic!r}: expected type {msgtype}, got {listing[topic]}')
-    if counts.get(topic, 0) == 0:
-        raise BagError(f'topic {topic!r}: the bag has no messages on it; '
-                       f'{describe_topics(listing)}')
-
-
-def _check_topics(imu_topic: str, joint_topic: str, types: dict[str, set[str]],
-                  counts: dict[str, int]) -> None:
-    if imu_topic == joint_topic:
-        raise BagError(f'imu_topic and joint_topic: expected different topics, got '
-                       f'{imu_topic!r} twice')
-    _check_topic(imu_topic, IMU_TYPE, '--imu-topic', types, counts)
-    _check_topic(joint_topic, JOINT_STATE_TYPE, '--joint-topic', types, counts)
-
-
-# --- raw message access --------------------------------------------------------------------------
-
-#: Raw messages buffered per topic before they are decoded (bounds memory to decoded arrays).
-DECODE_BATCH = 16384
-
-
-class _DecodingSink:
-    """
-    List-like collector of one topic's raw messages that decodes them in batches.
-
-    The raw readers only ``append``/``extend``; every ``DECODE_BATCH`` messages the raw bytes are
-    decoded into arrays and dropped, so memory follows the decoded samples (about 56 bytes per
-    IMU sample) rather than the serialised messages.
-
-    """
-
-    def __init__(self, msgtype: str, fast: bool) -> None:
-        """Collect messages of ``msgtype``, decoded with the bulk decoder when ``fast``."""
-        self.msgtype = msgtype
-        self.fast = fast
-        self.pending: list[bytes] = []
-        self.batches: list[Any] = []
-        self.decoders: set[str] = set()
-        self.count = 0
-
-    def __len__(self) -> int:
-        """Messages received so far."""
-        return self.count
-
-    def append(self, raw: bytes) -> None:
-        """Add one message."""
-        self.pending.append(raw)
-        self.count += 1
-        if len(self.pending) >= DECODE_BATCH:
-            self.flush()
-
-    def extend(self, raws: Sequence[bytes]) -> None:
-        """Add messages."""
-        self.pending.extend(raws)
-        self.count += len(raws)
-        if len(self.pending) >= DECODE_BATCH:
-            self.flush()
-
-    def flush(self) -> None:
-        """Decode the buffered messages."""
-        if self.pending:
-            batch, decoder = _decode(self.pending, self.msgtype, self.fast)
-            self.batches.append(batch)
-            self.decoders.add(decoder)
-            self.pending = []
-
-    def result(self) -> tuple[Any, str]:
-        """All messages as one ``ImuBatch`` / ``JointStateBatch`` and the decoder(s) used."""
-        self.flush()
-        merge = _merge_imu if self.msgtype == IMU_TYPE else _merge_joint_states
-        if not self.batches:
-            return _decode([], self.msgtype, self.fast)
-        return merge(self.batches), '+'.join(sorted(self.decoders))
-
-
-def _merge_imu(batches: Sequence[ImuBatch]) -> ImuBatch:
-    if len(batches) == 1:
-        return batches[0]
-    frames: dict[str, int] = {}
-    index = []
-    for batch in batches:
-        codes = np.array([frames.setdefault(f, len(frames)) for f in batch.frame_ids],
-                         dtype=np.intp)
-        index.append(codes[batch.frame_index] if codes.size else batch.frame_index)
-    return ImuBatch(np.concatenate([b.stamp_ns for b in batches]),
-                    np.concatenate([b.gyro for b in batches]),
-                    np.concatenate([b.accel for b in batches]),
-                    np.concatenate([b.orientation_covariance0 for b in batches]),
-                    tuple(frames), np.concatenate(index))
-
-
-def _merge_joint_states(batches: Sequence[JointStateBatch]) -> JointStateBatch:
-    if len(batches) == 1:
-        return batches[0]
-    layouts: dict[tuple[str, ...], int] = {}
-    parts: list[list[FloatArray]] = []
-    index = []
-    for batch in batches:
-        codes = []
-        for names, positions in zip(batch.names, batch.positions):
-            code = layouts.setdefault(names, len(layouts))
-            if code == len(parts):
-                parts.append([])
-            parts[code].append(positions)
-            codes.append(code)
-        index.append(np.asarray(codes, dtype=np.intp)[batch.layout_index]
-                     if codes else batch.layout_index)
-    return JointStateBatch(np.concatenate([b.stamp_ns for b in batches]), np.concatenate(index),
-                           tuple(layouts), tuple(np.concatenate(p) for p in parts))
-
-
 def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, str],
-              fast: bool) -> tuple[dict[str, _DecodingSink], str] | None:
+              fast: bool) -> tuple[dict[str, DecodingSink], str] | None:
     """
     Decode the messages of ``topics`` (topic -> type) from MCAP files by index, else in order.
 
@@ -318,7 +107,7 @@ def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, s
 
     """
     for name, method in (('mcap-index', read_indexed), ('mcap-library', read_sequentially)):
-        sinks = {topic: _DecodingSink(msgtype, fast) for topic, msgtype in topics.items()}
+        sinks = {topic: DecodingSink(msgtype, fast) for topic, msgtype in topics.items()}
         try:
             for file in files:
                 method(file, sinks)
@@ -327,97 +116,6 @@ def _mcap_raw(files: Sequence[Path], counts: dict[str, int], topics: dict[str, s
         if all(len(sinks[t]) == counts[t] for t in topics):
             return sinks, name
     return None
-
-
-def _rosbags_raw(storage: Path, topics: dict[str, str], fast: bool
-                 ) -> tuple[dict[str, _DecodingSink], dict[str, str]]:
-    """Check the topics and read and decode their messages with rosbags (any storage)."""
-    imu_topic, joint_topic = topics
-    reader = open_bag(storage)
-    try:
-        types: dict[str, set[str]] = {}
-        counts: dict[str, int] = {}
-        for c in reader.connections:
-            types.setdefault(c.topic, set()).add(c.msgtype)
-            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
-        _check_topics(imu_topic, joint_topic, types, counts)
-        wanted = [c for c in reader.connections if c.topic in topics]
-        sinks = {topic: _DecodingSink(msgtype, fast) for topic, msgtype in topics.items()}
-        try:
-            for connection, _, raw in reader.messages(connections=wanted):
-                sinks[connection.topic].append(raw)
-        except ScrewCalibError:
-            raise
-        except Exception as err:  # rosbags' storage readers raise many types on bad data
-            raise BagError(f'bag {storage}: cannot read messages ({type(err).__name__}: '
-                           f'{err}); is it truncated or corrupt?') from err
-    finally:
-        reader.close()
-    return sinks, {topic: ', '.join(sorted(kinds)) for topic, kinds in types.items()}
-
-
-# --- decoding ------------------------------------------------------------------------------------
-
-def _generic_imu(raws: Sequence[bytes], deserialize: Callable[[bytes], Any]) -> ImuBatch:
-    n = len(raws)
-    stamp = np.empty(n, dtype=np.int64)
-    values = np.empty((n, 7))
-    frames: dict[str, int] = {}
-    frame_index = np.empty(n, dtype=np.intp)
-    for i, raw in enumerate(raws):
-        msg = deserialize(raw)
-        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        av, la = msg.angular_velocity, msg.linear_acceleration
-        values[i] = (av.x, av.y, av.z, la.x, la.y, la.z, msg.orientation_covariance[0])
-        frame_index[i] = frames.setdefault(msg.header.frame_id, len(frames))
-    return ImuBatch(stamp, values[:, :3].copy(), values[:, 3:6].copy(), values[:, 6].copy(),
-                    tuple(frames), frame_index)
-
-
-def _generic_joint_states(raws: Sequence[bytes], deserialize: Callable[[bytes], Any]
-                          ) -> JointStateBatch:
-    m = len(raws)
-    stamp = np.empty(m, dtype=np.int64)
-    layout_index = np.empty(m, dtype=np.intp)
-    layouts: dict[tuple[str, ...], list[list[float]]] = {}
-    codes: dict[tuple[str, ...], int] = {}
-    for i, raw in enumerate(raws):
-        msg = deserialize(raw)
-        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        names = tuple(msg.name)
-        if len(msg.position) != len(names):
-            raise DataError(f'JointState: a message has {len(names)} names but '
-                            f'{len(msg.position)} positions')
-        layout_index[i] = codes.setdefault(names, len(codes))
-        layouts.setdefault(names, []).append(list(msg.position))
-    names_list = tuple(codes)
-    positions = tuple(np.asarray(layouts[n], dtype=np.float64).reshape(-1, len(n))
-                      for n in names_list)
-    return JointStateBatch(stamp, layout_index, names_list, positions)
-
-
-def _decode(raws: Sequence[bytes], msgtype: str, fast: bool) -> tuple[Any, str]:
-    store = reader_typestore()
-
-    def deserialize(raw: bytes) -> Any:
-        return deserialize_cdr(raw, msgtype, store)
-
-    if fast:
-        try:
-            if msgtype == IMU_TYPE:
-                return decode_imu(raws, reference=deserialize), 'fast'
-            return decode_joint_states(raws, reference=deserialize), 'fast'
-        except Exception:  # FastPathError, or the reference deserialiser failed: go generic
-            pass
-    try:
-        if msgtype == IMU_TYPE:
-            return _generic_imu(raws, deserialize), 'generic'
-        return _generic_joint_states(raws, deserialize), 'generic'
-    except DataError:
-        raise
-    except Exception as err:  # the generic deserialiser raises several types on bad bytes
-        raise BagError(f'{msgtype}: cannot deserialise a message ({type(err).__name__}: '
-                       f'{err}); is the bag corrupt?') from err
 
 
 # --- repairs -------------------------------------------------------------------------------------
@@ -573,20 +271,20 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
     path = Path(bag_path)
     storage = resolve_bag_storage(path)
     wanted = {imu_topic: IMU_TYPE, joint_topic: JOINT_STATE_TYPE}
-    sinks: dict[str, _DecodingSink] | None = None
+    sinks: dict[str, DecodingSink] | None = None
     if fast:
         try:
             catalog: McapCatalog | None = mcap_catalog(storage)
         except FastPathError:  # not uncompressed MCAP with a summary: rosbags reads it
             catalog = None
         if catalog is not None:
-            _check_topics(imu_topic, joint_topic, catalog.types, catalog.counts)
+            check_topics(imu_topic, joint_topic, catalog.types, catalog.counts)
             topics = {t: ', '.join(sorted(kinds)) for t, kinds in catalog.types.items()}
             found = _mcap_raw(catalog.files, catalog.counts, wanted, fast)
             if found is not None:
                 sinks, raw_reader = found
     if sinks is None:
-        sinks, topics = _rosbags_raw(storage, wanted, fast)
+        sinks, topics = read_with_rosbags(storage, wanted, fast)
         raw_reader = 'rosbags'
     counts = {topic: len(sink) for topic, sink in sinks.items()}
     for topic, count in counts.items():

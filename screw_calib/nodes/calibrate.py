@@ -379,7 +379,7 @@ def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
 
     """
     from screw_calib.core.identification import IdentificationConfig, identify_recording
-    from screw_calib.io.bag_reader import load_bag
+    from screw_calib.io import load_bag
 
     read = load_bag(bag, topics[0], topics[1], tuple(names))
     config = IdentificationConfig(gravity=options.identify_gravity, method=options.method,
@@ -485,7 +485,7 @@ def run(argv: Sequence[str]) -> int:
         errors = None
         truth = None
         if mock is not None and mock.truth_path.is_file():
-            from screw_calib.io.calibration_file import read_calibration
+            from screw_calib.io import read_calibration
 
             truth = read_calibration(mock.truth_path)
             errors = truth_errors(result.model, truth)
@@ -523,7 +523,7 @@ def write_results(output: Path, result: Any, read: Any, motion: Any, summary: An
     """Write calibration.yaml, robot.urdf and report.md."""
     from screw_calib.commands.identify import _metadata
     from screw_calib.core.description import urdf_from_model
-    from screw_calib.io.calibration_file import write_calibration
+    from screw_calib.io import write_calibration
 
     try:
         metadata = _metadata(result, read, bag, topics[0], topics[1])

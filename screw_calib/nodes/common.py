@@ -610,7 +610,7 @@ class CdrBatchSerializer:
     def __init__(self, template: Any, set_sentinels: Callable[[Any, str, np.ndarray], None],
                  float_fields: dict[str, int], msgtype: str) -> None:
         """Locate the stamp and float fields in the serialised template."""
-        from screw_calib.io.messages import serialize_rclpy_message
+        from screw_calib.io import serialize_rclpy_message
 
         sentinel = 1.0e300
         for index, (label, size) in enumerate(float_fields.items()):

@@ -43,9 +43,9 @@ from screw_calib.core.kinematics import (
 from screw_calib.core.live import (
     ArcGroup, engine_from_identify, EngineProcess, EngineProcessConfig, LiveArcDetector,
     LiveConfig, merge_joint, WindowEngine)
-from screw_calib.io.fast_cdr import (
-    decode_imu, FastPathError, JointStateDecoder, PoseStampedEncoder)
-from screw_calib.io.messages import jacobian_to_message, model_markers
+from screw_calib.io import (
+    decode_imu, FastPathError, jacobian_to_message, JointStateDecoder, model_markers,
+    PoseStampedEncoder)
 from screw_calib.nodes.common import (
     declare_parameters, latched_qos, ParameterSpec, parse_cli, RawIntake, run_node, sensor_qos,
     SENSOR_QUEUE_DEPTH)
@@ -204,7 +204,7 @@ class IdentifierNode(Node):
                 raise ModelError(f'parameter {name}: expected one of {choices}, '
                                  f'got {self.params[name]!r}')
         if model is None and self.params['calibration_file']:
-            from screw_calib.io.calibration_file import read_calibration
+            from screw_calib.io import read_calibration
 
             model = read_calibration(self.params['calibration_file'])
         self._lock = threading.Lock()
@@ -320,7 +320,7 @@ class IdentifierNode(Node):
         self._publish_model(model)
 
     def _publish_model(self, model: ArmModel) -> None:
-        from screw_calib.io.calibration_file import dumps_calibration
+        from screw_calib.io import dumps_calibration
 
         t = self.types
         self.screw_axes_pub.publish(self._markers(model))
@@ -330,7 +330,7 @@ class IdentifierNode(Node):
             model.screws, ('joint:' + ','.join(model.names), 'screw:wx,wy,wz,vx,vy,vz'), t))
         output = self.params['live.output_file']
         if output and self.params['live_identification']:
-            from screw_calib.io.calibration_file import write_calibration
+            from screw_calib.io import write_calibration
 
             write_calibration(output, model)
 

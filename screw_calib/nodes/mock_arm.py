@@ -219,7 +219,7 @@ def build_model(values: dict[str, Any]) -> tuple[ArmModel, FloatArray]:
                                 points[3 * i:3 * i + 3], home=home[i]))
         model, base_to_ref = ArmModel(tuple(joints)), np.eye(4)
     elif kind == 'file':
-        from screw_calib.io.calibration_file import read_calibration
+        from screw_calib.io import read_calibration
 
         if not values['model_file']:
             raise ModelError("parameter model_file: expected a path for model 'file', got ''")
@@ -655,7 +655,7 @@ def _make_node_class() -> type:
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory
 
-    from screw_calib.io.calibration_file import dumps_calibration
+    from screw_calib.io import dumps_calibration
     from screw_calib.nodes.common import (
         command_qos, declare_parameters, imu_serializer, joint_state_serializer, latched_qos,
         sensor_qos, time_msg)

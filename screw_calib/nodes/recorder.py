@@ -169,7 +169,7 @@ def _make_node_class() -> type:
     from sensor_msgs.msg import Imu, JointState
     from std_srvs.srv import Trigger
 
-    from screw_calib.io.bag_writer import BagWriter
+    from screw_calib.io import BagWriter
     from screw_calib.nodes.common import declare_parameters, overrides_list, RawIntake, sensor_qos
 
     class RecorderNode(Node):

@@ -48,8 +48,8 @@ from rclpy.node import Node
 
 from screw_calib.core.constants import NS_PER_S
 from screw_calib.core.errors import BagError, ScrewCalibError
-from screw_calib.io.bag_reader import describe_topics, open_bag
-from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE, rclpy_message_types
+from screw_calib.io import (
+    describe_topics, IMU_TYPE, JOINT_STATE_TYPE, open_bag, rclpy_message_types)
 from screw_calib.nodes.common import parse_cli, SENSOR_QUEUE_DEPTH, time_msg
 
 DEFAULT_TYPES = (IMU_TYPE, JOINT_STATE_TYPE)
