@@ -73,6 +73,7 @@ class BagWriter:
     def __init__(self, path: str | Path, storage: str = 'mcap', version: int = 8,
                  typestore: Any = None, compression: str | None = None) -> None:
         """Create the bag folder and open the storage (see the class docstring)."""
+        # rosbags.rosbag2 costs about 0.2 s of imports, which readers of screw_calib.io skip
         from rosbags.rosbag2 import (CompressionFormat, CompressionMode, StoragePlugin,
                                      Writer, WriterError)
 

@@ -19,10 +19,14 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from rosbags.interfaces import Nodetype
+from rosbags.serde import SerdeError
+from rosbags.typesys import get_typestore, Stores
 
 from screw_calib.core.constants import split_stamp_ns, stamp_ns_from_time
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.kinematics import ArmModel, FloatArray, quaternion_from_matrix
+from screw_calib.core.kinematics import (
+    ArmModel, FloatArray, matrix_from_quaternion, quaternion_from_matrix, space_jacobian)
 
 #: Resolves a message type name such as ``'sensor_msgs/msg/Imu'`` to its class.
 MessageTypes = Callable[[str], Any]
@@ -51,8 +55,6 @@ def rosbags_message_types(typestore: Any = None) -> MessageTypes:
 @lru_cache(maxsize=1)
 def jazzy_typestore() -> Any:
     """Return the shared rosbags typestore for ROS 2 Jazzy."""
-    from rosbags.typesys import Stores, get_typestore
-
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -66,8 +68,6 @@ def deserialize_cdr(raw: bytes | memoryview, msgtype: str, typestore: Any = None
     complete, so they are read without the length check.
 
     """
-    from rosbags.serde import SerdeError
-
     store = typestore if typestore is not None else jazzy_typestore()
     try:
         return store.deserialize_cdr(raw, msgtype)
@@ -89,6 +89,7 @@ def serialize_rclpy_message(msg: Any, msgtype: str, typestore: Any = None) -> by
     length is found by deserialising with rosbags.
 
     """
+    # rclpy is imported here only: identify imports io and runs without a ROS runtime
     from rclpy.serialization import serialize_message
 
     raw = serialize_message(msg)
@@ -107,8 +108,6 @@ def _reader_fielddefs() -> dict[str, Any]:
     Jazzy store module imports every older store too (about 0.15 s).
 
     """
-    from rosbags.interfaces import Nodetype
-
     def base(kind: str) -> tuple[Any, tuple[str, int]]:
         return (Nodetype.BASE, (kind, 0))
 
@@ -148,8 +147,6 @@ def reader_typestore() -> Any:
     matters for a command that should finish in well under two seconds.
 
     """
-    from rosbags.typesys import Stores, get_typestore
-
     store = get_typestore(Stores.EMPTY)
     store.register(_reader_fielddefs())
     return store
@@ -414,8 +411,6 @@ def pose_from_message(msg: Any) -> FloatArray:
         If the quaternion has zero or non-finite norm.
 
     """
-    from screw_calib.core.kinematics import matrix_from_quaternion
-
     pose = getattr(msg, 'pose', msg)
     o = pose.orientation
     q = np.array([o.x, o.y, o.z, o.w], dtype=np.float64)
@@ -517,8 +512,6 @@ def model_markers(model: ArmModel, stamp_ns: int = 0, positions: ArrayLike | Non
         Markers ``2 i`` (ARROW) and ``2 i + 1`` (TEXT_VIEW_FACING) for joint ``i``.
 
     """
-    from screw_calib.core.kinematics import space_jacobian
-
     if not (np.isfinite(axis_length_m) and axis_length_m > 0.0):
         raise ValueError(f'axis_length_m: expected > 0, got {axis_length_m}')
     q = model.home if positions is None else model.positions_vector(positions)

@@ -69,7 +69,7 @@ def open_bag(bag_path: str | Path) -> Any:
         (truncated, corrupt, unknown storage).
 
     """
-    # rosbags.rosbag2 costs about 0.3 s of imports; the MCAP fast path never needs it
+    # rosbags.rosbag2 costs about 0.2 s of imports; the MCAP fast path never needs it
     from rosbags.rosbag2 import Reader
 
     path = resolve_bag_storage(bag_path)
