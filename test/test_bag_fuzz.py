@@ -18,6 +18,8 @@ import subprocess
 import sys
 import time
 
+from bag_support import rewrite_mcap
+from mcap.writer import CompressionType
 import numpy as np
 import pytest
 
@@ -64,27 +66,6 @@ def small_recording() -> Recording:
     joint_stamp = start + np.arange(75, dtype=np.int64) * 4_000_000
     return Recording(imu_stamp, rng.normal(size=(300, 3)), rng.normal(size=(300, 3)),
                      joint_stamp, ('j1', 'j2'), rng.normal(size=(75, 2)), 'imu_link')
-
-
-def library_copy(source: Path, target: Path) -> None:
-    """Rewrite an MCAP file with the ``mcap`` writer: 4 kB zstd chunks, chunk CRCs."""
-    from mcap.reader import make_reader
-    from mcap.writer import CompressionType, Writer
-
-    with source.open('rb') as stream, target.open('wb') as out:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        writer = Writer(out, chunk_size=4096, compression=CompressionType.ZSTD)
-        writer.start(profile='ros2')
-        schemas = {sid: writer.register_schema(s.name, s.encoding, s.data)
-                   for sid, s in summary.schemas.items()}
-        channels = {cid: writer.register_channel(c.topic, c.message_encoding,
-                                                 schemas[c.schema_id], c.metadata)
-                    for cid, c in summary.channels.items()}
-        for _, channel, message in reader.iter_messages(log_time_order=False):
-            writer.add_message(channels[channel.id], message.log_time, message.data,
-                               message.publish_time, message.sequence)
-        writer.finish()
 
 
 def length_fields(data: bytes) -> list[int]:
@@ -176,8 +157,8 @@ def read_line(worker: subprocess.Popen, timeout_s: float, case: str) -> object:
 def test_mutated_mcap_files_give_a_bag_error_never_a_crash_or_hang(tmp_path: Path) -> None:
     write_recording(small_recording(), tmp_path / 'bag')
     (rosbags_file,) = (tmp_path / 'bag').glob('*.mcap')
-    library_file = tmp_path / 'library.mcap'
-    library_copy(rosbags_file, library_file)
+    library_file = tmp_path / 'library.mcap'  # 4 kB zstd chunks with CRCs
+    rewrite_mcap(rosbags_file, library_file, chunk_size=4096, compression=CompressionType.ZSTD)
     rng = np.random.default_rng(SEED)
     cases: dict[str, tuple[Path, str]] = {}
     paths = [rosbags_file, library_file]

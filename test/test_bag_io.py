@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from bag_support import rewrite_mcap
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
@@ -184,27 +185,6 @@ def test_mcap_readers_match_rosbags(tmp_path: Path) -> None:
     only_imu: dict[str, list[bytes]] = {'/imu/data_raw': []}
     read_indexed(file, only_imu)
     assert only_imu['/imu/data_raw'] == expected['/imu/data_raw']
-
-
-def rewrite_mcap(source: Path, target: Path, **options: object) -> None:
-    """Copy an MCAP file with the ``mcap`` library's writer (``options``: its arguments)."""
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
-
-    with source.open('rb') as stream, target.open('wb') as out:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        writer = Writer(out, **options)
-        writer.start(profile='ros2')
-        schemas = {sid: writer.register_schema(s.name, s.encoding, s.data)
-                   for sid, s in summary.schemas.items()}
-        channels = {cid: writer.register_channel(c.topic, c.message_encoding,
-                                                 schemas[c.schema_id], c.metadata)
-                    for cid, c in summary.channels.items()}
-        for _, channel, message in reader.iter_messages(log_time_order=False):
-            writer.add_message(channels[channel.id], message.log_time, message.data,
-                               message.publish_time, message.sequence)
-        writer.finish()
 
 
 @pytest.mark.parametrize('index_types', ['NONE', 'CHUNK', 'ALL'])

@@ -271,9 +271,9 @@ def test_fast_decoders_refuse_what_they_do_not_understand() -> None:
 def test_reader_typestore_definitions_equal_rosbags_jazzy() -> None:
     from rosbags.typesys.stores import ros2_jazzy
 
-    from screw_calib.io.messages import _reader_fielddefs, reader_typestore
+    from screw_calib.io.messages import reader_fielddefs, reader_typestore
 
-    definitions = _reader_fielddefs()
+    definitions = reader_fielddefs()
     assert len(definitions) == 6
     for name, definition in definitions.items():
         assert definition == ros2_jazzy.FIELDDEFS[name], name

@@ -100,7 +100,7 @@ def serialize_rclpy_message(msg: Any, msgtype: str, typestore: Any = None) -> by
     return bytes(raw[:4 + end])
 
 
-def _reader_fielddefs() -> dict[str, Any]:
+def reader_fielddefs() -> dict[str, Any]:
     """
     Return the rosbags field definitions of Jazzy Imu, JointState and the types inside them.
 
@@ -148,7 +148,7 @@ def reader_typestore() -> Any:
 
     """
     store = get_typestore(Stores.EMPTY)
-    store.register(_reader_fielddefs())
+    store.register(reader_fielddefs())
     return store
 
 
