@@ -45,6 +45,7 @@ import warnings
 import numpy as np
 from numpy.typing import NDArray
 
+from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
@@ -129,7 +130,7 @@ def _order_and_dedupe(topic: str, stamp: NDArray[np.int64], values: FloatArray,
         worst = int(-steps.min())
         if worst > MAX_BACKWARD_STEP_NS:
             first = int(backward[0])
-            raise DataError(f'{topic}: header stamps jump back by {worst * 1e-9:.3f} s (first '
+            raise DataError(f'{topic}: header stamps jump back by {worst * S_PER_NS:.3f} s (first '
                             f'backward step after message {first}); a clock jump, not '
                             'reordering: cut the bag or fix the clock')
         notes.append(f'{topic}: {backward.size} messages out of stamp order (by up to '

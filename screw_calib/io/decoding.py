@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from screw_calib.core.constants import stamp_ns_from_time
 from screw_calib.core.errors import BagError, DataError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.io.fast_cdr import decode_imu, decode_joint_states, ImuBatch, JointStateBatch
@@ -120,7 +121,7 @@ def _generic_imu(raws: Sequence[bytes], deserialize: Callable[[bytes], Any]) -> 
     frame_index = np.empty(n, dtype=np.intp)
     for i, raw in enumerate(raws):
         msg = deserialize(raw)
-        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        stamp[i] = stamp_ns_from_time(msg.header.stamp)
         av, la = msg.angular_velocity, msg.linear_acceleration
         values[i] = (av.x, av.y, av.z, la.x, la.y, la.z, msg.orientation_covariance[0])
         frame_index[i] = frames.setdefault(msg.header.frame_id, len(frames))
@@ -137,7 +138,7 @@ def _generic_joint_states(raws: Sequence[bytes], deserialize: Callable[[bytes], 
     codes: dict[tuple[str, ...], int] = {}
     for i, raw in enumerate(raws):
         msg = deserialize(raw)
-        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        stamp[i] = stamp_ns_from_time(msg.header.stamp)
         names = tuple(msg.name)
         if len(msg.position) != len(names):
             raise DataError(f'JointState: a message has {len(names)} names but '
