@@ -1,10 +1,11 @@
 """
-The layers import only downwards.
+The layers import only downwards, and nodes and commands use io through its public API.
 
 Layers, bottom up: ``core`` (numpy, scipy and the standard library only), ``io`` (bags,
-messages, files), then ``nodes`` and ``commands``. Every rule is read from the source with
-``ast`` (function-local imports included) and has a self-test on a small planted tree, so a rule
-that stops catching anything fails too.
+messages, files), then ``nodes`` and ``commands``, which import io as
+``from screw_calib.io import <a name of its __all__>``. Every rule is read from the source with
+``ast`` (function-local and relative imports included) and has a self-test on a small planted
+tree, so a rule that stops catching anything fails too.
 """
 
 from __future__ import annotations
@@ -194,7 +195,35 @@ def io_upward_imports(package: Path) -> list[str]:
     return upward_imports(package, 'io', ('nodes', 'commands', 'cli'))
 
 
-RULES = [core_foreign_imports, core_upward_imports, io_upward_imports]
+def through_public_api(package: Path, packages: dict[str, set[str]],
+                       users: Callable[[str], bool]) -> list[str]:
+    """List imports by ``users`` of ``packages`` other than a name of the package's ``__all__``."""
+    found = []
+    for edge in tree_edges(package):
+        if not users(edge.source):
+            continue
+        for api, public in packages.items():
+            if unit_of(edge.source) == unit_of(api):
+                continue
+            if edge.target.startswith(f'{api}.'):
+                message = f'{edge.where}: imports {edge.target}; use {api}'
+            elif edge.target == api and edge.name is not None and edge.name not in public:
+                message = f'{edge.where}: {edge.name} is not in {api}.__all__'
+            else:
+                continue
+            if message not in found:            # one line importing several names
+                found.append(message)
+    return found
+
+
+def io_bypasses(package: Path) -> list[str]:
+    """List imports of io by nodes and commands not as ``from screw_calib.io import <__all__>``."""
+    io = f'{package.name}.io'
+    return through_public_api(package, {io: declared_all(package / 'io' / '__init__.py')},
+                              lambda source: layer_of(source) in ('nodes', 'commands'))
+
+
+RULES = [core_foreign_imports, core_upward_imports, io_upward_imports, io_bypasses]
 
 
 @pytest.mark.parametrize('rule', RULES, ids=lambda rule: rule.__name__)
@@ -266,6 +295,12 @@ PLANTED = [
      'io imports screw_calib.commands'),
     ('io/__init__.py', 'from .reader import _parse\nfrom ..nodes import common\n',
      io_upward_imports, 'io imports screw_calib.nodes'),
+    ('nodes/node.py', 'from screw_calib.io.reader import read\n', io_bypasses,
+     'imports screw_calib.io.reader; use screw_calib.io'),
+    ('commands/identify.py', 'import screw_calib.io.reader\n', io_bypasses,
+     'use screw_calib.io'),
+    ('nodes/node.py', 'from screw_calib.io import reader\n', io_bypasses,
+     'reader is not in screw_calib.io.__all__'),
 ]
 
 
