@@ -19,6 +19,8 @@ from screw_calib.core.kinematics.lie import (
     transform_from)
 from screw_calib.core.kinematics.model import (
     ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
+from screw_calib.core.kinematics.uncertainty import (
+    tip_position_covariance, workspace_uncertainty, WorkspaceUncertainty)
 
 __all__ = [
     'adjoint',
@@ -57,6 +59,9 @@ __all__ = [
     'space_jacobian',
     'thesis_table_5_1_arm',
     'tip_pose_from_joints',
+    'tip_position_covariance',
     'transform_from',
     'UNIT_TOLERANCE',
+    'workspace_uncertainty',
+    'WorkspaceUncertainty',
 ]

@@ -1,0 +1,159 @@
+"""
+Tip position uncertainty from the joints' axis and point covariances (first order).
+
+Each joint contributes six parameters, its axis direction ``w`` and its point ``p`` (for a
+prismatic joint the direction only). The tip position's sensitivity to each is a central
+difference of the forward kinematics over all poses at once, and with the joints independent
+``C_tip(q) = sum_i J_w,i C_w,i J_w,i^T + J_p,i C_p,i J_p,i^T``. The components of ``C_w`` along
+the axis and of ``C_p`` along the axis have no first-order effect (a unit axis stays unit, a
+point slides along its line).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from screw_calib.core.errors import ShapeError
+from screw_calib.core.kinematics.chain import tip_pose_from_joints
+from screw_calib.core.kinematics.lie import FloatArray
+from screw_calib.core.kinematics.model import ArmModel
+
+#: Central-difference step of the axis direction [rad] and of the point [m].
+DIFFERENCE_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class WorkspaceUncertainty:
+    """
+    Tip position 1-sigma over a sample of the workspace.
+
+    Attributes
+    ----------
+    positions : numpy.ndarray, shape (N, n)
+        Joint positions of the sample [rad or m].
+    tip_positions : numpy.ndarray, shape (N, 3)
+        Tip (IMU origin) positions in the reference frame [m].
+    sigma_mm : numpy.ndarray, shape (N,)
+        ``sqrt(trace C_tip)``: the RMS 3D tip position error expected at each pose [mm].
+    spread_rad : float
+        Half-width of the uniform joint range about home [rad].
+
+    """
+
+    positions: FloatArray
+    tip_positions: FloatArray
+    sigma_mm: FloatArray
+    spread_rad: float
+
+
+def _covariance_stack(values: ArrayLike, dof: int, label: str) -> FloatArray:
+    stack = np.asarray(values, dtype=np.float64)
+    if stack.shape != (dof, 3, 3) or not np.all(np.isfinite(stack)):
+        raise ShapeError(f'{label}: expected finite shape ({dof}, 3, 3), got {stack.shape}')
+    return stack
+
+
+def tip_position_covariance(model: ArmModel, positions: ArrayLike, axis_covariances: ArrayLike,
+                            point_covariances: ArrayLike) -> FloatArray:
+    """
+    First-order covariance of the tip position at each pose.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The identified chain.
+    positions : array_like, shape (N, n)
+        Joint positions [rad or m].
+    axis_covariances : array_like, shape (n, 3, 3)
+        Covariance of each unit axis in the reference frame [rad^2].
+    point_covariances : array_like, shape (n, 3, 3)
+        Covariance of each point in the reference frame [m^2] (ignored for prismatic joints).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 3, 3)
+        Tip position covariance in the reference frame [m^2].
+
+    Raises
+    ------
+    ShapeError
+        If a covariance stack or the positions do not match the chain.
+
+    """
+    q = np.asarray(positions, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != model.dof:
+        raise ShapeError(f'positions: expected shape (N, {model.dof}), got {q.shape}')
+    axis_cov = _covariance_stack(axis_covariances, model.dof, 'axis_covariances')
+    point_cov = _covariance_stack(point_covariances, model.dof, 'point_covariances')
+    covariance = np.zeros((q.shape[0], 3, 3))
+    for i, joint in enumerate(model.joints):
+        kinds = [('axis', axis_cov[i])]
+        if joint.type == 'revolute':
+            kinds.append(('point', point_cov[i]))
+        for kind, parameter_cov in kinds:
+            jacobian = np.empty((q.shape[0], 3, 3))
+            for k in range(3):
+                jacobian[:, :, k] = _tip_derivative(model, i, kind, k, q)
+            covariance += jacobian @ parameter_cov @ jacobian.transpose(0, 2, 1)
+    return covariance
+
+
+def _tip_derivative(model: ArmModel, joint_index: int, kind: str, component: int,
+                    q: FloatArray) -> FloatArray:
+    """Central difference of the tip positions, shape (N, 3), in one parameter of one joint."""
+    tips = []
+    for sign in (1.0, -1.0):
+        joint = model.joints[joint_index]
+        step = np.zeros(3)
+        step[component] = sign * DIFFERENCE_STEP
+        if kind == 'axis':
+            axis = joint.axis + step
+            moved = replace(joint, axis=axis / np.linalg.norm(axis))
+        else:
+            moved = replace(joint, point=joint.point + step)
+        joints = list(model.joints)
+        joints[joint_index] = moved
+        shifted = ArmModel(tuple(joints), reference_frame=model.reference_frame,
+                           imu_frame=model.imu_frame)
+        tips.append(tip_pose_from_joints(shifted, q)[:, :3, 3])
+    return (tips[0] - tips[1]) / (2.0 * DIFFERENCE_STEP)
+
+
+def workspace_uncertainty(model: ArmModel, axis_covariances: ArrayLike,
+                          point_covariances: ArrayLike, n_poses: int = 200,
+                          spread_rad: float = 0.5, seed: int = 0) -> WorkspaceUncertainty:
+    """
+    Tip 1-sigma over poses drawn uniformly within ``home +- spread_rad`` (seeded).
+
+    Parameters
+    ----------
+    model : ArmModel
+        The identified chain.
+    axis_covariances, point_covariances : array_like, shape (n, 3, 3)
+        As in ``tip_position_covariance``.
+    n_poses : int
+        Sample size.
+    spread_rad : float
+        Half-width of the joint range about home [rad], the same sample as the project's
+        accuracy metric (``tip_rms_error_mm``).
+    seed : int
+        Seed of the pose generator.
+
+    Returns
+    -------
+    WorkspaceUncertainty
+
+    """
+    if isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer)) or n_poses < 1:
+        raise ShapeError(f'n_poses: expected an integer >= 1, got {n_poses!r}')
+    if not np.isfinite(spread_rad) or spread_rad < 0.0:
+        raise ShapeError(f'spread_rad: expected a finite value >= 0, got {spread_rad!r}')
+    rng = np.random.default_rng(seed)
+    q = model.home + rng.uniform(-spread_rad, spread_rad, size=(int(n_poses), model.dof))
+    covariance = tip_position_covariance(model, q, axis_covariances, point_covariances)
+    sigma = 1e3 * np.sqrt(np.maximum(np.trace(covariance, axis1=1, axis2=2), 0.0))
+    return WorkspaceUncertainty(q, tip_pose_from_joints(model, q)[:, :3, 3], sigma,
+                                float(spread_rad))

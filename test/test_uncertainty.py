@@ -1,0 +1,80 @@
+"""First-order tip uncertainty against a Monte-Carlo of perturbed models."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from screw_calib.core.errors import ShapeError
+from screw_calib.core.kinematics import (
+    ArmModel, ranger_mark1, tip_pose_from_joints, tip_position_covariance,
+    workspace_uncertainty)
+
+AXIS_STD_RAD = np.radians(0.05)
+POINT_STD_M = 0.5e-3
+
+
+def joint_covariances(model: ArmModel, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Axis covariances perpendicular to each axis, isotropic point covariances (per joint)."""
+    axis_cov, point_cov = [], []
+    for joint, factor in zip(model.joints, scale):
+        across = np.eye(3) - np.outer(joint.axis, joint.axis)
+        axis_cov.append((factor * AXIS_STD_RAD) ** 2 * across / 2.0)
+        point_cov.append((factor * POINT_STD_M) ** 2 * np.eye(3) / 3.0)
+    return np.array(axis_cov), np.array(point_cov)
+
+
+def monte_carlo_rms_mm(model, q, axis_cov, point_cov, draws: int, seed: int) -> np.ndarray:
+    """RMS tip displacement [mm] per pose over models drawn from the covariances."""
+    rng = np.random.default_rng(seed)
+    nominal = tip_pose_from_joints(model, q)[:, :3, 3]
+    squared = np.zeros(q.shape[0])
+    for _ in range(draws):
+        joints = []
+        for joint, c_axis, c_point in zip(model.joints, axis_cov, point_cov):
+            axis = joint.axis + rng.multivariate_normal(np.zeros(3), c_axis)
+            point = joint.point + rng.multivariate_normal(np.zeros(3), c_point)
+            joints.append(dataclasses.replace(joint, axis=axis / np.linalg.norm(axis),
+                                              point=point))
+        drawn = ArmModel(tuple(joints), reference_frame=model.reference_frame,
+                         imu_frame=model.imu_frame)
+        squared += np.sum((tip_pose_from_joints(drawn, q)[:, :3, 3] - nominal) ** 2, axis=1)
+    return 1e3 * np.sqrt(squared / draws)
+
+
+def test_first_order_sigma_matches_a_monte_carlo_of_perturbed_models():
+    model = ranger_mark1()[0]
+    # Unequal joints, so that a sigma summing the wrong joints' terms would be seen.
+    axis_cov, point_cov = joint_covariances(model, np.array([1.0, 3.0, 0.5, 2.0, 1.0, 0.2]))
+    sample = workspace_uncertainty(model, axis_cov, point_cov, n_poses=12, seed=4)
+    expected = monte_carlo_rms_mm(model, sample.positions, axis_cov, point_cov, 600, seed=5)
+    np.testing.assert_allclose(sample.sigma_mm, expected, rtol=0.12)   # 600 draws: 3 % RMS noise
+    assert sample.sigma_mm.min() > 0.1     # a pose away from home moves the tip by > 0.1 mm
+    np.testing.assert_allclose(sample.tip_positions,
+                               tip_pose_from_joints(model, sample.positions)[:, :3, 3])
+    assert np.all(np.abs(sample.positions - model.home) <= 0.5)
+
+
+def test_point_and_axis_terms_both_count():
+    model = ranger_mark1()[0]
+    axis_cov, point_cov = joint_covariances(model, np.ones(model.dof))
+    q = model.home + np.full((1, model.dof), 0.4)
+    both = np.trace(tip_position_covariance(model, q, axis_cov, point_cov)[0])
+    axis_only = np.trace(tip_position_covariance(model, q, axis_cov, 0 * point_cov)[0])
+    point_only = np.trace(tip_position_covariance(model, q, 0 * axis_cov, point_cov)[0])
+    assert axis_only > 0.1 * both and point_only > 0.1 * both
+    assert both == pytest.approx(axis_only + point_only, rel=1e-9)
+    # At home the tip is the reference origin whatever the screws: no uncertainty.
+    at_home = tip_position_covariance(model, model.home[None, :], axis_cov, point_cov)
+    assert np.abs(at_home).max() < 1e-18
+
+
+def test_bad_shapes_are_named():
+    model = ranger_mark1()[0]
+    axis_cov, point_cov = joint_covariances(model, np.ones(model.dof))
+    with pytest.raises(ShapeError, match='axis_covariances'):
+        tip_position_covariance(model, model.home[None, :], axis_cov[:2], point_cov)
+    with pytest.raises(ShapeError, match='positions'):
+        tip_position_covariance(model, model.home, axis_cov, point_cov)
+    with pytest.raises(ShapeError, match='n_poses'):
+        workspace_uncertainty(model, axis_cov, point_cov, n_poses=0)
