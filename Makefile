@@ -11,7 +11,8 @@ export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 export ROS_DOMAIN_ID
 
-.PHONY: venv demo test bench bench-accuracy bench-identify bench-live bench-real bench-soak lint clean
+.PHONY: venv demo test bench bench-accuracy bench-identify bench-live bench-real bench-report \
+	bench-soak lint clean
 
 venv: $(STAMP)
 
@@ -25,9 +26,12 @@ $(STAMP): requirements.txt requirements-test.txt setup.py package.xml
 # Sensor and arm error profile of the mock arm: none | ideal | industrial | consumer | hobby.
 IMU_PROFILE ?= none
 
+# Writes demo_output/: calibration.yaml, robot.urdf, report.md, report.html (open it in a
+# browser), the bag and the mock arm's ground truth.
 demo: venv
 	$(BIN)/screw-calib calibrate --mock --output demo_output --overwrite --exit-after-calibration \
 		--mock-param imu_profile:=$(IMU_PROFILE)
+	@test -s demo_output/report.html && echo 'demo: open demo_output/report.html in a browser'
 
 test: venv
 	$(BIN)/python -m pytest -q test
@@ -46,6 +50,9 @@ bench-live: venv
 
 bench-real: venv
 	$(BIN)/python benchmarks/bench_real.py
+
+bench-report: venv
+	$(BIN)/python benchmarks/bench_report.py
 
 bench-soak: venv
 	$(BIN)/python benchmarks/bench_soak.py

@@ -40,7 +40,8 @@ setup(
     ],
     package_data={PACKAGE: ['data/*']},
     include_package_data=True,
-    install_requires=['setuptools', 'numpy', 'scipy', 'rosbags', 'mcap', 'PyYAML'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'rosbags', 'mcap', 'PyYAML',
+                      'matplotlib', 'tqdm'],
     extras_require={
         'test': ['pytest', 'modern_robotics', 'yourdfpy', 'mcap-ros2-support'],
     },

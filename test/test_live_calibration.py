@@ -75,8 +75,10 @@ def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
         stamps, names, positions, velocities = watcher.close()
     text = log.read_text(encoding='utf-8')
     assert code == 0, text[-3000:]
-    for name in ('calibration.yaml', 'robot.urdf', 'report.md', 'ground_truth.yaml'):
+    for name in ('calibration.yaml', 'robot.urdf', 'report.md', 'report.html',
+                 'ground_truth.yaml'):
         assert (output / name).is_file()
+    assert '\r' not in text            # no progress line when stderr is not a terminal
     error_mm = tip_rms(output, output / 'ground_truth.yaml')
     assert error_mm < GRAVITY_TIP_MM, f'tip RMS {error_mm:.3f} mm'
     report = (output / 'report.md').read_text(encoding='utf-8')

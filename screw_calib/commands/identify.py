@@ -25,7 +25,7 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Any, TextIO
+from typing import Any
 
 from screw_calib.core.constants import GRAVITY_MODES, S_PER_NS
 
@@ -79,6 +79,9 @@ def build_parser(prog: str = 'identify') -> argparse.ArgumentParser:
                              'comparison) (default: %(default)s)')
     parser.add_argument('--urdf', default=None, metavar='out.urdf',
                         help='also write a URDF of the identified chain')
+    parser.add_argument('--report', default=None, metavar='report.html',
+                        help='also write an HTML report (figures of the recording, the fit, '
+                             'the chain, the tip uncertainty and the warnings)')
     parser.add_argument('--quiet', action='store_true',
                         help='print only warnings and errors (no table, no progress)')
     return parser
@@ -96,39 +99,6 @@ def parse_joints(text: str | None) -> tuple[str, ...] | None:
     return names
 
 
-class Progress:
-    """A one-line progress indicator on a terminal (stderr); silent elsewhere."""
-
-    def __init__(self, stream: TextIO, enabled: bool) -> None:
-        """Show progress on ``stream`` when ``enabled`` and it is a terminal."""
-        self.stream = stream
-        self.enabled = enabled and hasattr(stream, 'isatty') and stream.isatty()
-        self.stage = ''
-        self.last = -1
-
-    def start(self, stage: str) -> None:
-        """Begin a stage (e.g. 'reading bag')."""
-        self.stage = stage
-        self.last = -1
-        self(0.0)
-
-    def __call__(self, fraction: float) -> None:
-        """Show the completed fraction in [0, 1] of the current stage."""
-        if not self.enabled:
-            return
-        percent = int(max(0.0, min(1.0, fraction)) * 100)
-        if percent != self.last:
-            self.last = percent
-            self.stream.write(f'\ridentify: {self.stage} {percent:3d}%')
-            self.stream.flush()
-
-    def done(self) -> None:
-        """Clear the progress line."""
-        if self.enabled:
-            self.stream.write('\r' + ' ' * 60 + '\r')
-            self.stream.flush()
-
-
 @dataclass(frozen=True)
 class IdentifyOutcome:
     """What one run produced (for callers that run ``identify`` in-process)."""
@@ -138,6 +108,7 @@ class IdentifyOutcome:
     output: Path
     urdf: Path | None
     timings_s: dict[str, float]
+    report: Path | None = None
 
 
 def _format_vector(values: Sequence[float], scale: float = 1.0, digits: int = 4) -> str:
@@ -194,9 +165,11 @@ def _metadata(result: Any, read: Any, bag: Path, imu_topic: str, joint_topic: st
 def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/data_raw',
                  joint_topic: str = '/joint_states', joints: Sequence[str] | None = None,
                  gravity: str = 'auto', method: str = 'screw', urdf: str | Path | None = None,
-                 progress: Progress | None = None) -> IdentifyOutcome:
+                 progress: Any = None, report: str | Path | None = None) -> IdentifyOutcome:
     """
-    Read the bag, identify, write the calibration (and URDF); raise on any failure.
+    Read the bag, identify, write the calibration (and URDF, and HTML report); raise on failure.
+
+    ``progress`` is a ``screw_calib.report.progress.ProgressLine`` (default: none shown).
 
     Raises
     ------
@@ -209,10 +182,13 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     from screw_calib.core.identification import IdentificationConfig, identify_recording
     from screw_calib.io import load_bag, write_calibration
 
-    progress = progress or Progress(sys.stderr, False)
+    if progress is None:
+        from screw_calib.report.progress import ProgressLine
+
+        progress = ProgressLine('identify', enabled=False)
     timings: dict[str, float] = {}
     start = time.perf_counter()
-    progress.start('reading bag')
+    progress.start('reading bag', total=None)
     read = load_bag(bag, imu_topic, joint_topic, joints)
     timings['read_s'] = time.perf_counter() - start
     config = IdentificationConfig(gravity=gravity, method=method,
@@ -234,8 +210,27 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
         urdf_path.parent.mkdir(parents=True, exist_ok=True)
         urdf_path.write_text(text, encoding='utf-8')
     timings['write_s'] = time.perf_counter() - mark
+    report_path = None
+    if report is not None:
+        mark = time.perf_counter()
+        report_path = write_identify_report(report, result, read, Path(bag), progress)
+        timings['report_s'] = time.perf_counter() - mark
     timings['total_s'] = time.perf_counter() - start
-    return IdentifyOutcome(result, read, written, urdf_path, timings)
+    return IdentifyOutcome(result, read, written, urdf_path, timings, report_path)
+
+
+def write_identify_report(path: str | Path, result: Any, read: Any, bag: Path,
+                          progress: Any) -> Path:
+    """Write the HTML report of one identification (plotting is imported only here)."""
+    from screw_calib import __version__
+    from screw_calib.report import ReportInputs, write_report
+
+    progress.start('writing report', total=None)
+    inputs = ReportInputs(result, read.recording, str(bag), f'screw_calib {__version__} identify',
+                          tuple(read.warnings) + tuple(result.warnings))
+    written = write_report(path, inputs)
+    progress.done()
+    return written
 
 
 def _urdf_available() -> bool:
@@ -277,11 +272,13 @@ def main(args: list[str] | None = None) -> int:
 def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
     from screw_calib.core.errors import BagError, DataError, ModelError
 
-    progress = Progress(sys.stderr, not options.quiet)
+    from screw_calib.report.progress import ProgressLine
+
+    progress = ProgressLine('identify', sys.stderr, not options.quiet)
     try:
         outcome = run_identify(options.bag, options.output, options.imu_topic,
                                options.joint_topic, joints, options.gravity, options.method,
-                               options.urdf, progress)
+                               options.urdf, progress, options.report)
     except BagError as err:
         progress.done()
         print(f'identify: bag error: {err}', file=sys.stderr)
@@ -322,7 +319,8 @@ def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
         if result.skipped_intervals:
             print(f'skipped {len(result.skipped_intervals)} intervals (several joints moving '
                   'or unusable); listed in the calibration metadata')
-        print(f'wrote {outcome.output}' + (f' and {outcome.urdf}' if outcome.urdf else '') +
+        extras = [str(path) for path in (outcome.urdf, outcome.report) if path is not None]
+        print(f'wrote {outcome.output}' + ''.join(f' and {path}' for path in extras) +
               f' in {outcome.timings_s["total_s"]:.2f} s')
     for text in warnings:
         print(f'identify: warning: {text}', file=sys.stderr)

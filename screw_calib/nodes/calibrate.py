@@ -11,8 +11,11 @@ Steps: wait for ``/joint_states`` and ``/imu/data_raw`` (error naming the missin
 ``--topics-timeout``), start the bag, run the commander (every arc, then back home), close the
 bag, read it back (the bag is the single source of truth), identify, and write into the output
 folder: ``calibration.yaml``, ``robot.urdf``, ``bag/``, ``report.md`` (per-joint table; with the
-mock also tip RMS and axis errors against its ground truth, ``ground_truth.yaml``) and, with the
-mock, ``mock_arm.log``. Unless ``--exit-after-calibration``, it then serves tip poses with the
+mock also tip RMS and axis errors against its ground truth, ``ground_truth.yaml``),
+``report.html`` (the figures: ``screw_calib.report``) and, with the mock, ``mock_arm.log``. On a
+terminal one live line shows the phase, the arm time and the message counters, and the nodes'
+info logs are held back while it is shown (``--quiet`` and a non-terminal stderr: no line, the
+logs as usual). Unless ``--exit-after-calibration``, it then serves tip poses with the
 identifier node until SIGINT/SIGTERM. With ``--mock`` the commander's watchdog defaults to 10 s
 and its start lead to 2 s (simulated time can stall on a busy machine); ``--set`` overrides.
 
@@ -103,6 +106,7 @@ class CalibrateOptions:
     mock_params: tuple[str, ...]
     commander_params: tuple[str, ...]
     overwrite: bool = False
+    quiet: bool = False
 
 
 def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
@@ -121,6 +125,8 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
     parser.add_argument('--overwrite', action='store_true',
                         help='replace the results of an earlier run in --output (its bag '
                         'included); without it an existing bag/ is an error')
+    parser.add_argument('--quiet', action='store_true',
+                        help='no live progress line (it is shown on a terminal only)')
     parser.add_argument('--exit-after-calibration', action='store_true',
                         help='exit after writing the results instead of serving tip poses')
     parser.add_argument('--time-scale', type=float, default=None,
@@ -185,7 +191,7 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
                                                    is not None else (120.0 if mock else 20.0)),
                             mock_params=tuple(options.mock_param),
                             commander_params=tuple(options.set),
-                            overwrite=bool(options.overwrite))
+                            overwrite=bool(options.overwrite), quiet=bool(options.quiet))
 
 
 def _yaml_value(text: str) -> Any:
@@ -368,7 +374,7 @@ def wait_for_topics(recorder: Any, commander: Any, mock: MockArmProcess | None,
 
 
 def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
-                 topics: tuple[str, str]) -> tuple[Any, Any]:
+                 topics: tuple[str, str], progress: Any = None) -> tuple[Any, Any]:
     """
     Read the bag back and identify the screws (the bag is the single source of truth).
 
@@ -384,11 +390,11 @@ def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
     read = load_bag(bag, topics[0], topics[1], tuple(names))
     config = IdentificationConfig(gravity=options.identify_gravity, method=options.method,
                                   joint_order=tuple(names))
-    return identify_recording(read.recording, config), read
+    return identify_recording(read.recording, config, progress), read
 
 
-RESULT_FILES = ('calibration.yaml', 'robot.urdf', 'report.md', 'ground_truth.yaml',
-                'mock_arm.log')
+RESULT_FILES = ('calibration.yaml', 'robot.urdf', 'report.md', 'report.html',
+                'ground_truth.yaml', 'mock_arm.log')
 
 
 def remove_previous_results(output: Path) -> None:
@@ -436,7 +442,9 @@ def run(argv: Sequence[str]) -> int:
     from screw_calib.nodes import recorder as recorder_module
     from screw_calib.nodes import trajectory_commander as commander_module
     from screw_calib.nodes.common import BackgroundExecutor, init_rclpy
+    from screw_calib.report.progress import ProgressLine
 
+    progress = ProgressLine('calibrate', sys.stderr, not options.quiet)
     mock = MockArmProcess(options, output) if options.mock else None
     # mock:=... is ours; rcl would read it as a (deprecated) remap rule.
     shutdown = init_rclpy([a for a in argv if not a.startswith('mock:=')], CONFIG_FILE)
@@ -458,11 +466,14 @@ def run(argv: Sequence[str]) -> int:
         log = commander_node.get_logger()
         log.info(f'waiting for {recorder_node.imu_topic} and {recorder_node.joint_topic}'
                  + (' (mock arm starting)' if mock else ''))
-        wait_for_topics(recorder_node, commander_node, mock, options.topics_timeout_s,
-                        shutdown.event)
         bag = output / 'bag'
-        recorder_node.start(bag)
-        motion = commander_node.commander.run(shutdown.event)
+        # While the live line shows, it carries the nodes' news: their info logs wait.
+        release_logs = hold_info_logs(nodes) if progress.enabled else (lambda: None)
+        with MotionProgress(progress, commander_node, recorder_node):
+            wait_for_topics(recorder_node, commander_node, mock, options.topics_timeout_s,
+                            shutdown.event)
+            recorder_node.start(bag)
+            motion = commander_node.commander.run(shutdown.event)
         summary = recorder_node.stop()
         if summary is not None:
             log.info(summary.line())
@@ -474,10 +485,13 @@ def run(argv: Sequence[str]) -> int:
             print(f'calibrate: bag of what was recorded: {bag}', file=sys.stderr)
             return code
         log.info('identifying from the bag')
+        progress.start('identifying')
         try:
             result, read = identify_bag(bag, motion.joint_names, options,
-                                        (recorder_node.imu_topic, recorder_node.joint_topic))
+                                        (recorder_node.imu_topic, recorder_node.joint_topic),
+                                        progress)
         except (DataError, BagError, ModelError) as err:
+            progress.done()
             (output / 'report.md').write_text(report_text(None, motion, summary, None, output),
                                               encoding='utf-8')
             raise CalibrateError(EXIT_IDENTIFY, f'identification failed: {err} '
@@ -489,8 +503,13 @@ def run(argv: Sequence[str]) -> int:
 
             truth = read_calibration(mock.truth_path)
             errors = truth_errors(result.model, truth)
-        write_results(output, result, read, motion, summary, errors, bag,
-                      (recorder_node.imu_topic, recorder_node.joint_topic))
+        progress.start('writing results', total=None)
+        try:
+            write_results(output, result, read, motion, summary, errors, bag,
+                          (recorder_node.imu_topic, recorder_node.joint_topic))
+        finally:
+            progress.done()
+        release_logs()
         from screw_calib.commands.identify import joint_table
 
         print(joint_table(result))
@@ -535,9 +554,90 @@ def write_results(output: Path, result: Any, read: Any, motion: Any, summary: An
         (output / 'robot.urdf').write_text(urdf_from_model(result.model), encoding='utf-8')
         (output / 'report.md').write_text(report_text(result, motion, summary, errors, output),
                                           encoding='utf-8')
+        write_html_report(output / 'report.html', result, read, motion, summary, errors, bag)
     except OSError as err:
         raise CalibrateError(EXIT_OUTPUT, f'cannot write the results into {output}: {err}') \
             from err
+
+
+def write_html_report(path: Path, result: Any, read: Any, motion: Any, summary: Any,
+                      errors: dict[str, Any] | None, bag: Path) -> None:
+    """Write report.html (the figures; the plotting library is imported only here)."""
+    from screw_calib import __version__
+    from screw_calib.report import ReportInputs, write_report
+
+    facts = {'motion': (motion.outcome.name.lower().replace('_', ' '),
+                        f'{len(motion.plan.arcs)} arcs planned' if motion.plan else '')}
+    if summary is not None:
+        stats = summary.topics.values()
+        facts['messages lost'] = (
+            f'{sum(s["missing"] for s in stats)} in {sum(s["gaps"] for s in stats)} gaps',
+            f'{sum(s["written"] for s in stats)} messages recorded')
+    write_report(path, ReportInputs(
+        result, read.recording, str(bag), f'screw_calib {__version__} calibrate',
+        tuple(read.warnings) + tuple(result.warnings), facts=facts,
+        truth_tip_rms_mm=None if errors is None else float(errors['tip_rms_mm'])))
+
+
+def hold_info_logs(nodes: Sequence[Any]) -> Any:
+    """Show only warnings and errors of the nodes' loggers; the returned call undoes it."""
+    from rclpy.logging import LoggingSeverity
+
+    levels = [(node.get_logger(), node.get_logger().get_effective_level()) for node in nodes]
+    for logger, level in levels:
+        logger.set_level(max(LoggingSeverity(level), LoggingSeverity.WARN))
+
+    def restore() -> None:
+        for logger, level in levels:
+            logger.set_level(level)
+    return restore
+
+
+class MotionProgress:
+    """Feeds the progress line while the arm moves: phase, arm time, message counters."""
+
+    def __init__(self, progress: Any, commander_node: Any, recorder_node: Any) -> None:
+        """Keep what to read; the thread starts on ``__enter__``."""
+        import threading
+
+        self.progress = progress
+        self.commander = commander_node.commander
+        self.recorder = recorder_node
+        self.labels = {recorder_node.imu_topic: 'IMU', recorder_node.joint_topic: 'joints'}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='calibrate_progress',
+                                        daemon=True)
+
+    def __enter__(self) -> 'MotionProgress':
+        """Show the line (if enabled) and start updating it."""
+        if self.progress.enabled:
+            self.progress.start(self.commander.phase, total=None)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        """Stop updating and clear the line."""
+        if self._thread.is_alive():
+            self._stop.set()
+            self._thread.join(5.0)
+        self.progress.done()
+
+    def _run(self) -> None:
+        from screw_calib.report.progress import REDRAW_INTERVAL_S
+
+        shown_total = 0.0
+        while not self._stop.wait(REDRAW_INTERVAL_S):
+            commander = self.commander
+            total, elapsed = commander.arm_total_s, commander.arm_elapsed_s
+            if total > 0.0 and total != shown_total:
+                shown_total = total
+                self.progress.start(commander.phase, total=total)
+            parts = [f'arm {elapsed:.1f}/{total:.1f} s ({max(total - elapsed, 0.0):.1f} s '
+                     'left)'] if total > 0.0 else []
+            for topic, stats in dict(getattr(self.recorder, 'stats', {}) or {}).items():
+                parts.append(f'{self.labels.get(topic, topic)} {stats.received} received, '
+                             f'{stats.gaps} gaps')
+            self.progress.update(elapsed, ' | '.join(parts), stage=commander.phase)
 
 
 def serve(executor: Any, model: Any, shutdown: Any, log: Any, nodes: list[Any],

@@ -286,6 +286,11 @@ class TrajectoryCommander:
         self._latest_wall = 0.0
         self._imu_wall = 0.0
         self._max_error = 0.0
+        # Read by progress displays (another thread): what runs, and the arm time of the plan.
+        self.phase = 'waiting for the arm'
+        self.arm_elapsed_s = 0.0
+        self.arm_total_s = 0.0
+        self._window_offset_s = 0.0
 
     # --- sensors ------------------------------------------------------------------------------
 
@@ -508,6 +513,7 @@ class TrajectoryCommander:
         delta = (goal - start)[None]
         stamp_ns = self._measured(names)[0]
         lead_ns = self.start_lead_ns()
+        self.phase = 'moving to home'
         self.logger.info(f'moving to home {np.round(goal, 4).tolist()} in {duration:.2f} s')
         self._send(names, stamp_ns + lead_ns, tau * duration, start[None] + s[:, None] * delta,
                    sd[:, None] * delta, sdd[:, None] * delta)
@@ -522,6 +528,7 @@ class TrajectoryCommander:
                   cancel: threading.Event) -> tuple[int, int]:
         times, q, qd, qdd = plan.waypoints(self.config.waypoint_rate_hz)
         n_windows = len(plan.joint_windows)
+        self.arm_total_s = float(plan.duration_s)
         first_ns = 0
         last_ns = 0
         for k, (joint, window_start, window_end) in enumerate(plan.joint_windows):
@@ -530,6 +537,8 @@ class TrajectoryCommander:
             start_ns = stamp_ns + self.start_lead_ns()
             first_ns = first_ns or start_ns
             arcs = [a for a in plan.arcs if a.joint_index == joint]
+            self.phase = f'joint {k + 1} of {n_windows} ({names[joint]})'
+            self._window_offset_s = float(window_start)
             self.logger.info(f'joint {k + 1} of {n_windows} ({names[joint]}): '
                              f'{len(arcs)} arcs, {window_end - window_start:.2f} s')
             self._send(names, start_ns, times[inside] - window_start, q[inside], qd[inside],
@@ -592,8 +601,11 @@ class TrajectoryCommander:
                     raise _Abort(Outcome.ABORTED_TRACKING_ERROR,
                                  f'joint {names[worst]!r} is {error[worst]:.4g} rad from the '
                                  f'plan at t = {t_s:.3f} s (limit {limit:g} rad)')
+                if progress is not None:
+                    self.arm_elapsed_s = self._window_offset_s + min(max(t_s, 0.0), duration_s)
                 while pending and t_s >= pending[0][0]:
-                    self.logger.info(pending.pop(0)[1])
+                    self.phase = pending.pop(0)[1]
+                    self.logger.info(self.phase)
                 if stamp_ns >= end_ns:
                     return
             time.sleep(POLL_S)

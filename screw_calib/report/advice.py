@@ -1,0 +1,48 @@
+"""What to do about each warning a run can print (the report's figure 6)."""
+
+from __future__ import annotations
+
+import re
+
+#: (pattern found in the warning text, what to do). First match wins.
+ADVICE = (
+    (r'encoder scale|gyro rate is .* x the encoder rate',
+     'Check that the encoder positions are in radians and the gear ratio is applied; if they '
+     'are, the gyro scale factor is off: calibrate the IMU or use its datasheet scale.'),
+    (r'largest arc sweeps',
+     'Record again with larger arcs for this joint (--set sweep_deg=..., at least 10-20 deg '
+     'where the limits allow).'),
+    (r'only \d+ arcs',
+     'Record again with more repeats (--set repeats=6 or more).'),
+    (r'small lever arm',
+     "Mount the IMU farther from this joint's axis, or accept a weaker point estimate for it."),
+    (r'non-rigid IMU mount|unmodelled motion|the encoder does not explain',
+     'Tighten the IMU mount (no foam, no cable pull), check for backlash, then record again.'),
+    (r'vibration',
+     'Stiffen the IMU mount or lower the arc speed (--set periods_s=[...]); a steady tone '
+     'usually comes from a fan or a motor drive near the sensor.'),
+    (r'lag .* search limit',
+     'Check the IMU and encoder clocks (one time source, header stamps at sampling); raise the '
+     'lag search range only if a large lag is real.'),
+    (r'irregular|resampled',
+     'The IMU stream has irregular stamps or dropped samples: check the driver rate and the '
+     'transport (QoS depth, USB), then record again if the gaps are long.'),
+    (r'gap',
+     'Samples were lost while recording: check the transport and CPU load during recording.'),
+    (r"gravity='off' but",
+     'Use --gravity auto (or on): the accelerometer sees gravity, so it must be modelled.'),
+    (r'no rest phase',
+     'Let the arm rest at home for a second before and after the arcs (settle time).'),
+    (r'no slow pass',
+     'The thesis method needs a slow pass to remove gravity; use the screw method instead.'),
+)
+
+FALLBACK = 'Look at the timeline and the fit figures around this joint; record again if unsure.'
+
+
+def advice_for(warning: str) -> str:
+    """Return the action that answers a warning (a general hint when none is known)."""
+    for pattern, advice in ADVICE:
+        if re.search(pattern, warning, flags=re.IGNORECASE):
+            return advice
+    return FALLBACK

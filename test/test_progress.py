@@ -1,0 +1,87 @@
+"""The live progress line: drawn on a terminal, silent with --quiet or when not a terminal."""
+
+from __future__ import annotations
+
+import fcntl
+import io
+import os
+from pathlib import Path
+import pty
+import select
+import struct
+import subprocess
+import sys
+import termios
+import time
+
+from screw_calib.report.progress import ProgressLine
+
+SAMPLE_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'ranger_mark1_sample'
+
+
+class TerminalLike(io.StringIO):
+    """A text stream that says it is a terminal."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_line_shows_phase_share_and_detail_on_a_terminal():
+    stream = TerminalLike()
+    line = ProgressLine('calibrate', stream)
+    line.start('joint 1 of 6 (joint_1)', total=60.0)
+    line.update(15.0, 'arm 15.0/60.0 s', stage='joint 1, arc 2')
+    line.done()
+    text = stream.getvalue()
+    assert 'calibrate: joint 1, arc 2' in text
+    assert ' 25%' in text and 'arm 15.0/60.0 s' in text
+    assert '\n' not in text.rstrip('\n')        # one line, redrawn with carriage returns
+
+
+def test_line_is_silent_when_quiet_or_not_a_terminal():
+    for stream, enabled in ((TerminalLike(), False), (io.StringIO(), True)):
+        line = ProgressLine('identify', stream, enabled)
+        line.start('identifying')
+        line(0.5)
+        line.done()
+        assert stream.getvalue() == ''
+        assert not line.enabled
+
+
+def run_in_terminal(args: list[str], timeout_s: float = 300.0) -> tuple[int, str]:
+    """Run a command with stdout and stderr on a pseudo-terminal; return (code, output)."""
+    pid, fd = pty.fork()
+    if pid == 0:                                     # child: a 120-column terminal, then exec
+        fcntl.ioctl(1, termios.TIOCSWINSZ, struct.pack('HHHH', 40, 120, 0, 0))
+        os.execv(args[0], args)
+    output = b''
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([fd], [], [], max(deadline - time.monotonic(), 0.0))
+        if not ready:
+            break
+        try:
+            chunk = os.read(fd, 65536)
+        except OSError:                              # the child closed the terminal
+            break
+        if not chunk:
+            break
+        output += chunk
+    _, status = os.waitpid(pid, 0)
+    os.close(fd)
+    return os.waitstatus_to_exitcode(status), output.decode(errors='replace')
+
+
+def test_identify_draws_the_line_on_a_terminal_only(tmp_path):
+    command = [sys.executable, '-m', 'screw_calib.commands.identify', str(SAMPLE_BAG), '-o',
+               str(tmp_path / 'c.yaml')]
+    code, shown = run_in_terminal(command)
+    assert code == 0, shown
+    assert 'identify: reading bag' in shown and 'identify: identifying' in shown
+    assert '100%' in shown
+    code, quiet = run_in_terminal(command + ['--quiet'])
+    assert code == 0, quiet
+    assert 'identify:' not in quiet and '\r' not in quiet.replace('\r\n', '\n')
+    piped = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert piped.returncode == 0, piped.stderr
+    assert '\r' not in piped.stderr and 'identify: identifying' not in piped.stderr

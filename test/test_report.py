@@ -1,0 +1,160 @@
+"""
+report.html from ``identify --report``: self-contained, six figures, rendered by Chromium.
+
+The browser test loads each report in headless Chromium (Debian's ``chromium``) over the
+DevTools protocol, checks that the page logs nothing and fetches nothing, that every figure is
+drawn, and saves screenshots under the test's tmp_path:
+``report_sample_viewport.png``, ``report_sample_full.png``, ``report_microgravity_full.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+from chromium_support import Browser, find_chromium
+import numpy as np
+import pytest
+
+from screw_calib.commands.identify import EXIT_OK, main
+from screw_calib.core.kinematics import ranger_mark1
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
+from screw_calib.io.bag_writer import write_recording
+from screw_calib.report import envelope
+
+SAMPLE_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'ranger_mark1_sample'
+FIGURES = ('1', '2', '3', '4', '5', '6')
+#: Figures drawn as plots (figure 6 is a table).
+PLOTS = ('1', '3', '4', '5')
+
+
+@pytest.fixture(scope='module')
+def sample_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp('sample_report')
+    assert main(['identify', str(SAMPLE_BAG), '-o', str(folder / 'c.yaml'), '--report',
+                 str(folder / 'report.html'), '--quiet']) == EXIT_OK
+    return folder / 'report.html'
+
+
+@pytest.fixture(scope='module')
+def microgravity_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp('microgravity_report')
+    model, _ = ranger_mark1()
+    recording = simulate_recording(
+        model, np.zeros(3), plan_calibration(model.home, ArcProtocol(repeats=3,
+                                                                     periods_s=(1.0,))),
+        ImuNoiseProfile.bmi088(3), SimulationConfig(imu_rate_hz=400.0, joint_rate_hz=100.0,
+                                                    seed=3))
+    write_recording(recording, folder / 'bag')
+    assert main(['identify', str(folder / 'bag'), '-o', str(folder / 'c.yaml'), '--report',
+                 str(folder / 'report.html'), '--quiet']) == EXIT_OK
+    return folder / 'report.html'
+
+
+def figure_blocks(html: str) -> dict[str, str]:
+    """Markup of each ``<figure data-figure="N">`` by number."""
+    return dict(re.findall(r'<figure data-figure="(\d)"[^>]*>(.*?)</figure>', html, re.S))
+
+
+@pytest.mark.parametrize('which', ['sample_report', 'microgravity_report'])
+def test_report_is_one_self_contained_file_with_six_figures(which, request):
+    path = request.getfixturevalue(which)
+    html = path.read_text(encoding='utf-8')
+    assert path.stat().st_size < 3_000_000
+    assert '<script' not in html                       # nothing runs, nothing is fetched
+    references = re.findall(r'(?:src|href)\s*=\s*["\']([^"\']+)', html)
+    references += re.findall(r'url\(([^)]*)\)', html)
+    assert all(ref.startswith(('#', 'data:')) for ref in references), references
+    blocks = figure_blocks(html)
+    assert tuple(sorted(blocks)) == FIGURES
+    for number in PLOTS:
+        assert blocks[number].count('<path') > 20, f'figure {number} draws almost nothing'
+    ids = re.findall(r'\sid="([^"]+)"', html)
+    assert len(ids) == len(set(ids)), 'inline figures share element ids'
+
+
+def test_microgravity_report_says_gravity_is_off(microgravity_report):
+    html = microgravity_report.read_text(encoding='utf-8')
+    assert 'microgravity' in html
+    assert 'not separable' not in html      # without gravity the accelerometer bias is shown
+
+
+def test_identify_without_report_never_imports_the_plotting_library(tmp_path):
+    script = ('import sys\n'
+              'from screw_calib.commands.identify import main\n'
+              f'code = main(["identify", {str(SAMPLE_BAG)!r}, "-o", '
+              f'{str(tmp_path / "c.yaml")!r}, "--quiet"])\n'
+              'print(code, "matplotlib" in sys.modules, "tqdm" in sys.modules)\n')
+    done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=300)
+    assert done.stdout.split() == [str(EXIT_OK), 'False', 'False'], done.stderr
+
+
+def test_envelope_keeps_every_extreme_and_bounds_the_points():
+    rng = np.random.default_rng(2)
+    times = np.arange(100_000) * 1e-3
+    values = rng.normal(size=(times.size, 2))
+    values[31_337, 0] = 50.0
+    values[77_001, 1] = -40.0
+    out_times, out_values = envelope(times, values, buckets=500)
+    assert out_values.shape == (1000, 2) and out_times.shape == (1000,)
+    assert out_values[:, 0].max() == 50.0 and out_values[:, 1].min() == -40.0
+    assert np.all(np.diff(out_times) >= 0.0)
+    short_times, short_values = envelope(times[:300], values[:300, 0], buckets=500)
+    assert short_values.shape == (300,)
+
+
+PAGE_PROBE = """JSON.stringify({
+  overflow: document.documentElement.scrollWidth - window.innerWidth,
+  figures: [...document.querySelectorAll('figure[data-figure]')].map(f => {
+    const svg = f.querySelector('svg.plot');
+    const box = f.getBoundingClientRect();
+    const drawn = svg ? svg.getBoundingClientRect() : {width: 0, height: 0};
+    return {n: f.dataset.figure, width: box.width, height: box.height,
+            svgWidth: drawn.width, svgHeight: drawn.height,
+            marks: svg ? svg.querySelectorAll('path, use, text, image').length : 0,
+            rows: f.querySelectorAll('tbody tr').length};
+  })})"""
+
+
+@pytest.fixture(scope='module')
+def chromium() -> str:
+    executable = find_chromium()
+    if executable is None:
+        pytest.skip('no Chromium installed (Debian/Ubuntu: apt-get install chromium); the '
+                    'report browser test needs one')
+    return executable
+
+
+@pytest.mark.parametrize('which, shots', [
+    ('sample_report', ('report_sample_viewport.png', 'report_sample_full.png')),
+    ('microgravity_report', (None, 'report_microgravity_full.png'))])
+def test_report_renders_in_chromium_without_messages_or_requests(which, shots, request,
+                                                                 chromium, tmp_path):
+    report = request.getfixturevalue(which)
+    browser = Browser(chromium, tmp_path / 'profile')
+    try:
+        browser.load(report, 1440, 900)
+        probe = json.loads(browser.evaluate(PAGE_PROBE))
+        messages, requests = browser.messages(), browser.requests()
+        viewport, full = shots
+        if viewport:
+            browser.screenshot(tmp_path / viewport)
+        browser.screenshot(tmp_path / full, full_page=True)
+    finally:
+        browser.close()
+    assert messages == []
+    assert [url for url in requests if not url.startswith('data:')] == [report.as_uri()]
+    assert probe['overflow'] <= 0, 'the page is wider than the window'
+    figures = {f['n']: f for f in probe['figures']}
+    assert tuple(sorted(figures)) == FIGURES
+    for number in PLOTS:
+        figure = figures[number]
+        assert figure['svgWidth'] > 300 and figure['svgHeight'] > 150, figure
+        assert figure['marks'] > 20, figure
+    assert figures['6']['rows'] >= 1
+    assert (tmp_path / full).stat().st_size > 50_000
