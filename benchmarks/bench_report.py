@@ -24,12 +24,12 @@ import os
 from pathlib import Path
 import re
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from typing import Any
 
+from bench_identify_speed import run_process
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
@@ -38,17 +38,6 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'report.json'
 GOAL_S = 1.0
 GOAL_MB = 3.0
-
-
-def run_process(args: list[str]) -> tuple[float, float, int, str]:
-    """Run a command; return wall time [s], CPU time (user + system) [s], code and stderr."""
-    start = time.perf_counter()
-    process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                               text=True)
-    _, status, usage = os.wait4(process.pid, 0)
-    wall = time.perf_counter() - start
-    stderr = process.stderr.read() if process.stderr else ''
-    return (wall, usage.ru_utime + usage.ru_stime, os.waitstatus_to_exitcode(status), stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,7 +83,7 @@ def run(folder: Path, repeats: int) -> dict[str, Any]:
     report_option = ['--report', str(folder / 'report.html')]
     for _ in range(repeats):
         for runs, extra in ((without, []), (with_report, report_option)):
-            wall, cpu, code, stderr = run_process(command + extra)
+            wall, _, code, stderr, cpu = run_process(command + extra)
             if code != 0:
                 raise RuntimeError(f'identify exited {code}: {stderr[-2000:]}')
             runs.append((wall, cpu))

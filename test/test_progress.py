@@ -85,3 +85,38 @@ def test_identify_draws_the_line_on_a_terminal_only(tmp_path):
     piped = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert piped.returncode == 0, piped.stderr
     assert '\r' not in piped.stderr and 'identify: identifying' not in piped.stderr
+
+
+class FakeCommander:
+    """What MotionProgress reads from the trajectory commander."""
+
+    phase = 'joint 2 of 6 (joint_2), arc 3 of 6'
+    arm_elapsed_s = 10.0
+    arm_total_s = 60.0
+
+
+class FakeStats:
+    """A recorder's per-topic counters."""
+
+    def __init__(self, received: int, gaps: int) -> None:
+        self.received = received
+        self.gaps = gaps
+
+
+def test_calibrate_line_shows_phase_arm_time_and_counters():
+    from screw_calib.nodes.calibrate import MotionProgress
+
+    commander_node = type('Node', (), {'commander': FakeCommander()})()
+    recorder_node = type('Recorder', (), {
+        'imu_topic': '/imu/data_raw', 'joint_topic': '/joint_states',
+        'stats': {'/imu/data_raw': FakeStats(1200, 1), '/joint_states': FakeStats(300, 0)}})()
+    stream = TerminalLike()
+    line = ProgressLine('calibrate', stream, show_time=False)
+    expected = 'arm 10/60 s (50 s left), received IMU 1200 joints 300, gaps 1'
+    with MotionProgress(line, commander_node, recorder_node):
+        deadline = time.monotonic() + 30.0
+        while expected not in stream.getvalue() and time.monotonic() < deadline:
+            time.sleep(0.05)
+    text = stream.getvalue()
+    assert expected in text
+    assert 'calibrate: joint 2/6 (joint_2), arc 3/6 |' in text and ' 17%' in text

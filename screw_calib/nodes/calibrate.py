@@ -444,7 +444,7 @@ def run(argv: Sequence[str]) -> int:
     from screw_calib.nodes.common import BackgroundExecutor, init_rclpy
     from screw_calib.report.progress import ProgressLine
 
-    progress = ProgressLine('calibrate', sys.stderr, not options.quiet)
+    progress = ProgressLine('calibrate', sys.stderr, not options.quiet, show_time=False)
     mock = MockArmProcess(options, output) if options.mock else None
     # mock:=... is ours; rcl would read it as a (deprecated) remap rule.
     shutdown = init_rclpy([a for a in argv if not a.startswith('mock:=')], CONFIG_FILE)
@@ -631,13 +631,16 @@ class MotionProgress:
             total, elapsed = commander.arm_total_s, commander.arm_elapsed_s
             if total > 0.0 and total != shown_total:
                 shown_total = total
-                self.progress.start(commander.phase, total=total)
-            parts = [f'arm {elapsed:.1f}/{total:.1f} s ({max(total - elapsed, 0.0):.1f} s '
+                self.progress.start(commander.phase.replace(' of ', '/'), total=total)
+            parts = [f'arm {elapsed:.0f}/{total:.0f} s ({max(total - elapsed, 0.0):.0f} s '
                      'left)'] if total > 0.0 else []
-            for topic, stats in dict(getattr(self.recorder, 'stats', {}) or {}).items():
-                parts.append(f'{self.labels.get(topic, topic)} {stats.received} received, '
-                             f'{stats.gaps} gaps')
-            self.progress.update(elapsed, ' | '.join(parts), stage=commander.phase)
+            stats = dict(getattr(self.recorder, 'stats', {}) or {})
+            if stats:
+                counts = ' '.join(f'{self.labels.get(topic, topic)} {s.received}'
+                                  for topic, s in stats.items())
+                parts.append(f'received {counts}, gaps {sum(s.gaps for s in stats.values())}')
+            self.progress.update(elapsed, ', '.join(parts),
+                                 stage=commander.phase.replace(' of ', '/'))
 
 
 def serve(executor: Any, model: Any, shutdown: Any, log: Any, nodes: list[Any],

@@ -128,7 +128,7 @@ def imu_terms_svg(inputs: ReportInputs) -> str:
 
     """
     diagnostics = inputs.result.joints
-    figure = new_figure(5.6, 3.2, left=0.1, right=0.98, top=0.9, bottom=0.1, wspace=0.6)
+    figure = new_figure(5.6, 3.2, left=0.1, right=0.98, top=0.9, bottom=0.14, wspace=0.6)
     gyro_ax, accel_ax, scale_ax = figure.subplots(1, 3, width_ratios=(1.0, 1.0, 1.3))
     gyro = np.degrees(np.array([d.gyro_bias for d in diagnostics]))
     _bias_bars(gyro_ax, gyro, 'gyro bias [deg/s]')

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from screw_calib.report.inputs import envelope, ReportInputs
@@ -12,6 +10,8 @@ from screw_calib.report.svg import joint_colour, new_figure, styled, svg_markup
 PHASE_COLOURS = {'imu_pass': '#17becf', 'verification': '#bcbd22', 'arcs': '#9edae5',
                  'other': '#c7c7c7'}
 EXCLUDED_COLOUR = '#b0b0b0'
+#: Specific-force components x, y, z (measured lines; the model is dashed black).
+ACCEL_SHADES = ('#d62728', '#2ca02c', '#1f77b4')
 #: A shaded interval gets its text label only when at least this share of the time axis wide.
 MIN_LABEL_SHARE = 0.025
 
@@ -98,46 +98,53 @@ def fit_svg(inputs: ReportInputs) -> str:
     """
     Figure 2: per joint, measured vs modelled filtered gyro and specific force, and residuals.
 
-    One column per joint: the gyro rate about the joint axis and the specific-force magnitude
-    over the joint's arcs (measured solid, modelled dashed), then their residuals.
+    The joints' windows follow one another in time, so one time axis holds every joint (its
+    windows shaded and named as in figure 1): the gyro rate about the joint's own axis, the
+    specific force (x, y, z in the IMU frame; measured in colour, modelled dashed black) and
+    the specific-force residual, with each joint's residual RMS.
 
     """
-    traces = getattr(inputs.result, 'fit_traces', None) or ()
-    n = len(traces)
-    if n == 0:
+    traces = [(k, d.fit_trace) for k, d in enumerate(inputs.result.joints)
+              if getattr(d, 'fit_trace', None) is not None]
+    if not traces:
         figure = new_figure(11.0, 0.8)
-        figure.text(0.5, 0.5, 'no fit traces in this result', ha='center', va='center')
+        figure.text(0.5, 0.5, 'this result carries no fit traces', ha='center', va='center')
         return svg_markup(figure, 'fit', 'Per-joint fit: not available')
-    columns = min(n, 4)
-    rows = math.ceil(n / columns)
-    figure = new_figure(11.0, 2.7 * rows)
-    grid = figure.subfigures(rows, columns, squeeze=False)
-    for k, trace in enumerate(traces):
-        sub = grid[k // columns][k % columns]
-        axes = sub.subplots(2, 1, sharex=True, height_ratios=(2.0, 1.0))
-        index = inputs.result.model.names.index(trace.name)
+    figure = new_figure(11.0, 4.4, left=0.06, right=0.99, top=0.94, bottom=0.1, hspace=0.12)
+    axes = figure.subplots(3, 1, sharex=True, height_ratios=(1.0, 1.4, 1.0))
+    for index, trace in traces:
         colour = joint_colour(index)
-        time, measured = envelope(trace.time_s, trace.measured_accel)
-        _, modelled = envelope(trace.time_s, trace.modelled_accel)
-        axes[0].plot(time, np.linalg.norm(measured, axis=1), color=colour, lw=0.9,
-                     label='measured |f|')
-        axes[0].plot(time, np.linalg.norm(modelled, axis=1), color='#222222', lw=0.8,
-                     ls='--', label='model |f|')
-        gyro_axis = trace.measured_gyro @ trace.body_axis
-        model_axis = trace.modelled_gyro @ trace.body_axis
-        time, gyro_pair = envelope(trace.time_s, np.column_stack([gyro_axis, model_axis]))
-        twin = axes[0].twinx()
-        twin.plot(time, np.degrees(gyro_pair[:, 0]), color=colour, lw=0.6, alpha=0.45)
-        twin.plot(time, np.degrees(gyro_pair[:, 1]), color='#222222', lw=0.5, ls=':',
-                  alpha=0.7)
-        twin.set_ylabel('gyro about axis [deg/s]', fontsize=7)
-        twin.grid(False)
-        axes[0].set_title(f'{trace.name}: {len(trace.arc_starts_s)} arcs')
-        axes[0].set_ylabel('|f| [m/s²]')
-        axes[0].legend(loc='upper right', fontsize=6.5)
-        residual = np.linalg.norm(trace.measured_accel - trace.modelled_accel, axis=1)
-        time, residual = envelope(trace.time_s, residual)
-        axes[1].plot(time, residual, color=colour, lw=0.7)
-        axes[1].set_ylabel('|residual| [m/s²]', fontsize=7)
-        axes[1].set_xlabel("time in the joint's windows [s]", fontsize=7)
+        time, gyro, gyro_model, accel, accel_model = _broken_at_gaps(
+            trace.time_s, trace.gyro @ trace.body_axis, trace.gyro_model @ trace.body_axis,
+            trace.accel, trace.accel_model)
+        axes[0].plot(time, np.degrees(gyro), color=colour, lw=0.9)
+        axes[0].plot(time, np.degrees(gyro_model), color='#222222', lw=0.6, ls='--')
+        for c, shade in enumerate(ACCEL_SHADES):
+            axes[1].plot(time, accel[:, c], color=shade, lw=0.8)
+            axes[1].plot(time, accel_model[:, c], color='#222222', lw=0.5, ls='--')
+            axes[2].plot(time, accel[:, c] - accel_model[:, c], color=shade, lw=0.6)
+        rms = float(np.sqrt(np.mean((trace.accel - trace.accel_model) ** 2)))
+        start, end = float(trace.time_s[0]), float(trace.time_s[-1])
+        for ax in axes:
+            ax.axvspan(start, end, color=colour, alpha=0.07, lw=0)
+        name = inputs.result.joints[index].name
+        axes[0].text(0.5 * (start + end), 1.01, name, transform=axes[0].get_xaxis_transform(),
+                     ha='center', va='bottom', fontsize=7.5, color=colour, fontweight='bold')
+        axes[2].text(0.5 * (start + end), 0.97, f'RMS {rms:.4f}',
+                     transform=axes[2].get_xaxis_transform(), ha='center', va='top',
+                     fontsize=7, color='#333333')
+    axes[0].set_ylabel('gyro·axis [deg/s]')
+    axes[1].set_ylabel('specific force [m/s²]')
+    axes[2].set_ylabel('residual [m/s²]')
+    axes[2].set_xlabel('time since the first IMU sample [s]')
     return svg_markup(figure, 'fit', 'Per-joint fit: measured vs modelled')
+
+
+def _broken_at_gaps(time: np.ndarray, *series: np.ndarray) -> list[np.ndarray]:
+    """Insert a NaN row wherever rows are more than 3 median steps apart (no line across)."""
+    steps = np.diff(time)
+    if steps.size == 0:
+        return [time, *series]
+    cuts = np.flatnonzero(steps > 3.0 * np.median(steps)) + 1
+    return [np.insert(np.asarray(values, dtype=np.float64), cuts, np.nan, axis=0)
+            for values in (time, *series)]

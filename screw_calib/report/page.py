@@ -104,9 +104,10 @@ def page_html(inputs: ReportInputs, figures: dict[int, str], sigma_mm: np.ndarra
                 'the single-joint windows the fit used (joint colour), hatched: excluded '
                 'intervals (several joints moving), other colours: run phases.', wide=True),
         _figure(2, 'Per-joint fit', figures[2],
-                'Measured (colour) and modelled (dashed) filtered specific force over each '
-                "joint's arcs, the gyro rate about its axis (right scale, faint), and the "
-                'residual. A good fit has a flat, noise-like residual.', wide=True),
+                "The identification's filtered rows over each joint's windows: gyro rate "
+                'about the joint axis, specific force x/y/z (red/green/blue) in the IMU frame, '
+                'measured (solid) and modelled (dashed black), and the specific-force residual. '
+                'A good fit leaves a flat, noise-like residual.', wide=True),
         _figure(3, 'Identified chain', figures[3],
                 'At home: the link sketch the URDF visuals follow (grey), each joint axis '
                 '(colour) and the IMU frame at the tip (x red, y green, z blue). Up is against '

@@ -15,10 +15,13 @@ from typing import Any, TextIO
 #: Shortest interval between two redraws [s].
 REDRAW_INTERVAL_S = 0.2
 #: Line layouts: phase, bar and share, time in the phase, detail (tqdm's postfix).
-BAR_FORMAT = '{desc} |{bar:16}| {percentage:3.0f}% {elapsed}{postfix}'
+BAR_FORMAT = '{desc} |{bar:10}| {percentage:3.0f}% {elapsed}{postfix}'
 NO_BAR_FORMAT = '{desc} {elapsed}{postfix}'
+#: The same without the time in the phase (for a detail that carries its own times).
+BAR_FORMAT_NO_TIME = '{desc} |{bar:10}| {percentage:3.0f}%{postfix}'
+NO_BAR_FORMAT_NO_TIME = '{desc}{postfix}'
 #: Line width when the terminal reports none [columns].
-FALLBACK_COLUMNS = 100
+FALLBACK_COLUMNS = 120
 
 
 class ProgressLine:
@@ -33,13 +36,17 @@ class ProgressLine:
         Where to draw (default stderr).
     enabled : bool
         False (``--quiet``) keeps it silent; it is also silent when ``stream`` is not a tty.
+    show_time : bool
+        Show the wall time spent in the phase (off when the detail carries its own times).
 
     """
 
-    def __init__(self, program: str, stream: TextIO | None = None,
-                 enabled: bool = True) -> None:
+    def __init__(self, program: str, stream: TextIO | None = None, enabled: bool = True,
+                 show_time: bool = True) -> None:
         """Show the line on ``stream`` when enabled and it is a terminal."""
         self.program = program
+        self.formats = ((BAR_FORMAT, NO_BAR_FORMAT) if show_time
+                        else (BAR_FORMAT_NO_TIME, NO_BAR_FORMAT_NO_TIME))
         self.stream = sys.stderr if stream is None else stream
         isatty = getattr(self.stream, 'isatty', None)
         self.enabled = bool(enabled and isatty is not None and isatty())
@@ -59,11 +66,11 @@ class ProgressLine:
             self._bar = tqdm(total=total, file=self.stream, leave=False,
                              dynamic_ncols=not width, mininterval=REDRAW_INTERVAL_S,
                              desc=f'{self.program}: {stage}',
-                             bar_format=BAR_FORMAT if total else NO_BAR_FORMAT, **width)
+                             bar_format=self.formats[0 if total else 1], **width)
             return
         self._bar.set_description_str(f'{self.program}: {stage}', refresh=False)
         self._bar.set_postfix_str('', refresh=False)
-        self._bar.bar_format = BAR_FORMAT if total else NO_BAR_FORMAT
+        self._bar.bar_format = self.formats[0 if total else 1]
         self._bar.reset(total=total)
 
     def __call__(self, fraction: float) -> None:
