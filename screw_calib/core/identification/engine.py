@@ -67,8 +67,12 @@ from screw_calib.core.identification.checks import (
     check_recording, raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.identification.segmentation import (
     ArcInterval, JointWindow, segment_motion, Segmentation, SkippedInterval)
+from screw_calib.core.identification.sensor_terms import (
+    apply_sensor_terms, estimate_sensor_terms, MATRIX_MOTION_ADVICE, MATRIX_WARNING_F,
+    SensorTerms)
 from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
 from screw_calib.core.recording import Recording
+from screw_calib.core.sensors import STANDARD_GRAVITY
 from screw_calib.core.signals import (
     banded_gram, CubicSpline, filter_rows, Kernel, make_kernel, oaconvolve_valid, savgol_coeffs)
 
@@ -82,6 +86,8 @@ MIN_ARCS = 3
 #: Encoder-scale deviation (|regression vector| - 1) that warns, and that is an error.
 SCALE_WARN = 0.02
 SCALE_ERROR = 0.2
+#: Rest accelerometer magnitude / ``gravity_magnitude`` deviation that warns.
+ACCEL_SCALE_WARN = 0.005
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0
 #: High-frequency accelerometer RMS in motion / at rest above which motion-excited vibration
@@ -129,6 +135,12 @@ class IdentificationConfig:
     thesis_smoothing_s : float
         ``method='thesis'`` only: centred moving-average window applied to gyro and
         accelerometer [s] (appendix E: 8 samples at 100 Hz = 0.08 s); 0 = none.
+    gravity_magnitude : float
+        Local gravity [m/s^2]: the accelerometer's scale reference (warned about when the
+        rest accelerometer magnitude differs by more than ``ACCEL_SCALE_WARN``).
+    estimate_sensor_terms : bool
+        Estimate the IMU terms shared by all joints (``core.identification.sensor_terms``:
+        lag drift, accelerometer and gyro matrices) and fit the corrected recording.
 
     """
 
@@ -145,6 +157,8 @@ class IdentificationConfig:
     margin_s: float = 0.1
     still_tolerance_rad: float = 2e-3
     thesis_smoothing_s: float = 0.08
+    gravity_magnitude: float = STANDARD_GRAVITY
+    estimate_sensor_terms: bool = True
 
     def __post_init__(self) -> None:
         """Validate every field; raise ``ValueError`` (``DataError``) naming it."""
@@ -158,15 +172,17 @@ class IdentificationConfig:
                                  ('motion_threshold_rad_s', 1e-6, 10.0),
                                  ('min_sweep_rad', 0.0, math.pi), ('margin_s', 0.0, 5.0),
                                  ('still_tolerance_rad', 1e-6, 1.0),
-                                 ('thesis_smoothing_s', 0.0, 5.0)):
+                                 ('thesis_smoothing_s', 0.0, 5.0),
+                                 ('gravity_magnitude', 9.7, 9.9)):
             value = getattr(self, label)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value) or not low <= value <= high:
                 raise DataError(f'IdentificationConfig.{label}: expected a number in '
                                 f'[{low}, {high}], got {value!r}')
-        if not isinstance(self.estimate_lag, (bool, np.bool_)):
-            raise DataError(f'IdentificationConfig.estimate_lag: expected a bool, '
-                            f'got {self.estimate_lag!r}')
+        for label in ('estimate_lag', 'estimate_sensor_terms'):
+            if not isinstance(getattr(self, label), (bool, np.bool_)):
+                raise DataError(f'IdentificationConfig.{label}: expected a bool, '
+                                f'got {getattr(self, label)!r}')
         if self.joint_order is not None:
             order = tuple(self.joint_order)
             if not order or not all(isinstance(n, str) and n for n in order):
@@ -903,6 +919,15 @@ def identify_recording(recording: Recording,
     names = prep.names
     check_observable(prep, config)
     gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
+    sensor_terms = SensorTerms()
+    if config.estimate_sensor_terms:
+        sensor_terms = estimate_sensor_terms(prep, kernel, config.max_lag_s,
+                                             config.still_tolerance_rad,
+                                             config.gravity_magnitude, gyro_rest)
+        if sensor_terms.changes_recording:
+            prep = prepare(apply_sensor_terms(prep.recording, sensor_terms), config)
+            gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
+        warnings.extend(_sensor_warnings(sensor_terms, prep.gravity_on))
     lag = estimate_lag(prep, kernel, config.max_lag_s, gyro_rest) if config.estimate_lag \
         else 0.0
     if config.estimate_lag and abs(lag) >= config.max_lag_s - 1e-4:
@@ -1005,7 +1030,22 @@ def identify_recording(recording: Recording,
                   'accel_noise_rest': accel_noise,
                   'accel_bias': np.mean(accel_biases, axis=0),
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
-                  'rest_accel_magnitude': prep.rest_accel_magnitude})
+                  'rest_accel_magnitude': prep.rest_accel_magnitude,
+                  'imu': sensor_terms.to_dict()})
+
+
+def _sensor_warnings(terms: SensorTerms, gravity_on: bool) -> list[str]:
+    """Warnings about the IMU terms: a scale off the gravity reference, weak observability."""
+    out = []
+    if gravity_on and abs(terms.accel_scale_from_gravity - 1.0) > ACCEL_SCALE_WARN:
+        out.append(f'accelerometer reads {terms.accel_scale_from_gravity:.4f} x '
+                   f'gravity_magnitude at rest: accelerometer scale error, or set '
+                   f'gravity_magnitude to the local value')
+    if not terms.matrices_applied and terms.significance_f > MATRIX_WARNING_F:
+        out.append(f'IMU distortion (scale, cross-axis, triad misalignment) is visible '
+                   f'(F = {terms.significance_f:.1f}) but too weakly observable to correct: '
+                   f'{MATRIX_MOTION_ADVICE}')
+    return out
 
 
 def check_observable(prep: PreparedRecording, config: IdentificationConfig) -> None:

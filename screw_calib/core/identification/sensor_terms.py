@@ -1,0 +1,554 @@
+"""
+IMU error terms shared by every joint: clock lag drift, accelerometer and gyro 3x3 matrices.
+
+A single-joint fit cannot see a distorted sensor: each joint's fit absorbs the distortion into
+its own screw. The terms here are shared by every joint while each joint has its own screw, so
+a fit over all joints at once sees them:
+
+- **Lag = offset + drift.** The IMU-vs-encoder lag is estimated per joint (its windows only)
+  and a line through those lags against time gives the offset and the clock-rate error.
+- **Accelerometer matrix** (``accel_raw = M_a f + b``, ``M_a`` symmetric: the orthonormal frame
+  nearest the sensing axes is the reference) and **gyro matrix** (``gyro_raw = M_g omega + b_g``,
+  scale, cross-axis and the triad rotation against the accelerometer). Per joint, one linear
+  solve of the filtered accelerometer on the regressors of the rigid-body model with *free*
+  3-vector coefficients (tangential ``M_a (a x r)``, centripetal ``M_a r``, bias, and the two
+  gravity-rotation terms ``-M_a g_perp`` and ``M_a (a x g_perp)``) keeps its normal matrix;
+  a Gauss-Newton fit over all joints then finds ``M_a``, gravity (magnitude
+  ``gravity_magnitude``), each joint's axis in the accelerometer frame, lever arm and bias, and
+  ``M_g`` from the gyro regression vectors ``w_j = M_g a_j``. The matrices are applied only when
+  they explain the data significantly better than identity matrices (an F test): short arcs
+  about one home leave them weakly observable, and a noisy estimate would cost more than the
+  distortion it removes.
+
+``apply_sensor_terms`` turns the raw recording into a corrected one (encoder stamps moved by the
+lag line, IMU samples through the inverse matrices); the engine then fits the corrected
+recording, and the live identifier applies the same terms to its windows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import math
+from typing import Sequence
+
+import numpy as np
+
+from screw_calib.core.kinematics import FloatArray
+from screw_calib.core.recording import Recording
+from screw_calib.core.signals import filter_rows, Kernel
+
+#: F statistic (variance explained per matrix parameter over the residual variance) above which
+#: the estimated matrices are applied.
+MATRIX_SIGNIFICANCE_F = 20.0
+#: Lag change over the recording below which the drift is not applied [s].
+MIN_LAG_CHANGE_S = 3e-4
+#: The lag drift is applied when it exceeds this many standard deviations.
+LAG_DRIFT_SIGMAS = 3.0
+#: Gauss-Newton iterations of the all-joint fit.
+ITERATIONS = 8
+#: Weight of the gravity-magnitude constraint, as a relative standard deviation.
+GRAVITY_MAGNITUDE_RELATIVE_STD = 1e-4
+
+
+@dataclass(frozen=True)
+class SensorTerms:
+    """
+    IMU error terms estimated from one recording (all in the accelerometer's frame).
+
+    Attributes
+    ----------
+    lag_offset_s : float
+        IMU lag at the first IMU stamp [s] (IMU stamps late by this much).
+    lag_drift : float
+        Lag growth per second of recording (IMU clock-rate error) [s/s].
+    lag_drift_std : float
+        Standard deviation of ``lag_drift`` [s/s] (NaN when not observable).
+    accel_matrix : numpy.ndarray, shape (3, 3)
+        ``accel_raw = accel_matrix @ f + bias`` (symmetric); identity when not applied.
+    accel_matrix_std : numpy.ndarray, shape (3, 3)
+        Standard deviations of its entries (NaN when not estimated).
+    gyro_matrix : numpy.ndarray, shape (3, 3)
+        ``gyro_raw = gyro_matrix @ omega + bias``, omega in the accelerometer frame.
+    gyro_matrix_std : numpy.ndarray, shape (3, 3)
+        Standard deviations of its entries (NaN when not estimated).
+    matrices_applied : bool
+        Whether the matrices differ significantly from identity and are applied.
+    drift_applied : bool
+        Whether the lag drift is applied.
+    significance_f : float
+        F statistic of the matrix fit (NaN when not estimated).
+    accel_scale_from_gravity : float
+        Rest accelerometer magnitude over ``gravity_magnitude`` (1 for an exact scale).
+    unobservable : tuple of str
+        Terms the recorded motion leaves unobservable, each with the motion that would fix it.
+
+    """
+
+    lag_offset_s: float = 0.0
+    lag_drift: float = 0.0
+    lag_drift_std: float = math.nan
+    accel_matrix: FloatArray = field(default_factory=lambda: np.eye(3))
+    accel_matrix_std: FloatArray = field(default_factory=lambda: np.full((3, 3), math.nan))
+    gyro_matrix: FloatArray = field(default_factory=lambda: np.eye(3))
+    gyro_matrix_std: FloatArray = field(default_factory=lambda: np.full((3, 3), math.nan))
+    matrices_applied: bool = False
+    drift_applied: bool = False
+    significance_f: float = math.nan
+    accel_scale_from_gravity: float = 1.0
+    unobservable: tuple[str, ...] = ()
+
+    @property
+    def changes_recording(self) -> bool:
+        """Whether ``apply_sensor_terms`` changes anything."""
+        return self.matrices_applied or self.drift_applied
+
+    def to_dict(self) -> dict:
+        """Plain-type form for the calibration file's ``imu:`` section."""
+        def matrix(value: FloatArray) -> list:
+            return [[None if not math.isfinite(x) else float(x) for x in row] for row in value]
+        return {
+            'lag_offset_s': float(self.lag_offset_s),
+            'lag_drift': float(self.lag_drift),
+            'lag_drift_std': None if not math.isfinite(self.lag_drift_std)
+            else float(self.lag_drift_std),
+            'drift_applied': bool(self.drift_applied),
+            'accel_matrix': matrix(self.accel_matrix),
+            'accel_matrix_std': matrix(self.accel_matrix_std),
+            'gyro_matrix': matrix(self.gyro_matrix),
+            'gyro_matrix_std': matrix(self.gyro_matrix_std),
+            'matrices_applied': bool(self.matrices_applied),
+            'significance_f': None if not math.isfinite(self.significance_f)
+            else float(self.significance_f),
+            'accel_scale_from_gravity': float(self.accel_scale_from_gravity),
+            'unobservable': list(self.unobservable),
+        }
+
+
+def apply_sensor_terms(recording: Recording, terms: SensorTerms) -> Recording:
+    """
+    Return the recording as an ideal IMU on the encoder clock would have given it.
+
+    Encoder stamps move by the lag line (so the engine's own lag estimate is left with a
+    constant remainder), and gyro and accelerometer samples go through the inverse matrices
+    (biases stay: the engine estimates them per joint).
+
+    Parameters
+    ----------
+    recording : Recording
+        Raw recording.
+    terms : SensorTerms
+        Estimated terms.
+
+    Returns
+    -------
+    Recording
+        A corrected copy (the input itself when nothing applies).
+
+    """
+    if not terms.changes_recording:
+        return recording
+    joint_stamps = recording.joint_stamp_ns
+    if terms.drift_applied:
+        # Only the drift: the engine's constant-lag estimate takes the offset.
+        since = (joint_stamps - recording.imu_stamp_ns[0]) * 1e-9
+        joint_stamps = joint_stamps + np.round(terms.lag_drift * since * 1e9).astype(np.int64)
+    gyro, accel = recording.gyro, recording.accel
+    if terms.matrices_applied:
+        gyro = gyro @ np.linalg.inv(terms.gyro_matrix).T
+        accel = accel @ np.linalg.inv(terms.accel_matrix).T
+    return Recording(imu_stamp_ns=recording.imu_stamp_ns, gyro=gyro, accel=accel,
+                     joint_stamp_ns=joint_stamps, joint_names=recording.joint_names,
+                     joint_positions=recording.joint_positions, imu_frame=recording.imu_frame)
+
+
+# --------------------------------------------------------------------------------------------
+# Lag line
+# --------------------------------------------------------------------------------------------
+
+def lag_line(prep, kernel: Kernel, max_lag_s: float, gyro_rest: FloatArray,
+             estimate_lag) -> tuple[float, float, float, int]:
+    """
+    Offset and drift of the lag from one lag estimate per joint (its own windows).
+
+    Parameters
+    ----------
+    prep : PreparedRecording
+        The prepared recording.
+    kernel : Kernel
+        Modulating kernel.
+    max_lag_s : float
+        Search range of each per-joint lag [s].
+    gyro_rest : numpy.ndarray, shape (3,)
+        Gyro bias at rest [rad/s].
+    estimate_lag : callable
+        The engine's constant-lag estimator ``(prep, kernel, max_lag_s, gyro_bias) -> lag``.
+
+    Returns
+    -------
+    offset : float
+        Lag at time 0 [s].
+    drift : float
+        Lag per second [s/s] (0 with fewer than 3 joints).
+    drift_std : float
+        Its standard deviation (NaN with fewer than 3 joints).
+    joints : int
+        Joints with a lag estimate.
+
+    """
+    rows = []
+    segmentation = prep.segmentation
+    for joint in range(prep.columns.size):
+        windows = segmentation.windows_of(joint)
+        if not windows:
+            continue
+        own = replace(prep, segmentation=replace(segmentation, windows=windows))
+        lag = estimate_lag(own, kernel, max_lag_s, gyro_rest)
+        weight = sum(w.end_s - w.start_s for w in windows)
+        centre = sum(0.5 * (w.start_s + w.end_s) * (w.end_s - w.start_s)
+                     for w in windows) / weight
+        rows.append((centre, lag, weight))
+    if not rows:
+        return 0.0, 0.0, math.nan, 0
+    table = np.array(rows)
+    if len(rows) < 3 or np.ptp(table[:, 0]) <= 0.0:
+        return float(np.average(table[:, 1], weights=table[:, 2])), 0.0, math.nan, len(rows)
+    root = np.sqrt(table[:, 2])
+    design = np.stack([np.ones(len(rows)), table[:, 0]], axis=1) * root[:, None]
+    target = table[:, 1] * root
+    coef, *_ = np.linalg.lstsq(design, target, rcond=None)
+    resid = target - design @ coef
+    variance = float(resid @ resid) / max(len(rows) - 2, 1)
+    cov = variance * np.linalg.inv(design.T @ design)
+    return float(coef[0]), float(coef[1]), float(math.sqrt(max(cov[1, 1], 0.0))), len(rows)
+
+
+# --------------------------------------------------------------------------------------------
+# Accelerometer and gyro matrices
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _FreeJointStatistics:
+    """Per-joint sufficient statistics of the free-coefficient accelerometer model."""
+
+    gyro_vector: FloatArray          # w_j, (3,)
+    gyro_vector_variance: float      # per component [(rad/s)^2]
+    coefficients: FloatArray         # (5, 3): tangential, centripetal, bias, cos, sin
+    information_root: FloatArray     # (5, 5): L with N / s2 = L L^T
+
+
+def free_joint_statistics(prep, joint: int, ranges: Sequence[tuple[int, int]],
+                          kernel: Kernel, encoder_at) -> _FreeJointStatistics | None:
+    """
+    One joint's gyro regression and free-coefficient accelerometer solve (lag already removed).
+
+    The regressors (filtered tangential rate, squared rate, 1, cos and sin of the excursion)
+    depend on encoders and gyro only, so the solve is exact for any accelerometer matrix and
+    any axis; the coefficients carry the sensor terms the all-joint fit separates.
+
+    Returns
+    -------
+    _FreeJointStatistics or None
+        None when the windows are too short or the solve is singular.
+
+    """
+    rec = prep.recording
+    h, h1, stride = kernel.weights, kernel.first_derivative, kernel.stride
+    home = float(prep.segmentation.home[joint])
+    rates, gyros, pieces = [], [], []
+    for a, b in ranges:
+        q = encoder_at(prep, joint, prep.imu_time[a:b])
+        gyros.append(filter_rows(rec.gyro[a:b], h, stride))
+        rates.append(filter_rows(q, -h1, stride))
+        pieces.append((a, b, q))
+    if not rates:
+        return None
+    rate = np.concatenate(rates)
+    design = np.stack([rate, np.ones_like(rate)], axis=1)
+    normal = design.T @ design
+    if np.linalg.cond(normal) > 1e12:
+        return None
+    gyro_f = np.concatenate(gyros)
+    solution = np.linalg.solve(normal, design.T @ gyro_f)
+    w, bias = solution[0], solution[1]
+    if float(w @ w) < 1e-12:
+        return None
+    gyro_resid = gyro_f - design @ solution
+    variance_w = float(np.mean(gyro_resid ** 2)) * float(np.linalg.inv(normal)[0, 0])
+    rows, targets = [], []
+    for a, b, q in pieces:
+        qd = (rec.gyro[a:b] - bias) @ w / float(w @ w)
+        dq = q - home
+        rows.append(np.stack([filter_rows(qd, -h1, stride), -filter_rows(qd * qd, h, stride),
+                              np.ones((b - a - h.size) // stride + 1),
+                              filter_rows(np.cos(dq), h, stride),
+                              filter_rows(np.sin(dq), h, stride)], axis=1))
+        targets.append(filter_rows(rec.accel[a:b], h, stride))
+    x = np.concatenate(rows)
+    y = np.concatenate(targets)
+    normal = x.T @ x
+    if np.linalg.cond(normal) > 1e12:
+        return None
+    coefficients = np.linalg.solve(normal, x.T @ y)
+    resid = y - x @ coefficients
+    s2 = max(float(np.mean(resid ** 2)), 1e-30)
+    root = np.linalg.cholesky(normal / s2)
+    return _FreeJointStatistics(w, max(variance_w, 1e-30), coefficients, root)
+
+
+def _tangent_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Two unit vectors with ``e1 x e2 = axis``."""
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(axis, e1)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product of two 3-vectors (``np.cross`` costs ~20 us per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def _symmetric(e: FloatArray) -> FloatArray:
+    return np.array([[e[0], e[3], e[4]], [e[3], e[1], e[5]], [e[4], e[5], e[2]]])
+
+
+#: Parameters shared by all joints (accelerometer matrix 6, gravity 3, gyro matrix 9) and per
+#: joint (axis 2, lever arm 2, accelerometer bias 3) of the all-joint fit.
+GLOBAL_PARAMETERS = 18
+JOINT_PARAMETERS = 7
+
+
+class _AllJointModel:
+    """Parameters and residuals of the all-joint fit (internal)."""
+
+    def __init__(self, stats: Sequence[_FreeJointStatistics], gravity_magnitude: float,
+                 fit_matrices: bool) -> None:
+        self.stats = stats
+        self.g0 = gravity_magnitude
+        self.fit_matrices = fit_matrices
+        self.bases = [s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats]
+        self.frames = [_tangent_basis(b) for b in self.bases]
+
+    def unpack(self, x: FloatArray):
+        n = len(self.stats)
+        e = x[0:6] if self.fit_matrices else np.zeros(6)
+        accel = np.eye(3) + _symmetric(e)
+        gravity = x[6:9]
+        gyro = x[9:18].reshape(3, 3)
+        axes, levers, biases = [], [], []
+        for j in range(n):
+            k = 18 + 7 * j
+            e1, e2 = self.frames[j]
+            a = self.bases[j] + x[k] * e1 + x[k + 1] * e2
+            a = a / math.sqrt(float(a @ a))
+            r = x[k + 2] * e1 + x[k + 3] * e2
+            r = r - a * float(a @ r)
+            axes.append(a)
+            levers.append(r)
+            biases.append(x[k + 4:k + 7])
+        return accel, gravity, gyro, axes, levers, biases
+
+    def residuals(self, x: FloatArray) -> FloatArray:
+        accel, gravity, gyro, axes, levers, biases = self.unpack(x)
+        out = []
+        for s, a, r, b in zip(self.stats, axes, levers, biases):
+            g_par = float(a @ gravity) * a
+            g_perp = gravity - g_par
+            predicted = np.stack([accel @ _cross(a, r), accel @ r, b - accel @ g_par,
+                                  -accel @ g_perp, accel @ _cross(a, g_perp)])
+            out.append((s.information_root.T @ (s.coefficients - predicted)).ravel())
+            out.append((s.gyro_vector - gyro @ a) / math.sqrt(s.gyro_vector_variance))
+        out.append([(math.sqrt(float(gravity @ gravity)) - self.g0)
+                    / (GRAVITY_MAGNITUDE_RELATIVE_STD * self.g0)])
+        return np.concatenate(out)
+
+    def initial(self, gravity_guess: FloatArray) -> FloatArray:
+        axes = np.stack(self.bases, axis=1)
+        gyro0 = np.stack([s.gyro_vector for s in self.stats], axis=1) @ np.linalg.pinv(axes)
+        x = [np.zeros(6), np.asarray(gravity_guess, dtype=float), gyro0.ravel()]
+        for s, a, (e1, e2) in zip(self.stats, self.bases, self.frames):
+            lever = s.coefficients[1]
+            g_par = float(a @ gravity_guess) * a
+            x.append(np.concatenate([[0.0, 0.0, lever @ e1, lever @ e2],
+                                     s.coefficients[2] + g_par]))
+        return np.concatenate(x)
+
+
+def _gauss_newton(model: _AllJointModel,
+                  x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Minimise the model's residuals from ``x``; return x, residuals and Jacobian."""
+    active = np.ones(x.size, dtype=bool)
+    if not model.fit_matrices:
+        active[:6] = False
+    jac = np.zeros((0, x.size))
+    resid = model.residuals(x)
+    joints = len(model.stats)
+    rows = (resid.size - 1) // joints
+    for _ in range(ITERATIONS):
+        jac = np.zeros((resid.size, x.size))
+        for i in np.flatnonzero(active[:GLOBAL_PARAMETERS]):
+            step = 1e-7 * max(1.0, abs(x[i]))
+            probe = x.copy()
+            probe[i] += step
+            jac[:, i] = (model.residuals(probe) - resid) / step
+        # A joint's own parameters reach only its own rows: probe every joint at once.
+        for k in range(JOINT_PARAMETERS):
+            columns = GLOBAL_PARAMETERS + JOINT_PARAMETERS * np.arange(joints) + k
+            steps = 1e-7 * np.maximum(1.0, np.abs(x[columns]))
+            probe = x.copy()
+            probe[columns] += steps
+            change = model.residuals(probe) - resid
+            for j, column in enumerate(columns):
+                jac[j * rows:(j + 1) * rows, column] = change[j * rows:(j + 1) * rows] / steps[j]
+        delta, *_ = np.linalg.lstsq(jac[:, active], -resid, rcond=None)
+        candidate = x.copy()
+        candidate[active] += delta
+        new_resid = model.residuals(candidate)
+        if float(new_resid @ new_resid) > float(resid @ resid):
+            break
+        x, resid = candidate, new_resid
+        if float(np.max(np.abs(delta))) < 1e-10:
+            break
+    return x, resid, jac
+
+
+def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: FloatArray,
+                        gravity_magnitude: float) -> dict | None:
+    """
+    All-joint fit of the accelerometer and gyro matrices, with and without them.
+
+    Parameters
+    ----------
+    stats : sequence of _FreeJointStatistics
+        One per joint whose windows stand at home (>= 3, axes not coplanar).
+    gravity_guess : numpy.ndarray, shape (3,)
+        Starting gravity in the IMU-at-home frame [m/s^2].
+    gravity_magnitude : float
+        Local gravity [m/s^2]: the accelerometer's scale reference.
+
+    Returns
+    -------
+    dict or None
+        ``accel_matrix``, ``gyro_matrix``, their standard deviations and ``significance_f``;
+        None when the axes are coplanar or the fit fails.
+
+    """
+    axes = np.stack([s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats])
+    singular = np.linalg.svd(axes, compute_uv=False)
+    if len(stats) < 3 or singular[-1] < 0.2:
+        return None
+    fixed = _AllJointModel(stats, gravity_magnitude, fit_matrices=False)
+    x0, resid0, _ = _gauss_newton(fixed, fixed.initial(gravity_guess))
+    free = _AllJointModel(stats, gravity_magnitude, fit_matrices=True)
+    x1, resid1, jac = _gauss_newton(free, x0)
+    chi0, chi1 = float(resid0 @ resid0), float(resid1 @ resid1)
+    dof = resid1.size - x1.size
+    if not (math.isfinite(chi1) and dof > 0 and chi1 > 0):
+        return None
+    scale = chi1 / dof
+    significance = (chi0 - chi1) / 6.0 / scale
+    cov = np.linalg.pinv(jac.T @ jac) * scale
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    accel, _, gyro, *_ = free.unpack(x1)
+    return {'accel_matrix': accel, 'gyro_matrix': gyro,
+            'accel_matrix_std': np.abs(_symmetric(std[:6])),
+            'gyro_matrix_std': std[9:18].reshape(3, 3), 'significance_f': float(significance)}
+
+
+#: F statistic above which an unapplied matrix estimate still earns a warning.
+MATRIX_WARNING_F = 5.0
+MATRIX_MOTION_ADVICE = ('arcs of 45 deg or more about horizontal axes, or holds of the IMU in '
+                        'several orientations, make them observable')
+
+
+def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_tolerance_rad: float,
+                          gravity_magnitude: float, gyro_rest: FloatArray) -> SensorTerms:
+    """
+    Estimate the lag line and the accelerometer and gyro matrices of a prepared recording.
+
+    Parameters
+    ----------
+    prep : PreparedRecording
+        The prepared raw recording.
+    kernel : Kernel
+        Modulating kernel.
+    max_lag_s : float
+        Lag search range [s].
+    still_tolerance_rad : float
+        A window is "at home" when every other joint stands within this of home [rad].
+    gravity_magnitude : float
+        Local gravity [m/s^2] (the accelerometer's scale reference).
+    gyro_rest : numpy.ndarray, shape (3,)
+        Gyro bias at rest [rad/s].
+
+    Returns
+    -------
+    SensorTerms
+
+    """
+    from screw_calib.core.identification.engine import (
+        encoder_at, estimate_lag, window_index_ranges)
+    notes = []
+    offset, drift, drift_std, lag_joints = lag_line(
+        prep, kernel, max_lag_s, gyro_rest, estimate_lag)
+    duration = float(prep.imu_time[-1] - prep.imu_time[0])
+    drift_applied = bool(lag_joints >= 3 and math.isfinite(drift_std)
+                         and abs(drift) * duration > MIN_LAG_CHANGE_S
+                         and abs(drift) > LAG_DRIFT_SIGMAS * drift_std)
+    if lag_joints < 3:
+        notes.append('lag drift (IMU clock rate): needs 3 or more joints moved at different '
+                     'times; move more joints, or the same joint early and late')
+        drift = 0.0
+    rest = prep.imu_rest
+    rest_magnitude = prep.rest_accel_magnitude
+    terms = {'lag_offset_s': offset, 'lag_drift': drift if drift_applied else 0.0,
+             'lag_drift_std': drift_std, 'drift_applied': drift_applied,
+             'accel_scale_from_gravity': rest_magnitude / gravity_magnitude}
+    if not prep.gravity_on or rest.sum() < 10:
+        notes.append('accelerometer and gyro matrices: need gravity and a rest at home (the '
+                     'local gravity magnitude is the scale reference)')
+        return SensorTerms(**terms, unobservable=tuple(notes))
+
+    def lag_at(t: FloatArray | float) -> FloatArray | float:
+        return offset + (drift if drift_applied else 0.0) * t
+
+    def shifted(prep_, column, times):
+        return encoder_at(prep_, column, times - lag_at(times))
+
+    min_length = kernel.length + 4 * kernel.stride
+    home = prep.segmentation.home
+    stats = []
+    for joint in range(prep.columns.size):
+        others = np.delete(np.arange(prep.columns.size), joint)
+        ranges = []
+        for window in prep.segmentation.windows_of(joint):
+            if others.size and float(np.max(np.abs(window.others[others] - home[others]))) \
+                    > still_tolerance_rad:
+                continue
+            centre = 0.5 * (window.start_s + window.end_s)
+            ranges.extend(window_index_ranges(prep, window, float(lag_at(centre)), min_length))
+        if ranges:
+            found = free_joint_statistics(prep, joint, ranges, kernel, shifted)
+            if found is not None:
+                stats.append(found)
+    gravity_guess = -np.median(prep.recording.accel[rest], axis=0)
+    gravity_guess *= gravity_magnitude / max(float(np.linalg.norm(gravity_guess)), 1e-9)
+    fit = fit_sensor_matrices(stats, gravity_guess, gravity_magnitude) if len(stats) >= 3 \
+        else None
+    if fit is None:
+        notes.append('accelerometer and gyro matrices: need 3 or more joints with non-coplanar '
+                     'axes, each moved alone from home')
+        return SensorTerms(**terms, unobservable=tuple(notes))
+    applied = fit['significance_f'] > MATRIX_SIGNIFICANCE_F
+    if not applied:
+        significance = fit['significance_f']
+        notes.append(f'accelerometer and gyro matrices: weakly observable from these arcs '
+                     f'(F = {significance:.1f}, applied above '
+                     f'{MATRIX_SIGNIFICANCE_F:g}); {MATRIX_MOTION_ADVICE}')
+    return SensorTerms(**terms,
+                       accel_matrix=fit['accel_matrix'] if applied else np.eye(3),
+                       accel_matrix_std=fit['accel_matrix_std'],
+                       gyro_matrix=fit['gyro_matrix'] if applied else np.eye(3),
+                       gyro_matrix_std=fit['gyro_matrix_std'], matrices_applied=applied,
+                       significance_f=fit['significance_f'], unobservable=tuple(notes))

@@ -1,0 +1,128 @@
+"""Seeded round trips of the IMU terms shared by all joints (core.identification.sensor_terms)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.identification.sensor_terms import apply_sensor_terms, SensorTerms
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1, tip_pose_from_joints
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.recording import Recording
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
+
+DEG = math.pi / 180.0
+#: Consumer-level distortion (BMI088 / ICM-42688 class): symmetric accelerometer matrix,
+#: gyro scale, cross-axis and 0.5 deg triad rotation, IMU clock 300 ppm fast.
+ACCEL_MATRIX = np.array([[1.006, 0.004, -0.007],
+                         [0.004, 0.992, 0.005],
+                         [-0.007, 0.005, 1.009]])
+GYRO_MATRIX = np.array([[0.993, 0.006, -0.004],
+                        [-0.005, 1.008, 0.007],
+                        [0.003, -0.006, 1.004]])
+TRIAD_ROTATION_RAD = 0.5 * DEG
+CLOCK_PPM = 300.0
+
+
+def _rotation_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _distorted_recording(seed: int, distort: bool) -> tuple[Recording, object]:
+    model, base_to_reference = ranger_mark1()
+    plan = plan_calibration(model.home, ArcProtocol())
+    recording, truth = simulate_recording(model, gravity_in_reference(base_to_reference), plan,
+                                          None, SimulationConfig(seed=seed), return_truth=True)
+    gyro, accel = truth.gyro, truth.accel
+    stamps = recording.imu_stamp_ns
+    if distort:
+        gyro = gyro @ (GYRO_MATRIX @ _rotation_x(TRIAD_ROTATION_RAD)).T
+        accel = accel @ ACCEL_MATRIX.T
+        since = (stamps - stamps[0]).astype(np.float64)
+        stamps = stamps[0] + np.round(since * (1.0 + CLOCK_PPM * 1e-6)).astype(np.int64)
+    gyro, accel = ImuNoiseProfile.bmi088(seed).apply(gyro, accel, 1000.0,
+                                                     np.random.default_rng(seed + 7))
+    out = Recording(imu_stamp_ns=stamps, gyro=gyro, accel=accel,
+                    joint_stamp_ns=recording.joint_stamp_ns, joint_names=recording.joint_names,
+                    joint_positions=recording.joint_positions, imu_frame=recording.imu_frame)
+    return out, model
+
+
+def _aligned_tip_rms_mm(estimated, truth) -> float:
+    """Tip RMS after the best rotation of the estimated reference frame onto the true one."""
+    rng = np.random.default_rng(0)
+    q = truth.home + rng.uniform(-0.5, 0.5, size=(200, truth.dof))
+    p_est = tip_pose_from_joints(estimated, q)[:, :3, 3]
+    p_true = tip_pose_from_joints(truth, q)[:, :3, 3]
+    u, _, vt = np.linalg.svd(p_est.T @ p_true)
+    sign = np.sign(np.linalg.det(vt.T @ u.T))
+    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+    return float(1e3 * np.sqrt(np.mean(np.sum((p_est @ rotation.T - p_true) ** 2, axis=1))))
+
+
+@pytest.fixture(scope='module')
+def distorted():
+    """One consumer-distorted recording, identified with and without the sensor terms."""
+    recording, model = _distorted_recording(seed=1, distort=True)
+    corrected = identify_recording(recording)
+    plain = identify_recording(recording, IdentificationConfig(estimate_sensor_terms=False))
+    return model, corrected, plain
+
+
+def test_accelerometer_matrix_recovered(distorted):
+    _, corrected, _ = distorted
+    imu = corrected.metadata['imu']
+    assert imu['matrices_applied']
+    estimate = np.array(imu['accel_matrix'])
+    # The injected terms are up to 0.9 %; the identity (no estimate) misses them by that much.
+    assert np.abs(np.eye(3) - ACCEL_MATRIX).max() > 8e-3
+    assert np.abs(estimate - ACCEL_MATRIX).max() < 3e-3
+    std = np.array(imu['accel_matrix_std'])
+    assert np.all(np.isfinite(std)) and np.all(std > 0)
+
+
+def test_clock_drift_recovered(distorted):
+    _, corrected, _ = distorted
+    imu = corrected.metadata['imu']
+    assert imu['drift_applied']
+    assert imu['lag_drift'] * 1e6 == pytest.approx(CLOCK_PPM, abs=20.0)
+
+
+def test_sensor_terms_fix_the_calibration(distorted):
+    model, corrected, plain = distorted
+    fixed = _aligned_tip_rms_mm(corrected.model, model)
+    raw = _aligned_tip_rms_mm(plain.model, model)
+    assert raw > 2.0
+    assert fixed < 1.0, f'{fixed:.3f} mm with the terms, {raw:.3f} mm without'
+
+
+def test_ideal_imu_leaves_the_engine_unchanged():
+    recording, model = _distorted_recording(seed=0, distort=False)
+    result = identify_recording(recording)
+    imu = result.metadata['imu']
+    assert not imu['matrices_applied'] and not imu['drift_applied']
+    assert imu['unobservable'], 'the file must say why the matrices were not applied'
+    plain = identify_recording(recording, IdentificationConfig(estimate_sensor_terms=False))
+    for a, b in zip(result.model.joints, plain.model.joints):
+        np.testing.assert_allclose(a.axis, b.axis, atol=1e-12)
+        np.testing.assert_allclose(a.point, b.point, atol=1e-12)
+
+
+def test_apply_sensor_terms_inverts_the_matrices():
+    rng = np.random.default_rng(3)
+    gyro_true = rng.standard_normal((50, 3))
+    accel_true = rng.standard_normal((50, 3))
+    recording = Recording(imu_stamp_ns=np.arange(50, dtype=np.int64) * 1_000_000,
+                          gyro=gyro_true @ GYRO_MATRIX.T, accel=accel_true @ ACCEL_MATRIX.T,
+                          joint_stamp_ns=np.arange(10, dtype=np.int64) * 5_000_000,
+                          joint_names=('j1',), joint_positions=np.zeros((10, 1)))
+    terms = SensorTerms(accel_matrix=ACCEL_MATRIX, gyro_matrix=GYRO_MATRIX,
+                        matrices_applied=True, lag_drift=1e-3, drift_applied=True)
+    out = apply_sensor_terms(recording, terms)
+    np.testing.assert_allclose(out.gyro, gyro_true, atol=1e-12)
+    np.testing.assert_allclose(out.accel, accel_true, atol=1e-12)
+    # 45 ms after the first IMU stamp the lag has grown by 45 us.
+    assert int(out.joint_stamp_ns[-1] - recording.joint_stamp_ns[-1]) == 45_000
+    assert apply_sensor_terms(recording, SensorTerms()) is recording
