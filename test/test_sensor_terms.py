@@ -126,3 +126,29 @@ def test_apply_sensor_terms_inverts_the_matrices():
     # 45 ms after the first IMU stamp the lag has grown by 45 us.
     assert int(out.joint_stamp_ns[-1] - recording.joint_stamp_ns[-1]) == 45_000
     assert apply_sensor_terms(recording, SensorTerms()) is recording
+
+
+def test_imu_section_round_trip_and_validation():
+    from screw_calib.core.errors import ModelError
+    from screw_calib.io.calibration_file import dumps_calibration, loads_calibration
+    import yaml
+
+    model, _ = ranger_mark1()
+    terms = SensorTerms(accel_matrix=ACCEL_MATRIX, gyro_matrix=GYRO_MATRIX,
+                        matrices_applied=True, lag_drift=3e-4, lag_drift_std=2e-6,
+                        drift_applied=True, unobservable=('lag drift: move more joints',))
+    text = dumps_calibration(model, {'imu': terms.to_dict()})
+    body = yaml.safe_load(text)['screw_calib']
+    assert 'imu' in body and 'imu' not in body.get('metadata', {})
+    read = loads_calibration(text).metadata['imu']
+    np.testing.assert_array_equal(np.array(read['accel_matrix']), ACCEL_MATRIX)
+    assert read['accel_matrix_std'][0][0] is None      # not estimated: null, not a number
+    assert read['lag_drift'] == 3e-4 and read['drift_applied'] is True
+    assert read['unobservable'] == ['lag drift: move more joints']
+    assert 'imu' not in loads_calibration(dumps_calibration(model)).metadata
+    body['imu']['gyro_matrix'] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    with pytest.raises(ModelError, match='imu.gyro_matrix'):
+        loads_calibration(yaml.safe_dump({'screw_calib': body}))
+    body['imu'] = {'lag_drift': 1e-4, 'colour': 'red'}
+    with pytest.raises(ModelError, match="unknown field 'colour'"):
+        loads_calibration(yaml.safe_dump({'screw_calib': body}))

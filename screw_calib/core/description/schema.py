@@ -22,6 +22,19 @@ mapping produced here::
           samples: 6000
           warnings: []
       metadata: {lag_s: 0.002}    # optional, free-form (numbers, strings, lists, mappings)
+      imu:                        # optional: IMU terms estimated with the joints (null = not
+        lag_offset_s: 0.002       # estimated); every result is in the accelerometer's frame
+        lag_drift: 3.0e-4         # [s/s] IMU clock-rate error
+        lag_drift_std: 2.0e-6
+        drift_applied: true
+        accel_matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # raw = M f + b
+        accel_matrix_std: [[...]]  # same shape
+        gyro_matrix: [[...]]      # raw gyro = M_g omega + b_g, omega in the accel frame
+        gyro_matrix_std: [[...]]
+        matrices_applied: false   # the matrices are identity unless applied
+        significance_f: 1.2
+        accel_scale_from_gravity: 1.0003   # rest |accel| / gravity_magnitude
+        unobservable: [...]       # terms the motion left unobservable, with the motion to fix it
 
 Reading validates everything and raises ``ModelError`` naming the joint and the field; an axis
 whose norm is off by more than 1e-6 is rejected, never silently normalised. Floats pass through
@@ -40,7 +53,13 @@ from screw_calib.core.kinematics import ArmModel, Joint, JOINT_TYPES, JointQuali
 
 SCHEMA_VERSION = 1
 ROOT_KEY = 'screw_calib'
-TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints', 'metadata')
+TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints', 'metadata', 'imu')
+#: Keys of the optional ``imu`` section and their kinds.
+IMU_MATRIX_KEYS = ('accel_matrix', 'accel_matrix_std', 'gyro_matrix', 'gyro_matrix_std')
+IMU_NUMBER_KEYS = ('lag_offset_s', 'lag_drift', 'lag_drift_std', 'significance_f',
+                   'accel_scale_from_gravity')
+IMU_FLAG_KEYS = ('drift_applied', 'matrices_applied')
+IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable',)
 REQUIRED_TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints')
 JOINT_KEYS = ('name', 'type', 'axis', 'point', 'home', 'limits')
 REQUIRED_JOINT_KEYS = ('name', 'type', 'axis', 'point', 'home')
@@ -104,8 +123,11 @@ def model_to_dict(model: ArmModel, metadata: Mapping[str, Any] | None = None) ->
     }
     merged = dict(model.metadata or {})
     merged.update(metadata or {})
+    imu = merged.pop('imu', None)
     if merged:
         body['metadata'] = _plain(merged, 'metadata')
+    if imu is not None:
+        body['imu'] = _imu_section(_plain(imu, 'imu'), 'imu')
     return {ROOT_KEY: body}
 
 
@@ -167,9 +189,12 @@ def model_from_dict(data: Any, source: str = 'calibration') -> ArmModel:
     for key in metadata:
         if not isinstance(key, str):
             raise ModelError(f'{source}: field metadata: expected string keys, got {key!r}')
+    metadata = dict(metadata)
+    if body.get('imu') is not None:
+        metadata['imu'] = _imu_section(body['imu'], f'{source}: field imu')
     try:
         return ArmModel(joints, reference_frame=reference_frame, imu_frame=imu_frame,
-                        metadata=dict(metadata))
+                        metadata=metadata)
     except ModelError as err:
         raise ModelError(f'{source}: {err}') from err
 
@@ -236,6 +261,34 @@ def _joint_from_dict(entry: Any, index: int, source: str) -> Joint:
                      home=home, lower=lower, upper=upper, quality=quality)
     except ModelError as err:
         raise ModelError(f'{source}: {err}') from err
+
+
+def _imu_section(section: Any, label: str) -> dict:
+    """Validate the ``imu`` section (keys of ``IMU_KEYS``; null marks a term not estimated)."""
+    if not isinstance(section, Mapping):
+        raise ModelError(f'{label}: expected a mapping, got {_describe(section)}')
+    _check_keys(section, IMU_KEYS, (), label)
+    out: dict[str, Any] = {}
+    for key, value in section.items():
+        where = f'{label}.{key}'
+        if key in IMU_FLAG_KEYS:
+            if not isinstance(value, bool):
+                raise ModelError(f'{where}: expected true or false, got {_describe(value)}')
+            out[key] = value
+        elif key in IMU_NUMBER_KEYS:
+            out[key] = None if value is None else _number(value, where)
+        elif key in IMU_MATRIX_KEYS:
+            if not isinstance(value, list) or len(value) != 3 or not all(
+                    isinstance(row, list) and len(row) == 3 for row in value):
+                raise ModelError(f'{where}: expected a 3x3 list of numbers, got '
+                                 f'{_describe(value)}')
+            out[key] = [[None if x is None else _number(x, where) for x in row]
+                        for row in value]
+        else:
+            if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+                raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
+            out[key] = list(value)
+    return out
 
 
 def _check_keys(mapping: Mapping, allowed: tuple[str, ...], required: tuple[str, ...],

@@ -930,6 +930,9 @@ def identify_recording(recording: Recording,
         warnings.extend(_sensor_warnings(sensor_terms, prep.gravity_on))
     lag = estimate_lag(prep, kernel, config.max_lag_s, gyro_rest) if config.estimate_lag \
         else 0.0
+    if config.estimate_sensor_terms:
+        # The recording's stamps carry the drift already; the constant lag is the engine's.
+        sensor_terms = replace(sensor_terms, lag_offset_s=lag)
     if config.estimate_lag and abs(lag) >= config.max_lag_s - 1e-4:
         warnings.append(f'estimated lag {lag * 1e3:.2f} ms sits at the search limit '
                         f'max_lag_s={config.max_lag_s}: the true lag may be larger')
@@ -1018,7 +1021,7 @@ def identify_recording(recording: Recording,
         warnings.extend(f'{names[j]}: {text}' for text in joint_warnings[j])
     imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
     model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,
-                     metadata={'lag_s': lag, 'method': 'screw'})
+                     metadata={'lag_s': lag, 'method': 'screw', 'imu': sensor_terms.to_dict()})
     _report(progress, 1.0)
     return IdentificationResult(
         model=model, lag_s=lag, gravity_detected=prep.gravity_on,

@@ -44,8 +44,15 @@ MATRIX_SIGNIFICANCE_F = 20.0
 MIN_LAG_CHANGE_S = 3e-4
 #: The lag drift is applied when it exceeds this many standard deviations.
 LAG_DRIFT_SIGMAS = 3.0
+#: Per-joint lags needed for the drift (a line through 3 leaves one degree of freedom).
+MIN_LAG_JOINTS = 4
+#: Joints needed for the matrices: with 3 the gyro matrix fits their gyro axes exactly and the
+#: accelerometer matrix has no check left against unmodelled motion.
+MIN_MATRIX_JOINTS = 4
+#: Largest plausible IMU clock-rate error [s/s] (crystal oscillators: tens to hundreds of ppm).
+MAX_LAG_DRIFT = 1e-3
 #: Gauss-Newton iterations of the all-joint fit.
-ITERATIONS = 8
+ITERATIONS = 10
 #: Weight of the gravity-magnitude constraint, as a relative standard deviation.
 GRAVITY_MAGNITUDE_RELATIVE_STD = 1e-4
 
@@ -385,6 +392,7 @@ def _gauss_newton(model: _AllJointModel,
     resid = model.residuals(x)
     joints = len(model.stats)
     rows = (resid.size - 1) // joints
+    damping = 1e-6
     for _ in range(ITERATIONS):
         jac = np.zeros((resid.size, x.size))
         for i in np.flatnonzero(active[:GLOBAL_PARAMETERS]):
@@ -401,14 +409,24 @@ def _gauss_newton(model: _AllJointModel,
             change = model.residuals(probe) - resid
             for j, column in enumerate(columns):
                 jac[j * rows:(j + 1) * rows, column] = change[j * rows:(j + 1) * rows] / steps[j]
-        delta, *_ = np.linalg.lstsq(jac[:, active], -resid, rcond=None)
-        candidate = x.copy()
-        candidate[active] += delta
-        new_resid = model.residuals(candidate)
-        if float(new_resid @ new_resid) > float(resid @ resid):
-            break
-        x, resid = candidate, new_resid
-        if float(np.max(np.abs(delta))) < 1e-10:
+        # Levenberg-Marquardt: shrink the step until the cost drops.
+        sub = jac[:, active]
+        normal = sub.T @ sub
+        gradient = sub.T @ resid
+        cost = float(resid @ resid)
+        improved = False
+        for _ in range(8):
+            damped = normal + damping * np.diag(np.diag(normal) + 1e-12)
+            delta = -np.linalg.solve(damped, gradient)
+            candidate = x.copy()
+            candidate[active] += delta
+            new_resid = model.residuals(candidate)
+            if float(new_resid @ new_resid) < cost:
+                x, resid, improved = candidate, new_resid, True
+                damping = max(damping / 10.0, 1e-9)
+                break
+            damping *= 10.0
+        if not improved or float(np.max(np.abs(delta))) < 1e-10:
             break
     return x, resid, jac
 
@@ -493,13 +511,17 @@ def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_toleranc
     offset, drift, drift_std, lag_joints = lag_line(
         prep, kernel, max_lag_s, gyro_rest, estimate_lag)
     duration = float(prep.imu_time[-1] - prep.imu_time[0])
-    drift_applied = bool(lag_joints >= 3 and math.isfinite(drift_std)
+    drift_applied = bool(lag_joints >= MIN_LAG_JOINTS and math.isfinite(drift_std)
                          and abs(drift) * duration > MIN_LAG_CHANGE_S
-                         and abs(drift) > LAG_DRIFT_SIGMAS * drift_std)
-    if lag_joints < 3:
-        notes.append('lag drift (IMU clock rate): needs 3 or more joints moved at different '
-                     'times; move more joints, or the same joint early and late')
-        drift = 0.0
+                         and abs(drift) > LAG_DRIFT_SIGMAS * drift_std
+                         and abs(drift) <= MAX_LAG_DRIFT)
+    if lag_joints < MIN_LAG_JOINTS:
+        notes.append(f'lag drift (IMU clock rate): needs {MIN_LAG_JOINTS} or more joints moved '
+                     f'at different times; move more joints, or the same joint early and late')
+    elif abs(drift) > MAX_LAG_DRIFT:
+        notes.append(f'lag drift: the per-joint lags change by {drift * 1e6:.0f} ppm, beyond '
+                     f'any IMU clock ({MAX_LAG_DRIFT * 1e6:.0f} ppm): not applied; the lag '
+                     f'varies for another reason (wireless link, buffering)')
     rest = prep.imu_rest
     rest_magnitude = prep.rest_accel_magnitude
     terms = {'lag_offset_s': offset, 'lag_drift': drift if drift_applied else 0.0,
@@ -534,11 +556,11 @@ def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_toleranc
                 stats.append(found)
     gravity_guess = -np.median(prep.recording.accel[rest], axis=0)
     gravity_guess *= gravity_magnitude / max(float(np.linalg.norm(gravity_guess)), 1e-9)
-    fit = fit_sensor_matrices(stats, gravity_guess, gravity_magnitude) if len(stats) >= 3 \
-        else None
+    fit = fit_sensor_matrices(stats, gravity_guess, gravity_magnitude) \
+        if len(stats) >= MIN_MATRIX_JOINTS else None
     if fit is None:
-        notes.append('accelerometer and gyro matrices: need 3 or more joints with non-coplanar '
-                     'axes, each moved alone from home')
+        notes.append(f'accelerometer and gyro matrices: need {MIN_MATRIX_JOINTS} or more joints '
+                     f'with non-coplanar axes, each moved alone from home')
         return SensorTerms(**terms, unobservable=tuple(notes))
     applied = fit['significance_f'] > MATRIX_SIGNIFICANCE_F
     if not applied:
