@@ -233,6 +233,11 @@ def lag_line(prep, kernel: Kernel, max_lag_s: float, gyro_rest: FloatArray,
 # Accelerometer and gyro matrices
 # --------------------------------------------------------------------------------------------
 
+#: Free-coefficient terms per joint (tangential, centripetal, bias, cos, sin); a bias-drift
+#: column follows them in the solve.
+MODEL_TERMS = 5
+
+
 @dataclass
 class _FreeJointStatistics:
     """Per-joint sufficient statistics of the free-coefficient accelerometer model."""
@@ -282,13 +287,15 @@ def free_joint_statistics(prep, joint: int, ranges: Sequence[tuple[int, int]],
     gyro_resid = gyro_f - design @ solution
     variance_w = float(np.mean(gyro_resid ** 2)) * float(np.linalg.inv(normal)[0, 0])
     rows, targets = [], []
+    middle = 0.5 * (prep.imu_time[ranges[0][0]] + prep.imu_time[ranges[-1][1] - 1])
     for a, b, q in pieces:
         qd = (rec.gyro[a:b] - bias) @ w / float(w @ w)
         dq = q - home
         rows.append(np.stack([filter_rows(qd, -h1, stride), -filter_rows(qd * qd, h, stride),
                               np.ones((b - a - h.size) // stride + 1),
                               filter_rows(np.cos(dq), h, stride),
-                              filter_rows(np.sin(dq), h, stride)], axis=1))
+                              filter_rows(np.sin(dq), h, stride),
+                              filter_rows(prep.imu_time[a:b] - middle, h, stride)], axis=1))
         targets.append(filter_rows(rec.accel[a:b], h, stride))
     x = np.concatenate(rows)
     y = np.concatenate(targets)
@@ -298,8 +305,12 @@ def free_joint_statistics(prep, joint: int, ranges: Sequence[tuple[int, int]],
     coefficients = np.linalg.solve(normal, x.T @ y)
     resid = y - x @ coefficients
     s2 = max(float(np.mean(resid ** 2)), 1e-30)
-    root = np.linalg.cholesky(normal / s2)
-    return _FreeJointStatistics(w, max(variance_w, 1e-30), coefficients, root)
+    # The bias drift over the joint's windows is a nuisance: its information is marginalised.
+    kept = MODEL_TERMS
+    reduced = normal[:kept, :kept] - normal[:kept, kept:] @ np.linalg.solve(
+        normal[kept:, kept:], normal[kept:, :kept])
+    root = np.linalg.cholesky(reduced / s2)
+    return _FreeJointStatistics(w, max(variance_w, 1e-30), coefficients[:kept], root)
 
 
 def _tangent_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
