@@ -30,7 +30,8 @@ def _rotation_x(angle: float) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def _distorted_recording(seed: int, distort: bool) -> tuple[Recording, object]:
+def _distorted_recording(seed: int, distort: bool,
+                         accel_scale: float = 1.0) -> tuple[Recording, object]:
     model, base_to_reference = ranger_mark1()
     plan = plan_calibration(model.home, ArcProtocol())
     recording, truth = simulate_recording(model, gravity_in_reference(base_to_reference), plan,
@@ -42,6 +43,7 @@ def _distorted_recording(seed: int, distort: bool) -> tuple[Recording, object]:
         accel = accel @ ACCEL_MATRIX.T
         since = (stamps - stamps[0]).astype(np.float64)
         stamps = stamps[0] + np.round(since * (1.0 + CLOCK_PPM * 1e-6)).astype(np.int64)
+    accel = accel * accel_scale
     gyro, accel = ImuNoiseProfile.bmi088(seed).apply(gyro, accel, 1000.0,
                                                      np.random.default_rng(seed + 7))
     out = Recording(imu_stamp_ns=stamps, gyro=gyro, accel=accel,
@@ -108,6 +110,21 @@ def test_ideal_imu_leaves_the_engine_unchanged():
     for a, b in zip(result.model.joints, plain.model.joints):
         np.testing.assert_allclose(a.axis, b.axis, atol=1e-12)
         np.testing.assert_allclose(a.point, b.point, atol=1e-12)
+
+
+def test_accelerometer_scale_against_gravity_magnitude():
+    recording, model = _distorted_recording(seed=0, distort=False, accel_scale=1.02)
+    result = identify_recording(recording)
+    imu = result.metadata['imu']
+    assert imu['accel_scale_from_gravity'] == pytest.approx(1.02, abs=2e-3)
+    assert any('measures gravity 1.02' in text for text in result.warnings)
+    assert imu['matrices_applied']
+    assert np.diag(imu['accel_matrix']) == pytest.approx([1.02] * 3, abs=3e-3)
+    # A 2 % scale moves 0.3 m lever arms by 6 mm; corrected, the tip stays within 1 mm.
+    assert _aligned_tip_rms_mm(result.model, model) < 1.0
+    # Told the local gravity is 2 % stronger, the same data is consistent: no warning.
+    local = identify_recording(recording, IdentificationConfig(gravity_magnitude=1.02 * 9.80665))
+    assert not any('measures gravity' in text for text in local.warnings)
 
 
 def test_apply_sensor_terms_inverts_the_matrices():

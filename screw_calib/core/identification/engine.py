@@ -86,8 +86,8 @@ MIN_ARCS = 3
 #: Encoder-scale deviation (|regression vector| - 1) that warns, and that is an error.
 SCALE_WARN = 0.02
 SCALE_ERROR = 0.2
-#: Rest accelerometer magnitude / ``gravity_magnitude`` deviation that warns.
-ACCEL_SCALE_WARN = 0.005
+#: Deviation of the accelerometer's gravity magnitude from ``gravity_magnitude`` that warns.
+ACCEL_SCALE_WARN = 0.01
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0
 #: High-frequency accelerometer RMS in motion / at rest above which motion-excited vibration
@@ -137,7 +137,7 @@ class IdentificationConfig:
         accelerometer [s] (appendix E: 8 samples at 100 Hz = 0.08 s); 0 = none.
     gravity_magnitude : float
         Local gravity [m/s^2]: the accelerometer's scale reference (warned about when the
-        rest accelerometer magnitude differs by more than ``ACCEL_SCALE_WARN``).
+        gravity the accelerometer measures differs by more than ``ACCEL_SCALE_WARN``).
     estimate_sensor_terms : bool
         Estimate the IMU terms shared by all joints (``core.identification.sensor_terms``:
         lag drift, accelerometer and gyro matrices) and fit the corrected recording.
@@ -173,7 +173,7 @@ class IdentificationConfig:
                                  ('min_sweep_rad', 0.0, math.pi), ('margin_s', 0.0, 5.0),
                                  ('still_tolerance_rad', 1e-6, 1.0),
                                  ('thesis_smoothing_s', 0.0, 5.0),
-                                 ('gravity_magnitude', 9.7, 9.9)):
+                                 ('gravity_magnitude', 0.1, 30.0)):
             value = getattr(self, label)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value) or not low <= value <= high:
@@ -1040,10 +1040,11 @@ def identify_recording(recording: Recording,
 def _sensor_warnings(terms: SensorTerms, gravity_on: bool) -> list[str]:
     """Warnings about the IMU terms: a scale off the gravity reference, weak observability."""
     out = []
-    if gravity_on and abs(terms.accel_scale_from_gravity - 1.0) > ACCEL_SCALE_WARN:
-        out.append(f'accelerometer reads {terms.accel_scale_from_gravity:.4f} x '
-                   f'gravity_magnitude at rest: accelerometer scale error, or set '
-                   f'gravity_magnitude to the local value')
+    scale = terms.accel_scale_from_gravity
+    if gravity_on and math.isfinite(scale) and abs(scale - 1.0) > ACCEL_SCALE_WARN:
+        out.append(f'the accelerometer measures gravity {scale:.4f} x gravity_magnitude: '
+                   f'accelerometer scale error (corrected only where the matrices are '
+                   f'applied), or set gravity_magnitude to the local value')
     if not terms.matrices_applied and terms.significance_f > MATRIX_WARNING_F:
         out.append(f'IMU distortion (scale, cross-axis, triad misalignment) is visible '
                    f'(F = {terms.significance_f:.1f}) but too weakly observable to correct: '

@@ -85,7 +85,9 @@ class SensorTerms:
     significance_f : float
         F statistic of the matrix fit (NaN when not estimated).
     accel_scale_from_gravity : float
-        Rest accelerometer magnitude over ``gravity_magnitude`` (1 for an exact scale).
+        Gravity magnitude the accelerometer reports (identity matrices, biases separated by
+        the gravity rotation of every joint) over ``gravity_magnitude``; NaN when not
+        estimated.
     unobservable : tuple of str
         Terms the recorded motion leaves unobservable, each with the motion that would fix it.
 
@@ -101,7 +103,7 @@ class SensorTerms:
     matrices_applied: bool = False
     drift_applied: bool = False
     significance_f: float = math.nan
-    accel_scale_from_gravity: float = 1.0
+    accel_scale_from_gravity: float = math.nan
     unobservable: tuple[str, ...] = ()
 
     @property
@@ -126,7 +128,8 @@ class SensorTerms:
             'matrices_applied': bool(self.matrices_applied),
             'significance_f': None if not math.isfinite(self.significance_f)
             else float(self.significance_f),
-            'accel_scale_from_gravity': float(self.accel_scale_from_gravity),
+            'accel_scale_from_gravity': None if not math.isfinite(self.accel_scale_from_gravity)
+            else float(self.accel_scale_from_gravity),
             'unobservable': list(self.unobservable),
         }
 
@@ -341,8 +344,9 @@ class _AllJointModel:
     """Parameters and residuals of the all-joint fit (internal)."""
 
     def __init__(self, stats: Sequence[_FreeJointStatistics], gravity_magnitude: float,
-                 fit_matrices: bool) -> None:
+                 fit_matrices: bool, gravity_prior: bool = True) -> None:
         self.stats = stats
+        self.gravity_prior = gravity_prior
         self.g0 = gravity_magnitude
         self.fit_matrices = fit_matrices
         self.bases = [s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats]
@@ -377,7 +381,10 @@ class _AllJointModel:
                                   -accel @ g_perp, accel @ _cross(a, g_perp)])
             out.append((s.information_root.T @ (s.coefficients - predicted)).ravel())
             out.append((s.gyro_vector - gyro @ a) / math.sqrt(s.gyro_vector_variance))
-        out.append([(math.sqrt(float(gravity @ gravity)) - self.g0)
+        # Without this constraint the gravity magnitude measures the accelerometer scale
+        # against ``gravity_magnitude``; with it, the magnitude fixes the matrices' scale.
+        weight = 1.0 if self.gravity_prior else 0.0
+        out.append([weight * (math.sqrt(float(gravity @ gravity)) - self.g0)
                     / (GRAVITY_MAGNITUDE_RELATIVE_STD * self.g0)])
         return np.concatenate(out)
 
@@ -469,6 +476,9 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
         return None
     fixed = _AllJointModel(stats, gravity_magnitude, fit_matrices=False)
     x0, resid0, _ = _gauss_newton(fixed, fixed.initial(gravity_guess))
+    scale_only = _AllJointModel(stats, gravity_magnitude, fit_matrices=False,
+                                gravity_prior=False)
+    gravity_free = scale_only.unpack(_gauss_newton(scale_only, x0)[0])[1]
     free = _AllJointModel(stats, gravity_magnitude, fit_matrices=True)
     x1, resid1, jac = _gauss_newton(free, x0)
     chi0, chi1 = float(resid0 @ resid0), float(resid1 @ resid1)
@@ -481,6 +491,7 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     accel, _, gyro, *_ = free.unpack(x1)
     return {'accel_matrix': accel, 'gyro_matrix': gyro,
+            'accel_scale': float(np.linalg.norm(gravity_free)) / gravity_magnitude,
             'accel_matrix_std': np.abs(_symmetric(std[:6])),
             'gyro_matrix_std': std[9:18].reshape(3, 3), 'significance_f': float(significance)}
 
@@ -534,10 +545,8 @@ def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_toleranc
                      f'any IMU clock ({MAX_LAG_DRIFT * 1e6:.0f} ppm): not applied; the lag '
                      f'varies for another reason (wireless link, buffering)')
     rest = prep.imu_rest
-    rest_magnitude = prep.rest_accel_magnitude
     terms = {'lag_offset_s': offset, 'lag_drift': drift if drift_applied else 0.0,
-             'lag_drift_std': drift_std, 'drift_applied': drift_applied,
-             'accel_scale_from_gravity': rest_magnitude / gravity_magnitude}
+             'lag_drift_std': drift_std, 'drift_applied': drift_applied}
     if not prep.gravity_on or rest.sum() < 10:
         notes.append('accelerometer and gyro matrices: need gravity and a rest at home (the '
                      'local gravity magnitude is the scale reference)')
@@ -579,7 +588,7 @@ def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_toleranc
         notes.append(f'accelerometer and gyro matrices: weakly observable from these arcs '
                      f'(F = {significance:.1f}, applied above '
                      f'{MATRIX_SIGNIFICANCE_F:g}); {MATRIX_MOTION_ADVICE}')
-    return SensorTerms(**terms,
+    return SensorTerms(**terms, accel_scale_from_gravity=fit['accel_scale'],
                        accel_matrix=fit['accel_matrix'] if applied else np.eye(3),
                        accel_matrix_std=fit['accel_matrix_std'],
                        gyro_matrix=fit['gyro_matrix'] if applied else np.eye(3),
