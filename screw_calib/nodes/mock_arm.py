@@ -604,9 +604,8 @@ class MockArmSimulator:
         fine = fine.astype(np.int64).reshape(-1)
         if self._arm.controller_rate_hz > 0.0:
             # The servo's command only changes at controller ticks (zero-order hold).
-            tick_ns = NS_PER_S / self._arm.controller_rate_hz
-            fine = self.start_ns + (np.floor((fine - self.start_ns) / tick_ns + 1e-9)
-                                    * tick_ns).astype(np.int64)
+            held = self._arm.held_command_times((fine - self.start_ns) * 1e-9)
+            fine = self.start_ns + np.round(held * NS_PER_S).astype(np.int64)
         qc, qdc, qddc = self._command(fine)
         while self.pending and self.pending[0].start_ns <= stamps[-1]:
             self.active = self.pending.pop(0)

@@ -47,6 +47,9 @@ class ArmErrorModel(SwitchableTerms):
         Point mass at the tip (IMU origin) whose weight loads the joints [kg].
     controller_rate_hz : float
         Position controller update rate [Hz]; 0 = continuous command.
+    controller_clock_error_ppm : float
+        Rate error of the controller's clock against the IMU's: on independent clocks the tick
+        phase walks through the IMU samples instead of staying locked to them.
     joint_rate_hz : float
         JointState rate [Hz]; 0 = the simulation's ``joint_rate_hz``.
     joint_stamp_jitter_s : float
@@ -60,6 +63,7 @@ class ArmErrorModel(SwitchableTerms):
     compliance_rad_per_nm: float = 0.0
     tip_mass_kg: float = 1.0
     controller_rate_hz: float = 0.0
+    controller_clock_error_ppm: float = 100.0
     joint_rate_hz: float = 0.0
     joint_stamp_jitter_s: float = 0.0
     name: str = 'ideal'
@@ -68,12 +72,35 @@ class ArmErrorModel(SwitchableTerms):
     def __post_init__(self) -> None:
         """Check every number is finite and >= 0."""
         for label in ('backlash_rad', 'compliance_rad_per_nm', 'tip_mass_kg',
-                      'controller_rate_hz', 'joint_rate_hz', 'joint_stamp_jitter_s'):
+                      'controller_rate_hz', 'controller_clock_error_ppm', 'joint_rate_hz',
+                      'joint_stamp_jitter_s'):
             value = float(getattr(self, label))
             if not (math.isfinite(value) and value >= 0.0):
                 raise ShapeError(f'ArmErrorModel.{label}: expected a finite number >= 0, '
                                  f'got {getattr(self, label)!r}')
             object.__setattr__(self, label, value)
+
+    def held_command_times(self, times_s: ArrayLike) -> FloatArray:
+        """
+        Return when the command seen at each time was last updated (zero-order hold).
+
+        Parameters
+        ----------
+        times_s : array_like, shape (N,)
+            Times [s] since the controller started.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,)
+            The last controller tick at or before each time; the times themselves when
+            ``controller_rate_hz`` is 0.
+
+        """
+        times = np.asarray(times_s, dtype=np.float64)
+        if self.controller_rate_hz <= 0.0:
+            return times
+        rate = self.controller_rate_hz * (1.0 + 1e-6 * self.controller_clock_error_ppm)
+        return np.floor(times * rate + 1e-9) / rate
 
     def encoder_readings(self, model: ArmModel, positions: ArrayLike,
                          gravity_reference: ArrayLike) -> FloatArray:

@@ -410,7 +410,7 @@ class SimulationTruth:
 
 
 def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
-           config: SimulationConfig, controller_rate_hz: float = 0.0
+           config: SimulationConfig, arm: ArmErrorModel | None = None
            ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """
     Step the tracker through the plan on a fine grid; return its state at the IMU samples.
@@ -425,8 +425,8 @@ def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
         Number of IMU samples (times ``k / imu_rate_hz``).
     config : SimulationConfig
         ``imu_rate_hz`` and ``tracker_rate_hz``.
-    controller_rate_hz : float
-        The command is held between ticks of a position controller at this rate (0: none).
+    arm : ArmErrorModel, optional
+        Its position controller holds the command between ticks (``held_command_times``).
 
     Returns
     -------
@@ -446,8 +446,7 @@ def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
         stop = min(count, start + block)
         # Fine steps ending at IMU samples start .. stop - 1.
         fine = np.arange((start - 1) * substeps + 1, (stop - 1) * substeps + 1) / fine_rate
-        commanded = fine if controller_rate_hz <= 0.0 else (
-            np.floor(fine * controller_rate_hz + 1e-9) / controller_rate_hz)
+        commanded = fine if arm is None else arm.held_command_times(fine)
         states = tracker.track(1.0 / fine_rate, *plan.sample(commanded))
         for out, state in zip((q, qd, qdd), states):
             out[start:stop] = state[substeps - 1::substeps]
@@ -527,7 +526,7 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
             raise ShapeError(f'tracker: expected a SecondOrderJointTracker for {model.dof} '
                              f'joints, got {tracker!r}')
         dt = 1.0 / config.imu_rate_hz
-        q, qd, qdd = _track(plan, tracker, imu_times.size, config, arm.controller_rate_hz)
+        q, qd, qdd = _track(plan, tracker, imu_times.size, config, arm)
         encoder = _hermite(joint_times, dt, q, qd)
     encoder = arm.encoder_readings(model, encoder, gravity)
     gyro_true, accel_true = ideal_imu(model, q, qd, qdd, gravity)
