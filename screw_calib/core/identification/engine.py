@@ -61,7 +61,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from screw_calib.core.constants import GRAVITY_MODES, NS_PER_S, S_PER_NS
+from screw_calib.core.constants import GRAVITY_MODES, NS_PER_S, S_PER_NS, STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.checks import (
     check_recording, raise_for_errors, reports_accelerometer_tone)
@@ -72,7 +72,6 @@ from screw_calib.core.identification.sensor_terms import (
     SensorTerms)
 from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
 from screw_calib.core.recording import Recording
-from screw_calib.core.sensors import STANDARD_GRAVITY
 from screw_calib.core.signals import (
     banded_gram, CubicSpline, filter_rows, Kernel, make_kernel, oaconvolve_valid, savgol_coeffs)
 
