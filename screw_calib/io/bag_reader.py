@@ -1,5 +1,5 @@
 """
-Read a calibration ``Recording`` from a rosbag2 folder (MCAP or sqlite3) with rosbags.
+Assemble a calibration ``Recording`` from a rosbag2 bag (MCAP or sqlite3), reporting repairs.
 
 Time base: message header stamps, not bag receive times. Only the two requested topics are read
 (other topics' payloads are never decoded; MCAP chunks without them are not even read), and

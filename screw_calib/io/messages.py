@@ -105,7 +105,7 @@ def reader_fielddefs() -> dict[str, Any]:
     Return the rosbags field definitions of Jazzy Imu, JointState and the types inside them.
 
     Written out (test_messages checks they equal rosbags' Jazzy store) because importing the
-    Jazzy store module imports every older store too (about 0.15 s).
+    Jazzy store module imports every older store too.
 
     """
     def base(kind: str) -> tuple[Any, tuple[str, int]]:
@@ -143,8 +143,8 @@ def reader_typestore() -> Any:
     """
     Return a small rosbags typestore with only the Jazzy Imu and JointState types.
 
-    Building it takes milliseconds; the full Jazzy store costs about 0.15 s of imports, which
-    matters for a command that should finish in well under two seconds.
+    Building it takes an order of magnitude less time than rosbags' full Jazzy store, which
+    every ``identify`` run would pay at start-up (``make bench-identify`` times both).
 
     """
     store = get_typestore(Stores.EMPTY)

@@ -2,7 +2,8 @@
 Numpy-only replacements for the three scipy routines the identification uses.
 
 Importing ``scipy.interpolate`` and ``scipy.signal`` pulls in ``scipy.stats``, ``scipy.special``
-and more, which costs about a second at start-up; this module imports numpy only.
+and more, which would add several times the import time of everything else ``identify``
+imports (``benchmarks/bench_signal_tools.py`` measures both); this module imports numpy only.
 
 - ``CubicSpline``: interpolating cubic spline with scipy's default not-a-knot end conditions
   (``scipy.interpolate.CubicSpline(x, y)``, axis 0), including scipy's special cases for two
