@@ -158,8 +158,9 @@ def _bias_bars(ax, estimates: FloatArray, title: str) -> None:
     mean = estimates.mean(axis=0)
     spread = estimates.std(axis=0, ddof=1) if estimates.shape[0] > 1 else np.zeros(3)
     ax.bar(range(3), mean, yerr=spread, color='#8da0cb', capsize=3, error_kw={'lw': 0.8})
-    for k, row in enumerate(estimates):
-        ax.scatter(np.arange(3) + 0.18, row, s=7, color=joint_colour(k), zorder=3)
+    count = estimates.shape[0]
+    ax.scatter(np.tile(np.arange(3) + 0.18, count), estimates.ravel(), s=7, zorder=3,
+               c=[joint_colour(k) for k in range(count) for _ in range(3)])  # one collection
     ax.axhline(0.0, color='#444444', lw=0.6)
     ax.set_xticks(range(3), ['x', 'y', 'z'])
     ax.set_title(title, fontsize=8.5)

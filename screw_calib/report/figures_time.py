@@ -12,6 +12,8 @@ PHASE_COLOURS = {'imu_pass': '#17becf', 'verification': '#bcbd22', 'arcs': '#9ed
 EXCLUDED_COLOUR = '#b0b0b0'
 #: Specific-force components x, y, z (measured lines; the model is dashed black).
 ACCEL_SHADES = ('#d62728', '#2ca02c', '#1f77b4')
+#: Plotted points per joint in the fit figure (min/max buckets of its filtered rows).
+FIT_BUCKETS = 300
 #: A shaded interval gets its text label only when at least this share of the time axis wide.
 MIN_LABEL_SHARE = 0.025
 
@@ -114,9 +116,11 @@ def fit_svg(inputs: ReportInputs) -> str:
     axes = figure.subplots(3, 1, sharex=True, height_ratios=(1.0, 1.4, 1.0))
     for index, trace in traces:
         colour = joint_colour(index)
+        rows = np.column_stack([trace.gyro @ trace.body_axis, trace.gyro_model @ trace.body_axis,
+                                trace.accel, trace.accel_model])
+        time, rows = envelope(trace.time_s, rows, FIT_BUCKETS)
         time, gyro, gyro_model, accel, accel_model = _broken_at_gaps(
-            trace.time_s, trace.gyro @ trace.body_axis, trace.gyro_model @ trace.body_axis,
-            trace.accel, trace.accel_model)
+            time, rows[:, 0], rows[:, 1], rows[:, 2:5], rows[:, 5:8])
         axes[0].plot(time, np.degrees(gyro), color=colour, lw=0.9)
         axes[0].plot(time, np.degrees(gyro_model), color='#222222', lw=0.6, ls='--')
         for c, shade in enumerate(ACCEL_SHADES):
