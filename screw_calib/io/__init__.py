@@ -11,7 +11,8 @@ Input and output at the ROS boundary: bags, calibration files and messages.
 Modules: ``bag_reader`` (assembling a recording), ``storage`` (finding and opening a bag),
 ``topics`` (checking and listing topics), ``mcap_reader`` and ``rosbags_reader`` (raw messages),
 ``decoding`` (raw messages to arrays), ``fast_cdr`` (bulk numpy CDR), ``messages``,
-``bag_writer``, ``calibration_file``. Code outside ``screw_calib.io`` imports from here.
+``bag_writer``, ``calibration_file``, and ``abb_imu_dataset`` (the converter of the real ABB
+recordings, used by the benchmarks). Nodes and commands import from here.
 """
 
 from screw_calib.io.bag_reader import BagReadResult, BagReadWarning, load_bag, read_recording

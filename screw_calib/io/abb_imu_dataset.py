@@ -29,12 +29,14 @@ import sys
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.io import loadmat
 
 from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import (
     FloatArray, matrix_from_quaternion, rotation_vector_from_matrix)
 from screw_calib.core.recording import Recording
+from screw_calib.io.bag_writer import write_recording
 
 #: Folder of the dataset below a ``shared`` directory.
 DATASET_SUBPATH = Path('real') / 'abb_imu_dataset'
@@ -291,8 +293,6 @@ def load_dataset_file(path: str | Path, clean: bool = True) -> DatasetRecording:
         If the file lacks a variable, the sensor is unknown, or a phase has too few reports.
 
     """
-    from scipy.io import loadmat
-
     source = Path(path)
     sensor, folder = source.stem, source.parent.name
     if sensor not in SENSOR_GYRO_UNITS:
@@ -359,8 +359,6 @@ def write_dataset_bag(path: str | Path, bag: str | Path, clean: bool = True,
         What was written.
 
     """
-    from screw_calib.io.bag_writer import write_recording
-
     converted = load_dataset_file(path, clean=clean)
     write_recording(converted.recording, bag, storage=storage)
     return converted
