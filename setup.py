@@ -38,8 +38,6 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*'))),
     ],
-    package_data={PACKAGE: ['data/*']},
-    include_package_data=True,
     install_requires=['setuptools', 'numpy', 'scipy', 'rosbags', 'mcap', 'PyYAML',
                       'matplotlib', 'tqdm'],
     extras_require={

@@ -39,11 +39,10 @@ import numpy as np
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import (
-    gravity_in_reference, ranger_mark1, seven_dof_arm, thesis_table_5_1_arm)
+    axis_errors_deg, gravity_in_reference, point_errors_mm, ranger_mark1, seven_dof_arm,
+    thesis_table_5_1_arm, tip_rms_error_mm)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
-from screw_calib.core.simulation import (
-    axis_errors_deg, ImuNoiseProfile, point_errors_mm, simulate_recording, SimulationConfig,
-    tip_rms_error_mm)
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'accuracy.json'

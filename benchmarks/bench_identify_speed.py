@@ -42,10 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1, tip_rms_error_mm
 from screw_calib.core.planning import ArcProtocol, plan_calibration
-from screw_calib.core.simulation import (
-    ImuNoiseProfile, simulate_recording, SimulationConfig, tip_rms_error_mm)
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'identify_speed.json'

@@ -111,7 +111,8 @@ def role_receiver(args: argparse.Namespace) -> dict:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from screw_calib.nodes.common import sensor_qos, stamp_ns_from_cdr
+    from screw_calib.io.fast_cdr import stamp_ns_from_cdr
+    from screw_calib.nodes.ros import sensor_qos
 
     rclpy.init()
     node = rclpy.create_node('bench_receiver')
@@ -180,7 +181,7 @@ def role_joint_publisher(args: argparse.Namespace) -> dict:
     from sensor_msgs.msg import JointState
 
     from screw_calib.core.kinematics import ranger_mark1
-    from screw_calib.nodes.common import sensor_qos
+    from screw_calib.nodes.ros import sensor_qos
 
     rclpy.init()
     node = rclpy.create_node('bench_joint_publisher')
@@ -223,7 +224,8 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
     from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
     from screw_calib.core.planning import ArcProtocol, plan_calibration
     from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
-    from screw_calib.nodes.common import imu_serializer, joint_state_serializer, sensor_qos
+    from screw_calib.io.fast_cdr import ImuBatchEncoder, JointStateBatchEncoder
+    from screw_calib.nodes.ros import sensor_qos
     from sensor_msgs.msg import Imu, JointState
 
     model, base = ranger_mark1()
@@ -237,11 +239,11 @@ def role_live_publisher(args: argparse.Namespace) -> dict:
                                                     joint_rate_hz=args.rate, seed=1,
                                                     start_stamp_ns=start_ns))
     gyro_var, accel_var = noise.covariances(args.imu_rate)
-    imu_raw = imu_serializer('imu_link', np.diag(gyro_var), np.diag(accel_var)).serialize(
-        recording.imu_stamp_ns, {'gyro': recording.gyro, 'accel': recording.accel})
-    joint_raw = joint_state_serializer(model.names).serialize(
-        recording.joint_stamp_ns, {'position': recording.joint_positions,
-                                   'velocity': np.zeros_like(recording.joint_positions)})
+    imu_raw = ImuBatchEncoder('imu_link', np.diag(gyro_var), np.diag(accel_var)).encode(
+        recording.imu_stamp_ns, recording.gyro, recording.accel)
+    joint_raw = JointStateBatchEncoder(model.names).encode(
+        recording.joint_stamp_ns, recording.joint_positions,
+        np.zeros_like(recording.joint_positions))
     rclpy.init()
     node = rclpy.create_node('bench_live_publisher')
     imu_pub = node.create_publisher(Imu, '/imu/data_raw', sensor_qos())
@@ -293,7 +295,7 @@ def role_status(args: argparse.Namespace) -> dict:
     import rclpy
     from std_msgs.msg import String
 
-    from screw_calib.nodes.common import latched_qos
+    from screw_calib.nodes.ros import latched_qos
 
     rclpy.init()
     node = rclpy.create_node('bench_status')

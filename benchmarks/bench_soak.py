@@ -44,13 +44,12 @@ START_TIME_S = 1_700_000_000.0
 
 
 def node_env(domain: int) -> dict[str, str]:
-    """Environment of every node: loopback Fast DDS profile, the given domain, enforced."""
+    """Environment of every node: loopback Fast DDS profile, the given domain."""
     if not PROFILE.is_file():
         raise SystemExit(f'bench_soak: loopback profile {PROFILE} missing')
     env = dict(os.environ)
     env.update(FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), RMW_IMPLEMENTATION='rmw_fastrtps_cpp',
-               ROS_DOMAIN_ID=str(domain), SCREW_CALIB_REQUIRE_LOOPBACK='1',
-               PYTHONUNBUFFERED='1')
+               ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
     return env
 
 

@@ -20,11 +20,10 @@ import sys
 
 import numpy as np
 
-from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.kinematics import (
+    axis_errors_deg, gravity_in_reference, point_errors_mm, ranger_mark1, tip_rms_error_mm)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
-from screw_calib.core.simulation import (
-    axis_errors_deg, ImuNoiseProfile, point_errors_mm, simulate_recording, SimulationConfig,
-    tip_rms_error_mm)
+from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.io.bag_writer import write_recording
 from screw_calib.io.calibration_file import write_calibration
 

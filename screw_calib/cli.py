@@ -53,6 +53,8 @@ def main(args: list[str] | None = None) -> int:
     if name not in SUBCOMMANDS:
         print(f'screw-calib: unknown subcommand {argv[1]!r}\n\n{usage()}', file=sys.stderr)
         return 2
+    # Only the chosen subcommand is imported: ``identify`` then runs without ROS installed, and
+    # no subcommand pays for the others' imports.
     module = importlib.import_module(SUBCOMMANDS[name][0])
     code = module.main([f'screw-calib {name}'] + argv[2:])
     return int(code or 0)

@@ -1,22 +1,65 @@
-"""Shared pytest set-up: every node a test starts stays on loopback, in its own DDS domain."""
+"""
+Shared pytest set-up: every process a test starts stays on loopback, in its own DDS domain.
+
+The loopback policy belongs to the test harness, not to the shipped nodes: the environment is
+set here before any test imports rclpy, every child process inherits it, and every process a
+test starts (``subprocess.Popen``, so ``subprocess.run`` too) is checked for it before it runs.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import os
 from pathlib import Path
 import random
+import subprocess
+from typing import Any
 
 import pytest
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 LOOPBACK_PROFILE = PROJECT_ROOT / 'config' / 'fastdds_loopback.xml'
+RMW_IMPLEMENTATION = 'rmw_fastrtps_cpp'
+
+# SCREW_CALIB_TEST_DOMAIN_ID pins the domain (a developer working in an assigned range).
+TEST_DOMAIN_ID = (os.environ.get('SCREW_CALIB_TEST_DOMAIN_ID')
+                  or str(random.SystemRandom().randint(110, 200)))
 
 # Set before any test imports rclpy, and inherited by every subprocess the tests start.
 os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(LOOPBACK_PROFILE)
-os.environ['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
-# SCREW_CALIB_TEST_DOMAIN_ID pins the domain (a developer working in an assigned range).
-os.environ['ROS_DOMAIN_ID'] = (os.environ.get('SCREW_CALIB_TEST_DOMAIN_ID')
-                               or str(random.SystemRandom().randint(110, 200)))
+os.environ['RMW_IMPLEMENTATION'] = RMW_IMPLEMENTATION
+os.environ['ROS_DOMAIN_ID'] = TEST_DOMAIN_ID
+
+
+def dds_environment_problems(env: Mapping[str, str]) -> list[str]:
+    """Say how ``env`` departs from the loopback profile and the test domain (empty: it agrees)."""
+    expected = {'FASTRTPS_DEFAULT_PROFILES_FILE': str(LOOPBACK_PROFILE),
+                'RMW_IMPLEMENTATION': RMW_IMPLEMENTATION, 'ROS_DOMAIN_ID': TEST_DOMAIN_ID}
+    return [f'{name}: expected {value!r}, got {env.get(name)!r}'
+            for name, value in expected.items() if env.get(name) != value]
+
+
+class LoopbackPopen(subprocess.Popen):
+    """``subprocess.Popen`` that refuses to start a process outside the loopback test set-up."""
+
+    def __init__(self, args: Any, *positional: Any, **options: Any) -> None:
+        """Check the child's environment, then start it."""
+        env = options.get('env')
+        problems = dds_environment_problems(os.environ if env is None else env)
+        if problems:
+            raise AssertionError(f'a test started {args!r} outside the loopback DDS set-up: '
+                                 + '; '.join(problems))
+        super().__init__(args, *positional, **options)
+
+
+subprocess.Popen = LoopbackPopen  # type: ignore[misc]
+
+
+@pytest.fixture(autouse=True)
+def loopback_environment() -> None:
+    """Fail a test that starts with the loopback set-up changed (in-process nodes use it)."""
+    problems = dds_environment_problems(os.environ)
+    assert not problems, problems
 
 
 @pytest.fixture(scope='session')

@@ -2,7 +2,7 @@
 Helpers for the tests that start real nodes in subprocesses over loopback DDS.
 
 Every child inherits the environment set by ``conftest.py`` (loopback Fast DDS profile, the
-session's ROS_DOMAIN_ID); ``SCREW_CALIB_TEST_DOMAIN`` overrides the domain for these tests.
+session's ROS_DOMAIN_ID, ``SCREW_CALIB_TEST_DOMAIN_ID`` when set), which checks it.
 """
 
 from __future__ import annotations
@@ -19,15 +19,9 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def node_env() -> dict[str, str]:
-    """Environment of a node subprocess: loopback profile, test domain, loopback enforced."""
+    """Environment of a node subprocess: the session's (loopback profile, test domain)."""
     env = dict(os.environ)
-    if env.get('SCREW_CALIB_TEST_DOMAIN'):
-        env['ROS_DOMAIN_ID'] = env['SCREW_CALIB_TEST_DOMAIN']
-    env['SCREW_CALIB_REQUIRE_LOOPBACK'] = '1'
     env['PYTHONUNBUFFERED'] = '1'
-    if not Path(env.get('FASTRTPS_DEFAULT_PROFILES_FILE', '')).is_file():
-        raise RuntimeError('FASTRTPS_DEFAULT_PROFILES_FILE: expected the loopback profile '
-                           '(conftest.py sets it)')
     return env
 
 
@@ -128,7 +122,7 @@ class JointStateWatcher:
         import rclpy
         from sensor_msgs.msg import JointState
 
-        from screw_calib.nodes.common import RawIntake
+        from screw_calib.nodes.ros import RawIntake
 
         self.topic = topic
         self.context = rclpy.Context()

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from screw_calib.commands.identify import EXIT_OK, main
+from screw_calib.commands.identify import main
 from screw_calib.core.constants import STANDARD_GRAVITY
-from screw_calib.core.errors import DataError
+from screw_calib.core.errors import DataError, ExitCode
 from screw_calib.core.kinematics import rotation_about_axis
 from screw_calib.io.abb_imu_dataset import (
     BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
@@ -199,5 +199,5 @@ def test_identify_runs_on_a_converted_bag(files: list[Path], tmp_path: Path,
     output = tmp_path / 'calibration.yaml'
     code = main(['identify', str(bag), '-o', str(output), '--quiet'])
     capsys.readouterr()
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert read_calibration(output).names == JOINT_NAMES

@@ -25,17 +25,17 @@ import sys
 import numpy as np
 import pytest
 
-from screw_calib.commands.identify import (EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_USAGE,
-                                           main as identify_main)
+from screw_calib.commands.identify import main as identify_main
 from screw_calib.core.description.schema import SCHEMA_VERSION
-from screw_calib.core.errors import BagError, DataError, ModelError
+from screw_calib.core.errors import BagError, DataError, ExitCode, ModelError
 from screw_calib.core.identification import (
     check_recording, DataIssue, IdentificationConfig, identify_recording)
 from screw_calib.core.identification.checks import MAX_ACCEL_M_S2
+from screw_calib.core.kinematics import tip_rms_error_mm
 from screw_calib.core.planning import plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu
-from screw_calib.core.simulation import simulate_recording, tip_rms_error_mm
+from screw_calib.core.simulation import simulate_recording
 from screw_calib.io.bag_reader import BagReadWarning, GAP_FACTOR, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import dumps_calibration, loads_calibration, read_calibration
@@ -148,7 +148,7 @@ def test_clean_bag_is_accurate_and_silent(tmp_path: Path, capsys: pytest.Capture
                                           clean_bags: dict[str, Path]) -> None:
     """Reference point of the catalogue: the clean bag gives exit 0, no warning, accurate."""
     code, _, err, output = identify(tmp_path, capsys, clean_bags['mcap'])
-    assert (code, err) == (EXIT_OK, '')
+    assert (code, err) == (ExitCode.OK, '')
     assert tip_error_mm(output) < ACCURATE_MM
 
 
@@ -157,7 +157,7 @@ def test_clean_bag_is_accurate_and_silent(tmp_path: Path, capsys: pytest.Capture
 def test_nonexistent_bag_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Exit 3 naming the path; read_recording raises BagError."""
     code, _, err, output = identify(tmp_path, capsys, tmp_path / 'no_such_bag')
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert f'bag {tmp_path / "no_such_bag"}: no such file or folder' in err
     assert not output.exists()
     with pytest.raises(BagError, match='no such file or folder'):
@@ -172,7 +172,7 @@ def test_truncated_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     data = file.read_bytes()
     file.write_bytes(data[:len(data) // 2])
     code, _, err, output = identify(tmp_path, capsys, bag)
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert 'is it truncated or corrupt?' in err
     assert not output.exists()
 
@@ -186,7 +186,7 @@ def test_corrupt_mcap_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
         data[k] ^= 0xFF
     file.write_bytes(bytes(data))
     code, _, err, output = identify(tmp_path, capsys, bag)
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert err.startswith('identify: bag error: ') and 'corrupt?' in err
     assert not output.exists()
 
@@ -207,7 +207,7 @@ def test_corrupt_sqlite3_payload(tmp_path: Path, capsys: pytest.CaptureFixture[s
                                                                  dtype=np.uint8).tobytes()
     file.write_bytes(bytes(data))
     code, _, err, output = identify(tmp_path, capsys, bag)
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     assert not output.exists()
     recording = read_recording(bag)
     changed = np.flatnonzero((recording.accel != clean.accel).any(axis=1))
@@ -225,12 +225,12 @@ def test_empty_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         writer.add_topic('/imu/data_raw', IMU_TYPE)
         writer.add_topic('/joint_states', JOINT_STATE_TYPE)
     code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'topics_only')
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert "topic '/imu/data_raw': the bag has no messages on it" in err
     with BagWriter(tmp_path / 'nothing'):
         pass
     code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'nothing')
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert 'the bag has no topics' in err
 
 
@@ -238,7 +238,7 @@ def test_missing_topic(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                        clean_bags: dict[str, Path]) -> None:
     """The IMU on another topic name: exit 3 naming the topic and what the bag has."""
     code, _, err, _ = identify(tmp_path, capsys, clean_bags['mcap'], '--imu-topic', '/imu/data')
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert "topic '/imu/data' not found in the bag" in err
     assert "sensor_msgs/msg/Imu topics present: ['/imu/data_raw'] (choose one with " \
            '--imu-topic)' in err
@@ -258,7 +258,7 @@ def test_wrong_message_type_on_topic(tmp_path: Path, capsys: pytest.CaptureFixtu
             writer.write_message('/joint_states', stamp,
                                  types('std_msgs/msg/String')(data='j1 0.1'))
     code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'bag')
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert "topic '/joint_states': expected type sensor_msgs/msg/JointState, got " \
            'std_msgs/msg/String' in err
 
@@ -275,7 +275,7 @@ def test_nan_inf_samples(tmp_path: Path, capsys: pytest.CaptureFixture[str], cle
     values[bad, 1] = math.nan if field == 'accel' else math.inf
     bag = _written(dataclasses.replace(clean, **{field: values}), tmp_path / 'bag')
     code, _, err, output = identify(tmp_path, capsys, bag)
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     topic = '/imu/data_raw' if field == 'accel' else '/joint_states'
     assert f'{topic}: {len(bad)} of ' in err and f'have NaN/Inf {label}' in err
     assert f'(first at message {bad[0]})' in err
@@ -295,7 +295,7 @@ def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     doubled = Recording(clean.imu_stamp_ns[rows], clean.gyro[rows], clean.accel[rows],
                         clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
     code, _, err, output = identify(tmp_path, capsys, _written(doubled, tmp_path / 'bag'))
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert f'/imu/data_raw: {copies.size} duplicate messages (same stamp and values) ' \
            'dropped' in err
     assert tip_error_mm(output) < ACCURATE_MM
@@ -303,7 +303,7 @@ def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     gyro[1] += 0.01                                       # row 1 repeats row 0's stamp
     conflicting = dataclasses.replace(doubled, gyro=gyro)
     code, _, err, _ = identify(tmp_path, capsys, _written(conflicting, tmp_path / 'bag2'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     assert 'pairs of messages share a header stamp but differ' in err
 
 
@@ -329,7 +329,7 @@ def test_out_of_order_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
             writer.write('/joint_states', int(stamp), serialize(joint_state_to_message(
                 int(stamp), clean.joint_names, positions, types=types), JOINT_STATE_TYPE))
     code, _, err, output = identify(tmp_path, capsys, tmp_path / 'swapped')
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert f'/imu/data_raw: {swapped.size} messages out of stamp order (by up to ' \
            f'{worst_ns * 1e-6:.3f} ms); sorted by header stamp' in err
     assert tip_error_mm(output) < ACCURATE_MM
@@ -343,7 +343,7 @@ def test_imu_gaps_dropped_messages(tmp_path: Path, capsys: pytest.CaptureFixture
     lossy = Recording(clean.imu_stamp_ns[keep], clean.gyro[keep], clean.accel[keep],
                       clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
     code, _, err, output = identify(tmp_path, capsys, _written(lossy, tmp_path / 'bag'))
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert f'/imu/data_raw: {gap_note(lossy.imu_stamp_ns)}' in err
     assert 'irregular' in err
     assert tip_error_mm(output) < ACCURATE_MM
@@ -359,7 +359,7 @@ def test_clock_jump_backward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
         (int(s), list(clean.joint_names), list(p)) for s, p in zip(stamps,
                                                                    clean.joint_positions)])
     code, _, err, _ = identify(tmp_path, capsys, tmp_path / 'bag')
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     back_s = (stamps[half - 1] - stamps[half]) * 1e-9
     assert f'/joint_states: header stamps jump back by {back_s:.3f} s (first backward step ' \
            f'after message {half - 1})' in err
@@ -382,7 +382,7 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     jump = f'imu: header stamps jump forward by {jump_s:.3f} s after sample {half - 1}'
     jumped = dataclasses.replace(clean, imu_stamp_ns=stamps)
     code, _, err, output = identify(tmp_path, capsys, _written(jumped, tmp_path / 'bag'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     assert not output.exists()
     assert jump in err and 'a clock jump' in err
     assert 'encoder scale' not in err
@@ -411,12 +411,12 @@ def test_joint_never_moves(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     recording = simulate_recording(MODEL, GRAVITY, plan, NOISE, CONFIG)
     bag = _written(recording, tmp_path / 'bag')
     code, _, err, output = identify(tmp_path, capsys, bag)
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     j2_range_deg = math.degrees(np.ptp(recording.joint_positions[:, 1]))
     assert f"joint 'j2': never moves (position range {j2_range_deg:.3f} deg)" in err
     assert not output.exists()
     code, _, _, output = identify(tmp_path, capsys, bag, '--joints', 'j1,j3')
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert [j.name for j in read_calibration(output).joints] == ['j1', 'j3']
 
 
@@ -435,7 +435,7 @@ def test_two_joints_moving_together_throughout(tmp_path: Path,
     stamps = CONFIG.start_stamp_ns + np.round(t * 1e9).astype(np.int64)
     recording = Recording(stamps, gyro, accel, stamps[::2], MODEL.names, q[::2])
     code, _, err, output = identify(tmp_path, capsys, _written(recording, tmp_path / 'bag'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     assert re.search(r"joint 'j\d': never moves alone \(only together with other joints\)",
                      err)
     assert not output.exists()
@@ -447,7 +447,7 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
     tiny = simulate(protocol=dataclasses.replace(PROTOCOL,
                                                  sweep_rad=math.radians(0.1 * minimum_deg)))
     code, _, err, _ = identify(tmp_path, capsys, _written(tiny, tmp_path / 'tiny'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     assert "joint 'j1': arcs too small to observe" in err
     # The sweep seen on the encoders: the commanded one (measured 0.500 deg for 0.5 deg).
     assert abs(number_in(r"'j1': arcs too small to observe \(largest sweep ([0-9.]+) deg", err)
@@ -455,7 +455,7 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
     small = simulate(protocol=dataclasses.replace(PROTOCOL,
                                                   sweep_rad=math.radians(0.6 * minimum_deg)))
     code, _, err, output = identify(tmp_path, capsys, _written(small, tmp_path / 'small'))
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     below = f'below {minimum_deg:.1f} deg'
     for name in MODEL.names:
         swept = number_in(f'{name}: largest arc sweeps ([0-9.]+) deg, {below}: point poorly '
@@ -479,7 +479,7 @@ def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     limit = 0.6
     clipped = simulate(dataclasses.replace(NOISE, gyro_range=limit))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     saturates = f'gyro saturates: {clipped_axes(clipped.gyro, limit, "rad/s")}; '
     assert saturates in err
     assert not output.exists()
@@ -493,7 +493,7 @@ def test_saturated_accelerometer(tmp_path: Path, capsys: pytest.CaptureFixture[s
     limit = 11.0
     clipped = simulate(dataclasses.replace(NOISE, accel_range=limit))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     saturates = f'accelerometer saturates: {clipped_axes(clipped.accel, limit, "m/s^2")}; '
     assert saturates in err
     assert not output.exists()
@@ -507,7 +507,7 @@ def test_joint_angles_in_degrees(tmp_path: Path, capsys: pytest.CaptureFixture[s
     """Encoders published in degrees (gyro rate / encoder rate = 0.01745): exit 4."""
     degrees = dataclasses.replace(clean, joint_positions=np.degrees(clean.joint_positions))
     code, _, err, output = identify(tmp_path, capsys, _written(degrees, tmp_path / 'bag'))
-    assert code == EXIT_DATA
+    assert code == ExitCode.DATA
     scale = number_in(r'the gyro turns ([0-9.e-]+) rad per encoder unit about the axis '
                       r'\(expected 1: encoder positions in radians\)', err)
     assert math.isclose(scale, math.radians(1.0), rel_tol=1e-3), scale
@@ -521,7 +521,7 @@ def test_imu_not_rigidly_mounted_vibration(tmp_path: Path,
     shaken = simulate(dataclasses.replace(NOISE, vibration_accel_rms=rms,
                                           vibration_frequency_hz=frequency_hz))
     code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert tip_error_mm(output) < ACCURATE_MM
     tone = r'accelerometer axis [xyz]: narrowband vibration at ([0-9.]+) Hz'
     assert abs(number_in('identify: warning: ' + tone, err) - frequency_hz) < 0.5
@@ -549,7 +549,7 @@ def test_motor_vibration_following_the_speed(tmp_path: Path,
     shaken = dataclasses.replace(clean, accel=clean.accel + motor[:, None] * [1.0, 0.5, -0.7])
     assert check_recording(shaken) == []
     code, _, err, output = identify(tmp_path, capsys, _written(shaken, tmp_path / 'bag'))
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert tip_error_mm(output) < ACCURATE_MM
     for name in MODEL.names:
         assert re.search(f'identify: warning: {name}: motion-excited vibration: accelerometer '
@@ -564,7 +564,7 @@ def test_imu_wobbling_at_low_frequency(tmp_path: Path,
     wobbly = simulate(dataclasses.replace(NOISE, vibration_accel_rms=3.0,
                                           vibration_frequency_hz=5.0))
     code, _, err, output = identify(tmp_path, capsys, _written(wobbly, tmp_path / 'bag'))
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     for name in MODEL.names:
         assert f'identify: warning: {name}: accelerometer residual' in err
     assert 'non-rigid IMU mount, vibration or unmodelled motion' in err
@@ -584,7 +584,7 @@ def test_joint_missing_from_some_messages(tmp_path: Path, capsys: pytest.Capture
         messages.append((int(stamp), names, values))
     write_custom_bag(tmp_path / 'bag', clean, messages)
     code, _, err, output = identify(tmp_path, capsys, tmp_path / 'bag')
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     dropped = sum(1 for k in range(len(messages)) if k % 10 == 5)
     assert f'/joint_states: dropped {dropped} of {len(messages)} messages that lack a ' \
            f'requested joint (j2 missing from {dropped})' in err
@@ -602,7 +602,7 @@ def test_name_order_changing_between_messages(tmp_path: Path,
                          list(positions[order])))
     write_custom_bag(tmp_path / 'bag', clean, messages)
     code, _, err, output = identify(tmp_path, capsys, tmp_path / 'bag', '--joints', 'j1,j2,j3')
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     layouts = len({tuple(names) for _, names, _ in messages})
     assert f'/joint_states: joint name order changes between messages ({layouts} different ' \
            'name lists); matched by name' in err
@@ -661,15 +661,15 @@ def test_subprocess_exit_codes(tmp_path: Path, clean_bags: dict[str, Path]) -> N
     """The installed executable: usage error 2, missing bag 3, clean bag 0 (accurate)."""
     usage = run_screw_calib('identify', str(clean_bags['mcap']), '-o', str(tmp_path / 'a.yaml'),
                             '--gravity', 'sideways')
-    assert usage.returncode == EXIT_USAGE
+    assert usage.returncode == ExitCode.USAGE
     assert "argument --gravity: invalid choice: 'sideways'" in usage.stderr
     missing = run_screw_calib('identify', str(tmp_path / 'absent'), '-o',
                               str(tmp_path / 'b.yaml'))
-    assert missing.returncode == EXIT_BAG
+    assert missing.returncode == ExitCode.BAG
     assert missing.stderr.startswith('identify: bag error: bag ')
     assert 'Traceback' not in missing.stderr
     ok = run_screw_calib('identify', str(clean_bags['mcap']), '-o', str(tmp_path / 'c.yaml'))
-    assert ok.returncode == EXIT_OK, ok.stderr
+    assert ok.returncode == ExitCode.OK, ok.stderr
     assert tip_error_mm(tmp_path / 'c.yaml') < ACCURATE_MM
 
 
@@ -685,7 +685,7 @@ def peak_rss_kib(*args: str) -> int:
     """Peak RSS [KiB] of ``screw-calib ARGS`` run as a child of a fresh Python process."""
     done = subprocess.run([sys.executable, '-c', PEAK_RSS_SCRIPT, str(SCREW_CALIB), *args],
                           capture_output=True, text=True, timeout=300, check=False)
-    assert done.returncode == EXIT_OK, done.stderr
+    assert done.returncode == ExitCode.OK, done.stderr
     return int(done.stdout.split()[-1])
 
 

@@ -26,7 +26,8 @@ import time
 from live_support import node_env, PROJECT_ROOT
 import pytest
 import rclpy
-from screw_calib.nodes.common import BackgroundExecutor
+from screw_calib.core.errors import ExitCode
+from screw_calib.nodes.ros import BackgroundExecutor
 
 NOISE = ('never retrieved', 'Destroyable', 'Traceback')
 #: Workers of the executor under test; one more timer than workers keeps a handler queued.
@@ -189,12 +190,12 @@ def _finish(process: subprocess.Popen, timeout_s: float) -> int:
 
 
 def test_abort_exit_is_quiet(tmp_path: Path) -> None:
-    """A plan refused by the limits (exit 4) after the nodes spun with the mock's /clock."""
+    """A plan refused by the limits (PLAN_REFUSED) after the nodes spun with the mock's /clock."""
     process, _, err = _calibrate(tmp_path, ['--exit-after-calibration', '--set',
                                             'max_velocity=[0.1, 0.1, 0.1, 0.1, 0.1, 0.1]'])
     code = _finish(process, 300)
     text = err.read_text(encoding='utf-8')
-    assert code == 4, text[-3000:]
+    assert code == ExitCode.PLAN_REFUSED, text[-3000:]
     assert 'REFUSED_LIMITS' in text
     assert not _noise(text), text[-3000:]
 
@@ -218,6 +219,6 @@ def test_serving_exit_is_quiet(tmp_path: Path) -> None:
             process.kill()
             process.wait(10)
     text = err.read_text(encoding='utf-8')
-    assert code == 0, text[-3000:]
+    assert code == ExitCode.OK, text[-3000:]
     assert 'calibrate: results in' in out.read_text(encoding='utf-8')
     assert not _noise(text), text[-3000:]

@@ -16,12 +16,13 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from screw_calib.core.errors import ExitCode
 from screw_calib.core.kinematics import (
     matrix_from_quaternion, ranger_mark1, space_jacobian, tip_pose_from_joints)
 from screw_calib.io.calibration_file import loads_calibration, write_calibration
 from screw_calib.io.messages import jacobian_from_message, pose_from_message
-from screw_calib.nodes.common import latched_qos
 from screw_calib.nodes.identifier import IdentifierNode
+from screw_calib.nodes.ros import latched_qos
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
@@ -200,20 +201,20 @@ def run_identifier(*args: str) -> subprocess.CompletedProcess:
 def test_missing_calibration_file_exits_with_clear_error(tmp_path: Path) -> None:
     missing = tmp_path / 'nope.yaml'
     result = run_identifier('--ros-args', '-p', f'calibration_file:={missing}')
-    assert result.returncode == 1, result.stderr
+    assert result.returncode == ExitCode.MODEL, result.stderr
     assert str(missing) in result.stderr
     assert 'calibration' in result.stderr
 
 
 def test_no_model_source_exits_with_clear_error() -> None:
     result = run_identifier()
-    assert result.returncode == 1, result.stderr
+    assert result.returncode == ExitCode.USAGE, result.stderr
     assert 'calibration_file' in result.stderr
 
 
 def test_help_needs_no_ros_graph() -> None:
     result = run_identifier('--help')
-    assert result.returncode == 0
+    assert result.returncode == ExitCode.OK
     assert 'calibration_file' in result.stdout
 
 

@@ -13,13 +13,13 @@ from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import (
-    ArmModel, body_jacobian, gravity_in_reference, Joint, ranger_mark1, thesis_table_5_1_arm)
+    ArmModel, axis_errors_deg, body_jacobian, gravity_in_reference, Joint, point_errors_mm,
+    ranger_mark1, thesis_table_5_1_arm, tip_rms_error_mm)
 from screw_calib.core.planning import ArcProtocol, CalibrationPlan, plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, make_kernel
 from screw_calib.core.simulation import (
-    axis_errors_deg, ImuNoiseProfile, point_errors_mm, SecondOrderJointTracker, simulate_recording,
-    SimulationConfig, tip_rms_error_mm)
+    ImuNoiseProfile, SecondOrderJointTracker, simulate_recording, SimulationConfig)
 
 DEG = math.pi / 180.0
 SHORT = ArcProtocol(repeats=2, periods_s=(1.0, 2.0), settle_s=0.5, rest_s=0.3)

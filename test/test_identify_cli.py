@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from screw_calib.commands.identify import (
-    EXIT_BAG, EXIT_DATA, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, main)
+from screw_calib.commands.identify import EXIT_CODES, main
+from screw_calib.core.errors import EXIT_CODE_MEANINGS, ExitCode
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
@@ -50,8 +50,12 @@ def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(['--help'], capsys)
     assert code == 0
     for text in ('--imu-topic', '--joint-topic', '--joints', '--gravity', '--method', '--urdf',
-                 '--quiet', '3  bag error', '4  data error'):
+                 '--quiet'):
         assert text in out
+    assert {ExitCode.BAG, ExitCode.DATA, ExitCode.OUTPUT} <= set(EXIT_CODES)
+    for exit_code in EXIT_CODES:
+        meaning = EXIT_CODE_MEANINGS[exit_code].split(':')[0]
+        assert f'  {int(exit_code):<4} {meaning}' in out, (exit_code, out)
 
 
 def test_identify_writes_a_calibration_that_round_trips(
@@ -59,7 +63,7 @@ def test_identify_writes_a_calibration_that_round_trips(
     model, _ = arm
     output = tmp_path / 'out' / 'calibration.yaml'
     code, out, _ = run([bag, '-o', output], capsys)
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     calibration = read_calibration(output)
     assert calibration.names == model.names
     for got, truth in zip(calibration.joints, model.joints):
@@ -79,7 +83,7 @@ def test_joint_order_option_reorders_the_chain(bag: Path, tmp_path: Path,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     names = ','.join(f'joint_{k}' for k in range(1, 7))
     code, _, _ = run([bag, '-o', tmp_path / 'c.yaml', '--joints', names, '--quiet'], capsys)
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     assert read_calibration(tmp_path / 'c.yaml').names == tuple(names.split(','))
 
 
@@ -92,7 +96,7 @@ def test_joint_order_option_reorders_the_chain(bag: Path, tmp_path: Path,
 def test_usage_errors_exit_2(bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
                              args: list[str], expected: str) -> None:
     code, _, err = run([bag, '-o', tmp_path / 'c.yaml'] + args, capsys)
-    assert code == EXIT_USAGE
+    assert code == ExitCode.USAGE
     assert expected in err
     assert not (tmp_path / 'c.yaml').exists()
 
@@ -100,9 +104,9 @@ def test_usage_errors_exit_2(bag: Path, tmp_path: Path, capsys: pytest.CaptureFi
 def test_bag_errors_exit_3(bag: Path, tmp_path: Path,
                            capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = run([tmp_path / 'absent', '-o', tmp_path / 'c.yaml'], capsys)
-    assert code == EXIT_BAG and 'no such file or folder' in err
+    assert code == ExitCode.BAG and 'no such file or folder' in err
     code, _, err = run([bag, '-o', tmp_path / 'c.yaml', '--imu-topic', '/imu'], capsys)
-    assert code == EXIT_BAG
+    assert code == ExitCode.BAG
     assert "topic '/imu' not found" in err and "['/imu/data_raw']" in err
     assert not (tmp_path / 'c.yaml').exists()
 
@@ -115,7 +119,7 @@ def test_data_errors_exit_4(arm: tuple, tmp_path: Path,
     recording = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(6), SIM)
     write_recording(recording, tmp_path / 'still')
     code, _, err = run([tmp_path / 'still', '-o', tmp_path / 'c.yaml'], capsys)
-    assert code == EXIT_DATA and 'joint_6' in err
+    assert code == ExitCode.DATA and 'joint_6' in err
     gyro = recording.gyro.copy()
     gyro[100:105, 1] = np.nan
     broken = Recording(recording.imu_stamp_ns, gyro, recording.accel,
@@ -123,7 +127,7 @@ def test_data_errors_exit_4(arm: tuple, tmp_path: Path,
                        recording.joint_positions, recording.imu_frame)
     write_recording(broken, tmp_path / 'nan')
     code, _, err = run([tmp_path / 'nan', '-o', tmp_path / 'c.yaml'], capsys)
-    assert code == EXIT_DATA and '5 of' in err and 'NaN/Inf' in err
+    assert code == ExitCode.DATA and '5 of' in err and 'NaN/Inf' in err
     assert not (tmp_path / 'c.yaml').exists()
 
 
@@ -131,7 +135,7 @@ def test_unwritable_output_exits_5(bag: Path, tmp_path: Path,
                                    capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / 'taken').mkdir()
     code, _, err = run([bag, '-o', tmp_path / 'taken', '--quiet'], capsys)
-    assert code == EXIT_OUTPUT and 'output error' in err
+    assert code == ExitCode.OUTPUT and 'output error' in err
 
 
 def test_urdf_option_writes_the_identified_chain(bag: Path, tmp_path: Path,
@@ -140,7 +144,7 @@ def test_urdf_option_writes_the_identified_chain(bag: Path, tmp_path: Path,
 
     code, _, _ = run([bag, '-o', tmp_path / 'c.yaml', '--urdf', tmp_path / 'urdf' / 'arm.urdf',
                       '--quiet'], capsys)
-    assert code == EXIT_OK
+    assert code == ExitCode.OK
     robot = ElementTree.parse(tmp_path / 'urdf' / 'arm.urdf').getroot()
     moving = [j.get('name') for j in robot.iter('joint')
               if j.get('type') in ('revolute', 'continuous', 'prismatic')]
@@ -151,6 +155,6 @@ def test_console_script_runs_as_a_process(bag: Path, tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, '-m', 'screw_calib.cli', 'identify', str(bag), '-o',
                            str(tmp_path / 'c.yaml'), '--quiet'], capture_output=True,
                           text=True, timeout=120)
-    assert done.returncode == EXIT_OK, done.stderr
+    assert done.returncode == ExitCode.OK, done.stderr
     assert done.stdout == ''
     assert read_calibration(tmp_path / 'c.yaml').names[0] == 'joint_1'

@@ -20,6 +20,8 @@ from live_support import (bag_counts, JointStateWatcher, mcap_counts, start, sto
 import numpy as np
 import pytest
 
+from screw_calib.core.errors import ExitCode
+
 #: 3 repeats; a generous watchdog and start lead so a loaded CI machine does not trip the
 #: safety stops on the success paths (the kill test keeps the default 2 s watchdog).
 REDUCED = ['--set', 'repeats=3', '--set', 'watchdog_timeout_s=10.0', '--set',
@@ -44,7 +46,7 @@ CLOSED = re.compile(r'closed bag (\S+): /imu/data_raw: (\d+) received, (\d+) wri
 
 
 def tip_rms(output: Path, truth_file: Path) -> float:
-    from screw_calib.core.simulation import tip_rms_error_mm
+    from screw_calib.core.kinematics import tip_rms_error_mm
     from screw_calib.io.calibration_file import read_calibration
 
     return tip_rms_error_mm(read_calibration(output / 'calibration.yaml'),
@@ -74,7 +76,7 @@ def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
     finally:
         stamps, names, positions, velocities = watcher.close()
     text = log.read_text(encoding='utf-8')
-    assert code == 0, text[-3000:]
+    assert code == ExitCode.OK, text[-3000:]
     for name in ('calibration.yaml', 'robot.urdf', 'report.md', 'report.html',
                  'ground_truth.yaml'):
         assert (output / name).is_file()
@@ -124,7 +126,7 @@ def test_microgravity_mock_in_its_own_process(tmp_path: Path) -> None:
         code = process.wait(400)
     finally:
         stop(arm)
-    assert code == 0, log.read_text(encoding='utf-8')[-3000:]
+    assert code == ExitCode.OK, log.read_text(encoding='utf-8')[-3000:]
     assert 'gravity not detected' in (output / 'report.md').read_text(encoding='utf-8')
     error_mm = tip_rms(output, truth)
     assert error_mm < MICROGRAVITY_TIP_MM, f'tip RMS {error_mm:.3f} mm'
@@ -148,7 +150,7 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
         if process.poll() is None:
             stop(process, signal.SIGKILL)
     text = log.read_text(encoding='utf-8')
-    assert code == 5, text[-3000:]
+    assert code == ExitCode.DATA_STOPPED, text[-3000:]
     assert 'ABORTED_DATA_TIMEOUT' in text and 'no message for 2 s' in text
     assert 'bag of what was recorded' in text
     counts = recorder_counts(log)
@@ -168,7 +170,7 @@ def test_usage_errors_exit_2_without_a_graph(tmp_path: Path, args: list, message
                                              capsys: pytest.CaptureFixture) -> None:
     from screw_calib.nodes.calibrate import main
 
-    assert main(['calibrate', '--output', str(tmp_path / 'o'), *args]) == 2
+    assert main(['calibrate', '--output', str(tmp_path / 'o'), *args]) == ExitCode.USAGE
     assert message in capsys.readouterr().err
 
 

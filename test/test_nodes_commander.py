@@ -23,7 +23,7 @@ from live_support import (JointStateWatcher, node_env, PROJECT_ROOT, start, stop
 import numpy as np
 import pytest
 
-from screw_calib.core.errors import PlanningError
+from screw_calib.core.errors import ExitCode, PlanningError
 from screw_calib.core.planning import ArcProtocol
 from screw_calib.nodes.trajectory_commander import CommanderConfig
 
@@ -65,7 +65,7 @@ def run_commander(folder: Path, name: str, args: list[str]) -> tuple[int, str, n
 def test_limits_refusal_happens_before_any_motion(mock_arm: Path) -> None:
     code, text, positions = run_commander(mock_arm, 'refused', [
         '--ros-args', '-p', 'sweep_deg:=60.0'])
-    assert code == 4, text
+    assert code == ExitCode.PLAN_REFUSED, text
     assert 'REFUSED_LIMITS' in text and 'plan refused before motion' in text
     assert "joint 0 ('joint_1') velocity: planned peak 3.92699 rad/s exceeds" in text
     assert positions.shape[0] > 50
@@ -77,14 +77,14 @@ def test_margin_refuses_a_plan_within_the_bare_limit(mock_arm: Path) -> None:
     # Plan peak 0.982 rad/s: inside 1.0 rad/s, but not inside 95 % of it.
     code, text, positions = run_commander(mock_arm, 'margin', [
         '--ros-args', '-p', 'max_velocity:=[1.0, 1.0, 1.0, 1.0, 1.0, 1.0]'])
-    assert code == 4, text
+    assert code == ExitCode.PLAN_REFUSED, text
     assert 'limit_margin' in text
     assert np.ptp(positions, axis=0).max() == 0.0
 
 
 def test_dry_run_prints_the_plan_and_moves_nothing(mock_arm: Path) -> None:
     code, text, positions = run_commander(mock_arm, 'dry', ['--dry-run'])
-    assert code == 0, text
+    assert code == ExitCode.OK, text
     assert 'DRY_RUN' in text and 'plan: 6 joints, 72 arcs' in text
     assert 'joint_6: t = ' in text
     assert positions.shape[0] > 50 and np.ptp(positions, axis=0).max() == 0.0
@@ -97,8 +97,8 @@ def test_missing_joint_states_time_out_with_the_topic_named(mock_arm: Path) -> N
                                 '-p', 'joint_states_timeout_s:=1.0'], log)
     code = process.wait(180)
     text = log.read_text(encoding='utf-8')
-    assert code == 5, text
-    assert 'no message on /no_such_joint_states within 1 s' in text
+    assert code == ExitCode.NO_ARM, text
+    assert 'NO_ARM' in text and 'no message on /no_such_joint_states within 1 s' in text
     assert not noise(text), text
 
 
@@ -110,7 +110,7 @@ def test_calibrate_names_a_missing_topic(tmp_path: Path) -> None:
                     log)
     code = process.wait(180)
     text = log.read_text(encoding='utf-8')
-    assert code == 3, text
+    assert code == ExitCode.NO_ARM, text
     assert 'no data on /no_such_imu' in text and 'within 2 s' in text
 
 
@@ -140,7 +140,7 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     finally:
         watcher.close()
     text = log.read_text(encoding='utf-8')
-    assert code == 130, text
+    assert code == ExitCode.INTERRUPTED, text
     assert 'holding position' in text and 'CANCELLED' in text
     late = [deserialize_message(raw, JointState).position
             for raw, wall in zip(watcher.raw, watcher.wall) if wall > stopped + 1.0]
@@ -170,7 +170,7 @@ def test_imu_silence_alone_aborts_and_holds(tmp_path: Path, mock_arm: Path) -> N
     finally:
         stop(arm)
     text = log.read_text(encoding='utf-8')
-    assert code == 5, text
+    assert code == ExitCode.DATA_STOPPED, text
     assert '/fault/imu: no message for 3 s during motion of joint_1' in text
     assert 'holding position' in text
     assert not noise(text), text
@@ -270,7 +270,7 @@ def test_sigint_while_parameter_services_are_busy_exits_quietly(tmp_path: Path) 
             requests.close()
             stop(process, signal.SIGKILL)
         text = log.read_text(encoding='utf-8')
-        assert code == 130, text
+        assert code == ExitCode.INTERRUPTED, text
         assert 'CANCELLED' in text and 'cancelled while waiting for joint states' in text
         assert not noise(text), f'round {round_index + 1}:\n{text}'
 

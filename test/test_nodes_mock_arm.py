@@ -208,7 +208,7 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
     from rosbags.typesys import get_typestore, Stores
 
     from screw_calib.io.messages import imu_to_message, joint_state_to_message
-    from screw_calib.nodes.common import imu_serializer, joint_state_serializer, stamp_ns_from_cdr
+    from screw_calib.io.fast_cdr import ImuBatchEncoder, JointStateBatchEncoder, stamp_ns_from_cdr
 
     # rosbags' strict deserialiser rejects trailing bytes ('CDR message size mismatch').
     strict = get_typestore(Stores.ROS2_JAZZY)
@@ -217,8 +217,7 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
     stamps = np.array([0, 1_700_000_000_123_456_789, 2 ** 31 * NS - 1], dtype=np.int64)
     gyro, accel = rng.normal(size=(2, 3, 3))
     gyro_cov, accel_cov = np.diag([1e-6, 2e-6, 3e-6]), np.diag([4e-4, 5e-4, 6e-4])
-    raws = imu_serializer('imu_link', gyro_cov, accel_cov).serialize(
-        stamps, {'gyro': gyro, 'accel': accel})
+    raws = ImuBatchEncoder('imu_link', gyro_cov, accel_cov).encode(stamps, gyro, accel)
     for k, raw in enumerate(raws):
         reference = imu_to_message(int(stamps[k]), gyro[k], accel[k], 'imu_link',
                                    gyro_cov, accel_cov)
@@ -231,7 +230,7 @@ def test_batch_cdr_matches_rclpy_serialisation() -> None:
             stamps[k] % NS)
     names = ['j1', 'joint_two', 'j3']
     q, qd = rng.normal(size=(2, 3, 3))
-    raws = joint_state_serializer(names).serialize(stamps, {'position': q, 'velocity': qd})
+    raws = JointStateBatchEncoder(names).encode(stamps, q, qd)
     for k, raw in enumerate(raws):
         reference = joint_state_to_message(int(stamps[k]), names, q[k], qd[k])
         assert deserialize_message(raw, JointState) == reference

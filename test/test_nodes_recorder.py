@@ -39,7 +39,8 @@ class Publisher:
         import rclpy
         from sensor_msgs.msg import Imu, JointState
 
-        from screw_calib.nodes.common import imu_serializer, joint_state_serializer, sensor_qos
+        from screw_calib.io.fast_cdr import ImuBatchEncoder, JointStateBatchEncoder
+        from screw_calib.nodes.ros import sensor_qos
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(node_env()['ROS_DOMAIN_ID']))
@@ -47,8 +48,8 @@ class Publisher:
         qos = sensor_qos(10000, reliable=True)
         self.imu = self.node.create_publisher(Imu, '/imu/data_raw', qos)
         self.joints = self.node.create_publisher(JointState, '/joint_states', qos)
-        self.imu_cdr = imu_serializer('imu_link', np.eye(3) * 1e-6, np.eye(3) * 1e-4)
-        self.joint_cdr = joint_state_serializer(['j1', 'j2'])
+        self.imu_cdr = ImuBatchEncoder('imu_link', np.eye(3) * 1e-6, np.eye(3) * 1e-4)
+        self.joint_cdr = JointStateBatchEncoder(['j1', 'j2'])
         self.next_ns = 1_700_000_000 * NS
 
     def wait_for_subscriber(self, timeout_s: float = 120.0) -> None:
@@ -76,13 +77,13 @@ class Publisher:
         imu_count = joint_count = 0
         for _ in range(int(seconds * 100)):
             stamps = self.next_ns + np.arange(10) * (NS // 1000)
-            for raw in self.imu_cdr.serialize(stamps, {'gyro': rng.normal(size=(10, 3)),
-                                                       'accel': rng.normal(size=(10, 3))}):
+            for raw in self.imu_cdr.encode(stamps, rng.normal(size=(10, 3)),
+                                           rng.normal(size=(10, 3))):
                 self.imu.publish(raw)
             joint_stamps = stamps[::4]
-            for raw in self.joint_cdr.serialize(joint_stamps, {
-                    'position': rng.normal(size=(joint_stamps.size, 2)),
-                    'velocity': rng.normal(size=(joint_stamps.size, 2))}):
+            for raw in self.joint_cdr.encode(joint_stamps,
+                                             rng.normal(size=(joint_stamps.size, 2)),
+                                             rng.normal(size=(joint_stamps.size, 2))):
                 self.joints.publish(raw)
             imu_count += stamps.size
             joint_count += joint_stamps.size

@@ -15,13 +15,14 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
+from screw_calib.core.errors import ExitCode
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.live import (
     engine_from_identify, feed_recording, LiveArcDetector, LiveConfig, merge_joint)
 from screw_calib.io.bag_reader import read_recording
 from screw_calib.io.calibration_file import read_calibration
-from screw_calib.nodes.common import BackgroundExecutor, latched_qos
-from screw_calib.nodes.replay import ReplayNode, ReplayOptions
+from screw_calib.nodes.replay import EXIT_CODES, ReplayNode, ReplayOptions
+from screw_calib.nodes.ros import BackgroundExecutor, latched_qos
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -164,21 +165,24 @@ def test_missing_bag_and_topic_are_clear_errors(tmp_path: Path) -> None:
     missing = tmp_path / 'nothing_here'
     result = subprocess.run(command('replay', str(missing)), capture_output=True, text=True,
                             timeout=60)
-    assert result.returncode == 1
+    assert result.returncode == ExitCode.BAG
     assert str(missing) in result.stderr and 'no such file' in result.stderr
     result = subprocess.run(command('replay', str(SAMPLE_BAG), '--topics', '/camera'),
                             capture_output=True, text=True, timeout=60)
-    assert result.returncode == 1
+    assert result.returncode == ExitCode.BAG
     assert "'/camera'" in result.stderr and '/imu/data_raw' in result.stderr
     result = subprocess.run(command('replay', str(SAMPLE_BAG), '--rate', '-1'),
                             capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2 and '--rate' in result.stderr
+    assert result.returncode == ExitCode.USAGE and '--rate' in result.stderr
 
 
 def test_help_needs_no_ros_graph() -> None:
     result = subprocess.run(command('replay', '--help'), capture_output=True, text=True,
                             timeout=60)
-    assert result.returncode == 0 and '--rate' in result.stdout and '--clock' in result.stdout
+    assert result.returncode == ExitCode.OK and '--rate' in result.stdout
+    assert '--clock' in result.stdout
+    for exit_code in EXIT_CODES:
+        assert f'  {int(exit_code):<4} ' in result.stdout
 
 
 def test_rate_zero_loses_nothing_to_a_slower_reliable_subscriber() -> None:

@@ -19,7 +19,8 @@ from chromium_support import Browser, find_chromium
 import numpy as np
 import pytest
 
-from screw_calib.commands.identify import EXIT_OK, main
+from screw_calib.commands.identify import main
+from screw_calib.core.errors import ExitCode
 from screw_calib.core.kinematics import ranger_mark1
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
@@ -36,7 +37,7 @@ PLOTS = ('1', '3', '4', '5')
 def sample_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp('sample_report')
     assert main(['identify', str(SAMPLE_BAG), '-o', str(folder / 'c.yaml'), '--report',
-                 str(folder / 'report.html'), '--quiet']) == EXIT_OK
+                 str(folder / 'report.html'), '--quiet']) == ExitCode.OK
     return folder / 'report.html'
 
 
@@ -51,7 +52,7 @@ def microgravity_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
                                                     seed=3))
     write_recording(recording, folder / 'bag')
     assert main(['identify', str(folder / 'bag'), '-o', str(folder / 'c.yaml'), '--report',
-                 str(folder / 'report.html'), '--quiet']) == EXIT_OK
+                 str(folder / 'report.html'), '--quiet']) == ExitCode.OK
     return folder / 'report.html'
 
 
@@ -91,7 +92,7 @@ def test_identify_without_report_never_imports_the_plotting_library(tmp_path):
               'print(code, "matplotlib" in sys.modules, "tqdm" in sys.modules)\n')
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                           timeout=300)
-    assert done.stdout.split() == [str(EXIT_OK), 'False', 'False'], done.stderr
+    assert done.stdout.split() == [str(int(ExitCode.OK)), 'False', 'False'], done.stderr
 
 
 def test_envelope_keeps_every_extreme_and_bounds_the_points():

@@ -11,13 +11,12 @@ import pytest
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    ArmModel, gravity_in_reference, Joint, ranger_mark1, revolute, rotation_about_axis,
-    thesis_table_5_1_arm, tip_pose_from_joints)
+    ArmModel, axis_errors_deg, gravity_in_reference, Joint, point_errors_mm, ranger_mark1,
+    revolute, rotation_about_axis, thesis_table_5_1_arm, tip_pose_from_joints, tip_rms_error_mm)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.sensors import ideal_imu
 from screw_calib.core.simulation import (
-    axis_errors_deg, ImuNoiseProfile, point_errors_mm, quantise, SecondOrderJointTracker,
-    simulate_recording, SimulationConfig, tip_rms_error_mm)
+    ImuNoiseProfile, quantise, SecondOrderJointTracker, simulate_recording, SimulationConfig)
 
 DEG = math.pi / 180.0
 SHORT = ArcProtocol(repeats=2, periods_s=(1.0, 0.6), settle_s=0.3, rest_s=0.2)

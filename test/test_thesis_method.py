@@ -11,11 +11,11 @@ from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import (
     IdentificationConfig, IdentificationResult, identify_recording, moving_average,
     truncated_svd_solve)
-from screw_calib.core.kinematics import skew, thesis_table_5_1_arm
+from screw_calib.core.kinematics import (
+    axis_errors_deg, point_errors_mm, skew, thesis_table_5_1_arm)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulation import (
-    axis_errors_deg, point_errors_mm, simulate_recording, SimulationConfig)
+from screw_calib.core.simulation import simulate_recording, SimulationConfig
 
 EXACT = SimulationConfig(encoder_resolution_rad=0.0)
 #: Table 5.1 arm: reference frame (IMU at home, arm flat) with z up, gravity -z.

@@ -4,16 +4,9 @@ Executable ``identify``: joint screws from a recorded rosbag2 bag, written as ca
 ``screw-calib identify BAG -o calibration.yaml`` (or ``ros2 run screw_calib identify ...``) reads
 the IMU and JointState topics of BAG (MCAP or sqlite3; header stamps are the time base),
 identifies every joint's screw, prints a per-joint table and the clock lag, and writes the
-calibration file (optionally a URDF too).
+calibration file (optionally a URDF too). Exit codes: ``EXIT_CODES`` (``--help`` lists them).
 
-Exit codes
-----------
-0  calibration written (warnings, if any, are printed and stored in the file)
-1  internal error (a bug: please report it; set SCREW_CALIB_DEBUG=1 for the traceback)
-2  usage error (bad option value, missing argument)
-3  bag error: missing, unreadable, truncated or corrupt bag, missing topic, wrong type
-4  data error: NaN/Inf, clock jumps, a joint that never moves alone, arcs too small to observe
-5  output error: the calibration or URDF file cannot be written
+It imports no ROS package: it runs from a plain pip install.
 """
 
 from __future__ import annotations
@@ -27,36 +20,35 @@ import sys
 import time
 from typing import Any
 
+from screw_calib import __version__
 from screw_calib.core.constants import GRAVITY_MODES, S_PER_NS
+from screw_calib.core.description import urdf_from_model
+from screw_calib.core.errors import (
+    exit_code_for, exit_code_help, EXIT_CODE_MEANINGS, ExitCode, HelpFormatter, ScrewCalibError,
+    UsageError)
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.io import identification_metadata, load_bag, write_calibration
+from screw_calib.report import ReportInputs, write_report
+from screw_calib.report.progress import ProgressLine
 
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_USAGE = 2
-EXIT_BAG = 3
-EXIT_DATA = 4
-EXIT_OUTPUT = 5
+#: Exit codes of ``identify``.
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.MODEL,
+              ExitCode.OUTPUT, ExitCode.INTERRUPTED, ExitCode.INTERNAL)
 
-EPILOG = """exit codes:
-  0  calibration written (warnings, if any, are printed and stored in the file)
-  1  internal error (a bug; SCREW_CALIB_DEBUG=1 shows the traceback)
-  2  usage error
-  3  bag error: missing/unreadable/truncated/corrupt bag, missing topic, wrong message type
-  4  data error: NaN/Inf, clock jump, joint never moving alone, arcs too small to observe
-  5  output error: the calibration or URDF file cannot be written
+EPILOG = exit_code_help(EXIT_CODES, {
+    ExitCode.OK: 'calibration written; warnings, if any, are printed and stored in the file',
+    ExitCode.INTERNAL: 'SCREW_CALIB_DEBUG=1 shows the traceback',
+    ExitCode.OUTPUT: 'the calibration or URDF file'}) + """
 
 example:
   screw-calib identify bags/calibration_run -o calibration.yaml --joints j1,j2,j3,j4,j5,j6
 """
 
 
-class UsageError(Exception):
-    """A command-line value is invalid (exit code 2)."""
-
-
 def build_parser(prog: str = 'identify') -> argparse.ArgumentParser:
     """Return the argument parser of ``identify`` (``prog`` is the name shown in usage)."""
     parser = argparse.ArgumentParser(
-        prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog=prog, formatter_class=HelpFormatter,
         description='Identify joint screw axes from a rosbag2 bag of one-joint-at-a-time arcs '
                     '(tip IMU + joint encoders) and write a calibration YAML.',
         epilog=EPILOG)
@@ -135,56 +127,25 @@ def joint_table(result: Any) -> str:
     return '\n'.join(lines)
 
 
-def _metadata(result: Any, read: Any, bag: Path, imu_topic: str, joint_topic: str) -> dict:
-    from screw_calib import __version__
-
-    recording = read.recording
-    duration = float((recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS)
-    return {
-        'tool': f'screw_calib {__version__} identify',
-        'method': str(result.method),
-        'source_bag': str(bag),
-        'imu_topic': imu_topic,
-        'joint_topic': joint_topic,
-        'start_stamp_ns': int(result.start_stamp_ns),
-        'duration_s': duration,
-        'imu_samples': int(recording.imu_stamp_ns.size),
-        'joint_samples': int(recording.joint_stamp_ns.size),
-        'lag_s': float(result.lag_s),
-        'gravity_detected': bool(result.gravity_detected),
-        'gravity_magnitude': float(result.gravity_magnitude),
-        'gravity_reference': [float(v) for v in result.gravity_reference],
-        'skipped_intervals': [
-            {'start_s': float(s.start_s), 'end_s': float(s.end_s),
-             'joints': [str(j) for j in s.joints], 'reason': str(s.reason)}
-            for s in result.skipped_intervals],
-        'warnings': [str(w) for w in tuple(read.warnings) + tuple(result.warnings)],
-    }
-
-
 def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/data_raw',
                  joint_topic: str = '/joint_states', joints: Sequence[str] | None = None,
                  gravity: str = 'auto', method: str = 'screw', urdf: str | Path | None = None,
-                 progress: Any = None, report: str | Path | None = None) -> IdentifyOutcome:
+                 progress: ProgressLine | None = None,
+                 report: str | Path | None = None) -> IdentifyOutcome:
     """
     Read the bag, identify, write the calibration (and URDF, and HTML report); raise on failure.
 
-    ``progress`` is a ``screw_calib.report.progress.ProgressLine`` (default: none shown).
+    ``progress`` is the progress line to show (default: none shown).
 
     Raises
     ------
-    BagError, DataError
+    BagError, DataError, ModelError
         Bad bag or data (see ``load_bag`` and ``identify_recording``).
     OSError
         An output file cannot be written.
 
     """
-    from screw_calib.core.identification import IdentificationConfig, identify_recording
-    from screw_calib.io import load_bag, write_calibration
-
     if progress is None:
-        from screw_calib.report.progress import ProgressLine
-
         progress = ProgressLine('identify', enabled=False)
     timings: dict[str, float] = {}
     start = time.perf_counter()
@@ -199,12 +160,11 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     timings['identify_s'] = time.perf_counter() - mark
     progress.done()
     mark = time.perf_counter()
-    metadata = _metadata(result, read, Path(bag), imu_topic, joint_topic)
+    metadata = identification_metadata(result, read.recording, read.warnings, Path(bag),
+                                       imu_topic, joint_topic, 'identify')
     written = write_calibration(output, result.model, metadata)
     urdf_path = None
     if urdf is not None:
-        from screw_calib.core.description import urdf_from_model
-
         urdf_path = Path(urdf)
         text = urdf_from_model(result.model)
         urdf_path.parent.mkdir(parents=True, exist_ok=True)
@@ -220,23 +180,14 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
 
 
 def write_identify_report(path: str | Path, result: Any, read: Any, bag: Path,
-                          progress: Any) -> Path:
-    """Write the HTML report of one identification (plotting is imported only here)."""
-    from screw_calib import __version__
-    from screw_calib.report import ReportInputs, write_report
-
+                          progress: ProgressLine) -> Path:
+    """Write the HTML report of one identification (``write_report`` imports the plotting)."""
     progress.start('writing report', total=None)
     inputs = ReportInputs(result, read.recording, str(bag), f'screw_calib {__version__} identify',
                           tuple(read.warnings) + tuple(result.warnings))
     written = write_report(path, inputs)
     progress.done()
     return written
-
-
-def _urdf_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec('screw_calib.core.description.urdf') is not None
 
 
 def main(args: list[str] | None = None) -> int:
@@ -258,51 +209,40 @@ def main(args: list[str] | None = None) -> int:
         return int(exit_.code or 0)
     try:
         joints = parse_joints(options.joints)
-        if options.urdf is not None and not _urdf_available():
-            raise UsageError('--urdf: URDF export (screw_calib.core.description.urdf) is not '
-                             'available in '
-                             'this installation')
     except UsageError as err:
         parser.print_usage(sys.stderr)
         print(f'identify: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
+        return ExitCode.USAGE
     return _run(options, joints)
 
 
 def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
-    from screw_calib.core.errors import BagError, DataError, ModelError
-
-    from screw_calib.report.progress import ProgressLine
-
     progress = ProgressLine('identify', sys.stderr, not options.quiet)
     try:
         outcome = run_identify(options.bag, options.output, options.imu_topic,
                                options.joint_topic, joints, options.gravity, options.method,
                                options.urdf, progress, options.report)
-    except BagError as err:
+    except (ScrewCalibError, OSError, KeyboardInterrupt) as err:
         progress.done()
-        print(f'identify: bag error: {err}', file=sys.stderr)
-        return EXIT_BAG
-    except (DataError, ModelError) as err:
-        progress.done()
-        kind = type(err).__name__
-        print(f'identify: data error ({kind}): {err}', file=sys.stderr)
-        return EXIT_DATA
-    except OSError as err:
-        progress.done()
-        print(f'identify: output error: {err}', file=sys.stderr)
-        return EXIT_OUTPUT
-    except KeyboardInterrupt:
-        progress.done()
-        print('identify: interrupted', file=sys.stderr)
-        return 130
+        code = exit_code_for(err)
+        if code == ExitCode.INTERRUPTED:
+            print('identify: interrupted', file=sys.stderr)
+        else:
+            # 'bag error', 'data error', ...: the table's name of the code
+            kind = EXIT_CODE_MEANINGS[code].split(':')[0]
+            if code == ExitCode.INTERNAL:
+                kind = f'internal error ({type(err).__name__})'
+            elif code == ExitCode.DATA:
+                kind = f'{kind} ({type(err).__name__})'
+            print(f'identify: {kind}: {err}', file=sys.stderr)
+        return code
     except Exception as err:  # a bug: say so in one line unless debugging
         progress.done()
         if os.environ.get('SCREW_CALIB_DEBUG'):
             raise
         print(f'identify: internal error ({type(err).__name__}: {err}); please report it '
               '(SCREW_CALIB_DEBUG=1 shows the traceback)', file=sys.stderr)
-        return EXIT_INTERNAL
+        return ExitCode.INTERNAL
     result, read = outcome.result, outcome.read
     warnings = tuple(read.warnings) + tuple(result.warnings)
     if not options.quiet:
@@ -324,7 +264,7 @@ def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
               f' in {outcome.timings_s["total_s"]:.2f} s')
     for text in warnings:
         print(f'identify: warning: {text}', file=sys.stderr)
-    return EXIT_OK
+    return ExitCode.OK
 
 
 if __name__ == '__main__':

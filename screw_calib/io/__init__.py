@@ -5,8 +5,8 @@ Input and output at the ROS boundary: bags, calibration files and messages.
   ``Recording`` and report every repair; ``BagWriter`` / ``write_recording`` write bags;
   ``open_bag`` opens one with rosbags (the replay node).
 - Calibration files: ``read_calibration`` / ``write_calibration`` (and the string forms).
-- Messages: builders and readers of the ROS 2 messages the nodes publish, and the bulk CDR
-  codecs of the identifier's hot path.
+- Messages: builders and readers of the ROS 2 messages the nodes publish, and the CDR codecs
+  (``fast_cdr``): bulk decoders and encoders, the identifier's hot path.
 
 Modules: ``bag_reader`` (assembling a recording), ``storage`` (finding and opening a bag),
 ``topics`` (checking and listing topics), ``mcap_reader`` and ``rosbags_reader`` (raw messages),
@@ -18,12 +18,15 @@ recordings, used by the benchmarks). Nodes and commands import from here.
 from screw_calib.io.bag_reader import BagReadResult, BagReadWarning, load_bag, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import (
-    dumps_calibration, loads_calibration, read_calibration, write_calibration)
+    dumps_calibration, identification_metadata, loads_calibration, read_calibration,
+    write_calibration)
 from screw_calib.io.fast_cdr import (
-    decode_imu, FastPathError, JointStateDecoder, PoseStampedEncoder)
+    decode_imu, FastPathError, ImuBatchEncoder, JointStateBatchEncoder, JointStateDecoder,
+    PoseStampedEncoder, stamp_ns_from_cdr)
 from screw_calib.io.messages import (
     imu_to_message, IMU_TYPE, jacobian_to_message, joint_state_to_message, JOINT_STATE_TYPE,
-    model_markers, rclpy_message_types, rosbags_message_types, serialize_rclpy_message)
+    model_markers, rclpy_message_types, rosbags_message_types, serialize_rclpy_message,
+    time_from_stamp_ns)
 from screw_calib.io.storage import open_bag, resolve_bag_storage
 from screw_calib.io.topics import describe_topics
 
@@ -35,11 +38,14 @@ __all__ = [
     'describe_topics',
     'dumps_calibration',
     'FastPathError',
+    'identification_metadata',
+    'ImuBatchEncoder',
     'IMU_TYPE',
     'imu_to_message',
     'jacobian_to_message',
     'JOINT_STATE_TYPE',
     'joint_state_to_message',
+    'JointStateBatchEncoder',
     'JointStateDecoder',
     'load_bag',
     'loads_calibration',
@@ -52,6 +58,8 @@ __all__ = [
     'resolve_bag_storage',
     'rosbags_message_types',
     'serialize_rclpy_message',
+    'stamp_ns_from_cdr',
+    'time_from_stamp_ns',
     'write_calibration',
     'write_recording',
 ]

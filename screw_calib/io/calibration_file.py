@@ -5,11 +5,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import tempfile
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
+from screw_calib import __version__
+from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.description import model_from_dict, model_to_dict
 from screw_calib.core.errors import ModelError
 from screw_calib.core.kinematics import ArmModel
+from screw_calib.core.recording import Recording
 import yaml
 
 HEADER = (
@@ -151,3 +154,53 @@ def write_calibration(path: str | os.PathLike, model: ArmModel,
             os.unlink(temporary)
         raise
     return file_path
+
+
+def identification_metadata(result: Any, recording: Recording, warnings: Sequence[str],
+                            source_bag: str | os.PathLike, imu_topic: str, joint_topic: str,
+                            tool: str) -> dict[str, Any]:
+    """
+    Metadata of a calibration identified from a bag: where it came from and how it was made.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        What ``screw_calib.core.identification.identify_recording`` returned.
+    recording : Recording
+        The recording it was identified from.
+    warnings : sequence of str
+        Warnings of reading the bag; the result's own are added after them.
+    source_bag : str or path-like
+        The bag.
+    imu_topic, joint_topic : str
+        Topics read from it.
+    tool : str
+        Executable that wrote the file (``'identify'``, ``'calibrate'``).
+
+    Returns
+    -------
+    dict
+        Plain YAML-safe values for ``write_calibration(..., metadata)``.
+
+    """
+    duration = float((recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS)
+    return {
+        'tool': f'screw_calib {__version__} {tool}',
+        'method': str(result.method),
+        'source_bag': str(source_bag),
+        'imu_topic': imu_topic,
+        'joint_topic': joint_topic,
+        'start_stamp_ns': int(result.start_stamp_ns),
+        'duration_s': duration,
+        'imu_samples': int(recording.imu_stamp_ns.size),
+        'joint_samples': int(recording.joint_stamp_ns.size),
+        'lag_s': float(result.lag_s),
+        'gravity_detected': bool(result.gravity_detected),
+        'gravity_magnitude': float(result.gravity_magnitude),
+        'gravity_reference': [float(v) for v in result.gravity_reference],
+        'skipped_intervals': [
+            {'start_s': float(s.start_s), 'end_s': float(s.end_s),
+             'joints': [str(j) for j in s.joints], 'reason': str(s.reason)}
+            for s in result.skipped_intervals],
+        'warnings': [str(w) for w in tuple(warnings) + tuple(result.warnings)],
+    }

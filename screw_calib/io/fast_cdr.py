@@ -1,10 +1,14 @@
 """
-Bulk decoders for ``sensor_msgs/Imu`` and ``sensor_msgs/JointState`` CDR with numpy.
+CDR codecs of the package, the only module that reads or writes CDR bytes itself.
+
+``sensor_msgs/Imu`` and ``sensor_msgs/JointState`` are decoded and encoded in bulk with numpy;
+``JointState`` and ``geometry_msgs/PoseStamped`` one at a time for the 1 kHz tip-pose path.
 
 rosbags' generic deserialiser builds one Python object per message and field (about 3 s for a
-100 s, 1 kHz bag here). These decoders group messages whose byte layout is identical (same
+100 s, 1 kHz bag here). The decoders group messages whose byte layout is identical (same
 length, byte order, ``frame_id`` and, for JointState, joint names) and read every numeric field
-of a group with one ``numpy`` view.
+of a group with one ``numpy`` view. The bulk encoders serialise one template message and patch
+the stamps and numbers of every sample into copies of it (bag writing, simulated streams).
 
 CDR (XCDR1, as rmw_fastrtps writes it): a 4-byte encapsulation header (``00 00`` big endian or
 ``00 01`` little endian, then 2 option bytes), then the body; primitives are aligned to their
@@ -24,11 +28,14 @@ import struct
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from screw_calib.core.constants import NS_PER_S, split_stamp_ns, stamp_ns_from_time
 from screw_calib.core.errors import BagError, DataError, ShapeError
 from screw_calib.core.kinematics import FloatArray
+from screw_calib.io.messages import (
+    imu_to_message, IMU_TYPE, jazzy_typestore, joint_state_to_message, JOINT_STATE_TYPE,
+    rosbags_message_types)
 
 HEADER_BYTES = 4
 #: Body offset of the first field after Header's stamp: the frame_id length.
@@ -431,19 +438,22 @@ def encode_imu(template: bytes, stamp_ns: NDArray[np.int64], gyro: FloatArray,
     return rows
 
 
-def encode_joint_states(template: bytes, stamp_ns: NDArray[np.int64],
-                        positions: FloatArray) -> NDArray[np.uint8]:
+def encode_joint_states(template: bytes, stamp_ns: NDArray[np.int64], positions: FloatArray,
+                        velocities: FloatArray | None = None) -> NDArray[np.uint8]:
     """
     Little-endian ``sensor_msgs/JointState`` CDR for many samples with the template's names.
 
     Parameters
     ----------
     template : bytes
-        One message as rosbags serialises it; names, frame, velocity and effort are kept.
+        One message as rosbags serialises it; names, frame and effort are kept, and the
+        velocities too unless ``velocities`` is given.
     stamp_ns : numpy.ndarray of int64, shape (M,)
         Header stamps [ns].
     positions : numpy.ndarray, shape (M, n)
         Positions in the template's name order.
+    velocities : numpy.ndarray, shape (M, n), optional
+        Velocities in the same order; the template must then hold n velocities.
 
     Returns
     -------
@@ -458,11 +468,117 @@ def encode_joint_states(template: bytes, stamp_ns: NDArray[np.int64],
     if values.shape[1] != len(names):
         raise FastPathError(f'JointState template: {len(names)} names, '
                             f'{values.shape[1]} position columns')
+    velocity_offset = 0
+    if velocities is not None and names:
+        # position doubles, then the velocity count (4-aligned) and doubles (8-aligned)
+        count_offset = data_offset + 8 * len(names)
+        if _uint32(raw, count_offset, True) != len(names):
+            raise FastPathError(f'JointState template: expected {len(names)} velocities, got '
+                                f'{_uint32(raw, count_offset, True)}')
+        velocity_offset = _align(count_offset + 4, 8)
     rows = np.tile(np.frombuffer(raw, dtype=np.uint8), (len(stamp_ns), 1))
     _patch_stamps(rows, stamp_ns)
     if names:
         _patch_doubles(rows, HEADER_BYTES + data_offset, values)
+    if velocity_offset:
+        _patch_doubles(rows, HEADER_BYTES + velocity_offset,
+                       np.asarray(velocities, dtype=float).reshape(values.shape))
     return rows
+
+
+class ImuBatchEncoder:
+    """
+    ``sensor_msgs/Imu`` CDR of many samples of one IMU (REP-145: no orientation).
+
+    For publishers of simulated or recorded streams (``Publisher.publish(bytes)``): the template
+    is serialised once, each batch is patched in with numpy (``encode_imu``).
+
+    Parameters
+    ----------
+    frame_id : str
+        ``header.frame_id`` of every message.
+    gyro_covariance, accel_covariance : float or array_like
+        Variance (scalar, diagonal (3,) or matrix (3, 3)) [(rad/s)^2], [(m/s^2)^2].
+
+    """
+
+    def __init__(self, frame_id: str, gyro_covariance: ArrayLike | float,
+                 accel_covariance: ArrayLike | float) -> None:
+        """Serialise the template message."""
+        store = jazzy_typestore()
+        message = imu_to_message(0, np.zeros(3), np.zeros(3), frame_id, gyro_covariance,
+                                 accel_covariance, types=rosbags_message_types(store))
+        self._template = bytes(store.serialize_cdr(message, IMU_TYPE))
+
+    def encode(self, stamp_ns: NDArray[np.int64], gyro: FloatArray,
+               accel: FloatArray) -> list[bytes]:
+        """
+        Return one CDR message per sample.
+
+        Parameters
+        ----------
+        stamp_ns : numpy.ndarray of int64, shape (N,)
+            Header stamps [ns].
+        gyro, accel : numpy.ndarray, shape (N, 3)
+            Angular velocity [rad/s] and specific force [m/s^2].
+
+        """
+        return [row.tobytes() for row in encode_imu(self._template, stamp_ns, gyro, accel)]
+
+
+class JointStateBatchEncoder:
+    """
+    ``sensor_msgs/JointState`` CDR of many samples of one chain (positions and velocities).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Joint names, in message order.
+
+    """
+
+    def __init__(self, names: Sequence[str]) -> None:
+        """Serialise the template message."""
+        store = jazzy_typestore()
+        zeros = np.zeros(len(names))
+        message = joint_state_to_message(0, names, zeros, zeros,
+                                         types=rosbags_message_types(store))
+        self._template = bytes(store.serialize_cdr(message, JOINT_STATE_TYPE))
+
+    def encode(self, stamp_ns: NDArray[np.int64], positions: FloatArray,
+               velocities: FloatArray) -> list[bytes]:
+        """
+        Return one CDR message per sample.
+
+        Parameters
+        ----------
+        stamp_ns : numpy.ndarray of int64, shape (M,)
+            Header stamps [ns].
+        positions, velocities : numpy.ndarray, shape (M, n)
+            Joint positions [rad or m] and velocities [rad/s or m/s], in name order.
+
+        """
+        rows = encode_joint_states(self._template, stamp_ns, positions, velocities)
+        return [row.tobytes() for row in rows]
+
+
+def stamp_ns_from_cdr(raw: bytes | memoryview) -> int:
+    """
+    Header stamp [ns] of a serialised message whose first field is ``std_msgs/Header``.
+
+    Reads the CDR encapsulation (byte 1: 0 big endian, 1 little endian) then
+    ``int32 sec, uint32 nanosec``.
+
+    Raises
+    ------
+    FastPathError
+        If ``raw`` is shorter than the encapsulation and the stamp (12 bytes).
+
+    """
+    if len(raw) < HEADER_BYTES + 8:
+        raise FastPathError(f'raw message: expected at least 12 bytes of CDR, got {len(raw)}')
+    sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw, HEADER_BYTES)
+    return sec * NS_PER_S + nanosec
 
 
 # --- one message at a time (the identifier's 1 kHz tip-pose path) -------------------------------

@@ -19,18 +19,8 @@ logs as usual). Unless ``--exit-after-calibration``, it then serves tip poses wi
 identifier node until SIGINT/SIGTERM. With ``--mock`` the commander's watchdog defaults to 10 s
 and its start lead to 2 s (simulated time can stall on a busy machine); ``--set`` overrides.
 
-Exit codes
-----------
-0    calibration written (and, when serving, stopped by SIGINT/SIGTERM)
-1    internal error
-2    usage error (bad option or parameter)
-3    arm not found: a topic did not appear in time, or the mock arm failed to start
-4    motion refused: the plan leaves the position/velocity/acceleration limits (nothing moved)
-5    motion aborted: JointState or IMU data stopped (arm held; the bag is kept)
-6    motion aborted: tracking error over the limit (arm held; the bag is kept)
-7    identification failed (data or bag error; the bag is kept)
-8    output error (cannot write into the output folder)
-130  cancelled by SIGINT/SIGTERM before the calibration finished (arm held; bag kept)
+Exit codes: ``EXIT_CODES`` (``--help`` lists them); after an abort or a failed identification
+the bag is kept.
 """
 
 from __future__ import annotations
@@ -41,39 +31,52 @@ import datetime
 import math
 import os
 from pathlib import Path
+import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Any, Sequence
 
+import rclpy
+from rclpy.logging import LoggingSeverity
+from rclpy.parameter import Parameter
+
+from screw_calib import __version__
+from screw_calib.commands.identify import joint_table
 from screw_calib.core.constants import GRAVITY_MODES
-from screw_calib.core.errors import BagError, DataError, ModelError, ScrewCalibError
+from screw_calib.core.description import urdf_from_model
+from screw_calib.core.errors import (
+    BagError, DataError, exit_code_for, exit_code_help, ExitCode, HelpFormatter, ModelError,
+    ScrewCalibError, UsageError)
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.kinematics import axis_errors_deg, point_errors_mm, tip_rms_error_mm
+from screw_calib.io import identification_metadata, load_bag, read_calibration, write_calibration
+from screw_calib.nodes.identifier import IdentifierNode
+from screw_calib.nodes.recorder import RecorderNode
+from screw_calib.nodes.ros import BackgroundExecutor, init_rclpy, parse_cli, RawIntake
+from screw_calib.nodes.trajectory_commander import TrajectoryCommanderNode
+from screw_calib.report import ReportInputs, write_report
+from screw_calib.report.progress import ProgressLine, REDRAW_INTERVAL_S
+from sensor_msgs.msg import Imu, JointState
+import yaml
 
 NODE_NAME = 'calibrate'
 CONFIG_FILE = 'calibrate.yaml'
 
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_USAGE = 2
-EXIT_NO_ARM = 3
-EXIT_REFUSED = 4
-EXIT_DATA_TIMEOUT = 5
-EXIT_TRACKING = 6
-EXIT_IDENTIFY = 7
-EXIT_OUTPUT = 8
-EXIT_CANCELLED = 130
+#: Exit codes of ``calibrate``.
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.OUTPUT,
+              ExitCode.MODEL, ExitCode.NO_ARM, ExitCode.PLAN_REFUSED, ExitCode.DATA_STOPPED,
+              ExitCode.TRACKING_ERROR, ExitCode.INTERRUPTED, ExitCode.INTERNAL)
 
-EPILOG = """exit codes:
-  0    calibration written (serving mode: stopped by SIGINT/SIGTERM)
-  1    internal error
-  2    usage error
-  3    arm not found (topic missing after --topics-timeout, or the mock arm failed)
-  4    plan refused by the limits before any motion
-  5    aborted: JointState/IMU data stopped (arm held, bag kept)
-  6    aborted: tracking error over the limit (arm held, bag kept)
-  7    identification failed (bag kept)
-  8    output folder not writable
-  130  cancelled by SIGINT/SIGTERM (arm held, bag kept)
+EPILOG = exit_code_help(EXIT_CODES, {
+    ExitCode.OK: 'calibration written; when serving, stopped by SIGINT/SIGTERM',
+    ExitCode.BAG: 'identification could not read the recorded bag',
+    ExitCode.DATA: 'identification failed on the recorded data; the bag is kept',
+    ExitCode.DATA_STOPPED: 'the bag is kept',
+    ExitCode.TRACKING_ERROR: 'the bag is kept',
+    ExitCode.INTERRUPTED: 'arm held, bag kept'}) + """
 
 examples:
   screw-calib calibrate --mock --output demo_output --exit-after-calibration
@@ -85,7 +88,7 @@ examples:
 class CalibrateError(Exception):
     """A failure of the pipeline with its exit code."""
 
-    def __init__(self, code: int, message: str) -> None:
+    def __init__(self, code: ExitCode, message: str) -> None:
         """Keep the exit code."""
         super().__init__(message)
         self.code = code
@@ -117,7 +120,7 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
         'robot.urdf, the bag and report.md; then serve tip poses unless told to exit. '
         'Commander parameters: config/calibrate.yaml (section trajectory_commander), '
         'override with --ros-args --params-file FILE or --set NAME=VALUE.',
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=EPILOG, formatter_class=HelpFormatter)
     parser.add_argument('--mock', action='store_true',
                         help='start the mock arm as a subprocess (also: mock:=true)')
     parser.add_argument('--output', '-o', type=Path, default=None,
@@ -150,15 +153,13 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
 
 def parse_options(argv: Sequence[str]) -> CalibrateOptions:
     """Parse the non-ROS part of ``argv`` (full vector); ``mock:=true`` is accepted too."""
-    from screw_calib.nodes.common import parse_cli
-
     rest = list(argv)
     mock_arg = False
     for item in argv[1:]:
         if item.startswith('mock:='):
             value = item.split(':=', 1)[1].strip().lower()
             if value not in ('true', 'false', '1', '0', 'yes', 'no'):
-                raise CalibrateError(EXIT_USAGE, f'mock:= expected true or false, got {value!r}')
+                raise UsageError(f'mock:= expected true or false, got {value!r}')
             mock_arg = value in ('true', '1', 'yes')
     prog = os.path.basename(argv[0]).removesuffix('.py') if argv and argv[0] else 'calibrate'
     options = parse_cli(build_parser(prog if prog.startswith(('screw-calib', 'calibrate'))
@@ -166,17 +167,17 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
     mock = bool(options.mock or mock_arg)
     if not mock and (options.time_scale is not None or options.gravity is not None
                      or options.mock_param):
-        raise CalibrateError(EXIT_USAGE, '--time-scale, --gravity and --mock-param need '
-                             '--mock: a real arm runs in real time')
+        raise UsageError('--time-scale, --gravity and --mock-param need --mock: a real arm '
+                         'runs in real time')
     time_scale = 5.0 if options.time_scale is None else float(options.time_scale)
     if not (math.isfinite(time_scale) and 0.01 <= time_scale <= 1000.0):
-        raise CalibrateError(EXIT_USAGE, f'--time-scale: expected 0.01..1000, got {time_scale}')
+        raise UsageError(f'--time-scale: expected 0.01..1000, got {time_scale}')
     for item in options.mock_param:
         if ':=' not in item:
-            raise CalibrateError(EXIT_USAGE, f'--mock-param: expected NAME:=VALUE, got {item!r}')
+            raise UsageError(f'--mock-param: expected NAME:=VALUE, got {item!r}')
     for item in options.set:
         if '=' not in item:
-            raise CalibrateError(EXIT_USAGE, f'--set: expected NAME=VALUE, got {item!r}')
+            raise UsageError(f'--set: expected NAME=VALUE, got {item!r}')
     if options.output is None:
         stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
         output = Path('calibration_output') / stamp
@@ -195,12 +196,10 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
 
 
 def _yaml_value(text: str) -> Any:
-    import yaml
-
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:
-        raise CalibrateError(EXIT_USAGE, f'--set: cannot parse value {text!r}: {err}') from err
+        raise UsageError(f'--set: cannot parse value {text!r}: {err}') from err
 
 
 def commander_overrides(items: Sequence[str]) -> dict[str, Any]:
@@ -252,8 +251,6 @@ class MockArmProcess:
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
         """SIGINT, then SIGKILL after ``timeout_s``; returns the exit code."""
-        import signal
-
         if self.alive():
             self.process.send_signal(signal.SIGINT)
             try:
@@ -281,8 +278,6 @@ def truth_errors(model: Any, truth: Any) -> dict[str, Any]:
         ``tip_rms_mm`` (float) and per joint ``axis_deg`` / ``point_mm`` lists.
 
     """
-    from screw_calib.core.simulation import axis_errors_deg, point_errors_mm, tip_rms_error_mm
-
     return {'tip_rms_mm': float(tip_rms_error_mm(model, truth)),
             'axis_deg': [float(v) for v in axis_errors_deg(model, truth)],
             'point_mm': [float(v) for v in point_errors_mm(model, truth)]}
@@ -291,8 +286,6 @@ def truth_errors(model: Any, truth: Any) -> dict[str, Any]:
 def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any] | None,
                 output: Path) -> str:
     """``report.md``: motion outcome, recording counts, per-joint table, errors vs truth."""
-    from screw_calib.commands.identify import joint_table
-
     lines = ['# screw_calib calibration report', '',
              f'- written: {datetime.datetime.now(datetime.timezone.utc).isoformat()}',
              f'- motion: {commander.outcome.name}: {commander.message}']
@@ -329,9 +322,6 @@ def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any
 #: lead avoid false aborts (``--set`` overrides them; a real arm uses config/calibrate.yaml).
 MOCK_COMMANDER_DEFAULTS = {'watchdog_timeout_s': 10.0, 'start_lead_s': 2.0}
 
-EXIT_BY_OUTCOME = {'REFUSED_LIMITS': EXIT_REFUSED, 'ABORTED_DATA_TIMEOUT': EXIT_DATA_TIMEOUT,
-                   'ABORTED_TRACKING_ERROR': EXIT_TRACKING, 'CANCELLED': EXIT_CANCELLED}
-
 
 def wait_for_topics(recorder: Any, commander: Any, mock: MockArmProcess | None,
                     timeout_s: float, cancel: Any) -> None:
@@ -341,15 +331,11 @@ def wait_for_topics(recorder: Any, commander: Any, mock: MockArmProcess | None,
     Raises
     ------
     CalibrateError
-        EXIT_NO_ARM naming the missing topic(s), or EXIT_CANCELLED.
+        ``NO_ARM`` naming the missing topic(s), or ``INTERRUPTED``.
 
     """
-    from screw_calib.nodes.common import RawIntake
-
     topics = (recorder.imu_topic, recorder.joint_topic)
     probe = RawIntake('calibrate_topic_probe', context=recorder.context)
-    from sensor_msgs.msg import Imu, JointState
-
     probe.subscribe(recorder.imu_topic, Imu)
     probe.subscribe(recorder.joint_topic, JointState)
     seen = {topic: 0 for topic in topics}
@@ -357,9 +343,9 @@ def wait_for_topics(recorder: Any, commander: Any, mock: MockArmProcess | None,
     try:
         while time.monotonic() < deadline:
             if cancel.is_set():
-                raise CalibrateError(EXIT_CANCELLED, 'cancelled while waiting for the arm')
+                raise CalibrateError(ExitCode.INTERRUPTED, 'cancelled while waiting for the arm')
             if mock is not None and not mock.alive():
-                raise CalibrateError(EXIT_NO_ARM, f'the mock arm exited with code '
+                raise CalibrateError(ExitCode.NO_ARM, f'the mock arm exited with code '
                                      f'{mock.process.returncode}:\n{mock.log_tail()}')
             for topic in topics:
                 seen[topic] += len(probe.drain(topic))
@@ -369,7 +355,7 @@ def wait_for_topics(recorder: Any, commander: Any, mock: MockArmProcess | None,
     finally:
         probe.destroy()
     missing = [t for t in topics if seen[t] < 10]
-    raise CalibrateError(EXIT_NO_ARM, f'no data on {", ".join(missing)} within '
+    raise CalibrateError(ExitCode.NO_ARM, f'no data on {", ".join(missing)} within '
                          f'{timeout_s:g} s: is the arm driver running (or use --mock)?')
 
 
@@ -384,9 +370,6 @@ def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
     read : the bag reader's result (recording + repair warnings)
 
     """
-    from screw_calib.core.identification import IdentificationConfig, identify_recording
-    from screw_calib.io import load_bag
-
     read = load_bag(bag, topics[0], topics[1], tuple(names))
     config = IdentificationConfig(gravity=options.identify_gravity, method=options.method,
                                   joint_order=tuple(names))
@@ -404,14 +387,12 @@ def remove_previous_results(output: Path) -> None:
     Only calibrate's own names are touched; the bag folder only if it is a rosbag2 folder.
 
     """
-    import shutil
-
     for name in RESULT_FILES:
         (output / name).unlink(missing_ok=True)
     bag = output / 'bag'
     if bag.is_dir():
         if not (bag / 'metadata.yaml').is_file() and any(bag.iterdir()):
-            raise CalibrateError(EXIT_OUTPUT, f'--overwrite: {bag} is not a rosbag2 folder '
+            raise CalibrateError(ExitCode.OUTPUT, f'--overwrite: {bag} is not a rosbag2 folder '
                                  '(no metadata.yaml); not deleting it')
         shutil.rmtree(bag)
 
@@ -419,30 +400,19 @@ def remove_previous_results(output: Path) -> None:
 def run(argv: Sequence[str]) -> int:
     """Run the whole pipeline; return the exit code."""
     options = parse_options(argv)
-    from screw_calib.nodes.common import check_dds_environment
-
-    check_dds_environment('calibrate')
     output = options.output
     try:
         output.mkdir(parents=True, exist_ok=True)
         if options.overwrite:
             remove_previous_results(output)
         if (output / 'bag').exists():
-            raise CalibrateError(EXIT_OUTPUT, f'--output: {output / "bag"} already exists; '
+            raise CalibrateError(ExitCode.OUTPUT, f'--output: {output / "bag"} already exists; '
                                  'choose a new folder or pass --overwrite')
         (output / '.write_test').write_text('', encoding='utf-8')
         (output / '.write_test').unlink()
     except OSError as err:
-        raise CalibrateError(EXIT_OUTPUT, f'--output {output}: cannot write there: {err}') \
+        raise CalibrateError(ExitCode.OUTPUT, f'--output {output}: cannot write there: {err}') \
             from err
-
-    import rclpy
-    from rclpy.parameter import Parameter
-
-    from screw_calib.nodes import recorder as recorder_module
-    from screw_calib.nodes import trajectory_commander as commander_module
-    from screw_calib.nodes.common import BackgroundExecutor, init_rclpy
-    from screw_calib.report.progress import ProgressLine
 
     progress = ProgressLine('calibrate', sys.stderr, not options.quiet, show_time=False)
     mock = MockArmProcess(options, output) if options.mock else None
@@ -455,8 +425,8 @@ def run(argv: Sequence[str]) -> int:
         sim_time = [Parameter('use_sim_time', value=True)] if options.mock else []
         overrides = dict(MOCK_COMMANDER_DEFAULTS) if options.mock else {}
         overrides.update(commander_overrides(options.commander_params))
-        commander_node = commander_module._make_node_class()(**overrides)
-        recorder_node = recorder_module._make_node_class()(autostart=False)
+        commander_node = TrajectoryCommanderNode(**overrides)
+        recorder_node = RecorderNode(autostart=False)
         for node in (commander_node, recorder_node):
             if sim_time:
                 node.set_parameters(sim_time)
@@ -477,8 +447,8 @@ def run(argv: Sequence[str]) -> int:
         summary = recorder_node.stop()
         if summary is not None:
             log.info(summary.line())
-        code = EXIT_BY_OUTCOME.get(motion.outcome.name, EXIT_OK)
-        if code != EXIT_OK or motion.outcome.name == 'DRY_RUN':
+        code = motion.exit_code
+        if code != ExitCode.OK or motion.outcome.name == 'DRY_RUN':
             (output / 'report.md').write_text(report_text(None, motion, summary, None, output),
                                               encoding='utf-8')
             print(f'calibrate: {motion.outcome.name}: {motion.message}', file=sys.stderr)
@@ -494,13 +464,11 @@ def run(argv: Sequence[str]) -> int:
             progress.done()
             (output / 'report.md').write_text(report_text(None, motion, summary, None, output),
                                               encoding='utf-8')
-            raise CalibrateError(EXIT_IDENTIFY, f'identification failed: {err} '
+            raise CalibrateError(exit_code_for(err), f'identification failed: {err} '
                                  f'(bag kept: {bag})') from err
         errors = None
         truth = None
         if mock is not None and mock.truth_path.is_file():
-            from screw_calib.io import read_calibration
-
             truth = read_calibration(mock.truth_path)
             errors = truth_errors(result.model, truth)
         progress.start('writing results', total=None)
@@ -510,17 +478,15 @@ def run(argv: Sequence[str]) -> int:
         finally:
             progress.done()
         release_logs()
-        from screw_calib.commands.identify import joint_table
-
         print(joint_table(result))
         if errors is not None:
             print(f'tip RMS error vs mock ground truth: {errors["tip_rms_mm"]:.3f} mm; axis '
                   f'errors [deg] {_vector(errors["axis_deg"], digits=4)}')
         print(f'calibrate: results in {output}')
         if options.exit_after_calibration:
-            return EXIT_OK
+            return ExitCode.OK
         serve(executor, result.model, shutdown, log, nodes, sim_time)
-        return EXIT_OK
+        return ExitCode.OK
     finally:
         if nodes and summary is None:
             try:
@@ -540,13 +506,9 @@ def run(argv: Sequence[str]) -> int:
 def write_results(output: Path, result: Any, read: Any, motion: Any, summary: Any,
                   errors: dict[str, Any] | None, bag: Path, topics: tuple[str, str]) -> None:
     """Write calibration.yaml, robot.urdf and report.md."""
-    from screw_calib.commands.identify import _metadata
-    from screw_calib.core.description import urdf_from_model
-    from screw_calib.io import write_calibration
-
     try:
-        metadata = _metadata(result, read, bag, topics[0], topics[1])
-        metadata['tool'] = metadata.get('tool', '').replace('identify', 'calibrate')
+        metadata = identification_metadata(result, read.recording, read.warnings, bag,
+                                           topics[0], topics[1], 'calibrate')
         metadata['motion'] = motion.outcome.name
         if errors is not None:
             metadata['mock_tip_rms_mm'] = errors['tip_rms_mm']
@@ -556,16 +518,13 @@ def write_results(output: Path, result: Any, read: Any, motion: Any, summary: An
                                           encoding='utf-8')
         write_html_report(output / 'report.html', result, read, motion, summary, errors, bag)
     except OSError as err:
-        raise CalibrateError(EXIT_OUTPUT, f'cannot write the results into {output}: {err}') \
+        raise CalibrateError(ExitCode.OUTPUT, f'cannot write the results into {output}: {err}') \
             from err
 
 
 def write_html_report(path: Path, result: Any, read: Any, motion: Any, summary: Any,
                       errors: dict[str, Any] | None, bag: Path) -> None:
-    """Write report.html (the figures; the plotting library is imported only here)."""
-    from screw_calib import __version__
-    from screw_calib.report import ReportInputs, write_report
-
+    """Write report.html (the figures; ``write_report`` imports the plotting library)."""
     facts = {'motion': (motion.outcome.name.lower().replace('_', ' '),
                         f'{len(motion.plan.arcs)} arcs planned' if motion.plan else '')}
     if summary is not None:
@@ -581,8 +540,6 @@ def write_html_report(path: Path, result: Any, read: Any, motion: Any, summary: 
 
 def hold_info_logs(nodes: Sequence[Any]) -> Any:
     """Show only warnings and errors of the nodes' loggers; the returned call undoes it."""
-    from rclpy.logging import LoggingSeverity
-
     levels = [(node.get_logger(), node.get_logger().get_effective_level()) for node in nodes]
     for logger, level in levels:
         logger.set_level(max(LoggingSeverity(level), LoggingSeverity.WARN))
@@ -598,8 +555,6 @@ class MotionProgress:
 
     def __init__(self, progress: Any, commander_node: Any, recorder_node: Any) -> None:
         """Keep what to read; the thread starts on ``__enter__``."""
-        import threading
-
         self.progress = progress
         self.commander = commander_node.commander
         self.recorder = recorder_node
@@ -623,8 +578,6 @@ class MotionProgress:
         self.progress.done()
 
     def _run(self) -> None:
-        from screw_calib.report.progress import REDRAW_INTERVAL_S
-
         shown_total = 0.0
         while not self._stop.wait(REDRAW_INTERVAL_S):
             commander = self.commander
@@ -646,8 +599,6 @@ class MotionProgress:
 def serve(executor: Any, model: Any, shutdown: Any, log: Any, nodes: list[Any],
           overrides: list[Any]) -> None:
     """Serve tip poses of ``model`` with the identifier node until SIGINT/SIGTERM."""
-    from screw_calib.nodes.identifier import IdentifierNode
-
     identifier = IdentifierNode(model=model, parameter_overrides=list(overrides))
     nodes.append(identifier)
     executor.add_node(identifier)
@@ -672,10 +623,10 @@ def main(args: list[str] | None = None) -> int:
         print(f'calibrate: error: {err}', file=sys.stderr)
         return err.code
     except SystemExit as exit_:
-        return int(exit_.code or 0) if isinstance(exit_.code, int) else EXIT_USAGE
-    except (ScrewCalibError, ValueError) as err:
+        return int(exit_.code or 0) if isinstance(exit_.code, int) else ExitCode.USAGE
+    except (ScrewCalibError, OSError) as err:
         print(f'calibrate: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
+        return exit_code_for(err)
 
 
 if __name__ == '__main__':

@@ -32,11 +32,19 @@ import threading
 import time
 from typing import Any
 
+from geometry_msgs.msg import PoseStamped
 import numpy as np
+from rclpy.exceptions import InvalidHandle
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 
 from screw_calib.core.constants import GRAVITY_MODES, stamp_ns_from_time
-from screw_calib.core.errors import EngineError, ModelError, ScrewCalibError
+from screw_calib.core.description import urdf_from_model
+from screw_calib.core.errors import (
+    EngineError, exit_code_for, exit_code_help, ExitCode, HelpFormatter, ModelError,
+    ScrewCalibError, UsageError)
 from screw_calib.core.kinematics import (
     ArmModel, body_jacobian, chain_for, Joint, quaternion_from_matrix, space_jacobian,
     tip_pose_from_joints)
@@ -44,11 +52,14 @@ from screw_calib.core.live import (
     ArcGroup, engine_from_identify, EngineProcess, EngineProcessConfig, LiveArcDetector,
     LiveConfig, merge_joint, WindowEngine)
 from screw_calib.io import (
-    decode_imu, FastPathError, jacobian_to_message, JointStateDecoder, model_markers,
-    PoseStampedEncoder)
-from screw_calib.nodes.common import (
-    declare_parameters, latched_qos, ParameterSpec, parse_cli, RawIntake, run_node, sensor_qos,
-    SENSOR_QUEUE_DEPTH)
+    decode_imu, dumps_calibration, FastPathError, jacobian_to_message, JointStateDecoder,
+    model_markers, PoseStampedEncoder, read_calibration, write_calibration)
+from screw_calib.nodes.ros import (
+    declare_parameters, latched_qos, lossless_qos, ParameterSpec, parse_cli, RawIntake, run_node,
+    sensor_qos)
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'identifier'
 IMU_DRAIN_PERIOD_S = 0.01
@@ -66,7 +77,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'Also publish the Jacobian on ~/jacobian for every JointState.'),
     ParameterSpec('jacobian_frame', 'space',
                   "Jacobian kind: 'space' (tip twist in the reference frame) or 'body' (tip "
-                  'twist in the IMU frame).'),
+                  'twist in the IMU frame).', choices=('space', 'body')),
     ParameterSpec('reliable_input', False,
                   'Subscribe with reliable keep-all QoS instead of sensor-data QoS (lossless '
                   'bag replay; replay --rate 0 paces on acknowledgements).'),
@@ -113,7 +124,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'No Imu or JointState for this long (wall time) ends the data: a group whose '
                   'joint is back at rest is completed [s].', 0.05, 3600.0),
     ParameterSpec('live.gravity', 'auto',
-                  "Engine gravity model: 'auto', 'on' or 'off' (microgravity)."),
+                  "Engine gravity model: 'auto', 'on' or 'off' (microgravity).",
+                  choices=GRAVITY_MODES),
     ParameterSpec('live.engine_process', True,
                   'Run the identification engine in a child process (tip poses never wait on '
                   'it; its memory is its own); false: in a thread of this process.'),
@@ -127,22 +139,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'Write the live-updated calibration YAML here after every update; empty: do '
                   'not write.'),
 )
-#: Parameters restricted to a set of strings.
-CHOICES = {'jacobian_frame': ('space', 'body'), 'live.gravity': GRAVITY_MODES}
 
 
-def _message_types() -> dict[str, Any]:
-    from geometry_msgs.msg import PoseStamped
-    from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
-    from visualization_msgs.msg import Marker, MarkerArray
-
-    return {'PoseStamped': PoseStamped, 'Imu': Imu, 'JointState': JointState,
-            'Float64MultiArray': Float64MultiArray, 'MultiArrayDimension': MultiArrayDimension,
-            'String': String, 'Marker': Marker, 'MarkerArray': MarkerArray}
-
-
-def labelled_array(values: np.ndarray, labels: tuple[str, str], types: dict[str, Any]) -> Any:
+def labelled_array(values: np.ndarray, labels: tuple[str, str]) -> Float64MultiArray:
     """
     Build a row-major 2-D ``Float64MultiArray`` whose two dimensions carry the given labels.
 
@@ -152,15 +151,12 @@ def labelled_array(values: np.ndarray, labels: tuple[str, str], types: dict[str,
         The matrix.
     labels : tuple of str
         Labels of the row and column dimensions (e.g. ``'twist:wx,wy,wz,vx,vy,vz'``).
-    types : dict of str to type
-        Message classes by name; ``'MultiArrayDimension'`` and ``'Float64MultiArray'`` are used.
 
     """
     rows, columns = values.shape
-    dim = types['MultiArrayDimension']
-    msg = types['Float64MultiArray']()
-    msg.layout.dim = [dim(label=labels[0], size=rows, stride=rows * columns),
-                      dim(label=labels[1], size=columns, stride=columns)]
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=labels[0], size=rows, stride=rows * columns),
+                      MultiArrayDimension(label=labels[1], size=columns, stride=columns)]
     msg.layout.data_offset = 0
     msg.data = np.ascontiguousarray(values, dtype=np.float64).reshape(-1).tolist()
     return msg
@@ -191,21 +187,9 @@ class IdentifierNode(Node):
     def __init__(self, model: ArmModel | None = None, engine: WindowEngine | None = None,
                  node_name: str = NODE_NAME, **kwargs: Any) -> None:
         """Create the node, declare parameters, load the model and start publishing."""
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
         super().__init__(node_name, **kwargs)
-        self.types = _message_types()
-        try:
-            self.params = declare_parameters(self, PARAMETERS)
-        except ValueError as err:
-            raise ModelError(str(err)) from err
-        for name, choices in CHOICES.items():
-            if self.params[name] not in choices:
-                raise ModelError(f'parameter {name}: expected one of {choices}, '
-                                 f'got {self.params[name]!r}')
+        self.params = declare_parameters(self, PARAMETERS)
         if model is None and self.params['calibration_file']:
-            from screw_calib.io import read_calibration
-
             model = read_calibration(self.params['calibration_file'])
         self._lock = threading.Lock()
         self._model: ArmModel | None = None
@@ -217,21 +201,15 @@ class IdentifierNode(Node):
         self.joint_states_received = 0
         self.model_updates = 0
         latched = latched_qos()
-        if self.params['reliable_input']:
-            input_qos = QoSProfile(depth=SENSOR_QUEUE_DEPTH, history=HistoryPolicy.KEEP_ALL,
-                                   reliability=ReliabilityPolicy.RELIABLE)
-        else:
-            input_qos = sensor_qos()
-        t = self.types
-        self.tip_pose_pub = self.create_publisher(t['PoseStamped'], '~/tip_pose', 10)
-        self.jacobian_pub = (self.create_publisher(t['Float64MultiArray'], '~/jacobian', 10)
+        input_qos = lossless_qos() if self.params['reliable_input'] else sensor_qos()
+        self.tip_pose_pub = self.create_publisher(PoseStamped, '~/tip_pose', 10)
+        self.jacobian_pub = (self.create_publisher(Float64MultiArray, '~/jacobian', 10)
                              if self.params['publish_jacobian'] else None)
-        self.screw_axes_pub = self.create_publisher(t['MarkerArray'], '~/screw_axes', latched)
-        self.description_pub = self.create_publisher(t['String'], '~/robot_description',
-                                                     latched)
-        self.calibration_pub = self.create_publisher(t['String'], '~/calibration', latched)
-        self.screws_pub = self.create_publisher(t['Float64MultiArray'], '~/screws', latched)
-        self.status_pub = self.create_publisher(t['String'], '~/live_status', latched)
+        self.screw_axes_pub = self.create_publisher(MarkerArray, '~/screw_axes', latched)
+        self.description_pub = self.create_publisher(String, '~/robot_description', latched)
+        self.calibration_pub = self.create_publisher(String, '~/calibration', latched)
+        self.screws_pub = self.create_publisher(Float64MultiArray, '~/screws', latched)
+        self.status_pub = self.create_publisher(String, '~/live_status', latched)
         # JointState -> tip pose runs on its own thread that waits on a raw subscription of a
         # private node: no executor in the path (the Python executor costs ~0.1-0.3 ms per
         # callback, too much for 1 kHz within a 2 ms p99 budget on a shared machine).
@@ -239,7 +217,7 @@ class IdentifierNode(Node):
         self._input_node = Node(f'{node_name}_joint_intake', context=self.context,
                                 start_parameter_services=False)
         self.joint_sub = self._input_node.create_subscription(
-            t['JointState'], self.resolve_topic_name('joint_states'), lambda _msg: None,
+            JointState, self.resolve_topic_name('joint_states'), lambda _msg: None,
             input_qos, raw=True)
         self._live_lock = threading.Lock()
         self._stop = threading.Event()
@@ -265,7 +243,7 @@ class IdentifierNode(Node):
             # callback per message (rclpy's executor costs ~0.1-0.3 ms per callback).
             self._imu_intake = RawIntake(f'{node_name}_imu_intake', context=self.context)
             self._imu_topic = self.resolve_topic_name('imu/data_raw')
-            self._imu_intake.subscribe(self._imu_topic, t['Imu'], input_qos)
+            self._imu_intake.subscribe(self._imu_topic, Imu, input_qos)
             self._imu_timer = self.create_timer(IMU_DRAIN_PERIOD_S, self._drain_imu)
             if self._engine is None and self.params['live.engine_process']:
                 # Started now so its imports are done before the first group completes.
@@ -320,29 +298,14 @@ class IdentifierNode(Node):
         self._publish_model(model)
 
     def _publish_model(self, model: ArmModel) -> None:
-        from screw_calib.io import dumps_calibration
-
-        t = self.types
-        self.screw_axes_pub.publish(self._markers(model))
-        self.description_pub.publish(t['String'](data=self._urdf(model)))
-        self.calibration_pub.publish(t['String'](data=dumps_calibration(model)))
+        self.screw_axes_pub.publish(model_markers(model))
+        self.description_pub.publish(String(data=urdf_from_model(model)))
+        self.calibration_pub.publish(String(data=dumps_calibration(model)))
         self.screws_pub.publish(labelled_array(
-            model.screws, ('joint:' + ','.join(model.names), 'screw:wx,wy,wz,vx,vy,vz'), t))
+            model.screws, ('joint:' + ','.join(model.names), 'screw:wx,wy,wz,vx,vy,vz')))
         output = self.params['live.output_file']
         if output and self.params['live_identification']:
-            from screw_calib.io import write_calibration
-
             write_calibration(output, model)
-
-    @staticmethod
-    def _urdf(model: ArmModel) -> str:
-        from screw_calib.core.description import urdf_from_model
-
-        return urdf_from_model(model)
-
-    @staticmethod
-    def _markers(model: ArmModel) -> Any:
-        return model_markers(model)
 
     # --- tip poses -----------------------------------------------------------------------------
 
@@ -371,43 +334,36 @@ class IdentifierNode(Node):
 
     def _joint_loop(self) -> None:
         """Wait on the raw JointState subscription; handle every message as it arrives."""
-        from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        from rclpy.serialization import deserialize_message
-
         subscription = self.joint_sub
-        kind = self.types['JointState']
         # CDR read with struct (~3 us) rather than rclpy's message objects (~30 us); the
         # first message of every layout is checked against rclpy's own deserialiser.
-        decoder = JointStateDecoder(reference=lambda raw: deserialize_message(raw, kind))
+        decoder = JointStateDecoder(reference=lambda raw: deserialize_message(raw, JointState))
         try:
-            wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+            wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
             while not self._stop.is_set() and self.context.ok():
                 with subscription.handle:
                     wait_set.clear_entities()
                     wait_set.add_subscription(subscription.handle)
                     wait_set.wait(JOINT_WAIT_TIMEOUT_NS)
                     while not self._stop.is_set():
-                        taken = subscription.handle.take_message(kind, True)
+                        taken = subscription.handle.take_message(JointState, True)
                         if taken is None:
                             break
                         try:
-                            self._handle_raw_joint_state(taken[0], decoder, kind,
-                                                         deserialize_message)
+                            self._handle_raw_joint_state(taken[0], decoder)
                         except ScrewCalibError as err:
                             self._warn_missing(f'JointState rejected: {err}')
                         except Exception as err:  # noqa: BLE001 - one bad message must not
                             # end the pose stream; say what happened and keep serving.
                             self._warn_missing(f'JointState could not be handled: {err!r}')
-        except (InvalidHandle, RCLError):
+        except (InvalidHandle, rclpy_implementation.RCLError):
             return  # shutting down
 
-    def _handle_raw_joint_state(self, raw: bytes, decoder: JointStateDecoder, kind: Any,
-                                deserialize: Any) -> None:
+    def _handle_raw_joint_state(self, raw: bytes, decoder: JointStateDecoder) -> None:
         try:
             stamp_ns, names, positions = decoder.decode(raw)
         except FastPathError:
-            msg = deserialize(raw, kind)
+            msg = deserialize_message(raw, JointState)
             stamp_ns = stamp_ns_from_time(msg.header.stamp)
             names, positions = tuple(msg.name), tuple(msg.position)
         self._on_joint_state(stamp_ns, names, positions)
@@ -544,9 +500,7 @@ class IdentifierNode(Node):
             stamps, gyro, accel = batch.stamp_ns, batch.gyro, batch.accel
             frame = batch.frame_ids[0] if batch.frame_ids else ''
         except FastPathError:
-            from rclpy.serialization import deserialize_message
-
-            messages = [deserialize_message(raw, self.types['Imu']) for raw in raws]
+            messages = [deserialize_message(raw, Imu) for raw in raws]
             stamps = np.array([stamp_ns_from_time(m.header.stamp) for m in messages],
                               dtype=np.int64)
             gyro = np.array([[m.angular_velocity.x, m.angular_velocity.y,
@@ -650,16 +604,7 @@ class IdentifierNode(Node):
             if process is not None:
                 status['engine_pid'] = process.pid
                 status['engine_restarts'] = process.restarts
-        self.status_pub.publish(self.types['String'](data=json.dumps(status)))
-
-    def wait_idle(self, timeout_s: float) -> bool:
-        """Wait until the live engine has no queued group (True) or ``timeout_s`` ends (False)."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self._groups.unfinished_tasks == 0:
-                return True
-            time.sleep(0.01)
-        return False
+        self.status_pub.publish(String(data=json.dumps(status)))
 
     def destroy_node(self) -> None:
         """Stop the engine (process and thread), then destroy the node."""
@@ -691,15 +636,23 @@ class IdentifierNode(Node):
         super().destroy_node()
 
 
+#: Exit codes of ``identifier`` (SIGINT/SIGTERM is its normal stop).
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.MODEL, ExitCode.OUTPUT, ExitCode.INTERNAL)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options (ROS parameters can also be given with ``--ros-args -p``)."""
     parser = argparse.ArgumentParser(
-        prog='identifier',
+        prog='identifier', formatter_class=HelpFormatter,
         description='Serve tip poses (~/tip_pose), Jacobians, screw axes, URDF and the '
                     'calibration of an identified arm; optionally identify it live from IMU and '
                     'JointState. ROS parameters: ' + ', '.join(p.name for p in PARAMETERS),
-        epilog='Example: identifier --calibration-file calib.yaml  |  ros2 run screw_calib '
-               'identifier --ros-args -p calibration_file:=calib.yaml -p publish_jacobian:=true')
+        epilog=exit_code_help(EXIT_CODES, {
+            ExitCode.OK: 'stopped by SIGINT/SIGTERM',
+            ExitCode.USAGE: 'also: neither a calibration file nor live identification',
+            ExitCode.OUTPUT: 'live.output_file'})
+        + '\n\nexamples:\n  identifier --calibration-file calib.yaml\n  ros2 run screw_calib '
+        'identifier --ros-args -p calibration_file:=calib.yaml -p publish_jacobian:=true')
     parser.add_argument('--calibration-file', help='calibration YAML (sets calibration_file)')
     parser.add_argument('--live', action='store_true',
                         help='live identification (sets live_identification:=true)')
@@ -717,8 +670,7 @@ def main(args: list[str] | None = None) -> int:
     Returns
     -------
     int
-        0 after a normal or signalled stop; 1 when the calibration cannot be loaded or no
-        model source is given.
+        Exit code (``EXIT_CODES``, listed by ``--help``).
 
     """
     argv = list(sys.argv if args is None else args)
@@ -728,8 +680,6 @@ def main(args: list[str] | None = None) -> int:
     # Measured in bench_live phase 2: worst tip-pose delay around a re-identification
     # 23-33 ms -> 13-14 ms.
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    from rclpy.parameter import Parameter
-
     overrides = []
     if options.calibration_file:
         overrides.append(Parameter('calibration_file', value=options.calibration_file))
@@ -743,7 +693,7 @@ def main(args: list[str] | None = None) -> int:
         node = IdentifierNode(parameter_overrides=overrides)
         if node.model is None and not node.params['live_identification']:
             node.destroy_node()
-            raise ModelError('calibration_file: expected a calibration YAML (or '
+            raise UsageError('calibration_file: expected a calibration YAML (or '
                              'live_identification:=true), got none')
         # Everything alive now (modules, rclpy, the node) lives as long as the process: keep
         # it out of the cyclic collector, so a full collection (triggered by the allocations
@@ -755,9 +705,9 @@ def main(args: list[str] | None = None) -> int:
 
     try:
         return run_node(factory, argv, 'identifier.yaml')
-    except ScrewCalibError as err:
+    except (ScrewCalibError, OSError) as err:
         print(f'identifier: error: {err}', file=sys.stderr)
-        return 1
+        return exit_code_for(err)
 
 
 if __name__ == '__main__':

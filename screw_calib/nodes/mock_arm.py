@@ -31,9 +31,14 @@ import time
 from typing import Any, Sequence
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from screw_calib.core.constants import NS_PER_S, S_PER_NS, stamp_ns_from_time, STANDARD_GRAVITY
-from screw_calib.core.errors import ModelError, ScrewCalibError
+from screw_calib.core.errors import (
+    exit_code_for, exit_code_help, ExitCode, HelpFormatter, ModelError, ScrewCalibError,
+    UsageError)
 from screw_calib.core.kinematics import (
     arm_from_modified_dh, ArmModel, DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, FloatArray,
     gravity_in_reference, imu_mount_transform, Joint, ModifiedDHRow, ranger_mark1, seven_dof_arm)
@@ -41,8 +46,15 @@ from screw_calib.core.sensors import ideal_imu, ImuErrorStream
 from screw_calib.core.simulation import (
     ArmErrorModel, backlash_offsets, ImuNoiseProfile, PROFILE_NAMES, quantise,
     SecondOrderJointTracker, sensor_profile, SensorProfile, TRACKER_RATE_HZ)
-from screw_calib.nodes.common import (
-    float_list, IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, TRAJECTORY_TOPIC)
+from screw_calib.io import (
+    dumps_calibration, ImuBatchEncoder, JointStateBatchEncoder, read_calibration,
+    time_from_stamp_ns)
+from screw_calib.nodes.ros import (
+    command_qos, declare_parameters, float_list, IMU_TOPIC, JOINT_STATES_TOPIC, latched_qos,
+    ParameterSpec, parse_cli, run_node, sensor_qos, TRAJECTORY_TOPIC)
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'mock_arm'
 CONFIG_FILE = 'mock_arm.yaml'
@@ -219,8 +231,6 @@ def build_model(values: dict[str, Any]) -> tuple[ArmModel, FloatArray]:
                                 points[3 * i:3 * i + 3], home=home[i]))
         model, base_to_ref = ArmModel(tuple(joints)), np.eye(4)
     elif kind == 'file':
-        from screw_calib.io import read_calibration
-
         if not values['model_file']:
             raise ModelError("parameter model_file: expected a path for model 'file', got ''")
         model, base_to_ref = read_calibration(values['model_file']), np.eye(4)
@@ -248,7 +258,7 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
 
     Raises
     ------
-    ScrewCalibError or ValueError
+    ModelError or UsageError
         Naming the parameter, expected versus got.
 
     """
@@ -262,10 +272,10 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
     joint_rate = float(values['joint_state_rate_hz'])
     ratio = imu_rate / joint_rate
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ValueError(f'parameter joint_state_rate_hz: expected imu_rate_hz ({imu_rate:g}) '
+        raise UsageError(f'parameter joint_state_rate_hz: expected imu_rate_hz ({imu_rate:g}) '
                          f'to be an integer multiple of it, got {joint_rate:g}')
     if not values['publish_clock'] and float(values['time_scale']) != 1.0:
-        raise ValueError(f'parameter time_scale: expected 1.0 without publish_clock, '
+        raise UsageError(f'parameter time_scale: expected 1.0 without publish_clock, '
                          f'got {values["time_scale"]}')
     noise = noise_profile(values['noise_profile'], int(values['seed']), imu_rate)
     profile_name = str(values['imu_profile'])
@@ -617,7 +627,7 @@ class MockArmSimulator:
             gyro, accel = self._noise.apply(gyro, accel, self.config.imu_rate_hz, self._rng)
         else:
             gyro, accel = self._imu_errors.apply(gyro, accel)
-            host_s, delivered, nan = self._imu_errors.deliver((stamps - self.start_ns) * 1e-9)
+            host_s, delivered, nan = self._imu_errors.deliver((stamps - self.start_ns) * S_PER_NS)
             gyro[nan] = np.nan
             accel[nan] = np.nan
             imu_stamps = self.start_ns + self._offset_ns + np.round(host_s * NS_PER_S).astype(
@@ -646,165 +656,159 @@ class MockArmSimulator:
 
 # --- the node ----------------------------------------------------------------------------------
 
-def _make_node_class() -> type:
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rosgraph_msgs.msg import Clock as ClockMsg
-    from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import String
-    from trajectory_msgs.msg import JointTrajectory
+class MockArmNode(Node):
+    """ROS wrapper of ``MockArmSimulator``: command subscription, sensor, clock publishers."""
 
-    from screw_calib.io import dumps_calibration
-    from screw_calib.nodes.common import (
-        command_qos, declare_parameters, imu_serializer, joint_state_serializer, latched_qos,
-        sensor_qos, time_msg)
+    def __init__(self) -> None:
+        """Declare parameters, build the simulator, start the wall-clock tick."""
+        super().__init__(NODE_NAME)
+        if self.get_parameter('use_sim_time').value:
+            raise UsageError('parameter use_sim_time: expected false for mock_arm (it '
+                             'owns /clock), got true')
+        self.config = config_from_parameters(declare_parameters(self, PARAMETERS))
+        cfg = self.config
+        start_ns = (int(round(cfg.start_time_s * NS_PER_S)) if cfg.start_time_s > 0
+                    else (time.time_ns() // 1_000_000) * 1_000_000)
+        self.sim = MockArmSimulator(cfg, start_ns)
+        gyro_var, accel_var = cfg.noise.covariances(cfg.imu_rate_hz)
+        self._imu_cdr = ImuBatchEncoder(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
+        self._joint_cdr = JointStateBatchEncoder(cfg.model.names)
+        qos = sensor_qos(cfg.queue_depth, reliable=cfg.reliable)
+        self._imu_pub = self.create_publisher(Imu, cfg.imu_topic, qos)
+        self._joint_pub = self.create_publisher(JointState, cfg.joint_states_topic, qos)
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
+                           if cfg.publish_clock else None)
+        self._truth_pub = self.create_publisher(String, '~/ground_truth', latched_qos())
+        self.create_subscription(JointTrajectory, cfg.trajectory_topic, self._on_trajectory,
+                                 command_qos())
+        self.counts = {cfg.imu_topic: 0, cfg.joint_states_topic: 0}
+        self._imu_stop_ns: int | None = None
+        truth = dumps_calibration(cfg.model, {
+            'source': 'mock_arm ground truth',
+            'gravity_reference': [float(g) for g in cfg.gravity_reference]})
+        self._truth_pub.publish(String(data=truth))
+        if cfg.ground_truth_file:
+            path = Path(cfg.ground_truth_file)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(truth, encoding='utf-8')
+        self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self._wall_start = time.monotonic()
+        self._sim_start_ns = start_ns
+        self._target_ns = start_ns
+        self._last_stats = 0.0
+        self._slow_warned = False
+        self._publish_clock(start_ns)
+        self.create_timer(1.0 / cfg.tick_rate_hz, self._tick, clock=self._wall_clock)
+        self.get_logger().info(
+            f'mock arm: {cfg.model.dof} joints {list(cfg.model.names)}, IMU '
+            f'{cfg.imu_rate_hz:g} Hz ({cfg.noise.name}), joints '
+            f'{cfg.joint_state_rate_hz:g} Hz, gravity_ref '
+            f'{np.round(cfg.gravity_reference, 4).tolist()}, '
+            + (f'/clock at {cfg.time_scale:g}x' if cfg.publish_clock else 'wall clock'))
 
-    class MockArmNode(Node):
-        """ROS wrapper of ``MockArmSimulator``: command subscription, sensor, clock publishers."""
+    def _publish_clock(self, stamp_ns: int) -> None:
+        if self._clock_pub is not None:
+            self._clock_pub.publish(ClockMsg(clock=time_from_stamp_ns(stamp_ns)))
 
-        def __init__(self) -> None:
-            """Declare parameters, build the simulator, start the wall-clock tick."""
-            super().__init__(NODE_NAME)
-            if self.get_parameter('use_sim_time').value:
-                raise ValueError('parameter use_sim_time: expected false for mock_arm (it '
-                                 'owns /clock), got true')
-            self.config = config_from_parameters(declare_parameters(self, PARAMETERS))
-            cfg = self.config
-            start_ns = (int(round(cfg.start_time_s * NS_PER_S)) if cfg.start_time_s > 0
-                        else (time.time_ns() // 1_000_000) * 1_000_000)
-            self.sim = MockArmSimulator(cfg, start_ns)
-            gyro_var, accel_var = cfg.noise.covariances(cfg.imu_rate_hz)
-            self._imu_cdr = imu_serializer(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
-            self._joint_cdr = joint_state_serializer(cfg.model.names)
-            qos = sensor_qos(cfg.queue_depth, reliable=cfg.reliable)
-            self._imu_pub = self.create_publisher(Imu, cfg.imu_topic, qos)
-            self._joint_pub = self.create_publisher(JointState, cfg.joint_states_topic, qos)
-            self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
-                               if cfg.publish_clock else None)
-            self._truth_pub = self.create_publisher(String, '~/ground_truth', latched_qos())
-            self.create_subscription(JointTrajectory, cfg.trajectory_topic, self._on_trajectory,
-                                     command_qos())
-            self.counts = {cfg.imu_topic: 0, cfg.joint_states_topic: 0}
-            self._imu_stop_ns: int | None = None
-            truth = dumps_calibration(cfg.model, {
-                'source': 'mock_arm ground truth',
-                'gravity_reference': [float(g) for g in cfg.gravity_reference]})
-            self._truth_pub.publish(String(data=truth))
-            if cfg.ground_truth_file:
-                path = Path(cfg.ground_truth_file)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                path.write_text(truth, encoding='utf-8')
-            self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
-            self._wall_start = time.monotonic()
-            self._sim_start_ns = start_ns
-            self._target_ns = start_ns
-            self._last_stats = 0.0
-            self._slow_warned = False
-            self._publish_clock(start_ns)
-            self.create_timer(1.0 / cfg.tick_rate_hz, self._tick, clock=self._wall_clock)
-            self.get_logger().info(
-                f'mock arm: {cfg.model.dof} joints {list(cfg.model.names)}, IMU '
-                f'{cfg.imu_rate_hz:g} Hz ({cfg.noise.name}), joints '
-                f'{cfg.joint_state_rate_hz:g} Hz, gravity_ref '
-                f'{np.round(cfg.gravity_reference, 4).tolist()}, '
-                + (f'/clock at {cfg.time_scale:g}x' if cfg.publish_clock else 'wall clock'))
+    def _on_trajectory(self, msg: Any) -> None:
+        stamp_ns = stamp_ns_from_time(msg.header.stamp)
+        if stamp_ns and stamp_ns < self.sim.now_ns:
+            self.get_logger().warning(
+                f'trajectory starts {(self.sim.now_ns - stamp_ns) * S_PER_NS:.3f} s in the past: '
+                'the points already due are skipped')
+        try:
+            trajectory = self.sim.accept(msg)
+        except (ValueError, ScrewCalibError) as err:
+            self.get_logger().error(f'rejected trajectory: {err}')
+            return
+        self.get_logger().debug(
+            f'trajectory accepted: {trajectory.times_s.size} points, '
+            f'{trajectory.times_s[-1]:.3f} s')
+        fault_s = self.config.fault_imu_stop_after_s
+        if fault_s > 0.0 and self._imu_stop_ns is None:
+            self._imu_stop_ns = self.sim.now_ns + int(fault_s * NS_PER_S)
+            self.get_logger().warning(f'fault injection: IMU stops in {fault_s:g} s')
 
-        def _publish_clock(self, stamp_ns: int) -> None:
-            if self._clock_pub is not None:
-                self._clock_pub.publish(ClockMsg(clock=time_msg(stamp_ns)))
-
-        def _on_trajectory(self, msg: Any) -> None:
-            stamp_ns = stamp_ns_from_time(msg.header.stamp)
-            if stamp_ns and stamp_ns < self.sim.now_ns:
+    def _tick(self) -> None:
+        cfg = self.config
+        elapsed = time.monotonic() - self._wall_start
+        wanted = self._sim_start_ns + int(elapsed * cfg.time_scale * NS_PER_S)
+        limit = self._target_ns + int(cfg.max_batch_s * NS_PER_S)
+        if wanted > limit:
+            if not self._slow_warned and elapsed > 2.0:
                 self.get_logger().warning(
-                    f'trajectory starts {(self.sim.now_ns - stamp_ns) * S_PER_NS:.3f} s in the '
-                    'past: the points already due are skipped')
-            try:
-                trajectory = self.sim.accept(msg)
-            except (ValueError, ScrewCalibError) as err:
-                self.get_logger().error(f'rejected trajectory: {err}')
-                return
-            self.get_logger().debug(
-                f'trajectory accepted: {trajectory.times_s.size} points, '
-                f'{trajectory.times_s[-1]:.3f} s')
-            fault_s = self.config.fault_imu_stop_after_s
-            if fault_s > 0.0 and self._imu_stop_ns is None:
-                self._imu_stop_ns = self.sim.now_ns + int(fault_s * NS_PER_S)
-                self.get_logger().warning(f'fault injection: IMU stops in {fault_s:g} s')
+                    f'cannot keep up with time_scale {cfg.time_scale:g}: simulated time '
+                    'runs slower than asked')
+                self._slow_warned = True
+            # Drop the backlog instead of bursting: simulated time slows down.
+            self._wall_start += (wanted - limit) / (cfg.time_scale * NS_PER_S)
+        self._target_ns = min(wanted, limit)
+        batch = self.sim.advance(self._target_ns)
+        if batch is not None:
+            keep = (slice(None) if self._imu_stop_ns is None
+                    else batch.imu_stamp_ns < self._imu_stop_ns)
+            stamps = batch.imu_stamp_ns[keep]
+            for raw in self._imu_cdr.encode(stamps, batch.gyro[keep], batch.accel[keep]):
+                self._imu_pub.publish(raw)
+            self.counts[cfg.imu_topic] += stamps.size
+            if batch.joint_stamp_ns.size:
+                for raw in self._joint_cdr.encode(batch.joint_stamp_ns, batch.joint_positions,
+                                                  batch.joint_velocities):
+                    self._joint_pub.publish(raw)
+                self.counts[cfg.joint_states_topic] += batch.joint_stamp_ns.size
+            self._publish_clock(self.sim.now_ns)
+        if cfg.stats_file and time.monotonic() - self._last_stats > 1.0:
+            self.write_stats()
 
-        def _tick(self) -> None:
-            cfg = self.config
-            elapsed = time.monotonic() - self._wall_start
-            wanted = self._sim_start_ns + int(elapsed * cfg.time_scale * NS_PER_S)
-            limit = self._target_ns + int(cfg.max_batch_s * NS_PER_S)
-            if wanted > limit:
-                if not self._slow_warned and elapsed > 2.0:
-                    self.get_logger().warning(
-                        f'cannot keep up with time_scale {cfg.time_scale:g}: simulated time '
-                        'runs slower than asked')
-                    self._slow_warned = True
-                # Drop the backlog instead of bursting: simulated time slows down.
-                self._wall_start += (wanted - limit) / (cfg.time_scale * NS_PER_S)
-            self._target_ns = min(wanted, limit)
-            batch = self.sim.advance(self._target_ns)
-            if batch is not None:
-                keep = (slice(None) if self._imu_stop_ns is None
-                        else batch.imu_stamp_ns < self._imu_stop_ns)
-                stamps = batch.imu_stamp_ns[keep]
-                for raw in self._imu_cdr.serialize(stamps, {'gyro': batch.gyro[keep],
-                                                            'accel': batch.accel[keep]}):
-                    self._imu_pub.publish(raw)
-                self.counts[cfg.imu_topic] += stamps.size
-                if batch.joint_stamp_ns.size:
-                    for raw in self._joint_cdr.serialize(
-                            batch.joint_stamp_ns, {'position': batch.joint_positions,
-                                                   'velocity': batch.joint_velocities}):
-                        self._joint_pub.publish(raw)
-                    self.counts[cfg.joint_states_topic] += batch.joint_stamp_ns.size
-                self._publish_clock(self.sim.now_ns)
-            if cfg.stats_file and time.monotonic() - self._last_stats > 1.0:
-                self.write_stats()
+    def write_stats(self) -> None:
+        """Write the published counts to ``stats_file`` (atomically)."""
+        self._last_stats = time.monotonic()
+        path = Path(self.config.stats_file)
+        tmp = path.with_suffix(path.suffix + '.tmp')
+        tmp.write_text(json.dumps({'published': self.counts,
+                                   'sim_time_ns': self.sim.now_ns}), encoding='utf-8')
+        tmp.replace(path)
 
-        def write_stats(self) -> None:
-            """Write the published counts to ``stats_file`` (atomically)."""
-            self._last_stats = time.monotonic()
-            path = Path(self.config.stats_file)
-            tmp = path.with_suffix(path.suffix + '.tmp')
-            tmp.write_text(json.dumps({'published': self.counts,
-                                       'sim_time_ns': self.sim.now_ns}), encoding='utf-8')
-            tmp.replace(path)
+    def destroy_node(self) -> None:
+        """Write final counts, then destroy."""
+        if getattr(self, 'config', None) is not None and self.config.stats_file:
+            self.write_stats()
+        super().destroy_node()
 
-        def destroy_node(self) -> None:
-            """Write final counts, then destroy."""
-            if getattr(self, 'config', None) is not None and self.config.stats_file:
-                self.write_stats()
-            super().destroy_node()
 
-    return MockArmNode
+#: Exit codes of ``mock_arm`` (SIGINT/SIGTERM is its normal stop).
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.MODEL, ExitCode.OUTPUT, ExitCode.INTERNAL)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options (the ROS parameters are given with ``--ros-args``)."""
+    return argparse.ArgumentParser(
+        prog='mock_arm', formatter_class=HelpFormatter,
+        description='Simulated arm with a tip IMU: follows JointTrajectory '
+        f'commands on {TRAJECTORY_TOPIC}, publishes {JOINT_STATES_TOPIC}, {IMU_TOPIC}, '
+        '/clock and ~/ground_truth. Parameters: config/mock_arm.yaml, override with '
+        '--ros-args -p name:=value or --params-file.',
+        epilog=exit_code_help(EXIT_CODES, {ExitCode.OK: 'stopped by SIGINT/SIGTERM',
+                                           ExitCode.OUTPUT: 'ground_truth_file or stats_file'}))
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
-    Exit codes: 0 normal stop (SIGINT/SIGTERM), 2 bad command line or parameters.
+    Returns
+    -------
+    int
+        Exit code (``EXIT_CODES``, listed by ``--help``).
 
     """
-    from screw_calib.nodes.common import check_dds_environment, parse_cli, run_node
-
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(
-        prog='mock_arm', description='Simulated arm with a tip IMU: follows JointTrajectory '
-        f'commands on {TRAJECTORY_TOPIC}, publishes {JOINT_STATES_TOPIC}, {IMU_TOPIC}, '
-        '/clock and ~/ground_truth. Parameters: config/mock_arm.yaml, override with '
-        '--ros-args -p name:=value or --params-file.')
-    parse_cli(parser, argv)
-    check_dds_environment('mock_arm')
+    parse_cli(build_parser(), argv)
     try:
-        return run_node(_make_node_class(), argv, CONFIG_FILE)
-    except (ScrewCalibError, ValueError) as err:
-        print(f'mock_arm: {err}', file=sys.stderr)
-        return 2
+        return run_node(MockArmNode, argv, CONFIG_FILE)
+    except (ScrewCalibError, OSError) as err:
+        print(f'mock_arm: error: {err}', file=sys.stderr)
+        return exit_code_for(err)
 
 
 if __name__ == '__main__':

@@ -33,11 +33,18 @@ import threading
 from typing import Any
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
 
 from screw_calib.core.constants import NS_PER_S
-from screw_calib.core.errors import BagError, ScrewCalibError
-from screw_calib.nodes.common import (
-    IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, stamp_ns_from_cdr)
+from screw_calib.core.errors import (
+    BagError, exit_code_for, exit_code_help, ExitCode, HelpFormatter, ScrewCalibError)
+from screw_calib.io import BagWriter, stamp_ns_from_cdr
+from screw_calib.nodes.ros import (
+    declare_parameters, IMU_TOPIC, JOINT_STATES_TOPIC, overrides_list, ParameterSpec, parse_cli,
+    RawIntake, run_node, sensor_qos)
+from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import Trigger
 
 NODE_NAME = 'recorder'
 CONFIG_FILE = None
@@ -62,9 +69,9 @@ PARAMETERS = (
                   1.01, 1000.0),
     ParameterSpec('reliability', 'auto', "Subscription reliability: 'auto' (reliable when "
                   "every publisher is, checked at each bag start), 'reliable' or "
-                  "'best_effort'."),
+                  "'best_effort'.", choices=('auto', 'reliable', 'best_effort')),
     ParameterSpec('save_then', 'rotate', "After ~/save: 'rotate' (open the next bag) or "
-                  "'stop'."),
+                  "'stop'.", choices=('rotate', 'stop')),
 )
 
 
@@ -163,207 +170,191 @@ def default_bag_path() -> Path:
     return Path(f'recording_{stamp}')
 
 
-def _make_node_class() -> type:
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from sensor_msgs.msg import Imu, JointState
-    from std_srvs.srv import Trigger
+class RecorderNode(Node):
+    """Drains raw Imu/JointState messages into a rosbag2 folder; ``~/save`` closes it."""
 
-    from screw_calib.io import BagWriter
-    from screw_calib.nodes.common import declare_parameters, overrides_list, RawIntake, sensor_qos
+    def __init__(self, **overrides: Any) -> None:
+        """Declare parameters (``overrides`` replace defaults), subscribe, maybe start."""
+        super().__init__(NODE_NAME, parameter_overrides=overrides_list(overrides))
+        values = declare_parameters(self, PARAMETERS)
+        self.values = values
+        self.imu_topic = str(values['imu_topic'])
+        self.joint_topic = str(values['joint_states_topic'])
+        self._rates = {self.imu_topic: float(values['imu_rate_hz']),
+                       self.joint_topic: float(values['joint_state_rate_hz'])}
+        self._lock = threading.RLock()
+        self._intake = RawIntake(f'{self.get_name()}_intake', context=self.context)
+        self._reliable: dict[str, bool] = {}
+        self._subscribe()
+        self._writer: Any = None
+        self._base_path: Path | None = None
+        self._rotation = 0
+        self.stats: dict[str, TopicStats] = {}
+        self.summaries: list[RecordingSummary] = []
+        self.create_service(Trigger, '~/save', self._on_save)
+        self.create_timer(1.0 / float(values['drain_rate_hz']), self.drain,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if values['autostart']:
+            self.start(Path(values['output']) if values['output'] else default_bag_path())
 
-    class RecorderNode(Node):
-        """Drains raw Imu/JointState messages into a rosbag2 folder; ``~/save`` closes it."""
+    def _subscribe(self) -> None:
+        """(Re)create the subscriptions with the reliability the publishers allow."""
+        setting = self.values['reliability']
+        depth = int(self.values['queue_depth'])
+        for topic, msg_type in ((self.imu_topic, Imu), (self.joint_topic, JointState)):
+            if setting == 'auto':
+                reliable = bool(self._intake.publishers_reliable(topic))
+            else:
+                reliable = setting == 'reliable'
+            if self._reliable.get(topic) == reliable:
+                continue
+            self._intake.unsubscribe(topic)
+            self._intake.subscribe(topic, msg_type, sensor_qos(depth, reliable))
+            self._reliable[topic] = reliable
 
-        def __init__(self, **overrides: Any) -> None:
-            """Declare parameters (``overrides`` replace defaults), subscribe, maybe start."""
-            super().__init__(NODE_NAME, parameter_overrides=overrides_list(overrides))
-            values = declare_parameters(self, PARAMETERS)
-            if values['save_then'] not in ('rotate', 'stop'):
-                raise ValueError(f"parameter save_then: expected 'rotate' or 'stop', "
-                                 f"got {values['save_then']!r}")
-            self.values = values
-            self.imu_topic = str(values['imu_topic'])
-            self.joint_topic = str(values['joint_states_topic'])
-            self._rates = {self.imu_topic: float(values['imu_rate_hz']),
-                           self.joint_topic: float(values['joint_state_rate_hz'])}
-            self._lock = threading.RLock()
-            if values['reliability'] not in ('auto', 'reliable', 'best_effort'):
-                raise ValueError(f"parameter reliability: expected 'auto', 'reliable' or "
-                                 f"'best_effort', got {values['reliability']!r}")
-            self._intake = RawIntake(f'{self.get_name()}_intake', context=self.context)
-            self._reliable: dict[str, bool] = {}
+    @property
+    def recording(self) -> bool:
+        """Return True while a bag is open."""
+        return self._writer is not None
+
+    @property
+    def path(self) -> Path | None:
+        """Folder of the open (or last) bag."""
+        return self._writer.path if self._writer is not None else self._base_path
+
+    def start(self, path: Path) -> Path:
+        """
+        Open a new bag at ``path`` (must not exist); messages queued before are discarded.
+
+        Raises
+        ------
+        BagError
+            If a bag is already open or the folder cannot be created.
+
+        """
+        with self._lock:
+            if self._writer is not None:
+                raise BagError(f'bag {self._writer.path}: already recording; stop it first')
             self._subscribe()
-            self._writer: Any = None
-            self._base_path: Path | None = None
-            self._rotation = 0
-            self.stats: dict[str, TopicStats] = {}
-            self.summaries: list[RecordingSummary] = []
-            self.create_service(Trigger, '~/save', self._on_save)
-            self.create_timer(1.0 / float(values['drain_rate_hz']), self.drain,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
-            if values['autostart']:
-                self.start(Path(values['output']) if values['output'] else default_bag_path())
+            for topic in (self.imu_topic, self.joint_topic):
+                self._intake.drain(topic)
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            writer = BagWriter(path, storage=str(self.values['storage']))
+            writer.add_topic(self.imu_topic, IMU_MSGTYPE)
+            writer.add_topic(self.joint_topic, JOINT_STATE_MSGTYPE)
+            self._writer = writer
+            if self._base_path is None:
+                self._base_path = path
+            self.stats = {self.imu_topic: TopicStats(), self.joint_topic: TopicStats()}
+            for topic, rate in self._rates.items():
+                if rate > 0:
+                    self.stats[topic].nominal_step_ns = NS_PER_S / rate
+        modes = ', '.join(f'{t} {"reliable" if r else "best effort"}'
+                          for t, r in self._reliable.items())
+        self.get_logger().info(f'recording to {path} ({modes})')
+        return path
 
-        def _subscribe(self) -> None:
-            """(Re)create the subscriptions with the reliability the publishers allow."""
-            setting = self.values['reliability']
-            depth = int(self.values['queue_depth'])
-            for topic, msg_type in ((self.imu_topic, Imu), (self.joint_topic, JointState)):
-                if setting == 'auto':
-                    reliable = bool(self._intake.publishers_reliable(topic))
-                else:
-                    reliable = setting == 'reliable'
-                if self._reliable.get(topic) == reliable:
+    def drain(self) -> int:
+        """Write every queued message to the open bag; returns how many were written."""
+        with self._lock:
+            writer = self._writer
+            if writer is None:
+                return 0
+            written = 0
+            gap_factor = float(self.values['gap_factor'])
+            for topic in (self.imu_topic, self.joint_topic):
+                batch = self._intake.drain(topic)
+                if not batch:
                     continue
-                self._intake.unsubscribe(topic)
-                self._intake.subscribe(topic, msg_type, sensor_qos(depth, reliable))
-                self._reliable[topic] = reliable
+                stamps = [stamp_ns_from_cdr(raw) for raw, _ in batch]
+                stats = self.stats[topic]
+                stats.update(stamps, gap_factor)
+                for (raw, received_ns), stamp in zip(batch, stamps):
+                    writer.write(topic, stamp if stamp > 0 else received_ns, raw)
+                    stats.written += 1
+                    written += 1
+            return written
 
-        @property
-        def recording(self) -> bool:
-            """Return True while a bag is open."""
-            return self._writer is not None
-
-        @property
-        def path(self) -> Path | None:
-            """Folder of the open (or last) bag."""
-            return self._writer.path if self._writer is not None else self._base_path
-
-        def publisher_counts(self) -> dict[str, int]:
-            """Count the publishers matched per recorded topic."""
-            return {t: self._intake.publisher_count(t) for t in (self.imu_topic,
-                                                                 self.joint_topic)}
-
-        def start(self, path: Path) -> Path:
-            """
-            Open a new bag at ``path`` (must not exist); messages queued before are discarded.
-
-            Raises
-            ------
-            BagError
-                If a bag is already open or the folder cannot be created.
-
-            """
-            with self._lock:
-                if self._writer is not None:
-                    raise BagError(f'bag {self._writer.path}: already recording; stop it first')
-                self._subscribe()
-                for topic in (self.imu_topic, self.joint_topic):
-                    self._intake.drain(topic)
-                path = Path(path)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                writer = BagWriter(path, storage=str(self.values['storage']))
-                writer.add_topic(self.imu_topic, IMU_MSGTYPE)
-                writer.add_topic(self.joint_topic, JOINT_STATE_MSGTYPE)
-                self._writer = writer
-                if self._base_path is None:
-                    self._base_path = path
-                self.stats = {self.imu_topic: TopicStats(), self.joint_topic: TopicStats()}
-                for topic, rate in self._rates.items():
-                    if rate > 0:
-                        self.stats[topic].nominal_step_ns = NS_PER_S / rate
-            modes = ', '.join(f'{t} {"reliable" if r else "best effort"}'
-                              for t, r in self._reliable.items())
-            self.get_logger().info(f'recording to {path} ({modes})')
-            return path
-
-        def drain(self) -> int:
-            """Write every queued message to the open bag; returns how many were written."""
-            with self._lock:
-                writer = self._writer
-                if writer is None:
-                    return 0
-                written = 0
-                gap_factor = float(self.values['gap_factor'])
-                for topic in (self.imu_topic, self.joint_topic):
-                    batch = self._intake.drain(topic)
-                    if not batch:
-                        continue
-                    stamps = [stamp_ns_from_cdr(raw) for raw, _ in batch]
-                    stats = self.stats[topic]
-                    stats.update(stamps, gap_factor)
-                    for (raw, received_ns), stamp in zip(batch, stamps):
-                        writer.write(topic, stamp if stamp > 0 else received_ns, raw)
-                        stats.written += 1
-                        written += 1
-                return written
-
-        def stop(self) -> RecordingSummary | None:
-            """Drain, close the bag (readable from now on) and return what it holds."""
-            with self._lock:
-                if self._writer is None:
-                    return None
-                try:
-                    self.drain()
-                finally:
-                    writer, self._writer = self._writer, None
-                    writer.close()
-                summary = RecordingSummary(writer.path,
-                                           {t: s.as_dict() for t, s in self.stats.items()},
-                                           writer.counts)
-                self.summaries.append(summary)
-            self.get_logger().info('closed ' + summary.line())
-            return summary
-
-        def _on_save(self, _request: Any, response: Any) -> Any:
+    def stop(self) -> RecordingSummary | None:
+        """Drain, close the bag (readable from now on) and return what it holds."""
+        with self._lock:
+            if self._writer is None:
+                return None
             try:
-                summary = self.stop()
-                if summary is None:
-                    response.success = False
-                    response.message = 'not recording'
-                    return response
-                response.success = True
-                response.message = summary.line()
-                if self.values['save_then'] == 'rotate' and self._base_path is not None:
-                    self._rotation += 1
-                    base = self._base_path
-                    self.start(base.with_name(f'{base.name}_{self._rotation}'))
-            except (ScrewCalibError, OSError) as err:
-                response.success = False
-                response.message = f'save failed: {err}'
-            return response
-
-        def destroy_node(self) -> None:
-            """Close the bag with everything received, then destroy the node."""
-            try:
-                self.stop()
+                self.drain()
             finally:
-                self._intake.destroy()
-                super().destroy_node()
+                writer, self._writer = self._writer, None
+                writer.close()
+            summary = RecordingSummary(writer.path,
+                                       {t: s.as_dict() for t, s in self.stats.items()},
+                                       writer.counts)
+            self.summaries.append(summary)
+        self.get_logger().info('closed ' + summary.line())
+        return summary
 
-    return RecorderNode
+    def _on_save(self, _request: Any, response: Any) -> Any:
+        try:
+            summary = self.stop()
+            if summary is None:
+                response.success = False
+                response.message = 'not recording'
+                return response
+            response.success = True
+            response.message = summary.line()
+            if self.values['save_then'] == 'rotate' and self._base_path is not None:
+                self._rotation += 1
+                base = self._base_path
+                self.start(base.with_name(f'{base.name}_{self._rotation}'))
+        except (ScrewCalibError, OSError) as err:
+            response.success = False
+            response.message = f'save failed: {err}'
+        return response
+
+    def destroy_node(self) -> None:
+        """Close the bag with everything received, then destroy the node."""
+        try:
+            self.stop()
+        finally:
+            self._intake.destroy()
+            super().destroy_node()
+
+
+#: Exit codes of ``recorder`` (SIGINT/SIGTERM is its normal stop).
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.OUTPUT, ExitCode.INTERNAL)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options (ROS parameters can also be given with ``--ros-args -p``)."""
+    parser = argparse.ArgumentParser(
+        prog='recorder', description=f'Record {IMU_TOPIC} and {JOINT_STATES_TOPIC} (raw CDR, '
+        'header stamps as bag time) to a rosbag2 MCAP folder. ~/save (std_srvs/Trigger) '
+        'closes the bag; SIGINT/SIGTERM close it too. Parameters: --ros-args -p '
+        'output:=DIR ...', formatter_class=HelpFormatter,
+        epilog=exit_code_help(EXIT_CODES, {ExitCode.OK: 'stopped by SIGINT/SIGTERM; the bag '
+                                                        'is closed and readable'}))
+    parser.add_argument('--output', help='bag folder (same as -p output:=DIR)')
+    return parser
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
-    Exit codes: 0 normal stop (SIGINT/SIGTERM; the bag is closed and readable), 2 bad command
-    line or parameters, 3 the bag could not be written.
+    Returns
+    -------
+    int
+        Exit code (``EXIT_CODES``, listed by ``--help``).
 
     """
-    from screw_calib.nodes.common import check_dds_environment, parse_cli, run_node
-
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(
-        prog='recorder', description=f'Record {IMU_TOPIC} and {JOINT_STATES_TOPIC} (raw CDR, '
-        'header stamps as bag time) to a rosbag2 MCAP folder. ~/save (std_srvs/Trigger) '
-        'closes the bag; SIGINT/SIGTERM close it too. Parameters: --ros-args -p '
-        'output:=DIR ...')
-    parser.add_argument('--output', help='bag folder (same as -p output:=DIR)')
-    options = parse_cli(parser, argv)
-    check_dds_environment('recorder')
+    options = parse_cli(build_parser(), argv)
     overrides = {'output': options.output} if options.output else {}
-    node_class = _make_node_class()
     try:
-        return run_node(lambda: node_class(**overrides), argv, CONFIG_FILE)
-    except BagError as err:
-        print(f'recorder: {err}', file=sys.stderr)
-        return 3
-    except (ScrewCalibError, ValueError) as err:
-        print(f'recorder: {err}', file=sys.stderr)
-        return 2
+        return run_node(lambda: RecorderNode(**overrides), argv, CONFIG_FILE)
+    except (ScrewCalibError, OSError) as err:
+        print(f'recorder: error: {err}', file=sys.stderr)
+        return exit_code_for(err)
 
 
 if __name__ == '__main__':

@@ -44,13 +44,20 @@ import sys
 import time
 from typing import Any
 
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
 from screw_calib.core.constants import NS_PER_S
-from screw_calib.core.errors import BagError, ScrewCalibError
+from screw_calib.core.errors import (
+    BagError, DeliveryError, exit_code_for, exit_code_help, ExitCode, HelpFormatter,
+    ScrewCalibError, UsageError)
 from screw_calib.io import (
-    describe_topics, IMU_TYPE, JOINT_STATE_TYPE, open_bag, rclpy_message_types)
-from screw_calib.nodes.common import parse_cli, SENSOR_QUEUE_DEPTH, time_msg
+    describe_topics, IMU_TYPE, JOINT_STATE_TYPE, open_bag, rclpy_message_types, time_from_stamp_ns)
+from screw_calib.nodes.ros import lossless_qos, parse_cli
 
 DEFAULT_TYPES = (IMU_TYPE, JOINT_STATE_TYPE)
 #: A sleep shorter than this is not worth it: publish now [s].
@@ -95,11 +102,11 @@ class ReplayOptions:
     def __post_init__(self) -> None:
         """Check the ranges; errors name the option."""
         if not (self.rate >= 0.0 and self.rate < float('inf')):
-            raise ValueError(f'--rate: expected a finite number >= 0, got {self.rate}')
+            raise UsageError(f'--rate: expected a finite number >= 0, got {self.rate}')
         if not self.clock_rate_hz > 0.0:
-            raise ValueError(f'--clock-rate: expected > 0 Hz, got {self.clock_rate_hz}')
+            raise UsageError(f'--clock-rate: expected > 0 Hz, got {self.clock_rate_hz}')
         if self.wait_subscribers < 0 or self.wait_timeout_s <= 0.0 or self.start_delay_s < 0.0:
-            raise ValueError('--wait-subscribers >= 0, --wait-timeout > 0 and --start-delay >= 0 '
+            raise UsageError('--wait-subscribers >= 0, --wait-timeout > 0 and --start-delay >= 0 '
                              f'expected, got {self.wait_subscribers}, {self.wait_timeout_s}, '
                              f'{self.start_delay_s}')
 
@@ -154,8 +161,6 @@ class ReplayNode(Node):
 
     def __init__(self, options: ReplayOptions, **kwargs: Any) -> None:
         """Open the bag and create one publisher per replayed topic."""
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
         self.reader = open_bag(options.bag)
         super().__init__('replay', **kwargs)
         self.options = options
@@ -173,18 +178,13 @@ class ReplayNode(Node):
                 self.reader.close()
                 raise BagError(f'bag {options.bag}: expected {" or ".join(DEFAULT_TYPES)} '
                                f'topics, got none; {describe_topics(topics)}')
-        history = HistoryPolicy.KEEP_ALL if options.rate == 0.0 else HistoryPolicy.KEEP_LAST
-        qos = QoSProfile(depth=SENSOR_QUEUE_DEPTH, history=history,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+        qos = lossless_qos(keep_all=options.rate == 0.0)
         self.publishers_by_topic = {
             topic: self.create_publisher(rclpy_message_types(kind), topic, qos)
             for topic, kind in sorted(chosen.items())}
         self.connections = [c for c in self.reader.connections if c.topic in chosen]
         self.clock_pub = None
         if options.clock:
-            from rosgraph_msgs.msg import Clock
-
             self.clock_pub = self.create_publisher(Clock, '/clock', 10)
 
     def _wait_for_subscribers(self) -> None:
@@ -198,20 +198,17 @@ class ReplayNode(Node):
             if not short:
                 return
             if time.monotonic() > deadline:
-                raise BagError(f'--wait-subscribers {needed}: after '
-                               f'{self.options.wait_timeout_s:g} s only {short} subscribers')
+                raise DeliveryError(f'--wait-subscribers {needed}: after '
+                                    f'{self.options.wait_timeout_s:g} s only {short} '
+                                    'subscribers')
             time.sleep(0.02)
 
     def _wait_acked(self) -> bool:
-        from rclpy.duration import Duration
-
         timeout = Duration(nanoseconds=int(self.options.wait_timeout_s * NS_PER_S))
         return all(p.wait_for_all_acked(timeout) for p in self.publishers_by_topic.values())
 
     def _publish_clock(self, stamp_ns: int) -> None:
-        from rosgraph_msgs.msg import Clock
-
-        self.clock_pub.publish(Clock(clock=time_msg(stamp_ns)))
+        self.clock_pub.publish(Clock(clock=time_from_stamp_ns(stamp_ns)))
 
     def play(self) -> ReplayStats:
         """
@@ -220,8 +217,10 @@ class ReplayNode(Node):
         Raises
         ------
         BagError
-            If the bag cannot be read to the end, or subscribers do not show up (with
-            ``wait_subscribers``) or accept nothing for ``wait_timeout_s``.
+            If the bag cannot be read to the end.
+        DeliveryError
+            If subscribers do not show up (with ``wait_subscribers``) or accept nothing for
+            ``wait_timeout_s``.
 
         """
         options = self.options
@@ -255,7 +254,7 @@ class ReplayNode(Node):
                     next_clock_ns = stamp_ns + clock_step_ns
                 self._publish(by_id[id(connection)], bytes(raw), connection.topic)
                 counts[connection.topic] += 1
-        except BagError:
+        except ScrewCalibError:
             raise
         except Exception as err:  # rosbags' storage readers raise many types on corrupt data
             raise BagError(f'bag {options.bag}: cannot read messages ({type(err).__name__}: '
@@ -271,19 +270,17 @@ class ReplayNode(Node):
 
     def _publish(self, publisher: Any, raw: bytes, topic: str) -> None:
         """Publish, retrying while a reliable subscriber's full queue makes DDS refuse it."""
-        from rclpy._rclpy_pybind11 import RCLError
-
         deadline = None
         while True:
             try:
                 publisher.publish(raw)
                 return
-            except RCLError as err:
+            except rclpy_implementation.RCLError as err:
                 now = time.monotonic()
                 deadline = deadline or now + self.options.wait_timeout_s
                 if now > deadline or not self.context.ok():
-                    raise BagError(f'{topic}: subscribers accepted nothing for '
-                                   f'{self.options.wait_timeout_s:g} s ({err})') from err
+                    raise DeliveryError(f'{topic}: subscribers accepted nothing for '
+                                        f'{self.options.wait_timeout_s:g} s ({err})') from err
                 self.retries += 1
                 time.sleep(0.001)
 
@@ -293,12 +290,20 @@ class ReplayNode(Node):
         super().destroy_node()
 
 
+#: Exit codes of ``replay``.
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.NOT_DELIVERED,
+              ExitCode.INTERRUPTED, ExitCode.INTERNAL)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options."""
     parser = argparse.ArgumentParser(
-        prog='replay',
+        prog='replay', formatter_class=HelpFormatter,
         description="Publish a rosbag2 folder's Imu and JointState messages (raw CDR, header "
-                    'stamps untouched) on their topics with their recorded timing.')
+                    'stamps untouched) on their topics with their recorded timing.',
+        epilog=exit_code_help(EXIT_CODES, {
+            ExitCode.OK: 'the whole bag published and acknowledged by the reliable '
+                         'subscribers'}))
     parser.add_argument('bag', type=Path, help='rosbag2 folder (MCAP or sqlite3)')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='time scale: 1 = recorded speed, 2 = twice as fast, 0 = as fast as '
@@ -325,8 +330,7 @@ def main(args: list[str] | None = None) -> int:
     Returns
     -------
     int
-        0 after the whole bag was published and acknowledged by the reliable subscribers;
-        1 on a bag error or missing acknowledgements; 2 on bad options.
+        Exit code (``EXIT_CODES``, listed by ``--help``).
 
     """
     argv = list(sys.argv if args is None else args)
@@ -338,14 +342,11 @@ def main(args: list[str] | None = None) -> int:
                                 wait_subscribers=parsed.wait_subscribers,
                                 wait_timeout_s=parsed.wait_timeout,
                                 start_delay_s=parsed.start_delay)
-    except ValueError as err:
+    except UsageError as err:
         parser.error(str(err))
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
     rclpy.init(args=argv)
     node = None
-    code = 0
+    code = ExitCode.OK
     try:
         node = ReplayNode(options)
         stats = node.play()
@@ -356,12 +357,12 @@ def main(args: list[str] | None = None) -> int:
         if not stats.acknowledged:
             print('replay: error: not every message was acknowledged by the subscribers',
                   file=sys.stderr)
-            code = 1
+            code = ExitCode.NOT_DELIVERED
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        code = ExitCode.INTERRUPTED
     except ScrewCalibError as err:
         print(f'replay: error: {err}', file=sys.stderr)
-        code = 1
+        code = exit_code_for(err)
     finally:
         if node is not None:
             node.destroy_node()

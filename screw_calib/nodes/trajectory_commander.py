@@ -32,14 +32,25 @@ import threading
 import time
 from typing import Any, Sequence
 
+from builtin_interfaces.msg import Duration
 import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from screw_calib.core.constants import NS_PER_S, S_PER_NS, split_stamp_ns, stamp_ns_from_time
-from screw_calib.core.errors import PlanningError, ScrewCalibError
+from screw_calib.core.errors import (
+    exit_code_for, exit_code_help, ExitCode, HelpFormatter, PlanningError, ScrewCalibError,
+    UsageError)
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.planning import ArcProtocol, CalibrationPlan, JointLimits, plan_calibration
-from screw_calib.nodes.common import (
-    IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, TRAJECTORY_TOPIC)
+from screw_calib.io import time_from_stamp_ns
+from screw_calib.nodes.ros import (
+    BackgroundExecutor, command_qos, declare_parameters, IMU_TOPIC, init_rclpy,
+    JOINT_STATES_TOPIC, overrides_list, ParameterSpec, parse_cli, RawIntake, sensor_qos,
+    TRAJECTORY_TOPIC)
+from sensor_msgs.msg import Imu, JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 NODE_NAME = 'trajectory_commander'
 CONFIG_FILE = 'calibrate.yaml'
@@ -97,16 +108,20 @@ class Outcome(enum.Enum):
 
     SUCCEEDED = 'succeeded'
     DRY_RUN = 'dry_run'
+    NO_ARM = 'no_arm'
     ABORTED_DATA_TIMEOUT = 'aborted_data_timeout'
     ABORTED_TRACKING_ERROR = 'aborted_tracking_error'
     REFUSED_LIMITS = 'refused_limits'
     CANCELLED = 'cancelled'
 
 
-#: Process exit code per outcome (documented in the executables' --help).
-EXIT_CODES = {Outcome.SUCCEEDED: 0, Outcome.DRY_RUN: 0, Outcome.REFUSED_LIMITS: 4,
-              Outcome.ABORTED_DATA_TIMEOUT: 5, Outcome.ABORTED_TRACKING_ERROR: 6,
-              Outcome.CANCELLED: 130}
+#: Process exit code per outcome (``calibrate`` exits with the same codes).
+EXIT_CODE_BY_OUTCOME = {
+    Outcome.SUCCEEDED: ExitCode.OK, Outcome.DRY_RUN: ExitCode.OK,
+    Outcome.NO_ARM: ExitCode.NO_ARM, Outcome.REFUSED_LIMITS: ExitCode.PLAN_REFUSED,
+    Outcome.ABORTED_DATA_TIMEOUT: ExitCode.DATA_STOPPED,
+    Outcome.ABORTED_TRACKING_ERROR: ExitCode.TRACKING_ERROR,
+    Outcome.CANCELLED: ExitCode.INTERRUPTED}
 
 
 @dataclass(frozen=True)
@@ -164,16 +179,20 @@ def config_from_parameters(values: dict[str, Any]) -> CommanderConfig:
 
     Raises
     ------
-    PlanningError
+    UsageError
         Bad protocol values (message names the parameter).
 
     """
-    protocol = ArcProtocol(sweep_rad=float(values['sweep_deg']) * DEG,
-                           repeats=int(values['repeats']),
-                           periods_s=tuple(float(p) for p in values['periods_s']),
-                           rest_s=float(values['rest_s']), hold_s=float(values['hold_s']),
-                           settle_s=float(values['settle_s']),
-                           alternate=bool(values['alternate']), profile=str(values['profile']))
+    try:
+        protocol = ArcProtocol(sweep_rad=float(values['sweep_deg']) * DEG,
+                               repeats=int(values['repeats']),
+                               periods_s=tuple(float(p) for p in values['periods_s']),
+                               rest_s=float(values['rest_s']), hold_s=float(values['hold_s']),
+                               settle_s=float(values['settle_s']),
+                               alternate=bool(values['alternate']),
+                               profile=str(values['profile']))
+    except PlanningError as err:
+        raise UsageError(str(err)) from err
     floats = {name: tuple(float(v) for v in values[name])
               for name in ('home', 'limits_lower', 'limits_upper', 'max_velocity',
                            'max_acceleration')}
@@ -221,9 +240,9 @@ class CommanderResult:
     max_tracking_error_rad: float = 0.0
 
     @property
-    def exit_code(self) -> int:
+    def exit_code(self) -> ExitCode:
         """Process exit code of the outcome."""
-        return EXIT_CODES[self.outcome]
+        return EXIT_CODE_BY_OUTCOME[self.outcome]
 
 
 class _Abort(Exception):
@@ -266,11 +285,6 @@ class TrajectoryCommander:
 
     def __init__(self, node: Any, config: CommanderConfig) -> None:
         """Create the command publisher and the raw sensor subscriptions."""
-        from sensor_msgs.msg import Imu, JointState
-        from trajectory_msgs.msg import JointTrajectory
-
-        from screw_calib.nodes.common import command_qos, RawIntake, sensor_qos
-
         self.node = node
         self.config = config
         self.logger = node.get_logger()
@@ -295,9 +309,6 @@ class TrajectoryCommander:
     # --- sensors ------------------------------------------------------------------------------
 
     def _poll(self) -> None:
-        from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import JointState
-
         batch = self._intake.drain(self.config.joint_states_topic)
         now = time.monotonic()
         if batch:
@@ -348,10 +359,10 @@ class TrajectoryCommander:
             time.sleep(POLL_S)
         if self._latest is not None:
             missing = [n for n in self.config.joints if n not in self._latest.name]
-            raise _Abort(Outcome.ABORTED_DATA_TIMEOUT,
+            raise _Abort(Outcome.NO_ARM,
                          f'{self.config.joint_states_topic}: joints {missing} never reported '
                          f'(got {list(self._latest.name)})')
-        raise _Abort(Outcome.ABORTED_DATA_TIMEOUT,
+        raise _Abort(Outcome.NO_ARM,
                      f'no message on {self.config.joint_states_topic} within '
                      f'{self.config.joint_states_timeout_s:g} s')
 
@@ -384,13 +395,8 @@ class TrajectoryCommander:
 
     def _send(self, names: Sequence[str], start_ns: int, times_s: FloatArray, q: FloatArray,
               qd: FloatArray | None = None, qdd: FloatArray | None = None) -> None:
-        from builtin_interfaces.msg import Duration
-        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-        from screw_calib.nodes.common import time_msg
-
         msg = JointTrajectory()
-        msg.header.stamp = time_msg(start_ns) if start_ns else msg.header.stamp
+        msg.header.stamp = time_from_stamp_ns(start_ns) if start_ns else msg.header.stamp
         msg.joint_names = list(names)
         points = []
         for k, t in enumerate(times_s):
@@ -615,58 +621,58 @@ class TrajectoryCommander:
         self._intake.destroy()
 
 
-def _make_node_class() -> type:
-    from rclpy.node import Node
+class TrajectoryCommanderNode(Node):
+    """Node holding the commander's parameters and a ``TrajectoryCommander``."""
 
-    from screw_calib.nodes.common import declare_parameters, overrides_list
+    def __init__(self, **overrides: Any) -> None:
+        """Declare parameters (``overrides`` replace defaults) and build the commander."""
+        super().__init__(NODE_NAME, parameter_overrides=overrides_list(overrides))
+        self.config = config_from_parameters(declare_parameters(self, PARAMETERS))
+        self.commander = TrajectoryCommander(self, self.config)
 
-    class TrajectoryCommanderNode(Node):
-        """Node holding the commander's parameters and a ``TrajectoryCommander``."""
+    def destroy_node(self) -> None:
+        """Release the commander, then destroy."""
+        self.commander.destroy()
+        super().destroy_node()
 
-        def __init__(self, **overrides: Any) -> None:
-            """Declare parameters (``overrides`` replace defaults) and build the commander."""
-            super().__init__(NODE_NAME, parameter_overrides=overrides_list(overrides))
-            self.config = config_from_parameters(declare_parameters(self, PARAMETERS))
-            self.commander = TrajectoryCommander(self, self.config)
 
-        def destroy_node(self) -> None:
-            """Release the commander, then destroy."""
-            self.commander.destroy()
-            super().destroy_node()
+#: Exit codes of ``trajectory_commander``.
+EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.NO_ARM, ExitCode.PLAN_REFUSED,
+              ExitCode.DATA_STOPPED, ExitCode.TRACKING_ERROR, ExitCode.INTERRUPTED,
+              ExitCode.INTERNAL)
 
-    return TrajectoryCommanderNode
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options (ROS parameters can also be given with ``--ros-args -p``)."""
+    parser = argparse.ArgumentParser(
+        prog='trajectory_commander', formatter_class=HelpFormatter,
+        description='Drive one joint at a time through calibration arcs (parameters in '
+        'config/calibrate.yaml, section trajectory_commander).',
+        epilog=exit_code_help(EXIT_CODES, {ExitCode.OK: 'motion done, or dry run',
+                                           ExitCode.INTERRUPTED: 'arm held'}))
+    parser.add_argument('--dry-run', action='store_true', help='print the plan, move nothing')
+    return parser
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
 
-    Exit codes: 0 succeeded (or dry run), 2 bad parameters, 4 plan refused (limits), 5 aborted:
-    data stopped, 6 aborted: tracking error, 130 cancelled (SIGINT/SIGTERM; arm held).
+    Returns
+    -------
+    int
+        Exit code (``EXIT_CODES``, listed by ``--help``).
 
     """
-    from screw_calib.nodes.common import (BackgroundExecutor, check_dds_environment,
-                                          init_rclpy, parse_cli)
-
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(
-        prog='trajectory_commander',
-        description='Drive one joint at a time through calibration arcs (parameters in '
-        'config/calibrate.yaml, section trajectory_commander). Exit codes: 0 succeeded or dry '
-        'run, 2 bad parameters, 4 plan refused by limits, 5 aborted (data stopped), 6 aborted '
-        '(tracking error), 130 cancelled.')
-    parser.add_argument('--dry-run', action='store_true', help='print the plan, move nothing')
-    options = parse_cli(parser, argv)
-    check_dds_environment('trajectory_commander')
-    import rclpy
-
+    options = parse_cli(build_parser(), argv)
     shutdown = init_rclpy(argv, CONFIG_FILE)
     node = None
     # Single-threaded: the node's only executor callbacks are its parameter services (the
     # sensors are drained raw by the commander's own loop).
     executor = BackgroundExecutor(num_threads=1, prog='trajectory_commander')
     try:
-        node = _make_node_class()(**({'dry_run': True} if options.dry_run else {}))
+        node = TrajectoryCommanderNode(**({'dry_run': True} if options.dry_run else {}))
         executor.add_node(node)
         executor.start()
         result = node.commander.run(shutdown.event)
@@ -674,9 +680,9 @@ def main(args: list[str] | None = None) -> int:
         if result.outcome == Outcome.DRY_RUN and result.plan is not None:
             print(describe_plan(result.plan, result.joint_names))
         return result.exit_code
-    except (ScrewCalibError, ValueError) as err:
-        print(f'trajectory_commander: {err}', file=sys.stderr)
-        return 2
+    except ScrewCalibError as err:
+        print(f'trajectory_commander: error: {err}', file=sys.stderr)
+        return exit_code_for(err)
     finally:
         # Executor first (no callback may run on a destroyed node), then the node, then rclpy.
         executor.stop()

@@ -1,8 +1,8 @@
 """
 Screw-chain kinematics.
 
-SE(3) helpers, the arm model, PoE forward kinematics, Jacobians, inverse kinematics, modified DH
-and the reference arms.
+SE(3) helpers, the arm model, PoE forward kinematics, Jacobians, inverse kinematics, modified DH,
+the reference arms and the errors of one model against another.
 """
 
 from screw_calib.core.kinematics.arms import (
@@ -10,6 +10,8 @@ from screw_calib.core.kinematics.arms import (
     ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm, thesis_table_5_1_arm)
 from screw_calib.core.kinematics.chain import (
     body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
+from screw_calib.core.kinematics.compare import (
+    axis_errors_deg, point_errors_mm, tip_rms_error_mm)
 from screw_calib.core.kinematics.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
 from screw_calib.core.kinematics.ik import solve_ik
 from screw_calib.core.kinematics.lie import (
@@ -27,6 +29,7 @@ __all__ = [
     'arm_from_modified_dh',
     'ArmModel',
     'as_vector',
+    'axis_errors_deg',
     'body_jacobian',
     'chain_for',
     'DEFAULT_IMU_MOUNT_RPY',
@@ -45,6 +48,7 @@ __all__ = [
     'matrix_from_quaternion',
     'matrix_from_rpy',
     'ModifiedDHRow',
+    'point_errors_mm',
     'quaternion_from_matrix',
     'ranger_mark1',
     'RANGER_MARK1_DH',
@@ -60,6 +64,7 @@ __all__ = [
     'thesis_table_5_1_arm',
     'tip_pose_from_joints',
     'tip_position_covariance',
+    'tip_rms_error_mm',
     'transform_from',
     'UNIT_TOLERANCE',
     'workspace_uncertainty',

@@ -1,4 +1,4 @@
-"""Simulated calibration recordings (arm, servo, IMU and encoders) and accuracy metrics."""
+"""Simulated calibration recordings: arm, servo, IMU and encoders."""
 
 from screw_calib.core.simulation.alignment import (
     align_lines, aligned_tip_rms_error_mm, best_rotation, line_invariants, LineAlignment)
@@ -8,8 +8,7 @@ from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.simulation.profiles import (
     ARM_TERM_MAGNITUDES, PROFILE_NAMES, sensor_profile, SensorProfile)
 from screw_calib.core.simulation.simulate import (
-    axis_errors_deg, ImuNoiseProfile, point_errors_mm, quantise, simulate_recording,
-    SimulationConfig, tip_rms_error_mm, TRACKER_RATE_HZ)
+    ImuNoiseProfile, quantise, simulate_recording, SimulationConfig, TRACKER_RATE_HZ)
 
 __all__ = [
     'align_lines',
@@ -21,10 +20,8 @@ __all__ = [
     'best_rotation',
     'line_invariants',
     'LineAlignment',
-    'axis_errors_deg',
     'gravity_torques',
     'ImuNoiseProfile',
-    'point_errors_mm',
     'PROFILE_NAMES',
     'quantise',
     'SecondOrderJointTracker',
@@ -32,6 +29,5 @@ __all__ = [
     'SensorProfile',
     'simulate_recording',
     'SimulationConfig',
-    'tip_rms_error_mm',
     'TRACKER_RATE_HZ',
 ]

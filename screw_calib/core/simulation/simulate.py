@@ -1,5 +1,5 @@
 """
-Simulated calibration recordings (IMU + encoders) and the project's accuracy metrics.
+Simulated calibration recordings: IMU and encoders of an arm running a plan.
 
 Noise convention
 ----------------
@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray, tip_pose_from_joints
+from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray
 from screw_calib.core.planning import CalibrationPlan
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu, ImuErrorModel
@@ -557,71 +557,3 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
         return recording
     truth = SimulationTruth(imu_times, q, qd, qdd, gyro_true, accel_true)
     return recording, truth
-
-
-def tip_rms_error_mm(estimated: ArmModel, truth: ArmModel, n_poses: int = 200,
-                     spread_rad: float = 0.5, seed: int = 0) -> float:
-    """
-    RMS tip (IMU origin) position error [mm] over random poses: the project's accuracy metric.
-
-    Joint positions are drawn uniformly within ``truth.home +- spread_rad`` (seeded), and both
-    models are evaluated at the same encoder readings.
-
-    Parameters
-    ----------
-    estimated, truth : ArmModel
-        Models with the same number of joints (both in the reference frame).
-    n_poses : int
-        Number of random poses.
-    spread_rad : float
-        Half-width of the uniform joint range about home [rad].
-    seed : int
-        Seed of the pose generator.
-
-    Returns
-    -------
-    float
-        ``sqrt(mean ||p_est - p_true||^2)`` [mm].
-
-    """
-    if estimated.dof != truth.dof:
-        raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
-                         f'got {estimated.dof}')
-    if isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer)) or n_poses < 1:
-        raise ShapeError(f'n_poses: expected an integer >= 1, got {n_poses!r}')
-    spread = _nonnegative('spread_rad', spread_rad)
-    rng = np.random.default_rng(seed)
-    q = truth.home + rng.uniform(-spread, spread, size=(int(n_poses), truth.dof))
-    p_est = tip_pose_from_joints(estimated, q)[:, :3, 3]
-    p_true = tip_pose_from_joints(truth, q)[:, :3, 3]
-    return float(1e3 * np.sqrt(np.mean(np.sum((p_est - p_true) ** 2, axis=1))))
-
-
-def axis_errors_deg(estimated: ArmModel, truth: ArmModel) -> FloatArray:
-    """Angle between estimated and true joint axes [deg], shape (n,); a flipped axis gives 180."""
-    if estimated.dof != truth.dof:
-        raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
-                         f'got {estimated.dof}')
-    a = np.stack([j.axis for j in estimated.joints])
-    b = np.stack([j.axis for j in truth.joints])
-    sine = np.linalg.norm(np.cross(a, b), axis=1)
-    cosine = np.sum(a * b, axis=1)
-    return np.degrees(np.arctan2(sine, cosine))
-
-
-def point_errors_mm(estimated: ArmModel, truth: ArmModel) -> FloatArray:
-    """
-    Distance [mm] from each true axis foot point to the estimated axis line, shape (n,).
-
-    The true ``point`` is the foot of the perpendicular from the reference origin (the IMU at
-    home), so this is the estimated line's offset where it matters most for the tip.
-
-    """
-    if estimated.dof != truth.dof:
-        raise ShapeError(f'estimated: expected {truth.dof} joints like truth, '
-                         f'got {estimated.dof}')
-    axes = np.stack([j.axis for j in estimated.joints])
-    offset = (np.stack([j.point for j in truth.joints])
-              - np.stack([j.point for j in estimated.joints]))
-    perpendicular = offset - axes * np.sum(offset * axes, axis=1, keepdims=True)
-    return 1e3 * np.linalg.norm(perpendicular, axis=1)
