@@ -9,8 +9,9 @@ import pytest
 
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1, tip_pose_from_joints
 from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import ArmSimulator, CommandTrajectory
 from screw_calib.nodes.mock_arm import (
-    build_model, CommandTrajectory, config_from_parameters, MockArmSimulator, PARAMETERS,
+    build_model, command_from_message, config_from_parameters, PARAMETERS,
     trajectory_from_message)
 
 NS = 1_000_000_000
@@ -110,7 +111,7 @@ def test_message_maps_names_and_holds_unnamed_joints() -> None:
 def test_simulator_at_rest_reads_gravity_and_bias_and_exact_encoders() -> None:
     config = config_from_parameters(default_values(noise_profile='ideal',
                                                    encoder_resolution_rad=0.0))
-    sim = MockArmSimulator(config, 100 * NS)
+    sim = ArmSimulator(config, 100 * NS)
     batch = sim.advance(100 * NS + NS // 10)
     assert batch.imu_stamp_ns.size == 101 and batch.joint_stamp_ns.size == 26
     assert np.all(np.diff(batch.imu_stamp_ns) == NS // 1000)
@@ -125,13 +126,13 @@ def test_simulator_at_rest_reads_gravity_and_bias_and_exact_encoders() -> None:
 def test_simulator_follows_a_command_with_lag_and_exact_imu_of_the_tracked_state() -> None:
     config = config_from_parameters(default_values(noise_profile='ideal',
                                                    encoder_resolution_rad=1e-4))
-    sim = MockArmSimulator(config, 0)
+    sim = ArmSimulator(config, 0)
     home = config.model.home
     goal = home.copy()
     goal[2] += 0.2
     msg = trajectory_msg(config.model.names, [0.5], [goal], [np.zeros(6)], [np.zeros(6)],
                          stamp_ns=NS // 10)
-    sim.accept(msg)
+    sim.accept(command_from_message(sim, msg))
     batch = sim.advance(2 * NS)
     encoders = batch.joint_positions[:, 2]
     times = (batch.joint_stamp_ns - NS // 10) * 1e-9
@@ -158,7 +159,7 @@ def test_simulator_follows_a_command_with_lag_and_exact_imu_of_the_tracked_state
 
 def test_noise_profile_adds_bias_and_noise() -> None:
     config = config_from_parameters(default_values(noise_profile='bmi088', seed=4))
-    batch = MockArmSimulator(config, 0).advance(NS)
+    batch = ArmSimulator(config, 0).advance(NS)
     at_rest = -config.gravity_reference
     mean_error = batch.accel.mean(axis=0) - at_rest
     np.testing.assert_allclose(mean_error, config.noise.accel_bias, atol=1e-2)  # 6 sigma
@@ -169,7 +170,7 @@ def test_noise_profile_adds_bias_and_noise() -> None:
 def test_imu_profile_applies_the_datasheet_terms() -> None:
     config = config_from_parameters(default_values(imu_profile='consumer', seed=4))
     errors = config.sensor_errors.imu
-    simulator = MockArmSimulator(config, 0)
+    simulator = ArmSimulator(config, 0)
     first = simulator.advance(NS // 2)
     second = simulator.advance(NS)
     accel = np.concatenate([first.accel, second.accel])
@@ -246,11 +247,11 @@ def test_servo_is_stepped_finer_than_the_imu_grid() -> None:
     config = config_from_parameters(default_values(noise_profile='ideal', imu_rate_hz=200.0,
                                                    joint_state_rate_hz=50.0))
     home = config.initial_positions.copy()
-    sim = MockArmSimulator(config, 0)
+    sim = ArmSimulator(config, 0)
     goal = home.copy()
     goal[1] += 0.25
-    sim.accept(trajectory_msg(config.model.names, [0.6], [goal], [np.zeros(6)],
-                              [np.zeros(6)]))
+    sim.accept(command_from_message(sim, trajectory_msg(config.model.names, [0.6], [goal],
+                                                        [np.zeros(6)], [np.zeros(6)])))
     sim.advance(15 * NS // 100)                # the joint accelerates here
     # The same command through a servo stepped at 8 kHz up to the same instant.
     fine_rate = 8000.0

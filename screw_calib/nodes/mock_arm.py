@@ -3,10 +3,9 @@ Executable ``mock_arm``: a simulated serial arm with a tip IMU, standing in for 
 
 The chain is a numeric screw model (default: Ranger Mark I, thesis tables 6.3/6.4). It takes
 ``trajectory_msgs/JointTrajectory`` commands the way ros2_control's joint_trajectory_controller
-does, tracks them with a damped second-order joint response (``SecondOrderJointTracker``), and
-publishes ``/joint_states`` and ``/imu/data_raw`` (REP-145 specific force, no orientation).
-IMU values come from the exact rigid-body kinematics (``ideal_imu``) of the tracked joint
-state plus the selected noise profile.
+does and publishes ``/joint_states`` and ``/imu/data_raw`` (REP-145 specific force, no
+orientation); the physics is ``screw_calib.core.simulation.ArmSimulator``, this node turns
+parameters into its configuration and messages into its commands.
 
 Time: with ``publish_clock`` the node owns ``/clock`` and runs ``time_scale`` simulated seconds
 per wall second (every other node then runs with ``use_sim_time``); without it, stamps follow
@@ -42,10 +41,9 @@ from screw_calib.core.errors import (
 from screw_calib.core.kinematics import (
     arm_from_modified_dh, ArmModel, DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, FloatArray,
     gravity_in_reference, imu_mount_transform, Joint, ModifiedDHRow, ranger_mark1, seven_dof_arm)
-from screw_calib.core.sensors import ideal_imu, ImuErrorStream
 from screw_calib.core.simulation import (
-    ArmErrorModel, backlash_offsets, ImuNoiseProfile, PROFILE_NAMES, quantise,
-    SecondOrderJointTracker, sensor_profile, SensorProfile, TRACKER_RATE_HZ)
+    ArmSimulator, ArmSimulatorConfig, CommandTrajectory, ImuNoiseProfile, PROFILE_NAMES,
+    sensor_profile)
 from screw_calib.io import (
     dumps_calibration, ImuBatchEncoder, JointStateBatchEncoder, read_calibration,
     time_from_stamp_ns)
@@ -137,21 +135,10 @@ PARAMETERS = (
 
 # --- model construction ------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class MockArmConfig:
-    """Frozen mock-arm configuration, built from the ROS parameters."""
+@dataclass(frozen=True, kw_only=True)
+class MockArmConfig(ArmSimulatorConfig):
+    """Frozen mock-arm configuration, built from the ROS parameters: the simulator's and more."""
 
-    model: ArmModel
-    gravity_reference: FloatArray
-    initial_positions: FloatArray
-    imu_rate_hz: float
-    joint_state_rate_hz: float
-    imu_time_offset_s: float
-    noise: ImuNoiseProfile
-    seed: int
-    encoder_resolution_rad: float
-    tracker_natural_frequency_hz: float
-    tracker_damping: float
     publish_clock: bool
     time_scale: float
     tick_rate_hz: float
@@ -161,7 +148,6 @@ class MockArmConfig:
     stats_file: str
     imu_frame: str
     reliable: bool = True
-    sensor_errors: SensorProfile | None = None
     queue_depth: int = 30000
     imu_topic: str = IMU_TOPIC
     joint_states_topic: str = JOINT_STATES_TOPIC
@@ -309,118 +295,7 @@ def config_from_parameters(values: dict[str, Any]) -> MockArmConfig:
         sensor_errors=errors)
 
 
-# --- joint_trajectory_controller emulation -----------------------------------------------------
-
-def _segment_coefficients(t: FloatArray, p: FloatArray, v: FloatArray | None,
-                          a: FloatArray | None) -> FloatArray:
-    """
-    Polynomial coefficients of each segment between consecutive points.
-
-    Quintic when velocities and accelerations are given, cubic with velocities only, linear
-    with positions only (joint_trajectory_controller's spline rules).
-
-    Parameters
-    ----------
-    t : numpy.ndarray, shape (K,)
-        Point times [s], strictly increasing.
-    p, v, a : numpy.ndarray, shape (K, n)
-        Positions, velocities, accelerations (v, a may be None).
-
-    Returns
-    -------
-    numpy.ndarray, shape (K - 1, 6, n)
-        ``c_0..c_5`` of ``p(s) = sum c_k s^k``, s = time since the segment start.
-
-    """
-    dt = np.diff(t)[:, None]
-    p0, p1 = p[:-1], p[1:]
-    coeffs = np.zeros((t.size - 1, 6, p.shape[1]))
-    coeffs[:, 0] = p0
-    if v is None:
-        coeffs[:, 1] = (p1 - p0) / dt
-        return coeffs
-    v0, v1 = v[:-1], v[1:]
-    coeffs[:, 1] = v0
-    if a is None:
-        coeffs[:, 2] = (3.0 * (p1 - p0) - (2.0 * v0 + v1) * dt) / dt ** 2
-        coeffs[:, 3] = (2.0 * (p0 - p1) + (v0 + v1) * dt) / dt ** 3
-        return coeffs
-    a0, a1 = a[:-1], a[1:]
-    coeffs[:, 2] = 0.5 * a0
-    coeffs[:, 3] = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * dt
-                    - (3.0 * a0 - a1) * dt ** 2) / (2.0 * dt ** 3)
-    coeffs[:, 4] = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * dt
-                    + (3.0 * a0 - 2.0 * a1) * dt ** 2) / (2.0 * dt ** 4)
-    coeffs[:, 5] = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * dt
-                    - (a0 - a1) * dt ** 2) / (2.0 * dt ** 5)
-    return coeffs
-
-
-class CommandTrajectory:
-    """
-    A joint-space command with joint_trajectory_controller semantics (all joints, chain order).
-
-    Before ``start_ns`` it is not active; from the first point it interpolates segment by
-    segment; after the last point it holds the last positions at rest.
-
-    Parameters
-    ----------
-    start_ns : int
-        Time of ``time_from_start = 0`` [ns].
-    times_s : numpy.ndarray, shape (K,)
-        Point times from start [s], strictly increasing, K >= 1.
-    positions : numpy.ndarray, shape (K, n)
-    velocities, accelerations : numpy.ndarray, shape (K, n), optional
-
-    """
-
-    def __init__(self, start_ns: int, times_s: FloatArray, positions: FloatArray,
-                 velocities: FloatArray | None = None,
-                 accelerations: FloatArray | None = None) -> None:
-        """Precompute the segment polynomials."""
-        self.start_ns = int(start_ns)
-        self.times_s = np.asarray(times_s, dtype=np.float64)
-        self.positions = np.asarray(positions, dtype=np.float64)
-        if self.times_s.size > 1 and np.any(np.diff(self.times_s) <= 0.0):
-            raise ValueError('time_from_start: expected strictly increasing point times')
-        self._coeffs = (_segment_coefficients(self.times_s, self.positions, velocities,
-                                              accelerations)
-                        if self.times_s.size > 1 else None)
-
-    @classmethod
-    def hold(cls, start_ns: int, positions: FloatArray) -> 'CommandTrajectory':
-        """Hold ``positions`` from ``start_ns`` on."""
-        return cls(start_ns, np.zeros(1), np.asarray(positions, dtype=np.float64)[None])
-
-    @property
-    def end_ns(self) -> int:
-        """Time of the last point [ns]."""
-        return self.start_ns + int(round(self.times_s[-1] * NS_PER_S))
-
-    def sample(self, stamps_ns: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Commanded positions, velocities, accelerations at the given times, shape (N, n) each."""
-        s = (np.asarray(stamps_ns, dtype=np.int64) - self.start_ns) * S_PER_NS
-        n = self.positions.shape[1]
-        q = np.repeat(self.positions[-1][None], s.size, axis=0)
-        qd = np.zeros((s.size, n))
-        qdd = np.zeros((s.size, n))
-        if self._coeffs is None:
-            return q, qd, qdd
-        inside = (s >= self.times_s[0]) & (s < self.times_s[-1])
-        before = s < self.times_s[0]
-        q[before] = self.positions[0]
-        if inside.any():
-            index = np.clip(np.searchsorted(self.times_s, s[inside], side='right') - 1, 0,
-                            self.times_s.size - 2)
-            c = self._coeffs[index]                                   # (m, 6, n)
-            x = (s[inside] - self.times_s[index])[:, None]
-            q[inside] = c[:, 0] + x * (c[:, 1] + x * (c[:, 2] + x * (c[:, 3] + x * (
-                c[:, 4] + x * c[:, 5]))))
-            qd[inside] = c[:, 1] + x * (2 * c[:, 2] + x * (3 * c[:, 3] + x * (
-                4 * c[:, 4] + x * 5 * c[:, 5])))
-            qdd[inside] = 2 * c[:, 2] + x * (6 * c[:, 3] + x * (12 * c[:, 4] + x * 20 * c[:, 5]))
-        return q, qd, qdd
-
+# --- commands from messages --------------------------------------------------------------------
 
 def trajectory_from_message(msg: Any, joint_names: Sequence[str], now_ns: int,
                             current: tuple[FloatArray, FloatArray, FloatArray]
@@ -494,170 +369,29 @@ def trajectory_from_message(msg: Any, joint_names: Sequence[str], now_ns: int,
                              accelerations if has_acceleration else None)
 
 
-# --- the simulator, independent of ROS -----------------------------------------------------------
-
-@dataclass
-class SampleBatch:
+def command_from_message(sim: ArmSimulator, msg: Any) -> CommandTrajectory:
     """
-    Samples generated in one tick.
+    Return the command a ``JointTrajectory`` gives ``sim`` now (joint_trajectory_controller).
 
-    Attributes
-    ----------
-    imu_stamp_ns : numpy.ndarray of int64, shape (N,)
-    gyro, accel : numpy.ndarray, shape (N, 3)
-    joint_stamp_ns : numpy.ndarray of int64, shape (M,)
-    joint_positions, joint_velocities : numpy.ndarray, shape (M, n)
-        Encoder readings (quantised) and joint rates.
+    A zero ``header.stamp`` starts now; a start in the past starts from the current command
+    state with the points already due skipped.
+
+    Raises
+    ------
+    ValueError
+        See ``trajectory_from_message``.
 
     """
-
-    imu_stamp_ns: np.ndarray
-    gyro: FloatArray
-    accel: FloatArray
-    joint_stamp_ns: np.ndarray
-    joint_positions: FloatArray
-    joint_velocities: FloatArray
-
-
-class MockArmSimulator:
-    """
-    Batch physics of the mock arm: commands -> joint tracker -> exact IMU + noise, encoders.
-
-    Sample ``k`` is at ``start_ns + k / imu_rate_hz``; every ``imu_rate_hz /
-    joint_state_rate_hz``-th sample also gives a JointState.
-
-    """
-
-    def __init__(self, config: MockArmConfig, start_ns: int) -> None:
-        """Start at rest at ``config.initial_positions``."""
-        self.config = config
-        self.start_ns = int(start_ns)
-        self.names = config.model.names
-        self._next = 0
-        self._ratio = int(round(config.imu_rate_hz / config.joint_state_rate_hz))
-        self._dt = 1.0 / config.imu_rate_hz
-        # Step the servo on a grid finer than the IMU's: stepped on the IMU grid, its first-order
-        # hold kinks the acceleration at every sample and biases the identification (see
-        # core.simulate.SimulationConfig.tracker_rate_hz).
-        self._substeps = max(1, math.ceil(TRACKER_RATE_HZ / config.imu_rate_hz - 1e-9))
-        self._tracker = SecondOrderJointTracker(
-            config.model.dof, config.tracker_natural_frequency_hz, config.tracker_damping,
-            config.initial_positions)
-        self._rng = np.random.default_rng(config.seed + 1)
-        self._noise = replace(config.noise, vibration_accel_rms=0.0)
-        errors = config.sensor_errors
-        self._arm = errors.arm if errors is not None else ArmErrorModel()
-        self._imu_errors = None if errors is None else ImuErrorStream(
-            errors.imu, config.imu_rate_hz, self._rng)
-        self._follower = config.initial_positions.copy()
-        self._vibration_phase = self._rng.uniform(0.0, 2.0 * math.pi, size=3)
-        self._offset_ns = int(round(config.imu_time_offset_s * NS_PER_S))
-        self.active = CommandTrajectory.hold(self.start_ns, config.initial_positions)
-        self.pending: list[CommandTrajectory] = []
-        self.last_joint_positions = config.initial_positions.copy()
-
-    def stamp_of(self, k: int | np.ndarray) -> Any:
-        """Return the true time of sample index ``k`` [ns]."""
-        return self.start_ns + (np.asarray(k, dtype=np.int64) * NS_PER_S) // int(
-            round(self.config.imu_rate_hz)) if float(self.config.imu_rate_hz).is_integer() \
-            else self.start_ns + np.round(np.asarray(k) * self._dt * NS_PER_S).astype(np.int64)
-
-    @property
-    def now_ns(self) -> int:
-        """Time of the last generated sample [ns] (simulated clock)."""
-        return int(self.stamp_of(max(self._next - 1, 0)))
-
-    def command_state(self, stamp_ns: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Commanded (q, qd, qdd) at ``stamp_ns``, each shape (n,)."""
-        q, qd, qdd = self._command(np.array([stamp_ns], dtype=np.int64))
-        return q[0], qd[0], qdd[0]
-
-    def accept(self, msg: Any) -> CommandTrajectory:
-        """Queue a ``JointTrajectory`` (replaces the current command from its start time on)."""
-        now = self.now_ns
-        stamp_ns = stamp_ns_from_time(msg.header.stamp)
-        start = now if stamp_ns == 0 else max(stamp_ns, now)
-        trajectory = trajectory_from_message(msg, self.names, now, self.command_state(start))
-        self.pending = [t for t in self.pending if t.start_ns < trajectory.start_ns]
-        self.pending.append(trajectory)
-        return trajectory
-
-    def _command(self, stamps: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        q, qd, qdd = self.active.sample(stamps)
-        for trajectory in self.pending:
-            later = stamps >= trajectory.start_ns
-            if later.any():
-                q[later], qd[later], qdd[later] = trajectory.sample(stamps[later])
-        return q, qd, qdd
-
-    def advance(self, until_ns: int) -> SampleBatch | None:
-        """
-        Generate every sample with true time <= ``until_ns``.
-
-        Returns
-        -------
-        SampleBatch or None
-            None when no sample falls due.
-
-        """
-        last = int(math.floor((until_ns - self.start_ns) * S_PER_NS * self.config.imu_rate_hz
-                              + 1e-9))
-        if last < self._next:
-            return None
-        k = np.arange(self._next, last + 1)
-        self._next = last + 1
-        stamps = self.stamp_of(k)
-        substeps = self._substeps
-        previous = self.stamp_of(k - 1)
-        fraction = np.arange(1, substeps + 1) / substeps
-        fine = np.round(previous[:, None] + fraction[None, :] * (stamps - previous)[:, None])
-        fine = fine.astype(np.int64).reshape(-1)
-        if self._arm.controller_rate_hz > 0.0:
-            # The servo's command only changes at controller ticks (zero-order hold).
-            held = self._arm.held_command_times((fine - self.start_ns) * 1e-9)
-            fine = self.start_ns + np.round(held * NS_PER_S).astype(np.int64)
-        qc, qdc, qddc = self._command(fine)
-        while self.pending and self.pending[0].start_ns <= stamps[-1]:
-            self.active = self.pending.pop(0)
-        q, qd, qdd = (state[substeps - 1::substeps] for state in self._tracker.track(
-            self._dt / substeps, qc, qdc, qddc))
-        gyro, accel = ideal_imu(self.config.model, q, qd, qdd, self.config.gravity_reference)
-        imu_stamps = stamps + self._offset_ns
-        if self._imu_errors is None:
-            gyro, accel = self._noise.apply(gyro, accel, self.config.imu_rate_hz, self._rng)
-        else:
-            gyro, accel = self._imu_errors.apply(gyro, accel)
-            host_s, delivered, nan = self._imu_errors.deliver((stamps - self.start_ns) * S_PER_NS)
-            gyro[nan] = np.nan
-            accel[nan] = np.nan
-            imu_stamps = self.start_ns + self._offset_ns + np.round(host_s * NS_PER_S).astype(
-                np.int64)
-        vibration = self.config.noise.vibration_accel_rms
-        if vibration > 0.0:
-            angle = 2.0 * math.pi * self.config.noise.vibration_frequency_hz * k * self._dt
-            accel = accel + math.sqrt(2.0) * vibration * np.sin(
-                angle[:, None] + self._vibration_phase[None, :])
-        joint = (k % self._ratio) == 0
-        links = q[joint]
-        readings = self._arm.without('backlash').encoder_readings(
-            self.config.model, links, self.config.gravity_reference)
-        if self._arm.backlash_rad > 0.0 and links.shape[0]:
-            offsets = backlash_offsets(np.vstack([self._follower, links]), self._arm.backlash_rad)
-            readings += offsets[1:]
-            self._follower = links[-1] - offsets[-1]
-        encoders = quantise(readings, self.config.encoder_resolution_rad)
-        if encoders.shape[0]:
-            self.last_joint_positions = encoders[-1].copy()
-        if self._imu_errors is not None:
-            imu_stamps, gyro, accel = (imu_stamps[delivered], gyro[delivered],
-                                       accel[delivered])
-        return SampleBatch(imu_stamps, gyro, accel, stamps[joint], encoders, qd[joint])
+    now = sim.now_ns
+    stamp_ns = stamp_ns_from_time(msg.header.stamp)
+    start = now if stamp_ns == 0 else max(stamp_ns, now)
+    return trajectory_from_message(msg, sim.names, now, sim.command_state(start))
 
 
 # --- the node ----------------------------------------------------------------------------------
 
 class MockArmNode(Node):
-    """ROS wrapper of ``MockArmSimulator``: command subscription, sensor, clock publishers."""
+    """ROS wrapper of ``ArmSimulator``: command subscription, sensor and clock publishers."""
 
     def __init__(self) -> None:
         """Declare parameters, build the simulator, start the wall-clock tick."""
@@ -669,7 +403,7 @@ class MockArmNode(Node):
         cfg = self.config
         start_ns = (int(round(cfg.start_time_s * NS_PER_S)) if cfg.start_time_s > 0
                     else (time.time_ns() // 1_000_000) * 1_000_000)
-        self.sim = MockArmSimulator(cfg, start_ns)
+        self.sim = ArmSimulator(cfg, start_ns)
         gyro_var, accel_var = cfg.noise.covariances(cfg.imu_rate_hz)
         self._imu_cdr = ImuBatchEncoder(cfg.imu_frame, np.diag(gyro_var), np.diag(accel_var))
         self._joint_cdr = JointStateBatchEncoder(cfg.model.names)
@@ -717,10 +451,11 @@ class MockArmNode(Node):
                 f'trajectory starts {(self.sim.now_ns - stamp_ns) * S_PER_NS:.3f} s in the past: '
                 'the points already due are skipped')
         try:
-            trajectory = self.sim.accept(msg)
+            trajectory = command_from_message(self.sim, msg)
         except (ValueError, ScrewCalibError) as err:
             self.get_logger().error(f'rejected trajectory: {err}')
             return
+        self.sim.accept(trajectory)
         self.get_logger().debug(
             f'trajectory accepted: {trajectory.times_s.size} points, '
             f'{trajectory.times_s[-1]:.3f} s')

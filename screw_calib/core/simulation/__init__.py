@@ -1,14 +1,21 @@
-"""Simulated calibration recordings: arm, servo, IMU and encoders."""
+"""
+Simulated arms: whole calibration recordings offline, or an arm following commands live.
+
+Both share the servo (``SecondOrderJointTracker``), the exact IMU kinematics, the noise
+profiles (``ImuNoiseProfile``) and the datasheet sensor and arm error terms (``sensor_profile``).
+"""
 
 from screw_calib.core.simulation.alignment import (
     align_lines, aligned_tip_rms_error_mm, best_rotation, line_invariants, LineAlignment)
 from screw_calib.core.simulation.arm_errors import (
     ARM_TERMS, ArmErrorModel, backlash_offsets, gravity_torques)
+from screw_calib.core.simulation.commanded_arm import (
+    ArmSimulator, ArmSimulatorConfig, CommandTrajectory, SampleBatch)
 from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
 from screw_calib.core.simulation.profiles import (
     ARM_TERM_MAGNITUDES, PROFILE_NAMES, sensor_profile, SensorProfile)
 from screw_calib.core.simulation.simulate import (
-    ImuNoiseProfile, quantise, simulate_recording, SimulationConfig, TRACKER_RATE_HZ)
+    ImuNoiseProfile, quantise, simulate_recording, SimulationConfig)
 
 __all__ = [
     'align_lines',
@@ -16,18 +23,21 @@ __all__ = [
     'ARM_TERM_MAGNITUDES',
     'ARM_TERMS',
     'ArmErrorModel',
+    'ArmSimulator',
+    'ArmSimulatorConfig',
     'backlash_offsets',
     'best_rotation',
-    'line_invariants',
-    'LineAlignment',
+    'CommandTrajectory',
     'gravity_torques',
     'ImuNoiseProfile',
+    'line_invariants',
+    'LineAlignment',
     'PROFILE_NAMES',
     'quantise',
+    'SampleBatch',
     'SecondOrderJointTracker',
     'sensor_profile',
     'SensorProfile',
     'simulate_recording',
     'SimulationConfig',
-    'TRACKER_RATE_HZ',
 ]
