@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from screw_calib.commands.identify import run_identify
-from screw_calib.core.simulation import align_lines, line_invariants
+from screw_calib.core.kinematics import align_lines, line_invariants
 from screw_calib.io.abb_imu_dataset import (
     dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset)
 from screw_calib.io.bag_writer import write_recording

@@ -28,12 +28,13 @@ import time
 import numpy as np
 
 from screw_calib.core.identification import identify_recording
-from screw_calib.core.kinematics import axis_errors_deg, gravity_in_reference, ranger_mark1
+from screw_calib.core.kinematics import (
+    aligned_tip_rms_error_mm, axis_errors_deg, gravity_in_reference, ranger_mark1)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.sensors import IMU_TERMS
 from screw_calib.core.simulation import (
-    aligned_tip_rms_error_mm, ARM_TERM_MAGNITUDES, ARM_TERMS, ArmErrorModel, PROFILE_NAMES,
-    sensor_profile, simulate_recording, SimulationConfig)
+    ARM_TERM_MAGNITUDES, ARM_TERMS, ArmErrorModel, PROFILE_NAMES, sensor_profile,
+    simulate_recording, SimulationConfig)
 
 BASELINE = Path(__file__).resolve().parent / 'baselines' / 'accuracy_budget_before.json'
 #: IMU terms whose datasheet magnitude comes from the hobby profile (none in the consumer one).

@@ -7,9 +7,8 @@ import pytest
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    ArmModel, ranger_mark1, revolute, rotation_about_axis, tip_rms_error_mm)
-from screw_calib.core.simulation import (
-    align_lines, aligned_tip_rms_error_mm, best_rotation, line_invariants)
+    align_lines, aligned_tip_rms_error_mm, ArmModel, best_rotation, line_invariants, ranger_mark1,
+    revolute, rotation_about_axis, tip_rms_error_mm)
 
 ROTATION = rotation_about_axis(np.array([1.0, 2.0, 2.0]) / 3.0, 0.4)
 

@@ -5,8 +5,6 @@ Both share the servo (``SecondOrderJointTracker``), the exact IMU kinematics, th
 profiles (``ImuNoiseProfile``) and the datasheet sensor and arm error terms (``sensor_profile``).
 """
 
-from screw_calib.core.simulation.alignment import (
-    align_lines, aligned_tip_rms_error_mm, best_rotation, line_invariants, LineAlignment)
 from screw_calib.core.simulation.arm_errors import (
     ARM_TERMS, ArmErrorModel, backlash_offsets, gravity_torques)
 from screw_calib.core.simulation.commanded_arm import (
@@ -18,20 +16,15 @@ from screw_calib.core.simulation.simulate import (
     ImuNoiseProfile, quantise, simulate_recording, SimulationConfig)
 
 __all__ = [
-    'align_lines',
-    'aligned_tip_rms_error_mm',
     'ARM_TERM_MAGNITUDES',
     'ARM_TERMS',
     'ArmErrorModel',
     'ArmSimulator',
     'ArmSimulatorConfig',
     'backlash_offsets',
-    'best_rotation',
     'CommandTrajectory',
     'gravity_torques',
     'ImuNoiseProfile',
-    'line_invariants',
-    'LineAlignment',
     'PROFILE_NAMES',
     'quantise',
     'SampleBatch',
