@@ -30,13 +30,13 @@ from screw_calib.core.description.schema import SCHEMA_VERSION
 from screw_calib.core.errors import BagError, DataError, ExitCode, ModelError
 from screw_calib.core.identification import (
     check_recording, DataIssue, IdentificationConfig, identify_recording)
-from screw_calib.core.identification.checks import MAX_ACCEL_M_S2
+from screw_calib.core.identification.checks import GAP_PERIODS, MAX_ACCEL_M_S2
 from screw_calib.core.kinematics import tip_rms_error_mm
 from screw_calib.core.planning import plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu
 from screw_calib.core.simulation import simulate_recording
-from screw_calib.io.bag_reader import BagReadWarning, GAP_FACTOR, read_recording
+from screw_calib.io.bag_reader import BagReadWarning, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import dumps_calibration, loads_calibration, read_calibration
 from screw_calib.io.messages import (
@@ -119,12 +119,11 @@ def number_in(pattern: str, text: str) -> float:
     return float(match[1])
 
 
-def gap_note(stamps: np.ndarray) -> str:
-    """Return the bag reader's IMU gap warning for these stamps [ns]: count, longest gap."""
+def gap_facts(stamps: np.ndarray) -> tuple[str, str]:
+    """Return what check_stream_gaps says of these stamps [ns]: the gap count, the longest."""
     steps = np.diff(stamps)
-    gaps = int(np.sum(steps > GAP_FACTOR * float(np.median(steps))))
-    return (f'{gaps} gaps longer than {GAP_FACTOR:g} sample periods (longest '
-            f'{steps.max() * 1e-9:.3f} s)')
+    gaps = int(np.sum(steps > GAP_PERIODS * float(np.median(steps))))
+    return (f'{gaps} gap{"s" if gaps > 1 else ""}', f'longest {steps.max() * 1e-9:.3f} s')
 
 
 def clipped_axes(values: np.ndarray, limit: float, unit: str) -> str:
@@ -344,7 +343,10 @@ def test_imu_gaps_dropped_messages(tmp_path: Path, capsys: pytest.CaptureFixture
                       clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
     code, _, err, output = identify(tmp_path, capsys, _written(lossy, tmp_path / 'bag'))
     assert code == ExitCode.OK
-    assert f'/imu/data_raw: {gap_note(lossy.imu_stamp_ns)}' in err
+    gap_lines = [line for line in err.splitlines() if 'gap' in line]
+    assert len(gap_lines) == 1, gap_lines                 # one warning for the one hole
+    count, longest = gap_facts(lossy.imu_stamp_ns)
+    assert f'imu: {count} longer than' in gap_lines[0] and longest in gap_lines[0]
     assert 'irregular' in err
     assert tip_error_mm(output) < ACCURATE_MM
 
@@ -386,8 +388,7 @@ def test_clock_jump_forward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     assert not output.exists()
     assert jump in err and 'a clock jump' in err
     assert 'encoder scale' not in err
-    with pytest.warns(BagReadWarning, match=re.escape(gap_note(stamps))):
-        recording = read_recording(tmp_path / 'bag')
+    recording = read_recording(tmp_path / 'bag')
     issues = check_recording(recording)
     assert issue_codes(issues)[0] == ('clock_jump', 'error')
     assert issues[0].message.startswith(jump)

@@ -11,6 +11,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from screw_calib.core.errors import BagError, DataError
+from screw_calib.core.identification import check_stream_gaps
 from screw_calib.core.recording import Recording
 from screw_calib.io.bag_reader import BagReadWarning, load_bag, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
@@ -370,13 +371,18 @@ def test_clock_jump_and_two_frames_are_refused(tmp_path: Path) -> None:
         read_recording(tmp_path / 'bag2')
 
 
-def test_gap_in_imu_stream_is_reported(tmp_path: Path) -> None:
+def test_gap_in_imu_stream_is_left_to_the_data_checks(tmp_path: Path) -> None:
+    """The reader repairs and reports bag faults; stream gaps are check_stream_gaps' alone."""
     imu = simple_imu(100)
     del imu[40:70]
     write_messages(tmp_path / 'bag', imu, simple_joints())
     result = load_bag(tmp_path / 'bag')
-    assert any('1 gaps longer than 10 sample periods (longest 0.031 s)' in note
-               for note in result.warnings)
+    assert not any('gap' in note for note in result.warnings)
+    issues = check_stream_gaps(result.recording)
+    steps = np.diff(result.recording.imu_stamp_ns)
+    assert [issue.code for issue in issues] == ['stream_gap']
+    assert issues[0].message.startswith('imu: 1 gap longer than 5 sample periods')
+    assert f'longest {steps.max() * 1e-9:.3f} s' in issues[0].message
 
 
 def test_bag_folder_without_metadata_yaml_is_read_from_its_storage_file(tmp_path: Path) -> None:

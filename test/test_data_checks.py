@@ -96,6 +96,32 @@ def test_dropout_is_a_gap_warning_not_a_clock_jump(clean: Recording) -> None:
     assert codes(check_recording(dropped)) == [('stream_gap', 'warning')]
 
 
+def test_each_stream_gets_one_gap_warning_with_the_count_and_the_longest(
+        clean: Recording) -> None:
+    """Three IMU holes and two encoder holes: one warning per stream, the facts from the data."""
+    imu_keep = np.ones(clean.imu_stamp_ns.size, dtype=bool)
+    for start, length in ((500, 6), (2000, 40), (4000, 12)):     # 7, 41 and 13 periods
+        imu_keep[start:start + length] = False
+    imu_keep[5000:5003] = False                                   # 4 periods: no gap
+    joint_keep = np.ones(clean.joint_stamp_ns.size, dtype=bool)
+    joint_keep[300:310] = False
+    joint_keep[1200:1205] = False
+    lossy = Recording(clean.imu_stamp_ns[imu_keep], clean.gyro[imu_keep],
+                      clean.accel[imu_keep], clean.joint_stamp_ns[joint_keep],
+                      clean.joint_names, clean.joint_positions[joint_keep])
+    issues = check_stream_gaps(lossy)
+    assert codes(issues) == [('stream_gap', 'warning')] * 2
+    for issue, stamps, label in ((issues[0], lossy.imu_stamp_ns, 'imu'),
+                                 (issues[1], lossy.joint_stamp_ns, 'joint_states')):
+        steps = np.diff(stamps)
+        expected = int(np.sum(steps > 5.5 * np.median(steps)))
+        assert expected == (3 if label == 'imu' else 2)
+        assert issue.message.startswith(f'{label}: {expected} gaps longer than 5 sample periods')
+        assert f'longest {steps.max() * 1e-9:.3f} s after sample {int(np.argmax(steps))}' \
+            in issue.message
+    assert codes(check_recording(lossy)) == [('stream_gap', 'warning')] * 2
+
+
 def test_streams_on_different_clocks_are_an_error(clean: Recording) -> None:
     """IMU stamps 20 s later than the encoders' (two clocks): 'stream_overlap' error."""
     late = dataclasses.replace(clean, imu_stamp_ns=clean.imu_stamp_ns + 20_000_000_000)

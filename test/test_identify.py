@@ -361,7 +361,10 @@ def test_dropped_imu_samples_and_a_gap_are_resampled(ranger) -> None:
                                   gyro=recording.gyro[keep], accel=recording.accel[keep])
     config = IdentificationConfig(joint_order=('joint_2', 'joint_3'))
     result = identify_recording(thinned, config)
-    assert any('resampled on a uniform grid; 1 gaps longer' in w for w in result.warnings)
+    gap_warnings = [w for w in result.warnings if 'gap' in w]
+    assert len(gap_warnings) == 1 and gap_warnings[0].startswith('imu: 1 gap longer than'), \
+        gap_warnings
+    assert any('resampled on a uniform grid' in w for w in result.warnings)
     truth = ArmModel(model.joints[1:3])
     # Measured 0.0012-0.0023 mm over drop seeds 11-15; axes <= 3e-14 deg.
     assert np.all(point_errors_mm(result.model, truth) < 0.004)

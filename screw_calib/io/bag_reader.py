@@ -32,7 +32,6 @@ Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never 
   are dropped (interpolation needs full rows) and counted; missing from all: ``DataError``.
 - NaN/Inf in the used fields: ``DataError`` naming the topic and the count.
 - Several ``frame_id`` values on the IMU topic (two IMUs?): ``DataError``.
-- IMU gaps longer than ``GAP_FACTOR`` median periods: a warning with the count and the longest.
 """
 
 from __future__ import annotations
@@ -59,7 +58,6 @@ from screw_calib.io.storage import resolve_bag_storage
 from screw_calib.io.topics import check_topics
 
 MAX_BACKWARD_STEP_NS = 100_000_000
-GAP_FACTOR = 10.0
 
 
 class BagReadWarning(UserWarning):
@@ -173,13 +171,6 @@ def _imu_arrays(topic: str, batch: ImuBatch, notes: list[str]
     _check_finite(topic, 'angular_velocity/linear_acceleration', values)
     order = _order_and_dedupe(topic, batch.stamp_ns, values, notes)
     stamp = batch.stamp_ns[order]
-    if stamp.size >= 3:
-        steps = np.diff(stamp)
-        period = float(np.median(steps))
-        gaps = steps > GAP_FACTOR * period
-        if gaps.any():
-            notes.append(f'{topic}: {int(gaps.sum())} gaps longer than {GAP_FACTOR:g} sample '
-                         f'periods (longest {steps.max() * 1e-9:.3f} s)')
     frame = batch.frame_ids[0] if batch.frame_ids else ''
     return stamp, batch.gyro[order], batch.accel[order], frame
 

@@ -13,8 +13,10 @@ Checks
   (different clocks), or one stream's stamps jump forward by seconds (a clock jump: every later
   sample would be paired with the wrong encoder reading). Without it the engine reports a
   misleading encoder-scale error.
-- ``check_stream_gaps`` (warning): long stretches without samples on one stream while the other
-  keeps publishing (dropped messages, a stalled driver).
+- ``check_stream_gaps`` (warning): steps longer than ``GAP_PERIODS`` median sample periods on
+  one stream (dropped messages, a stalled driver), one warning per stream with the count and the
+  longest. The only gap check of the package: the identification leaves the IMU samples of
+  such a gap out of the fit (``GAP_PERIODS`` is that limit too) without warning again.
 - ``check_saturation`` (error): a gyro or accelerometer channel held at its extreme value for
   runs of consecutive samples (clipping). Clipped samples bias the screws by millimetres to
   centimetres. This is the only saturation check (the engine has none of its own).
@@ -45,8 +47,11 @@ from screw_calib.core.recording import Recording
 
 SEVERITIES = ('error', 'warning')
 
-#: Shortest forward stamp step treated as a possible clock jump or long gap [s].
+#: Shortest forward stamp step treated as a possible clock jump [s].
 LONG_GAP_S = 1.0
+#: A stamp step longer than this many median sample periods is a gap (reported by
+#: ``check_stream_gaps``; the identification does not interpolate the IMU across it).
+GAP_PERIODS = 5.0
 #: A stream's start/end offset must match a jump to within this fraction of it (plus 0.1 s).
 JUMP_MATCH_FRACTION = 0.2
 #: Smallest overlap of the two streams' time spans, as a fraction of the shorter span.
@@ -175,35 +180,39 @@ def check_stream_alignment(recording: Recording,
     return issues
 
 
-def check_stream_gaps(recording: Recording, long_gap_s: float = LONG_GAP_S) -> list[DataIssue]:
+def check_stream_gaps(recording: Recording, gap_periods: float = GAP_PERIODS
+                      ) -> list[DataIssue]:
     """
-    Warnings for stretches of at least ``long_gap_s`` without samples on one stream.
+    Warnings for stamp steps longer than ``gap_periods`` median sample periods on one stream.
 
     Returns
     -------
     list of DataIssue
-        ``'stream_gap'`` warnings, one per stream, with the count and the longest gap.
+        ``'stream_gap'`` warnings, at most one per stream, with the count and the longest gap.
 
     """
     issues: list[DataIssue] = []
-    for label, stamps, other_label, other in (
-            ('imu', recording.imu_stamp_ns, 'joint_states', recording.joint_stamp_ns),
-            ('joint_states', recording.joint_stamp_ns, 'imu', recording.imu_stamp_ns)):
+    for label, stamps, other_label, other, effect in (
+            ('imu', recording.imu_stamp_ns, 'joint_states', recording.joint_stamp_ns,
+             'the identification leaves the IMU samples missing there out of the fit'),
+            ('joint_states', recording.joint_stamp_ns, 'imu', recording.imu_stamp_ns,
+             'the identification interpolates the encoder positions across them')):
         if stamps.size < 2:
             continue
         steps = np.diff(stamps)
-        threshold = max(long_gap_s, 50.0 * _median_period_s(stamps))
-        gaps = np.flatnonzero(steps * 1e-9 >= threshold)
+        period = _median_period_s(stamps)
+        gaps = np.flatnonzero(steps * S_PER_NS > gap_periods * period)
         if gaps.size == 0:
             continue
         k = int(gaps[np.argmax(steps[gaps])])
         inside = int(np.searchsorted(other, stamps[k + 1], side='left')
                      - np.searchsorted(other, stamps[k], side='right'))
         issues.append(DataIssue('stream_gap', 'warning', (
-            f'{label}: {gaps.size} gaps of {threshold:.3g} s or more without samples (longest '
-            f'{steps[k] * S_PER_NS:.3f} s after sample {k}, while {other_label} has {inside} '
-            'samples in it): dropped messages or a stalled driver; the engine uses the data '
-            'on either side')))
+            f'{label}: {gaps.size} gap{"s" if gaps.size > 1 else ""} longer than '
+            f'{gap_periods:g} sample periods '
+            f'({gap_periods * period * 1e3:.3g} ms; longest {steps[k] * S_PER_NS:.3f} s after '
+            f'sample {k}, while {other_label} has {inside} samples in it): dropped messages or '
+            f'a stalled driver; {effect}')))
     return issues
 
 

@@ -64,7 +64,7 @@ import numpy as np
 from screw_calib.core.constants import GRAVITY_MODES, NS_PER_S, S_PER_NS, STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.checks import (
-    check_recording, raise_for_errors, reports_accelerometer_tone)
+    check_recording, GAP_PERIODS, raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.identification.segmentation import (
     ArcInterval, JointWindow, segment_motion, Segmentation, SkippedInterval)
 from screw_calib.core.identification.sensor_terms import (
@@ -398,8 +398,6 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
 
 #: IMU stamp steps off the median by more than this fraction trigger resampling.
 JITTER_TOLERANCE = 0.02
-#: Gaps longer than this many sample intervals are excluded, not interpolated.
-MAX_INTERPOLATED_GAP = 5.0
 
 
 def _uniform_imu(recording: Recording, warnings: list[str]
@@ -408,8 +406,10 @@ def _uniform_imu(recording: Recording, warnings: list[str]
     Put the IMU samples on a uniform time grid (the kernel filters assume one).
 
     Uniform streams pass through untouched. Otherwise gyro and accelerometer are linearly
-    interpolated on the grid of the median interval; grid samples inside a gap longer than
-    ``MAX_INTERPOLATED_GAP`` intervals are marked invalid (windows are split there).
+    interpolated on the grid of the median interval; grid samples inside a stream gap (a step
+    longer than ``GAP_PERIODS`` intervals, reported by ``check_stream_gaps``) are marked invalid
+    (windows are split there). Jittered stamps (steps off the median, shorter than a gap) add
+    one warning that the stream was resampled.
 
     Returns
     -------
@@ -420,7 +420,7 @@ def _uniform_imu(recording: Recording, warnings: list[str]
     dt : float
         Sample interval [s].
     valid : numpy.ndarray of bool, shape (N,)
-        False inside long gaps.
+        False inside gaps.
 
     """
     t = recording.imu_time
@@ -434,7 +434,7 @@ def _uniform_imu(recording: Recording, warnings: list[str]
     grid = np.arange(int(np.floor(t[-1] / dt + 1e-9)) + 1) * dt
     after = np.clip(np.searchsorted(t, grid, side='right'), 1, t.size - 1)
     gap = t[after] - t[after - 1]
-    valid = gap <= MAX_INTERPOLATED_GAP * dt + 1e-12
+    valid = gap <= GAP_PERIODS * dt + 1e-12
     gyro = np.stack([np.interp(grid, t, recording.gyro[:, c]) for c in range(3)], axis=1)
     accel = np.stack([np.interp(grid, t, recording.accel[:, c]) for c in range(3)], axis=1)
     stamps = recording.imu_stamp_ns[0] + np.round(grid * NS_PER_S).astype(np.int64)
@@ -443,11 +443,11 @@ def _uniform_imu(recording: Recording, warnings: list[str]
                           joint_names=recording.joint_names,
                           joint_positions=recording.joint_positions,
                           imu_frame=recording.imu_frame)
-    long_gaps = int(np.sum(steps > MAX_INTERPOLATED_GAP * dt + 1e-12))
-    warnings.append(f'IMU stamps irregular ({int(off.sum())} of {steps.size} intervals off the '
-                    f'median {dt * 1e3:.3f} ms, largest {steps.max() * 1e3:.2f} ms): resampled '
-                    f'on a uniform grid; {long_gaps} gaps longer than '
-                    f'{MAX_INTERPOLATED_GAP:g} samples excluded')
+    jitter = off & (steps <= GAP_PERIODS * dt + 1e-12)
+    if jitter.any():
+        warnings.append(f'IMU stamps irregular ({int(jitter.sum())} of {steps.size} intervals '
+                        f'off the median {dt * 1e3:.3f} ms, largest '
+                        f'{steps[jitter].max() * 1e3:.2f} ms): resampled on a uniform grid')
     return resampled, grid, dt, valid
 
 
