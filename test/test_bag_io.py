@@ -11,7 +11,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from screw_calib.core.errors import BagError, DataError
-from screw_calib.core.identification import check_stream_gaps
+from screw_calib.core.identification.checks import check_stream_gaps
 from screw_calib.core.recording import Recording
 from screw_calib.io.bag_reader import BagReadWarning, load_bag, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording

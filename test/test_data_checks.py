@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import DataError
-from screw_calib.core.identification import (
+from screw_calib.core.identification.checks import (
     check_plausible_values, check_recording, check_saturation, check_stream_alignment,
     check_stream_gaps, check_vibration, DataIssue, raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.kinematics import ArmModel, revolute

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import DataError, ShapeError
-from screw_calib.core.identification import dominant_position, encoder_rate, segment_motion
+from screw_calib.core.identification import segment_motion
+from screw_calib.core.identification.segmentation import dominant_position, encoder_rate
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.simulation import SecondOrderJointTracker, simulate_recording

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,8 +10,8 @@ import pytest
 
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import (
-    IdentificationConfig, IdentificationResult, identify_recording, moving_average,
-    truncated_svd_solve)
+    IdentificationConfig, IdentificationResult, identify_recording)
+from screw_calib.core.identification.thesis_method import moving_average, truncated_svd_solve
 from screw_calib.core.kinematics import (
     axis_errors_deg, point_errors_mm, skew, thesis_table_5_1_arm)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
@@ -140,3 +141,39 @@ def test_moving_average_keeps_lines_and_constants() -> None:
     np.testing.assert_allclose(out[:, 0], 3.0)
     np.testing.assert_allclose(out[5:-5, 1], signal[5:-5, 1])
     assert math.isclose(moving_average(signal, 1)[7, 1], signal[7, 1])
+
+
+def jittered(recording: Recording, rng: np.random.Generator) -> Recording:
+    """
+    Keep the samples of a 2 kHz recording at irregular intervals: 100-125 Hz, 2.5-35 ms steps.
+
+    Most steps are 8-10 ms; one in ten is short (2.5-6 ms), one in twenty long (12-35 ms), as
+    in recordings whose stamps come from a loaded driver.
+
+    """
+    steps_ms = rng.uniform(8.0, 10.0, size=recording.imu_stamp_ns.size)
+    kind = rng.uniform(size=steps_ms.size)
+    steps_ms[kind < 0.1] = rng.uniform(2.5, 6.0, size=int(np.sum(kind < 0.1)))
+    steps_ms[kind > 0.95] = rng.uniform(12.0, 35.0, size=int(np.sum(kind > 0.95)))
+    index = np.round(np.cumsum(steps_ms) * 2.0).astype(np.intp)      # 0.5 ms grid
+    index = np.unique(np.concatenate([[0], index[index < recording.imu_stamp_ns.size]]))
+    return dataclasses.replace(recording, imu_stamp_ns=recording.imu_stamp_ns[index],
+                               gyro=recording.gyro[index], accel=recording.accel[index])
+
+
+def test_irregular_imu_stamps_are_resampled_before_the_thesis_recipe(arm) -> None:
+    """Jittered 100-125 Hz IMU stamps (2.5-35 ms steps): the recipe runs on the uniform grid."""
+    protocol = ArcProtocol(repeats=2, periods_s=(1.5,), settle_s=0.5, rest_s=0.3)
+    config = SimulationConfig(encoder_resolution_rad=0.0, imu_rate_hz=2000.0)
+    recording = simulate_recording(arm, np.zeros(3), plan_calibration(arm.home, protocol),
+                                   None, config)
+    irregular = jittered(recording, np.random.default_rng(7))
+    steps_ms = np.diff(irregular.imu_stamp_ns) * 1e-6
+    assert steps_ms.min() >= 2.5 - 0.5 and steps_ms.max() <= 35.0 + 0.5
+    assert 100.0 <= 1e3 / float(np.median(steps_ms)) <= 125.0
+    result = identify_recording(irregular, NO_SMOOTHING)
+    assert result.method == 'thesis'
+    assert any('resampled on a uniform grid' in w for w in result.warnings)
+    # Noise-free: axes exact; points within 2 mm (0.8 mm measured, linear resampling at 111 Hz).
+    assert np.all(axis_errors_deg(result.model, arm) < 1e-3)
+    assert np.all(point_errors_mm(result.model, arm) < 2.0)

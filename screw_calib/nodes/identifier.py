@@ -173,7 +173,7 @@ class IdentifierNode(Node):
         ``calibration_file``.
     engine : callable, optional
         ``engine(window_recording, joint_name) -> Joint`` for live identification; default the
-        identification engine (``screw_calib.core.identification.engine``).
+        identification engine (``screw_calib.core.identification.identify_recording``).
     **kwargs
         Passed to ``rclpy.node.Node`` (``parameter_overrides``, ``context``, ``namespace``...).
 

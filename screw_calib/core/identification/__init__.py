@@ -1,35 +1,23 @@
 """
 Screw identification from a recording.
 
-Data checks, segmentation into single-joint windows, the per-joint fit and the thesis recipe for
-comparison.
+``identify_recording`` (settings ``IdentificationConfig``, result ``IdentificationResult``) runs
+the data checks, segments the motion into single-joint windows and fits each joint; the checks
+and the segmentation are public for callers that need them alone.
 """
 
-from screw_calib.core.identification.checks import (
-    check_plausible_values, check_recording, check_saturation, check_stream_alignment,
-    check_stream_gaps, check_vibration, DataIssue, raise_for_errors, reports_accelerometer_tone)
-from screw_calib.core.identification.engine import (
-    IdentificationConfig, IdentificationResult, identify_recording)
-from screw_calib.core.identification.segmentation import (
-    dominant_position, encoder_rate, segment_motion)
-from screw_calib.core.identification.thesis_method import moving_average, truncated_svd_solve
+from screw_calib.core.identification.checks import check_recording, DataIssue
+from screw_calib.core.identification.config import IdentificationConfig
+from screw_calib.core.identification.pipeline import identify_recording
+from screw_calib.core.identification.results import IdentificationResult, JointDiagnostics
+from screw_calib.core.identification.segmentation import segment_motion
 
 __all__ = [
-    'check_plausible_values',
     'check_recording',
-    'check_saturation',
-    'check_stream_alignment',
-    'check_stream_gaps',
-    'check_vibration',
     'DataIssue',
-    'dominant_position',
-    'encoder_rate',
     'IdentificationConfig',
     'IdentificationResult',
     'identify_recording',
-    'moving_average',
-    'raise_for_errors',
-    'reports_accelerometer_tone',
+    'JointDiagnostics',
     'segment_motion',
-    'truncated_svd_solve',
 ]

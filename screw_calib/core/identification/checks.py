@@ -3,7 +3,7 @@ Checks of a calibration ``Recording`` for faults the engine does not detect or m
 
 Each check is a pure function of the recording (numpy only) returning ``DataIssue`` objects; it
 never modifies data. ``check_recording`` runs them all; ``raise_for_errors`` turns the
-error-severity issues into one ``DataError``. ``core.identify.identify_recording`` runs them
+error-severity issues into one ``DataError``. ``identify_recording`` runs them
 first (both methods) and appends the warnings to the result's warnings, so the offline
 ``identify`` command, ``calibrate`` and the live pipeline all get them.
 

@@ -5,7 +5,7 @@ Nothing here assumes a particular protocol: a joint is "moving" where its smooth
 exceeds a threshold (with a margin either side); home is, per joint, the position the joint
 holds for the longest time; a window is a maximal interval in which exactly one joint moves and
 every other joint stands still; an arc is an out-and-back excursion of that joint from home
-inside its window (leaving home, back at rest at home; ``core.trajectory.Arc``). Time
+inside its window (leaving home, back at rest at home; ``core.planning.trajectory.Arc``). Time
 intervals in which several joints move at once are returned as skipped, with the joints named.
 """
 
@@ -33,8 +33,8 @@ class ArcInterval:
     One out-and-back excursion of a joint from home inside its window.
 
     It starts when the joint leaves home and ends when it is back at rest at home (for at
-    least ``MIN_HOME_REST_S``), like ``core.trajectory.Arc``: a hold at the extreme or a servo
-    settling past home does not split it.
+    least ``MIN_HOME_REST_S``), like ``core.planning.trajectory.Arc``: a hold at the extreme or a
+    servo settling past home does not split it.
 
     Attributes
     ----------

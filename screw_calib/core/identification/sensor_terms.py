@@ -33,6 +33,9 @@ from typing import Sequence
 
 import numpy as np
 
+from screw_calib.core.identification.lag import estimate_lag
+from screw_calib.core.identification.prepare import (
+    encoder_at, PreparedRecording, window_index_ranges)
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, Kernel
@@ -502,8 +505,9 @@ MATRIX_MOTION_ADVICE = ('arcs of 45 deg or more about horizontal axes, or holds 
                         'several orientations, make them observable')
 
 
-def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_tolerance_rad: float,
-                          gravity_magnitude: float, gyro_rest: FloatArray) -> SensorTerms:
+def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
+                          still_tolerance_rad: float, gravity_magnitude: float,
+                          gyro_rest: FloatArray) -> SensorTerms:
     """
     Estimate the lag line and the accelerometer and gyro matrices of a prepared recording.
 
@@ -527,8 +531,6 @@ def estimate_sensor_terms(prep, kernel: Kernel, max_lag_s: float, still_toleranc
     SensorTerms
 
     """
-    from screw_calib.core.identification.engine import (
-        encoder_at, estimate_lag, window_index_ranges)
     notes = []
     offset, drift, drift_std, lag_joints = lag_line(
         prep, kernel, max_lag_s, gyro_rest, estimate_lag)

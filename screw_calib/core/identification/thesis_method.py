@@ -22,7 +22,7 @@ Per joint, on the arcs of its single-joint windows:
 
 The thesis writes the solution as ``r = s0``; with the accelerometer model
 ``f = alpha x r + omega x (omega x r)``, ``r`` points from the axis to the IMU, so the point on
-the axis seen from the IMU at home is ``-r`` (see METHOD.md). No lag estimate, no bias model,
+the axis seen from the IMU at home is ``-r``. No lag estimate, no bias model,
 no chain correction: other joints are assumed at home during each window.
 """
 
@@ -33,9 +33,12 @@ import math
 import numpy as np
 
 from screw_calib.core.errors import ObservabilityError
-from screw_calib.core.identification.engine import (
-    _report, check_observable, encoder_at, IdentificationConfig, IdentificationResult,
-    JointDiagnostics, prepare, PreparedRecording, ProgressCallback, rest_statistics)
+from screw_calib.core.identification.config import (
+    IdentificationConfig, ProgressCallback, report_progress)
+from screw_calib.core.identification.prepare import (
+    encoder_at, prepare, PreparedRecording, rest_statistics)
+from screw_calib.core.identification.quality import arc_sweep, check_observable
+from screw_calib.core.identification.results import IdentificationResult, JointDiagnostics
 from screw_calib.core.identification.segmentation import ArcInterval
 from screw_calib.core.kinematics import ArmModel, FloatArray, Joint, JointQuality, skew
 from screw_calib.core.recording import Recording
@@ -123,9 +126,11 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
     """
     prep = prepare(recording, config)
     check_observable(prep, config)
-    _report(progress, 0.1)
-    rec = recording
-    warnings = list(prep.warnings)   # saturation: core.data_checks (an error)
+    report_progress(progress, 0.1)
+    # The prepared recording: the IMU on the uniform grid that imu_time, imu_rest and valid
+    # index (the input itself when its stamps are regular).
+    rec = prep.recording
+    warnings = list(prep.warnings)   # saturation is a check_recording error, raised before
     dt = prep.dt_s
     width = max(1, int(round(config.thesis_smoothing_s / dt)))
     gyro_all = moving_average(rec.gyro, width)
@@ -135,7 +140,7 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
     joints, diagnostics = [], []
     for j in range(n):
         windows = prep.segmentation.windows_of(j)
-        arcs = tuple(a for w in windows for a in w.arcs)
+        arcs, sweep = arc_sweep(windows)
         durations = np.array([a.end_s - a.start_s for a in arcs])
         fastest = float(durations.min())
         fast = [a for a, d in zip(arcs, durations) if d <= 1.25 * fastest]
@@ -185,7 +190,6 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
         axis_var = float(np.mean(np.sum(perp ** 2, axis=1))) / float(
             np.mean(omega_axis ** 2)) / omega_axis.size
         axis_cov = (np.eye(3) - np.outer(axis, axis)) * axis_var / 2.0
-        sweep = max((arc.sweep_rad for arc in arcs), default=0.0)
         if sweep < config.min_sweep_rad:
             joint_warnings.append(f'largest arc sweeps {math.degrees(sweep):.2f} deg, below '
                                   f'{math.degrees(config.min_sweep_rad):.1f} deg')
@@ -206,7 +210,7 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
             gyro_residual_rms=math.nan, point_covariance=point_cov, axis_covariance=axis_cov,
             warnings=tuple(joint_warnings)))
         warnings.extend(f'{prep.names[j]}: {text}' for text in joint_warnings)
-        _report(progress, 0.1 + 0.9 * (j + 1) / n)
+        report_progress(progress, 0.1 + 0.9 * (j + 1) / n)
     rest_accel = np.median(rec.accel[prep.imu_rest], axis=0) if prep.imu_rest.sum() else \
         np.zeros(3)
     gravity_ref = -rest_accel if prep.gravity_on else np.zeros(3)
@@ -224,14 +228,20 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
 
 
 def _arc_indices(prep: PreparedRecording, arcs: list[ArcInterval]) -> np.ndarray:
-    """IMU sample indices inside the given arcs (encoder time base, no lag), sorted."""
+    """
+    IMU sample indices inside the given arcs (encoder time base, no lag), sorted.
+
+    Grid samples inside a stream gap (``PreparedRecording.valid`` false) are left out.
+
+    """
     t = prep.imu_time
     parts = []
     for arc in arcs:
         a = int(np.searchsorted(t, arc.start_s, side='left'))
         b = int(np.searchsorted(t, arc.end_s, side='right'))
         if b > a:
-            parts.append(np.arange(a, b))
+            index = np.arange(a, b)
+            parts.append(index[prep.valid[a:b]])
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.intp)
 
 

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from screw_calib.core.constants import NS_PER_S
 from screw_calib.core.errors import DataError, ModelError, ShapeError
+from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import ArmModel, FloatArray, Joint
 from screw_calib.core.recording import Recording
 
@@ -683,7 +684,7 @@ WindowEngine = Callable[[Recording, str], Joint]
 def engine_from_identify(config_factory: Callable[[str], object] | None = None,
                          gravity: str = 'auto') -> WindowEngine:
     """
-    Window engine built on ``screw_calib.core.identification.engine.identify_recording``.
+    Window engine built on ``screw_calib.core.identification.identify_recording``.
 
     Parameters
     ----------
@@ -694,15 +695,13 @@ def engine_from_identify(config_factory: Callable[[str], object] | None = None,
         Gravity model of the default configuration: ``'auto'``, ``'on'`` or ``'off'``.
 
     """
-    from screw_calib.core.identification import engine as identify
-
     def factory(name: str) -> object:
-        return identify.IdentificationConfig(joint_order=(name,), gravity=gravity)
+        return IdentificationConfig(joint_order=(name,), gravity=gravity)
 
     make_config = config_factory or factory
 
     def engine(recording: Recording, joint_name: str) -> Joint:
-        result = identify.identify_recording(recording, make_config(joint_name))
+        result = identify_recording(recording, make_config(joint_name))
         return result.model.joint(joint_name)
 
     return engine

@@ -4,7 +4,7 @@ Identification engine in a worker process, so the caller's threads never wait on
 The live identifier serves tip poses at 1 kHz from a Python thread. Run in a thread of the same
 process, the engine holds the GIL for tens of milliseconds at a time and stalls that stream for the
 whole identification (about 0.5 s on a loaded machine). ``EngineProcess`` runs
-``screw_calib.core.identification.engine`` in a child Python process instead: the caller sends one
+``identify_recording`` in a child Python process instead: the caller sends one
 window (a ``Recording`` and a joint name) over a pipe and blocks in ``read`` (GIL released) until
 the identified ``Joint`` comes back. The child runs at a lower scheduling priority and with one
 BLAS thread, so on a small machine it takes the spare CPU and leaves the serving process alone; its

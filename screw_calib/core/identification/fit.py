@@ -1,0 +1,287 @@
+"""
+The per-joint fit: axis and gyro bias, then point, accelerometer bias and gravity.
+
+Both fits are linear least squares on modulating-function filtered signals (``h`` the kernel,
+``h'``, ``h''`` its derivatives, ``*`` a convolution sampled every ``kernel.stride`` samples):
+no measured signal is differentiated. Everything is in the IMU frame of the joint's windows;
+``identify_recording`` moves the result to the reference frame.
+
+Covariances are sandwich estimates ``B^-1 M B^-1`` with the kernel's known correlation between
+filtered rows (``banded_gram``), for the accelerometer noise (through ``h``) and the gyro
+noise (through ``h'``, in the tangential regressor) separately.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from screw_calib.core.errors import ObservabilityError
+from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
+from screw_calib.core.kinematics import FloatArray
+from screw_calib.core.recording import Recording
+from screw_calib.core.signals import banded_gram, filter_rows, Kernel
+
+
+@dataclass
+class FilteredRange:
+    """
+    One IMU index range ``[start, end)`` of a joint, with its filtered gyro and encoder rate.
+
+    Attributes
+    ----------
+    start, end : int
+        IMU indices.
+    positions : numpy.ndarray, shape (K,)
+        Encoder position at the IMU times minus the lag [rad].
+    gyro : numpy.ndarray, shape (R, 3)
+        ``h * gyro`` [rad/s].
+    rate : numpy.ndarray, shape (R,)
+        ``-h' * q``: the filtered encoder rate [rad/s].
+
+    """
+
+    start: int
+    end: int
+    positions: FloatArray
+    gyro: FloatArray
+    rate: FloatArray
+
+
+@dataclass
+class AxisFit:
+    """Result of ``fit_axis`` (IMU frame of the windows)."""
+
+    axis: FloatArray
+    gyro_bias: FloatArray
+    scale: float
+    gyro_noise_variance: float
+    axis_cov: FloatArray
+
+
+@dataclass
+class PointFit:
+    """Result of ``fit_point`` (IMU frame of the windows)."""
+
+    point: FloatArray
+    constant: FloatArray
+    gravity_perp: FloatArray
+    accel_noise_variance: float
+    point_cov: FloatArray
+    lever_arm_m: float
+
+
+@dataclass
+class JointFit:
+    """Body-frame fit of one joint (``fit_joint``); the orchestration moves it to the reference."""
+
+    axis: FloatArray
+    point: FloatArray
+    axis_cov: FloatArray
+    point_cov: FloatArray
+    gyro_bias: FloatArray
+    constant: FloatArray
+    gravity_perp: FloatArray
+    scale: float
+    residual_rms: float
+    gyro_residual_rms: float
+    samples: int
+    offsets: FloatArray
+    body_axis: FloatArray
+    lever_arm_m: float
+
+
+def perpendicular_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Two unit vectors with ``e1 x e2 = axis``."""
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    return e1, e2
+
+
+def sandwich_covariance(normal: FloatArray, middle: FloatArray, variance: float) -> FloatArray:
+    """``variance * B^-1 M B^-1`` (pseudo-inverse when singular)."""
+    inv = np.linalg.pinv(normal)
+    return variance * inv @ middle @ inv
+
+
+def filter_ranges(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
+                  kernel: Kernel, lag_s: float) -> list[FilteredRange]:
+    """Filter each IMU range: encoder ``q(t - lag_s)``, ``h * gyro`` and ``-h' * q``."""
+    rec = prep.recording
+    pieces = []
+    for a, b in ranges:
+        t = prep.imu_time[a:b]
+        q = encoder_at(prep, joint, t - lag_s)
+        pieces.append(FilteredRange(a, b, q, filter_rows(rec.gyro[a:b], kernel.weights,
+                                                         kernel.stride),
+                                    filter_rows(q, -kernel.first_derivative, kernel.stride)))
+    return pieces
+
+
+def fit_axis(pieces: Sequence[FilteredRange], kernel: Kernel, joint_name: str) -> AxisFit:
+    """
+    Axis and gyro bias from ``h * gyro = w_raw (-h' * q) + b_g``; ``axis = w_raw / |w_raw|``.
+
+    The sign comes from the encoder; ``scale = |w_raw|`` is the gyro rate per encoder rate
+    (1 for encoders in radians). The gyro white-noise variance per sample is
+    ``mean(resid^2) / rho_0`` (``rho_0`` the kernel autocorrelation at lag 0), and the axis
+    covariance ``(I - a a^T) var(w_raw) / scale^2``.
+
+    Raises
+    ------
+    ObservabilityError
+        If the gyro does not follow the encoder (``|w_raw|`` below 1e-9).
+
+    """
+    rho0 = float(kernel.autocorrelation[0])
+    rate = np.concatenate([p.rate for p in pieces])
+    gyro_f = np.concatenate([p.gyro for p in pieces])
+    design = np.stack([rate, np.ones_like(rate)], axis=1)
+    normal = design.T @ design
+    solution = np.linalg.solve(normal, design.T @ gyro_f)
+    w_raw, gyro_bias = solution[0], solution[1]
+    gyro_resid = gyro_f - design @ solution
+    scale = float(np.linalg.norm(w_raw))
+    if scale < 1e-9:
+        raise ObservabilityError(f'joint {joint_name!r}: the gyro does not follow the '
+                                 f'encoder (regression vector {w_raw.tolist()})')
+    axis = w_raw / scale
+    sigma_g2 = float(np.mean(gyro_resid ** 2)) / rho0
+    middle = sum(banded_gram(np.stack([p.rate, np.ones_like(p.rate)], axis=1)[:, None, :],
+                             kernel) for p in pieces)
+    var_w = sandwich_covariance(normal, middle, sigma_g2)[0, 0]
+    perp = np.eye(3) - np.outer(axis, axis)
+    return AxisFit(axis=axis, gyro_bias=gyro_bias, scale=scale, gyro_noise_variance=sigma_g2,
+                   axis_cov=perp * var_w / scale ** 2)
+
+
+def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
+              kernel: Kernel, home: float, gravity_on: bool) -> PointFit:
+    """
+    Point, accelerometer constant and gravity from one linear solve of the filtered model.
+
+    ``h * f = (-h' * qdot) axis x r - (h * qdot^2) r + c - (h * cos dq) g_perp
+    + (h * sin dq) axis x g_perp``, with ``qdot = axis . (gyro - b_g)``, ``dq = q - home``,
+    ``r = -point`` (perpendicular to the axis: two unknowns in the basis ``e1, e2``),
+    ``c = b_a - (axis . g) axis`` and ``g_perp`` the gravity perpendicular to the axis (two
+    unknowns, only with ``gravity_on``).
+
+    The accelerometer white-noise variance per sample is the residual's minus the gyro noise
+    share ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by ``rho_0``; the point covariance is
+    the sandwich of both noises.
+
+    Parameters
+    ----------
+    recording : Recording
+        The prepared (uniform) recording.
+    pieces : sequence of FilteredRange
+        From ``filter_ranges``.
+    axis_fit : AxisFit
+        From ``fit_axis``.
+    kernel : Kernel
+        Modulating kernel.
+    home : float
+        Home position of the joint [rad].
+    gravity_on : bool
+        Model gravity.
+
+    """
+    h, h1, stride = kernel.weights, kernel.first_derivative, kernel.stride
+    rho0 = float(kernel.autocorrelation[0])
+    axis, gyro_bias, sigma_g2 = axis_fit.axis, axis_fit.gyro_bias, axis_fit.gyro_noise_variance
+    e1, e2 = perpendicular_basis(axis)
+    eye = np.eye(3)
+    blocks_all, y_all, block_list = [], [], []
+    for piece in pieces:
+        a, b, q = piece.start, piece.end, piece.positions
+        qd = (recording.gyro[a:b] - gyro_bias) @ axis
+        tang = filter_rows(qd, -h1, stride)
+        cent = filter_rows(qd * qd, h, stride)
+        cols = [tang[:, None] * e2 - cent[:, None] * e1,
+                -tang[:, None] * e1 - cent[:, None] * e2]
+        cols += [np.broadcast_to(eye[c], (tang.size, 3)) for c in range(3)]
+        if gravity_on:
+            dq = q - home
+            cos_f = filter_rows(np.cos(dq), h, stride)
+            sin_f = filter_rows(np.sin(dq), h, stride)
+            cols += [-cos_f[:, None] * e1 + sin_f[:, None] * e2,
+                     -cos_f[:, None] * e2 - sin_f[:, None] * e1]
+        blocks = np.stack(cols, axis=2)                       # (K, 3, p)
+        block_list.append(blocks)
+        blocks_all.append(blocks.reshape(-1, blocks.shape[2]))
+        y_all.append(filter_rows(recording.accel[a:b], h, stride).reshape(-1))
+    big = np.concatenate(blocks_all)
+    y = np.concatenate(y_all)
+    normal = big.T @ big
+    try:
+        theta = np.linalg.solve(normal, big.T @ y)
+    except np.linalg.LinAlgError:
+        theta = np.linalg.lstsq(big, y, rcond=None)[0]
+    resid = y - big @ theta
+    basis = np.stack([e1, e2], axis=1)                        # (3, 2)
+    r = basis @ theta[:2]
+    # Two white noises reach the filtered rows: the accelerometer's through h, and the gyro's
+    # through the tangential regressor, -h' * n_g times (axis x r). Their shares of the
+    # residual and their different correlations both enter the covariance.
+    tangential = np.cross(axis, r)
+    gyro_share = sigma_g2 * float(tangential @ tangential) * float(
+        kernel.derivative_autocorrelation[0]) / 3.0
+    sigma_a2 = max(float(np.mean(resid ** 2)) - gyro_share, 0.1 * float(np.mean(resid ** 2)))
+    sigma_a2 /= rho0
+    middle = sigma_a2 * sum(banded_gram(blocks, kernel) for blocks in block_list)
+    middle += sigma_g2 * sum(
+        banded_gram((blocks.transpose(0, 2, 1) @ tangential)[:, None, :], kernel,
+                    kernel.derivative_autocorrelation) for blocks in block_list)
+    cov = sandwich_covariance(normal, middle, 1.0)
+    return PointFit(point=-r, constant=theta[2:5],
+                    gravity_perp=basis @ theta[5:7] if gravity_on else np.zeros(3),
+                    accel_noise_variance=sigma_a2, point_cov=basis @ cov[:2, :2] @ basis.T,
+                    lever_arm_m=float(np.linalg.norm(r)))
+
+
+def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
+              kernel: Kernel, lag_s: float, gravity_on: bool) -> JointFit:
+    """
+    Axis, gyro bias, point, accelerometer bias and gravity of one joint over its IMU ranges.
+
+    ``fit_axis`` then ``fit_point`` on the same filtered ranges.
+
+    Parameters
+    ----------
+    prep : PreparedRecording
+        The prepared recording.
+    joint : int
+        Chain index of the joint.
+    ranges : sequence of (int, int)
+        IMU index ranges ``[a, b)`` in which only this joint moves.
+    kernel : Kernel
+        Modulating kernel.
+    lag_s : float
+        IMU lag [s] (encoders are read at ``t - lag_s``).
+    gravity_on : bool
+        Model gravity.
+
+    Returns
+    -------
+    JointFit
+        Everything in the IMU frame of the joint's windows.
+
+    """
+    pieces = filter_ranges(prep, joint, ranges, kernel, lag_s)
+    axis_fit = fit_axis(pieces, kernel, prep.names[joint])
+    point_fit = fit_point(prep.recording, pieces, axis_fit, kernel,
+                          float(prep.segmentation.home[joint]), gravity_on)
+    axis = axis_fit.axis
+    return JointFit(axis=axis, point=point_fit.point, axis_cov=axis_fit.axis_cov,
+                    point_cov=point_fit.point_cov, gyro_bias=axis_fit.gyro_bias,
+                    constant=point_fit.constant, gravity_perp=point_fit.gravity_perp,
+                    scale=axis_fit.scale,
+                    residual_rms=math.sqrt(point_fit.accel_noise_variance),
+                    gyro_residual_rms=math.sqrt(axis_fit.gyro_noise_variance),
+                    samples=int(sum(b - a for a, b in ranges)), offsets=np.zeros(0),
+                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m)

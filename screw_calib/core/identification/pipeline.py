@@ -1,0 +1,297 @@
+"""
+Identification pipeline: joint screws, biases and gravity from one tip IMU plus encoders.
+
+``identify_recording`` runs, in order:
+
+0. Data checks (``checks.check_recording``): error-severity issues (clock jumps, streams on
+   different clocks, clipped channels, implausible values) raise ``DataError``;
+   warning-severity ones (stream gaps, narrowband vibration) open ``result.warnings``.
+1. Preparation (``prepare.prepare``): validation, the IMU on a uniform grid (gaps excluded),
+   segmentation of the encoder data into single-joint windows (``segmentation``), gravity
+   detection from the rest-phase accelerometer magnitude (``gravity='auto'``).
+2. IMU terms shared by all joints (``sensor_terms``: lag drift, accelerometer and gyro
+   matrices), applied to the recording when significant; then clock alignment
+   (``lag.estimate_lag``): a constant IMU-vs-encoder lag, removed.
+3. Per joint, distal joints first, over all of its windows at once (``fit.fit_joint``): axis
+   and gyro bias from the gyro, then point, accelerometer bias and gravity from the
+   accelerometer; no measured signal is differentiated (modulating functions). The screw
+   found in the IMU frame of the window is moved to the IMU-at-home frame with the already
+   identified distal joints (``to_reference_frame``; proximal joints do not matter). Windows
+   of a joint whose other joints stand elsewhere than in its longest window are skipped and
+   reported (``select_windows``).
+4. Gravity in the reference frame from every joint's perpendicular component
+   (``solve_gravity``), then the accelerometer biases (``accel_bias``).
+5. Quality (``quality``): covariances, residuals and the joint warnings.
+
+Decisions on bad input: a chain joint that never moves alone, or whose largest arc sweeps
+under a fifth of ``min_sweep_rad``, raises ``ObservabilityError`` naming it (no model with a
+made-up screw is returned; leave the joint out of ``joint_order`` to identify the others).
+All times in the result are seconds since the first IMU stamp (``start_stamp_ns``).
+
+``method='thesis'`` runs the published recipe instead (``thesis_method``) and returns the
+same result type.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+from typing import Sequence
+
+import numpy as np
+
+from screw_calib.core.errors import DataError, ObservabilityError
+from screw_calib.core.identification.checks import (
+    check_recording, raise_for_errors, reports_accelerometer_tone)
+from screw_calib.core.identification.config import (
+    IdentificationConfig, ProgressCallback, report_progress)
+from screw_calib.core.identification.fit import fit_joint, JointFit
+from screw_calib.core.identification.lag import estimate_lag
+from screw_calib.core.identification.prepare import (
+    prepare, PreparedRecording, rest_statistics, window_index_ranges)
+from screw_calib.core.identification.quality import (
+    arc_sweep, check_observable, joint_warnings, sensor_warnings, vibration_ratio)
+from screw_calib.core.identification.results import IdentificationResult, JointDiagnostics
+from screw_calib.core.identification.segmentation import (
+    ArcInterval, JointWindow, SkippedInterval)
+from screw_calib.core.identification.sensor_terms import (
+    apply_sensor_terms, estimate_sensor_terms, SensorTerms)
+from screw_calib.core.identification.thesis_method import identify_thesis
+from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
+from screw_calib.core.recording import Recording
+from screw_calib.core.signals import make_kernel
+
+
+def select_windows(prep: PreparedRecording, joint: int, tolerance: float
+                   ) -> tuple[list[JointWindow], list[SkippedInterval]]:
+    """Keep the joint's windows whose other joints stand where they stand in its largest window."""
+    windows = list(prep.segmentation.windows_of(joint))
+    if not windows:
+        return [], []
+    lengths = [w.end_s - w.start_s for w in windows]
+    main = windows[int(np.argmax(lengths))]
+    keep, skipped = [], []
+    others = np.delete(np.arange(prep.columns.size), joint)
+    for w in windows:
+        diff = np.abs(w.others[others] - main.others[others])
+        if diff.size and float(diff.max()) > tolerance:
+            k = int(others[np.argmax(diff)])
+            skipped.append(SkippedInterval(
+                w.start_s, w.end_s, (prep.names[joint], prep.names[k]),
+                f'joint {prep.names[k]!r} stands {math.degrees(float(diff.max())):.3f} deg '
+                f'away from where it stands in the main window of {prep.names[joint]!r}'))
+        else:
+            keep.append(w)
+    return keep, skipped
+
+
+def window_offsets(windows: Sequence[JointWindow], home: FloatArray) -> FloatArray:
+    """
+    Where every joint stands during a joint's windows, relative to home [rad], shape (n,).
+
+    The duration-weighted mean ``sum_w T_w q_w / sum_w T_w - home``.
+
+    """
+    lengths = np.array([w.end_s - w.start_s for w in windows])
+    return (lengths[:, None] * np.stack([w.others for w in windows])).sum(axis=0) \
+        / lengths.sum() - home
+
+
+def to_reference_frame(fit: JointFit, joint: int, offsets: FloatArray,
+                       screws_ref: FloatArray) -> None:
+    """
+    Move a joint's fit from the IMU frame of its windows to the IMU-at-home frame, in place.
+
+    With ``[R p] = prod_{k > joint} exp([S_k] offset_k)`` (the distal joints, already in the
+    reference frame): ``axis = R axis_w``, ``point = R point_w + p`` reduced to the foot of the
+    perpendicular ``point - axis (axis . point)``; covariances ``R C R^T``.
+
+    """
+    suffix = np.eye(4)
+    for k in range(joint + 1, offsets.size):
+        if abs(offsets[k]) > 0.0:
+            suffix = suffix @ exp_twist(screws_ref[k], offsets[k])
+    rot = suffix[:3, :3]
+    axis_ref = rot @ fit.axis
+    point_ref = rot @ fit.point + suffix[:3, 3]
+    fit.axis = axis_ref
+    fit.point = point_ref - axis_ref * float(axis_ref @ point_ref)
+    fit.axis_cov = rot @ fit.axis_cov @ rot.T
+    fit.point_cov = rot @ fit.point_cov @ rot.T
+    fit.offsets = offsets
+
+
+def window_frames(fits: Sequence[JointFit], screws_ref: FloatArray) -> list[FloatArray]:
+    """
+    Orientation ``R_j`` of each joint's window IMU frame in the reference frame.
+
+    ``R_j`` is the rotation of ``prod_{k != j} exp([S_k] offset_k)`` (the joint's own offset
+    left out: its rotation is the motion being fitted).
+
+    """
+    frames = []
+    for j in range(len(fits)):
+        offsets = fits[j].offsets.copy()
+        offsets[j] = 0.0
+        pose = np.eye(4)
+        for k in range(len(fits)):
+            if offsets[k] != 0.0:
+                pose = pose @ exp_twist(screws_ref[k], offsets[k])
+        frames.append(pose[:3, :3])
+    return frames
+
+
+def solve_gravity(fits: Sequence[JointFit], frames: Sequence[FloatArray]) -> FloatArray:
+    """
+    Gravity in the reference frame from each joint's perpendicular component [m/s^2].
+
+    Least squares over the joints of ``(I - a_j a_j^T) R_j^T g = g_perp_j`` (``a_j`` the axis
+    and ``g_perp_j`` the gravity perpendicular to it, both in the joint's window frame).
+
+    """
+    rows = [(np.eye(3) - np.outer(f.body_axis, f.body_axis)) @ frames[j].T
+            for j, f in enumerate(fits)]
+    rhs = [f.gravity_perp for f in fits]
+    gravity_ref, *_ = np.linalg.lstsq(np.concatenate(rows), np.concatenate(rhs), rcond=None)
+    return gravity_ref
+
+
+def accel_bias(fit: JointFit, gravity_body: FloatArray) -> FloatArray:
+    """Accelerometer bias ``b_a = c + (a . g) a`` from the fitted constant ``c`` [m/s^2]."""
+    return fit.constant + float(fit.body_axis @ gravity_body) * fit.body_axis
+
+
+def identify_recording(recording: Recording,
+                       config: IdentificationConfig = IdentificationConfig(),
+                       progress: ProgressCallback = None) -> IdentificationResult:
+    """
+    Identify every joint's screw from a recording of single-joint arcs.
+
+    Parameters
+    ----------
+    recording : Recording
+        IMU and encoder samples. Any commander: windows and arcs are found from the data.
+    config : IdentificationConfig
+        Settings.
+    progress : callable, optional
+        Called with the completed fraction in [0, 1].
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    DataError
+        NaN/Inf samples, bad stamps, unknown joints, encoders not in radians, or any
+        error-severity ``check_recording`` issue (clock jump, streams on different clocks,
+        clipped channels, implausible values), all named. The checks run first for both
+        methods, so ``identify``, ``calibrate`` and the live identifier all get them.
+    ObservabilityError
+        A joint of the chain never moves alone, or its arcs are far too small.
+
+    """
+    if not isinstance(config, IdentificationConfig):
+        raise DataError(f'config: expected IdentificationConfig, got {type(config).__name__}')
+    issues = check_recording(recording)
+    check_warnings = raise_for_errors(issues)
+    # A steady accelerometer tone is the data checks' warning; the per-joint motion-excited
+    # vibration test would report the same cause again.
+    tone_reported = reports_accelerometer_tone(issues)
+    if config.method == 'thesis':
+        result = identify_thesis(recording, config, progress)
+        return replace(result, warnings=tuple(check_warnings) + result.warnings)
+    prep = prepare(recording, config)
+    report_progress(progress, 0.1)
+    kernel = make_kernel(config.kernel_width_s, prep.dt_s)
+    warnings = check_warnings + list(prep.warnings)
+    n = prep.columns.size
+    names = prep.names
+    check_observable(prep, config)
+    gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
+    sensor_terms = SensorTerms()
+    if config.estimate_sensor_terms:
+        sensor_terms = estimate_sensor_terms(prep, kernel, config.max_lag_s,
+                                             config.still_tolerance_rad,
+                                             config.gravity_magnitude, gyro_rest)
+        if sensor_terms.changes_recording:
+            prep = prepare(apply_sensor_terms(prep.recording, sensor_terms), config)
+            gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
+        warnings.extend(sensor_warnings(sensor_terms, prep.gravity_on))
+    lag = estimate_lag(prep, kernel, config.max_lag_s, gyro_rest) if config.estimate_lag \
+        else 0.0
+    if config.estimate_sensor_terms:
+        # The recording's stamps carry the drift already; the constant lag is the engine's.
+        sensor_terms = replace(sensor_terms, lag_offset_s=lag)
+    if config.estimate_lag and abs(lag) >= config.max_lag_s - 1e-4:
+        warnings.append(f'estimated lag {lag * 1e3:.2f} ms sits at the search limit '
+                        f'max_lag_s={config.max_lag_s}: the true lag may be larger')
+    report_progress(progress, 0.25)
+    home = prep.segmentation.home
+    skipped = list(prep.segmentation.skipped)
+    min_length = kernel.length + 4 * kernel.stride
+    fits: list[JointFit | None] = [None] * n
+    screws_ref = np.zeros((n, 6))
+    warnings_of: list[list[str]] = [[] for _ in range(n)]
+    used: list[tuple[list[JointWindow], tuple[ArcInterval, ...], float] | None] = [None] * n
+    for j in reversed(range(n)):
+        windows, extra = select_windows(prep, j, config.still_tolerance_rad)
+        skipped.extend(extra)
+        ranges = [r for w in windows for r in window_index_ranges(prep, w, lag, min_length)]
+        if not ranges:
+            raise ObservabilityError(
+                f'joint {names[j]!r}: no single-joint window long enough for the kernel '
+                f'({kernel.length * prep.dt_s:.2f} s plus margins)')
+        fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on)
+        vibration = vibration_ratio(prep, j, ranges)
+        arcs, sweep = arc_sweep(windows)
+        used[j] = (windows, arcs, sweep)
+        to_reference_frame(fit, j, window_offsets(windows, home), screws_ref)
+        fits[j] = fit
+        screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
+        warnings_of[j] = joint_warnings(names[j], fit, vibration, arcs, sweep, config,
+                                        gyro_noise, accel_noise, tone_reported)
+        report_progress(progress, 0.25 + 0.7 * (n - j) / n)
+    frames = window_frames(fits, screws_ref)
+    gravity_ref = solve_gravity(fits, frames) if prep.gravity_on else np.zeros(3)
+    diagnostics = []
+    joints = []
+    accel_biases = []
+    for j in range(n):
+        fit = fits[j]
+        windows, arcs, sweep = used[j]
+        bias = accel_bias(fit, frames[j].T @ gravity_ref)
+        accel_biases.append(bias)
+        quality = JointQuality(
+            axis_std_deg=math.degrees(math.sqrt(max(float(np.trace(fit.axis_cov)), 0.0))),
+            point_std_mm=1e3 * math.sqrt(max(float(np.trace(fit.point_cov)), 0.0)),
+            residual_rms=fit.residual_rms, arcs=len(arcs), samples=fit.samples,
+            warnings=tuple(warnings_of[j]))
+        joints.append(Joint(name=names[j], type='revolute', axis=fit.axis, point=fit.point,
+                            home=float(home[j]), quality=quality))
+        diagnostics.append(JointDiagnostics(
+            name=names[j], sweep_rad=sweep, arcs=arcs,
+            windows=tuple((w.start_s, w.end_s) for w in windows), samples=fit.samples,
+            gyro_bias=fit.gyro_bias, accel_bias=bias,
+            gravity_perp=frames[j] @ fit.gravity_perp if prep.gravity_on else np.zeros(3),
+            encoder_scale=fit.scale, lever_arm_m=fit.lever_arm_m,
+            residual_rms=fit.residual_rms, gyro_residual_rms=fit.gyro_residual_rms,
+            point_covariance=fit.point_cov, axis_covariance=fit.axis_cov,
+            warnings=tuple(warnings_of[j])))
+        warnings.extend(f'{names[j]}: {text}' for text in warnings_of[j])
+    imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
+    model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,
+                     metadata={'lag_s': lag, 'method': 'screw', 'imu': sensor_terms.to_dict()})
+    report_progress(progress, 1.0)
+    return IdentificationResult(
+        model=model, lag_s=lag, gravity_detected=prep.gravity_on,
+        gravity_magnitude=float(np.linalg.norm(gravity_ref)), gravity_reference=gravity_ref,
+        home=home.copy(), skipped_intervals=tuple(sorted(skipped, key=lambda s: s.start_s)),
+        warnings=tuple(warnings), joints=tuple(diagnostics), method='screw',
+        start_stamp_ns=int(recording.imu_stamp_ns[0]),
+        metadata={'kernel_width_s': config.kernel_width_s, 'gyro_noise_rest': gyro_noise,
+                  'accel_noise_rest': accel_noise,
+                  'accel_bias': np.mean(accel_biases, axis=0),
+                  'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
+                  'rest_accel_magnitude': prep.rest_accel_magnitude,
+                  'imu': sensor_terms.to_dict()})

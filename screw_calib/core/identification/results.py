@@ -1,0 +1,118 @@
+"""What an identification returns: the result and the per-joint diagnostics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from screw_calib.core.identification.segmentation import ArcInterval, SkippedInterval
+from screw_calib.core.kinematics import ArmModel, FloatArray
+
+
+@dataclass(frozen=True)
+class JointDiagnostics:
+    """
+    Per-joint details of an identification.
+
+    Attributes
+    ----------
+    name : str
+        Joint name.
+    sweep_rad : float
+        Largest arc sweep [rad].
+    arcs : tuple of ArcInterval
+        Arcs used (times on the result's time base).
+    windows : tuple of (float, float)
+        Windows used, ``(start_s, end_s)``.
+    samples : int
+        IMU samples in the windows.
+    gyro_bias : numpy.ndarray, shape (3,)
+        Gyro bias estimated in this joint's windows [rad/s].
+    accel_bias : numpy.ndarray, shape (3,) or None
+        Accelerometer bias, when separable from gravity (microgravity, or with gravity the
+        component perpendicular to the axis only is exact) [m/s^2].
+    gravity_perp : numpy.ndarray, shape (3,)
+        Gravity component perpendicular to the axis, in the reference frame [m/s^2].
+    encoder_scale : float
+        Gyro rate / encoder rate along the axis (1 for encoders in radians).
+    lever_arm_m : float
+        Distance from the axis to the IMU [m].
+    residual_rms : float
+        Accelerometer residual RMS, white-noise equivalent per sample, gyro-noise share
+        removed [m/s^2].
+    gyro_residual_rms : float
+        Gyro residual RMS, white-noise equivalent per sample [rad/s].
+    point_covariance : numpy.ndarray, shape (3, 3)
+        Covariance of the point in the reference frame [m^2].
+    axis_covariance : numpy.ndarray, shape (3, 3)
+        Covariance of the unit axis in the reference frame [rad^2].
+    warnings : tuple of str
+        The joint's warnings.
+
+    """
+
+    name: str
+    sweep_rad: float
+    arcs: tuple[ArcInterval, ...]
+    windows: tuple[tuple[float, float], ...]
+    samples: int
+    gyro_bias: FloatArray
+    accel_bias: FloatArray | None
+    gravity_perp: FloatArray
+    encoder_scale: float
+    lever_arm_m: float
+    residual_rms: float
+    gyro_residual_rms: float
+    point_covariance: FloatArray
+    axis_covariance: FloatArray
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """
+    What ``identify_recording`` returns.
+
+    Attributes
+    ----------
+    model : ArmModel
+        Identified chain (each joint with a ``JointQuality``), in the IMU-at-home frame.
+    lag_s : float
+        Estimated lag of the IMU stamps behind the encoder stamps [s]: the IMU sample stamped
+        ``t`` was taken at encoder time ``t - lag_s``. 0 when not estimated.
+    gravity_detected : bool
+        Whether gravity terms were modelled.
+    gravity_magnitude : float
+        Magnitude of the estimated gravity [m/s^2] (0 in microgravity).
+    gravity_reference : numpy.ndarray, shape (3,)
+        Gravity estimated in the reference frame [m/s^2] (zeros in microgravity).
+    home : numpy.ndarray, shape (n,)
+        Home positions, chain order [rad].
+    skipped_intervals : tuple of SkippedInterval
+        Intervals not used and why (times in s since the first IMU stamp).
+    warnings : tuple of str
+        All warnings (joint warnings prefixed with the joint name).
+    joints : tuple of JointDiagnostics
+        Per-joint diagnostics, chain order.
+    method : str
+        ``'screw'`` or ``'thesis'``.
+    start_stamp_ns : int
+        First IMU stamp: the zero of every time in this result.
+    metadata : dict
+        Free-form figures: ``kernel_width_s``, rest noise levels ``gyro_noise_rest`` [rad/s]
+        and ``accel_noise_rest`` [m/s^2], mean ``accel_bias`` [m/s^2] and ``gyro_bias``
+        [rad/s] over the joints (IMU frame), ``rest_accel_magnitude`` [m/s^2].
+
+    """
+
+    model: ArmModel
+    lag_s: float
+    gravity_detected: bool
+    gravity_magnitude: float
+    gravity_reference: FloatArray
+    home: FloatArray
+    skipped_intervals: tuple[SkippedInterval, ...]
+    warnings: tuple[str, ...]
+    joints: tuple[JointDiagnostics, ...]
+    method: str
+    start_stamp_ns: int
+    metadata: dict = field(default_factory=dict, compare=False)
