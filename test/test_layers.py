@@ -1,11 +1,13 @@
 """
-The layers import only downwards, and nodes and commands use io through its public API.
+The layers import only downwards, and across a boundary only through public names.
 
 Layers, bottom up: ``core`` (numpy, scipy and the standard library only), ``io`` (bags,
 messages, files), then ``nodes`` and ``commands``, which import io as
-``from screw_calib.io import <a name of its __all__>``. Every rule is read from the source with
-``ast`` (function-local and relative imports included) and has a self-test on a small planted
-tree, so a rule that stops catching anything fails too.
+``from screw_calib.io import <a name of its __all__>``. Each core sub-package
+(``screw_calib/core/<name>/``) is used from outside through its ``__init__`` and the names in its
+``__all__``; no module takes an underscore name from another sub-package or layer. Every rule is
+read from the source with ``ast`` (function-local and relative imports included) and has a
+self-test on a small planted tree, so a rule that stops catching anything fails too.
 """
 
 from __future__ import annotations
@@ -216,6 +218,27 @@ def through_public_api(package: Path, packages: dict[str, set[str]],
     return found
 
 
+def subpackage_bypasses(package: Path) -> list[str]:
+    """List imports of a core sub-package from outside it not through its ``__all__``."""
+    return through_public_api(package, core_subpackages(package), lambda source: True)
+
+
+def private_imports(package: Path) -> list[str]:
+    """List underscore names taken from a module of another core sub-package or layer."""
+    found = []
+    for edge in tree_edges(package):
+        if not edge.target.startswith(f'{package.name}.') and edge.target != package.name:
+            continue
+        if unit_of(edge.target) == unit_of(edge.source):
+            continue
+        private = [part for part in edge.target.split('.') if is_private(part)]
+        if edge.name is not None and is_private(edge.name):
+            private.append(edge.name)
+        if private:
+            found.append(f'{edge.where}: {edge.source} uses {private[-1]} of {edge.target}')
+    return found
+
+
 def io_bypasses(package: Path) -> list[str]:
     """List imports of io by nodes and commands not as ``from screw_calib.io import <__all__>``."""
     io = f'{package.name}.io'
@@ -223,7 +246,8 @@ def io_bypasses(package: Path) -> list[str]:
                               lambda source: layer_of(source) in ('nodes', 'commands'))
 
 
-RULES = [core_foreign_imports, core_upward_imports, io_upward_imports, io_bypasses]
+RULES = [core_foreign_imports, core_upward_imports, io_upward_imports, subpackage_bypasses,
+         private_imports]
 
 
 @pytest.mark.parametrize('rule', RULES, ids=lambda rule: rule.__name__)
@@ -293,6 +317,27 @@ PLANTED = [
      'io imports screw_calib.nodes.node'),
     ('io/__init__.py', 'from screw_calib.commands import identify\n', io_upward_imports,
      'io imports screw_calib.commands'),
+    ('io/reader.py', 'from screw_calib.core.kinematics.chain import ArmModel\n',
+     subpackage_bypasses, 'imports screw_calib.core.kinematics.chain; use '
+     'screw_calib.core.kinematics'),
+    ('core/identification/engine.py', 'import screw_calib.core.kinematics.chain\n',
+     subpackage_bypasses, 'use screw_calib.core.kinematics'),
+    ('nodes/node.py', 'from screw_calib.core.kinematics import _helper\n', subpackage_bypasses,
+     '_helper is not in screw_calib.core.kinematics.__all__'),
+    ('nodes/node.py', 'from screw_calib.commands.identify import _metadata\n', private_imports,
+     'uses _metadata of screw_calib.commands.identify'),
+    ('nodes/node.py', 'def f():\n    from screw_calib.commands.identify import _metadata\n',
+     private_imports, 'uses _metadata of screw_calib.commands.identify'),
+    ('nodes/node.py', 'from screw_calib.commands import identify\nidentify._metadata()\n',
+     private_imports, 'uses _metadata of screw_calib.commands.identify'),
+    ('io/reader.py', 'from screw_calib.core.kinematics.chain import _helper\n',
+     private_imports, 'uses _helper of screw_calib.core.kinematics.chain'),
+    ('core/identification/engine.py', 'from screw_calib.core.kinematics import chain\n'
+     'chain._helper()\n', private_imports, 'uses _helper of screw_calib.core.kinematics.chain'),
+    ('commands/identify.py', 'from screw_calib.nodes.common import _qos\n', private_imports,
+     'uses _qos of screw_calib.nodes.common'),
+    ('core/identification/engine.py', 'from ..kinematics.chain import _helper\n',
+     private_imports, 'uses _helper of screw_calib.core.kinematics.chain'),
     ('io/__init__.py', 'from .reader import _parse\nfrom ..nodes import common\n',
      io_upward_imports, 'io imports screw_calib.nodes'),
     ('nodes/node.py', 'from screw_calib.io.reader import read\n', io_bypasses,
@@ -314,7 +359,7 @@ def plant(root: Path, files: dict[str, str]) -> Path:
     return package
 
 
-@pytest.mark.parametrize('rule', RULES, ids=lambda rule: rule.__name__)
+@pytest.mark.parametrize('rule', RULES + [io_bypasses], ids=lambda rule: rule.__name__)
 def test_planted_clean_tree_passes(tmp_path: Path, rule: Callable[[Path], list[str]]) -> None:
     assert rule(plant(tmp_path, CLEAN_TREE)) == []
 
