@@ -34,10 +34,6 @@ class ObservabilityError(DataError):
     """The recording does not contain enough motion to identify the requested quantity."""
 
 
-class SegmentationError(DataError):
-    """Joint motion could not be split into single-joint arcs."""
-
-
 class BagError(ScrewCalibError):
     """A rosbag2 recording is missing, truncated, corrupt or lacks a required topic."""
 

@@ -160,30 +160,6 @@ def adjoint(transform: ArrayLike) -> FloatArray:
     return out
 
 
-def ad_twist(twist: ArrayLike) -> FloatArray:
-    """
-    Lie bracket matrix ``[ad_V]`` of a twist (batched).
-
-    Parameters
-    ----------
-    twist : array_like, shape (..., 6)
-        Twist ``[w; v]``.
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 6, 6)
-        ``[[[w]x, 0], [[v]x, [w]x]]`` so that ``ad_V1 V2 = [V1, V2]``.
-
-    """
-    v6 = np.asarray(twist, dtype=np.float64)
-    out = np.zeros(v6.shape[:-1] + (6, 6))
-    wx = skew(v6[..., :3])
-    out[..., :3, :3] = wx
-    out[..., 3:, 3:] = wx
-    out[..., 3:, :3] = skew(v6[..., 3:])
-    return out
-
-
 def invert_transform(transform: ArrayLike) -> FloatArray:
     """
     Invert rigid transforms (batched) without a general matrix inverse.
