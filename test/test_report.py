@@ -30,7 +30,7 @@ from screw_calib.report import envelope
 SAMPLE_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'ranger_mark1_sample'
 FIGURES = ('1', '2', '3', '4', '5', '6')
 #: Figures drawn as plots (figure 6 is a table).
-PLOTS = ('1', '3', '4', '5')
+PLOTS = ('1', '2', '3', '4', '5')
 
 
 @pytest.fixture(scope='module')

@@ -153,7 +153,8 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     read = load_bag(bag, imu_topic, joint_topic, joints)
     timings['read_s'] = time.perf_counter() - start
     config = IdentificationConfig(gravity=gravity, method=method,
-                                  joint_order=tuple(joints) if joints else None)
+                                  joint_order=tuple(joints) if joints else None,
+                                  fit_traces=report is not None)
     progress.start('identifying')
     mark = time.perf_counter()
     result = identify_recording(read.recording, config, progress)

@@ -372,7 +372,7 @@ def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
     """
     read = load_bag(bag, topics[0], topics[1], tuple(names))
     config = IdentificationConfig(gravity=options.identify_gravity, method=options.method,
-                                  joint_order=tuple(names))
+                                  joint_order=tuple(names), fit_traces=True)
     return identify_recording(read.recording, config, progress), read
 
 

@@ -9,12 +9,14 @@ and the segmentation are public for callers that need them alone.
 from screw_calib.core.identification.checks import check_recording, DataIssue
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.pipeline import identify_recording
-from screw_calib.core.identification.results import IdentificationResult, JointDiagnostics
+from screw_calib.core.identification.results import (
+    FitTrace, IdentificationResult, JointDiagnostics)
 from screw_calib.core.identification.segmentation import segment_motion
 
 __all__ = [
     'check_recording',
     'DataIssue',
+    'FitTrace',
     'IdentificationConfig',
     'IdentificationResult',
     'identify_recording',

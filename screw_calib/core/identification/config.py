@@ -66,6 +66,9 @@ class IdentificationConfig:
     estimate_sensor_terms : bool
         Estimate the IMU terms shared by all joints (``core.identification.sensor_terms``:
         lag drift, accelerometer and gyro matrices) and fit the corrected recording.
+    fit_traces : bool
+        Keep each joint's filtered measured and modelled signals (``JointDiagnostics.
+        fit_trace``, for plots); off by default, they cost memory.
 
     """
 
@@ -84,6 +87,7 @@ class IdentificationConfig:
     thesis_smoothing_s: float = 0.08
     gravity_magnitude: float = STANDARD_GRAVITY
     estimate_sensor_terms: bool = True
+    fit_traces: bool = False
 
     def __post_init__(self) -> None:
         """Validate every field; raise ``ValueError`` (``DataError``) naming it."""
@@ -104,7 +108,7 @@ class IdentificationConfig:
                     or not math.isfinite(value) or not low <= value <= high:
                 raise DataError(f'IdentificationConfig.{label}: expected a number in '
                                 f'[{low}, {high}], got {value!r}')
-        for label in ('estimate_lag', 'estimate_sensor_terms'):
+        for label in ('estimate_lag', 'estimate_sensor_terms', 'fit_traces'):
             if not isinstance(getattr(self, label), (bool, np.bool_)):
                 raise DataError(f'IdentificationConfig.{label}: expected a bool, '
                                 f'got {getattr(self, label)!r}')

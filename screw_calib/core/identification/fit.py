@@ -21,9 +21,10 @@ import numpy as np
 
 from screw_calib.core.errors import ObservabilityError
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
+from screw_calib.core.identification.results import FitTrace
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
-from screw_calib.core.signals import banded_gram, filter_rows, Kernel
+from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_centers
 
 
 @dataclass
@@ -53,13 +54,15 @@ class FilteredRange:
 
 @dataclass
 class AxisFit:
-    """Result of ``fit_axis`` (IMU frame of the windows)."""
+    """Result of ``fit_axis`` (IMU frame of the windows); rows (R, 3) of all ranges in order."""
 
     axis: FloatArray
     gyro_bias: FloatArray
     scale: float
     gyro_noise_variance: float
     axis_cov: FloatArray
+    filtered_gyro: FloatArray
+    modelled_gyro: FloatArray
 
 
 @dataclass
@@ -72,6 +75,8 @@ class PointFit:
     accel_noise_variance: float
     point_cov: FloatArray
     lever_arm_m: float
+    filtered_accel: FloatArray
+    modelled_accel: FloatArray
 
 
 @dataclass
@@ -92,6 +97,7 @@ class JointFit:
     offsets: FloatArray
     body_axis: FloatArray
     lever_arm_m: float
+    trace: FitTrace | None = None
 
 
 def perpendicular_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -145,7 +151,8 @@ def fit_axis(pieces: Sequence[FilteredRange], kernel: Kernel, joint_name: str) -
     normal = design.T @ design
     solution = np.linalg.solve(normal, design.T @ gyro_f)
     w_raw, gyro_bias = solution[0], solution[1]
-    gyro_resid = gyro_f - design @ solution
+    modelled = design @ solution
+    gyro_resid = gyro_f - modelled
     scale = float(np.linalg.norm(w_raw))
     if scale < 1e-9:
         raise ObservabilityError(f'joint {joint_name!r}: the gyro does not follow the '
@@ -157,7 +164,8 @@ def fit_axis(pieces: Sequence[FilteredRange], kernel: Kernel, joint_name: str) -
     var_w = sandwich_covariance(normal, middle, sigma_g2)[0, 0]
     perp = np.eye(3) - np.outer(axis, axis)
     return AxisFit(axis=axis, gyro_bias=gyro_bias, scale=scale, gyro_noise_variance=sigma_g2,
-                   axis_cov=perp * var_w / scale ** 2)
+                   axis_cov=perp * var_w / scale ** 2, filtered_gyro=gyro_f,
+                   modelled_gyro=modelled)
 
 
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
@@ -222,7 +230,8 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         theta = np.linalg.solve(normal, big.T @ y)
     except np.linalg.LinAlgError:
         theta = np.linalg.lstsq(big, y, rcond=None)[0]
-    resid = y - big @ theta
+    modelled = big @ theta
+    resid = y - modelled
     basis = np.stack([e1, e2], axis=1)                        # (3, 2)
     r = basis @ theta[:2]
     # Two white noises reach the filtered rows: the accelerometer's through h, and the gyro's
@@ -241,11 +250,13 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     return PointFit(point=-r, constant=theta[2:5],
                     gravity_perp=basis @ theta[5:7] if gravity_on else np.zeros(3),
                     accel_noise_variance=sigma_a2, point_cov=basis @ cov[:2, :2] @ basis.T,
-                    lever_arm_m=float(np.linalg.norm(r)))
+                    lever_arm_m=float(np.linalg.norm(r)), filtered_accel=y.reshape(-1, 3),
+                    modelled_accel=modelled.reshape(-1, 3))
 
 
 def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
-              kernel: Kernel, lag_s: float, gravity_on: bool) -> JointFit:
+              kernel: Kernel, lag_s: float, gravity_on: bool,
+              keep_trace: bool = False) -> JointFit:
     """
     Axis, gyro bias, point, accelerometer bias and gravity of one joint over its IMU ranges.
 
@@ -265,6 +276,8 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
         IMU lag [s] (encoders are read at ``t - lag_s``).
     gravity_on : bool
         Model gravity.
+    keep_trace : bool
+        Also keep the filtered rows, measured and modelled (``JointFit.trace``).
 
     Returns
     -------
@@ -277,6 +290,13 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
     point_fit = fit_point(prep.recording, pieces, axis_fit, kernel,
                           float(prep.segmentation.home[joint]), gravity_on)
     axis = axis_fit.axis
+    trace = None
+    if keep_trace:
+        centres = np.concatenate([p.start + row_centers(p.rate.size, kernel) for p in pieces])
+        trace = FitTrace(time_s=np.interp(centres, np.arange(prep.imu_time.size), prep.imu_time),
+                         gyro=axis_fit.filtered_gyro, gyro_model=axis_fit.modelled_gyro,
+                         accel=point_fit.filtered_accel, accel_model=point_fit.modelled_accel,
+                         body_axis=axis.copy())
     return JointFit(axis=axis, point=point_fit.point, axis_cov=axis_fit.axis_cov,
                     point_cov=point_fit.point_cov, gyro_bias=axis_fit.gyro_bias,
                     constant=point_fit.constant, gravity_perp=point_fit.gravity_perp,
@@ -284,4 +304,4 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                     residual_rms=math.sqrt(point_fit.accel_noise_variance),
                     gyro_residual_rms=math.sqrt(axis_fit.gyro_noise_variance),
                     samples=int(sum(b - a for a, b in ranges)), offsets=np.zeros(0),
-                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m)
+                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, trace=trace)

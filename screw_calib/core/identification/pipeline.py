@@ -242,7 +242,8 @@ def identify_recording(recording: Recording,
             raise ObservabilityError(
                 f'joint {names[j]!r}: no single-joint window long enough for the kernel '
                 f'({kernel.length * prep.dt_s:.2f} s plus margins)')
-        fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on)
+        fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
+                        keep_trace=config.fit_traces)
         vibration = vibration_ratio(prep, j, ranges)
         arcs, sweep = arc_sweep(windows)
         used[j] = (windows, arcs, sweep)
@@ -277,7 +278,7 @@ def identify_recording(recording: Recording,
             encoder_scale=fit.scale, lever_arm_m=fit.lever_arm_m,
             residual_rms=fit.residual_rms, gyro_residual_rms=fit.gyro_residual_rms,
             point_covariance=fit.point_cov, axis_covariance=fit.axis_cov,
-            warnings=tuple(warnings_of[j])))
+            warnings=tuple(warnings_of[j]), fit_trace=fit.trace))
         warnings.extend(f'{names[j]}: {text}' for text in warnings_of[j])
     imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
     model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,

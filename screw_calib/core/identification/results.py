@@ -9,6 +9,33 @@ from screw_calib.core.kinematics import ArmModel, FloatArray
 
 
 @dataclass(frozen=True)
+class FitTrace:
+    """
+    One joint's filtered rows, measured and as the fitted model explains them.
+
+    Attributes
+    ----------
+    time_s : numpy.ndarray, shape (K,)
+        Time of each row's kernel centre [s] (result time base).
+    gyro, gyro_model : numpy.ndarray, shape (K, 3)
+        Filtered gyro and its model (encoder rate along the axis plus bias), IMU frame of the
+        joint's windows [rad/s].
+    accel, accel_model : numpy.ndarray, shape (K, 3)
+        Filtered specific force and its model, same frame [m/s^2].
+    body_axis : numpy.ndarray, shape (3,)
+        Joint axis in that IMU frame.
+
+    """
+
+    time_s: FloatArray
+    gyro: FloatArray
+    gyro_model: FloatArray
+    accel: FloatArray
+    accel_model: FloatArray
+    body_axis: FloatArray
+
+
+@dataclass(frozen=True)
 class JointDiagnostics:
     """
     Per-joint details of an identification.
@@ -47,6 +74,8 @@ class JointDiagnostics:
         Covariance of the unit axis in the reference frame [rad^2].
     warnings : tuple of str
         The joint's warnings.
+    fit_trace : FitTrace or None
+        The fit's rows (``IdentificationConfig.fit_traces``), else None.
 
     """
 
@@ -65,6 +94,7 @@ class JointDiagnostics:
     point_covariance: FloatArray
     axis_covariance: FloatArray
     warnings: tuple[str, ...] = ()
+    fit_trace: FitTrace | None = None
 
 
 @dataclass(frozen=True)

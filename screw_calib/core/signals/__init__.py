@@ -5,7 +5,8 @@ Numpy-only spline, convolution and Savitzky-Golay coefficients, and the modulati
 that replace numerical differentiation.
 """
 
-from screw_calib.core.signals.modulating import banded_gram, filter_rows, Kernel, make_kernel
+from screw_calib.core.signals.modulating import (
+    banded_gram, filter_rows, Kernel, make_kernel, row_centers)
 from screw_calib.core.signals.primitives import (
     CubicSpline, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid, savgol_coeffs,
     solve_tridiagonal)
@@ -19,6 +20,7 @@ __all__ = [
     'Kernel',
     'make_kernel',
     'oaconvolve_valid',
+    'row_centers',
     'savgol_coeffs',
     'solve_tridiagonal',
 ]
