@@ -80,11 +80,11 @@ def vibration_ratio(prep: PreparedRecording, joint: int,
     every IMU rate). A smooth arc is not free of content there: every start, stop and hold of a
     minimum-jerk arc is a step in jerk, whose high-pass residual grows as ``1 / period^3``
     (0.1-0.5 m/s^2 for 0.5 s arcs of 15 deg at 0.3 m lever arms). Against white noise of
-    ``density * sqrt(rate / 2)`` per sample it was hidden at 1 kHz and raised false alarms at
-    200 Hz. Those steps happen where the joint is slow, so the moving side uses only the
-    samples where the joint turns faster than ``VIBRATION_SPEED_FRACTION`` of its peak rate
-    (gyro speed, bias removed): there the arc is smooth (ratio ~1 for white noise at any rate),
-    while a mount that rings or motors that shake with the speed are seen in full.
+    ``density * sqrt(rate / 2)`` per sample that content lies below the white noise at 1 kHz
+    and above it at 200 Hz. Those steps happen where the joint is slow, so the moving side uses
+    only the samples where the joint turns faster than ``VIBRATION_SPEED_FRACTION`` of its
+    peak rate (gyro speed, bias removed): there the arc is smooth (ratio ~1 for white noise at
+    any rate), while a mount that rings or motors that shake with the speed are seen in full.
 
     Returns
     -------
