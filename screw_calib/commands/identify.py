@@ -28,8 +28,7 @@ from screw_calib.core.errors import (
     UsageError)
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.io import identification_metadata, load_bag, write_calibration
-from screw_calib.report import ReportInputs, write_report
-from screw_calib.report.progress import ProgressLine
+from screw_calib.report import ProgressLine, ReportInputs, write_report
 
 #: Exit codes of ``identify``.
 EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.MODEL,

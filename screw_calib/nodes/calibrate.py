@@ -57,8 +57,7 @@ from screw_calib.nodes.identifier import IdentifierNode
 from screw_calib.nodes.recorder import RecorderNode
 from screw_calib.nodes.ros import BackgroundExecutor, init_rclpy, parse_cli, RawIntake
 from screw_calib.nodes.trajectory_commander import TrajectoryCommanderNode
-from screw_calib.report import ReportInputs, write_report
-from screw_calib.report.progress import ProgressLine, REDRAW_INTERVAL_S
+from screw_calib.report import ProgressLine, REDRAW_INTERVAL_S, ReportInputs, write_report
 from sensor_msgs.msg import Imu, JointState
 import yaml
 
