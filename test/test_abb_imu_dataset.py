@@ -66,8 +66,16 @@ def test_rotation_centre_fit_recovers_a_known_centre() -> None:
     assert np.abs(residuals).max() < 1e-12
 
 
-def test_locate_dataset_returns_none_without_a_shared_folder(tmp_path: Path) -> None:
-    assert locate_dataset(tmp_path / 'repo' / 'test' / 'x.py') is None
+def test_locate_dataset_finds_shared_beside_the_repository_and_only_there(tmp_path: Path) -> None:
+    start = tmp_path / 'workspace' / 'repo' / 'test' / 'x.py'
+    # Without shared/ inside tmp_path, only a folder above tmp_path itself could be found.
+    found = locate_dataset(start)
+    assert found is None or tmp_path not in found.parents
+    beside = tmp_path / 'workspace' / 'shared' / 'real' / 'abb_imu_dataset'
+    beside.mkdir(parents=True)
+    assert locate_dataset(start) == beside
+    (tmp_path / 'workspace' / 'repo' / 'shared').mkdir()   # no dataset inside: passed over
+    assert locate_dataset(start) == beside
     with pytest.raises(DataError, match='root'):
         dataset_files(tmp_path)
 
