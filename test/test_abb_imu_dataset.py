@@ -74,7 +74,7 @@ def test_locate_dataset_finds_shared_beside_the_repository_and_only_there(tmp_pa
     beside = tmp_path / 'workspace' / 'shared' / 'real' / 'abb_imu_dataset'
     beside.mkdir(parents=True)
     assert locate_dataset(start) == beside
-    (tmp_path / 'workspace' / 'repo' / 'shared').mkdir()   # no dataset inside: passed over
+    (tmp_path / 'workspace' / 'repo' / 'shared').mkdir(parents=True)  # no dataset in it
     assert locate_dataset(start) == beside
     with pytest.raises(DataError, match='root'):
         dataset_files(tmp_path)
