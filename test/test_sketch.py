@@ -17,6 +17,7 @@ from screw_calib.core.description import link_sketch, urdf_from_model
 from screw_calib.core.kinematics import (
     arm_from_modified_dh, ArmModel, imu_mount_transform, ModifiedDHRow, RANGER_MARK1_DH,
     RANGER_MARK1_HOME, rotation_about_axis)
+from test_urdf import visual_endpoints
 import yourdfpy
 
 DEG = math.pi / 180.0
@@ -81,18 +82,6 @@ def perturbed(model: ArmModel, rng: np.random.Generator, angle_deg: float = 0.02
 
 def _unit(vector: np.ndarray) -> np.ndarray:
     return vector / np.linalg.norm(vector)
-
-
-def visual_endpoints(robot: yourdfpy.URDF, reference: str) -> np.ndarray:
-    """End points of every visual cylinder, in the reference frame at the current pose."""
-    ends = []
-    for link in robot.robot.links:
-        pose = robot.get_transform(link.name, reference)
-        for visual in link.visuals:
-            half = 0.5 * visual.geometry.cylinder.length
-            for sign in (-1.0, 1.0):
-                ends.append((pose @ visual.origin @ np.array([0.0, 0.0, sign * half, 1.0]))[:3])
-    return np.array(ends)
 
 
 def chains() -> list[tuple[str, tuple[ModifiedDHRow, ...], tuple[float, ...]]]:
