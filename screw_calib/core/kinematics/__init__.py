@@ -16,10 +16,9 @@ from screw_calib.core.kinematics.compare import (
 from screw_calib.core.kinematics.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
 from screw_calib.core.kinematics.ik import solve_ik
 from screw_calib.core.kinematics.lie import (
-    adjoint, as_vector, exp_twist, FloatArray, invert_transform, matrix_from_quaternion,
-    matrix_from_rpy, quaternion_from_matrix, rotation_about_axis, rotation_vector_from_matrix,
-    rpy_from_matrix, skew,
-    transform_from)
+    adjoint, as_nonnegative, as_vector, exp_twist, FloatArray, invert_transform,
+    matrix_from_quaternion, matrix_from_rpy, quaternion_from_matrix, rotation_about_axis,
+    rotation_vector_from_matrix, rpy_from_matrix, skew, transform_from)
 from screw_calib.core.kinematics.model import (
     ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
 from screw_calib.core.kinematics.uncertainty import (
@@ -31,6 +30,7 @@ __all__ = [
     'aligned_tip_rms_error_mm',
     'arm_from_modified_dh',
     'ArmModel',
+    'as_nonnegative',
     'as_vector',
     'axis_errors_deg',
     'best_rotation',

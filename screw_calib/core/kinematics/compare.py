@@ -12,14 +12,13 @@ changes (``line_invariants``: angles and distances between the joint lines).
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics.chain import tip_pose_from_joints
-from screw_calib.core.kinematics.lie import FloatArray
+from screw_calib.core.kinematics.lie import as_nonnegative, FloatArray
 from screw_calib.core.kinematics.model import ArmModel
 
 
@@ -36,12 +35,7 @@ def _tip_positions(estimated: ArmModel, truth: ArmModel, n_poses: int, spread_ra
     if (isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer))
             or n_poses < least_poses):
         raise ShapeError(f'n_poses: expected an integer >= {least_poses}, got {n_poses!r}')
-    try:
-        spread = float(spread_rad)
-    except (TypeError, ValueError) as err:
-        raise ShapeError(f'spread_rad: expected a number >= 0, got {spread_rad!r}') from err
-    if not (math.isfinite(spread) and spread >= 0.0):
-        raise ShapeError(f'spread_rad: expected a finite number >= 0, got {spread_rad!r}')
+    spread = as_nonnegative(spread_rad, 'spread_rad')
     rng = np.random.default_rng(seed)
     q = truth.home + rng.uniform(-spread, spread, size=(int(n_poses), truth.dof))
     return (tip_pose_from_joints(estimated, q)[:, :3, 3],

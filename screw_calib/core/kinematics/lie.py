@@ -51,6 +51,37 @@ def as_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
     return array
 
 
+def as_nonnegative(value: float, name: str) -> float:
+    """
+    Convert ``value`` to a finite float ``>= 0``.
+
+    Parameters
+    ----------
+    value : float
+        The input.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    float
+        The value as a float.
+
+    Raises
+    ------
+    ShapeError
+        If the value is not a number, not finite or negative.
+
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as err:
+        raise ShapeError(f'{name}: expected a number >= 0, got {value!r}') from err
+    if not (math.isfinite(number) and number >= 0.0):
+        raise ShapeError(f'{name}: expected a finite number >= 0, got {value!r}')
+    return number
+
+
 def skew(vector: ArrayLike) -> FloatArray:
     """
     Return the skew-symmetric matrix ``[v]x`` of 3-vectors (batched).

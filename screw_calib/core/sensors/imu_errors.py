@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.kinematics import as_vector, FloatArray, rotation_about_axis
+from screw_calib.core.kinematics import as_nonnegative, as_vector, FloatArray, rotation_about_axis
 
 #: Term name -> the ``ImuErrorModel`` fields it switches.
 IMU_TERMS = {
@@ -194,11 +194,8 @@ class ImuErrorModel(SwitchableTerms):
         for label in ('gyro_bias_random_walk', 'accel_bias_random_walk', 'gyro_noise_density',
                       'accel_noise_density', 'gyro_lowpass_hz', 'accel_lowpass_hz',
                       'gyro_resolution', 'accel_resolution', 'stamp_jitter_s'):
-            value = float(getattr(self, label))
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ShapeError(f'ImuErrorModel.{label}: expected a finite number >= 0, '
-                                 f'got {value!r}')
-            object.__setattr__(self, label, value)
+            object.__setattr__(self, label, as_nonnegative(getattr(self, label),
+                                                           f'ImuErrorModel.{label}'))
         for label in ('drop_fraction', 'nan_fraction'):
             value = float(getattr(self, label))
             if not 0.0 <= value < 0.5:

@@ -13,13 +13,13 @@ Arm-side error terms of a simulated recording: what the encoders and the servo a
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.kinematics import ArmModel, FloatArray, tip_pose_from_joints
+from screw_calib.core.kinematics import (
+    ArmModel, as_nonnegative, FloatArray, tip_pose_from_joints)
 from screw_calib.core.sensors import SwitchableTerms
 
 #: Term name -> the ``ArmErrorModel`` fields it switches.
@@ -74,11 +74,8 @@ class ArmErrorModel(SwitchableTerms):
         for label in ('backlash_rad', 'compliance_rad_per_nm', 'tip_mass_kg',
                       'controller_rate_hz', 'controller_clock_error_ppm', 'joint_rate_hz',
                       'joint_stamp_jitter_s'):
-            value = float(getattr(self, label))
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ShapeError(f'ArmErrorModel.{label}: expected a finite number >= 0, '
-                                 f'got {getattr(self, label)!r}')
-            object.__setattr__(self, label, value)
+            object.__setattr__(self, label, as_nonnegative(getattr(self, label),
+                                                           f'ArmErrorModel.{label}'))
 
     def held_command_times(self, times_s: ArrayLike) -> FloatArray:
         """

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.kinematics import ArmModel, as_vector, FloatArray
+from screw_calib.core.kinematics import ArmModel, as_nonnegative, as_vector, FloatArray
 from screw_calib.core.planning import CalibrationPlan
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu, ImuErrorModel
@@ -41,17 +41,6 @@ TRACKER_RATE_HZ = 4000.0
 TRACKER_BLOCK_STEPS = 65536
 MICRO_G = 1e-6 * STANDARD_GRAVITY
 MILLI_G = 1e-3 * STANDARD_GRAVITY
-
-
-def _nonnegative(name: str, value: float) -> float:
-    """Return ``value`` as float, raising ``ShapeError`` unless finite and >= 0."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as err:
-        raise ShapeError(f'{name}: expected a number >= 0, got {value!r}') from err
-    if not (math.isfinite(number) and number >= 0.0):
-        raise ShapeError(f'{name}: expected a finite number >= 0, got {value!r}')
-    return number
 
 
 def _uniform_bias(rng: np.random.Generator, magnitude: float) -> FloatArray:
@@ -102,8 +91,8 @@ class ImuNoiseProfile:
         """Validate and freeze the fields."""
         for label in ('gyro_noise_density', 'accel_noise_density', 'vibration_accel_rms',
                       'vibration_frequency_hz'):
-            object.__setattr__(self, label, _nonnegative(f'ImuNoiseProfile.{label}',
-                                                         getattr(self, label)))
+            object.__setattr__(self, label, as_nonnegative(getattr(self, label),
+                                                           f'ImuNoiseProfile.{label}'))
         for label in ('gyro_range', 'accel_range'):
             value = getattr(self, label)
             try:
@@ -170,7 +159,7 @@ class ImuNoiseProfile:
         table; 300 deg/s and 5 g are assumed.
 
         """
-        rate = _nonnegative('rate_hz', rate_hz)
+        rate = as_nonnegative(rate_hz, 'rate_hz')
         if rate == 0.0:
             raise ShapeError(f'rate_hz: expected a number > 0, got {rate_hz!r}')
         rng = np.random.default_rng(seed)
@@ -322,8 +311,8 @@ class SimulationConfig:
                            _positive_rate(self.joint_rate_hz, 'SimulationConfig.joint_rate_hz'))
         object.__setattr__(self, 'tracker_rate_hz', _positive_rate(
             self.tracker_rate_hz, 'SimulationConfig.tracker_rate_hz'))
-        object.__setattr__(self, 'encoder_resolution_rad', _nonnegative(
-            'SimulationConfig.encoder_resolution_rad', self.encoder_resolution_rad))
+        object.__setattr__(self, 'encoder_resolution_rad', as_nonnegative(
+            self.encoder_resolution_rad, 'SimulationConfig.encoder_resolution_rad'))
         lag = float(self.imu_lag_s)
         if not math.isfinite(lag):
             raise ShapeError(f'SimulationConfig.imu_lag_s: expected a finite number, '
