@@ -16,6 +16,7 @@ from screw_calib.core.errors import (
 from screw_calib.io.fast_cdr import FastPathError
 from screw_calib.nodes import (
     calibrate, identifier, mock_arm, recorder, replay, trajectory_commander)
+from screw_calib.nodes.commander import EXIT_CODE_BY_OUTCOME, Outcome
 
 PARSERS = {
     'identify': (identify.build_parser, identify.EXIT_CODES),
@@ -70,8 +71,8 @@ def test_help_lists_exactly_the_codes_of_the_executable(name: str) -> None:
 
 
 def test_calibrate_exits_with_the_commanders_codes() -> None:
-    outcomes = trajectory_commander.EXIT_CODE_BY_OUTCOME
-    assert set(outcomes) == set(trajectory_commander.Outcome)
+    outcomes = EXIT_CODE_BY_OUTCOME
+    assert set(outcomes) == set(Outcome)
     assert set(outcomes.values()) <= set(calibrate.EXIT_CODES)
     assert set(outcomes.values()) <= set(trajectory_commander.EXIT_CODES)
 

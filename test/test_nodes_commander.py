@@ -25,7 +25,7 @@ import pytest
 
 from screw_calib.core.errors import ExitCode, PlanningError
 from screw_calib.core.planning import ArcProtocol
-from screw_calib.nodes.trajectory_commander import CommanderConfig
+from screw_calib.nodes.commander import CommanderConfig
 
 COMMANDER = 'screw_calib.nodes.trajectory_commander'
 NOISE = ('never retrieved', 'Destroyable', 'Traceback')
