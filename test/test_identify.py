@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from screw_calib.core.constants import STANDARD_GRAVITY
-from screw_calib.core.errors import DataError, ObservabilityError
-from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.errors import DataError, ObservabilityError, UsageError
+from screw_calib.core.identification import (
+    IdentificationConfig, identify_recording, LabelledInterval)
 from screw_calib.core.kinematics import (
     ArmModel, axis_errors_deg, body_jacobian, gravity_in_reference, Joint, point_errors_mm,
     ranger_mark1, thesis_table_5_1_arm, tip_rms_error_mm)
@@ -213,6 +214,23 @@ def test_overlapping_motion_is_skipped_and_the_rest_still_used(ranger) -> None:
     assert skipped[0].start_s <= arc.start_s + 0.3 and skipped[0].end_s >= arc.end_s - 0.3
     assert result.model.joints[1].quality.arcs == 3
     assert_screws_match(result.model, model, NOISE_FREE_POINT_MM, NOISE_FREE_AXIS_DEG)
+    # The labelled intervals: every joint's windows and the excluded one, in time order.
+    windows = sorted((d.name, w) for d in result.joints for w in d.windows)
+    assert sorted((i.label, (i.start_s, i.end_s)) for i in result.intervals
+                  if i.kind == 'window') == windows
+    excluded = [i for i in result.intervals if i.kind == 'excluded']
+    assert [(i.start_s, i.end_s, i.label) for i in excluded] == [
+        (s.start_s, s.end_s, s.reason) for s in result.skipped_intervals]
+    assert [i.start_s for i in result.intervals] == sorted(i.start_s for i in result.intervals)
+    added = result.with_intervals([LabelledInterval('verification', 'verification', 90.0, 99.0),
+                                   ('imu_pass', 'IMU pass', -20.0, -1.0)])
+    assert added.intervals[0] == ('imu_pass', 'IMU pass', -20.0, -1.0)
+    assert added.intervals[-1].kind == 'verification' and added.intervals[1:-1] == \
+        result.intervals
+    with pytest.raises(UsageError, match="interval kind: expected one of .* got 'arcs'"):
+        result.with_intervals([('arcs', 'arcs', 0.0, 1.0)])
+    with pytest.raises(UsageError, match="interval 'late': end_s must be >= start_s"):
+        result.with_intervals([('verification', 'late', 5.0, 4.0)])
 
 
 def test_joint_that_never_moves_is_an_error_naming_it(ranger) -> None:

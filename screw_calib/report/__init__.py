@@ -6,15 +6,13 @@ Imports ``core`` and ``io`` only (never ROS). The plotting library is imported b
 """
 
 from screw_calib.report.advice import advice_for
-from screw_calib.report.inputs import envelope, Phase, PHASE_KINDS, ReportInputs
+from screw_calib.report.inputs import envelope, ReportInputs
 from screw_calib.report.progress import ProgressLine, REDRAW_INTERVAL_S
 from screw_calib.report.render import render_report, write_report
 
 __all__ = [
     'advice_for',
     'envelope',
-    'Phase',
-    'PHASE_KINDS',
     'ProgressLine',
     'REDRAW_INTERVAL_S',
     'ReportInputs',

@@ -7,8 +7,8 @@ import numpy as np
 from screw_calib.report.inputs import envelope, ReportInputs
 from screw_calib.report.svg import joint_colour, new_figure, styled, svg_markup
 
-PHASE_COLOURS = {'imu_pass': '#17becf', 'verification': '#bcbd22', 'arcs': '#9edae5',
-                 'other': '#c7c7c7'}
+#: Shading of interval kinds other than joint windows and excluded intervals.
+KIND_COLOURS = {'imu_pass': '#17becf', 'verification': '#bcbd22', 'other': '#c7c7c7'}
 EXCLUDED_COLOUR = '#b0b0b0'
 #: Specific-force components x, y, z (measured lines; the model is dashed black).
 ACCEL_SHADES = ('#d62728', '#2ca02c', '#1f77b4')
@@ -60,38 +60,42 @@ def timeline_svg(inputs: ReportInputs) -> str:
 
 def _shade(axes, inputs: ReportInputs, span: float) -> set[str]:
     """
-    Shade windows, excluded intervals and phases on every panel; label them above the top one.
+    Shade the result's labelled intervals on every panel; label them above the top one.
 
-    Returns the names of the joints whose windows got a label.
+    Windows in their joint's colour (labelled with its name), excluded intervals grey and
+    hatched, the IMU pass and the verification moves in their own colours. Returns the names
+    of the joints whose windows got a label.
 
     """
     top = axes[0]
     transform = top.get_xaxis_transform()
+    colour_of = {name: joint_colour(k) for k, name in enumerate(inputs.result.model.names)}
     labelled = set()
-    for k, joint in enumerate(inputs.result.joints):
-        for start, end in joint.windows:
+    for interval in inputs.result.intervals:
+        wide = (interval.end_s - interval.start_s) / span >= MIN_LABEL_SHARE
+        middle = 0.5 * (interval.start_s + interval.end_s)
+        if interval.kind == 'window':
+            colour = colour_of.get(interval.label, KIND_COLOURS['other'])
             for ax in axes:
-                ax.axvspan(start, end, color=joint_colour(k), alpha=0.10, lw=0)
-            if (end - start) / span >= MIN_LABEL_SHARE:
-                top.text(0.5 * (start + end), 1.01, joint.name, transform=transform,
-                         ha='center', va='bottom', fontsize=7.5, color=joint_colour(k),
-                         fontweight='bold')
-                labelled.add(joint.name)
-    for skipped in inputs.result.skipped_intervals:
-        for ax in axes:
-            ax.axvspan(skipped.start_s, skipped.end_s, facecolor='none', hatch='////',
-                       edgecolor=EXCLUDED_COLOUR, lw=0)
-        if (skipped.end_s - skipped.start_s) / span >= MIN_LABEL_SHARE:
-            top.text(0.5 * (skipped.start_s + skipped.end_s), 0.03, 'excluded',
-                     transform=transform, ha='center', va='bottom', fontsize=7,
-                     color='#555555')
-    for phase in inputs.phases:
-        colour = PHASE_COLOURS.get(phase.kind, PHASE_COLOURS['other'])
-        for ax in axes:
-            ax.axvspan(phase.start_s, phase.end_s, color=colour, alpha=0.18, lw=0)
-        if (phase.end_s - phase.start_s) / span >= MIN_LABEL_SHARE:
-            top.text(0.5 * (phase.start_s + phase.end_s), 0.97, phase.label,
-                     transform=transform, ha='center', va='top', fontsize=7, color='#333333')
+                ax.axvspan(interval.start_s, interval.end_s, color=colour, alpha=0.10, lw=0)
+            if wide:
+                top.text(middle, 1.01, interval.label, transform=transform, ha='center',
+                         va='bottom', fontsize=7.5, color=colour, fontweight='bold')
+                labelled.add(interval.label)
+        elif interval.kind == 'excluded':
+            for ax in axes:
+                ax.axvspan(interval.start_s, interval.end_s, facecolor='none', hatch='////',
+                           edgecolor=EXCLUDED_COLOUR, lw=0)
+            if wide:
+                top.text(middle, 0.03, 'excluded', transform=transform, ha='center',
+                         va='bottom', fontsize=7, color='#555555')
+        else:
+            colour = KIND_COLOURS.get(interval.kind, KIND_COLOURS['other'])
+            for ax in axes:
+                ax.axvspan(interval.start_s, interval.end_s, color=colour, alpha=0.18, lw=0)
+            if wide:
+                top.text(middle, 0.97, interval.label, transform=transform, ha='center',
+                         va='top', fontsize=7, color='#333333')
     return labelled
 
 

@@ -23,30 +23,6 @@ PLOT_BUCKETS = 1200
 WORKSPACE_POSES = 200
 WORKSPACE_SPREAD_RAD = 0.5
 
-PHASE_KINDS = ('imu_pass', 'verification', 'arcs', 'other')
-
-
-@dataclass(frozen=True)
-class Phase:
-    """
-    A labelled interval of the run to shade in the timeline (IMU pass, verification moves).
-
-    Attributes
-    ----------
-    start_s, end_s : float
-        Interval [s] on the result's time base (since the first IMU stamp).
-    label : str
-        Text shown on the shading.
-    kind : str
-        One of ``PHASE_KINDS`` (chooses the colour).
-
-    """
-
-    start_s: float
-    end_s: float
-    label: str
-    kind: str = 'other'
-
 
 @dataclass(frozen=True)
 class ReportInputs:
@@ -56,7 +32,7 @@ class ReportInputs:
     Attributes
     ----------
     result : IdentificationResult
-        The identification (model, diagnostics, skipped intervals, warnings).
+        The identification (model, diagnostics, labelled intervals, warnings).
     recording : Recording
         The samples the identification read.
     source : str
@@ -65,8 +41,6 @@ class ReportInputs:
         Program and version that wrote the report.
     warnings : tuple of str
         Every warning of the run (reader, checks, identification), in order.
-    phases : tuple of Phase
-        Intervals of the run to label (empty when the bag alone is known).
     facts : dict
         Extra key figures for the header: label to ``(value, note)`` (motion outcome, message
         counters).
@@ -80,7 +54,6 @@ class ReportInputs:
     source: str
     tool: str
     warnings: tuple[str, ...] = ()
-    phases: tuple[Phase, ...] = ()
     facts: dict[str, tuple[str, str]] = field(default_factory=dict)
     truth_tip_rms_mm: float | None = None
 

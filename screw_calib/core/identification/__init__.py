@@ -10,7 +10,8 @@ from screw_calib.core.identification.checks import check_recording, DataIssue
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.pipeline import identify_recording
 from screw_calib.core.identification.results import (
-    FitTrace, IdentificationResult, JointDiagnostics)
+    FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
+    LabelledInterval)
 from screw_calib.core.identification.segmentation import segment_motion
 
 __all__ = [
@@ -20,6 +21,9 @@ __all__ = [
     'IdentificationConfig',
     'IdentificationResult',
     'identify_recording',
+    'INTERVAL_KINDS',
     'JointDiagnostics',
+    'labelled_intervals',
+    'LabelledInterval',
     'segment_motion',
 ]

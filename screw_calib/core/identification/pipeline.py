@@ -51,7 +51,8 @@ from screw_calib.core.identification.prepare import (
     prepare, PreparedRecording, rest_statistics, window_index_ranges)
 from screw_calib.core.identification.quality import (
     arc_sweep, check_observable, joint_warnings, sensor_warnings, vibration_ratio)
-from screw_calib.core.identification.results import IdentificationResult, JointDiagnostics
+from screw_calib.core.identification.results import (
+    IdentificationResult, JointDiagnostics, labelled_intervals)
 from screw_calib.core.identification.segmentation import (
     ArcInterval, JointWindow, SkippedInterval)
 from screw_calib.core.identification.sensor_terms import (
@@ -284,10 +285,11 @@ def identify_recording(recording: Recording,
     model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,
                      metadata={'lag_s': lag, 'method': 'screw', 'imu': sensor_terms.to_dict()})
     report_progress(progress, 1.0)
+    skipped_sorted = tuple(sorted(skipped, key=lambda s: s.start_s))
     return IdentificationResult(
         model=model, lag_s=lag, gravity_detected=prep.gravity_on,
         gravity_magnitude=float(np.linalg.norm(gravity_ref)), gravity_reference=gravity_ref,
-        home=home.copy(), skipped_intervals=tuple(sorted(skipped, key=lambda s: s.start_s)),
+        home=home.copy(), skipped_intervals=skipped_sorted,
         warnings=tuple(warnings), joints=tuple(diagnostics), method='screw',
         start_stamp_ns=int(recording.imu_stamp_ns[0]),
         metadata={'kernel_width_s': config.kernel_width_s, 'gyro_noise_rest': gyro_noise,
@@ -295,4 +297,5 @@ def identify_recording(recording: Recording,
                   'accel_bias': np.mean(accel_biases, axis=0),
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude,
-                  'imu': sensor_terms.to_dict()})
+                  'imu': sensor_terms.to_dict()},
+        intervals=labelled_intervals(diagnostics, skipped_sorted))

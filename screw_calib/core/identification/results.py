@@ -2,10 +2,37 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Iterable, NamedTuple, Sequence
 
+from screw_calib.core.errors import UsageError
 from screw_calib.core.identification.segmentation import ArcInterval, SkippedInterval
 from screw_calib.core.kinematics import ArmModel, FloatArray
+
+#: Kinds of ``LabelledInterval``: a joint's single-joint window the fit used, an interval left
+#: out, the IMU intrinsics pass, the verification moves.
+INTERVAL_KINDS = ('window', 'excluded', 'imu_pass', 'verification')
+
+
+class LabelledInterval(NamedTuple):
+    """
+    A labelled time interval of a recording (the report's timeline shades each one).
+
+    Attributes
+    ----------
+    kind : str
+        One of ``INTERVAL_KINDS``.
+    label : str
+        Short text shown with it (for ``'window'`` the joint's name).
+    start_s, end_s : float
+        Interval [s] on the result's time base (since ``start_stamp_ns``).
+
+    """
+
+    kind: str
+    label: str
+    start_s: float
+    end_s: float
 
 
 @dataclass(frozen=True)
@@ -131,6 +158,10 @@ class IdentificationResult:
         Free-form figures: ``kernel_width_s``, rest noise levels ``gyro_noise_rest`` [rad/s]
         and ``accel_noise_rest`` [m/s^2], mean ``accel_bias`` [m/s^2] and ``gyro_bias``
         [rad/s] over the joints (IMU frame), ``rest_accel_magnitude`` [m/s^2].
+    intervals : tuple of LabelledInterval
+        Labelled intervals in time order: the joints' windows and the excluded intervals
+        (``labelled_intervals``), plus any a caller adds with ``with_intervals`` (an IMU pass,
+        the verification moves).
 
     """
 
@@ -146,3 +177,45 @@ class IdentificationResult:
     method: str
     start_stamp_ns: int
     metadata: dict = field(default_factory=dict, compare=False)
+    intervals: tuple[LabelledInterval, ...] = ()
+
+    def with_intervals(self, extra: Iterable[LabelledInterval]) -> 'IdentificationResult':
+        """
+        Return a copy with ``extra`` intervals added (kept in time order).
+
+        Raises
+        ------
+        UsageError
+            If an interval's kind is not in ``INTERVAL_KINDS`` or it ends before it starts.
+
+        """
+        added = tuple(LabelledInterval(*interval) for interval in extra)
+        for interval in added:
+            if interval.kind not in INTERVAL_KINDS:
+                raise UsageError(f'interval kind: expected one of {INTERVAL_KINDS}, got '
+                                 f'{interval.kind!r}')
+            if not interval.end_s >= interval.start_s:
+                raise UsageError(f'interval {interval.label!r}: end_s must be >= start_s, got '
+                                 f'{interval.start_s} to {interval.end_s}')
+        merged = sorted(self.intervals + added, key=lambda i: (i.start_s, i.end_s))
+        return replace(self, intervals=tuple(merged))
+
+
+def labelled_intervals(joints: Sequence[JointDiagnostics],
+                       skipped: Iterable[SkippedInterval]) -> tuple[LabelledInterval, ...]:
+    """
+    Return the windows of every joint and the intervals left out, in time order.
+
+    Parameters
+    ----------
+    joints : sequence of JointDiagnostics
+        Their ``windows`` become ``'window'`` intervals labelled with the joint name.
+    skipped : iterable of SkippedInterval
+        Become ``'excluded'`` intervals labelled with their reason.
+
+    """
+    intervals = [LabelledInterval('window', joint.name, float(start), float(end))
+                 for joint in joints for start, end in joint.windows]
+    intervals += [LabelledInterval('excluded', s.reason, float(s.start_s), float(s.end_s))
+                  for s in skipped]
+    return tuple(sorted(intervals, key=lambda i: (i.start_s, i.end_s)))

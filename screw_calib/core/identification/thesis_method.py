@@ -38,7 +38,8 @@ from screw_calib.core.identification.config import (
 from screw_calib.core.identification.prepare import (
     encoder_at, prepare, PreparedRecording, rest_statistics)
 from screw_calib.core.identification.quality import arc_sweep, check_observable
-from screw_calib.core.identification.results import IdentificationResult, JointDiagnostics
+from screw_calib.core.identification.results import (
+    IdentificationResult, JointDiagnostics, labelled_intervals)
 from screw_calib.core.identification.segmentation import ArcInterval
 from screw_calib.core.kinematics import ArmModel, FloatArray, Joint, JointQuality, skew
 from screw_calib.core.recording import Recording
@@ -224,7 +225,8 @@ def identify_thesis(recording: Recording, config: IdentificationConfig = Identif
         warnings=tuple(warnings), joints=tuple(diagnostics), method='thesis',
         start_stamp_ns=int(rec.imu_stamp_ns[0]),
         metadata={'moving_average_s': width * dt, 'gyro_rest': gyro_rest,
-                  'rest_accel_magnitude': prep.rest_accel_magnitude})
+                  'rest_accel_magnitude': prep.rest_accel_magnitude},
+        intervals=labelled_intervals(diagnostics, prep.segmentation.skipped))
 
 
 def _arc_indices(prep: PreparedRecording, arcs: list[ArcInterval]) -> np.ndarray:
