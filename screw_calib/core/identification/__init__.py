@@ -3,7 +3,8 @@ Screw identification from a recording.
 
 ``identify_recording`` (settings ``IdentificationConfig``, result ``IdentificationResult``) runs
 the data checks, segments the motion into single-joint windows and fits each joint; the checks
-and the segmentation are public for callers that need them alone.
+and the segmentation are public for callers that need them alone. ``verify_model`` compares a
+model's predicted IMU with the measured one on motion it was not fitted on.
 """
 
 from screw_calib.core.identification.checks import check_recording, DataIssue
@@ -13,6 +14,8 @@ from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
     LabelledInterval)
 from screw_calib.core.identification.segmentation import segment_motion
+from screw_calib.core.identification.verification import (
+    VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
 __all__ = [
     'check_recording',
@@ -26,4 +29,9 @@ __all__ = [
     'labelled_intervals',
     'LabelledInterval',
     'segment_motion',
+    'VerificationHold',
+    'VerificationMove',
+    'VerificationResult',
+    'VerificationTrace',
+    'verify_model',
 ]
