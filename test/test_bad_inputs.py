@@ -306,6 +306,16 @@ def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     assert 'pairs of messages share a header stamp but differ' in err
 
 
+def test_an_80_ms_imu_lag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                          clean: Recording) -> None:
+    """IMU stamps 80 ms late (a wireless IMU): found by the default search, silent, accurate."""
+    late = dataclasses.replace(clean, imu_stamp_ns=clean.imu_stamp_ns + 80_000_000)
+    code, _, err, output = identify(tmp_path, capsys, _written(late, tmp_path / 'late'))
+    assert (code, err) == (ExitCode.OK, '')
+    assert read_calibration(output).metadata['lag_s'] == pytest.approx(0.08, abs=2e-4)
+    assert tip_error_mm(output) < ACCURATE_MM
+
+
 def test_out_of_order_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                              clean: Recording) -> None:
     """Every 50th pair of IMU messages swapped (receive order): sorted with a warning."""

@@ -183,6 +183,21 @@ def test_unknown_lag_is_estimated_and_removed(ranger, noisy_recordings) -> None:
     assert tip_rms_error_mm(ignored.model, model) > tip
 
 
+def test_an_80_ms_lag_is_found_by_the_default_search(ranger) -> None:
+    """An 80 ms IMU lag (wireless IMUs show 70-90 ms) lies inside the default +-0.5 s search."""
+    model, gravity = ranger
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, SHORT),
+                                   ImuNoiseProfile.bmi088(8),
+                                   SimulationConfig(seed=8, imu_lag_s=0.08))
+    result = identify_recording(recording)
+    assert result.lag_s == pytest.approx(0.08, abs=2e-4)
+    assert tip_rms_error_mm(result.model, model) < NOISY_TIP_MM
+    assert not any('search limit' in w for w in result.warnings)
+    narrow = identify_recording(recording, IdentificationConfig(max_lag_s=0.05))
+    assert narrow.lag_s == pytest.approx(0.05, abs=1e-4)
+    assert any('search limit' in w for w in narrow.warnings)
+
+
 # ----------------------------------------------------------------------------- segmentation
 
 

@@ -76,7 +76,7 @@ class IdentificationConfig:
     method: str = 'screw'
     kernel_width_s: float = 0.2
     estimate_lag: bool = True
-    max_lag_s: float = 0.05
+    max_lag_s: float = 0.5
     motion_threshold_rad_s: float = 0.01
     min_sweep_rad: float = math.radians(5.0)
     joint_order: tuple[str, ...] | None = None

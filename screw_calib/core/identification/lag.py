@@ -7,12 +7,20 @@ encoder time ``t - lag_s`` (``SimulationConfig.imu_lag_s``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.signals import filter_rows, Kernel, oaconvolve_valid
+
+#: Step of the coarse lag search as a fraction of the kernel width: the cost changes on the
+#: scale of the filtered rates (a 0.2 s kernel: 5 ms steps).
+COARSE_STEP_KERNELS = 0.025
+#: Step of the fine search around the coarse minimum [s].
+FINE_STEP_S = 1e-3
 
 
 def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
@@ -21,9 +29,11 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
     Constant IMU-vs-encoder lag: match ``|h * (gyro - b)|`` with ``|-h' * q(t - lag)|``.
 
     Uses the single-joint windows only (there ``|omega| = |qdot|`` exactly). The filtered
-    encoder rate is computed once on the IMU grid and interpolated at shifted times; a coarse
-    grid search at 1 ms (with a parabolic step) is refined by Gauss-Newton with the filtered
-    encoder acceleration.
+    encoder rate is computed once per window on the IMU grid, reaching ``max_lag_s`` beyond
+    the window on both sides (so every gyro row of the window takes part at every lag), and
+    interpolated at shifted times. A coarse search (``COARSE_STEP_KERNELS`` of the kernel
+    width) over ``[-max_lag_s, max_lag_s]``, a 1 ms search around its minimum with a
+    parabolic step, then Gauss-Newton with the filtered encoder acceleration.
 
     Returns
     -------
@@ -32,26 +42,26 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
 
     """
     rec = prep.recording
+    dt = prep.dt_s
+    pad = int(math.ceil(max_lag_s / dt)) + 1
     gyro_mag, centers, fine_t, fine_rate, fine_acc = [], [], [], [], []
     for window in prep.segmentation.windows:
         for a, b in window_index_ranges(prep, window, 0.0, kernel.length + 1):
-            t = prep.imu_time[a:b]
-            # Only the window's joint moves: the other joints' rates are zero there.
-            q = encoder_at(prep, window.joint, t)
+            t0 = prep.imu_time[a] - pad * dt
+            # Only the window's joint moves there: the other joints' rates are zero.
+            q = encoder_at(prep, window.joint, t0 + np.arange(b - a + 2 * pad) * dt)
             rate = oaconvolve_valid(q, -kernel.first_derivative[::-1])
             acc = oaconvolve_valid(q, kernel.second_derivative[::-1])
-            t_fine = t[0] + (np.arange(rate.shape[0]) + kernel.center_offset) * prep.dt_s
             g = filter_rows(rec.gyro[a:b] - gyro_bias, kernel.weights, kernel.stride)
-            c = t[0] + (np.arange(g.shape[0]) * kernel.stride + kernel.center_offset) * prep.dt_s
-            keep = (c - max_lag_s >= t_fine[0]) & (c + max_lag_s <= t_fine[-1])
-            if keep.sum() < 4:
+            if g.shape[0] < 4:
                 continue
             segment = len(fine_t)
-            fine_t.append(t_fine)
+            fine_t.append(t0 + (np.arange(rate.shape[0]) + kernel.center_offset) * dt)
             fine_rate.append(rate)
             fine_acc.append(acc)
-            gyro_mag.append(np.linalg.norm(g[keep], axis=1))
-            centers.append((segment, c[keep]))
+            gyro_mag.append(np.linalg.norm(g, axis=1))
+            centers.append((segment, prep.imu_time[a] + (
+                np.arange(g.shape[0]) * kernel.stride + kernel.center_offset) * dt))
     if not gyro_mag:
         return 0.0
     observed = np.concatenate(gyro_mag)
@@ -74,17 +84,23 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
         rate, _ = encoder(lag, False)
         return float(np.sum((observed - np.abs(rate)) ** 2))
 
-    # Coarse search every 1 ms (the cost varies on the scale of the arcs, tens of ms),
-    # parabola through the best three, then Gauss-Newton on all rows.
-    grid = np.arange(-max_lag_s, max_lag_s + 1e-12, 1e-3)
-    costs = np.array([cost(lag) for lag in grid])
-    best = int(np.argmin(costs))
-    lag = float(grid[best])
-    if 0 < best < grid.size - 1:
+    def best_of(grid: FloatArray) -> tuple[float, int, FloatArray]:
+        costs = np.array([cost(lag) for lag in grid])
+        best = int(np.argmin(costs))
+        return float(grid[best]), best, costs
+
+    coarse_step = max(COARSE_STEP_KERNELS * kernel.length * dt, FINE_STEP_S)
+    coarse = np.linspace(-max_lag_s, max_lag_s,
+                         2 * int(math.ceil(max_lag_s / coarse_step)) + 1)
+    lag, _, _ = best_of(coarse)
+    fine = np.arange(max(lag - coarse_step, -max_lag_s),
+                     min(lag + coarse_step, max_lag_s) + 1e-12, FINE_STEP_S)
+    lag, best, costs = best_of(fine)
+    if 0 < best < fine.size - 1:
         c0, c1, c2 = costs[best - 1:best + 2]
         curvature = c0 - 2.0 * c1 + c2
         if curvature > 0:
-            lag += 0.5e-3 * (c0 - c2) / curvature
+            lag += 0.5 * FINE_STEP_S * (c0 - c2) / curvature
     for _ in range(8):
         rate, acc = encoder(lag, True)
         mag = np.abs(rate)
@@ -97,7 +113,7 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
         denom = float(slope @ slope)
         if denom <= 0:
             break
-        step = float(np.clip(float(slope @ resid) / denom, -1e-3, 1e-3))
+        step = float(np.clip(float(slope @ resid) / denom, -FINE_STEP_S, FINE_STEP_S))
         lag = float(np.clip(lag + step, -max_lag_s, max_lag_s))
         if abs(step) < 1e-8:
             break
