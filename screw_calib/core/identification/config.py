@@ -69,6 +69,13 @@ class IdentificationConfig:
     fit_traces : bool
         Keep each joint's filtered measured and modelled signals (``JointDiagnostics.
         fit_trace``, for plots); off by default, they cost memory.
+    imu_pass : bool
+        Look for an IMU pass (holds in spread orientations, ``imu_calibration``) in the
+        recording; when found, the IMU is calibrated from it and the screws are fitted on the
+        corrected rest of the recording.
+    imu_calibration : ImuCalibration or None
+        An earlier IMU calibration to apply instead (no pass is looked for, no matrices are
+        estimated).
 
     """
 
@@ -88,6 +95,8 @@ class IdentificationConfig:
     gravity_magnitude: float = STANDARD_GRAVITY
     estimate_sensor_terms: bool = True
     fit_traces: bool = False
+    imu_pass: bool = True
+    imu_calibration: object | None = None
 
     def __post_init__(self) -> None:
         """Validate every field; raise ``ValueError`` (``DataError``) naming it."""
@@ -108,7 +117,7 @@ class IdentificationConfig:
                     or not math.isfinite(value) or not low <= value <= high:
                 raise DataError(f'IdentificationConfig.{label}: expected a number in '
                                 f'[{low}, {high}], got {value!r}')
-        for label in ('estimate_lag', 'estimate_sensor_terms', 'fit_traces'):
+        for label in ('estimate_lag', 'estimate_sensor_terms', 'fit_traces', 'imu_pass'):
             if not isinstance(getattr(self, label), (bool, np.bool_)):
                 raise DataError(f'IdentificationConfig.{label}: expected a bool, '
                                 f'got {getattr(self, label)!r}')

@@ -46,19 +46,22 @@ from screw_calib.core.identification.checks import (
 from screw_calib.core.identification.config import (
     IdentificationConfig, ProgressCallback, report_progress)
 from screw_calib.core.identification.fit import fit_joint, JointFit
+from screw_calib.core.identification.imu_calibration import (
+    apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration)
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.prepare import (
     prepare, PreparedRecording, rest_statistics, window_index_ranges)
 from screw_calib.core.identification.quality import (
     arc_sweep, check_observable, joint_warnings, sensor_warnings, vibration_ratio)
 from screw_calib.core.identification.results import (
-    IdentificationResult, JointDiagnostics, labelled_intervals)
+    IdentificationResult, JointDiagnostics, labelled_intervals, LabelledInterval)
 from screw_calib.core.identification.segmentation import (
     ArcInterval, JointWindow, SkippedInterval)
 from screw_calib.core.identification.sensor_terms import (
     apply_sensor_terms, estimate_sensor_terms, SensorTerms)
 from screw_calib.core.identification.thesis_method import identify_thesis
 from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
+from screw_calib.core.planning import MIN_ORIENTATIONS
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import make_kernel
 
@@ -162,6 +165,36 @@ def accel_bias(fit: JointFit, gravity_body: FloatArray) -> FloatArray:
     return fit.constant + float(fit.body_axis @ gravity_body) * fit.body_axis
 
 
+def imu_intrinsics(recording: Recording, config: IdentificationConfig
+                   ) -> tuple[Recording, ImuCalibration | None, list[str]]:
+    """
+    Return the recording the screws are fitted on, its IMU calibration and the warnings.
+
+    A loaded ``config.imu_calibration`` is applied to the whole recording. Otherwise, with
+    ``config.imu_pass``, a pass found in the data calibrates the IMU and the longest part of
+    the recording outside the pass (cut in the middle of its first and last holds, at rest)
+    is kept for the arcs.
+    """
+    if config.imu_calibration is not None:
+        if not isinstance(config.imu_calibration, ImuCalibration):
+            raise DataError(f'IdentificationConfig.imu_calibration: expected ImuCalibration, '
+                            f'got {type(config.imu_calibration).__name__}')
+        return apply_imu_calibration(recording, config.imu_calibration), \
+            config.imu_calibration, []
+    if not config.imu_pass:
+        return recording, None, []
+    search = calibrate_imu(recording, config.gravity_magnitude)
+    if search.calibration is None:
+        # Only a recording that holds the IMU in many places was meant to carry a pass.
+        return recording, None, [f'IMU pass not used: {search.reason}'] \
+            if search.holds >= MIN_ORIENTATIONS else []
+    cut_start, cut_end = search.calibration.pass_interval_s
+    duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9
+    part = crop_recording(recording, -1.0, cut_start) if cut_start > duration - cut_end \
+        else crop_recording(recording, cut_end, math.inf)
+    return apply_imu_calibration(part, search.calibration), search.calibration, []
+
+
 def identify_recording(recording: Recording,
                        config: IdentificationConfig = IdentificationConfig(),
                        progress: ProgressCallback = None) -> IdentificationResult:
@@ -202,10 +235,12 @@ def identify_recording(recording: Recording,
     if config.method == 'thesis':
         result = identify_thesis(recording, config, progress)
         return replace(result, warnings=tuple(check_warnings) + result.warnings)
+    original_start_ns = int(recording.imu_stamp_ns[0])
+    recording, imu_calibration, pass_warnings = imu_intrinsics(recording, config)
     prep = prepare(recording, config)
     report_progress(progress, 0.1)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
-    warnings = check_warnings + list(prep.warnings)
+    warnings = check_warnings + pass_warnings + list(prep.warnings)
     n = prep.columns.size
     names = prep.names
     check_observable(prep, config)
@@ -214,7 +249,8 @@ def identify_recording(recording: Recording,
     if config.estimate_sensor_terms:
         sensor_terms = estimate_sensor_terms(prep, kernel, config.max_lag_s,
                                              config.still_tolerance_rad,
-                                             config.gravity_magnitude, gyro_rest)
+                                             config.gravity_magnitude, gyro_rest,
+                                             estimate_matrices=imu_calibration is None)
         if sensor_terms.changes_recording:
             prep = prepare(apply_sensor_terms(prep.recording, sensor_terms), config)
             gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
@@ -282,8 +318,11 @@ def identify_recording(recording: Recording,
             warnings=tuple(warnings_of[j]), fit_trace=fit.trace))
         warnings.extend(f'{names[j]}: {text}' for text in warnings_of[j])
     imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
+    imu_terms = sensor_terms.to_dict()
+    if imu_calibration is not None:
+        imu_terms['calibration'] = imu_calibration.to_dict()
     model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,
-                     metadata={'lag_s': lag, 'method': 'screw', 'imu': sensor_terms.to_dict()})
+                     metadata={'lag_s': lag, 'method': 'screw', 'imu': imu_terms})
     report_progress(progress, 1.0)
     skipped_sorted = tuple(sorted(skipped, key=lambda s: s.start_s))
     return IdentificationResult(
@@ -297,5 +336,22 @@ def identify_recording(recording: Recording,
                   'accel_bias': np.mean(accel_biases, axis=0),
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude,
-                  'imu': sensor_terms.to_dict()},
-        intervals=labelled_intervals(diagnostics, skipped_sorted))
+                  'imu': imu_terms, 'imu_calibration': imu_calibration},
+        intervals=labelled_intervals(diagnostics, skipped_sorted) + pass_interval(
+            imu_calibration, (int(recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9))
+
+
+def pass_interval(calibration: ImuCalibration | None,
+                  offset_s: float) -> tuple[LabelledInterval, ...]:
+    """
+    Return the IMU pass as a timeline interval on the result's time base, or none.
+
+    The screws are fitted on the recording without the pass, whose first stamp is the result's
+    origin: a pass before the arcs has negative times (``offset_s`` is the cropped start
+    against the recording's).
+    """
+    if calibration is None or not math.isfinite(calibration.pass_interval_s[0]):
+        return ()
+    start, end = calibration.pass_interval_s
+    return (LabelledInterval('imu_pass', f'IMU pass ({calibration.orientations} orientations)',
+                             start - offset_s, end - offset_s),)

@@ -507,7 +507,7 @@ MATRIX_MOTION_ADVICE = ('arcs of 45 deg or more about horizontal axes, or holds 
 
 def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
                           still_tolerance_rad: float, gravity_magnitude: float,
-                          gyro_rest: FloatArray) -> SensorTerms:
+                          gyro_rest: FloatArray, estimate_matrices: bool = True) -> SensorTerms:
     """
     Estimate the lag line and the accelerometer and gyro matrices of a prepared recording.
 
@@ -525,6 +525,8 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
         Local gravity [m/s^2] (the accelerometer's scale reference).
     gyro_rest : numpy.ndarray, shape (3,)
         Gyro bias at rest [rad/s].
+    estimate_matrices : bool
+        False: only the lag line (the IMU is calibrated already, ``imu_calibration``).
 
     Returns
     -------
@@ -549,6 +551,8 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
     rest = prep.imu_rest
     terms = {'lag_offset_s': offset, 'lag_drift': drift if drift_applied else 0.0,
              'lag_drift_std': drift_std, 'drift_applied': drift_applied}
+    if not estimate_matrices:
+        return SensorTerms(**terms, unobservable=tuple(notes))
     if not prep.gravity_on or rest.sum() < 10:
         notes.append('accelerometer and gyro matrices: need gravity and a rest at home (the '
                      'local gravity magnitude is the scale reference)')

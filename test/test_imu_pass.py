@@ -1,0 +1,177 @@
+"""The IMU intrinsics pass: its plan within the limits, and the engine finding any pass."""
+
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.errors import PlanningError
+from screw_calib.core.identification.imu_calibration import calibrate_imu, ImuCalibration
+from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
+from screw_calib.core.planning import (
+    JointLimits, MIN_SPREAD, orientation_spread, plan_calibration, plan_imu_pass)
+from screw_calib.core.recording import Recording
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import sensor_profile
+
+RATE_HZ = 250.0
+
+
+def ranger_limits(model, velocity=1.5, acceleration=3.0, reach=2.5):
+    """Ranger limits: +-reach about home, the given rate limits."""
+    n = model.dof
+    return JointLimits(model.home - reach, model.home + reach, np.full(n, velocity),
+                       np.full(n, acceleration))
+
+
+def test_plan_stays_within_limits_and_spreads_gravity():
+    model, base = ranger_mark1()
+    limits = ranger_limits(model)
+    plan = plan_imu_pass(model.home, limits, model, gravity_in_reference(base))
+    plan.check_limits(limits)
+    # Independent of the plan's own peaks: finite differences of the sampled motion.
+    t = np.arange(0.0, plan.duration_s, 1e-3)
+    q, qd, _ = plan.sample(t)
+    assert np.all(q >= limits.lower - 1e-9) and np.all(q <= limits.upper + 1e-9)
+    rate = np.abs(np.diff(q, axis=0)) / 1e-3
+    assert rate.max() <= 1.5 * (1.0 + 1e-3)
+    assert np.abs(np.diff(qd, axis=0) / 1e-3).max() <= 3.0 * 1.01
+    assert plan.duration_s <= 60.0
+    assert plan.orientations >= 14
+    assert abs(plan.rotation_rad) >= math.pi - 1e-9
+    # Only one joint moves in the rotation.
+    assert np.count_nonzero(np.abs(plan.poses[-1] - plan.poses[-2]) > 1e-9) == 1
+    assert plan.spread >= MIN_SPREAD
+    assert plan.spread == pytest.approx(orientation_spread(plan.gravity_directions))
+    # The wrist alone reaches the spread: the proximal joints stay at home.
+    assert np.allclose(plan.poses[:, :3], model.home[:3])
+    lines = plan.describe()
+    assert f'{plan.duration_s:.1f} s' in lines[0] and f'{plan.spread:.3f}' in lines[0]
+    assert len(lines) == 1 + plan.orientations
+
+
+def test_plan_the_limits_do_not_allow_is_refused_with_the_reason():
+    model, base = ranger_mark1()
+    with pytest.raises(PlanningError, match='spread of only .* no pass'):
+        plan_imu_pass(model.home, ranger_limits(model, reach=0.05), model,
+                      gravity_in_reference(base))
+    with pytest.raises(PlanningError, match=r'even 10 orientations take .* no pass'):
+        plan_imu_pass(model.home, ranger_limits(model, velocity=0.05), model,
+                      gravity_in_reference(base))
+
+
+def test_plan_reduced_by_the_duration_says_so():
+    model, base = ranger_mark1()
+    full = plan_imu_pass(model.home, ranger_limits(model), model, gravity_in_reference(base))
+    short = plan_imu_pass(model.home, ranger_limits(model), model, gravity_in_reference(base),
+                          max_duration_s=0.85 * full.duration_s)
+    assert short.orientations < full.orientations
+    assert short.duration_s <= 0.85 * full.duration_s
+    assert any('orientations instead of 14' in note for note in short.notes)
+
+
+def other_generator(model, gravity, imu, seed, arcs_first=True):
+    """
+    A pass made without the planner: random wrist poses in random order, 2 s holds, cosine
+    moves, a 200 deg turn of joint 4 (not the last), after a few arcs of the arc planner.
+    """
+    rng = np.random.default_rng(seed)
+    home = model.home
+    poses = [home]
+    for _ in range(13):
+        pose = home.copy()
+        pose[3:] += rng.uniform(-2.8, 2.8, size=3)
+        poses.append(pose)
+    turned = poses[-1].copy()
+    turned[4] += math.radians(200.0)
+    poses += [turned, home]
+    dt = 1.0 / RATE_HZ
+    q_parts, qd_parts, qdd_parts = [], [], []
+
+    def hold(pose, seconds):
+        count = int(seconds / dt)
+        q_parts.append(np.tile(pose, (count, 1)))
+        qd_parts.append(np.zeros((count, home.size)))
+        qdd_parts.append(np.zeros((count, home.size)))
+
+    if arcs_first:
+        arcs = plan_calibration(home, joints=[5])
+        t = np.arange(0.0, arcs.duration_s, dt)
+        for part, value in zip((q_parts, qd_parts, qdd_parts), arcs.sample(t)):
+            part.append(value)
+    hold(home, 2.0)
+    for start, end in zip(poses[:-1], poses[1:]):
+        length = 1.0 + 0.6 * float(np.max(np.abs(end - start)))
+        tau = np.arange(0.0, length, dt) / length
+        s = 0.5 - 0.5 * np.cos(math.pi * tau)
+        ds = 0.5 * math.pi * np.sin(math.pi * tau) / length
+        dds = 0.5 * math.pi ** 2 * np.cos(math.pi * tau) / length ** 2
+        delta = end - start
+        q_parts.append(start + s[:, None] * delta)
+        qd_parts.append(ds[:, None] * delta)
+        qdd_parts.append(dds[:, None] * delta)
+        hold(end, 2.0 + rng.uniform(0.0, 0.5))
+    q, qd, qdd = (np.concatenate(p) for p in (q_parts, qd_parts, qdd_parts))
+    gyro, accel = ideal_imu(model, q, qd, qdd, gravity)
+    gyro, accel = imu.apply(gyro, accel, RATE_HZ, np.random.default_rng(seed))
+    stamps = (np.arange(q.shape[0]) * dt * 1e9).astype(np.int64) + 10 ** 18
+    every = 2
+    return Recording(imu_stamp_ns=stamps, gyro=gyro, accel=accel,
+                     joint_stamp_ns=stamps[::every], joint_names=model.names,
+                     joint_positions=q[::every], imu_frame='imu')
+
+
+def frame_matrices(imu):
+    """The simulated matrices in the engine's frame (the accelerometer's polar factor)."""
+    u, _, vt = np.linalg.svd(imu.accel_matrix())
+    rotation = u @ vt
+    return imu.accel_matrix() @ rotation.T, imu.gyro_matrix() @ rotation.T
+
+
+def consumer_without_stamp_terms(seed):
+    """The consumer IMU's sensor terms on the samples (the test's own stamps are ideal)."""
+    return sensor_profile('consumer', seed).imu.without('clock_rate', 'stamp_jitter')
+
+
+def test_engine_finds_a_pass_another_generator_made():
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(3)
+    recording = other_generator(model, gravity_in_reference(base), imu, seed=3)
+    search = calibrate_imu(recording)
+    assert search.calibration is not None, search.reason
+    found = search.calibration
+    accel_true, gyro_true = frame_matrices(imu)
+    # Uncalibrated, the matrices are 1-2 % off identity; the pass recovers them to 0.1 / 0.2 %.
+    assert np.abs(accel_true - np.eye(3)).max() > 5e-3
+    assert np.abs(found.accel_matrix - accel_true).max() < 1e-3
+    assert np.abs(found.gyro_matrix - gyro_true).max() < 2e-3
+    assert found.orientations >= 14
+    # The pass starts after the arcs (the middle of the first hold of the pass at home).
+    assert found.pass_interval_s[0] > plan_calibration(model.home, joints=[5]).duration_s
+    again = ImuCalibration.from_dict(found.to_dict(), 'test')
+    assert np.array_equal(again.gyro_matrix, found.gyro_matrix)
+
+
+def test_microgravity_pass_is_refused_with_the_reason():
+    model, _ = ranger_mark1()
+    recording = other_generator(model, np.zeros(3), consumer_without_stamp_terms(1), seed=1,
+                                arcs_first=False)
+    search = calibrate_imu(recording)
+    assert search.calibration is None
+    assert 'microgravity' in search.reason
+
+
+def test_arcs_alone_carry_no_pass():
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(2)
+    plan = plan_calibration(model.home, joints=[3, 4, 5])
+    t = np.arange(0.0, plan.duration_s, 1.0 / RATE_HZ)
+    q, qd, qdd = plan.sample(t)
+    gyro, accel = imu.apply(*ideal_imu(model, q, qd, qdd, gravity_in_reference(base)),
+                            RATE_HZ, np.random.default_rng(2))
+    stamps = (t * 1e9).astype(np.int64) + 10 ** 18
+    recording = Recording(imu_stamp_ns=stamps, gyro=gyro, accel=accel, joint_stamp_ns=stamps,
+                          joint_names=model.names, joint_positions=q, imu_frame='imu')
+    search = calibrate_imu(recording)
+    assert search.calibration is None
+    assert 'a pass needs' in search.reason
