@@ -18,7 +18,7 @@ datasheet magnitude, and each sensor profile with all its sources at once, besid
 figures of the engine before the real-sensor work (``benchmarks/baselines/``).
 
 Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
-[--no-budget | --budget-only] [--save-baseline]``. Prints the tables and writes the same
+[--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2] [--no-pass | --pass-only]``. Prints the tables and writes the same
 figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
 ``--budget-only``). Timings are wall-clock on a shared
 2-core machine (noisy).
@@ -34,6 +34,7 @@ from pathlib import Path
 import time
 
 from error_budget import BASELINE, load_baseline, print_budget, run_budget
+from imu_pass_bench import print_pass, run_pass_case
 import numpy as np
 
 from screw_calib.core.constants import STANDARD_GRAVITY
@@ -47,6 +48,7 @@ from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, Sim
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'accuracy.json'
 BUDGET_RESULTS = ROOT / 'bench-results' / 'accuracy_budget.json'
+PASS_RESULTS = ROOT / 'bench-results' / 'accuracy_imu_pass.json'
 DEG = math.pi / 180.0
 
 #: Thesis table 5.2(b), noise-free s0 of the table 5.1 arm (x, y, z per joint) [m].
@@ -183,9 +185,17 @@ def main() -> None:
     parser.add_argument('--budget-only', action='store_true', help='run only the error budget')
     parser.add_argument('--save-baseline', action='store_true',
                         help=f'also write the budget as the baseline ({BASELINE.name})')
+    parser.add_argument('--pass-seeds', type=int, default=2,
+                        help='recordings per IMU pass case')
+    parser.add_argument('--no-pass', action='store_true', help='skip the IMU pass tables')
+    parser.add_argument('--pass-only', action='store_true',
+                        help='run only the IMU pass tables')
     args = parser.parse_args()
     if args.budget_only:
         budget_main(args)
+        return
+    if args.pass_only:
+        pass_main(args)
         return
     default = ArcProtocol()
     slow_pass = ArcProtocol(periods_s=(1.0, 6.0))
@@ -261,9 +271,10 @@ def main() -> None:
                               for value, summary in trend[key].items())
             print(f'  {label:36s} {cells}')
     budget = None if args.no_budget else budget_main(args, write=False)
+    imu_pass = None if args.no_pass else pass_main(args, write=False)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
-    payload = {'cases': cases, 'goals': GOALS, 'budget': budget,
+    payload = {'cases': cases, 'goals': GOALS, 'budget': budget, 'imu_pass': imu_pass,
                'checks': {k: bool(v) for k, v in checks.items()},
                'table_5_1': reference, 'thesis_trends': dict(THESIS_TRENDS),
                'trends': trend, 'seeds': args.seeds, 'load_average': load,
@@ -288,6 +299,22 @@ def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
                                               'load_average': load}, indent=2, default=str))
         print(f'\nwrote {BUDGET_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
     return budget
+
+
+
+
+def pass_main(args: argparse.Namespace, write: bool = True) -> dict:
+    """Run the IMU pass cases, print their tables; write ``PASS_RESULTS`` when asked."""
+    cases = {'gravity': run_pass_case(args.pass_seeds, gravity_on=True),
+             'microgravity': run_pass_case(args.pass_seeds, gravity_on=False)}
+    print_pass(cases['gravity'], cases['microgravity'])
+    if write:
+        PASS_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        load = os.getloadavg()
+        PASS_RESULTS.write_text(json.dumps({'imu_pass': cases, 'seeds': args.pass_seeds,
+                                            'load_average': load}, indent=2, default=str))
+        print(f'\nwrote {PASS_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+    return cases
 
 
 if __name__ == '__main__':

@@ -1,12 +1,14 @@
 """The IMU intrinsics pass: its plan within the limits, and the engine finding any pass."""
 
+from dataclasses import replace
 import math
 
 import numpy as np
 import pytest
 
 from screw_calib.core.errors import PlanningError
-from screw_calib.core.identification.imu_calibration import calibrate_imu, ImuCalibration
+from screw_calib.core.identification import (
+    calibrate_imu, crop_recording, IdentificationConfig, identify_recording, ImuCalibration)
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.planning import (
     JointLimits, MIN_SPREAD, orientation_spread, plan_calibration, plan_imu_pass)
@@ -72,8 +74,10 @@ def test_plan_reduced_by_the_duration_says_so():
 
 def other_generator(model, gravity, imu, seed, arcs_first=True):
     """
-    A pass made without the planner: random wrist poses in random order, 2 s holds, cosine
-    moves, a 200 deg turn of joint 4 (not the last), after a few arcs of the arc planner.
+    Make a pass without the planner (after arcs of the arc planner when ``arcs_first``).
+
+    Random wrist poses in random order, 2-2.5 s holds, cosine moves, and a 200 deg turn of
+    joint 4 (not the last).
     """
     rng = np.random.default_rng(seed)
     home = model.home
@@ -122,14 +126,14 @@ def other_generator(model, gravity, imu, seed, arcs_first=True):
 
 
 def frame_matrices(imu):
-    """The simulated matrices in the engine's frame (the accelerometer's polar factor)."""
+    """Return the simulated matrices in the engine's frame (the accelerometer's polar factor)."""
     u, _, vt = np.linalg.svd(imu.accel_matrix())
     rotation = u @ vt
     return imu.accel_matrix() @ rotation.T, imu.gyro_matrix() @ rotation.T
 
 
 def consumer_without_stamp_terms(seed):
-    """The consumer IMU's sensor terms on the samples (the test's own stamps are ideal)."""
+    """Return the consumer IMU's sample terms (the test's own stamps are ideal)."""
     return sensor_profile('consumer', seed).imu.without('clock_rate', 'stamp_jitter')
 
 
@@ -175,3 +179,26 @@ def test_arcs_alone_carry_no_pass():
     search = calibrate_imu(recording)
     assert search.calibration is None
     assert 'a pass needs' in search.reason
+
+
+def test_identify_uses_the_pass_and_fits_the_arcs_outside_it():
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(4)
+    recording = other_generator(model, gravity_in_reference(base), imu, seed=4)
+    config = IdentificationConfig(joint_order=(model.names[5],))
+    result = identify_recording(recording, config)
+    calibration = result.metadata['imu_calibration']
+    assert calibration is not None
+    assert result.model.metadata['imu']['calibration']['orientations'] == calibration.orientations
+    passes = [i for i in result.intervals if i.kind == 'imu_pass']
+    assert len(passes) == 1
+    # The arcs come first: the result keeps the recording's origin and the pass follows them.
+    windows = [i for i in result.intervals if i.kind == 'window']
+    assert windows and max(w.end_s for w in windows) <= passes[0].start_s
+    # An earlier calibration given instead of the pass: the same correction, no search.
+    arcs_only = crop_recording(recording, -1.0, passes[0].start_s)
+    loaded = identify_recording(arcs_only, replace(config, imu_calibration=calibration))
+    assert loaded.metadata['imu_calibration'] is calibration
+    assert np.allclose(loaded.model.joints[0].axis, result.model.joints[0].axis, atol=1e-6)
+    plain = identify_recording(arcs_only, config)
+    assert plain.metadata['imu_calibration'] is None

@@ -9,6 +9,8 @@ model's predicted IMU with the measured one on motion it was not fitted on.
 
 from screw_calib.core.identification.checks import check_recording, DataIssue
 from screw_calib.core.identification.config import IdentificationConfig
+from screw_calib.core.identification.imu_calibration import (
+    apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration, PassSearch)
 from screw_calib.core.identification.pipeline import identify_recording
 from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
@@ -18,6 +20,11 @@ from screw_calib.core.identification.verification import (
     VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
 __all__ = [
+    'apply_imu_calibration',
+    'calibrate_imu',
+    'crop_recording',
+    'ImuCalibration',
+    'PassSearch',
     'check_recording',
     'DataIssue',
     'FitTrace',
