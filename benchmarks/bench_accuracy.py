@@ -18,7 +18,8 @@ datasheet magnitude, and each sensor profile with all its sources at once, besid
 figures of the engine before the real-sensor work (``benchmarks/baselines/``).
 
 Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
-[--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2] [--no-pass | --pass-only]``. Prints the tables and writes the same
+[--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2]
+[--no-pass | --pass-only]``. Prints the tables and writes the same
 figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
 ``--budget-only``). Timings are wall-clock on a shared
 2-core machine (noisy).
@@ -299,8 +300,6 @@ def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
                                               'load_average': load}, indent=2, default=str))
         print(f'\nwrote {BUDGET_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
     return budget
-
-
 
 
 def pass_main(args: argparse.Namespace, write: bool = True) -> dict:
