@@ -190,3 +190,36 @@ def test_file_errors_name_the_file(tmp_path):
 def test_unstorable_metadata_is_rejected():
     with pytest.raises(ModelError, match='metadata.when'):
         model_to_dict(thesis_table_5_1_arm(), {'when': object()})
+
+
+ACCURACY_SECTION = {
+    'tip_rms_mm': 0.41, 'basis': ['propagated covariance', 'fit residuals'],
+    'tip_sigma_rms_mm': 0.2, 'tip_sigma_p95_mm': 0.33, 'per_joint_mm': {'j0': 0.3, 'j1': 0.28},
+    'poses': 200, 'spread_rad': 0.5, 'residual_inflation': 2.05, 'verification_ratio': None,
+    'misfit_joints': []}
+
+
+def test_accuracy_section_round_trips_at_the_top_level():
+    model = random_model(2)
+    text = dumps_calibration(model, {'accuracy': ACCURACY_SECTION})
+    body = yaml.safe_load(text)['screw_calib']
+    assert body['accuracy'] == ACCURACY_SECTION
+    assert 'accuracy' not in body['metadata']
+    assert loads_calibration(text).metadata['accuracy'] == ACCURACY_SECTION
+
+
+@pytest.mark.parametrize('change, words', [
+    ({'tip_rms_mm': -1.0}, ['accuracy.tip_rms_mm', '>= 0']),
+    ({'tip_rms_mm': 'small'}, ['accuracy.tip_rms_mm', 'number']),
+    ({'per_joint_mm': [0.3]}, ['accuracy.per_joint_mm', 'mapping']),
+    ({'basis': 'covariance'}, ['accuracy.basis', 'list of strings']),
+    ({'poses': 0}, ['accuracy.poses', 'integer >= 1']),
+    ({'tip_rms': 1.0}, ['accuracy', "unknown field 'tip_rms'"]),
+])
+def test_bad_accuracy_section_is_named(change, words):
+    data = valid_dict()
+    data['screw_calib']['accuracy'] = {**ACCURACY_SECTION, **change}
+    with pytest.raises(ModelError) as info:
+        model_from_dict(data, source='calib.yaml')
+    for word in words:
+        assert word in str(info.value)

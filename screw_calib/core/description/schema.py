@@ -35,6 +35,17 @@ mapping produced here::
         significance_f: 1.2
         accel_scale_from_gravity: 1.0003   # rest |accel| / gravity_magnitude
         unobservable: [...]       # terms the motion left unobservable, with the motion to fix it
+      accuracy:                   # optional: estimated accuracy of T(q) (no ground truth needed)
+        tip_rms_mm: 0.4           # estimated RMS tip position error over the workspace sample
+        basis: [...]              # how it was formed: covariance, residual and verification terms
+        tip_sigma_rms_mm: 0.2     # tip 1-sigma of the propagated covariance over the sample: RMS
+        tip_sigma_p95_mm: 0.3     # and 95th percentile
+        per_joint_mm: {joint_1: 0.1}   # each joint's share of tip_rms_mm (root sum square)
+        poses: 200                # workspace sample: uniform within home +- spread_rad per joint
+        spread_rad: 0.5
+        residual_inflation: 1.3   # factor on the propagated 1-sigma from the fit residuals
+        verification_ratio: 1.1   # verification misfit / covariance prediction (null: no motion)
+        misfit_joints: []         # joints the verification misfit points at
 
 Reading validates everything and raises ``ModelError`` naming the joint and the field; an axis
 whose norm is off by more than 1e-6 is rejected, never silently normalised. Floats pass through
@@ -53,13 +64,18 @@ from screw_calib.core.kinematics import ArmModel, Joint, JOINT_TYPES, JointQuali
 
 SCHEMA_VERSION = 1
 ROOT_KEY = 'screw_calib'
-TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints', 'metadata', 'imu')
+TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints', 'metadata', 'imu',
+                  'accuracy')
 #: Keys of the optional ``imu`` section and their kinds.
 IMU_MATRIX_KEYS = ('accel_matrix', 'accel_matrix_std', 'gyro_matrix', 'gyro_matrix_std')
 IMU_NUMBER_KEYS = ('lag_offset_s', 'lag_drift', 'lag_drift_std', 'significance_f',
                    'accel_scale_from_gravity')
 IMU_FLAG_KEYS = ('drift_applied', 'matrices_applied')
 IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable',)
+#: Keys of the optional ``accuracy`` section and their kinds (null = not estimated).
+ACCURACY_NUMBER_KEYS = ('tip_rms_mm', 'tip_sigma_rms_mm', 'tip_sigma_p95_mm', 'spread_rad',
+                        'residual_inflation', 'verification_ratio')
+ACCURACY_KEYS = ACCURACY_NUMBER_KEYS + ('basis', 'per_joint_mm', 'poses', 'misfit_joints')
 REQUIRED_TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints')
 JOINT_KEYS = ('name', 'type', 'axis', 'point', 'home', 'limits')
 REQUIRED_JOINT_KEYS = ('name', 'type', 'axis', 'point', 'home')
@@ -124,10 +140,13 @@ def model_to_dict(model: ArmModel, metadata: Mapping[str, Any] | None = None) ->
     merged = dict(model.metadata or {})
     merged.update(metadata or {})
     imu = merged.pop('imu', None)
+    accuracy = merged.pop('accuracy', None)
     if merged:
         body['metadata'] = _plain(merged, 'metadata')
     if imu is not None:
         body['imu'] = _imu_section(_plain(imu, 'imu'), 'imu')
+    if accuracy is not None:
+        body['accuracy'] = _accuracy_section(_plain(accuracy, 'accuracy'), 'accuracy')
     return {ROOT_KEY: body}
 
 
@@ -192,6 +211,8 @@ def model_from_dict(data: Any, source: str = 'calibration') -> ArmModel:
     metadata = dict(metadata)
     if body.get('imu') is not None:
         metadata['imu'] = _imu_section(body['imu'], f'{source}: field imu')
+    if body.get('accuracy') is not None:
+        metadata['accuracy'] = _accuracy_section(body['accuracy'], f'{source}: field accuracy')
     try:
         return ArmModel(joints, reference_frame=reference_frame, imu_frame=imu_frame,
                         metadata=metadata)
@@ -284,6 +305,36 @@ def _imu_section(section: Any, label: str) -> dict:
                                  f'{_describe(value)}')
             out[key] = [[None if x is None else _number(x, where) for x in row]
                         for row in value]
+        else:
+            if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+                raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
+            out[key] = list(value)
+    return out
+
+
+def _accuracy_section(section: Any, label: str) -> dict:
+    """Validate the ``accuracy`` section (keys of ``ACCURACY_KEYS``, ``tip_rms_mm`` required)."""
+    if not isinstance(section, Mapping):
+        raise ModelError(f'{label}: expected a mapping, got {_describe(section)}')
+    _check_keys(section, ACCURACY_KEYS, ('tip_rms_mm',), label)
+    out: dict[str, Any] = {}
+    for key, value in section.items():
+        where = f'{label}.{key}'
+        if key in ACCURACY_NUMBER_KEYS:
+            number = None if value is None else _number(value, where)
+            if number is not None and not number >= 0.0:
+                raise ModelError(f'{where}: expected a number >= 0, got {value!r}')
+            out[key] = number
+        elif key == 'poses':
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ModelError(f'{where}: expected an integer >= 1, got {_describe(value)}')
+            out[key] = value
+        elif key == 'per_joint_mm':
+            if not isinstance(value, Mapping):
+                raise ModelError(f'{where}: expected a mapping of joint name to mm, got '
+                                 f'{_describe(value)}')
+            out[key] = {_string(name, where): _number(mm, f'{where}.{name}')
+                        for name, mm in value.items()}
         else:
             if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
                 raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
