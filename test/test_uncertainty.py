@@ -7,7 +7,8 @@ import pytest
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    ArmModel, ranger_mark1, tip_pose_from_joints, tip_position_covariance,
+    ArmModel, axis_orientation_jacobians, joint_tip_covariances, ranger_mark1,
+    rotation_vector_from_matrix, tip_pose_from_joints, tip_position_covariance, workspace_poses,
     workspace_uncertainty)
 
 AXIS_STD_RAD = np.radians(0.05)
@@ -78,3 +79,38 @@ def test_bad_shapes_are_named():
         tip_position_covariance(model, model.home, axis_cov, point_cov)
     with pytest.raises(ShapeError, match='n_poses'):
         workspace_uncertainty(model, axis_cov, point_cov, n_poses=0)
+
+
+def test_orientation_jacobian_predicts_the_rotation_of_a_tilted_axis():
+    model = ranger_mark1()[0]
+    q = model.home + np.array([[0.3, -0.2, 0.4, 0.1, -0.3, 0.5],
+                               [-0.4, 0.3, -0.2, 0.2, 0.1, -0.3]])
+    jacobians = axis_orientation_jacobians(model, q)
+    assert jacobians.shape == (model.dof, 2, 3, 3)
+    for index in (0, 2, 4):
+        joint = model.joints[index]
+        tilted = joint.axis + 1e-4 * np.cross(joint.axis, [0.3, 0.5, 0.8])
+        tilted /= np.linalg.norm(tilted)
+        joints = list(model.joints)
+        joints[index] = dataclasses.replace(joint, axis=tilted)
+        moved = ArmModel(tuple(joints), reference_frame=model.reference_frame,
+                         imu_frame=model.imu_frame)
+        before = tip_pose_from_joints(model, q)[:, :3, :3]
+        after = tip_pose_from_joints(moved, q)[:, :3, :3]
+        for k in range(q.shape[0]):
+            actual = rotation_vector_from_matrix(after[k] @ before[k].T)
+            predicted = jacobians[index, k] @ (tilted - joint.axis)
+            assert np.linalg.norm(actual) > 1e-6          # the tilt turns the tip
+            np.testing.assert_allclose(predicted, actual, atol=1e-3 * np.linalg.norm(actual))
+
+
+def test_joint_terms_add_up_to_the_tip_covariance_and_the_sample_is_the_metrics():
+    model = ranger_mark1()[0]
+    axis_cov, point_cov = joint_covariances(model, np.array([1.0, 3.0, 0.5, 2.0, 1.0, 0.2]))
+    q = workspace_poses(model, 5, 0.5, seed=3)
+    terms = joint_tip_covariances(model, q, axis_cov, point_cov)
+    assert terms.shape == (model.dof, 2, 5, 3, 3)
+    np.testing.assert_allclose(terms.sum(axis=(0, 1)),
+                               tip_position_covariance(model, q, axis_cov, point_cov))
+    assert np.array_equal(q, workspace_uncertainty(model, axis_cov, point_cov, n_poses=5,
+                                                   seed=3).positions)

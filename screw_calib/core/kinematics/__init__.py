@@ -22,7 +22,8 @@ from screw_calib.core.kinematics.lie import (
 from screw_calib.core.kinematics.model import (
     ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
 from screw_calib.core.kinematics.uncertainty import (
-    tip_position_covariance, workspace_uncertainty, WorkspaceUncertainty)
+    axis_orientation_jacobians, joint_tip_covariances, tip_position_covariance,
+    workspace_poses, workspace_uncertainty, WorkspaceUncertainty)
 
 __all__ = [
     'adjoint',
@@ -33,6 +34,7 @@ __all__ = [
     'as_nonnegative',
     'as_vector',
     'axis_errors_deg',
+    'axis_orientation_jacobians',
     'best_rotation',
     'body_jacobian',
     'chain_for',
@@ -48,6 +50,7 @@ __all__ = [
     'Joint',
     'JOINT_TYPES',
     'JointQuality',
+    'joint_tip_covariances',
     'KinematicChain',
     'line_invariants',
     'LineAlignment',
@@ -73,6 +76,7 @@ __all__ = [
     'tip_rms_error_mm',
     'transform_from',
     'UNIT_TOLERANCE',
+    'workspace_poses',
     'workspace_uncertainty',
     'WorkspaceUncertainty',
 ]

@@ -83,28 +83,66 @@ def tip_position_covariance(model: ArmModel, positions: ArrayLike, axis_covarian
         If a covariance stack or the positions do not match the chain.
 
     """
+    return joint_tip_covariances(model, positions, axis_covariances,
+                                 point_covariances).sum(axis=(0, 1))
+
+
+def joint_tip_covariances(model: ArmModel, positions: ArrayLike, axis_covariances: ArrayLike,
+                          point_covariances: ArrayLike) -> FloatArray:
+    """
+    Each joint's axis and point terms of the tip position covariance, kept apart.
+
+    Parameters
+    ----------
+    model, positions, axis_covariances, point_covariances
+        As in ``tip_position_covariance``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 2, N, 3, 3)
+        ``[i, 0]`` the term of joint ``i``'s axis, ``[i, 1]`` of its point (zero for a
+        prismatic joint) [m^2]; their sum over ``i`` and the kind is the tip covariance.
+
+    Raises
+    ------
+    ShapeError
+        If a covariance stack or the positions do not match the chain.
+
+    """
     q = np.asarray(positions, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != model.dof:
         raise ShapeError(f'positions: expected shape (N, {model.dof}), got {q.shape}')
     axis_cov = _covariance_stack(axis_covariances, model.dof, 'axis_covariances')
     point_cov = _covariance_stack(point_covariances, model.dof, 'point_covariances')
-    covariance = np.zeros((q.shape[0], 3, 3))
+    terms = np.zeros((model.dof, 2, q.shape[0], 3, 3))
     for i, joint in enumerate(model.joints):
-        kinds = [('axis', axis_cov[i])]
+        kinds = [(0, 'axis', axis_cov[i])]
         if joint.type == 'revolute':
-            kinds.append(('point', point_cov[i]))
-        for kind, parameter_cov in kinds:
+            kinds.append((1, 'point', point_cov[i]))
+        for slot, kind, parameter_cov in kinds:
             jacobian = np.empty((q.shape[0], 3, 3))
             for k in range(3):
                 jacobian[:, :, k] = _tip_derivative(model, i, kind, k, q)
-            covariance += jacobian @ parameter_cov @ jacobian.transpose(0, 2, 1)
-    return covariance
+            terms[i, slot] = jacobian @ parameter_cov @ jacobian.transpose(0, 2, 1)
+    return terms
 
 
 def _tip_derivative(model: ArmModel, joint_index: int, kind: str, component: int,
                     q: FloatArray) -> FloatArray:
     """Central difference of the tip positions, shape (N, 3), in one parameter of one joint."""
-    tips = []
+    return _pose_derivative(model, joint_index, kind, component, q)[0]
+
+
+def _pose_derivative(model: ArmModel, joint_index: int, kind: str, component: int,
+                     q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """
+    Central differences of the tip pose in one parameter of one joint.
+
+    Returns the position derivative and the orientation derivative (rotation vector of the
+    left perturbation ``R(+) R(-)^T``, reference frame), each shape (N, 3).
+
+    """
+    poses = []
     for sign in (1.0, -1.0):
         joint = model.joints[joint_index]
         step = np.zeros(3)
@@ -118,8 +156,67 @@ def _tip_derivative(model: ArmModel, joint_index: int, kind: str, component: int
         joints[joint_index] = moved
         shifted = ArmModel(tuple(joints), reference_frame=model.reference_frame,
                            imu_frame=model.imu_frame)
-        tips.append(tip_pose_from_joints(shifted, q)[:, :3, 3])
-    return (tips[0] - tips[1]) / (2.0 * DIFFERENCE_STEP)
+        poses.append(tip_pose_from_joints(shifted, q))
+    position = (poses[0][:, :3, 3] - poses[1][:, :3, 3]) / (2.0 * DIFFERENCE_STEP)
+    relative = poses[0][:, :3, :3] @ poses[1][:, :3, :3].transpose(0, 2, 1)
+    # Small rotation: the rotation vector is the skew part of the relative rotation.
+    skew_part = 0.5 * (relative - relative.transpose(0, 2, 1))
+    rotation = np.stack([skew_part[:, 2, 1], skew_part[:, 0, 2], skew_part[:, 1, 0]], axis=1)
+    return position, rotation / (2.0 * DIFFERENCE_STEP)
+
+
+def axis_orientation_jacobians(model: ArmModel, positions: ArrayLike) -> FloatArray:
+    """
+    Sensitivity of the tip orientation to each joint's axis direction.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The identified chain.
+    positions : array_like, shape (N, n)
+        Joint positions [rad or m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, N, 3, 3)
+        ``[i, k]`` maps a change of joint ``i``'s axis (reference frame) to the rotation vector
+        of the tip orientation's left perturbation at pose ``k`` (reference frame) [rad/rad].
+
+    Raises
+    ------
+    ShapeError
+        If the positions do not match the chain.
+
+    """
+    q = np.asarray(positions, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != model.dof:
+        raise ShapeError(f'positions: expected shape (N, {model.dof}), got {q.shape}')
+    jacobians = np.empty((model.dof, q.shape[0], 3, 3))
+    for i in range(model.dof):
+        for k in range(3):
+            jacobians[i, :, :, k] = _pose_derivative(model, i, 'axis', k, q)[1]
+    return jacobians
+
+
+def workspace_poses(model: ArmModel, n_poses: int = 200, spread_rad: float = 0.5,
+                    seed: int = 0) -> FloatArray:
+    """
+    Joint positions drawn uniformly within ``home +- spread_rad`` (seeded), shape (N, n).
+
+    The same draw as the project's accuracy metric (``tip_rms_error_mm``) for the same seed.
+
+    Raises
+    ------
+    ShapeError
+        If ``n_poses`` is not an integer >= 1 or ``spread_rad`` not a finite number >= 0.
+
+    """
+    if isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer)) or n_poses < 1:
+        raise ShapeError(f'n_poses: expected an integer >= 1, got {n_poses!r}')
+    if not np.isfinite(spread_rad) or spread_rad < 0.0:
+        raise ShapeError(f'spread_rad: expected a finite value >= 0, got {spread_rad!r}')
+    rng = np.random.default_rng(seed)
+    return model.home + rng.uniform(-spread_rad, spread_rad, size=(int(n_poses), model.dof))
 
 
 def workspace_uncertainty(model: ArmModel, axis_covariances: ArrayLike,
@@ -147,12 +244,7 @@ def workspace_uncertainty(model: ArmModel, axis_covariances: ArrayLike,
     WorkspaceUncertainty
 
     """
-    if isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer)) or n_poses < 1:
-        raise ShapeError(f'n_poses: expected an integer >= 1, got {n_poses!r}')
-    if not np.isfinite(spread_rad) or spread_rad < 0.0:
-        raise ShapeError(f'spread_rad: expected a finite value >= 0, got {spread_rad!r}')
-    rng = np.random.default_rng(seed)
-    q = model.home + rng.uniform(-spread_rad, spread_rad, size=(int(n_poses), model.dof))
+    q = workspace_poses(model, n_poses, spread_rad, seed)
     covariance = tip_position_covariance(model, q, axis_covariances, point_covariances)
     sigma = 1e3 * np.sqrt(np.maximum(np.trace(covariance, axis1=1, axis2=2), 0.0))
     return WorkspaceUncertainty(q, tip_pose_from_joints(model, q)[:, :3, 3], sigma,
