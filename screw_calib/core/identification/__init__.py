@@ -7,6 +7,8 @@ and the segmentation are public for callers that need them alone. ``verify_model
 model's predicted IMU with the measured one on motion it was not fitted on.
 """
 
+from screw_calib.core.identification.accuracy import (
+    AccuracyEstimate, band_noise, estimate_accuracy, VERIFICATION_FAIL_RATIO)
 from screw_calib.core.identification.checks import check_recording, DataIssue
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.imu_calibration import (
@@ -20,6 +22,8 @@ from screw_calib.core.identification.verification import (
     VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
 __all__ = [
+    'AccuracyEstimate',
+    'band_noise',
     'apply_imu_calibration',
     'calibrate_imu',
     'crop_recording',
@@ -27,6 +31,7 @@ __all__ = [
     'PassSearch',
     'check_recording',
     'DataIssue',
+    'estimate_accuracy',
     'FitTrace',
     'IdentificationConfig',
     'IdentificationResult',
@@ -36,6 +41,7 @@ __all__ = [
     'labelled_intervals',
     'LabelledInterval',
     'segment_motion',
+    'VERIFICATION_FAIL_RATIO',
     'VerificationHold',
     'VerificationMove',
     'VerificationResult',

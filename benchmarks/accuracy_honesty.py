@@ -1,0 +1,113 @@
+"""
+Honesty of the accuracy estimate (``estimate_accuracy``) for ``bench_accuracy``.
+
+Each case simulates recordings with ``core.simulation`` (default arc protocol), identifies
+them, estimates ``tip_rms_mm`` from the data alone and compares it with the true tip RMS over
+the same 200 poses within +-0.5 rad of home: ``aligned_tip_rms_error_mm`` (after the best
+rotation of the identified frame, the accelerometer's sensing axes, onto the true one: a frame
+rotation is no error of ``T(q)`` in its own frame); the unaligned figure is printed beside it.
+The ratio estimate / truth should lie within ``RATIO_BOUNDS``.
+
+Cases: Ranger Mark I with gravity and in microgravity and a 7-DOF arm with the ideal IMU
+(``sensor_profile('ideal')``); the Ranger with the industrial and the consumer profiles, with
+the IMU sensor terms estimated (``IdentificationConfig.estimate_sensor_terms``) and without.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+from screw_calib.core.identification import (
+    estimate_accuracy, IdentificationConfig, identify_recording)
+from screw_calib.core.kinematics import (
+    aligned_tip_rms_error_mm, gravity_in_reference, ranger_mark1, seven_dof_arm,
+    tip_rms_error_mm)
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
+
+#: Bounds of estimate / true tip RMS that count as honest.
+RATIO_BOUNDS = (0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class HonestyCase:
+    """One row: the arm, gravity, the sensor profile and whether sensor terms are estimated."""
+
+    label: str
+    arm: str
+    gravity: bool
+    profile: str
+    sensor_terms: bool = True
+
+
+CASES = (
+    HonestyCase('ranger ideal gravity', 'ranger', True, 'ideal'),
+    HonestyCase('ranger ideal microgravity', 'ranger', False, 'ideal'),
+    HonestyCase('7-DOF ideal gravity', 'seven', True, 'ideal'),
+    HonestyCase('ranger industrial, sensor terms', 'ranger', True, 'industrial'),
+    HonestyCase('ranger industrial, no sensor terms', 'ranger', True, 'industrial', False),
+    HonestyCase('ranger consumer, sensor terms', 'ranger', True, 'consumer'),
+    HonestyCase('ranger consumer, no sensor terms', 'ranger', True, 'consumer', False),
+)
+
+
+def run_case(case: HonestyCase, seed: int) -> dict:
+    """Simulate, identify and estimate one seed of a case."""
+    model, base = ranger_mark1() if case.arm == 'ranger' else seven_dof_arm()
+    gravity = gravity_in_reference(base) if case.gravity else np.zeros(3)
+    profile = sensor_profile(case.profile, seed)
+    plan = plan_calibration(model.home, ArcProtocol())
+    recording = simulate_recording(
+        model, gravity, plan, config=SimulationConfig(imu_rate_hz=profile.imu_rate_hz,
+                                                      seed=seed),
+        imu_errors=profile.imu, arm_errors=profile.arm)
+    config = IdentificationConfig(estimate_sensor_terms=case.sensor_terms)
+    result = identify_recording(recording, config)
+    start = time.process_time()
+    estimate = estimate_accuracy(result, recording, config=config)
+    cpu = time.process_time() - start
+    truth = aligned_tip_rms_error_mm(result.model, model)
+    return {'seed': seed, 'estimate_mm': estimate.tip_rms_mm, 'true_mm': truth,
+            'true_unaligned_mm': tip_rms_error_mm(result.model, model),
+            'sigma_mm': estimate.tip_sigma_rms_mm, 'ratio': estimate.tip_rms_mm / truth,
+            'inflation': estimate.residual_inflation,
+            'verification_ratio': estimate.verification_ratio,
+            'estimate_cpu_s': cpu, 'basis': list(estimate.basis)}
+
+
+def run_honesty(seeds: int, cases: tuple[HonestyCase, ...] = CASES) -> dict[str, dict]:
+    """Every case for seeds ``0 .. seeds - 1``: rows and the ratio range, by label."""
+    out = {}
+    for case in cases:
+        rows = [run_case(case, seed) for seed in range(seeds)]
+        ratios = [r['ratio'] for r in rows]
+        out[case.label] = {'rows': rows, 'ratio_min': float(min(ratios)),
+                           'ratio_max': float(max(ratios)),
+                           'honest': bool(RATIO_BOUNDS[0] <= min(ratios)
+                                          and max(ratios) <= RATIO_BOUNDS[1])}
+    return out
+
+
+def print_honesty(honesty: dict[str, dict]) -> None:
+    """Print one line per case and seed: estimate, truth, ratio."""
+    print('\nAccuracy estimate vs truth (tip RMS over 200 poses within +-0.5 rad; truth after '
+          f'the best frame rotation; ratio bounds {RATIO_BOUNDS[0]:g}-{RATIO_BOUNDS[1]:g})\n')
+    header = (f"{'case':36s} {'seed':>4s} {'estimate mm':>11s} {'true mm':>8s} "
+              f"{'ratio':>6s} {'sigma mm':>8s} {'inflation':>9s} {'verif.':>6s} "
+              f"{'unaligned mm':>12s}")
+    print(header)
+    print('-' * len(header))
+    for label, case in honesty.items():
+        for row in case['rows']:
+            verification = row['verification_ratio']
+            print(f"{label:36s} {row['seed']:4d} {row['estimate_mm']:11.3f} "
+                  f"{row['true_mm']:8.3f} {row['ratio']:6.2f} {row['sigma_mm']:8.3f} "
+                  f"{row['inflation']:9.2f} "
+                  f"{'-' if verification is None else f'{verification:.2f}':>6s} "
+                  f"{row['true_unaligned_mm']:12.3f}")
+    inside = sum(case['honest'] for case in honesty.values())
+    print(f'\ncases with every ratio within {RATIO_BOUNDS[0]:g}-{RATIO_BOUNDS[1]:g}: '
+          f'{inside} of {len(honesty)}')

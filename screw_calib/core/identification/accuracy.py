@@ -1,0 +1,345 @@
+"""
+An estimate of the identified model's tip accuracy that needs no ground truth.
+
+``estimate_accuracy`` gives ``tip_rms_mm``: the RMS position error of ``T(q)`` expected over
+poses drawn uniformly within ``home +- spread_rad`` for every joint (the sample of the
+project's accuracy metric, ``tip_rms_error_mm``). It starts from the propagated covariance of
+the joints' axes and points (``core.kinematics.joint_tip_covariances``) and grows each joint's
+share with the misfit the data reveal:
+
+- the fit residuals: each joint's gyro and accelerometer residual (white-noise equivalent per
+  sample) against the rest noise in the same band (the rest phases through the fit's own
+  modulating kernel, ``band_noise``). Residual above the noise is model misfit. Unlike noise
+  it does not average out over the samples: it repeats with every arc of the same motion, so
+  its variance counts ``MISFIT_CORRELATION`` times (an empirical factor, set on simulated
+  recordings with known truth: ``benchmarks/bench_accuracy.py``);
+- the verification motion, when the recording holds one (``verify_model``): the orientation
+  error at the holds against the orientation 1-sigma the axis covariances predict there. The
+  ratio inflates every joint's share; which joints' axes explain the misfit comes from the
+  covariance-weighted least-squares update of the axes on the hold errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from screw_calib.core.identification.config import IdentificationConfig
+from screw_calib.core.identification.prepare import prepare
+from screw_calib.core.identification.results import IdentificationResult
+from screw_calib.core.identification.verification import VerificationHold, VerificationResult
+from screw_calib.core.kinematics import (
+    axis_orientation_jacobians, FloatArray, joint_tip_covariances, skew, tip_pose_from_joints,
+    workspace_poses)
+from screw_calib.core.recording import Recording
+from screw_calib.core.signals import filter_rows, make_kernel
+
+#: Weight of a residual variance above the band noise, relative to noise (see module text).
+MISFIT_CORRELATION = 6.0
+#: Residual-to-noise variance ratio read as noise: the scatter of both estimates.
+NOISE_RATIO_TOLERANCE = 0.1
+#: Significance F of IMU matrices left unapplied above which they count as a misfit.
+MATRIX_MISFIT_F = 2.0
+#: Verification ratio above which the verification fails (misfit far above the prediction).
+VERIFICATION_FAIL_RATIO = 3.0
+#: Share of the explained hold misfit that names a joint in ``misfit_joints``.
+MISFIT_JOINT_SHARE = 0.25
+
+
+@dataclass(frozen=True)
+class AccuracyEstimate:
+    """
+    What ``estimate_accuracy`` returns (``to_dict`` is the calibration file's section).
+
+    Attributes
+    ----------
+    tip_rms_mm : float
+        Estimated RMS tip position error over the workspace sample [mm].
+    tip_sigma_rms_mm, tip_sigma_p95_mm : float
+        Tip 1-sigma of the propagated covariance over the sample: RMS and 95th percentile
+        [mm].
+    per_joint_mm : dict of str to float
+        Each joint's share of ``tip_rms_mm`` (their root sum square is ``tip_rms_mm``) [mm].
+    residual_inflation : float
+        ``tip_rms_mm`` from the covariance and the residuals, over ``tip_sigma_rms_mm``.
+    verification_ratio : float or None
+        RMS hold orientation error over its predicted 1-sigma (None without holds).
+    misfit_joints : tuple of str
+        Joints whose axes explain most of the hold misfit (when it exceeds the prediction).
+    basis : tuple of str
+        How the estimate was formed, one line per ingredient.
+    poses : int
+        Size of the workspace sample.
+    spread_rad : float
+        Half-width of the sample about home [rad].
+    warnings : tuple of str
+        A failed verification, with the joints the misfit points at.
+
+    """
+
+    tip_rms_mm: float
+    tip_sigma_rms_mm: float
+    tip_sigma_p95_mm: float
+    per_joint_mm: dict
+    residual_inflation: float
+    verification_ratio: float | None
+    misfit_joints: tuple[str, ...]
+    basis: tuple[str, ...]
+    poses: int
+    spread_rad: float
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def verification_failed(self) -> bool:
+        """Return True when the hold misfit is far above what the covariance predicts."""
+        return self.verification_ratio is not None \
+            and self.verification_ratio > VERIFICATION_FAIL_RATIO
+
+    def to_dict(self) -> dict:
+        """Plain-type ``accuracy`` section of the calibration file."""
+        return {
+            'tip_rms_mm': round(self.tip_rms_mm, 4),
+            'basis': list(self.basis),
+            'tip_sigma_rms_mm': round(self.tip_sigma_rms_mm, 4),
+            'tip_sigma_p95_mm': round(self.tip_sigma_p95_mm, 4),
+            'per_joint_mm': {name: round(mm, 4) for name, mm in self.per_joint_mm.items()},
+            'poses': int(self.poses),
+            'spread_rad': float(self.spread_rad),
+            'residual_inflation': round(self.residual_inflation, 3),
+            'verification_ratio': None if self.verification_ratio is None
+            else round(self.verification_ratio, 3),
+            'misfit_joints': list(self.misfit_joints),
+        }
+
+
+def band_noise(recording: Recording, config: IdentificationConfig = IdentificationConfig()
+               ) -> tuple[float, float]:
+    """
+    Gyro and accelerometer white-noise level at rest, in the band of the fit's kernel.
+
+    Every rest phase long enough is filtered with the modulating kernel, each phase's mean
+    (bias and gravity) removed; the variance, over what white noise of unit variance gives
+    after the same filter and mean removal, is the white-noise equivalent per sample. Unlike a
+    sample-to-sample difference, this sees the noise a low-pass filtered IMU leaves in the
+    band the fit uses.
+
+    Returns
+    -------
+    gyro_noise : float
+        [rad/s] per sample, NaN without rest phases of a kernel length.
+    accel_noise : float
+        [m/s^2] per sample, NaN likewise.
+
+    """
+    prep = prepare(recording, config)
+    kernel = make_kernel(config.kernel_width_s, prep.dt_s)
+    auto = np.asarray(kernel.autocorrelation, dtype=np.float64)
+    rest = prep.imu_rest & prep.valid
+    change = np.diff(rest.astype(np.int8), prepend=0, append=0)
+    spans = [(a, b) for a, b in zip(np.flatnonzero(change == 1), np.flatnonzero(change == -1))
+             if b - a >= kernel.length + 2 * kernel.stride]
+    levels = []
+    for data in (prep.recording.gyro, prep.recording.accel):
+        squares, expected = 0.0, 0.0
+        for a, b in spans:
+            rows = filter_rows(data[a:b], kernel.weights, kernel.stride)
+            count = rows.shape[0]
+            squares += float(np.sum((rows - rows.mean(axis=0)) ** 2))
+            lag = np.abs(np.arange(count)[:, None] - np.arange(count)[None, :])
+            correlation = np.where(lag < auto.size, auto[np.minimum(lag, auto.size - 1)], 0.0)
+            expected += data.shape[1] * (count * auto[0] - correlation.sum() / count)
+        levels.append(math.sqrt(squares / expected) if expected > 0.0 else math.nan)
+    return levels[0], levels[1]
+
+
+def _misfit_factor(residual: float, noise: float) -> float:
+    """
+    Variance factor of one residual on its covariance (which already scales with it).
+
+    With the residual variance ``r^2 = s^2 + e^2`` (noise ``s^2``, misfit ``e^2``), counting the
+    misfit ``MISFIT_CORRELATION`` times gives ``1 + (MISFIT_CORRELATION - 1) e^2 / r^2``.
+
+    """
+    if not (math.isfinite(residual) and math.isfinite(noise)) or noise <= 0.0 \
+            or residual <= 0.0:
+        return 1.0
+    misfit_share = 1.0 - (1.0 + NOISE_RATIO_TOLERANCE) * (noise / residual) ** 2
+    return 1.0 + (MISFIT_CORRELATION - 1.0) * max(misfit_share, 0.0)
+
+
+def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
+    """
+    Per-element variance of an IMU matrix the data show but the engine left unapplied.
+
+    ``significance_f`` is the residual drop the matrices would bring per parameter, in noise
+    variances: above ``MATRIX_MISFIT_F`` the unapplied matrix is taken to differ from identity
+    by ``(F - 1)`` times its element variance. Zero when applied (its residual error is in
+    the fit residuals) or not estimated.
+
+    """
+    if not imu or imu.get('matrices_applied') or imu.get('significance_f') is None:
+        return 0.0
+    significance = float(imu['significance_f'])
+    std = np.array(imu.get(key) or [], dtype=np.float64)
+    if significance <= MATRIX_MISFIT_F or std.size == 0 or not np.any(np.isfinite(std)):
+        return 0.0
+    return (significance - 1.0) * float(np.nanmean(std ** 2))
+
+
+def estimate_accuracy(result: IdentificationResult, recording: Recording | None = None,
+                      verification: VerificationResult | None = None, *,
+                      config: IdentificationConfig = IdentificationConfig(),
+                      n_poses: int = 200, spread_rad: float = 0.5,
+                      seed: int = 0) -> AccuracyEstimate:
+    """
+    Estimate the RMS tip error of an identified model over the workspace sample.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        The identification.
+    recording : Recording, optional
+        The recording it came from: its rest phases give the noise the residuals are judged
+        against. Without it (or without rests) the residuals count as noise.
+    verification : VerificationResult, optional
+        ``verify_model`` of the result on the same recording; without holds it adds nothing.
+    config : IdentificationConfig
+        The identification's settings (kernel width, gravity mode).
+    n_poses, spread_rad, seed
+        The workspace sample (as ``tip_rms_error_mm``).
+
+    Returns
+    -------
+    AccuracyEstimate
+
+    """
+    model = result.model
+    names = model.names
+    axis_cov = np.nan_to_num(np.stack([j.axis_covariance for j in result.joints]))
+    point_cov = np.nan_to_num(np.stack([j.point_covariance for j in result.joints]))
+    q = workspace_poses(model, n_poses, spread_rad, seed)
+    terms = joint_tip_covariances(model, q, axis_cov, point_cov)
+    sigma_mm = 1e3 * np.sqrt(np.maximum(np.trace(terms.sum(axis=(0, 1)), axis1=1, axis2=2),
+                                        0.0))
+    sigma_rms = float(np.sqrt(np.mean(sigma_mm ** 2)))
+    basis = [f'propagated axis and point covariance: tip 1-sigma RMS {sigma_rms:.3f} mm over '
+             f'{int(n_poses)} poses within home +-{spread_rad:g} rad']
+    imu = (model.metadata or {}).get('imu')
+    accel_misfit = _matrix_misfit_variance(imu, 'accel_matrix_std')
+    gyro_misfit = _matrix_misfit_variance(imu, 'gyro_matrix_std')
+    if accel_misfit > 0.0 or gyro_misfit > 0.0:
+        # A matrix error dM turns an axis by (I - a a^T) dM_g a and scales a lever arm r by
+        # dM r: with i.i.d. elements, covariances s_g^2 (I - a a^T) and s^2 |r|^2 (I - a a^T).
+        for i, joint in enumerate(model.joints):
+            across = np.eye(3) - np.outer(joint.axis, joint.axis)
+            axis_cov[i] = axis_cov[i] + gyro_misfit * across
+            point_cov[i] = point_cov[i] + accel_misfit * float(joint.point @ joint.point) * across
+        terms = joint_tip_covariances(model, q, axis_cov, point_cov)
+        significance = float(imu['significance_f'])
+        basis.append(f'IMU matrices left unapplied although significant (F = '
+                     f'{significance:.1f} > {MATRIX_MISFIT_F:g}): their estimated size added '
+                     f'to the axis and point covariances')
+    # Mean over the poses of each joint's axis and point share of trace(C_tip) [m^2].
+    shares = np.trace(terms, axis1=3, axis2=4).mean(axis=2)
+    factors = np.ones((model.dof, 2))
+    gyro_noise = accel_noise = math.nan
+    if recording is not None and result.method == 'screw':
+        gyro_noise, accel_noise = band_noise(recording, config)
+    if math.isfinite(gyro_noise) or math.isfinite(accel_noise):
+        for i, joint in enumerate(result.joints):
+            gyro = _misfit_factor(joint.gyro_residual_rms, gyro_noise)
+            accel = _misfit_factor(joint.residual_rms, accel_noise)
+            # The axis comes from the gyro; the point from the accelerometer and the gyro rate.
+            factors[i] = (gyro, max(gyro, accel))
+        basis.append(f'fit residuals over the rest noise in the fit band (gyro '
+                     f'{gyro_noise:.2e} rad/s, accel {accel_noise:.2e} m/s^2 per sample): '
+                     f'misfit variance counted x{MISFIT_CORRELATION:g}, shares x'
+                     f'{math.sqrt(float(factors.max())):.2f} at most')
+    else:
+        basis.append('fit residuals taken as noise (no rest phases to judge them against)')
+    residual_mm = 1e3 * math.sqrt(float(np.sum(factors * shares)))
+    inflation = residual_mm / sigma_rms if sigma_rms > 0.0 else 1.0
+    ratio, misfit, warnings = None, (), []
+    holds = [] if verification is None else [
+        h for h in verification.holds if math.isfinite(h.orientation_error_deg)]
+    if holds and np.linalg.norm(result.gravity_reference) > 0.0:
+        ratio, misfit = _hold_misfit(result, holds, axis_cov * factors[:, :1, None],
+                                     accel_noise, config.kernel_width_s)
+        basis.append(f'verification: {len(holds)} holds, orientation error RMS '
+                     f'{verification.orientation_error_deg_rms:.3f} deg = {ratio:.2f} x the '
+                     f'predicted 1-sigma' + (f', every share x{ratio:.2f}' if ratio > 1.0
+                                             else ''))
+        if ratio > 1.0:
+            factors = factors * ratio ** 2
+        if ratio > VERIFICATION_FAIL_RATIO:
+            warnings.append(
+                f'verification failed: the orientation error at the holds (RMS '
+                f'{verification.orientation_error_deg_rms:.3f} deg) is {ratio:.1f} x what the '
+                f'covariance predicts (limit {VERIFICATION_FAIL_RATIO:g} x); the misfit points '
+                f'at the axes of {", ".join(misfit) or "no single joint"}: the model or the '
+                f'sensor model is wrong there, tip_rms_mm is inflated to match')
+    elif verification is not None:
+        basis.append('no verification holds away from home with gravity: verification not '
+                     'used')
+    else:
+        basis.append('no verification motion: residuals and covariance only')
+    per_joint = {name: 1e3 * math.sqrt(float(factors[i] @ shares[i]))
+                 for i, name in enumerate(names)}
+    tip_rms = math.sqrt(sum(mm ** 2 for mm in per_joint.values()))
+    return AccuracyEstimate(
+        tip_rms_mm=tip_rms, tip_sigma_rms_mm=sigma_rms,
+        tip_sigma_p95_mm=float(np.percentile(sigma_mm, 95.0)), per_joint_mm=per_joint,
+        residual_inflation=inflation, verification_ratio=ratio, misfit_joints=misfit,
+        basis=tuple(basis), poses=int(n_poses), spread_rad=float(spread_rad),
+        warnings=tuple(warnings))
+
+
+def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], axis_cov: FloatArray,
+                 accel_noise: float, kernel_width_s: float) -> tuple[float, tuple[str, ...]]:
+    """
+    Hold orientation misfit over its prediction, and the joints whose axes explain it.
+
+    At a hold at ``q`` the specific force points along ``-R(q)^T g``; a left rotation error
+    ``d`` of ``R`` (reference frame) moves its direction, seen in the reference frame, by
+    ``d x g_hat``. With ``H_k = -[g_hat]x J_k`` (``J_k`` the axis-to-orientation Jacobians at
+    the hold) the predicted error covariance is ``H_k C H_k^T`` plus the accelerometer noise
+    averaged over the hold. The axes' least-squares update ``C H^T (H C H^T + N)^-1 e`` on the
+    measured errors ``e`` splits the misfit among the joints.
+
+    """
+    model = result.model
+    g_hat = result.gravity_reference / np.linalg.norm(result.gravity_reference)
+    q = np.stack([h.positions for h in holds])
+    jacobians = axis_orientation_jacobians(model, q)                # (n, K, 3, 3)
+    rotations = tip_pose_from_joints(model, q)[:, :3, :3]
+    projector = -skew(g_hat)
+    errors, rows, noise = [], [], []
+    for k, hold in enumerate(holds):
+        # Measured minus predicted direction, in the reference frame.
+        errors.append(rotations[k] @ (hold.measured_direction - hold.predicted_direction))
+        rows.append(np.concatenate([projector @ jacobians[i, k] for i in range(model.dof)],
+                                   axis=1))                          # (3, 3n)
+        independent = max((hold.end_s - hold.start_s) / kernel_width_s, 1.0)
+        level = accel_noise if math.isfinite(accel_noise) else 0.0
+        gravity = float(np.linalg.norm(result.gravity_reference))
+        noise.append((level / gravity) ** 2 / independent)
+    e = np.concatenate(errors)
+    h = np.concatenate(rows)                                        # (3K, 3n)
+    prior = np.zeros((3 * model.dof, 3 * model.dof))
+    for i in range(model.dof):
+        prior[3 * i:3 * i + 3, 3 * i:3 * i + 3] = axis_cov[i]
+    # The direction error has no component along gravity: noise only across it.
+    across = np.eye(3) - np.outer(g_hat, g_hat)
+    noise_cov = np.kron(np.diag(noise), across)
+    predicted = h @ prior @ h.T + noise_cov
+    ratio = math.sqrt(float(e @ e) / max(float(np.trace(predicted)), 1e-30))
+    if ratio <= 1.0:
+        return ratio, ()
+    update = prior @ h.T @ np.linalg.pinv(predicted, rcond=1e-12) @ e
+    explained = np.array([float(np.sum((h[:, 3 * i:3 * i + 3] @ update[3 * i:3 * i + 3]) ** 2))
+                          for i in range(model.dof)])
+    share = explained / explained.sum() if explained.sum() > 0.0 else explained
+    order = np.argsort(share)[::-1]
+    return ratio, tuple(model.names[i] for i in order if share[i] >= MISFIT_JOINT_SHARE)

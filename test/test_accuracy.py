@@ -1,0 +1,135 @@
+"""The accuracy estimate against the simulator's truth (core.identification.estimate_accuracy)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.identification import (
+    band_noise, estimate_accuracy, IdentificationConfig, identify_recording, verify_model)
+from screw_calib.core.kinematics import (
+    aligned_tip_rms_error_mm, ArmModel, gravity_in_reference, ranger_mark1, rotation_about_axis)
+from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.recording import Recording
+from screw_calib.core.sensors import ideal_imu
+from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
+from screw_calib.io.calibration_file import dumps_calibration, loads_calibration
+
+#: Estimate / true tip RMS of the seeded case below; bench_accuracy measures 1.65 for it.
+RATIO_BOUNDS = (0.5, 2.0)
+#: Accelerometer cross-axis coupling planted as the wrong sensor model (the engine assumes
+#: none when it does not estimate the sensor terms).
+CROSS_AXIS = 0.02
+
+
+@pytest.fixture(scope='module')
+def arm():
+    model, base = ranger_mark1()
+    return model, gravity_in_reference(base)
+
+
+@pytest.fixture(scope='module')
+def ideal(arm):
+    """Return a seeded ideal-IMU recording of the default arcs and its identification."""
+    model, gravity = arm
+    profile = sensor_profile('ideal', 0)
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, ArcProtocol()),
+                                   config=SimulationConfig(seed=0), imu_errors=profile.imu)
+    config = IdentificationConfig(estimate_sensor_terms=False)
+    return recording, config, identify_recording(recording, config)
+
+
+def test_estimate_is_within_bounds_of_the_true_tip_rms(arm, ideal):
+    model, _ = arm
+    recording, config, result = ideal
+    estimate = estimate_accuracy(result, recording, config=config)
+    truth = aligned_tip_rms_error_mm(result.model, model)
+    assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
+    assert estimate.tip_sigma_rms_mm <= estimate.tip_sigma_p95_mm
+    assert estimate.tip_rms_mm == pytest.approx(
+        math.sqrt(sum(mm ** 2 for mm in estimate.per_joint_mm.values())))
+    assert set(estimate.per_joint_mm) == set(model.names)
+    assert estimate.verification_ratio is None
+    assert any('no verification motion' in line for line in estimate.basis)
+
+
+def test_accuracy_section_is_written_and_read_back(ideal):
+    _, _, result = ideal
+    section = estimate_accuracy(result).to_dict()
+    again = loads_calibration(dumps_calibration(result.model, {'accuracy': section}))
+    assert again.metadata['accuracy'] == section
+    assert section['tip_rms_mm'] > 0.0 and section['poses'] == 200
+    # Without the recording the residuals cannot be judged: the basis says so.
+    assert any('taken as noise' in line for line in section['basis'])
+
+
+def test_band_noise_is_the_simulated_white_noise(ideal):
+    recording, config, _ = ideal
+    gyro, accel = band_noise(recording, config)
+    imu = sensor_profile('ideal', 0).imu
+    rate = 1000.0
+    assert gyro == pytest.approx(imu.gyro_noise_density * math.sqrt(rate), rel=0.1)
+    assert accel == pytest.approx(imu.accel_noise_density * math.sqrt(rate), rel=0.1)
+
+
+def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal):
+    model, _ = arm
+    recording, config, result = ideal
+    plain = estimate_accuracy(result, recording, config=config)
+    coupling = np.eye(3) + CROSS_AXIS * np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]])
+    wrong = dataclasses.replace(recording, accel=recording.accel @ coupling.T)
+    distorted = identify_recording(wrong, config)
+    estimate = estimate_accuracy(distorted, wrong, config=config)
+    truth = aligned_tip_rms_error_mm(distorted.model, model)
+    assert truth > 3.0 * aligned_tip_rms_error_mm(result.model, model)   # the error is real
+    # The estimate grows with the error (5x here; the truth grows 26x: the residuals see only
+    # the part of a cross-axis coupling the fit cannot absorb).
+    assert estimate.tip_rms_mm > 3.0 * plain.tip_rms_mm
+    assert estimate.residual_inflation > 1.5 * plain.residual_inflation
+
+
+def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate_hz=400.0):
+    """Ideal IMU: home rest, minimum-jerk moves through the offsets with holds, back home."""
+    home = model.home
+    targets = [home] + [home + np.asarray(p) for p in offsets] + [home]
+    t = np.arange(int((1.0 + (len(targets) - 1) * (move_s + hold_s)) * rate_hz)) / rate_hz
+    q = np.tile(home, (t.size, 1))
+    qd, qdd = np.zeros_like(q), np.zeros_like(q)
+    for k in range(1, len(targets)):
+        rows = t >= 1.0 + (k - 1) * (move_s + hold_s)
+        tau = np.clip((t[rows] - t[rows][0]) / move_s, 0.0, 1.0)[:, None]
+        span = (targets[k] - targets[k - 1])[None, :]
+        q[rows] = targets[k - 1] + tau ** 3 * (10 - 15 * tau + 6 * tau ** 2) * span
+        qd[rows] = 30 * tau ** 2 * (1 - tau) ** 2 / move_s * span
+        qdd[rows] = 60 * tau * (1 - 3 * tau + 2 * tau ** 2) / move_s ** 2 * span
+    gyro, accel = ideal_imu(model, q, qd, qdd, gravity)
+    stamps = (1_000_000_000 + np.round(t * 1e9)).astype(np.int64)
+    return Recording(stamps, gyro, accel, stamps, model.names, q)
+
+
+def test_failed_verification_warns_and_names_the_tilted_joint(arm, ideal):
+    model, gravity = arm
+    _, _, result = ideal
+    offsets = [np.array([0.4, -0.3, 0.3, 0.5, -0.4, 0.6]),
+               np.array([-0.5, 0.2, -0.35, -0.4, 0.5, -0.5]),
+               np.array([0.3, 0.4, -0.3, 0.3, 0.4, -0.4]),
+               np.array([-0.3, -0.4, 0.4, -0.5, -0.3, 0.5])]
+    recording = verification_recording(model, gravity, offsets)
+    # The identified model with joint_2's axis turned by 1 deg: the truth moved the arm.
+    joints = list(result.model.joints)
+    axis = joints[1].axis
+    turn = np.cross(axis, [0.0, 0.0, 1.0])
+    joints[1] = dataclasses.replace(joints[1], axis=rotation_about_axis(
+        turn / np.linalg.norm(turn), math.radians(1.0)) @ axis)
+    wrong = dataclasses.replace(result, model=ArmModel(tuple(joints), metadata=dict(
+        result.model.metadata)))
+    good = estimate_accuracy(result, verification=verify_model(
+        recording, result.model, gravity_reference=result.gravity_reference))
+    bad = estimate_accuracy(wrong, verification=verify_model(
+        recording, wrong.model, gravity_reference=wrong.gravity_reference))
+    assert good.verification_ratio is not None and not good.verification_failed
+    assert bad.verification_failed
+    assert bad.misfit_joints[0] == model.names[1]
+    assert bad.warnings and model.names[1] in bad.warnings[0]
+    assert bad.tip_rms_mm > 3.0 * good.tip_rms_mm
