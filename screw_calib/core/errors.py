@@ -75,6 +75,7 @@ class ExitCode(enum.IntEnum):
     DATA_STOPPED = 9
     TRACKING_ERROR = 10
     NOT_DELIVERED = 11
+    VERIFICATION_FAILED = 12
     INTERRUPTED = 130
 
 
@@ -101,6 +102,10 @@ EXIT_CODE_MEANINGS = {
                              'limit (arm held)',
     ExitCode.NOT_DELIVERED: 'delivery error: subscribers missing, or messages not '
                             'acknowledged in time',
+    ExitCode.VERIFICATION_FAILED: 'verification failed: the orientation error of the '
+                                  'verification motion is far above what the covariance of '
+                                  'the calibration predicts (calibration written; only with '
+                                  '--fail-on-verification)',
     ExitCode.INTERRUPTED: 'interrupted by SIGINT/SIGTERM before the work was done',
 }
 
