@@ -175,7 +175,8 @@ def test_usage_errors_exit_2_without_a_graph(tmp_path: Path, args: list, message
 
 
 def test_ros_style_mock_argument_and_overrides(tmp_path: Path) -> None:
-    from screw_calib.nodes.calibrate import commander_overrides, parse_options
+    from screw_calib.nodes.calibrate import parse_options
+    from screw_calib.nodes.calibration.options import commander_overrides
 
     options = parse_options(['calibrate', 'mock:=true', '--output', str(tmp_path), '--set',
                              'periods_s=[1, 2.5]', '--set', 'repeats=2'])

@@ -104,7 +104,7 @@ class FakeStats:
 
 
 def test_calibrate_line_shows_phase_arm_time_and_counters():
-    from screw_calib.nodes.calibrate import MotionProgress
+    from screw_calib.nodes.calibration.progress import MotionProgress
 
     commander_node = type('Node', (), {'commander': FakeCommander()})()
     recorder_node = type('Recorder', (), {
