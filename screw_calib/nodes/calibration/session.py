@@ -143,7 +143,7 @@ class CalibrationSession:
 
     @property
     def topics(self) -> tuple[str, str]:
-        """The recorded IMU and JointState topics."""
+        """Return the recorded IMU and JointState topics."""
         return (self.recorder_node.imu_topic, self.recorder_node.joint_topic)
 
     # --- phases ---------------------------------------------------------------------------------

@@ -176,9 +176,11 @@ class TrajectoryCommander:
         start_ns : int
             Its start stamp [ns, arm clock].
         duration_s : float
+            Its duration [s, arm clock].
         expected : callable
             Planned positions [rad] at a time from the start [s].
         cancel : threading.Event
+            Set: stop (``CANCELLED``).
         progress : list of (time from start [s], phase text), or None
             Phase texts shown as the arm passes their times; None: not part of the plan's
             arm time (``arm_elapsed_s`` is left alone).
