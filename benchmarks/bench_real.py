@@ -8,6 +8,8 @@ screw engine and with ``--method thesis``. The IMU mount on the robot's tool is 
 identified lines are compared after the best rigid alignment onto the robot's (rotation from
 the axes, translation from the lines) and by the mount-free invariants: the angles between
 the three identified axes (truth 90 deg) and the distances between their lines (truth 0 mm).
+A second table (``data_limits``) measures what each recording allows: the accelerometer
+magnitude's spread over orientations beside the centripetal term the lines are read from.
 
 Usage: ``python benchmarks/bench_real.py [--data DIR] [--methods screw,thesis]
 [--output FILE] [--raw]``. Prints a table and writes ``bench-results/bench_real.json``.
@@ -70,6 +72,59 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
     }
 
 
+#: Gyro magnitude below which IMU samples count as quasi-static for the magnitude spread [rad/s].
+QUASI_STATIC_RAD_S = 0.3
+#: Largest change of the gyro magnitude over the averaging window of a quasi-static sample
+#: [rad/s].
+STEADY_RATE_CHANGE_RAD_S = 0.05
+#: Moving-average length of the accelerometer for the magnitude spread [samples].
+SMOOTHING_SAMPLES = 21
+#: Lever signals below this are not compared with the spread (a line through the tool) [m/s^2].
+MIN_LEVER_SIGNAL = 0.01
+
+
+def data_limits(converted: DatasetRecording) -> dict:
+    """
+    Measure what the data itself allows, from the recording and the robot's truth alone.
+
+    - ``accel_magnitude_spread``: 5-95 % range of ``|f|`` (averaged over ``SMOOTHING_SAMPLES``)
+      over quasi-static IMU samples [m/s^2]: the orientation-dependent accelerometer error
+      (scale, cross-axis, bias) that a gravity model of fixed magnitude leaves in every fit.
+    - ``lever_signal``: per joint, ``omega_peak^2 d`` with ``omega_peak`` the 99th percentile
+      of ``|gyro|`` in the joint's phase and ``d`` the distance from the tool centre point to
+      the joint's line [m/s^2]: the centripetal term the line position is read from.
+    - ``robot_report_hz``: the rate of the robot's own reports (the "encoder").
+
+    """
+    recording = converted.recording
+    truth = converted.truth
+    speed = np.linalg.norm(recording.gyro, axis=1)
+    # Averaged over SMOOTHING_SAMPLES (about 0.2 s) so white noise does not widen the range;
+    # quasi-static where the rate stays low and steady over that window (centripetal and
+    # tangential terms under 0.03 and 0.07 m/s^2 at 0.285 m).
+    windows = np.lib.stride_tricks.sliding_window_view(speed, SMOOTHING_SAMPLES)
+    steady = (windows.max(axis=1) < QUASI_STATIC_RAD_S) \
+        & (np.ptp(windows, axis=1) < STEADY_RATE_CHANGE_RAD_S)
+    box = np.ones(SMOOTHING_SAMPLES) / SMOOTHING_SAMPLES
+    smooth = np.stack([np.convolve(recording.accel[:, c], box, mode='valid') for c in range(3)],
+                      axis=1)
+    magnitude = np.linalg.norm(smooth, axis=1)[steady]
+    low, high = np.percentile(magnitude, [5.0, 95.0])
+    joint_time = recording.joint_stamp_ns * 1e-9
+    imu_time = recording.imu_stamp_ns * 1e-9
+    signal = {}
+    for k, name in enumerate(JOINT_NAMES):
+        offset = truth.tool_start - truth.points[k]
+        distance = float(np.linalg.norm(offset - truth.axes[k] * float(offset @ truth.axes[k])))
+        moving = np.flatnonzero(np.abs(recording.joint_positions[:, k]) > 0.05)
+        phase = (imu_time >= joint_time[moving[0]]) & (imu_time <= joint_time[moving[-1]])
+        peak = float(np.percentile(speed[phase], 99.0))
+        signal[name] = peak ** 2 * distance
+    duration = float(joint_time[-1] - joint_time[0])
+    return {'accel_magnitude_spread': float(high - low), 'lever_signal': signal,
+            'robot_report_hz': (joint_time.size - 1) / duration}
+
+
 def run(data: Path, methods: tuple[str, ...], clean: bool = True) -> list[dict]:
     """Convert (``clean``: without NaN rows and stamps going back) and identify every file."""
     rows = []
@@ -80,7 +135,8 @@ def run(data: Path, methods: tuple[str, ...], clean: bool = True) -> list[dict]:
                'robot_reports': int(converted.recording.joint_stamp_ns.size),
                'nan_rows_left_out': int(converted.nonfinite_rows.size),
                'stamps_back_left_out': int(converted.nonincreasing_rows.size),
-               'truth_fit_residual_mm': converted.truth.fit_residual_mm.tolist()}
+               'truth_fit_residual_mm': converted.truth.fit_residual_mm.tolist(),
+               'limits': data_limits(converted)}
         with tempfile.TemporaryDirectory(prefix='bench_real_') as folder:
             bag = Path(folder) / 'bag'
             write_recording(converted.recording, bag)
@@ -141,6 +197,25 @@ def print_table(rows: list[dict], methods: tuple[str, ...]) -> None:
                   f"{triple(cell['line_distances_mm'], 1):>20s} {cell['lag_ms']:7.1f}")
 
 
+def print_limits(rows: list[dict]) -> None:
+    """One line per recording: the accelerometer's magnitude spread beside the lever signal."""
+    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
+    header = (f"{'recording':22s} {'robot Hz':>8s} {'|f| spread m/s2':>15s} "
+              f"{'omega^2 d m/s2 ' + names:>28s} {'spread / signal ' + names:>26s}")
+    print(header)
+    print('-' * len(header))
+
+    def ratio(spread: float, signal: float) -> str:
+        return f'{spread / signal:.2f}' if signal > MIN_LEVER_SIGNAL else '-'
+    for row in rows:
+        limits = row['limits']
+        spread = limits['accel_magnitude_spread']
+        signal = limits['lever_signal']
+        print(f"{row['recording']:22s} {limits['robot_report_hz']:8.1f} {spread:15.3f} "
+              f"{' '.join(f'{v:.3f}' for v in signal.values()):>28s} "
+              f"{' '.join(ratio(spread, v) for v in signal.values()):>26s}")
+
+
 def main() -> None:
     """Run, print the table and the goals, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -162,6 +237,10 @@ def main() -> None:
     print(f'\nReal recordings ({data}): axis errors after the best rotation, line errors after '
           'the best rigid motion; truth: angles 90 deg, distances 0 mm\n')
     print_table(rows, methods)
+    print('\nWhat the data allows: the accelerometer magnitude over quasi-static samples (5-95 % '
+          'range; truth: one g everywhere) beside the centripetal term the lines are read from '
+          "(omega_peak^2 times the tool centre point's distance to the line)\n")
+    print_limits(rows)
     summaries = {method: summary(rows, method) for method in methods}
     # The baseline is of the cleaned conversion: compared only with cleaned runs.
     before = (json.loads(BASELINE.read_text())['summary']
