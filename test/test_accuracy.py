@@ -89,7 +89,7 @@ def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal)
     assert estimate.residual_inflation > 1.5 * plain.residual_inflation
 
 
-def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate_hz=400.0):
+def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate_hz=1000.0):
     """Ideal IMU: home rest, minimum-jerk moves through the offsets with holds, back home."""
     home = model.home
     targets = [home] + [home + np.asarray(p) for p in offsets] + [home]
@@ -108,28 +108,50 @@ def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate
     return Recording(stamps, gyro, accel, stamps, model.names, q)
 
 
-def test_failed_verification_warns_and_names_the_tilted_joint(arm, ideal):
+def tilted(result, index, angle_deg=1.0):
+    """Return the result with joint ``index``'s axis turned by ``angle_deg``."""
+    joints = list(result.model.joints)
+    axis = joints[index].axis
+    turn = np.cross(axis, [0.0, 0.0, 1.0])
+    joints[index] = dataclasses.replace(joints[index], axis=rotation_about_axis(
+        turn / np.linalg.norm(turn), math.radians(angle_deg)) @ axis)
+    return dataclasses.replace(result, model=ArmModel(tuple(joints), metadata=dict(
+        result.model.metadata)))
+
+
+def verified(result, recording):
+    """Return the accuracy estimate of ``result`` with its verification on ``recording``."""
+    return estimate_accuracy(result, verification=verify_model(
+        recording, result.model, gravity_reference=result.gravity_reference))
+
+
+@pytest.fixture(scope='module')
+def verification(arm):
     model, gravity = arm
-    _, _, result = ideal
     offsets = [np.array([0.4, -0.3, 0.3, 0.5, -0.4, 0.6]),
                np.array([-0.5, 0.2, -0.35, -0.4, 0.5, -0.5]),
                np.array([0.3, 0.4, -0.3, 0.3, 0.4, -0.4]),
                np.array([-0.3, -0.4, 0.4, -0.5, -0.3, 0.5])]
-    recording = verification_recording(model, gravity, offsets)
-    # The identified model with joint_2's axis turned by 1 deg: the truth moved the arm.
-    joints = list(result.model.joints)
-    axis = joints[1].axis
-    turn = np.cross(axis, [0.0, 0.0, 1.0])
-    joints[1] = dataclasses.replace(joints[1], axis=rotation_about_axis(
-        turn / np.linalg.norm(turn), math.radians(1.0)) @ axis)
-    wrong = dataclasses.replace(result, model=ArmModel(tuple(joints), metadata=dict(
-        result.model.metadata)))
-    good = estimate_accuracy(result, verification=verify_model(
-        recording, result.model, gravity_reference=result.gravity_reference))
-    bad = estimate_accuracy(wrong, verification=verify_model(
-        recording, wrong.model, gravity_reference=wrong.gravity_reference))
+    return verification_recording(model, gravity, offsets)
+
+
+def test_failed_verification_warns_and_names_the_tilted_joint(arm, ideal, verification):
+    model, _ = arm
+    _, _, result = ideal
+    good = verified(result, verification)
     assert good.verification_ratio is not None and not good.verification_failed
+    # joint_4's axis (parallel to no other) turned by 1 deg: the truth moved the arm.
+    bad = verified(tilted(result, 3), verification)
     assert bad.verification_failed
-    assert bad.misfit_joints[0] == model.names[1]
-    assert bad.warnings and model.names[1] in bad.warnings[0]
+    assert bad.misfit_joints[0] == model.names[3]
+    assert bad.warnings and model.names[3] in bad.warnings[0]
     assert bad.tip_rms_mm > 3.0 * good.tip_rms_mm
+
+
+def test_misfit_of_a_parallel_axis_names_its_parallel_group(arm, ideal, verification):
+    model, _ = arm
+    _, _, result = ideal
+    # Ranger joints 2, 3 and 5 are parallel: hold orientations cannot tell them apart.
+    bad = verified(tilted(result, 1), verification)
+    assert bad.verification_failed
+    assert set(bad.misfit_joints) == {model.names[1], model.names[2], model.names[4]}

@@ -13,9 +13,12 @@ share with the misfit the data reveal:
   it does not average out over the samples: it repeats with every arc of the same motion, so
   its variance counts ``MISFIT_CORRELATION`` times (an empirical factor, set on simulated
   recordings with known truth: ``benchmarks/bench_accuracy.py``);
+- IMU matrices the sensor-term fit found significant but left unapplied (``imu`` section):
+  their estimated size turns the axes and scales the lever arms;
 - the verification motion, when the recording holds one (``verify_model``): the orientation
-  error at the holds against the orientation 1-sigma the axis covariances predict there. The
-  ratio inflates every joint's share; which joints' axes explain the misfit comes from the
+  error at the holds against the orientation 1-sigma the axis covariances and the
+  accelerometer noise predict there. A ratio beyond ``VERIFICATION_NOISE_RATIO`` inflates
+  every joint's share; which joints' axes explain the misfit comes from the
   covariance-weighted least-squares update of the axes on the hold errors.
 """
 
@@ -44,6 +47,11 @@ NOISE_RATIO_TOLERANCE = 0.1
 MATRIX_MISFIT_F = 2.0
 #: Verification ratio above which the verification fails (misfit far above the prediction).
 VERIFICATION_FAIL_RATIO = 3.0
+#: Verification ratio up to which the hold misfit counts as scatter (2 (K - 1) squared normal
+#: errors over K = 4 holds exceed 1.5^2 times their mean about 5 % of the time).
+VERIFICATION_NOISE_RATIO = 1.5
+#: Axes closer than 5 deg to parallel (or antiparallel) count as parallel for the attribution.
+PARALLEL_COSINE = math.cos(math.radians(5.0))
 #: Share of the explained hold misfit that names a joint in ``misfit_joints``.
 MISFIT_JOINT_SHARE = 0.25
 
@@ -264,25 +272,28 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
     ratio, misfit, warnings = None, (), []
     holds = [] if verification is None else [
         h for h in verification.holds if math.isfinite(h.orientation_error_deg)]
-    if holds and np.linalg.norm(result.gravity_reference) > 0.0:
+    if len(holds) >= 2 and np.linalg.norm(result.gravity_reference) > 0.0:
+        hold_noise = accel_noise if math.isfinite(accel_noise) \
+            else float(result.metadata.get('accel_noise_rest', math.nan))
         ratio, misfit = _hold_misfit(result, holds, axis_cov * factors[:, :1, None],
-                                     accel_noise, config.kernel_width_s)
+                                     hold_noise)
         basis.append(f'verification: {len(holds)} holds, orientation error RMS '
                      f'{verification.orientation_error_deg_rms:.3f} deg = {ratio:.2f} x the '
-                     f'predicted 1-sigma' + (f', every share x{ratio:.2f}' if ratio > 1.0
-                                             else ''))
-        if ratio > 1.0:
+                     f'predicted 1-sigma' + (f', every share x{ratio:.2f}'
+                                             if ratio > VERIFICATION_NOISE_RATIO else ''))
+        if ratio > VERIFICATION_NOISE_RATIO:
             factors = factors * ratio ** 2
         if ratio > VERIFICATION_FAIL_RATIO:
             warnings.append(
                 f'verification failed: the orientation error at the holds (RMS '
                 f'{verification.orientation_error_deg_rms:.3f} deg) is {ratio:.1f} x what the '
                 f'covariance predicts (limit {VERIFICATION_FAIL_RATIO:g} x); the misfit points '
-                f'at the axes of {", ".join(misfit) or "no single joint"}: the model or the '
-                f'sensor model is wrong there, tip_rms_mm is inflated to match')
+                f'at the axes of {", ".join(misfit) or "no single joint"} (parallel axes '
+                f'together): the model or the sensor model is wrong there, tip_rms_mm is '
+                f'inflated to match')
     elif verification is not None:
-        basis.append('no verification holds away from home with gravity: verification not '
-                     'used')
+        basis.append('fewer than 2 verification holds away from home with gravity: '
+                     'verification not used')
     else:
         basis.append('no verification motion: residuals and covariance only')
     per_joint = {name: 1e3 * math.sqrt(float(factors[i] @ shares[i]))
@@ -297,7 +308,7 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
 
 
 def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], axis_cov: FloatArray,
-                 accel_noise: float, kernel_width_s: float) -> tuple[float, tuple[str, ...]]:
+                 accel_noise: float) -> tuple[float, tuple[str, ...]]:
     """
     Hold orientation misfit over its prediction, and the joints whose axes explain it.
 
@@ -306,7 +317,9 @@ def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], ax
     ``d x g_hat``. With ``H_k = -[g_hat]x J_k`` (``J_k`` the axis-to-orientation Jacobians at
     the hold) the predicted error covariance is ``H_k C H_k^T`` plus the accelerometer noise
     averaged over the hold. The axes' least-squares update ``C H^T (H C H^T + N)^-1 e`` on the
-    measured errors ``e`` splits the misfit among the joints.
+    measured errors ``e`` splits the misfit among the joints. The error of the identified
+    gravity direction is one vector at every hold (reference frame): the mean over the holds
+    is taken off first.
 
     """
     model = result.model
@@ -315,24 +328,30 @@ def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], ax
     jacobians = axis_orientation_jacobians(model, q)                # (n, K, 3, 3)
     rotations = tip_pose_from_joints(model, q)[:, :3, :3]
     projector = -skew(g_hat)
+    rate_hz = sum(j.samples for j in result.joints) / max(sum(
+        end - start for j in result.joints for start, end in j.windows), 1e-9)
+    level = accel_noise if math.isfinite(accel_noise) else 0.0
+    gravity = float(np.linalg.norm(result.gravity_reference))
     errors, rows, noise = [], [], []
     for k, hold in enumerate(holds):
         # Measured minus predicted direction, in the reference frame.
         errors.append(rotations[k] @ (hold.measured_direction - hold.predicted_direction))
         rows.append(np.concatenate([projector @ jacobians[i, k] for i in range(model.dof)],
                                    axis=1))                          # (3, 3n)
-        independent = max((hold.end_s - hold.start_s) / kernel_width_s, 1.0)
-        level = accel_noise if math.isfinite(accel_noise) else 0.0
-        gravity = float(np.linalg.norm(result.gravity_reference))
-        noise.append((level / gravity) ** 2 / independent)
-    e = np.concatenate(errors)
-    h = np.concatenate(rows)                                        # (3K, 3n)
+        samples = max((hold.end_s - hold.start_s) * rate_hz, 1.0)
+        noise.append((level / gravity) ** 2 / samples)
+    # The identified gravity direction has its own error, the same vector at every hold in
+    # the reference frame: the misfit is judged on the errors less their mean over the holds.
+    count = len(holds)
+    centre = np.kron(np.eye(count) - np.full((count, count), 1.0 / count), np.eye(3))
+    e = centre @ np.concatenate(errors)
+    h = centre @ np.concatenate(rows)                               # (3K, 3n)
     prior = np.zeros((3 * model.dof, 3 * model.dof))
     for i in range(model.dof):
         prior[3 * i:3 * i + 3, 3 * i:3 * i + 3] = axis_cov[i]
     # The direction error has no component along gravity: noise only across it.
     across = np.eye(3) - np.outer(g_hat, g_hat)
-    noise_cov = np.kron(np.diag(noise), across)
+    noise_cov = centre @ np.kron(np.diag(noise), across) @ centre.T
     predicted = h @ prior @ h.T + noise_cov
     ratio = math.sqrt(float(e @ e) / max(float(np.trace(predicted)), 1e-30))
     if ratio <= 1.0:
@@ -341,5 +360,13 @@ def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], ax
     explained = np.array([float(np.sum((h[:, 3 * i:3 * i + 3] @ update[3 * i:3 * i + 3]) ** 2))
                           for i in range(model.dof)])
     share = explained / explained.sum() if explained.sum() > 0.0 else explained
-    order = np.argsort(share)[::-1]
-    return ratio, tuple(model.names[i] for i in order if share[i] >= MISFIT_JOINT_SHARE)
+    order = [int(i) for i in np.argsort(share)[::-1] if share[i] >= MISFIT_JOINT_SHARE]
+    # Orientations cannot tell parallel axes apart: a named joint brings its parallel ones.
+    axes = np.stack([j.axis for j in model.joints])
+    named: list[int] = []
+    for i in order:
+        for k in [i] + [k for k in range(model.dof)
+                        if abs(float(axes[i] @ axes[k])) > PARALLEL_COSINE]:
+            if k not in named:
+                named.append(k)
+    return ratio, tuple(model.names[i] for i in named)
