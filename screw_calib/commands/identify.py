@@ -126,6 +126,37 @@ def joint_table(result: Any) -> str:
     return '\n'.join(lines)
 
 
+def order_and_verification_lines(result: Any) -> list[str]:
+    """One line on where the chain order came from, one on the verification residuals."""
+    lines = []
+    order = getattr(result, 'order', None)
+    if order is not None:
+        names = ', '.join(order.order)
+        if order.source == 'data':
+            lines.append(f'chain order from the data: {names} (confidence '
+                         f'{order.confidence:.2f} over {order.informative_s:.1f} s with two or '
+                         f'more joints away from home)')
+        elif order.source == 'given' and order.best is not None:
+            agree = 'agrees' if order.best.order == order.order else 'DISAGREES'
+            lines.append(f'chain order as given: {names}; the data {agree} (confidence '
+                         f'{order.confidence:.2f})')
+        else:
+            lines.append(f'chain order: {names}; {order.note}')
+    verification = getattr(result, 'verification', None)
+    if verification is not None and verification.available:
+        parts = []
+        if verification.holds and verification.gravity_modelled:
+            parts.append(f'{len(verification.holds)} holds, gravity direction error RMS '
+                         f'{verification.orientation_error_deg_rms:.3f} deg (max '
+                         f'{verification.orientation_error_deg_max:.3f})')
+        if verification.moves:
+            parts.append(f'{len(verification.moves)} multi-joint moves, residual RMS '
+                         f'{verification.rate_residual_rms:.4f} rad/s and '
+                         f'{verification.specific_force_residual_rms:.3f} m/s2')
+        lines.append('verification: ' + '; '.join(parts))
+    return lines
+
+
 def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/data_raw',
                  joint_topic: str = '/joint_states', joints: Sequence[str] | None = None,
                  gravity: str = 'auto', method: str = 'screw', urdf: str | Path | None = None,
@@ -256,6 +287,8 @@ def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
               f'{f" ({result.gravity_magnitude:.3f} m/s2)" if result.gravity_detected else ""}'
               f'; IMU-vs-encoder lag: {result.lag_s * 1e3:+.3f} ms')
         print(joint_table(result))
+        for line in order_and_verification_lines(result):
+            print(line)
         if result.skipped_intervals:
             print(f'skipped {len(result.skipped_intervals)} intervals (several joints moving '
                   'or unusable); listed in the calibration metadata')

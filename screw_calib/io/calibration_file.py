@@ -203,4 +203,7 @@ def identification_metadata(result: Any, recording: Recording, warnings: Sequenc
              'joints': [str(j) for j in s.joints], 'reason': str(s.reason)}
             for s in result.skipped_intervals],
         'warnings': [str(w) for w in tuple(warnings) + tuple(result.warnings)],
+        'order': None if getattr(result, 'order', None) is None else result.order.to_dict(),
+        'verification': None if getattr(result, 'verification', None) is None
+        else result.verification.to_dict(),
     }

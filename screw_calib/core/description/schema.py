@@ -46,6 +46,21 @@ mapping produced here::
         residual_inflation: 1.3   # factor on the propagated 1-sigma from the fit residuals
         verification_ratio: 1.1   # verification misfit / covariance prediction (null: no motion)
         misfit_joints: []         # joints the verification misfit points at
+      order:                      # optional: where the chain order came from
+        joints: [joint_1, ...]    # the order used, base first
+        source: data              # data | joint_state (not checked) | given (--joints)
+        confidence: 1.0           # share of the best order among those the data allow (null:
+        best: {order: [...], rate_residual_rms: 0.002, specific_force_residual_rms: 0.015}
+        runner_up: {...}          # the data did not decide), given: {...}, note, warnings
+      verification:               # optional: the model against motion it was not fitted on
+        holds: 4                  # holds away from home, multi-joint moves
+        moves: 5
+        orientation_error_deg_rms: 0.01   # gravity direction at the holds [deg]
+        orientation_error_deg_max: 0.02
+        rate_residual_rms: 0.002          # along the moves [rad/s]
+        specific_force_residual_rms: 0.015  # [m/s^2]
+        per_hold: [...]           # start_s, end_s, orientation_error_deg
+        per_move: [...]           # start_s, end_s, joints, both residuals
 
 Reading validates everything and raises ``ModelError`` naming the joint and the field; an axis
 whose norm is off by more than 1e-6 is rejected, never silently normalised. Floats pass through
@@ -64,8 +79,10 @@ from screw_calib.core.kinematics import ArmModel, Joint, JOINT_TYPES, JointQuali
 
 SCHEMA_VERSION = 1
 ROOT_KEY = 'screw_calib'
+#: Optional free-form sections, written from and read back into ``ArmModel.metadata``.
+RESULT_SECTIONS = ('order', 'verification')
 TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints', 'metadata', 'imu',
-                  'accuracy')
+                  'accuracy') + RESULT_SECTIONS
 #: Keys of the optional ``imu`` section and their kinds.
 IMU_MATRIX_KEYS = ('accel_matrix', 'accel_matrix_std', 'gyro_matrix', 'gyro_matrix_std')
 IMU_NUMBER_KEYS = ('lag_offset_s', 'lag_drift', 'lag_drift_std', 'significance_f',
@@ -141,12 +158,20 @@ def model_to_dict(model: ArmModel, metadata: Mapping[str, Any] | None = None) ->
     merged.update(metadata or {})
     imu = merged.pop('imu', None)
     accuracy = merged.pop('accuracy', None)
+    sections = {key: merged.pop(key, None) for key in RESULT_SECTIONS}
     if merged:
         body['metadata'] = _plain(merged, 'metadata')
     if imu is not None:
         body['imu'] = _imu_section(_plain(imu, 'imu'), 'imu')
     if accuracy is not None:
         body['accuracy'] = _accuracy_section(_plain(accuracy, 'accuracy'), 'accuracy')
+    for key, value in sections.items():
+        if value is None:
+            continue
+        section = _plain(value, key)
+        if not isinstance(section, dict):
+            raise ModelError(f'{key}: expected a mapping, got {_describe(section)}')
+        body[key] = section
     return {ROOT_KEY: body}
 
 
@@ -213,6 +238,12 @@ def model_from_dict(data: Any, source: str = 'calibration') -> ArmModel:
         metadata['imu'] = _imu_section(body['imu'], f'{source}: field imu')
     if body.get('accuracy') is not None:
         metadata['accuracy'] = _accuracy_section(body['accuracy'], f'{source}: field accuracy')
+    for key in RESULT_SECTIONS:
+        if body.get(key) is not None:
+            if not isinstance(body[key], Mapping):
+                raise ModelError(f'{source}: field {key}: expected a mapping, got '
+                                 f'{_describe(body[key])}')
+            metadata[key] = dict(body[key])
     try:
         return ArmModel(joints, reference_frame=reference_frame, imu_frame=imu_frame,
                         metadata=metadata)

@@ -68,7 +68,8 @@ class IdentificationConfig:
         lag drift, accelerometer and gyro matrices) and fit the corrected recording.
     fit_traces : bool
         Keep each joint's filtered measured and modelled signals (``JointDiagnostics.
-        fit_trace``, for plots); off by default, they cost memory.
+        fit_trace``, for plots) and the verification's (``VerificationResult.trace``); off by
+        default, they cost memory.
     imu_pass : bool
         Look for an IMU pass (holds in spread orientations, ``imu_calibration``) in the
         recording; when found, the IMU is calibrated from it and the screws are fitted on the
@@ -76,6 +77,10 @@ class IdentificationConfig:
     imu_calibration : ImuCalibration or None
         An earlier IMU calibration to apply instead (no pass is looked for, no matrices are
         estimated).
+    discover_order : bool
+        Find the chain order from the data (``core.identification.order``) where the
+        recording holds motion that reveals it. Without ``joint_order`` the order found is
+        used; with it, a contradiction is a warning and the given order is kept.
 
     """
 
@@ -97,6 +102,7 @@ class IdentificationConfig:
     fit_traces: bool = False
     imu_pass: bool = True
     imu_calibration: object | None = None
+    discover_order: bool = True
 
     def __post_init__(self) -> None:
         """Validate every field; raise ``ValueError`` (``DataError``) naming it."""
@@ -117,7 +123,8 @@ class IdentificationConfig:
                     or not math.isfinite(value) or not low <= value <= high:
                 raise DataError(f'IdentificationConfig.{label}: expected a number in '
                                 f'[{low}, {high}], got {value!r}')
-        for label in ('estimate_lag', 'estimate_sensor_terms', 'fit_traces', 'imu_pass'):
+        for label in ('estimate_lag', 'estimate_sensor_terms', 'fit_traces', 'imu_pass',
+                      'discover_order'):
             if not isinstance(getattr(self, label), (bool, np.bool_)):
                 raise DataError(f'IdentificationConfig.{label}: expected a bool, '
                                 f'got {getattr(self, label)!r}')

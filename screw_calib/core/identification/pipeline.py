@@ -49,6 +49,7 @@ from screw_calib.core.identification.fit import fit_joint, JointFit
 from screw_calib.core.identification.imu_calibration import (
     apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration)
 from screw_calib.core.identification.lag import estimate_lag
+from screw_calib.core.identification.order import discover_order
 from screw_calib.core.identification.prepare import (
     prepare, PreparedRecording, rest_statistics, window_index_ranges)
 from screw_calib.core.identification.quality import (
@@ -60,6 +61,7 @@ from screw_calib.core.identification.segmentation import (
 from screw_calib.core.identification.sensor_terms import (
     apply_sensor_terms, estimate_sensor_terms, SensorTerms)
 from screw_calib.core.identification.thesis_method import identify_thesis
+from screw_calib.core.identification.verification import verify_model
 from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
 from screw_calib.core.planning import MIN_ORIENTATIONS
 from screw_calib.core.recording import Recording
@@ -227,6 +229,38 @@ def identify_recording(recording: Recording,
     """
     if not isinstance(config, IdentificationConfig):
         raise DataError(f'config: expected IdentificationConfig, got {type(config).__name__}')
+    result, measured = identify_screws(recording, config, progress)
+    if config.discover_order:
+        order = discover_order(measured, result.model, gravity_reference=result.gravity_reference,
+                               gyro_bias=result.metadata.get('gyro_bias'),
+                               accel_bias=result.metadata.get('accel_bias'),
+                               lag_s=result.lag_s, given=config.joint_order)
+        if order.source == 'data' and order.order != result.model.names:
+            # The screws were moved to the reference frame along the assumed order.
+            result, measured = identify_screws(
+                recording, replace(config, joint_order=order.order), progress)
+        result = replace(result, order=order, warnings=result.warnings + order.warnings)
+    verification = verify_model(measured, result.model,
+                                gravity_reference=result.gravity_reference,
+                                gyro_bias=result.metadata.get('gyro_bias'),
+                                accel_bias=result.metadata.get('accel_bias'),
+                                lag_s=result.lag_s, keep_trace=config.fit_traces)
+    result = replace(result, verification=verification)
+    return result.with_intervals(verification.intervals())
+
+
+def identify_screws(recording: Recording, config: IdentificationConfig,
+                    progress: ProgressCallback = None) -> tuple[IdentificationResult, Recording]:
+    """
+    ``identify_recording`` in the order of ``config`` (no order search, no verification).
+
+    Returns
+    -------
+    result : IdentificationResult
+    measured : Recording
+        The recording as fitted (IMU terms applied), for the verification.
+
+    """
     issues = check_recording(recording)
     check_warnings = raise_for_errors(issues)
     # A steady accelerometer tone is the data checks' warning; the per-joint motion-excited
@@ -234,7 +268,7 @@ def identify_recording(recording: Recording,
     tone_reported = reports_accelerometer_tone(issues)
     if config.method == 'thesis':
         result = identify_thesis(recording, config, progress)
-        return replace(result, warnings=tuple(check_warnings) + result.warnings)
+        return replace(result, warnings=tuple(check_warnings) + result.warnings), recording
     original_start_ns = int(recording.imu_stamp_ns[0])
     recording, imu_calibration, pass_warnings = imu_intrinsics(recording, config)
     prep = prepare(recording, config)
@@ -338,7 +372,8 @@ def identify_recording(recording: Recording,
                   'rest_accel_magnitude': prep.rest_accel_magnitude,
                   'imu': imu_terms, 'imu_calibration': imu_calibration},
         intervals=labelled_intervals(diagnostics, skipped_sorted) + pass_interval(
-            imu_calibration, (int(recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9))
+            imu_calibration, (int(recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9)), \
+        prep.recording
 
 
 def pass_interval(calibration: ImuCalibration | None,

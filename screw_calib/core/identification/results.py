@@ -6,7 +6,9 @@ from dataclasses import dataclass, field, replace
 from typing import Iterable, NamedTuple, Sequence
 
 from screw_calib.core.errors import UsageError
+from screw_calib.core.identification.order import OrderEvidence
 from screw_calib.core.identification.segmentation import ArcInterval, SkippedInterval
+from screw_calib.core.identification.verification import VerificationResult
 from screw_calib.core.kinematics import ArmModel, FloatArray
 
 #: Kinds of ``LabelledInterval``: a joint's single-joint window the fit used, an interval left
@@ -162,6 +164,10 @@ class IdentificationResult:
         Labelled intervals in time order: the joints' windows and the excluded intervals
         (``labelled_intervals``), plus any a caller adds with ``with_intervals`` (an IMU pass,
         the verification moves).
+    order : OrderEvidence or None
+        The chain order used, its source and confidence (None when not searched).
+    verification : VerificationResult or None
+        The model checked on the holds away from home and the multi-joint moves.
 
     """
 
@@ -178,6 +184,8 @@ class IdentificationResult:
     start_stamp_ns: int
     metadata: dict = field(default_factory=dict, compare=False)
     intervals: tuple[LabelledInterval, ...] = ()
+    order: OrderEvidence | None = None
+    verification: VerificationResult | None = None
 
     def with_intervals(self, extra: Iterable[LabelledInterval]) -> 'IdentificationResult':
         """

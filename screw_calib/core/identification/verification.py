@@ -164,6 +164,14 @@ class VerificationResult:
         """Return True when the recording held any hold or move to verify on."""
         return bool(self.holds or self.moves)
 
+    def intervals(self) -> list[tuple[str, str, float, float]]:
+        """``('verification', label, start_s, end_s)`` of every move and hold, for a timeline."""
+        moves = [('verification', f'move {k + 1}', m.start_s, m.end_s)
+                 for k, m in enumerate(self.moves)]
+        holds = [('verification', f'hold {k + 1}', h.start_s, h.end_s)
+                 for k, h in enumerate(self.holds)]
+        return sorted(moves + holds, key=lambda i: i[2])
+
     def to_dict(self) -> dict:
         """Plain-type summary for the calibration file (no traces)."""
         def number(value: float, digits: int) -> float | None:
@@ -229,9 +237,13 @@ def smooth_columns(values: FloatArray, taps: FloatArray) -> FloatArray:
 
 
 def motion_on_grid(recording: Recording, names: tuple[str, ...], lag_s: float = 0.0,
-                   smoothing_s: float = SMOOTHING_S) -> MotionOnGrid:
+                   smoothing_s: float = SMOOTHING_S,
+                   span_s: tuple[float, float] | None = None) -> MotionOnGrid:
     """
     Put encoders and IMU on the IMU's uniform grid and smooth both with one filter.
+
+    ``span_s`` (seconds since the first IMU stamp) limits the grid to that interval plus one
+    filter window either side.
 
     Raises
     ------
@@ -247,17 +259,26 @@ def motion_on_grid(recording: Recording, names: tuple[str, ...], lag_s: float = 
     uniform, t, dt, valid = resample_imu(recording, warnings)
     columns = [recording.joint_names.index(n) for n in names]
     t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
-    spline = CubicSpline(t_enc, recording.joint_positions[:, columns])
-    encoder_time = np.clip(t - lag_s, t_enc[0], t_enc[-1])
-    raw = spline(encoder_time)
     length = max(2 * (int(round(smoothing_s / dt)) // 2) + 1, SMOOTHING_ORDER + 2)
     length += 1 - length % 2
+    gyro_raw, accel_raw = uniform.gyro, uniform.accel
+    if span_s is not None:
+        pad = length * dt + abs(lag_s)
+        lo = int(np.searchsorted(t, span_s[0] - pad))
+        hi = max(int(np.searchsorted(t, span_s[1] + pad, side='right')), lo + 1)
+        t, valid, gyro_raw, accel_raw = t[lo:hi], valid[lo:hi], gyro_raw[lo:hi], accel_raw[lo:hi]
+    inside_enc = (t_enc >= t[0] - lag_s - 1.0) & (t_enc <= t[-1] - lag_s + 1.0)
+    if inside_enc.sum() < 2:
+        inside_enc[:] = True
+    spline = CubicSpline(t_enc[inside_enc], recording.joint_positions[inside_enc][:, columns])
+    encoder_time = np.clip(t - lag_s, t_enc[0], t_enc[-1])
+    raw = spline(encoder_time)
     smooth = [savgol_coeffs(length, SMOOTHING_ORDER, deriv=k, delta=dt) for k in range(3)]
     positions = smooth_columns(raw, smooth[0])
     velocities = smooth_columns(raw, smooth[1])
     accelerations = smooth_columns(raw, smooth[2])
-    gyro = smooth_columns(uniform.gyro, smooth[0])
-    accel = smooth_columns(uniform.accel, smooth[0])
+    gyro = smooth_columns(gyro_raw, smooth[0])
+    accel = smooth_columns(accel_raw, smooth[0])
     inside = (t - lag_s >= t_enc[0]) & (t - lag_s <= t_enc[-1])
     # A sample is usable when its whole filter window is inside the data and off any gap.
     bad = (~(inside & valid)).astype(float)
@@ -373,10 +394,22 @@ def verify_model(recording: Recording, model: ArmModel, *,
         raise DataError(f'model: expected an ArmModel, got {type(model).__name__}')
     recording.validate()
     names = model.names
-    grid = motion_on_grid(recording, names, lag_s)
     home = model.home
+    missing = [n for n in names if n not in recording.joint_names]
+    if missing:
+        raise DataError(f'model joints: expected names found in the recording '
+                        f'{list(recording.joint_names)}, got unknown {missing}')
     moves_at, holds_at = motion_intervals(recording, names, home, motion_threshold_rad_s,
                                           margin_s)
+    if not moves_at and not holds_at:
+        return VerificationResult(
+            holds=(), moves=(), gravity_modelled=False, orientation_error_deg_rms=math.nan,
+            orientation_error_deg_max=math.nan, rate_residual_rms=math.nan,
+            specific_force_residual_rms=math.nan,
+            warnings=('no multi-joint move and no hold away from home: nothing verified',))
+    spans = [(a, b) for a, b, _ in moves_at] + holds_at
+    grid = motion_on_grid(recording, names, lag_s,
+                          span_s=(min(a for a, _ in spans), max(b for _, b in spans)))
     warnings: list[str] = []
     if gravity_reference is None:
         rest_force = home_rest_specific_force(recording, names, home)
@@ -399,7 +432,6 @@ def verify_model(recording: Recording, model: ArmModel, *,
     accel_bias_vec = np.zeros(3) if accel_bias is None else as_vector(accel_bias, 3,
                                                                       'accel_bias')
     keep = np.zeros(grid.time_s.size, dtype=bool)
-    spans = [(a, b) for a, b, _ in moves_at] + holds_at
     for a, b in spans:
         keep |= (grid.time_s - lag_s >= a) & (grid.time_s - lag_s <= b)
     keep &= grid.valid

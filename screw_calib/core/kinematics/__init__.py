@@ -7,7 +7,8 @@ the reference arms and the errors of one model against another.
 
 from screw_calib.core.kinematics.arms import (
     DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, DEG, gravity_in_reference, imu_mount_transform,
-    ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm, thesis_table_5_1_arm)
+    panda, ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
+    thesis_table_5_1_arm, ur5e)
 from screw_calib.core.kinematics.chain import (
     body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
 from screw_calib.core.kinematics.compare import (
@@ -57,6 +58,7 @@ __all__ = [
     'matrix_from_quaternion',
     'matrix_from_rpy',
     'ModifiedDHRow',
+    'panda',
     'point_errors_mm',
     'quaternion_from_matrix',
     'ranger_mark1',
@@ -76,6 +78,7 @@ __all__ = [
     'tip_rms_error_mm',
     'transform_from',
     'UNIT_TOLERANCE',
+    'ur5e',
     'workspace_poses',
     'workspace_uncertainty',
     'WorkspaceUncertainty',

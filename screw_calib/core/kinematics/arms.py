@@ -4,6 +4,9 @@ Reference arms used by the simulator, the mock arm, tests and benchmarks.
 - Ranger Mark I: modified-DH table 6.3 and home pose table 6.4 of the thesis.
 - The 5-DOF simulated arm of thesis table 5.1 (screws given directly).
 - A 7-DOF arm (Ranger-like chain with an extra wrist roll) for redundancy tests.
+- Universal Robots UR5e (nominal DH parameters published by Universal Robots; joints 2, 3 and
+  4 parallel) and Franka Emika Panda (modified DH of Franka's documentation, 7 joints), each
+  at a home pose away from singularities, with their joint names.
 """
 
 from __future__ import annotations
@@ -94,6 +97,47 @@ def seven_dof_arm(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatA
     )
     mount = imu_mount_transform() if imu_mount is None else imu_mount
     return arm_from_modified_dh(rows, RANGER_MARK1_HOME + (0.4,), imu_mount=mount)
+
+
+#: UR5e nominal DH (standard convention: d_i, a_i, alpha_i) in modified-DH rows.
+UR5E_DH = (
+    ModifiedDHRow(0.0, 0.0, 0.1625),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
+    ModifiedDHRow(0.0, -0.425, 0.0),
+    ModifiedDHRow(0.0, -0.3922, 0.1333),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.0997),
+    ModifiedDHRow(-90.0 * DEG, 0.0, 0.0996),
+)
+UR5E_HOME = (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)
+UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint')
+
+#: Franka Emika Panda modified DH (alpha_{i-1}, a_{i-1}, d_i); the last row is the flange.
+PANDA_DH = (
+    ModifiedDHRow(0.0, 0.0, 0.333),
+    ModifiedDHRow(-90.0 * DEG, 0.0, 0.0),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.316),
+    ModifiedDHRow(90.0 * DEG, 0.0825, 0.0),
+    ModifiedDHRow(-90.0 * DEG, -0.0825, 0.384),
+    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
+    ModifiedDHRow(90.0 * DEG, 0.088, 0.0),
+    ModifiedDHRow(0.0, 0.0, 0.107, type='fixed'),
+)
+#: Panda 'ready' pose [rad].
+PANDA_HOME = (0.0, -0.7854, 0.0, -2.3562, 0.0, 1.5708, 0.7854)
+PANDA_JOINTS = tuple(f'panda_joint{k}' for k in range(1, 8))
+
+
+def ur5e(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatArray]:
+    """UR5e with a tip IMU, in the IMU-at-home frame; returns ``(model, base_to_reference)``."""
+    mount = imu_mount_transform() if imu_mount is None else imu_mount
+    return arm_from_modified_dh(UR5E_DH, UR5E_HOME, imu_mount=mount, names=UR5E_JOINTS)
+
+
+def panda(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatArray]:
+    """Panda with a tip IMU, in the IMU-at-home frame; returns ``(model, base_to_reference)``."""
+    mount = imu_mount_transform() if imu_mount is None else imu_mount
+    return arm_from_modified_dh(PANDA_DH, PANDA_HOME, imu_mount=mount, names=PANDA_JOINTS)
 
 
 def gravity_in_reference(base_to_reference: FloatArray,

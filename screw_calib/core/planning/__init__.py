@@ -1,4 +1,10 @@
-"""Calibration motion planning: single-joint arcs and the IMU pass, within joint limits."""
+"""
+Calibration motion planning within joint limits.
+
+The IMU pass, single-joint arcs from rest to rest (``plan_calibration``), then the
+verification motion: multi-joint moves through poses away from home with holds
+(``plan_verification``); ``PlanSequence`` runs them back to back.
+"""
 
 from screw_calib.core.planning.imu_pass import (
     DEFAULT_ORIENTATIONS, ImuPassPlan, MIN_ORIENTATIONS, MIN_SPREAD, orientation_spread,
@@ -6,6 +12,8 @@ from screw_calib.core.planning.imu_pass import (
 from screw_calib.core.planning.sequence import PlanSequence
 from screw_calib.core.planning.trajectory import (
     ArcProtocol, CalibrationPlan, JointLimits, plan_calibration)
+from screw_calib.core.planning.verification import (
+    plan_verification, VerificationPlan, VerificationProtocol)
 
 __all__ = [
     'ArcProtocol',
@@ -18,5 +26,8 @@ __all__ = [
     'orientation_spread',
     'plan_calibration',
     'plan_imu_pass',
+    'plan_verification',
     'PlanSequence',
+    'VerificationPlan',
+    'VerificationProtocol',
 ]

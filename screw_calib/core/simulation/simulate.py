@@ -28,7 +28,8 @@ from numpy.typing import ArrayLike
 from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import ArmModel, as_nonnegative, as_vector, FloatArray
-from screw_calib.core.planning import CalibrationPlan, ImuPassPlan, PlanSequence
+from screw_calib.core.planning import (
+    CalibrationPlan, ImuPassPlan, PlanSequence, VerificationPlan)
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu, ImuErrorModel
 from screw_calib.core.simulation.arm_errors import ArmErrorModel
@@ -442,7 +443,8 @@ def _track(plan: CalibrationPlan, tracker: SecondOrderJointTracker, count: int,
     return q, qd, qdd
 
 
-def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: CalibrationPlan,
+def simulate_recording(model: ArmModel, gravity_reference: ArrayLike,
+                       plan: CalibrationPlan | PlanSequence | VerificationPlan,
                        noise: ImuNoiseProfile | None = None,
                        config: SimulationConfig | None = None,
                        tracker: SecondOrderJointTracker | None = None,
@@ -459,8 +461,9 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
         True chain (reference frame = IMU at home); ``plan.home`` is the commanded home.
     gravity_reference : array_like, shape (3,)
         Gravity in the reference frame [m/s^2] (zeros for microgravity).
-    plan : CalibrationPlan, ImuPassPlan or PlanSequence
-        Commanded motion, ``plan.dof == model.dof``.
+    plan : CalibrationPlan, ImuPassPlan, VerificationPlan or PlanSequence
+        Commanded motion, ``plan.dof == model.dof`` (e.g. the arcs then the verification
+        motion: ``PlanSequence([arcs, verification])``).
     noise : ImuNoiseProfile, optional
         IMU errors (default ``ImuNoiseProfile.ideal()``).
     config : SimulationConfig, optional
@@ -497,9 +500,9 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike, plan: Cali
     arm = ArmErrorModel() if arm_errors is None else arm_errors
     if not isinstance(model, ArmModel):
         raise ModelError(f'model: expected ArmModel, got {type(model).__name__}')
-    if not isinstance(plan, (CalibrationPlan, ImuPassPlan, PlanSequence)):
-        raise ShapeError(f'plan: expected CalibrationPlan, ImuPassPlan or PlanSequence, got '
-                         f'{type(plan).__name__}')
+    if not isinstance(plan, (CalibrationPlan, ImuPassPlan, PlanSequence, VerificationPlan)):
+        raise ShapeError(f'plan: expected CalibrationPlan, ImuPassPlan, VerificationPlan or '
+                         f'PlanSequence, got {type(plan).__name__}')
     if plan.dof != model.dof:
         raise ShapeError(f'plan: expected {model.dof} joints like the model, got {plan.dof}')
     gravity = as_vector(gravity_reference, 3, 'gravity_reference')
