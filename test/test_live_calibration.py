@@ -15,8 +15,7 @@ from pathlib import Path
 import re
 import signal
 
-from live_support import (bag_counts, JointStateWatcher, mcap_counts, start, stop,
-                          wait_for_text)
+from live_support import bag_counts, JointStateWatcher, mcap_counts, start, stop, wait_until
 import numpy as np
 import pytest
 
@@ -138,14 +137,26 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
                 arm_log)
     output = tmp_path / 'out'
     log = tmp_path / 'calibrate.log'
+    watcher = JointStateWatcher()
     try:
         process = start('screw_calib.nodes.calibrate',
                         ['--output', str(output), '--exit-after-calibration', '--set',
                          'repeats=3', '--set', 'start_lead_s=2.0'], log)
-        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 3 of 6', 240, process)
+        # Kill the arm in the middle of joint_1's arcs: once it is seen 0.1 rad from home.
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+
+        def in_an_arc() -> bool:
+            raws = list(watcher.raw)
+            return process.poll() is not None or bool(raws) and abs(
+                deserialize_message(raws[-1], JointState).position[0] - HOME[0]) > 0.1
+
+        wait_until(in_an_arc, 240.0, 'joint_1 0.1 rad from home')
+        assert process.poll() is None, log.read_text(encoding='utf-8')[-3000:]
         arm.kill()
         code = process.wait(120)
     finally:
+        watcher.close()
         stop(arm)
         if process.poll() is None:
             stop(process, signal.SIGKILL)

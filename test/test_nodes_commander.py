@@ -11,6 +11,7 @@ commander's executor busy with parameter requests at the moment it stops.
 from __future__ import annotations
 
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -121,17 +122,18 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
         watcher.wait_for(50)
         process = start(COMMANDER, ['--ros-args', '-p', 'repeats:=1', '-p',
                                     'joint_states_timeout_s:=60.0'], log)
-        wait_for_text(log, 'joint 1 of 6 (joint_1), arc 1 of 2', 180, process)
-        # Interrupt once the arm is seen moving (a fixed delay raced the settle phase on a
-        # loaded machine), so 'held where it was' is distinguishable from 'never left home'.
+        # Interrupt once the arm is seen moving, so that 'held where it was' is distinguishable
+        # from 'never left home'.
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import JointState
 
         def moving() -> bool:
             raws = list(watcher.raw)
-            return bool(raws) and abs(deserialize_message(raws[-1], JointState).position[0]) > 3e-3
+            return process.poll() is not None or bool(raws) and abs(
+                deserialize_message(raws[-1], JointState).position[0]) > 3e-3
 
-        wait_until(moving, 60.0, 'joint_1 to leave home by 3 mrad')
+        wait_until(moving, 240.0, 'joint_1 to leave home by 3 mrad')
+        assert process.poll() is None, log.read_text(encoding='utf-8')
         code = stop(process, signal.SIGINT)
         stopped = time.monotonic()
         # The 0.05 s hold settles within 1 s; then watch the arm for 1.5 s of messages.
@@ -147,7 +149,11 @@ def test_sigint_during_motion_holds_the_arm(mock_arm: Path) -> None:
     positions = np.array(late)
     assert positions.shape[0] > 20
     assert np.ptp(positions, axis=0).max() < 1e-4     # held still
-    assert abs(positions[-1, 0]) > 1e-3               # where it was, not back home
+    # Where the commander said it holds (at 5x a signal can land between two arcs, at home).
+    held = re.search(r'holding position \[([^\]]*)\]', text)
+    assert held, text
+    np.testing.assert_allclose(positions[-1], [float(v) for v in held.group(1).split(',')],
+                               atol=1e-3)
     assert not noise(text), text
 
 

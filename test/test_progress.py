@@ -14,7 +14,10 @@ import sys
 import termios
 import time
 
-from screw_calib.report.progress import ProgressLine
+import pytest
+
+from screw_calib.core.errors import UsageError
+from screw_calib.report import ProgressLine, RunProgress
 
 SAMPLE_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'ranger_mark1_sample'
 
@@ -88,11 +91,13 @@ def test_identify_draws_the_line_on_a_terminal_only(tmp_path):
 
 
 class FakeCommander:
-    """What MotionProgress reads from the trajectory commander."""
+    """What MotionProgress reads from the trajectory commander: its RunProgress."""
 
-    phase = 'joint 2 of 6 (joint_2), arc 3 of 6'
-    arm_elapsed_s = 10.0
-    arm_total_s = 60.0
+    def __init__(self) -> None:
+        self.progress = RunProgress()
+        self.progress.plan('arcs', 60.0)
+        self.progress.begin('arcs', 'joint 2 of 6 (joint_2), arc 3 of 6')
+        self.progress.at(10.0)
 
 
 class FakeStats:
@@ -120,3 +125,40 @@ def test_calibrate_line_shows_phase_arm_time_and_counters():
     text = stream.getvalue()
     assert expected in text
     assert 'calibrate: joint 2/6 (joint_2), arc 3/6 |' in text and ' 17%' in text
+
+
+def test_run_progress_counts_arm_time_over_the_planned_phases_in_run_order():
+    run = RunProgress()
+    assert run.snapshot().label == 'waiting for the arm'
+    run.plan('verification', 20.0)             # planned in any order, shown in run order
+    run.plan('arcs', 100.0)
+    run.plan('imu_pass', 40.0)
+    run.begin('home')
+    home = run.snapshot()
+    assert (home.label, home.arm_elapsed_s, home.arm_total_s) == ('moving to home', 0.0, 160.0)
+    run.begin('imu_pass', 'hold 1 of 14')
+    run.at(12.5)
+    run.step('hold 4 of 14')
+    now = run.snapshot()
+    assert now.label == '[1/3] IMU pass: hold 4/14' and now.arm_elapsed_s == 12.5
+    run.begin('arcs', 'joint 1 of 6 (joint_1)')
+    run.at(500.0)                               # clipped to the phase's plan
+    now = run.snapshot()
+    assert now.label == '[2/3] joint 1/6 (joint_1)' and now.arm_elapsed_s == 140.0
+    run.begin('verification', 'move 2 of 4')
+    run.at(5.0)
+    assert run.snapshot().label == '[3/3] verification: move 2/4'
+    assert run.snapshot().arm_elapsed_s == 145.0
+    run.begin('identifying')
+    done = run.snapshot()
+    assert (done.label, done.arm_elapsed_s, done.arm_total_s) == ('identifying', 160.0, 160.0)
+
+
+def test_run_progress_names_a_wrong_phase_or_duration():
+    run = RunProgress()
+    with pytest.raises(UsageError, match="kind: expected one of .* got 'arc'"):
+        run.begin('arc')
+    with pytest.raises(UsageError, match="plan\\(\\) takes a motion phase .* got 'home'"):
+        run.plan('home', 3.0)
+    with pytest.raises(UsageError, match='arm_s: expected a duration >= 0 s, got -1.0'):
+        run.plan('arcs', -1.0)

@@ -7,14 +7,19 @@ Imports ``core`` and ``io`` only (never ROS). The plotting library is imported b
 
 from screw_calib.report.advice import advice_for
 from screw_calib.report.inputs import envelope, ReportInputs
-from screw_calib.report.progress import ProgressLine, REDRAW_INTERVAL_S
+from screw_calib.report.progress import (
+    MOTION_PHASES, ProgressLine, ProgressSnapshot, REDRAW_INTERVAL_S, RUN_PHASES, RunProgress)
 from screw_calib.report.render import render_report, write_report
 
 __all__ = [
     'advice_for',
     'envelope',
+    'MOTION_PHASES',
     'ProgressLine',
+    'ProgressSnapshot',
     'REDRAW_INTERVAL_S',
+    'RUN_PHASES',
+    'RunProgress',
     'ReportInputs',
     'render_report',
     'write_report',

@@ -38,7 +38,7 @@ class MotionProgress:
     def __enter__(self) -> 'MotionProgress':
         """Show the line (if enabled) and start updating it."""
         if self.progress.enabled:
-            self.progress.start(self.commander.phase, total=None)
+            self.progress.start(self.commander.progress.snapshot().label, total=None)
             self._thread.start()
         return self
 
@@ -52,11 +52,11 @@ class MotionProgress:
     def _run(self) -> None:
         shown_total = 0.0
         while not self._stop.wait(REDRAW_INTERVAL_S):
-            commander = self.commander
-            total, elapsed = commander.arm_total_s, commander.arm_elapsed_s
+            now = self.commander.progress.snapshot()
+            total, elapsed = now.arm_total_s, now.arm_elapsed_s
             if total > 0.0 and total != shown_total:
                 shown_total = total
-                self.progress.start(commander.phase.replace(' of ', '/'), total=total)
+                self.progress.start(now.label, total=total)
             parts = [f'arm {elapsed:.0f}/{total:.0f} s ({max(total - elapsed, 0.0):.0f} s '
                      'left)'] if total > 0.0 else []
             stats = dict(getattr(self.recorder, 'stats', {}) or {})
@@ -64,5 +64,4 @@ class MotionProgress:
                 counts = ' '.join(f'{self.labels.get(topic, topic)} {s.received}'
                                   for topic, s in stats.items())
                 parts.append(f'received {counts}, gaps {sum(s.gaps for s in stats.values())}')
-            self.progress.update(elapsed, ', '.join(parts),
-                                 stage=commander.phase.replace(' of ', '/'))
+            self.progress.update(elapsed, ', '.join(parts), stage=now.label)

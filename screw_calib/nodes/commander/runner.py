@@ -29,6 +29,7 @@ from screw_calib.nodes.commander.config import CommanderConfig
 from screw_calib.nodes.commander.outcome import (
     CommanderResult, HOLD_OUTCOMES, MotionAbort, Outcome)
 from screw_calib.nodes.commander.plan import describe_plan, home_move, plan_within_limits
+from screw_calib.report import RunProgress
 
 
 class TrajectoryCommander:
@@ -50,10 +51,8 @@ class TrajectoryCommander:
         self.logger = node.get_logger()
         self.arm = ArmLink(node, config)
         self._max_error = 0.0
-        # Read by progress displays (another thread): what runs, and the arm time of the plan.
-        self.phase = 'waiting for the arm'
-        self.arm_elapsed_s = 0.0
-        self.arm_total_s = 0.0
+        # Read by progress displays (another thread): the phase, its step, the arm time.
+        self.progress = RunProgress()
         self._window_offset_s = 0.0
 
     def plan(self, home: Sequence[float], names: Sequence[str]) -> CalibrationPlan:
@@ -83,6 +82,7 @@ class TrajectoryCommander:
                 raise MotionAbort(Outcome.REFUSED_LIMITS, f'plan refused before motion: {err}') \
                     from err
             self.logger.info(describe_plan(plan, names))
+            self.progress.plan('arcs', float(plan.duration_s))
             if self.config.dry_run:
                 return CommanderResult(Outcome.DRY_RUN, 'dry run: nothing moved', plan, names)
             if np.max(np.abs(current - home)) > 1e-3:
@@ -125,7 +125,7 @@ class TrajectoryCommander:
             raise MotionAbort(Outcome.REFUSED_LIMITS, str(err)) from err
         stamp_ns = self.arm.measured(names)[0]
         lead_ns = self.arm.start_lead_ns()
-        self.phase = 'moving to home'
+        self.progress.begin('home')
         self.logger.info(f'moving to home {np.round(goal, 4).tolist()} in '
                          f'{move.duration_s:.2f} s')
         self.arm.send(names, stamp_ns + lead_ns, move.times_s, move.q, move.qd, move.qdd)
@@ -136,7 +136,6 @@ class TrajectoryCommander:
         """Run the plan one joint window at a time; return its first and last stamp [ns]."""
         times, q, qd, qdd = plan.waypoints(self.config.waypoint_rate_hz)
         n_windows = len(plan.joint_windows)
-        self.arm_total_s = float(plan.duration_s)
         first_ns = 0
         last_ns = 0
         for k, (joint, window_start, window_end) in enumerate(plan.joint_windows):
@@ -145,8 +144,10 @@ class TrajectoryCommander:
             start_ns = stamp_ns + self.arm.start_lead_ns()
             first_ns = first_ns or start_ns
             arcs = [a for a in plan.arcs if a.joint_index == joint]
-            self.phase = f'joint {k + 1} of {n_windows} ({names[joint]})'
             self._window_offset_s = float(window_start)
+            if k == 0:
+                self.progress.begin('arcs')
+            self.progress.step(f'joint {k + 1} of {n_windows} ({names[joint]})')
             self.logger.info(f'joint {k + 1} of {n_windows} ({names[joint]}): '
                              f'{len(arcs)} arcs, {window_end - window_start:.2f} s')
             self.arm.send(names, start_ns, times[inside] - window_start, q[inside], qd[inside],
@@ -176,14 +177,15 @@ class TrajectoryCommander:
         start_ns : int
             Its start stamp [ns, arm clock].
         duration_s : float
-            Its duration [s, arm clock].
+            Its duration [s].
         expected : callable
             Planned positions [rad] at a time from the start [s].
         cancel : threading.Event
-            Set: stop (``CANCELLED``).
-        progress : list of (time from start [s], phase text), or None
-            Phase texts shown as the arm passes their times; None: not part of the plan's
-            arm time (``arm_elapsed_s`` is left alone).
+            Set: stop following (outcome CANCELLED).
+        progress : list of (time from start [s], step text), or None
+            Steps of the current phase (``RunProgress.step``, and a debug log line) as the arm
+            passes their times; None: not part of the plan's arm time (``RunProgress.at`` is
+            not called).
         label : str
             The joint in motion, for messages ('': the move to home).
 
@@ -227,10 +229,11 @@ class TrajectoryCommander:
                                       f'joint {names[worst]!r} is {error[worst]:.4g} rad from '
                                       f'the plan at t = {t_s:.3f} s (limit {limit:g} rad)')
                 if progress is not None:
-                    self.arm_elapsed_s = self._window_offset_s + min(max(t_s, 0.0), duration_s)
+                    self.progress.at(self._window_offset_s + min(max(t_s, 0.0), duration_s))
                 while pending and t_s >= pending[0][0]:
-                    self.phase = pending.pop(0)[1]
-                    self.logger.info(self.phase)
+                    step = pending.pop(0)[1]
+                    self.progress.step(step)
+                    self.logger.debug(step)
                 if stamp_ns >= end_ns:
                     return
             time.sleep(POLL_S)
