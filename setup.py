@@ -38,8 +38,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*'))),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'rosbags', 'mcap', 'PyYAML',
-                      'matplotlib', 'tqdm'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'rosbags', 'mcap', 'PyYAML', 'tqdm'],
     extras_require={
         'test': ['pytest', 'modern_robotics', 'yourdfpy', 'mcap-ros2-support'],
     },

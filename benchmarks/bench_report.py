@@ -5,9 +5,13 @@ Writes the bag with the simulator (Ranger Mark I, BMI088 noise, 9 arcs of 15 deg
 ``bench_identify_speed``) in a temporary folder, then measures:
 
 - ``screw-calib identify BAG -o c.yaml`` as a process, without and with ``--report`` (wall and
-  CPU time): the difference is what the report costs a user, plotting-library import included;
-- in-process: the plotting-library import alone, and ``render_report`` (figures + page) on an
-  already identified result, cold (first call) and warm;
+  CPU time): the difference is what the report costs a user;
+- in-process CPU time: ``render_report`` (figures + page) on an already identified result, cold
+  (first call) and warm, split into the workspace sample and each figure;
+- why the figures are SVG written by ``report.svg`` and not by matplotlib (a declared dependency
+  that could draw them): in a fresh process, the CPU time of ``import matplotlib.figure`` alone,
+  and in process the CPU time of the smallest matplotlib panel (one Axes, one 1 400-point line,
+  saved as SVG), times the report's panel count, a lower bound of its drawing cost;
 - the size of report.html and of each figure.
 
 Prints a table and writes ``bench-results/report.json``. Wall times are on a shared machine; the
@@ -24,6 +28,7 @@ import os
 from pathlib import Path
 import re
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -36,8 +41,11 @@ from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, Sim
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'report.json'
-GOAL_S = 1.0
-GOAL_MB = 3.0
+#: Plot panels in the report (timeline 3, fit 3, chain 1, uncertainty 2 + colour bar, IMU
+#: terms 3 + 2 matrices): what matplotlib would draw as Axes.
+REPORT_PANELS = 15
+MATPLOTLIB_IMPORT = ('import time, numpy; start = time.process_time(); import matplotlib.figure; '
+                     'print(time.process_time() - start)')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,30 +100,66 @@ def run(folder: Path, repeats: int) -> dict[str, Any]:
         r'<figure data-figure="(\d)"[^>]*>(.*?)</figure>', html, re.S)}
 
     read = load_bag(bag)
-    result = identify_recording(read.recording, IdentificationConfig())
+    result = identify_recording(read.recording, IdentificationConfig(fit_traces=True))
     inputs = ReportInputs(result, read.recording, str(bag), 'bench',
                           tuple(read.warnings) + tuple(result.warnings))
-    start = time.perf_counter()
-    import matplotlib.figure  # noqa: F401  (the import the report pays once)
-    import_s = time.perf_counter() - start
     from screw_calib.report import render_report
+    from screw_calib.report.figures_model import chain_svg, imu_terms_svg, uncertainty_svg
+    from screw_calib.report.figures_time import fit_svg, timeline_svg
 
     render_times = []
     for _ in range(repeats + 1):
-        start = time.perf_counter()
+        start = time.process_time()
         render_report(inputs)
-        render_times.append(time.perf_counter() - start)
+        render_times.append(time.process_time() - start)
+    parts: dict[str, float] = {}
+    start = time.process_time()
+    workspace = inputs.workspace()
+    parts['workspace sample'] = time.process_time() - start
+    for name, draw in (('1 timeline', lambda: timeline_svg(inputs)),
+                       ('2 fit', lambda: fit_svg(inputs)), ('3 chain', lambda: chain_svg(inputs)),
+                       ('4 uncertainty', lambda: uncertainty_svg(inputs, workspace)),
+                       ('5 IMU terms', lambda: imu_terms_svg(inputs))):
+        start = time.process_time()
+        draw()
+        parts[name] = time.process_time() - start
+    imports = [float(subprocess.run([sys.executable, '-c', MATPLOTLIB_IMPORT], check=True,
+                                    capture_output=True, text=True).stdout)
+               for _ in range(repeats)]
     return {
         'bag': {'duration_s': float(plan.duration_s), 'imu_samples': int(
             recording.imu_stamp_ns.size), 'joint_samples': int(recording.joint_stamp_ns.size)},
         'identify_process_s': {'without_report': without, 'with_report': with_report},
-        'matplotlib_import_s': import_s,
-        'render_report_s': {'cold': render_times[0], 'warm': render_times[1:]},
+        'render_report_cpu_s': {'cold': render_times[0], 'warm': render_times[1:]},
+        'render_parts_cpu_s': parts,
+        'matplotlib_import_cpu_s': imports,
+        'matplotlib_panel_cpu_s': smallest_matplotlib_panel(repeats),
+        'report_panels': REPORT_PANELS,
         'report_bytes': len(html.encode()),
         'figure_bytes': figure_sizes,
         'load_average': os.getloadavg(),
-        'goal': {'report_s': GOAL_S, 'report_mb': GOAL_MB},
     }
+
+
+def smallest_matplotlib_panel(repeats: int) -> float:
+    """Return the median CPU time [s] of one Axes with one 1 400-point line saved as SVG."""
+    import io
+
+    import matplotlib
+    from matplotlib.figure import Figure
+    import numpy as np
+
+    times = []
+    x = np.linspace(0.0, 100.0, 1400)
+    for _ in range(repeats + 1):
+        start = time.process_time()
+        with matplotlib.rc_context({'svg.fonttype': 'none'}):
+            figure = Figure(figsize=(11.0, 1.5))
+            axes = figure.add_subplot()
+            axes.plot(x, np.sin(x))
+            figure.savefig(io.StringIO(), format='svg')
+        times.append(time.process_time() - start)
+    return statistics.median(times[1:])
 
 
 def print_table(figures: dict[str, Any]) -> None:
@@ -125,7 +169,9 @@ def print_table(figures: dict[str, Any]) -> None:
     with_report = [w for w, _ in runs['with_report']]
     cpu_without = [c for _, c in runs['without_report']]
     cpu_with = [c for _, c in runs['with_report']]
-    render = figures['render_report_s']
+    render = figures['render_report_cpu_s']
+    imports = figures['matplotlib_import_cpu_s']
+    panel = figures['matplotlib_panel_cpu_s']
     rows = [
         ('bag', f'{figures["bag"]["duration_s"]:.1f} s, {figures["bag"]["imu_samples"]} IMU, '
                 f'{figures["bag"]["joint_samples"]} joint samples'),
@@ -136,12 +182,16 @@ def print_table(figures: dict[str, Any]) -> None:
         ('report cost in the process (median wall / CPU)',
          f'{statistics.median(with_report) - statistics.median(without):.2f} s / '
          f'{statistics.median(cpu_with) - statistics.median(cpu_without):.2f} s'),
-        ('matplotlib import (in process)', f'{figures["matplotlib_import_s"]:.2f} s'),
-        ('render_report cold / warm median',
-         f'{render["cold"]:.2f} s / {statistics.median(render["warm"]):.2f} s '
-         f'(goal {figures["goal"]["report_s"]:.1f} s)'),
-        ('report.html size', f'{figures["report_bytes"] / 1e6:.2f} MB '
-                             f'(goal < {figures["goal"]["report_mb"]:.0f} MB)'),
+        ('render_report CPU, cold / warm median',
+         f'{render["cold"]:.3f} s / {statistics.median(render["warm"]):.3f} s'),
+        ('  of which (CPU)', ', '.join(f'{name} {value * 1e3:.0f} ms'
+                                       for name, value in figures['render_parts_cpu_s'].items())),
+        ('matplotlib instead: import matplotlib.figure (CPU, fresh process, median)',
+         f'{statistics.median(imports):.2f} s'),
+        ('matplotlib instead: smallest panel to SVG (CPU) x panels',
+         f'{panel * 1e3:.0f} ms x {figures["report_panels"]} = '
+         f'{panel * figures["report_panels"]:.2f} s'),
+        ('report.html size', f'{figures["report_bytes"] / 1e6:.2f} MB'),
         ('figure sizes [kB]', ', '.join(f'{k}: {v / 1e3:.0f}'
                                         for k, v in sorted(figures['figure_bytes'].items()))),
         ('load average (1, 5, 15 min)', ', '.join(f'{v:.2f}' for v in figures['load_average'])),

@@ -29,7 +29,6 @@ ROSDEP_KEYS = {
     'pkg_resources': 'python3-setuptools',
     'rclpy': 'rclpy',
     'lz4': 'python3-lz4',
-    'matplotlib': 'python3-matplotlib',
     'tqdm': 'python3-tqdm',
     # backports.zstd is installed by rosbags (a dependency of it), used only where Python < 3.14.
     'backports': 'python3-rosbags-pip',

@@ -21,11 +21,14 @@ import pytest
 
 from screw_calib.commands.identify import main
 from screw_calib.core.errors import ExitCode
+from screw_calib.core.identification import (
+    IdentificationConfig, identify_recording, LabelledInterval)
 from screw_calib.core.kinematics import ranger_mark1
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
+from screw_calib.io import load_bag
 from screw_calib.io.bag_writer import write_recording
-from screw_calib.report import envelope
+from screw_calib.report import envelope, render_report, ReportInputs
 
 SAMPLE_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'ranger_mark1_sample'
 FIGURES = ('1', '2', '3', '4', '5', '6')
@@ -93,6 +96,69 @@ def test_identify_without_report_never_imports_the_plotting_library(tmp_path):
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                           timeout=300)
     assert done.stdout.split() == [str(int(ExitCode.OK)), 'False', 'False'], done.stderr
+
+
+@pytest.fixture(scope='module')
+def sample_inputs() -> ReportInputs:
+    read = load_bag(SAMPLE_BAG)
+    result = identify_recording(read.recording, IdentificationConfig(fit_traces=True))
+    return ReportInputs(result, read.recording, str(SAMPLE_BAG), 'test', tuple(result.warnings))
+
+
+def shaded_kinds(block: str) -> list[str]:
+    """Return the ``data-kind`` of every shaded span in a figure's markup."""
+    return re.findall(r'<path d="M[^"]*" fill="[^"]*"[^>]*data-kind="([^"]+)"', block)
+
+
+def test_timeline_shades_and_names_an_imu_pass_and_verification_moves(sample_inputs):
+    result = sample_inputs.result
+    end = float(sample_inputs.imu_time_s()[-1])
+    with_phases = result.with_intervals([
+        LabelledInterval('imu_pass', 'IMU pass', 0.0, 0.3 * end),
+        LabelledInterval('verification', 'verification moves', 0.7 * end, end)])
+    plain = figure_blocks(render_report(sample_inputs))['1']
+    html = render_report(ReportInputs(with_phases, sample_inputs.recording, 'x', 'test'))
+    block = figure_blocks(html)['1']
+    windows = sum(len(j.windows) for j in result.joints)
+    # Three panels: each interval is shaded once per panel.
+    assert shaded_kinds(plain).count('window') == 3 * windows
+    assert shaded_kinds(plain).count('imu_pass') == 0
+    assert shaded_kinds(block).count('imu_pass') == 3
+    assert shaded_kinds(block).count('verification') == 3
+    assert '>IMU pass</text>' in block and '>verification moves</text>' in block
+
+
+def test_uncertainty_figure_shows_the_accuracy_section_and_says_when_there_is_none(
+        sample_inputs):
+    plain = figure_blocks(render_report(sample_inputs))['4']
+    assert 'no accuracy estimate in the calibration' in plain
+    assert 'data-kind="accuracy estimate"' not in plain
+    accuracy = {'tip_rms_mm': 1.234, 'basis': ['covariance', 'residual inflation 1.8'],
+                'tip_sigma_rms_mm': 0.9, 'tip_sigma_p95_mm': 1.5, 'per_joint_mm': [0.1] * 6}
+    inputs = ReportInputs(sample_inputs.result, sample_inputs.recording, 'x', 'test',
+                          calibration={'screw_calib': {'accuracy': accuracy}})
+    html = render_report(inputs)
+    block = figure_blocks(html)['4']
+    assert 'estimated tip RMS error 1.23 mm' in block
+    assert 'accuracy basis: covariance; residual inflation 1.8' in block
+    assert block.count('data-kind="accuracy estimate"') == 1
+    assert 'no accuracy estimate' not in block
+    assert '1.23 mm</div>' in html           # the key figures name it too
+
+
+def test_imu_terms_figure_shows_the_imu_section_with_its_uncertainties(sample_inputs):
+    terms = sample_inputs.result.model.metadata['imu']
+    block = figure_blocks(render_report(sample_inputs))['5']
+    for key in ('accel_matrix', 'gyro_matrix'):
+        for i in range(3):
+            for j in range(3):
+                value = 1e6 * (terms[key][i][j] - (1.0 if i == j else 0.0))
+                std = 1e6 * terms[f'{key}_std'][i][j]
+                shown = f'{value:+.0f}'.replace('-', '\u2212')
+                assert f'>{shown}</text>' in block, (key, i, j)
+                assert f'>± {std:.0f}</text>' in block, (key, i, j)
+    assert f'lag {sample_inputs.result.lag_s * 1e3 + 0.0:+.3f} ms' in block
+    assert block.count('data-kind="matrix cell"') == 18
 
 
 def test_envelope_keeps_every_extreme_and_bounds_the_points():

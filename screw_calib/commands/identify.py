@@ -29,6 +29,7 @@ from screw_calib.core.errors import (
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.io import identification_metadata, load_bag, write_calibration
 from screw_calib.report import ProgressLine, ReportInputs, write_report
+import yaml
 
 #: Exit codes of ``identify``.
 EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.MODEL,
@@ -204,18 +205,22 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     report_path = None
     if report is not None:
         mark = time.perf_counter()
-        report_path = write_identify_report(report, result, read, Path(bag), progress)
+        report_path = write_identify_report(report, result, read, Path(bag), progress,
+                                            written)
         timings['report_s'] = time.perf_counter() - mark
     timings['total_s'] = time.perf_counter() - start
     return IdentifyOutcome(result, read, written, urdf_path, timings, report_path)
 
 
 def write_identify_report(path: str | Path, result: Any, read: Any, bag: Path,
-                          progress: ProgressLine) -> Path:
-    """Write the HTML report of one identification (``write_report`` imports the plotting)."""
+                          progress: ProgressLine, calibration: Path | None = None) -> Path:
+    """Write the HTML report of one identification (``calibration``: the file written)."""
     progress.start('writing report', total=None)
+    document = None
+    if calibration is not None:
+        document = yaml.safe_load(Path(calibration).read_text(encoding='utf-8'))
     inputs = ReportInputs(result, read.recording, str(bag), f'screw_calib {__version__} identify',
-                          tuple(read.warnings) + tuple(result.warnings))
+                          tuple(read.warnings) + tuple(result.warnings), calibration=document)
     written = write_report(path, inputs)
     progress.done()
     return written

@@ -1,16 +1,15 @@
 """
 What a report is drawn from: the identification result, the recording and the run's context.
 
-Everything here is plain data from ``core`` (no plotting): the report's figures read only a
-``ReportInputs`` and the decimated series it offers, so the plotting library is imported only
-when a report is drawn.
+Everything here is plain data from ``core``: the report's figures read only a ``ReportInputs``
+and the decimated series it offers.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -46,6 +45,8 @@ class ReportInputs:
         counters).
     truth_tip_rms_mm : float or None
         Tip RMS error against a known truth (mock arm), when there is one.
+    calibration : dict or None
+        The calibration file as written (parsed YAML), for its ``accuracy`` section.
 
     """
 
@@ -56,6 +57,7 @@ class ReportInputs:
     warnings: tuple[str, ...] = ()
     facts: dict[str, tuple[str, str]] = field(default_factory=dict)
     truth_tip_rms_mm: float | None = None
+    calibration: Mapping[str, Any] | None = None
 
     @property
     def start_ns(self) -> int:
@@ -139,3 +141,20 @@ def finite_or_nan(value: Any) -> float:
     except (TypeError, ValueError):
         return math.nan
     return number if math.isfinite(number) else math.nan
+
+
+def accuracy_section(calibration: Mapping[str, Any] | None) -> dict[str, Any]:
+    """
+    Return the calibration file's ``accuracy`` section, or an empty dict when it has none.
+
+    It is looked up under ``screw_calib`` (and, for a bare section, at the top level); its keys
+    are ``tip_rms_mm``, ``basis``, ``tip_sigma_rms_mm``, ``tip_sigma_p95_mm``, ``per_joint_mm``.
+
+    """
+    if not isinstance(calibration, Mapping):
+        return {}
+    inner = calibration.get('screw_calib')
+    section = inner.get('accuracy') if isinstance(inner, Mapping) else None
+    if section is None:
+        section = calibration.get('accuracy')
+    return dict(section) if isinstance(section, Mapping) else {}

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from screw_calib.report.advice import advice_for
-from screw_calib.report.inputs import finite_or_nan, ReportInputs
+from screw_calib.report.inputs import accuracy_section, finite_or_nan, ReportInputs
 from screw_calib.report.svg import joint_colour
 
 CSS = """
@@ -102,7 +102,8 @@ def page_html(inputs: ReportInputs, figures: dict[int, str], sigma_mm: np.ndarra
         _figure(1, 'Recording timeline', figures[1],
                 'Joint positions relative to home, gyro and accelerometer magnitudes. Shaded: '
                 'the single-joint windows the fit used (joint colour), hatched: excluded '
-                'intervals (several joints moving), other colours: run phases.', wide=True),
+                'intervals (several joints moving), teal: the IMU pass, olive: the '
+                'verification moves (when the run had them).', wide=True),
         _figure(2, 'Per-joint fit', figures[2],
                 "The identification's filtered rows over each joint's windows: gyro rate "
                 'about the joint axis, specific force x/y/z (red/green/blue) in the IMU frame, '
@@ -114,8 +115,9 @@ def page_html(inputs: ReportInputs, figures: dict[int, str], sigma_mm: np.ndarra
                 'gravity (first joint axis in microgravity).'),
         _figure(4, 'Tip uncertainty over the workspace', figures[4],
                 'First-order tip position 1σ from the identified axis and point covariances, '
-                'at random poses within ±0.5 rad of home; below, the tip positions seen from '
-                'above coloured by it.'),
+                'at random poses within ±0.5 rad of home, with the estimated tip RMS error of '
+                "the calibration file's accuracy section when it has one (red); below, the "
+                'tip positions seen from above coloured by their 1σ.'),
         _figure(5, 'IMU terms', figures[5] + _imu_terms_table(result),
                 "Biases: mean of the joints' independent estimates, error bar ±1σ across "
                 'them (dots: each joint). Scale: gyro rate over encoder rate about each axis '
@@ -153,6 +155,11 @@ def _tiles(inputs: ReportInputs, sigma_mm: np.ndarray) -> str:
         _tile('tip 1σ (median / 95 %)', f'{median:.2f} / {p95:.2f} mm',
               'workspace ±0.5 rad of home'),
     ]
+    accuracy = accuracy_section(inputs.calibration)
+    estimate = finite_or_nan(accuracy.get('tip_rms_mm'))
+    if math.isfinite(estimate):
+        tiles.append(_tile('estimated tip RMS error', f'{estimate:.2f} mm',
+                           'accuracy section of the calibration'))
     if inputs.truth_tip_rms_mm is not None:
         tiles.append(_tile('tip RMS vs truth', f'{inputs.truth_tip_rms_mm:.2f} mm',
                            'mock arm ground truth'))
@@ -201,6 +208,10 @@ def _imu_terms_table(result) -> str:
     rows.append(f'<tr><td>scale − 1 [ppm]</td><td colspan="3">{scales}</td></tr>')
     rows.append(f'<tr><td>lag [ms]</td><td colspan="3">{result.lag_s * 1e3 + 0.0:+.3f} '
                 '(IMU stamps behind encoder stamps)</td></tr>')
+    terms = result.model.metadata.get('imu') or {}
+    for note in terms.get('unobservable') or []:
+        rows.append(f'<tr><td>weakly observable</td><td colspan="3">{escape(str(note))}'
+                    '</td></tr>')
     return ('<table class="terms"><thead><tr><th>term</th><th>x</th><th>y</th><th>z</th>'
             '</tr></thead><tbody>' + ''.join(rows) + '</tbody></table>')
 

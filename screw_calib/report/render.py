@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from screw_calib.report.figures_model import chain_svg, imu_terms_svg, uncertainty_svg
+from screw_calib.report.figures_time import fit_svg, timeline_svg
 from screw_calib.report.inputs import ReportInputs
+from screw_calib.report.page import page_html
 
 
 def render_report(inputs: ReportInputs) -> str:
@@ -22,11 +25,6 @@ def render_report(inputs: ReportInputs) -> str:
         A self-contained HTML page (inline CSS and SVG; no script, nothing fetched).
 
     """
-    # The plotting library is imported here: a run that writes no report never loads it.
-    from screw_calib.report.figures_model import chain_svg, imu_terms_svg, uncertainty_svg
-    from screw_calib.report.figures_time import fit_svg, timeline_svg
-    from screw_calib.report.page import page_html
-
     workspace = inputs.workspace()
     figures = {1: timeline_svg(inputs), 2: fit_svg(inputs), 3: chain_svg(inputs),
                4: uncertainty_svg(inputs, workspace), 5: imu_terms_svg(inputs)}

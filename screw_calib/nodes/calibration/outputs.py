@@ -20,6 +20,7 @@ from screw_calib.core.kinematics import axis_errors_deg, point_errors_mm, tip_rm
 from screw_calib.io import identification_metadata, write_calibration
 from screw_calib.nodes.calibration.options import CalibrateError
 from screw_calib.report import ReportInputs, write_report
+import yaml
 
 
 def format_vector(values: Sequence[float], scale: float = 1.0, digits: int = 4) -> str:
@@ -141,7 +142,7 @@ def write_results(output: Path, result: Any, read: Any, motion: Any, summary: An
 
 def write_html_report(path: Path, result: Any, read: Any, motion: Any, summary: Any,
                       errors: dict[str, Any] | None, bag: Path) -> None:
-    """Write report.html (the figures; ``write_report`` imports the plotting library)."""
+    """Write report.html beside calibration.yaml (read back for its accuracy section)."""
     facts = {'motion': (motion.outcome.name.lower().replace('_', ' '),
                         f'{len(motion.plan.arcs)} arcs planned' if motion.plan else '')}
     if summary is not None:
@@ -152,4 +153,5 @@ def write_html_report(path: Path, result: Any, read: Any, motion: Any, summary: 
     write_report(path, ReportInputs(
         result, read.recording, str(bag), f'screw_calib {__version__} calibrate',
         tuple(read.warnings) + tuple(result.warnings), facts=facts,
-        truth_tip_rms_mm=None if errors is None else float(errors['tip_rms_mm'])))
+        truth_tip_rms_mm=None if errors is None else float(errors['tip_rms_mm']),
+        calibration=yaml.safe_load((path.parent / 'calibration.yaml').read_text('utf-8'))))
