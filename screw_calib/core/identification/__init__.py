@@ -2,9 +2,10 @@
 Screw identification from a recording.
 
 ``identify_recording`` (settings ``IdentificationConfig``, result ``IdentificationResult``) runs
-the data checks, segments the motion into single-joint windows and fits each joint; the checks
-and the segmentation are public for callers that need them alone. ``verify_model`` compares a
-model's predicted IMU with the measured one on motion it was not fitted on.
+the data checks, segments the motion into single-joint windows and fits each joint; the checks,
+the segmentation and its arc detector (``excursions``, also used live) are public for callers
+that need them alone. ``verify_model`` compares a model's predicted IMU with the measured one on
+motion it was not fitted on.
 """
 
 from screw_calib.core.identification.accuracy import (
@@ -17,7 +18,7 @@ from screw_calib.core.identification.pipeline import identify_recording
 from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
     LabelledInterval)
-from screw_calib.core.identification.segmentation import segment_motion
+from screw_calib.core.identification.segmentation import excursions, segment_motion
 from screw_calib.core.identification.verification import (
     VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
@@ -30,6 +31,7 @@ __all__ = [
     'crop_recording',
     'DataIssue',
     'estimate_accuracy',
+    'excursions',
     'FitTrace',
     'IdentificationConfig',
     'IdentificationResult',

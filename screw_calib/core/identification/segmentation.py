@@ -322,33 +322,38 @@ def segment_motion(time_s: FloatArray, positions: FloatArray, joint_names: Seque
                         skipped=tuple(skipped), moving=moving, rest=rest)
 
 
-def _excursions(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, home: float,
-                home_tolerance: float) -> list[tuple[int, int]]:
+def excursions(t: FloatArray, q: FloatArray, home: float, home_tolerance: float,
+               raw_moving: np.ndarray | None = None,
+               min_home_rest_s: float = MIN_HOME_REST_S) -> list[tuple[int, int]]:
     """
     Index ranges ``[a, b)`` of the out-and-back excursions of one joint from home.
 
-    An excursion leaves home (beyond ``home_tolerance``) and ends when the joint is back at
-    home and still for at least ``MIN_HOME_REST_S``; a hold at the extreme, a pause on the way
-    or a servo settling past home and back stays inside it. Motion that never leaves the home
-    band (settling, encoder noise) is not an excursion of its own.
+    The arc detector of both the offline segmentation and the live detector. An excursion
+    leaves home (beyond ``home_tolerance``) and ends when the joint is back at home and still
+    for at least ``min_home_rest_s``; a hold at the extreme, a pause on the way or a servo
+    settling past home and back stays inside it. Motion that never leaves the home band
+    (settling, encoder noise) is not an excursion of its own.
 
     Parameters
     ----------
     t : numpy.ndarray, shape (K,)
-        Sample times [s].
+        Increasing sample times [s].
     q : numpy.ndarray, shape (K,)
         The joint's positions [rad].
-    raw_moving : numpy.ndarray of bool, shape (K,)
-        Smoothed encoder rate above the motion threshold (no margin).
     home, home_tolerance : float
         Home position and the half-width of "at home" [rad].
+    raw_moving : numpy.ndarray of bool, shape (K,), optional
+        Smoothed encoder rate above the motion threshold (no margin): a moving joint is not
+        yet back at home. None: position only.
+    min_home_rest_s : float
+        Shortest stay at home that ends an excursion [s]; 0: every return ends one.
 
     """
     off_home = np.abs(q - home) > home_tolerance
-    runs = _runs(raw_moving | off_home)
+    runs = _runs(off_home if raw_moving is None else raw_moving | off_home)
     merged: list[list[int]] = []
     for a, b in runs:
-        if merged and t[a] - t[merged[-1][1] - 1] < MIN_HOME_REST_S:
+        if merged and t[a] - t[merged[-1][1] - 1] < min_home_rest_s:
             merged[-1][1] = b
         else:
             merged.append([a, b])
@@ -371,8 +376,8 @@ def _make_window(t: FloatArray, q: FloatArray, raw_moving: np.ndarray, names: tu
             f'{names[joint]!r} moves (still tolerance {math.degrees(still_tolerance):.3f} deg)')
     arcs = []
     rate = encoder_rate(t[start:end], block[:, joint:joint + 1])[:, 0]
-    for a, b in _excursions(t[start:end], block[:, joint], raw_moving[start:end, joint], home,
-                            home_tolerance):
+    for a, b in excursions(t[start:end], block[:, joint], home, home_tolerance,
+                           raw_moving[start:end, joint]):
         values = block[a:b, joint]
         sweep = float(max(values.max(), home) - min(values.min(), home))
         arcs.append(ArcInterval(float(t[start + a]), float(t[start + b - 1]), sweep,

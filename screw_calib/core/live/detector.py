@@ -22,208 +22,23 @@ another frame.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from screw_calib.core.constants import NS_PER_S
-from screw_calib.core.errors import DataError, ModelError, ShapeError
-from screw_calib.core.identification import IdentificationConfig, identify_recording
-from screw_calib.core.kinematics import ArmModel, FloatArray, Joint
+from screw_calib.core.constants import NS_PER_S, S_PER_NS
+from screw_calib.core.errors import DataError, ShapeError
+from screw_calib.core.identification import excursions
+from screw_calib.core.kinematics import FloatArray
+from screw_calib.core.live.config import LiveConfig
+from screw_calib.core.live.ring_buffer import RingBuffer
 from screw_calib.core.recording import Recording
 
 MAX_PENDING_GROUPS = 8
 MAX_REPORTED_SKIPS = 32
-
-
-@dataclass(frozen=True)
-class LiveConfig:
-    """
-    Settings of live arc-group detection.
-
-    Attributes
-    ----------
-    joint_names : tuple of str
-        Joints watched, in chain order; the columns of the positions passed to
-        ``add_joint_state``.
-    buffer_s : float
-        History kept in the ring buffers [s]; a group longer than this is skipped. Range (1, 3600].
-    imu_rate_max_hz : float
-        Highest IMU rate to size the IMU ring for [Hz]. Range (0, 20000].
-    joint_rate_max_hz : float
-        Highest JointState rate to size the joint ring for [Hz]. Range (0, 20000].
-    motion_threshold_rad : float
-        A joint farther than this from the rest pose is moving [rad or m]. Range (0, 0.5].
-    settle_s : float
-        All joints within the threshold of a candidate pose this long makes it the rest pose [s].
-    group_end_rest_s : float
-        The moving joint back at the rest pose this long completes its group [s]; choose it
-        longer than the rests between the arcs of one group.
-    pre_rest_s : float
-        Rest kept in the window before the first motion [s].
-    min_end_rest_s : float
-        Least rest after the motion that still completes a group when another joint starts
-        moving (or the data end) before ``group_end_rest_s`` has passed [s].
-    min_arcs : int
-        Fewest excursions from the rest pose a group needs. Range [1, 1000].
-    min_sweep_rad : float
-        Smallest largest-excursion a group needs [rad or m].
-    home : tuple of float or None
-        Known home pose, chain order; ``None``: the first rest pose seen becomes home.
-    home_tolerance_rad : float
-        A rest pose farther than this from home (any joint) is not home [rad or m].
-    imu_wait_s : float
-        How far joint stamps may run past a completed group's end while waiting for the IMU
-        samples that cover it, before it is skipped [s].
-
-    """
-
-    joint_names: tuple[str, ...]
-    buffer_s: float = 120.0
-    imu_rate_max_hz: float = 2500.0
-    joint_rate_max_hz: float = 1200.0
-    motion_threshold_rad: float = math.radians(0.5)
-    settle_s: float = 0.5
-    group_end_rest_s: float = 1.5
-    pre_rest_s: float = 1.0
-    min_end_rest_s: float = 0.3
-    min_arcs: int = 2
-    min_sweep_rad: float = math.radians(5.0)
-    home: tuple[float, ...] | None = None
-    home_tolerance_rad: float = math.radians(0.5)
-    imu_wait_s: float = 30.0
-
-    def __post_init__(self) -> None:
-        """Validate ranges; errors name the field, the range and the value."""
-        names = tuple(str(name) for name in self.joint_names)
-        if not names or len(set(names)) != len(names) or not all(names):
-            raise ModelError(f'joint_names: expected unique non-empty names, got {names}')
-        object.__setattr__(self, 'joint_names', names)
-        ranges = {
-            'buffer_s': (1.0, 3600.0), 'imu_rate_max_hz': (1e-3, 20000.0),
-            'joint_rate_max_hz': (1e-3, 20000.0), 'motion_threshold_rad': (1e-6, 0.5),
-            'settle_s': (0.0, 60.0), 'group_end_rest_s': (0.01, 60.0), 'pre_rest_s': (0.0, 60.0),
-            'min_end_rest_s': (0.0, 60.0),
-            'min_sweep_rad': (0.0, 10.0), 'home_tolerance_rad': (1e-6, 1.0),
-            'imu_wait_s': (0.0, 60.0),
-        }
-        for label, (low, high) in ranges.items():
-            value = getattr(self, label)
-            if not isinstance(value, (int, float)) or not low <= value <= high:
-                raise ValueError(f'{label}: expected a number in [{low}, {high}], got {value!r}')
-        if not isinstance(self.min_arcs, int) or not 1 <= self.min_arcs <= 1000:
-            raise ValueError(f'min_arcs: expected an integer in [1, 1000], got {self.min_arcs!r}')
-        if self.home is not None:
-            home = tuple(float(value) for value in self.home)
-            if len(home) != len(names) or not all(math.isfinite(v) for v in home):
-                raise ShapeError(f'home: expected {len(names)} finite numbers, got {self.home}')
-            object.__setattr__(self, 'home', home)
-
-
-class RingBuffer:
-    """
-    Fixed-capacity history of stamped rows; the oldest rows are overwritten.
-
-    Parameters
-    ----------
-    capacity : int
-        Rows kept.
-    width : int
-        Values per row.
-
-    """
-
-    def __init__(self, capacity: int, width: int) -> None:
-        """
-        Preallocate the storage: memory is fixed from here on.
-
-        The arrays are written once here, so their pages are resident from the start: the
-        process's memory does not creep up while the ring fills (np.zeros alone maps pages
-        lazily, which looked like a leak in a soak test).
-
-        """
-        if capacity < 2:
-            raise ValueError(f'capacity: expected at least 2 rows, got {capacity}')
-        self.capacity = int(capacity)
-        self.width = int(width)
-        self._stamps = np.empty(self.capacity, dtype=np.int64)
-        self._stamps.fill(0)
-        self._values = np.empty((self.capacity, self.width))
-        self._values.fill(0.0)
-        self._next = 0
-        self.size = 0
-        self.total = 0
-
-    def push(self, stamp_ns: int, values: ArrayLike) -> None:
-        """Append one row (the caller guarantees increasing stamps)."""
-        self._stamps[self._next] = stamp_ns
-        self._values[self._next] = values
-        self._next = (self._next + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-        self.total += 1
-
-    def push_many(self, stamps_ns: NDArray[np.int64], values: FloatArray) -> None:
-        """Append rows in order (only the last ``capacity`` of a long batch are kept)."""
-        count = int(stamps_ns.shape[0])
-        if count == 0:
-            return
-        keep = min(count, self.capacity)
-        index = (self._next + np.arange(count - keep, count)) % self.capacity
-        self._stamps[index] = stamps_ns[count - keep:]
-        self._values[index] = values[count - keep:]
-        self._next = (self._next + count) % self.capacity
-        self.size = min(self.size + count, self.capacity)
-        self.total += count
-
-    @property
-    def oldest_ns(self) -> int | None:
-        """Stamp of the oldest row kept, or None when empty."""
-        if self.size == 0:
-            return None
-        return int(self._stamps[(self._next - self.size) % self.capacity])
-
-    @property
-    def newest_ns(self) -> int | None:
-        """Stamp of the newest row, or None when empty."""
-        if self.size == 0:
-            return None
-        return int(self._stamps[(self._next - 1) % self.capacity])
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes of storage held (fixed at construction)."""
-        return int(self._stamps.nbytes + self._values.nbytes)
-
-    def _segments(self) -> list[tuple[int, int]]:
-        """Index ranges of the kept rows in the storage, oldest first (one, or two if wrapped)."""
-        start = (self._next - self.size) % self.capacity
-        if start + self.size <= self.capacity:
-            return [(start, start + self.size)]
-        return [(start, self.capacity), (0, self._next)]
-
-    def window(self, start_ns: int, end_ns: int) -> tuple[NDArray[np.int64], FloatArray]:
-        """
-        Copy of the rows with ``start_ns <= stamp <= end_ns``, oldest first.
-
-        Only the window is copied (the ring is searched in place).
-
-        Returns
-        -------
-        stamps : numpy.ndarray of int64, shape (k,)
-        values : numpy.ndarray, shape (k, width)
-
-        """
-        stamps, values = [], []
-        for first, last in self._segments():
-            segment = self._stamps[first:last]
-            a = first + int(np.searchsorted(segment, start_ns, side='left'))
-            b = first + int(np.searchsorted(segment, end_ns, side='right'))
-            stamps.append(self._stamps[a:b])
-            values.append(self._values[a:b])
-        return np.concatenate(stamps), np.concatenate(values)
 
 
 @dataclass(frozen=True)
@@ -275,9 +90,9 @@ class _Motion:
     joint_index: int
     onset_ns: int
     window_start_ns: int
-    arcs: int = 1
     sweep_rad: float = 0.0
     returned_since_ns: int | None = None
+    arcs: int = 0
 
 
 @dataclass
@@ -551,9 +366,7 @@ class LiveArcDetector:
             return
         motion.sweep_rad = max(motion.sweep_rad, float(abs(q[j] - self._rest[j])))
         if away[j]:
-            if motion.returned_since_ns is not None:
-                motion.arcs += 1
-                motion.returned_since_ns = None
+            motion.returned_since_ns = None
         elif motion.returned_since_ns is None:
             motion.returned_since_ns = stamp_ns
         elif stamp_ns - motion.returned_since_ns >= self.config.group_end_rest_s * NS_PER_S:
@@ -569,6 +382,11 @@ class LiveArcDetector:
         self._quiet_since_ns = motion.returned_since_ns or stamp_ns
         self.status.state = 'rest'
         j = motion.joint_index
+        if not self._joints.holds_since(motion.onset_ns):
+            self._skip(j, motion.window_start_ns, stamp_ns,
+                       'window no longer in the buffers (buffer_s too short)')
+            return
+        motion.arcs = self._count_arcs(motion, stamp_ns)
         if motion.arcs < self.config.min_arcs:
             self._skip(j, motion.window_start_ns, stamp_ns,
                        f'{motion.arcs} arc(s), expected at least {self.config.min_arcs}')
@@ -591,6 +409,14 @@ class LiveArcDetector:
                        'too many groups waiting for IMU data')
             return
         self._pending.append((motion, stamp_ns, self._rest.copy()))
+
+    def _count_arcs(self, motion: _Motion, end_ns: int) -> int:
+        """Excursions of the moving joint from the rest pose, from its onset to ``end_ns``."""
+        j = motion.joint_index
+        stamps, q = self._joints.column_window(motion.onset_ns, end_ns, j)
+        # Every return to the rest pose ends an arc, as the motion threshold judges it.
+        return len(excursions((stamps - stamps[0]) * S_PER_NS, q, float(self._rest[j]),
+                              self._threshold, min_home_rest_s=0.0))
 
     def _release(self) -> list[ArcGroup]:
         """Cut out every pending group whose IMU samples have all arrived."""
@@ -675,74 +501,3 @@ def feed_recording(detector: LiveArcDetector, recording: Recording,
     if flush:
         groups += detector.flush()
     return groups
-
-
-#: Identifies one joint from a single-joint window: ``engine(recording, joint_name) -> Joint``.
-WindowEngine = Callable[[Recording, str], Joint]
-
-
-def engine_from_identify(config_factory: Callable[[str], object] | None = None,
-                         gravity: str = 'auto') -> WindowEngine:
-    """
-    Window engine built on ``screw_calib.core.identification.identify_recording``.
-
-    Parameters
-    ----------
-    config_factory : callable, optional
-        ``config_factory(joint_name) -> IdentificationConfig`` for one window; by default
-        ``IdentificationConfig(joint_order=(joint_name,), gravity=gravity)``.
-    gravity : str
-        Gravity model of the default configuration: ``'auto'``, ``'on'`` or ``'off'``.
-
-    """
-    def factory(name: str) -> object:
-        return IdentificationConfig(joint_order=(name,), gravity=gravity)
-
-    make_config = config_factory or factory
-
-    def engine(recording: Recording, joint_name: str) -> Joint:
-        result = identify_recording(recording, make_config(joint_name))
-        return result.model.joint(joint_name)
-
-    return engine
-
-
-def merge_joint(model: ArmModel | None, joint: Joint, chain: tuple[str, ...],
-                known: dict[str, Joint], reference_frame: str = 'imu_home',
-                imu_frame: str = 'imu_link') -> ArmModel | None:
-    """
-    Replace (or add) one joint; return the full model once every joint of ``chain`` is known.
-
-    Parameters
-    ----------
-    model : ArmModel or None
-        Current model (its joints seed ``known``); None when live identification starts empty.
-    joint : Joint
-        Newly identified joint.
-    chain : tuple of str
-        Chain order, base first.
-    known : dict of str to Joint
-        Joints identified so far (updated in place).
-    reference_frame, imu_frame : str
-        Frames for a model built from scratch (a given model keeps its own).
-
-    Returns
-    -------
-    ArmModel or None
-        The updated model, or None while some joint of the chain is still unknown.
-
-    """
-    if model is not None:
-        for existing in model.joints:
-            known.setdefault(existing.name, existing)
-        reference_frame, imu_frame = model.reference_frame, model.imu_frame
-    previous = known.get(joint.name)
-    if previous is not None:
-        # The recording knows nothing of limits: keep the ones the model had.
-        joint = replace(joint, lower=previous.lower, upper=previous.upper)
-    known[joint.name] = joint
-    if not all(name in known for name in chain):
-        return None
-    return ArmModel(joints=tuple(known[name] for name in chain), reference_frame=reference_frame,
-                    imu_frame=imu_frame,
-                    metadata=dict(model.metadata) if model is not None else {})

@@ -184,7 +184,7 @@ class EngineProcess:
     """
     Identify single-joint windows in a child process; ``engine(recording, joint_name) -> Joint``.
 
-    Instances are callables with the ``screw_calib.core.live.detector.WindowEngine`` signature.
+    Instances are callables with the ``screw_calib.core.live.engine.WindowEngine`` signature.
     Calls are serialised (one window at a time). The child starts in the constructor, so its
     imports (about a second) overlap with whatever the caller does next.
 
@@ -366,7 +366,7 @@ class EngineProcess:
 
 def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
     """Child loop: answer identify requests until the request pipe ends."""
-    from screw_calib.core.live.detector import engine_from_identify
+    from screw_calib.core.live.engine import engine_from_identify
 
     engine = engine_from_identify(gravity=gravity)
     try:
