@@ -85,6 +85,8 @@ def test_microgravity_report_says_gravity_is_off(microgravity_report):
     html = microgravity_report.read_text(encoding='utf-8')
     assert 'microgravity' in html
     assert 'not separable' not in html      # without gravity the accelerometer bias is shown
+    # Without gravity the sensor matrices are not estimated: said so, not drawn as '+0 ± -'.
+    assert figure_blocks(html)['5'].count('data-kind="matrix not estimated"') == 2
 
 
 def test_identify_without_report_never_imports_the_plotting_library(tmp_path):
@@ -159,6 +161,16 @@ def test_imu_terms_figure_shows_the_imu_section_with_its_uncertainties(sample_in
                 assert f'>± {std:.0f}</text>' in block, (key, i, j)
     assert f'lag {sample_inputs.result.lag_s * 1e3 + 0.0:+.3f} ms' in block
     assert block.count('data-kind="matrix cell"') == 18
+
+
+def test_warnings_that_call_for_the_same_fix_share_one_row(sample_inputs):
+    warnings = ('joint_1: only 2 arcs', 'joint_2: only 2 arcs', 'IMU stamps irregular (3 of 9)')
+    html = render_report(ReportInputs(sample_inputs.result, sample_inputs.recording, 'x', 'test',
+                                      warnings))
+    block = figure_blocks(html)['6']
+    assert block.count('<tr><td><ul') == 2
+    assert block.count('Record again with more repeats') == 1
+    assert all(f'<li>{text}</li>' in block for text in warnings)
 
 
 def test_envelope_keeps_every_extreme_and_bounds_the_points():

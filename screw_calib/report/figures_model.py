@@ -288,6 +288,11 @@ def _matrices(canvas: Canvas, inputs: ReportInputs) -> None:
         canvas.text(left, top - 6.0, f'{title} ({applied})', 10.0, MUTED)
         value = _matrix(terms.get(key))
         std = _matrix(terms.get(f'{key}_std'))
+        if not np.isfinite(std).any():
+            canvas.rect(left, top, 254.0, 128.0, '#eef1f4', kind='matrix not estimated')
+            canvas.text(left + 127.0, top + 64.0, 'not estimated from this recording', 10.5,
+                        MUTED, 'middle', baseline='middle')
+            continue
         for i in range(3):
             for j in range(3):
                 x, y = left + 86.0 * j, top + 44.0 * i

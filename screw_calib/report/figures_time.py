@@ -17,6 +17,8 @@ TIMELINE_BUCKETS = 700
 FIT_BUCKETS = 160
 #: A shaded interval gets its text label only when at least this many units wide.
 MIN_LABEL_WIDTH = 34.0
+#: Share of the residual samples the residual panel's range is made for (spikes are clipped).
+RESIDUAL_SHARE = 0.999
 WIDTH = 1100.0
 LEFT, RIGHT = 70.0, 12.0
 XLABEL = 'time since the first IMU sample [s]'
@@ -138,7 +140,8 @@ def fit_svg(inputs: ReportInputs) -> str:
     xlim = (min(s[4] for s in series), max(s[5] for s in series))
     canvas = Canvas(WIDTH, 470.0, 'fit', 'Per-joint fit: measured vs modelled')
     panels = _stacked_panels(canvas, 40.0, (110.0, 150.0, 110.0), 14.0, xlim, [
-        data_range(gyro), data_range(accel), data_range(residual, include=[0.0])])
+        data_range(gyro), data_range(accel),
+        data_range(residual, include=[0.0], share=RESIDUAL_SHARE, pad=0.25)])
     top = panels[0]
     for index, time, rows, rms, start, end in series:
         colour = joint_colour(index)

@@ -35,7 +35,7 @@ header p { margin: 0; color: var(--muted); font-size: 12.5px; }
          gap: 10px; margin-bottom: 14px; }
 .tile { background: var(--card); border: 1px solid var(--line); border-radius: 6px;
         padding: 8px 12px; }
-.tile .label { color: var(--muted); font-size: 11.5px; text-transform: uppercase;
+.tile .label { color: var(--muted); font-size: 11.5px; font-weight: 600;
                letter-spacing: .03em; }
 .tile .value { font-size: 19px; font-weight: 650; overflow-wrap: anywhere; }
 .tile .note { color: var(--muted); font-size: 11.5px; }
@@ -56,6 +56,9 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: now
 .none { color: var(--ok); font-weight: 600; }
 .stack { display: flex; flex-direction: column; gap: 14px; min-width: 0; }
 table.terms { margin-top: 6px; }
+table.terms td:first-child { min-width: 170px; }
+ul.warnings { margin: 0; padding-left: 16px; }
+ul.warnings li + li { margin-top: 3px; }
 table.joints { font-size: 12px; }
 table.joints td { white-space: nowrap; padding: 4px 5px; }
 table.joints th { padding: 4px 5px; }
@@ -180,8 +183,13 @@ def _tiles(inputs: ReportInputs, sigma_mm: np.ndarray) -> str:
 
 def _warnings_figure(warnings: tuple[str, ...]) -> str:
     if warnings:
-        rows = ''.join(f'<tr><td>{escape(text)}</td><td>{escape(advice_for(text))}</td></tr>'
-                       for text in warnings)
+        # One row per action: warnings that call for the same fix are listed together.
+        grouped: dict[str, list[str]] = {}
+        for text in warnings:
+            grouped.setdefault(advice_for(text), []).append(text)
+        rows = ''.join(
+            '<tr><td><ul class="warnings">' + ''.join(f'<li>{escape(t)}</li>' for t in texts)
+            + f'</ul></td><td>{escape(advice)}</td></tr>' for advice, texts in grouped.items())
         content = (f'<table><thead><tr><th>warning</th><th>what to do</th></tr></thead>'
                    f'<tbody>{rows}</tbody></table>')
     else:
@@ -221,7 +229,8 @@ def _spread_row(label: str, estimates: np.ndarray, digits: int) -> str:
     spread = estimates.std(axis=0, ddof=1) if estimates.shape[0] > 1 else np.full(3, math.nan)
     cells = ''.join(f'<td class="num">{m:+.{digits}f} ± {s:.{digits}f}</td>'
                     for m, s in zip(mean, spread))
-    return f'<tr><td>{escape(label)} (n = {estimates.shape[0]})</td>{cells}</tr>'
+    return (f'<tr><td>{escape(label)}<br><small>mean ± 1σ of {estimates.shape[0]} joints'
+            f'</small></td>{cells}</tr>')
 
 
 def _joint_table(result) -> str:

@@ -61,12 +61,23 @@ def tick_text(values: np.ndarray) -> list[str]:
     return [f'{v:.{decimals}f}'.replace('-', '\u2212') for v in values]
 
 
-def data_range(*arrays: np.ndarray, pad: float = 0.06,
-               include: Sequence[float] = ()) -> tuple[float, float]:
-    """Return the finite range of the arrays (and ``include``), widened by ``pad``."""
+def data_range(*arrays: np.ndarray, pad: float = 0.06, include: Sequence[float] = (),
+               share: float = 1.0) -> tuple[float, float]:
+    """
+    Return the finite range of the arrays (and ``include``), widened by ``pad``.
+
+    ``share`` < 1 keeps the central share of the values only (a residual's rare spikes then
+    leave the panel instead of flattening the rest; lines are clipped at its edge).
+
+    """
     finite = [a[np.isfinite(a)] for a in (np.asarray(x, dtype=float).ravel() for x in arrays)]
-    finite = [a for a in finite if a.size] + [np.asarray(include, dtype=float)]
-    values = np.concatenate(finite) if finite else np.zeros(1)
+    finite = [a for a in finite if a.size]
+    if finite and share < 1.0:
+        values = np.concatenate(finite)
+        tail = 50.0 * (1.0 - share)
+        finite = [np.percentile(values, [tail, 100.0 - tail])]
+    finite.append(np.asarray(include, dtype=float))
+    values = np.concatenate(finite)
     if values.size == 0:
         return -1.0, 1.0
     low, high = float(values.min()), float(values.max())
@@ -224,8 +235,8 @@ class Panel:
 
     def line(self, x: np.ndarray, y: np.ndarray, colour: str, width: float = 1.0,
              dash: str = '', opacity: float = 1.0, kind: str = '') -> None:
-        """Draw a polyline; NaN in ``x`` or ``y`` breaks it."""
-        px, py = self.x(x), self.y(y)
+        """Draw a polyline; NaN in ``x`` or ``y`` breaks it, values beyond ``ylim`` are clipped."""
+        px, py = self.x(x), np.clip(self.y(y), self.top, self.top + self.h)
         good = np.isfinite(px) & np.isfinite(py)
         if not good.any():
             return
