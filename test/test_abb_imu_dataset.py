@@ -10,6 +10,7 @@ import pytest
 from screw_calib.commands.identify import main
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ExitCode
+from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import rotation_about_axis
 from screw_calib.io.abb_imu_dataset import (
     BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
@@ -208,4 +209,46 @@ def test_identify_runs_on_a_converted_bag(files: list[Path], tmp_path: Path,
     code = main(['identify', str(bag), '-o', str(output), '--quiet'])
     capsys.readouterr()
     assert code == ExitCode.OK
+    assert read_calibration(output).names == JOINT_NAMES
+
+
+@needs_dataset
+@pytest.mark.parametrize('method', ['screw', 'thesis'])
+def test_both_methods_calibrate_every_recording_also_as_recorded(files: list[Path],
+                                                                 method: str) -> None:
+    """
+    Every recording, cleaned and raw (NaN row and stamp going back kept): a calibration.
+
+    The engine leaves the raw faults out itself, with a warning naming them, so the raw and
+    the cleaned conversion give the same screws.
+    """
+    config = IdentificationConfig(method=method)
+    for path in files:
+        cleaned = load_dataset_file(path)
+        raw = load_dataset_file(path, clean=False)
+        from_cleaned = identify_recording(cleaned.recording, config)
+        from_raw = identify_recording(raw.recording, config)
+        assert from_raw.model.names == JOINT_NAMES, path
+        for a, b in zip(from_raw.model.joints, from_cleaned.model.joints):
+            assert np.allclose(a.axis, b.axis, atol=1e-9) and np.allclose(a.point, b.point,
+                                                                          atol=1e-9), path
+        left_out = [text for text in from_raw.warnings if 'NaN/Inf' in text]
+        assert len(left_out) == raw.nonfinite_rows.size, (path, from_raw.warnings)
+        for row in raw.nonfinite_rows:
+            assert f'(first at message {row}): left out' in left_out[0]
+
+
+@needs_dataset
+def test_identify_runs_on_a_raw_converted_bag(files: list[Path], tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """The bag reader leaves the NaN row (stamped 0) out with a warning; exit 0."""
+    source = next(path for path in files if path.parent.name == 'V_800')
+    bag = tmp_path / 'raw_bag'
+    converted = write_dataset_bag(source, bag, clean=False)
+    output = tmp_path / 'calibration.yaml'
+    code = main(['identify', str(bag), '-o', str(output), '--quiet'])
+    err = capsys.readouterr().err
+    assert code == ExitCode.OK, err
+    count = converted.recording.imu_stamp_ns.size
+    assert f'/imu/data_raw: 1 of {count} messages have NaN/Inf' in err
     assert read_calibration(output).names == JOINT_NAMES

@@ -29,13 +29,14 @@ from screw_calib.commands.identify import main as identify_main
 from screw_calib.core.description.schema import SCHEMA_VERSION
 from screw_calib.core.errors import BagError, DataError, ExitCode, ModelError
 from screw_calib.core.identification import (
-    check_recording, DataIssue, IdentificationConfig, identify_recording)
-from screw_calib.core.identification.checks import GAP_PERIODS, MAX_ACCEL_M_S2
+    check_recording, DataIssue, IdentificationConfig, identify_recording, MAX_LEFT_OUT_FRACTION)
+from screw_calib.core.identification.checks import (
+    GAP_PERIODS, MAX_ACCEL_M_S2, MAX_DROPPED_FRACTION)
 from screw_calib.core.kinematics import tip_rms_error_mm
 from screw_calib.core.planning import plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu
-from screw_calib.core.simulation import simulate_recording
+from screw_calib.core.simulation import ArmErrorModel, simulate_recording
 from screw_calib.io.bag_reader import BagReadWarning, read_recording
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import dumps_calibration, loads_calibration, read_calibration
@@ -51,6 +52,11 @@ SCREW_CALIB = PROJECT_ROOT / '.venv' / 'bin' / 'screw-calib'
 ACCURATE_MM = 0.6
 #: Tip RMS [mm] of arcs at 0.6 of the minimum sweep: measured 0.81-1.68 mm over seeds 1-5.
 SMALL_ARCS_MM = 3.0
+#: Tip RMS [mm] with the gyro clipped at 0.6 rad/s (samples left out): measured 0.45-0.64 mm
+#: over simulation seeds 1-3.
+CLIPPED_GYRO_MM = 0.9
+#: Tip RMS [mm] with 13 Hz encoders: measured at most 0.38 mm (``test_a_13_hz_encoder``).
+LOW_RATE_ENCODER_MM = 0.5
 
 
 # --------------------------------------------------------------------------------- helpers
@@ -127,14 +133,15 @@ def gap_facts(stamps: np.ndarray) -> tuple[str, str]:
 
 
 def clipped_axes(values: np.ndarray, limit: float, unit: str) -> str:
-    """Return what a saturation error says of each axis at ``limit``: samples and runs there."""
+    """Return what a saturation warning says of each axis at +-``limit``: samples and runs."""
     parts = []
     for axis in range(3):
-        at_limit = np.abs(values[:, axis]) >= limit
-        if at_limit.any():
-            runs = int(np.sum(np.diff(at_limit.astype(np.int8)) == 1) + at_limit[0])
-            parts.append(f'axis {"xyz"[axis]} at {limit:g} {unit} ({int(at_limit.sum())} '
-                         f'samples in {runs} runs)')
+        for level in (limit, -limit):
+            at_limit = values[:, axis] == level
+            if at_limit.any():
+                runs = int(np.sum(np.diff(at_limit.astype(np.int8)) == 1) + at_limit[0])
+                parts.append(f'axis {"xyz"[axis]} at {level:+.4g} {unit} '
+                             f'({int(at_limit.sum())} samples in {runs} runs)')
     return '; '.join(parts)
 
 
@@ -268,17 +275,62 @@ def test_wrong_message_type_on_topic(tmp_path: Path, capsys: pytest.CaptureFixtu
                                           ('joint_positions', 'positions of')])
 def test_nan_inf_samples(tmp_path: Path, capsys: pytest.CaptureFixture[str], clean: Recording,
                          field: str, label: str) -> None:
-    """Three IMU samples with NaN / two encoder samples with Inf: exit 4, topic and count named."""
+    """
+    Three IMU samples with NaN / two encoder samples with Inf: left out with a warning.
+
+    More than ``MAX_LEFT_OUT_FRACTION`` of a topic's messages: exit 4 stating the threshold.
+
+    """
     values = getattr(clean, field).copy()
     bad = [5, 900, 1800] if field == 'accel' else [40, 41]
     values[bad, 1] = math.nan if field == 'accel' else math.inf
     bag = _written(dataclasses.replace(clean, **{field: values}), tmp_path / 'bag')
     code, _, err, output = identify(tmp_path, capsys, bag)
-    assert code == ExitCode.DATA
+    assert code == ExitCode.OK
     topic = '/imu/data_raw' if field == 'accel' else '/joint_states'
-    assert f'{topic}: {len(bad)} of ' in err and f'have NaN/Inf {label}' in err
-    assert f'(first at message {bad[0]})' in err
+    count = values.shape[0]
+    assert f'{topic}: {len(bad)} of {count} messages have NaN/Inf {label}' in err
+    assert f'(first at message {bad[0]}): left out' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+    too_many = int(MAX_LEFT_OUT_FRACTION * count) + 1
+    values[np.arange(too_many) * (count // too_many), 0] = math.nan
+    bag = _written(dataclasses.replace(clean, **{field: values}), tmp_path / 'bag2')
+    output.unlink()
+    code, _, err, output = identify(tmp_path, capsys, bag)
+    assert code == ExitCode.DATA
+    left_out = int((~np.isfinite(values)).any(axis=1).sum())
+    assert f'{topic}: {left_out} of {count} messages have NaN/Inf' in err
+    assert f'{left_out} bad samples, expected at most {100 * MAX_LEFT_OUT_FRACTION:g}% of ' \
+           f'{count}' in err
     assert not output.exists()
+
+
+def test_a_stamp_that_goes_back_once(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                     clean: Recording) -> None:
+    """
+    One IMU message stamped 0 (a driver glitch) mid-stream: left out with a warning naming it.
+
+    The stream resumes its order after it, so it is no clock jump. The same goes for the
+    engine given a ``Recording`` directly (the live path, converters).
+
+    """
+    stamps = clean.imu_stamp_ns.copy()
+    k = stamps.size // 3
+    stamps[k] = 0
+    write_custom_bag(tmp_path / 'bag', dataclasses.replace(clean, imu_stamp_ns=stamps), [
+        (int(t), list(clean.joint_names), list(q))
+        for t, q in zip(clean.joint_stamp_ns, clean.joint_positions)])
+    code, _, err, output = identify(tmp_path, capsys, tmp_path / 'bag')
+    assert code == ExitCode.OK
+    back_s = -clean.imu_stamp_ns[k - 1] * 1e-9
+    assert f'/imu/data_raw: 1 of {stamps.size} messages have a stamp far out of order (first ' \
+           f'at message {k}: {back_s:+.3f} s off its neighbour' in err
+    assert tip_error_mm(output) < ACCURATE_MM
+    with pytest.warns(BagReadWarning, match='stamp far out of order'):
+        read = read_recording(tmp_path / 'bag')
+    assert np.array_equal(read.imu_stamp_ns, np.delete(clean.imu_stamp_ns, k))
+    direct = identify_recording(dataclasses.replace(clean, imu_stamp_ns=stamps))
+    assert any('1 of' in text and 'stamp far out of order' in text for text in direct.warnings)
 
 
 def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -359,6 +411,21 @@ def test_imu_gaps_dropped_messages(tmp_path: Path, capsys: pytest.CaptureFixture
     assert f'imu: {count} longer than' in gap_lines[0] and longest in gap_lines[0]
     assert 'irregular' in err
     assert tip_error_mm(output) < ACCURATE_MM
+
+
+def test_too_many_dropped_imu_samples(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                      clean: Recording) -> None:
+    """40 % of the IMU messages dropped at random: exit 4 stating the threshold."""
+    keep = np.random.default_rng(6).random(clean.imu_stamp_ns.size) > 0.4
+    lossy = Recording(clean.imu_stamp_ns[keep], clean.gyro[keep], clean.accel[keep],
+                      clean.joint_stamp_ns, clean.joint_names, clean.joint_positions)
+    code, _, err, output = identify(tmp_path, capsys, _written(lossy, tmp_path / 'bag'))
+    assert code == ExitCode.DATA
+    expected = int(round((lossy.imu_stamp_ns[-1] - lossy.imu_stamp_ns[0])
+                         / np.median(np.diff(lossy.imu_stamp_ns)))) + 1
+    assert f'imu: {expected - keep.sum()} of the {expected} samples' in err
+    assert f'expected at most {100 * MAX_DROPPED_FRACTION:g}%' in err
+    assert not output.exists()
 
 
 def test_clock_jump_backward(tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -481,36 +548,71 @@ def test_arcs_too_small_to_observe(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_saturated_gyro(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """
-    Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks.
+    Gyro range 0.6 rad/s below the arcs' 1 rad/s peaks: clipped samples left out, per joint.
 
-    Clipped rates would put the screws millimetres off; data_checks (run by the engine) makes
-    it an error: exit 4, nothing written.
+    Each axis clips at both signs; the warning names them, and each joint's warning how many of
+    its samples were clipped. A range of 0.25 rad/s leaves a joint too little: exit 4 naming
+    the joint, the count and the minimum.
 
     """
     limit = 0.6
     clipped = simulate(dataclasses.replace(NOISE, gyro_range=limit))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    assert code == ExitCode.DATA
-    saturates = f'gyro saturates: {clipped_axes(clipped.gyro, limit, "rad/s")}; '
-    assert saturates in err
-    assert not output.exists()
+    assert code == ExitCode.OK
+    assert f'gyro saturates: {clipped_axes(clipped.gyro, limit, "rad/s")}; ' in err
+    assert tip_error_mm(output) < CLIPPED_GYRO_MM
+    at_limit = (np.abs(clipped.gyro) >= limit).any(axis=1)
+    model = read_calibration(output)
+    for joint in model.joints:
+        text = ' '.join(joint.quality.warnings)
+        count = int(number_in(r'(\d+) of its \d+ IMU samples are clipped', text))
+        assert 0 < count <= at_limit.sum()
     issues = check_recording(clipped)
-    assert issue_codes(issues) == [('saturation', 'error')]
-    assert issues[0].message.startswith(saturates)
+    assert issue_codes(issues) == [('saturation', 'warning')]
+    too_low = simulate(dataclasses.replace(NOISE, gyro_range=0.25))
+    output.unlink()
+    code, _, err, output = identify(tmp_path, capsys, _written(too_low, tmp_path / 'bag2'))
+    assert code == ExitCode.DATA
+    assert re.search(r"joint 'j\d': \d+ of its \d+ IMU samples are clipped .*; the \d+ used "
+                     r'carry \d+% of its motion, expected at least 25%', err), err
+    assert not output.exists()
 
 
 def test_saturated_accelerometer(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Accelerometer range 11 m/s^2, just above gravity: clipped at arc peaks."""
+    """Accelerometer range 11 m/s^2, just above gravity: clipped at arc peaks, left out."""
     limit = 11.0
     clipped = simulate(dataclasses.replace(NOISE, accel_range=limit))
     code, _, err, output = identify(tmp_path, capsys, _written(clipped, tmp_path / 'bag'))
-    assert code == ExitCode.DATA
-    saturates = f'accelerometer saturates: {clipped_axes(clipped.accel, limit, "m/s^2")}; '
-    assert saturates in err
-    assert not output.exists()
+    assert code == ExitCode.OK
+    assert f'accelerometer saturates: {clipped_axes(clipped.accel, limit, "m/s^2")}; ' in err
+    count = int(np.sum(np.abs(clipped.accel) >= limit))
+    assert f'j1: {count} of its ' in err                # all in j1's arcs
+    assert tip_error_mm(output) < ACCURATE_MM
     issues = check_recording(clipped)
-    assert issue_codes(issues) == [('saturation', 'error')]
-    assert issues[0].message.startswith(saturates)
+    assert issue_codes(issues) == [('saturation', 'warning')]
+
+
+def test_a_13_hz_encoder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """
+    Encoders at 13 Hz (the real ABB recordings) against a 250 Hz and a 1 kHz IMU: accurate.
+
+    Stamped on receipt with 1 ms jitter. Measured over simulation seeds 1-5: 0.15-0.34 mm
+    (250 Hz IMU) and 0.15-0.38 mm (1 kHz); without the jitter 0.12-0.37 mm, as with 100 Hz
+    encoders (0.12-0.37 mm).
+
+    """
+    plan = plan_calibration(MODEL.home, PROTOCOL)
+    arm = ArmErrorModel(joint_rate_hz=13.0, joint_stamp_jitter_s=1e-3)
+    for rate in (250.0, 1000.0):
+        recording = simulate_recording(MODEL, GRAVITY, plan, NOISE,
+                                       dataclasses.replace(CONFIG, imu_rate_hz=rate),
+                                       arm_errors=arm)
+        interval_s = float(np.median(np.diff(recording.joint_stamp_ns))) * 1e-9
+        assert interval_s == pytest.approx(1 / 13.0, rel=0.05)
+        code, _, err, output = identify(tmp_path, capsys,
+                                        _written(recording, tmp_path / f'bag{rate:g}'))
+        assert code == ExitCode.OK, err
+        assert tip_error_mm(output) < LOW_RATE_ENCODER_MM
 
 
 def test_joint_angles_in_degrees(tmp_path: Path, capsys: pytest.CaptureFixture[str],

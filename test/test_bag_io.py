@@ -374,7 +374,7 @@ def test_clock_jump_and_two_frames_are_refused(tmp_path: Path) -> None:
 def test_gap_in_imu_stream_is_left_to_the_data_checks(tmp_path: Path) -> None:
     """The reader repairs and reports bag faults; stream gaps are check_stream_gaps' alone."""
     imu = simple_imu(100)
-    del imu[40:70]
+    del imu[40:60]                      # 20 % missing: a gap, not too many dropped
     write_messages(tmp_path / 'bag', imu, simple_joints())
     result = load_bag(tmp_path / 'bag')
     assert not any('gap' in note for note in result.warnings)

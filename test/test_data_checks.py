@@ -11,7 +11,8 @@ import pytest
 from screw_calib.core.errors import DataError
 from screw_calib.core.identification.checks import (
     check_plausible_values, check_recording, check_saturation, check_stream_alignment,
-    check_stream_gaps, check_vibration, DataIssue, raise_for_errors, reports_accelerometer_tone)
+    check_stream_gaps, check_vibration, clipped_samples, DataIssue, plateau_samples,
+    raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.kinematics import ArmModel, revolute
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
@@ -134,16 +135,41 @@ def test_streams_on_different_clocks_are_an_error(clean: Recording) -> None:
     assert check_stream_alignment(lagged) == []
 
 
-def test_saturated_gyro_and_accelerometer_are_errors() -> None:
-    """Ranges below the arcs' peaks clip the channels: one error per sensor, axes named."""
-    gyro_clipped = simulate(dataclasses.replace(NOISE, gyro_range=0.6))
+def test_saturated_gyro_and_accelerometer_are_warnings_with_the_clipped_samples() -> None:
+    """Ranges below the arcs' peaks clip the channels: a warning per sensor, samples marked."""
+    limit = 0.6
+    gyro_clipped = simulate(dataclasses.replace(NOISE, gyro_range=limit))
     issues = check_saturation(gyro_clipped)
-    assert codes(issues) == [('saturation', 'error')]
-    assert issues[0].message.startswith('gyro saturates: axis x at 0.6 rad/s')
+    assert codes(issues) == [('saturation', 'warning')]
+    at_limit = np.abs(gyro_clipped.gyro) >= limit
+    # Each axis at both signs, with the count of samples at each.
+    for axis in range(3):
+        for sign in (+1, -1):
+            count = int(np.sum(gyro_clipped.gyro[:, axis] == sign * limit))
+            assert count > 0
+            assert f'axis {"xyz"[axis]} at {sign * limit:+.4g} rad/s ({count} samples in' in \
+                issues[0].message
+    assert np.array_equal(clipped_samples(gyro_clipped), at_limit.any(axis=1))
     accel_clipped = simulate(dataclasses.replace(NOISE, accel_range=11.0))
     issues = check_saturation(accel_clipped)
-    assert codes(issues) == [('saturation', 'error')]
-    assert issues[0].message.startswith('accelerometer saturates: axis y at 11 m/s^2')
+    assert codes(issues) == [('saturation', 'warning')]
+    count = int(np.sum(accel_clipped.accel[:, 1] == 11.0))
+    assert issues[0].message.startswith(f'accelerometer saturates: axis y at +11 m/s^2 '
+                                        f'({count} samples in')
+    assert clipped_samples(accel_clipped).sum() == count
+
+
+def test_clipping_at_an_unknown_asymmetric_full_scale_is_found_per_sign(clean: Recording) -> None:
+    """Full scales +0.55 / -0.62 rad/s (not the channel's magnitude): both levels found."""
+    gyro = clean.gyro.copy()
+    gyro[:, 2] = np.clip(gyro[:, 2], -0.62, 0.55)
+    found = plateau_samples(gyro[:, 2])
+    assert [level for level, _, _ in found] == [0.55, -0.62]
+    for level, at, _ in found:
+        assert np.array_equal(at, gyro[:, 2] == level)
+    assert np.array_equal(clipped_samples(dataclasses.replace(clean, gyro=gyro)),
+                          (gyro[:, 2] == 0.55) | (gyro[:, 2] == -0.62))
+    assert check_saturation(clean) == []
 
 
 def test_noise_free_holds_are_not_saturation() -> None:

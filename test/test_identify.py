@@ -12,7 +12,7 @@ import pytest
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ObservabilityError, UsageError
 from screw_calib.core.identification import (
-    IdentificationConfig, identify_recording, LabelledInterval)
+    IdentificationConfig, identify_recording, LabelledInterval, MAX_LEFT_OUT_FRACTION)
 from screw_calib.core.kinematics import (
     ArmModel, axis_errors_deg, body_jacobian, gravity_in_reference, Joint, point_errors_mm,
     ranger_mark1, thesis_table_5_1_arm, tip_rms_error_mm)
@@ -294,13 +294,24 @@ def one_joint_recording(ranger) -> Recording:
                               None, EXACT)
 
 
-def test_nan_input_is_a_data_error(one_joint_recording: Recording) -> None:
-    """A NaN in the accelerometer raises DataError naming the field."""
+def test_isolated_nan_rows_are_left_out_and_too_many_refused(
+        one_joint_recording: Recording) -> None:
+    """One NaN row is left out with a warning naming it; above MAX_LEFT_OUT_FRACTION: refused."""
+    config = IdentificationConfig(joint_order=('joint_2',))
+    reference = identify_recording(one_joint_recording, config)
     accel = one_joint_recording.accel.copy()
     accel[1234, 1] = np.nan
-    bad = dataclasses.replace(one_joint_recording, accel=accel)
-    with pytest.raises(DataError, match='accel'):
-        identify_recording(bad, IdentificationConfig(joint_order=('joint_2',)))
+    result = identify_recording(dataclasses.replace(one_joint_recording, accel=accel), config)
+    count = one_joint_recording.imu_stamp_ns.size
+    assert f'imu: 1 of {count} messages have NaN/Inf gyro/accel (first at message 1234): ' \
+        'left out' in result.warnings
+    # One sample fewer of a noise-free recording: the same screw.
+    assert np.allclose(result.model.joints[0].axis, reference.model.joints[0].axis, atol=1e-6)
+    too_many = int(MAX_LEFT_OUT_FRACTION * count) + 1
+    accel[2000:2000 + too_many, 0] = np.inf
+    with pytest.raises(DataError, match=rf'{too_many + 1} bad samples, expected at most '
+                                        rf'{100 * MAX_LEFT_OUT_FRACTION:g}% of {count}'):
+        identify_recording(dataclasses.replace(one_joint_recording, accel=accel), config)
 
 
 def test_encoders_in_degrees_are_rejected(one_joint_recording: Recording) -> None:
@@ -331,12 +342,12 @@ def test_unknown_joint_name(one_joint_recording: Recording) -> None:
 
 
 @pytest.mark.parametrize('method', ['screw', 'thesis'])
-def test_clipped_gyro_is_one_saturation_error(ranger, method: str) -> None:
+def test_clipped_gyro_is_left_out_with_one_warning(ranger, method: str) -> None:
     """
-    A noisy gyro clipped at 80 % of its peak: one ``DataError`` from the data checks.
+    A noisy gyro clipped at 80 % of its peak: one saturation warning, the samples left out.
 
-    Saturation has one owner (``core.data_checks.check_saturation``); the engine's former
-    warning of its own ('gyro axis x saturates at ...') is gone for both methods.
+    Saturation has one detector (``checks.plateau_samples``); the screw engine adds, per joint,
+    how many of its window samples that took.
     """
     model, gravity = ranger
     plan = plan_calibration(model.home, SHORT, joints=[1])
@@ -347,11 +358,37 @@ def test_clipped_gyro_is_one_saturation_error(ranger, method: str) -> None:
     gyro = recording.gyro.copy()
     limit = 0.8 * np.abs(gyro[:, 0]).max()
     clipped = dataclasses.replace(recording, gyro=np.clip(gyro, -limit, limit))
-    with pytest.raises(DataError) as raised:
-        identify_recording(clipped, config)
-    message = str(raised.value)
-    assert message.startswith(f'gyro saturates: axis x at {limit:.4g} rad/s')
-    assert message.count('saturates') == 1
+    result = identify_recording(clipped, config)
+    saturation = [text for text in result.warnings if 'saturates' in text]
+    assert len(saturation) == 1
+    assert saturation[0].startswith('gyro saturates: axis x at ')
+    assert f'{limit:.4g} rad/s' in saturation[0]
+    if method == 'screw':
+        at_limit = (np.abs(clipped.gyro) >= limit).any(axis=1)
+        t = clipped.imu_time
+        windows = result.joints[0].windows
+        inside = np.zeros(t.size, dtype=bool)
+        for start, end in windows:
+            inside |= (t >= start + result.lag_s) & (t <= end + result.lag_s)
+        count = int(np.sum(at_limit & inside))
+        assert count > 0
+        assert any(text.startswith(f'joint_2: {count} of its {int(inside.sum())} IMU samples '
+                                   'are clipped') for text in result.warnings)
+
+
+def test_a_joint_clipped_for_most_of_its_samples_is_refused(ranger) -> None:
+    """Clipped at 15 % of the peak: too little is left; the error names joint, counts, minimum."""
+    model, gravity = ranger
+    plan = plan_calibration(model.home, SHORT, joints=[1])
+    recording = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(6),
+                                   SimulationConfig(seed=6))
+    limit = 0.15 * np.abs(recording.gyro).max()
+    clipped = dataclasses.replace(recording, gyro=np.clip(recording.gyro, -limit, limit))
+    count = int(np.sum((np.abs(clipped.gyro) >= limit).any(axis=1)))
+    with pytest.raises(DataError, match=rf"joint 'joint_2': {count} of its \d+ IMU samples are "
+                                        r'clipped .*; the \d+ used carry \d+% of its motion, '
+                                        r'expected at least 25%'):
+        identify_recording(clipped, IdentificationConfig(joint_order=('joint_2',)))
 
 
 def test_progress_is_reported_up_to_one(one_joint_recording: Recording) -> None:

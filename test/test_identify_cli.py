@@ -12,6 +12,7 @@ import pytest
 
 from screw_calib.commands.identify import EXIT_CODES, main
 from screw_calib.core.errors import EXIT_CODE_MEANINGS, ExitCode
+from screw_calib.core.identification import MAX_LEFT_OUT_FRACTION
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
@@ -121,13 +122,16 @@ def test_data_errors_exit_4(arm: tuple, tmp_path: Path,
     code, _, err = run([tmp_path / 'still', '-o', tmp_path / 'c.yaml'], capsys)
     assert code == ExitCode.DATA and 'joint_6' in err
     gyro = recording.gyro.copy()
-    gyro[100:105, 1] = np.nan
+    # More NaN rows than MAX_LEFT_OUT_FRACTION allows (fewer are left out with a warning).
+    too_many = int(MAX_LEFT_OUT_FRACTION * gyro.shape[0]) + 1
+    gyro[100:100 + too_many, 1] = np.nan
     broken = Recording(recording.imu_stamp_ns, gyro, recording.accel,
                        recording.joint_stamp_ns, recording.joint_names,
                        recording.joint_positions, recording.imu_frame)
     write_recording(broken, tmp_path / 'nan')
     code, _, err = run([tmp_path / 'nan', '-o', tmp_path / 'c.yaml'], capsys)
-    assert code == ExitCode.DATA and '5 of' in err and 'NaN/Inf' in err
+    assert code == ExitCode.DATA and f'{too_many} of' in err and 'NaN/Inf' in err
+    assert f'expected at most {100 * MAX_LEFT_OUT_FRACTION:g}%' in err
     assert not (tmp_path / 'c.yaml').exists()
 
 

@@ -89,8 +89,9 @@ EXIT_CODE_MEANINGS = {
     ExitCode.USAGE: 'usage error: bad command-line option or ROS parameter',
     ExitCode.BAG: 'bag error: missing, unreadable, truncated or corrupt bag, missing topic, '
                   'wrong message type, or a bag that cannot be written',
-    ExitCode.DATA: 'data error: NaN/Inf, clock jumps, a joint that never moves alone, arcs too '
-                   'small to observe',
+    ExitCode.DATA: 'data error: too many NaN/Inf, stray-stamp or dropped samples, clock jumps, '
+                   'a joint that never moves alone or is mostly clipped, arcs too small to '
+                   'observe',
     ExitCode.OUTPUT: 'output error: a result file or folder cannot be written',
     ExitCode.MODEL: 'model error: invalid arm model, calibration file or model parameter',
     ExitCode.NO_ARM: 'arm not found: a sensor topic did not appear in time, or the mock arm '

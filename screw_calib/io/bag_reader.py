@@ -30,7 +30,10 @@ Decisions on imperfect data (each reported in ``BagReadResult.warnings``, never 
 - JointState: any name order, which may change between messages; velocity/effort ignored;
   joints not requested ignored. A requested joint missing from some messages: those messages
   are dropped (interpolation needs full rows) and counted; missing from all: ``DataError``.
-- NaN/Inf in the used fields: ``DataError`` naming the topic and the count.
+- NaN/Inf in the used fields, and single stamps far out of order while their neighbours are
+  in order (a zero, a garbage stamp): those messages are left out with a note, up to
+  ``MAX_LEFT_OUT_FRACTION`` of a topic's messages (``core.identification.leave_out_bad_rows``);
+  more is a ``DataError`` naming the topic and the counts.
 - Several ``frame_id`` values on the IMU topic (two IMUs?): ``DataError``.
 """
 
@@ -46,6 +49,7 @@ from numpy.typing import NDArray
 
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import BagError, DataError
+from screw_calib.core.identification import leave_out_bad_rows, MAX_BACKWARD_STEP_NS
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.io.decoding import DecodingSink
@@ -56,8 +60,6 @@ from screw_calib.io.messages import IMU_TYPE, JOINT_STATE_TYPE
 from screw_calib.io.rosbags_reader import read_with_rosbags
 from screw_calib.io.storage import resolve_bag_storage
 from screw_calib.io.topics import check_topics
-
-MAX_BACKWARD_STEP_NS = 100_000_000
 
 
 class BagReadWarning(UserWarning):
@@ -153,13 +155,6 @@ def _order_and_dedupe(topic: str, stamp: NDArray[np.int64], values: FloatArray,
     return order
 
 
-def _check_finite(topic: str, label: str, values: FloatArray) -> None:
-    bad = ~np.isfinite(values).all(axis=1)
-    if bad.any():
-        raise DataError(f'{topic}: {int(bad.sum())} of {bad.size} messages have NaN/Inf '
-                        f'{label} (first at message {int(np.flatnonzero(bad)[0])})')
-
-
 def _imu_arrays(topic: str, batch: ImuBatch, notes: list[str]
                 ) -> tuple[NDArray[np.int64], FloatArray, FloatArray, str]:
     if len(batch.frame_ids) > 1:
@@ -168,8 +163,11 @@ def _imu_arrays(topic: str, batch: ImuBatch, notes: list[str]
         raise DataError(f'{topic}: expected one IMU frame_id, got {listing}; '
                         'several IMUs on one topic?')
     values = np.hstack([batch.gyro, batch.accel])
-    _check_finite(topic, 'angular_velocity/linear_acceleration', values)
-    order = _order_and_dedupe(topic, batch.stamp_ns, values, notes)
+    keep, left_out = leave_out_bad_rows(topic, batch.stamp_ns, values,
+                                        'angular_velocity/linear_acceleration')
+    notes += left_out
+    kept = np.flatnonzero(keep)
+    order = kept[_order_and_dedupe(topic, batch.stamp_ns[kept], values[kept], notes)]
     stamp = batch.stamp_ns[order]
     frame = batch.frame_ids[0] if batch.frame_ids else ''
     return stamp, batch.gyro[order], batch.accel[order], frame
@@ -221,7 +219,9 @@ def _joint_arrays(topic: str, batch: JointStateBatch, joints: Sequence[str] | No
                      f'({len(batch.names)} different name lists); matched by name')
     stamp = batch.stamp_ns[complete]
     positions = positions[complete]
-    _check_finite(topic, f'positions of {list(chain)}', positions)
+    keep, left_out = leave_out_bad_rows(topic, stamp, positions, f'positions of {list(chain)}')
+    notes += left_out
+    stamp, positions = stamp[keep], positions[keep]
     order = _order_and_dedupe(topic, stamp, positions, notes)
     return stamp[order], chain, positions[order]
 
@@ -256,8 +256,8 @@ def load_bag(bag_path: str | Path, imu_topic: str = '/imu/data_raw',
     BagError
         Missing/unreadable/truncated/corrupt bag, missing topic, wrong type, no messages.
     DataError
-        NaN/Inf samples, clock jumps, conflicting duplicates, joints never present, too few
-        samples.
+        More than ``MAX_LEFT_OUT_FRACTION`` NaN/Inf or stray-stamp samples on a topic, clock
+        jumps, conflicting duplicates, joints never present, too few samples.
 
     """
     path = Path(bag_path)

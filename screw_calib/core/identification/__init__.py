@@ -19,6 +19,8 @@ from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
     LabelledInterval)
 from screw_calib.core.identification.segmentation import excursions, segment_motion
+from screw_calib.core.identification.screening import (
+    leave_out_bad_rows, MAX_BACKWARD_STEP_NS, MAX_LEFT_OUT_FRACTION, screen_recording)
 from screw_calib.core.identification.verification import (
     VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
@@ -41,7 +43,11 @@ __all__ = [
     'JointDiagnostics',
     'labelled_intervals',
     'LabelledInterval',
+    'leave_out_bad_rows',
+    'MAX_BACKWARD_STEP_NS',
+    'MAX_LEFT_OUT_FRACTION',
     'PassSearch',
+    'screen_recording',
     'segment_motion',
     'VERIFICATION_FAIL_RATIO',
     'VerificationHold',

@@ -16,10 +16,14 @@ Checks
 - ``check_stream_gaps`` (warning): steps longer than ``GAP_PERIODS`` median sample periods on
   one stream (dropped messages, a stalled driver), one warning per stream with the count and the
   longest. The only gap check of the package: the identification leaves the IMU samples of
-  such a gap out of the fit (``GAP_PERIODS`` is that limit too) without warning again.
-- ``check_saturation`` (error): a gyro or accelerometer channel held at its extreme value for
-  runs of consecutive samples (clipping). Clipped samples bias the screws by millimetres to
-  centimetres. This is the only saturation check (the engine has none of its own).
+  such a gap out of the fit (``GAP_PERIODS`` is that limit too) without warning again; shorter
+  steps (isolated dropped samples) are interpolated across. More than ``MAX_DROPPED_FRACTION``
+  of the IMU samples missing is an error (``'dropped_samples'``).
+- ``check_saturation`` (warning): a gyro or accelerometer axis held at its largest or its
+  smallest value for runs of consecutive samples (clipping at an unknown full scale, each sign
+  on its own). Clipped samples would bias the screws by millimetres to centimetres: the engine
+  leaves them out of the fit (``clipped_samples``), and refuses a joint with too few samples
+  left. This is the only saturation detection of the package.
 - ``check_plausible_values`` (error): finite but physically impossible samples (a gyro faster
   than any MEMS range, an accelerometer beyond 100 g, encoder positions beyond 10^4 rad).
   Corrupted payload bytes in a bag
@@ -39,6 +43,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import DataError
@@ -52,6 +57,10 @@ LONG_GAP_S = 1.0
 #: A stamp step longer than this many median sample periods is a gap (reported by
 #: ``check_stream_gaps``; the identification does not interpolate the IMU across it).
 GAP_PERIODS = 5.0
+#: Largest fraction of the IMU samples a stream at its median rate would hold that may be
+#: missing (dropped messages); above it the recording is refused. Irregular host-stamped
+#: streams (the real ABB recordings, 100-125 Hz) estimate -15 to +2 % from their median.
+MAX_DROPPED_FRACTION = 0.25
 #: A stream's start/end offset must match a jump to within this fraction of it (plus 0.1 s).
 JUMP_MATCH_FRACTION = 0.2
 #: Smallest overlap of the two streams' time spans, as a fraction of the shorter span.
@@ -188,10 +197,23 @@ def check_stream_gaps(recording: Recording, gap_periods: float = GAP_PERIODS
     Returns
     -------
     list of DataIssue
-        ``'stream_gap'`` warnings, at most one per stream, with the count and the longest gap.
+        ``'stream_gap'`` warnings, at most one per stream, with the count and the longest gap;
+        a ``'dropped_samples'`` error when more than ``MAX_DROPPED_FRACTION`` of the IMU
+        samples are missing.
 
     """
     issues: list[DataIssue] = []
+    imu = recording.imu_stamp_ns
+    period = _median_period_s(imu)
+    if period > 0.0:
+        expected = int(round((imu[-1] - imu[0]) * S_PER_NS / period)) + 1
+        missing = expected - imu.size
+        if missing > MAX_DROPPED_FRACTION * expected:
+            issues.append(DataIssue('dropped_samples', 'error', (
+                f'imu: {missing} of the {expected} samples its median interval '
+                f'{period * 1e3:.3g} ms gives over {(imu[-1] - imu[0]) * S_PER_NS:.3f} s are '
+                f'missing, expected at most {100 * MAX_DROPPED_FRACTION:g}%: the driver or '
+                'link drops messages (check the bandwidth and the queue sizes)')))
     for label, stamps, other_label, other, effect in (
             ('imu', recording.imu_stamp_ns, 'joint_states', recording.joint_stamp_ns,
              'the identification leaves the IMU samples missing there out of the fit'),
@@ -216,47 +238,77 @@ def check_stream_gaps(recording: Recording, gap_periods: float = GAP_PERIODS
     return issues
 
 
-def _runs_at_extreme(values: FloatArray) -> tuple[float, int, int]:
+def plateau_samples(values: FloatArray) -> list[tuple[float, NDArray[np.bool_], int]]:
     """
-    Extreme ``|value|``, samples in runs of >= ``SATURATION_MIN_RUN`` at it, and run count.
+    Find the samples held at the channel's largest and at its smallest value, each sign alone.
 
-    Runs count only when the channel is noisy elsewhere: at least ``SATURATION_NOISY_FRACTION``
-    of the other consecutive sample pairs differ. A noise-free signal holds exact values in
-    rests, holds and cruise phases without being clipped; a noisy one never does.
+    A level counts (an unknown full scale, e.g. +32767 and -32768 counts) when at least
+    ``SATURATION_MIN_SAMPLES`` samples lie in runs of ``SATURATION_MIN_RUN`` or more
+    consecutive samples exactly at it, and the channel is noisy elsewhere: at least
+    ``SATURATION_NOISY_FRACTION`` of the other consecutive sample pairs differ. A noise-free
+    signal holds exact values in rests, holds and cruise phases without being clipped; a noisy
+    one never does.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (N,)
+        One axis of one sensor.
+
+    Returns
+    -------
+    list of (level, mask, runs)
+        Per clipped level: the value, the samples at it (shape (N,), every sample at the level,
+        also outside the long runs) and the number of runs at it.
 
     """
-    magnitude = np.abs(values)
-    peak = float(magnitude.max())
-    if peak == 0.0 or not math.isfinite(peak):
-        return peak, 0, 0
-    at = magnitude >= peak * (1.0 - 1e-12)
-    edges = np.diff(np.concatenate([[0], at.astype(np.int8), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1)
-    lengths = ends - starts
-    long_runs = lengths >= SATURATION_MIN_RUN
-    if not long_runs.any():
-        return peak, 0, 0
-    elsewhere = ~(at[1:] & at[:-1])
-    if elsewhere.any():
-        changing = float(np.mean(np.diff(values)[elsewhere] != 0.0))
-        if changing < SATURATION_NOISY_FRACTION:
-            return peak, 0, 0
-    return peak, int(lengths[long_runs].sum()), int(long_runs.sum())
+    levels = [level for level in (float(values.max()), float(values.min()))
+              if level != 0.0 and math.isfinite(level)]
+    at_level = [values == level for level in levels]
+    held = np.zeros(max(values.size - 1, 0), dtype=bool)
+    for at in at_level:
+        held |= at[1:] & at[:-1]
+    # Noisy outside both plateaus (a clip at the other sign would hold its pairs too).
+    if held.all() or float(np.mean(np.diff(values)[~held] != 0.0)) < SATURATION_NOISY_FRACTION:
+        return []
+    found = []
+    for level, at in zip(levels, at_level):
+        edges = np.diff(np.concatenate([[0], at.astype(np.int8), [0]]))
+        lengths = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+        long_runs = lengths >= SATURATION_MIN_RUN
+        if int(lengths[long_runs].sum()) >= SATURATION_MIN_SAMPLES:
+            found.append((level, at, int(lengths.size)))
+    return found
+
+
+def clipped_samples(recording: Recording) -> NDArray[np.bool_]:
+    """
+    Mark the IMU samples where a gyro or accelerometer axis is clipped (``plateau_samples``).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+        True where a sample is left out of the fit.
+
+    """
+    clipped = np.zeros(recording.imu_stamp_ns.size, dtype=bool)
+    for data in (recording.gyro, recording.accel):
+        for axis in range(3):
+            for _, at, _ in plateau_samples(data[:, axis]):
+                clipped |= at
+    return clipped
 
 
 def check_saturation(recording: Recording) -> list[DataIssue]:
     """
-    Errors for gyro or accelerometer channels clipped at their extreme value.
+    Warnings for gyro or accelerometer axes clipped at a full scale (``plateau_samples``).
 
-    A channel is clipped when at least ``SATURATION_MIN_SAMPLES`` samples lie in runs of
-    ``SATURATION_MIN_RUN`` or more consecutive samples exactly at its largest magnitude (white
-    noise makes such runs impossible in an unclipped signal).
+    The clipped samples are left out of the fit (``clipped_samples``); the engine then says per
+    joint how many of its samples that took, and refuses a joint with too few left.
 
     Returns
     -------
     list of DataIssue
-        One ``'saturation'`` error per clipped sensor, naming the axes, the limit and counts.
+        One ``'saturation'`` warning per clipped sensor, naming the axes, levels and counts.
 
     """
     issues: list[DataIssue] = []
@@ -266,14 +318,13 @@ def check_saturation(recording: Recording) -> list[DataIssue]:
              'gentler arcs or a larger accelerometer range')):
         parts = []
         for axis in range(3):
-            peak, clipped, runs = _runs_at_extreme(data[:, axis])
-            if clipped >= SATURATION_MIN_SAMPLES:
-                parts.append(f'axis {"xyz"[axis]} at {peak:.4g} {unit} ({clipped} samples in '
-                             f'{runs} runs)')
+            for level, at, runs in plateau_samples(data[:, axis]):
+                parts.append(f'axis {"xyz"[axis]} at {level:+.4g} {unit} '
+                             f'({int(at.sum())} samples in {runs} runs)')
         if parts:
-            issues.append(DataIssue('saturation', 'error', (
-                f'{label} saturates: {"; ".join(parts)}; clipped samples make the screws wrong '
-                f'(by millimetres or more): record again with {hint}')))
+            issues.append(DataIssue('saturation', 'warning', (
+                f'{label} saturates: {"; ".join(parts)}; the clipped samples are left out of '
+                f'the fit (record again with {hint} to keep them)')))
     return issues
 
 

@@ -3,9 +3,13 @@ Identification pipeline: joint screws, biases and gravity from one tip IMU plus 
 
 ``identify_recording`` runs, in order:
 
-0. Data checks (``checks.check_recording``): error-severity issues (clock jumps, streams on
-   different clocks, clipped channels, implausible values) raise ``DataError``;
-   warning-severity ones (stream gaps, narrowband vibration) open ``result.warnings``.
+0. Screening (``screening.screen_recording``): NaN/Inf rows and stray stamps are left out with
+   a warning (more than ``MAX_LEFT_OUT_FRACTION`` of a stream: ``DataError``). Data checks
+   (``checks.check_recording``): error-severity issues (clock jumps, streams on different
+   clocks, implausible values) raise ``DataError``; warning-severity ones (stream gaps,
+   clipping, narrowband vibration) open ``result.warnings``. Clipped IMU samples
+   (``checks.clipped_samples``) are left out of every fit; a joint left with less than
+   ``MIN_KEPT_FRACTION`` of its motion raises ``DataError`` naming it.
 1. Preparation (``prepare.prepare``): validation, the IMU on a uniform grid (gaps excluded),
    segmentation of the encoder data into single-joint windows (``segmentation``), gravity
    detection from the rest-phase accelerometer magnitude (``gravity='auto'``).
@@ -42,7 +46,7 @@ import numpy as np
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.checks import (
-    check_recording, raise_for_errors, reports_accelerometer_tone)
+    check_recording, clipped_samples, raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.identification.config import (
     IdentificationConfig, ProgressCallback, report_progress)
 from screw_calib.core.identification.fit import fit_joint, JointFit
@@ -51,11 +55,12 @@ from screw_calib.core.identification.imu_calibration import (
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.order import discover_order
 from screw_calib.core.identification.prepare import (
-    prepare, PreparedRecording, rest_statistics, window_index_ranges)
+    encoder_at, prepare, PreparedRecording, rest_statistics, window_index_ranges)
 from screw_calib.core.identification.quality import (
     arc_sweep, check_observable, joint_warnings, sensor_warnings, vibration_ratio)
 from screw_calib.core.identification.results import (
     IdentificationResult, JointDiagnostics, labelled_intervals, LabelledInterval)
+from screw_calib.core.identification.screening import screen_recording
 from screw_calib.core.identification.segmentation import (
     ArcInterval, JointWindow, SkippedInterval)
 from screw_calib.core.identification.sensor_terms import (
@@ -66,6 +71,12 @@ from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, 
 from screw_calib.core.planning import MIN_ORIENTATIONS
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import make_kernel
+
+#: Fraction of a joint's motion (encoder travel in its windows) that the samples left after
+#: leaving out clipped ones must carry. On the 3-joint bad-input arm (BMI088 noise, 1 rad/s
+#: peaks, clean 0.17 mm tip RMS) gyro ranges leaving 73/62/38/21/11 % gave 0.48/0.64/0.97/
+#: 1.06/1.64 mm: below a quarter the error passes 1 mm and keeps growing.
+MIN_KEPT_FRACTION = 0.25
 
 
 def select_windows(prep: PreparedRecording, joint: int, tolerance: float
@@ -197,6 +208,64 @@ def imu_intrinsics(recording: Recording, config: IdentificationConfig
     return apply_imu_calibration(part, search.calibration), search.calibration, []
 
 
+def clipped_in_windows(prep: PreparedRecording, joint: int, windows: Sequence[JointWindow],
+                       ranges: Sequence[tuple[int, int]], lag_s: float) -> str | None:
+    """
+    Return the joint's warning for clipped samples in its windows; raise if too little is left.
+
+    What is left is measured by the motion: the encoder travel (sum of ``|dq|``) over the
+    samples the fit uses, against the travel over all of the joint's window samples (clipping
+    takes the fast parts, rests keep their samples and carry nothing).
+
+    Parameters
+    ----------
+    prep : PreparedRecording
+        With ``left_out`` marking the clipped grid samples.
+    joint : int
+        Chain index of the joint.
+    windows : sequence of JointWindow
+        Its windows.
+    ranges : sequence of (int, int)
+        The IMU index ranges its fit uses (split at left-out samples, short pieces dropped).
+    lag_s : float
+        IMU lag [s] (windows are on the encoder clock).
+
+    Returns
+    -------
+    str or None
+        The warning, or None when nothing of its windows was clipped.
+
+    Raises
+    ------
+    DataError
+        If the samples left carry less than ``MIN_KEPT_FRACTION`` of the joint's motion.
+
+    """
+    t = prep.imu_time
+    inside = np.zeros(t.size, dtype=bool)
+    for w in windows:
+        inside |= (t >= w.start_s + lag_s) & (t <= w.end_s + lag_s)
+    clipped = int(np.count_nonzero(inside & prep.left_out))
+    if clipped == 0:
+        return None
+    used = np.zeros(t.size, dtype=bool)
+    for lo, hi in ranges:
+        used[lo:hi] = True
+    travel = np.abs(np.diff(encoder_at(prep, joint, t - lag_s), prepend=np.nan))
+    travel[0] = 0.0
+    total = float(travel[inside].sum())
+    kept = float(travel[used].sum()) / total if total > 0 else 0.0
+    name = prep.names[joint]
+    counts = (f'{clipped} of its {int(inside.sum())} IMU samples are clipped (gyro or '
+              f'accelerometer at full scale); the {int(used.sum())} used carry '
+              f'{100 * kept:.0f}% of its motion')
+    if kept < MIN_KEPT_FRACTION:
+        raise DataError(f'joint {name!r}: {counts}, expected at least '
+                        f'{100 * MIN_KEPT_FRACTION:g}%: record again with slower arcs or a '
+                        'larger sensor range')
+    return f'{counts}; the clipped ones are left out (slower arcs or a larger range keep them)'
+
+
 def identify_recording(recording: Recording,
                        config: IdentificationConfig = IdentificationConfig(),
                        progress: ProgressCallback = None) -> IdentificationResult:
@@ -219,9 +288,10 @@ def identify_recording(recording: Recording,
     Raises
     ------
     DataError
-        NaN/Inf samples, bad stamps, unknown joints, encoders not in radians, or any
-        error-severity ``check_recording`` issue (clock jump, streams on different clocks,
-        clipped channels, implausible values), all named. The checks run first for both
+        Too many NaN/Inf samples or stray stamps, bad stamps, unknown joints, encoders not in
+        radians, a joint with too few samples left after clipping, or any error-severity
+        ``check_recording`` issue (clock jump, streams on different clocks, implausible
+        values), all named. The checks run first for both
         methods, so ``identify``, ``calibrate`` and the live identifier all get them.
     ObservabilityError
         A joint of the chain never moves alone, or its arcs are far too small.
@@ -261,17 +331,22 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         The recording as fitted (IMU terms applied), for the verification.
 
     """
+    recording, screen_warnings = screen_recording(recording)
     issues = check_recording(recording)
-    check_warnings = raise_for_errors(issues)
+    check_warnings = screen_warnings + raise_for_errors(issues)
+    clipped = clipped_samples(recording)
     # A steady accelerometer tone is the data checks' warning; the per-joint motion-excited
     # vibration test would report the same cause again.
     tone_reported = reports_accelerometer_tone(issues)
     if config.method == 'thesis':
-        result = identify_thesis(recording, config, progress)
+        result = identify_thesis(recording, config, progress, clipped)
         return replace(result, warnings=tuple(check_warnings) + result.warnings), recording
     original_start_ns = int(recording.imu_stamp_ns[0])
+    # Clipping is found on the samples as recorded (an IMU calibration mixes the axes of a
+    # plateau); the pass may crop the recording, so the mask follows the stamps.
+    clipped_stamps = recording.imu_stamp_ns[clipped]
     recording, imu_calibration, pass_warnings = imu_intrinsics(recording, config)
-    prep = prepare(recording, config)
+    prep = prepare(recording, config, np.isin(recording.imu_stamp_ns, clipped_stamps))
     report_progress(progress, 0.1)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
     warnings = check_warnings + pass_warnings + list(prep.warnings)
@@ -286,7 +361,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                                              config.gravity_magnitude, gyro_rest,
                                              estimate_matrices=imu_calibration is None)
         if sensor_terms.changes_recording:
-            prep = prepare(apply_sensor_terms(prep.recording, sensor_terms), config)
+            prep = prepare(apply_sensor_terms(prep.recording, sensor_terms), config,
+                           prep.left_out)
             gyro_rest, gyro_noise, accel_noise = rest_statistics(prep)
         warnings.extend(sensor_warnings(sensor_terms, prep.gravity_on))
     lag = estimate_lag(prep, kernel, config.max_lag_s, gyro_rest) if config.estimate_lag \
@@ -313,6 +389,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             raise ObservabilityError(
                 f'joint {names[j]!r}: no single-joint window long enough for the kernel '
                 f'({kernel.length * prep.dt_s:.2f} s plus margins)')
+        clip_warning = clipped_in_windows(prep, j, windows, ranges, lag)
         fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
                         keep_trace=config.fit_traces)
         vibration = vibration_ratio(prep, j, ranges)
@@ -323,6 +400,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
         warnings_of[j] = joint_warnings(names[j], fit, vibration, arcs, sweep, config,
                                         gyro_noise, accel_noise, tone_reported)
+        if clip_warning is not None:
+            warnings_of[j].insert(0, clip_warning)
         report_progress(progress, 0.25 + 0.7 * (n - j) / n)
     frames = window_frames(fits, screws_ref)
     gravity_ref = solve_gravity(fits, frames) if prep.gravity_on else np.zeros(3)

@@ -62,7 +62,10 @@ class PreparedRecording:
     warnings : list of str
         Warnings of the preparation.
     valid : numpy.ndarray of bool, shape (N,)
-        False for IMU grid samples inside a stream gap (not interpolated).
+        False for IMU grid samples inside a stream gap (not interpolated) or made from a
+        left-out (clipped) sample.
+    left_out : numpy.ndarray of bool, shape (N,)
+        Grid samples made from a left-out sample (``prepare``'s ``left_out``).
     splines : dict
         Encoder splines by chain column, built on first use (``encoder_at``).
 
@@ -81,12 +84,23 @@ class PreparedRecording:
     rest_accel_magnitude: float
     warnings: list[str]
     valid: np.ndarray
+    left_out: np.ndarray
     splines: dict = field(default_factory=dict)
 
 
-def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecording:
+def prepare(recording: Recording, config: IdentificationConfig,
+            left_out: np.ndarray | None = None) -> PreparedRecording:
     """
     Validate the recording, pick the joints, segment the motion and detect gravity.
+
+    Parameters
+    ----------
+    recording : Recording
+        The samples.
+    config : IdentificationConfig
+        Settings.
+    left_out : numpy.ndarray of bool, shape (N,), optional
+        IMU samples not to use (clipped): grid samples made from them are not valid.
 
     Raises
     ------
@@ -105,7 +119,12 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
                         f'got unknown {missing}')
     columns = np.array([available.index(n) for n in names], dtype=np.intp)
     warnings: list[str] = []
-    recording, t_imu, dt, valid = resample_imu(recording, warnings)
+    if left_out is None:
+        left_out = np.zeros(recording.imu_stamp_ns.size, dtype=bool)
+    elif np.shape(left_out) != recording.imu_stamp_ns.shape:
+        raise DataError(f'left_out: expected shape {recording.imu_stamp_ns.shape}, got '
+                        f'{np.shape(left_out)}')
+    recording, t_imu, dt, valid, left_out = resample_imu(recording, warnings, left_out)
     t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * S_PER_NS
     positions = recording.joint_positions[:, columns]
     # Segment on every recorded joint, so that motion of a joint left out of the chain still
@@ -128,7 +147,8 @@ def prepare(recording: Recording, config: IdentificationConfig) -> PreparedRecor
                              imu_time=t_imu, dt_s=dt, encoder_time=t_enc,
                              encoder_positions=positions, segmentation=segmentation,
                              imu_rest=imu_rest, gravity_on=gravity_on,
-                             rest_accel_magnitude=rest_mag, warnings=warnings, valid=valid)
+                             rest_accel_magnitude=rest_mag, warnings=warnings, valid=valid,
+                             left_out=left_out)
 
 
 def gravity_modelled(mode: str, rest_accel_magnitude: float, warnings: list[str]) -> bool:
@@ -148,8 +168,9 @@ def gravity_modelled(mode: str, rest_accel_magnitude: float, warnings: list[str]
     return mode == 'on'
 
 
-def resample_imu(recording: Recording, warnings: list[str]
-                 ) -> tuple[Recording, FloatArray, float, np.ndarray]:
+def resample_imu(recording: Recording, warnings: list[str],
+                 left_out: np.ndarray | None = None
+                 ) -> tuple[Recording, FloatArray, float, np.ndarray, np.ndarray]:
     """
     Put the IMU samples on a uniform time grid (the kernel filters assume one).
 
@@ -157,7 +178,8 @@ def resample_imu(recording: Recording, warnings: list[str]
     interpolated on the grid of the median interval; grid samples inside a stream gap (a step
     longer than ``GAP_PERIODS`` intervals, reported by ``check_stream_gaps``) are marked invalid
     (windows are split there). Jittered stamps (steps off the median, shorter than a gap) add
-    one warning that the stream was resampled.
+    one warning that the stream was resampled. Grid samples interpolated from a ``left_out``
+    sample are left out (and invalid) too.
 
     Returns
     -------
@@ -168,7 +190,9 @@ def resample_imu(recording: Recording, warnings: list[str]
     dt : float
         Sample interval [s].
     valid : numpy.ndarray of bool, shape (N,)
-        False inside gaps.
+        False inside gaps and where left out.
+    left_out : numpy.ndarray of bool, shape (N,)
+        Grid samples made from a left-out sample.
 
     """
     t = recording.imu_time
@@ -176,13 +200,16 @@ def resample_imu(recording: Recording, warnings: list[str]
     dt = float(np.median(steps))
     if not dt > 0:
         raise DataError('imu_stamp_ns: expected a positive median sample interval')
+    if left_out is None:
+        left_out = np.zeros(t.size, dtype=bool)
     off = np.abs(steps - dt) > JITTER_TOLERANCE * dt
     if not off.any():
-        return recording, t, dt, np.ones(t.size, dtype=bool)
+        return recording, t, dt, ~left_out, left_out.copy()
     grid = np.arange(int(np.floor(t[-1] / dt + 1e-9)) + 1) * dt
     after = np.clip(np.searchsorted(t, grid, side='right'), 1, t.size - 1)
     gap = t[after] - t[after - 1]
-    valid = gap <= GAP_PERIODS * dt + 1e-12
+    grid_left_out = left_out[after] | left_out[after - 1]
+    valid = (gap <= GAP_PERIODS * dt + 1e-12) & ~grid_left_out
     gyro = np.stack([np.interp(grid, t, recording.gyro[:, c]) for c in range(3)], axis=1)
     accel = np.stack([np.interp(grid, t, recording.accel[:, c]) for c in range(3)], axis=1)
     stamps = recording.imu_stamp_ns[0] + np.round(grid * NS_PER_S).astype(np.int64)
@@ -196,7 +223,7 @@ def resample_imu(recording: Recording, warnings: list[str]
         warnings.append(f'IMU stamps irregular ({int(jitter.sum())} of {steps.size} intervals '
                         f'off the median {dt * 1e3:.3f} ms, largest '
                         f'{steps[jitter].max() * 1e3:.2f} ms): resampled on a uniform grid')
-    return resampled, grid, dt, valid
+    return resampled, grid, dt, valid, grid_left_out
 
 
 def restrict_segmentation(seg: Segmentation, columns: np.ndarray) -> Segmentation:

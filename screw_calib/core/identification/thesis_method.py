@@ -116,22 +116,24 @@ def _slow_pass_table(angles: FloatArray, accel: FloatArray) -> tuple[FloatArray,
 
 
 def identify_thesis(recording: Recording, config: IdentificationConfig = IdentificationConfig(),
-                    progress: ProgressCallback = None) -> IdentificationResult:
+                    progress: ProgressCallback = None,
+                    left_out: np.ndarray | None = None) -> IdentificationResult:
     """
     Identify the chain with the thesis recipe; same inputs and result type as the engine.
 
     ``config.gravity`` decides whether the slow-pass subtraction runs and
     ``config.thesis_smoothing_s`` sets the moving average; ``kernel_width_s`` and
-    ``estimate_lag`` are not used by this method (``lag_s`` is reported as 0).
+    ``estimate_lag`` are not used by this method (``lag_s`` is reported as 0). ``left_out``
+    IMU samples (clipped) are not used, as in ``prepare``.
 
     """
-    prep = prepare(recording, config)
+    prep = prepare(recording, config, left_out)
     check_observable(prep, config)
     report_progress(progress, 0.1)
     # The prepared recording: the IMU on the uniform grid that imu_time, imu_rest and valid
     # index (the input itself when its stamps are regular).
     rec = prep.recording
-    warnings = list(prep.warnings)   # saturation is a check_recording error, raised before
+    warnings = list(prep.warnings)   # saturation: a check_recording warning, samples left out
     dt = prep.dt_s
     width = max(1, int(round(config.thesis_smoothing_s / dt)))
     gyro_all = moving_average(rec.gyro, width)
@@ -233,7 +235,8 @@ def _arc_indices(prep: PreparedRecording, arcs: list[ArcInterval]) -> np.ndarray
     """
     IMU sample indices inside the given arcs (encoder time base, no lag), sorted.
 
-    Grid samples inside a stream gap (``PreparedRecording.valid`` false) are left out.
+    Grid samples inside a stream gap or left out (``PreparedRecording.valid`` false) are not
+    used.
 
     """
     t = prep.imu_time

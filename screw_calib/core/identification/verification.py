@@ -256,7 +256,7 @@ def motion_on_grid(recording: Recording, names: tuple[str, ...], lag_s: float = 
         raise DataError(f'model joints: expected names found in the recording '
                         f'{list(recording.joint_names)}, got unknown {missing}')
     warnings: list[str] = []
-    uniform, t, dt, valid = resample_imu(recording, warnings)
+    uniform, t, dt, valid, _ = resample_imu(recording, warnings)
     columns = [recording.joint_names.index(n) for n in names]
     t_enc = (recording.joint_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
     length = max(2 * (int(round(smoothing_s / dt)) // 2) + 1, SMOOTHING_ORDER + 2)
