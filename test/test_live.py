@@ -13,11 +13,13 @@ from screw_calib.core.errors import DataError, ModelError
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.live import (
-    engine_from_identify, feed_recording, LiveArcDetector, LiveConfig, merge_joint,
-    merged_samples, RingBuffer)
+    apply_model_imu_terms, engine_from_identify, feed_recording, LIVE_UNOBSERVABLE,
+    LiveArcDetector, LiveConfig, merge_joint, merged_samples, model_imu_terms, RingBuffer)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
-from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
+from screw_calib.core.simulation import (
+    ImuNoiseProfile, sensor_profile, simulate_recording, SimulationConfig)
+from screw_calib.io.calibration_file import dumps_calibration, loads_calibration
 
 NS = 1_000_000_000
 PROTOCOL = ArcProtocol(repeats=2, periods_s=(0.5, 1.0), rest_s=0.3, hold_s=0.1, settle_s=0.6)
@@ -271,3 +273,60 @@ def test_ring_buffer_push_many_equals_push() -> None:
         assert (one.size, one.total, one.oldest_ns, one.newest_ns) == (
             many.size, many.total, many.oldest_ns, many.newest_ns)
         np.testing.assert_array_equal(one.window(0, start)[1], many.window(0, start)[1])
+
+
+@pytest.fixture(scope='module')
+def consumer_recording(arm: tuple) -> Recording:
+    """Simulate a Ranger recording with a consumer IMU (scale, cross-axis, misaligned triads)."""
+    model, gravity = arm
+    protocol = ArcProtocol(repeats=3, periods_s=(0.7, 1.5), rest_s=0.3, hold_s=0.1,
+                           settle_s=0.6)
+    profile = sensor_profile('consumer', 3)
+    return simulate_recording(model, gravity, plan_calibration(model.home, protocol),
+                              config=SimulationConfig(imu_rate_hz=200.0, joint_rate_hz=50.0,
+                                                      seed=3),
+                              imu_errors=profile.imu, arm_errors=profile.arm)
+
+
+def live_model(recording: Recording, served) -> object:
+    """Identify every group of a recording live, serving ``served``; the merged model."""
+    engine = engine_from_identify()
+    known: dict = {}
+    model = None
+    for group in feed_recording(LiveArcDetector(LiveConfig(joint_names=recording.joint_names)),
+                                recording):
+        window = apply_model_imu_terms(group.recording, served)
+        model = merge_joint(served, engine(window, group.joint_name), recording.joint_names,
+                            known)
+    return model
+
+
+def test_live_applies_and_publishes_the_served_models_imu_terms(
+        consumer_recording: Recording) -> None:
+    """
+    Live windows get the served calibration's IMU terms, as offline identify applies them.
+
+    Offline, the all-joint fit finds and applies the IMU matrices (a single-joint window
+    cannot): served that calibration, the live screws equal the offline ones, and the model it
+    publishes keeps the same ``imu:`` section. Live from scratch the screws carry the IMU
+    distortion (degrees off) and the section says the terms were not estimated.
+    """
+    offline = identify_recording(consumer_recording, IdentificationConfig()).model
+    assert offline.metadata['imu']['matrices_applied']
+    served = live_model(consumer_recording, offline)
+    scratch = live_model(consumer_recording, None)
+    for live, raw, ref in zip(served.joints, scratch.joints, offline.joints):
+        angle = math.degrees(math.acos(min(1.0, float(live.axis @ ref.axis))))
+        assert angle < 0.05 * ref.quality.axis_std_deg
+        assert 1e3 * np.linalg.norm(live.point - ref.point) < 0.05 * ref.quality.point_std_mm
+        raw_angle = math.degrees(math.acos(min(1.0, float(raw.axis @ ref.axis))))
+        assert raw_angle > 10.0 * ref.quality.axis_std_deg
+    published = loads_calibration(dumps_calibration(served))
+    assert published.metadata['imu'] == loads_calibration(
+        dumps_calibration(offline)).metadata['imu']
+    section = loads_calibration(dumps_calibration(scratch)).metadata['imu']
+    assert section['unobservable'] == [LIVE_UNOBSERVABLE]
+    assert not section['matrices_applied'] and not section['drift_applied']
+    calibration, terms = model_imu_terms(offline)
+    assert calibration is None and terms.matrices_applied
+    np.testing.assert_array_equal(terms.gyro_matrix, offline.metadata['imu']['gyro_matrix'])

@@ -18,15 +18,17 @@ from screw_calib.core.identification.pipeline import identify_recording
 from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
     LabelledInterval)
-from screw_calib.core.identification.segmentation import excursions, segment_motion
 from screw_calib.core.identification.screening import (
     leave_out_bad_rows, MAX_BACKWARD_STEP_NS, MAX_LEFT_OUT_FRACTION, screen_recording)
+from screw_calib.core.identification.segmentation import excursions, segment_motion
+from screw_calib.core.identification.sensor_terms import apply_sensor_terms, SensorTerms
 from screw_calib.core.identification.verification import (
     VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
 __all__ = [
     'AccuracyEstimate',
     'apply_imu_calibration',
+    'apply_sensor_terms',
     'band_noise',
     'calibrate_imu',
     'check_recording',
@@ -50,6 +52,7 @@ __all__ = [
     'screen_recording',
     'segment_motion',
     'VERIFICATION_FAIL_RATIO',
+    'SensorTerms',
     'VerificationHold',
     'VerificationMove',
     'VerificationResult',

@@ -33,6 +33,7 @@ from typing import Sequence
 
 import numpy as np
 
+from screw_calib.core.errors import DataError
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
@@ -135,6 +136,49 @@ class SensorTerms:
             else float(self.accel_scale_from_gravity),
             'unobservable': list(self.unobservable),
         }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> 'SensorTerms':
+        """
+        Read the ``to_dict`` form back (a calibration file's ``imu:`` section).
+
+        Missing entries take the defaults (identity matrices, no lag); null numbers are NaN.
+
+        Raises
+        ------
+        DataError
+            If a matrix is not 3x3, or an applied matrix is not finite.
+
+        """
+        def number(key: str, default: float) -> float:
+            value = data.get(key, default)
+            return math.nan if value is None else float(value)
+
+        def matrix(key: str, default: FloatArray) -> FloatArray:
+            value = data.get(key)
+            if value is None:
+                return default
+            array = np.array([[math.nan if x is None else x for x in row] for row in value],
+                             dtype=float)
+            if array.shape != (3, 3):
+                raise DataError(f'imu.{key}: expected a 3x3 matrix, got shape {array.shape}')
+            return array
+        terms = cls(lag_offset_s=number('lag_offset_s', 0.0),
+                    lag_drift=number('lag_drift', 0.0),
+                    lag_drift_std=number('lag_drift_std', math.nan),
+                    accel_matrix=matrix('accel_matrix', np.eye(3)),
+                    accel_matrix_std=matrix('accel_matrix_std', np.full((3, 3), math.nan)),
+                    gyro_matrix=matrix('gyro_matrix', np.eye(3)),
+                    gyro_matrix_std=matrix('gyro_matrix_std', np.full((3, 3), math.nan)),
+                    matrices_applied=bool(data.get('matrices_applied', False)),
+                    drift_applied=bool(data.get('drift_applied', False)),
+                    significance_f=number('significance_f', math.nan),
+                    accel_scale_from_gravity=number('accel_scale_from_gravity', math.nan),
+                    unobservable=tuple(data.get('unobservable') or ()))
+        if terms.matrices_applied and not (np.isfinite(terms.accel_matrix).all()
+                                           and np.isfinite(terms.gyro_matrix).all()):
+            raise DataError('imu: matrices_applied is true but a matrix is not finite')
+        return terms
 
 
 def apply_sensor_terms(recording: Recording, terms: SensorTerms) -> Recording:

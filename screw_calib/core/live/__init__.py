@@ -13,18 +13,24 @@ from screw_calib.core.live.detector import (
 from screw_calib.core.live.engine import engine_from_identify, merge_joint, WindowEngine
 from screw_calib.core.live.engine_process import (
     EngineProcess, EngineProcessConfig, read_frame, write_frame)
+from screw_calib.core.live.imu_terms import (
+    apply_model_imu_terms, live_imu_section, LIVE_UNOBSERVABLE, model_imu_terms)
 from screw_calib.core.live.ring_buffer import RingBuffer
 
 __all__ = [
+    'apply_model_imu_terms',
     'ArcGroup',
     'engine_from_identify',
     'EngineProcess',
     'EngineProcessConfig',
     'feed_recording',
+    'live_imu_section',
+    'LIVE_UNOBSERVABLE',
     'LiveArcDetector',
     'LiveConfig',
     'merge_joint',
     'merged_samples',
+    'model_imu_terms',
     'read_frame',
     'RingBuffer',
     'WindowEngine',

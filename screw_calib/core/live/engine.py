@@ -7,6 +7,7 @@ from dataclasses import replace
 
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.kinematics import ArmModel, Joint
+from screw_calib.core.live.imu_terms import live_imu_section
 from screw_calib.core.recording import Recording
 
 #: Identifies one joint from a single-joint window: ``engine(recording, joint_name) -> Joint``.
@@ -75,6 +76,8 @@ def merge_joint(model: ArmModel | None, joint: Joint, chain: tuple[str, ...],
     known[joint.name] = joint
     if not all(name in known for name in chain):
         return None
+    # The served model's IMU terms (applied to the windows) stay; from scratch none were.
     return ArmModel(joints=tuple(known[name] for name in chain), reference_frame=reference_frame,
                     imu_frame=imu_frame,
-                    metadata=dict(model.metadata) if model is not None else {})
+                    metadata=dict(model.metadata) if model is not None
+                    else {'imu': live_imu_section()})

@@ -23,8 +23,8 @@ from screw_calib.core.constants import stamp_ns_from_time
 from screw_calib.core.errors import EngineError, ModelError, ScrewCalibError
 from screw_calib.core.kinematics import Joint
 from screw_calib.core.live import (
-    ArcGroup, engine_from_identify, EngineProcess, EngineProcessConfig, LiveArcDetector,
-    merge_joint, WindowEngine)
+    apply_model_imu_terms, ArcGroup, engine_from_identify, EngineProcess, EngineProcessConfig,
+    LiveArcDetector, merge_joint, WindowEngine)
 from screw_calib.io import decode_imu, FastPathError
 from screw_calib.nodes.ros import latched_qos, RawIntake
 from screw_calib.nodes.serving.parameters import live_config
@@ -260,7 +260,9 @@ class LiveIdentification:
 
     def _identify_group(self, group: ArcGroup) -> None:
         started = time.monotonic()
-        joint = self._engine(group.recording, group.joint_name)
+        # The served model's IMU terms, applied as offline identify applies them.
+        joint = self._engine(apply_model_imu_terms(group.recording, self._model),
+                             group.joint_name)
         elapsed = time.monotonic() - started
         live = self._live
         with self._lock:
