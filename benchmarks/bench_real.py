@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from screw_calib.commands.identify import run_identify
+from screw_calib.commands.identify_run import run_identify
 from screw_calib.core.kinematics import align_lines, line_invariants
 from screw_calib.io.abb_imu_dataset import (
     dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset)

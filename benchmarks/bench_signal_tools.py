@@ -36,7 +36,7 @@ from screw_calib.core.signals import CubicSpline, oaconvolve_valid, savgol_coeff
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What ``screw-calib identify`` imports before it reads a bag.
-IDENTIFY_IMPORTS = ('screw_calib.commands.identify, screw_calib.core.identification, '
+IDENTIFY_IMPORTS = ('screw_calib.commands.identify_run, screw_calib.core.identification, '
                     'screw_calib.io')
 
 

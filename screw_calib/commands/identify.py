@@ -12,24 +12,11 @@ It imports no ROS package: it runs from a plain pip install.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
-from dataclasses import dataclass
 import os
-from pathlib import Path
 import sys
-import time
-from typing import Any
 
-from screw_calib import __version__
-from screw_calib.core.constants import GRAVITY_MODES, S_PER_NS
-from screw_calib.core.description import urdf_from_model
-from screw_calib.core.errors import (
-    exit_code_for, exit_code_help, EXIT_CODE_MEANINGS, ExitCode, HelpFormatter, ScrewCalibError,
-    UsageError)
-from screw_calib.core.identification import IdentificationConfig, identify_recording
-from screw_calib.io import identification_metadata, load_bag, write_calibration
-from screw_calib.report import ProgressLine, ReportInputs, write_report
-import yaml
+from screw_calib.core.constants import GRAVITY_MODES
+from screw_calib.core.errors import exit_code_help, ExitCode, HelpFormatter, UsageError
 
 #: Exit codes of ``identify``.
 EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.MODEL,
@@ -91,141 +78,6 @@ def parse_joints(text: str | None) -> tuple[str, ...] | None:
     return names
 
 
-@dataclass(frozen=True)
-class IdentifyOutcome:
-    """What one run produced (for callers that run ``identify`` in-process)."""
-
-    result: Any
-    read: Any
-    output: Path
-    urdf: Path | None
-    timings_s: dict[str, float]
-    report: Path | None = None
-
-
-def _format_vector(values: Sequence[float], scale: float = 1.0, digits: int = 4) -> str:
-    return '[' + ', '.join(f'{v * scale:+.{digits}f}' for v in values) + ']'
-
-
-def joint_table(result: Any) -> str:
-    """Per-joint table: axis, point [mm], arcs, residual, axis/point std, warnings."""
-    header = (f'{"joint":<12} {"axis":<29} {"point [mm]":<30} {"arcs":>4} '
-              f'{"resid":>8} {"axis std":>9} {"pt std":>8}  warnings')
-    units = (f'{"":<12} {"(unit, reference frame)":<29} {"":<30} {"":>4} '
-             f'{"[m/s2]":>8} {"[deg]":>9} {"[mm]":>8}')
-    lines = [header, units]
-    for joint in result.model.joints:
-        quality = joint.quality
-        arcs = quality.arcs if quality else 0
-        residual = quality.residual_rms if quality else float('nan')
-        axis_std = quality.axis_std_deg if quality else float('nan')
-        point_std = quality.point_std_mm if quality else float('nan')
-        notes = '; '.join(quality.warnings) if quality and quality.warnings else '-'
-        lines.append(f'{joint.name:<12} {_format_vector(joint.axis):<29} '
-                     f'{_format_vector(joint.point, 1000.0, 2):<30} {arcs:>4d} '
-                     f'{residual:>8.4f} {axis_std:>9.4f} {point_std:>8.3f}  {notes}')
-    return '\n'.join(lines)
-
-
-def order_and_verification_lines(result: Any) -> list[str]:
-    """One line on where the chain order came from, one on the verification residuals."""
-    lines = []
-    order = getattr(result, 'order', None)
-    if order is not None:
-        names = ', '.join(order.order)
-        if order.source == 'data':
-            lines.append(f'chain order from the data: {names} (confidence '
-                         f'{order.confidence:.2f} over {order.informative_s:.1f} s with two or '
-                         f'more joints away from home)')
-        elif order.source == 'given' and order.best is not None:
-            agree = 'agrees' if order.best.order == order.order else 'DISAGREES'
-            lines.append(f'chain order as given: {names}; the data {agree} (confidence '
-                         f'{order.confidence:.2f})')
-        else:
-            lines.append(f'chain order: {names}; {order.note}')
-    verification = getattr(result, 'verification', None)
-    if verification is not None and verification.available:
-        parts = []
-        if verification.holds and verification.gravity_modelled:
-            parts.append(f'{len(verification.holds)} holds, gravity direction error RMS '
-                         f'{verification.orientation_error_deg_rms:.3f} deg (max '
-                         f'{verification.orientation_error_deg_max:.3f})')
-        if verification.moves:
-            parts.append(f'{len(verification.moves)} multi-joint moves, residual RMS '
-                         f'{verification.rate_residual_rms:.4f} rad/s and '
-                         f'{verification.specific_force_residual_rms:.3f} m/s2')
-        lines.append('verification: ' + '; '.join(parts))
-    return lines
-
-
-def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/data_raw',
-                 joint_topic: str = '/joint_states', joints: Sequence[str] | None = None,
-                 gravity: str = 'auto', method: str = 'screw', urdf: str | Path | None = None,
-                 progress: ProgressLine | None = None,
-                 report: str | Path | None = None) -> IdentifyOutcome:
-    """
-    Read the bag, identify, write the calibration (and URDF, and HTML report); raise on failure.
-
-    ``progress`` is the progress line to show (default: none shown).
-
-    Raises
-    ------
-    BagError, DataError, ModelError
-        Bad bag or data (see ``load_bag`` and ``identify_recording``).
-    OSError
-        An output file cannot be written.
-
-    """
-    if progress is None:
-        progress = ProgressLine('identify', enabled=False)
-    timings: dict[str, float] = {}
-    start = time.perf_counter()
-    progress.start('reading bag', total=None)
-    read = load_bag(bag, imu_topic, joint_topic, joints)
-    timings['read_s'] = time.perf_counter() - start
-    config = IdentificationConfig(gravity=gravity, method=method,
-                                  joint_order=tuple(joints) if joints else None,
-                                  fit_traces=report is not None)
-    progress.start('identifying')
-    mark = time.perf_counter()
-    result = identify_recording(read.recording, config, progress)
-    timings['identify_s'] = time.perf_counter() - mark
-    progress.done()
-    mark = time.perf_counter()
-    metadata = identification_metadata(result, read.recording, read.warnings, Path(bag),
-                                       imu_topic, joint_topic, 'identify')
-    written = write_calibration(output, result.model, metadata)
-    urdf_path = None
-    if urdf is not None:
-        urdf_path = Path(urdf)
-        text = urdf_from_model(result.model)
-        urdf_path.parent.mkdir(parents=True, exist_ok=True)
-        urdf_path.write_text(text, encoding='utf-8')
-    timings['write_s'] = time.perf_counter() - mark
-    report_path = None
-    if report is not None:
-        mark = time.perf_counter()
-        report_path = write_identify_report(report, result, read, Path(bag), progress,
-                                            written)
-        timings['report_s'] = time.perf_counter() - mark
-    timings['total_s'] = time.perf_counter() - start
-    return IdentifyOutcome(result, read, written, urdf_path, timings, report_path)
-
-
-def write_identify_report(path: str | Path, result: Any, read: Any, bag: Path,
-                          progress: ProgressLine, calibration: Path | None = None) -> Path:
-    """Write the HTML report of one identification (``calibration``: the file written)."""
-    progress.start('writing report', total=None)
-    document = None
-    if calibration is not None:
-        document = yaml.safe_load(Path(calibration).read_text(encoding='utf-8'))
-    inputs = ReportInputs(result, read.recording, str(bag), f'screw_calib {__version__} identify',
-                          tuple(read.warnings) + tuple(result.warnings), calibration=document)
-    written = write_report(path, inputs)
-    progress.done()
-    return written
-
-
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
@@ -249,60 +101,9 @@ def main(args: list[str] | None = None) -> int:
         parser.print_usage(sys.stderr)
         print(f'identify: error: {err}', file=sys.stderr)
         return ExitCode.USAGE
-    return _run(options, joints)
-
-
-def _run(options: argparse.Namespace, joints: tuple[str, ...] | None) -> int:
-    progress = ProgressLine('identify', sys.stderr, not options.quiet)
-    try:
-        outcome = run_identify(options.bag, options.output, options.imu_topic,
-                               options.joint_topic, joints, options.gravity, options.method,
-                               options.urdf, progress, options.report)
-    except (ScrewCalibError, OSError, KeyboardInterrupt) as err:
-        progress.done()
-        code = exit_code_for(err)
-        if code == ExitCode.INTERRUPTED:
-            print('identify: interrupted', file=sys.stderr)
-        else:
-            # 'bag error', 'data error', ...: the table's name of the code
-            kind = EXIT_CODE_MEANINGS[code].split(':')[0]
-            if code == ExitCode.INTERNAL:
-                kind = f'internal error ({type(err).__name__})'
-            elif code == ExitCode.DATA:
-                kind = f'{kind} ({type(err).__name__})'
-            print(f'identify: {kind}: {err}', file=sys.stderr)
-        return code
-    except Exception as err:  # a bug: say so in one line unless debugging
-        progress.done()
-        if os.environ.get('SCREW_CALIB_DEBUG'):
-            raise
-        print(f'identify: internal error ({type(err).__name__}: {err}); please report it '
-              '(SCREW_CALIB_DEBUG=1 shows the traceback)', file=sys.stderr)
-        return ExitCode.INTERNAL
-    result, read = outcome.result, outcome.read
-    warnings = tuple(read.warnings) + tuple(result.warnings)
-    if not options.quiet:
-        recording = read.recording
-        duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS
-        print(f'bag: {options.bag} ({duration:.1f} s, {recording.imu_stamp_ns.size} IMU, '
-              f'{recording.joint_stamp_ns.size} JointState messages; frame '
-              f'{recording.imu_frame!r})')
-        print(f'method: {result.method}; gravity: '
-              f'{"modelled" if result.gravity_detected else "off (microgravity)"}'
-              f'{f" ({result.gravity_magnitude:.3f} m/s2)" if result.gravity_detected else ""}'
-              f'; IMU-vs-encoder lag: {result.lag_s * 1e3:+.3f} ms')
-        print(joint_table(result))
-        for line in order_and_verification_lines(result):
-            print(line)
-        if result.skipped_intervals:
-            print(f'skipped {len(result.skipped_intervals)} intervals (several joints moving '
-                  'or unusable); listed in the calibration metadata')
-        extras = [str(path) for path in (outcome.urdf, outcome.report) if path is not None]
-        print(f'wrote {outcome.output}' + ''.join(f' and {path}' for path in extras) +
-              f' in {outcome.timings_s["total_s"]:.2f} s')
-    for text in warnings:
-        print(f'identify: warning: {text}', file=sys.stderr)
-    return ExitCode.OK
+    # The bag reader, the identification and the report load for a run only, not for --help.
+    from screw_calib.commands.identify_run import run_and_report
+    return run_and_report(options, joints)
 
 
 if __name__ == '__main__':

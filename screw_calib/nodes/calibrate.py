@@ -37,7 +37,7 @@ from screw_calib.core.constants import GRAVITY_MODES
 from screw_calib.core.errors import (
     exit_code_for, exit_code_help, ExitCode, HelpFormatter, ScrewCalibError, UsageError)
 from screw_calib.nodes.calibration.options import CalibrateError, CalibrateOptions
-from screw_calib.nodes.ros import parse_cli
+from screw_calib.nodes.command_line import parse_cli
 
 #: Exit codes of ``calibrate``.
 EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.OUTPUT,

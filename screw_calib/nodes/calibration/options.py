@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from screw_calib.core.errors import ExitCode, UsageError
-import yaml
 
 #: With --mock the simulated arm shares the machine with everything else: a busy machine can
 #: stall simulated time for seconds, which is not an arm fault. A longer watchdog and start
@@ -43,6 +42,7 @@ class CalibrateOptions:
 
 
 def _yaml_value(text: str) -> Any:
+    import yaml  # for --set values only: --help and usage errors start without it
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:

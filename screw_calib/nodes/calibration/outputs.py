@@ -10,10 +10,10 @@ from __future__ import annotations
 import datetime
 from pathlib import Path
 import shutil
-from typing import Any, Sequence
+from typing import Any
 
 from screw_calib import __version__
-from screw_calib.commands.identify import joint_table
+from screw_calib.commands.identify_run import joint_table
 from screw_calib.core.description import urdf_from_model
 from screw_calib.core.errors import ExitCode
 from screw_calib.core.kinematics import axis_errors_deg, point_errors_mm, tip_rms_error_mm
@@ -21,11 +21,6 @@ from screw_calib.io import identification_metadata, write_calibration
 from screw_calib.nodes.calibration.options import CalibrateError
 from screw_calib.report import ReportInputs, write_report
 import yaml
-
-
-def format_vector(values: Sequence[float], scale: float = 1.0, digits: int = 4) -> str:
-    """Format ``values`` (times ``scale``) as ``[+1.0000, ...]``."""
-    return '[' + ', '.join(f'{v * scale:+.{digits}f}' for v in values) + ']'
 
 
 def truth_errors(model: Any, truth: Any) -> dict[str, Any]:

@@ -17,7 +17,7 @@ from typing import Any, Sequence
 import rclpy
 from rclpy.parameter import Parameter
 
-from screw_calib.commands.identify import joint_table
+from screw_calib.commands.identify_run import format_vector, joint_table
 from screw_calib.core.errors import (
     BagError, DataError, exit_code_for, ExitCode, ModelError, ScrewCalibError)
 from screw_calib.core.identification import IdentificationConfig, identify_recording
@@ -26,7 +26,7 @@ from screw_calib.nodes.calibration.mock_process import MockArmProcess
 from screw_calib.nodes.calibration.options import (
     CalibrateError, CalibrateOptions, commander_overrides, MOCK_COMMANDER_DEFAULTS)
 from screw_calib.nodes.calibration.outputs import (
-    format_vector, prepare_output, report_text, truth_errors, write_results)
+    prepare_output, report_text, truth_errors, write_results)
 from screw_calib.nodes.calibration.progress import hold_info_logs, MotionProgress
 from screw_calib.nodes.commander import CommanderResult, Outcome
 from screw_calib.nodes.identifier import IdentifierNode

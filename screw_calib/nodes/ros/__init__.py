@@ -5,7 +5,7 @@ A thin layer over rclpy; the numerics live in ``screw_calib.core`` and the messa
 ``screw_calib.io``.
 """
 
-from screw_calib.nodes.ros.cli_args import parse_cli
+from screw_calib.nodes.command_line import parse_cli
 from screw_calib.nodes.ros.executor import BackgroundExecutor, init_rclpy, run_node
 from screw_calib.nodes.ros.intake import RawIntake
 from screw_calib.nodes.ros.parameters import (
