@@ -48,7 +48,8 @@ from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, Sim
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'identify_speed.json'
-GOAL_S = 2.0
+#: Wall-time budget of ``screw-calib identify`` end to end on the 100 s, 1 kHz bag [s].
+BUDGET_S = 2.0
 IMAGE_RATE_HZ = 10.0
 IMAGE_BYTES = 200_000
 
@@ -208,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     """Make the bags and take every measurement."""
-    from screw_calib.commands.identify import run_identify
+    from screw_calib.commands.identify_run import run_identify
     from screw_calib.io import load_bag, write_recording
     from screw_calib.io.mcap_reader import read_indexed, read_sequentially
 
@@ -266,7 +267,7 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     figures['fast_read_cold_process_s'] = [w for w, _, _, _, _ in cold_read]
     figures['fast_read_cold_process_cpu_s'] = [c for _, _, _, _, c in cold_read]
     figures['fast_read_cold_process_peak_rss_mb'] = max(r for _, r, _, _, _ in cold_read)
-    imports = [run_process([python, '-c', HWM_REPORT + 'import screw_calib.commands.identify, '
+    imports = [run_process([python, '-c', HWM_REPORT + 'import screw_calib.commands.identify_run, '
                             'screw_calib.core.identification, screw_calib.io'])
                for _ in range(repeats)]
     figures['import_only_process_s'] = [w for w, _, _, _, _ in imports]
@@ -344,8 +345,8 @@ def print_table(figures: dict[str, Any]) -> None:
     print(f"{'  peak RSS':<52} {figures['identify_process_peak_rss_mb']:>8.1f}  MB")
     best = min(figures['identify_process_s'])
     print(f"  end to end best {best:.2f} s wall, {min(figures['identify_process_cpu_s']):.2f} s "
-          f"CPU: {'meets' if best <= GOAL_S else 'MISSES'} the {GOAL_S:.0f} s wall goal (load "
-          f"average {figures.get('load_average_1min_before', 0):.2f} before, "
+          f"CPU: {'within' if best <= BUDGET_S else 'OVER'} the {BUDGET_S:.0f} s wall budget "
+          f"(load average {figures.get('load_average_1min_before', 0):.2f} before, "
           f"{figures.get('load_average_1min_after', 0):.2f} after)")
     print(f"tip RMS error of that calibration: {figures['tip_rms_error_mm']:.3f} mm")
     if 'with_images' in figures:

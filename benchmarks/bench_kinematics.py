@@ -25,7 +25,7 @@ from screw_calib.core.kinematics import (
     body_jacobian, chain_for, ranger_mark1, solve_ik, space_jacobian, tip_pose_from_joints)
 
 ROOT = Path(__file__).resolve().parents[1]
-GOALS = {'batched_fk_poses_per_s': 1_000_000, 'single_fk_us': 20.0, 'space_jacobian_us': 30.0}
+BUDGETS = {'batched_fk_poses_per_s': 1_000_000, 'single_fk_us': 20.0, 'space_jacobian_us': 30.0}
 
 
 CPU_TIMES: dict[str, float] = {}
@@ -132,14 +132,14 @@ def main(argv: list[str] | None = None) -> int:
           + ', '.join(f'{key} {value:.1f}' for key, value in figures['cpu_time'].items()))
 
     def judge(values: dict) -> dict:
-        return {key: (values[key] >= goal if key.endswith('per_s') else values[key] <= goal)
-                for key, goal in GOALS.items()}
+        return {key: (values[key] >= budget if key.endswith('per_s') else values[key] <= budget)
+                for key, budget in BUDGETS.items()}
 
-    meets = judge(figures)
-    meets_cpu = judge(figures['cpu_time'])
-    for label, verdict in (('wall', meets), ('cpu', meets_cpu)):
-        print(f'goals ({label} time): ' + ', '.join(
-            f'{key} {"met" if ok else "MISSED"} (goal {GOALS[key]:g})'
+    within = judge(figures)
+    within_cpu = judge(figures['cpu_time'])
+    for label, verdict in (('wall', within), ('cpu', within_cpu)):
+        print(f'budgets ({label} time): ' + ', '.join(
+            f'{key} {"within" if ok else "OVER"} (budget {BUDGETS[key]:g})'
             for key, ok in verdict.items()))
     record = {
         'benchmark': 'kinematics',
@@ -152,9 +152,9 @@ def main(argv: list[str] | None = None) -> int:
         'numpy': np.__version__,
         'machine': platform.machine(),
         'figures': figures,
-        'goals': GOALS,
-        'goals_met': meets,
-        'goals_met_cpu_time': meets_cpu,
+        'budgets': BUDGETS,
+        'within_budget': within,
+        'within_budget_cpu_time': within_cpu,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + '\n', encoding='utf-8')

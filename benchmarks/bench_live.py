@@ -515,7 +515,7 @@ def main(argv: list[str] | None = None) -> int:
     lat = t['latency_us']
     print(f'load average {results["load_average"][0]:.1f} (2 cores; figures are noisy when '
           f'shared)')
-    print(f'{"figure":<52}{"value":>14}{"goal":>12}')
+    print(f'{"figure":<52}{"value":>14}{"budget":>12}')
     rows = [
         (f'tip pose: JointState sent ({t["rate_hz"]:.0f} Hz x {t["duration_s"]:.0f} s)',
          f'{t["published"]}', ''),
@@ -564,8 +564,8 @@ def main(argv: list[str] | None = None) -> int:
             ('live: identifier CPU [% of one core]', f'{v["identifier_cpu_percent"]:.1f}', ''),
             ('live: identifier RSS at the end [MiB]', f'{v["identifier_rss_mib"]:.0f}', ''),
         ]
-    for label, value, goal in rows:
-        print(f'{label:<52}{value:>14}{goal:>12}')
+    for label, value, budget in rows:
+        print(f'{label:<52}{value:>14}{budget:>12}')
     print(f'written {target}')
     return 0
 
