@@ -124,7 +124,10 @@ def page_html(inputs: ReportInputs, figures: dict[int, str], sigma_mm: np.ndarra
         _figure(5, 'IMU terms', figures[5] + _imu_terms_table(result),
                 "Biases: mean of the joints' independent estimates, error bar ±1σ across "
                 'them (dots: each joint). Scale: gyro rate over encoder rate about each axis '
-                '(0 ppm = encoders in radians). Lag: IMU stamps behind encoder stamps.'),
+                "(0 ppm = encoders in radians). Matrices: the calibration file's imu: "
+                'section, accelerometer and gyro matrix minus identity, each cell its value '
+                'and 1σ in ppm (applied: the identification corrected the samples with it). '
+                'Lag: IMU stamps behind encoder stamps, with the clock drift.'),
         '<div class="stack">', _warnings_figure(warnings), _joint_table(result), '</div>',
         '</div>',
     ]
