@@ -18,7 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from screw_calib.core.errors import ExitCode
 from screw_calib.core.kinematics import (
-    matrix_from_quaternion, ranger_mark1, space_jacobian, tip_pose_from_joints)
+    ArmModel, matrix_from_quaternion, ranger_mark1, space_jacobian, tip_pose_from_joints)
 from screw_calib.io.calibration_file import loads_calibration, write_calibration
 from screw_calib.io.messages import jacobian_from_message, pose_from_message
 from screw_calib.nodes.identifier import IdentifierNode
@@ -345,3 +345,39 @@ def test_malformed_joint_states_do_not_stop_the_pose_stream(context: Any,
         executor.shutdown()
         identifier.destroy_node()
         client.destroy_node()
+
+
+def test_live_windows_get_the_served_calibrations_imu_terms(context: Any) -> None:
+    """The node hands the engine each window corrected by the served model's IMU matrices."""
+    from screw_calib.core.identification import SensorTerms
+    from screw_calib.core.live import ArcGroup
+    from screw_calib.core.recording import Recording
+
+    model, _ = ranger_mark1()
+    gyro_matrix = np.array([[1.01, 0.004, -0.002], [0.0, 0.995, 0.006], [0.003, -0.001, 1.0]])
+    accel_matrix = np.array([[0.99, 0.002, 0.0], [0.002, 1.008, -0.003], [0.0, -0.003, 1.0]])
+    section = SensorTerms(gyro_matrix=gyro_matrix, accel_matrix=accel_matrix,
+                          matrices_applied=True).to_dict()
+    served = ArmModel(model.joints, reference_frame=model.reference_frame,
+                      imu_frame=model.imu_frame, metadata={'imu': section})
+    given: list[Recording] = []
+
+    def engine(window: Recording, joint_name: str) -> Any:
+        given.append(window)
+        return served.joint(joint_name)
+
+    identifier = IdentifierNode(model=served, engine=engine, context=context,
+                                parameter_overrides=[Parameter('live_identification', value=True)])
+    try:
+        rng = np.random.default_rng(4)
+        stamps = 1_700_000_000_000_000_000 + np.arange(50) * 5_000_000
+        window = Recording(stamps, rng.normal(size=(50, 3)), rng.normal(size=(50, 3)),
+                           stamps[::5], (model.names[2],), rng.normal(size=(10, 1)))
+        identifier._identify_group(ArcGroup(model.names[2], 2, int(stamps[0]), int(stamps[-1]),
+                                            2, 0.5, np.zeros(model.dof), window))
+        assert len(given) == 1
+        np.testing.assert_allclose(given[0].gyro @ gyro_matrix.T, window.gyro, atol=1e-12)
+        np.testing.assert_allclose(given[0].accel @ accel_matrix.T, window.accel, atol=1e-12)
+        assert identifier.model.metadata['imu'] == section
+    finally:
+        identifier.destroy_node()
