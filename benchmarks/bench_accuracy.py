@@ -17,11 +17,14 @@ Then the error budget (``error_budget.py``): every sensor and arm error source a
 datasheet magnitude, and each sensor profile with all its sources at once, beside the saved
 figures of the engine before the real-sensor work (``benchmarks/baselines/``).
 
+Then the honesty of the accuracy estimate (``accuracy_honesty.py``): the calibration file's
+``accuracy.tip_rms_mm`` over the true tip RMS, per case and seed.
+
 Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
 [--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2]
-[--no-pass | --pass-only]``. Prints the tables and writes the same
-figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
-``--budget-only``). Timings are wall-clock on a shared
+[--no-pass | --pass-only] [--honesty-seeds 3] [--no-honesty | --honesty-only]``.
+Prints the tables and writes the same figures to ``bench-results/accuracy.json``
+(``accuracy_budget.json`` with ``--budget-only``). Timings are wall-clock on a shared
 2-core machine (noisy).
 """
 
@@ -34,6 +37,7 @@ import os
 from pathlib import Path
 import time
 
+from accuracy_honesty import print_honesty, run_honesty
 from error_budget import BASELINE, load_baseline, print_budget, run_budget
 from imu_pass_bench import print_pass, run_pass_case
 import numpy as np
@@ -49,6 +53,7 @@ from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, Sim
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench-results' / 'accuracy.json'
 BUDGET_RESULTS = ROOT / 'bench-results' / 'accuracy_budget.json'
+HONESTY_RESULTS = ROOT / 'bench-results' / 'accuracy_honesty.json'
 PASS_RESULTS = ROOT / 'bench-results' / 'accuracy_imu_pass.json'
 DEG = math.pi / 180.0
 
@@ -191,7 +196,16 @@ def main() -> None:
     parser.add_argument('--no-pass', action='store_true', help='skip the IMU pass tables')
     parser.add_argument('--pass-only', action='store_true',
                         help='run only the IMU pass tables')
+    parser.add_argument('--honesty-seeds', type=int, default=3,
+                        help='recordings per accuracy-estimate case')
+    parser.add_argument('--no-honesty', action='store_true',
+                        help='skip the accuracy-estimate table')
+    parser.add_argument('--honesty-only', action='store_true',
+                        help='run only the accuracy-estimate table')
     args = parser.parse_args()
+    if args.honesty_only:
+        honesty_main(args)
+        return
     if args.budget_only:
         budget_main(args)
         return
@@ -273,9 +287,11 @@ def main() -> None:
             print(f'  {label:36s} {cells}')
     budget = None if args.no_budget else budget_main(args, write=False)
     imu_pass = None if args.no_pass else pass_main(args, write=False)
+    honesty = None if args.no_honesty else honesty_main(args, write=False)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
     payload = {'cases': cases, 'goals': GOALS, 'budget': budget, 'imu_pass': imu_pass,
+               'honesty': honesty,
                'checks': {k: bool(v) for k, v in checks.items()},
                'table_5_1': reference, 'thesis_trends': dict(THESIS_TRENDS),
                'trends': trend, 'seeds': args.seeds, 'load_average': load,
@@ -314,6 +330,19 @@ def pass_main(args: argparse.Namespace, write: bool = True) -> dict:
                                             'load_average': load}, indent=2, default=str))
         print(f'\nwrote {PASS_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
     return cases
+
+
+def honesty_main(args: argparse.Namespace, write: bool = True) -> dict:
+    """Run the accuracy-estimate cases, print the table; write ``HONESTY_RESULTS`` if asked."""
+    honesty = run_honesty(args.honesty_seeds)
+    print_honesty(honesty)
+    if write:
+        HONESTY_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        load = os.getloadavg()
+        HONESTY_RESULTS.write_text(json.dumps({'honesty': honesty, 'seeds': args.honesty_seeds,
+                                               'load_average': load}, indent=2, default=str))
+        print(f'\nwrote {HONESTY_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+    return honesty
 
 
 if __name__ == '__main__':

@@ -90,3 +90,10 @@ def test_the_harness_refuses_a_process_outside_the_loopback_profile() -> None:
         timeout=60).stdout.split()
     assert shown == [os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'], os.environ['ROS_DOMAIN_ID']]
     assert shown[0].endswith('fastdds_loopback.xml')
+
+
+def test_calibrate_fails_on_verification_only_when_asked() -> None:
+    assert ExitCode.VERIFICATION_FAILED in calibrate.EXIT_CODES
+    asked = calibrate.parse_options(['calibrate', '--fail-on-verification', '-o', 'out'])
+    assert asked.fail_on_verification
+    assert not calibrate.parse_options(['calibrate', '-o', 'out']).fail_on_verification

@@ -10,6 +10,7 @@ import sys
 import time
 from typing import Any, Callable
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
@@ -381,3 +382,33 @@ def test_live_windows_get_the_served_calibrations_imu_terms(context: Any) -> Non
         assert identifier.model.metadata['imu'] == section
     finally:
         identifier.destroy_node()
+
+
+def test_accuracy_section_is_published_latched_as_diagnostics(context: Any,
+                                                              tmp_path: Path) -> None:
+    model, _ = ranger_mark1()
+    section = {'tip_rms_mm': 0.41, 'basis': ['propagated covariance'], 'tip_sigma_rms_mm': 0.2,
+               'tip_sigma_p95_mm': 0.33, 'per_joint_mm': {'joint_1': 0.41}, 'poses': 200,
+               'spread_rad': 0.5, 'residual_inflation': 2.05, 'verification_ratio': 7.5,
+               'misfit_joints': ['joint_4']}
+    path = write_calibration(tmp_path / 'calibration.yaml', model, {'accuracy': section})
+    identifier = make_identifier(context, Path(path))
+    late = rclpy.create_node('late_accuracy', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(identifier)
+    executor.add_node(late)
+    got: list[DiagnosticArray] = []
+    late.create_subscription(DiagnosticArray, '/identifier/accuracy', got.append, latched_qos())
+    try:
+        assert spin_until(executor, lambda: bool(got))
+        status = got[0].status[0]
+        assert status.level == DiagnosticStatus.WARN       # the verification named a joint
+        assert status.name == identifier.get_fully_qualified_name()
+        values = {pair.key: pair.value for pair in status.values}
+        assert set(values) == set(section)
+        assert float(values['tip_rms_mm']) == 0.41
+        assert 'joint_4' in values['misfit_joints'] and 'joint_4' in status.message
+    finally:
+        executor.shutdown()
+        identifier.destroy_node()
+        late.destroy_node()

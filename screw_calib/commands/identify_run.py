@@ -20,7 +20,8 @@ from screw_calib import __version__
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.description import urdf_from_model
 from screw_calib.core.errors import exit_code_for, EXIT_CODE_MEANINGS, ExitCode, ScrewCalibError
-from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.identification import (
+    assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.io import identification_metadata, load_bag, write_calibration
 from screw_calib.report import ProgressLine, ReportInputs, write_report
 import yaml
@@ -128,8 +129,11 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     timings['identify_s'] = time.perf_counter() - mark
     progress.done()
     mark = time.perf_counter()
+    _, accuracy = assess_accuracy(result, read.recording, config)
+    timings['accuracy_s'] = time.perf_counter() - mark
+    mark = time.perf_counter()
     metadata = identification_metadata(result, read.recording, read.warnings, Path(bag),
-                                       imu_topic, joint_topic, 'identify')
+                                       imu_topic, joint_topic, 'identify', accuracy)
     written = write_calibration(output, result.model, metadata)
     urdf_path = None
     if urdf is not None:

@@ -24,13 +24,14 @@ from screw_calib.io.fast_cdr import (
     decode_imu, FastPathError, ImuBatchEncoder, JointStateBatchEncoder, JointStateDecoder,
     PoseStampedEncoder, stamp_ns_from_cdr)
 from screw_calib.io.messages import (
-    imu_to_message, IMU_TYPE, jacobian_to_message, joint_state_to_message, JOINT_STATE_TYPE,
-    model_markers, rclpy_message_types, rosbags_message_types, serialize_rclpy_message,
-    time_from_stamp_ns)
+    accuracy_to_message, imu_to_message, IMU_TYPE, jacobian_to_message, joint_state_to_message,
+    JOINT_STATE_TYPE, model_markers, rclpy_message_types, rosbags_message_types,
+    serialize_rclpy_message, time_from_stamp_ns)
 from screw_calib.io.storage import open_bag, resolve_bag_storage
 from screw_calib.io.topics import describe_topics
 
 __all__ = [
+    'accuracy_to_message',
     'BagReadResult',
     'BagReadWarning',
     'BagWriter',

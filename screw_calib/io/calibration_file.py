@@ -158,7 +158,7 @@ def write_calibration(path: str | os.PathLike, model: ArmModel,
 
 def identification_metadata(result: Any, recording: Recording, warnings: Sequence[str],
                             source_bag: str | os.PathLike, imu_topic: str, joint_topic: str,
-                            tool: str) -> dict[str, Any]:
+                            tool: str, accuracy: Any = None) -> dict[str, Any]:
     """
     Metadata of a calibration identified from a bag: where it came from and how it was made.
 
@@ -176,6 +176,9 @@ def identification_metadata(result: Any, recording: Recording, warnings: Sequenc
         Topics read from it.
     tool : str
         Executable that wrote the file (``'identify'``, ``'calibrate'``).
+    accuracy : AccuracyEstimate, optional
+        ``screw_calib.core.identification.estimate_accuracy`` of the result: written as the
+        ``accuracy`` section, its warnings after the result's.
 
     Returns
     -------
@@ -184,7 +187,8 @@ def identification_metadata(result: Any, recording: Recording, warnings: Sequenc
 
     """
     duration = float((recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS)
-    return {
+    extra_warnings = () if accuracy is None else tuple(accuracy.warnings)
+    metadata = {
         'tool': f'screw_calib {__version__} {tool}',
         'method': str(result.method),
         'source_bag': str(source_bag),
@@ -202,8 +206,12 @@ def identification_metadata(result: Any, recording: Recording, warnings: Sequenc
             {'start_s': float(s.start_s), 'end_s': float(s.end_s),
              'joints': [str(j) for j in s.joints], 'reason': str(s.reason)}
             for s in result.skipped_intervals],
-        'warnings': [str(w) for w in tuple(warnings) + tuple(result.warnings)],
+        'warnings': [str(w) for w in tuple(warnings) + tuple(result.warnings)
+                     + extra_warnings],
         'order': None if getattr(result, 'order', None) is None else result.order.to_dict(),
         'verification': None if getattr(result, 'verification', None) is None
         else result.verification.to_dict(),
     }
+    if accuracy is not None:
+        metadata['accuracy'] = accuracy.to_dict()
+    return metadata

@@ -27,6 +27,7 @@ from screw_calib.core.constants import split_stamp_ns, stamp_ns_from_time
 from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.kinematics import (
     ArmModel, FloatArray, matrix_from_quaternion, quaternion_from_matrix, space_jacobian)
+import yaml
 
 #: Resolves a message type name such as ``'sensor_msgs/msg/Imu'`` to its class.
 MessageTypes = Callable[[str], Any]
@@ -559,3 +560,45 @@ def model_markers(model: ArmModel, stamp_ns: int = 0, positions: ArrayLike | Non
 def _empty_image(types: MessageTypes) -> Any:
     return types('sensor_msgs/msg/CompressedImage')(
         header=header(0, '', types), format='', data=np.zeros(0, dtype=np.uint8))
+
+
+#: ``diagnostic_msgs/DiagnosticStatus`` levels of the accuracy status.
+DIAGNOSTIC_OK, DIAGNOSTIC_WARN = 0, 1
+
+
+def accuracy_to_message(section: dict, name: str, stamp_ns: int = 0,
+                        types: MessageTypes = rclpy_message_types) -> Any:
+    """
+    Build a ``diagnostic_msgs/DiagnosticArray`` of a calibration's ``accuracy`` section.
+
+    One status named ``name`` (hardware id ``screw_calib``): level WARN when the verification
+    failed (``misfit_joints`` named), else OK; the message gives ``tip_rms_mm``; every key of
+    the section is a key-value pair (lists and mappings as YAML flow text), so
+    ``rqt_runtime_monitor`` and the diagnostic aggregator show it like any health figure.
+
+    Parameters
+    ----------
+    section : dict
+        The ``accuracy`` section (``AccuracyEstimate.to_dict`` or the file's).
+    name : str
+        Status name, e.g. the node's fully qualified name.
+    stamp_ns : int
+        Header stamp [ns].
+    types : callable
+        Message class resolver (rclpy by default, ``rosbags_message_types()`` for bags).
+
+    """
+    values = []
+    for key, value in section.items():
+        text = value if isinstance(value, str) else yaml.safe_dump(
+            value, default_flow_style=True, width=10 ** 6).strip().removesuffix('...').strip()
+        values.append(types('diagnostic_msgs/msg/KeyValue')(key=str(key), value=text))
+    failed = bool(section.get('misfit_joints'))
+    status = types('diagnostic_msgs/msg/DiagnosticStatus')(
+        level=bytes([DIAGNOSTIC_WARN if failed else DIAGNOSTIC_OK]), name=name,
+        message=(f"estimated tip RMS error {float(section['tip_rms_mm']):.3f} mm"
+                 + ('; verification misfit at ' + ', '.join(section['misfit_joints'])
+                    if failed else '')),
+        hardware_id='screw_calib', values=values)
+    return types('diagnostic_msgs/msg/DiagnosticArray')(
+        header=header(stamp_ns, '', types), status=[status])

@@ -42,7 +42,8 @@ from screw_calib.nodes.command_line import parse_cli
 #: Exit codes of ``calibrate``.
 EXIT_CODES = (ExitCode.OK, ExitCode.USAGE, ExitCode.BAG, ExitCode.DATA, ExitCode.OUTPUT,
               ExitCode.MODEL, ExitCode.NO_ARM, ExitCode.PLAN_REFUSED, ExitCode.DATA_STOPPED,
-              ExitCode.TRACKING_ERROR, ExitCode.INTERRUPTED, ExitCode.INTERNAL)
+              ExitCode.TRACKING_ERROR, ExitCode.VERIFICATION_FAILED, ExitCode.INTERRUPTED,
+              ExitCode.INTERNAL)
 
 EPILOG = exit_code_help(EXIT_CODES, {
     ExitCode.OK: 'calibration written; when serving, stopped by SIGINT/SIGTERM',
@@ -77,6 +78,10 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
                         'included); without it an existing bag/ is an error')
     parser.add_argument('--quiet', action='store_true',
                         help='no live progress line (it is shown on a terminal only)')
+    parser.add_argument('--fail-on-verification', action='store_true',
+                        help=f'exit with {int(ExitCode.VERIFICATION_FAILED)} (after writing '
+                        'the results) when the verification motion fails: orientation errors '
+                        'far above what the covariance predicts')
     parser.add_argument('--exit-after-calibration', action='store_true',
                         help='exit after writing the results instead of serving tip poses')
     parser.add_argument('--time-scale', type=float, default=None,
@@ -139,7 +144,8 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
                                                    is not None else (120.0 if mock else 20.0)),
                             mock_params=tuple(options.mock_param),
                             commander_params=tuple(options.set),
-                            overwrite=bool(options.overwrite), quiet=bool(options.quiet))
+                            overwrite=bool(options.overwrite), quiet=bool(options.quiet),
+                            fail_on_verification=bool(options.fail_on_verification))
 
 
 def main(args: list[str] | None = None) -> int:

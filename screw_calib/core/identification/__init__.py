@@ -9,7 +9,7 @@ motion it was not fitted on.
 """
 
 from screw_calib.core.identification.accuracy import (
-    AccuracyEstimate, band_noise, estimate_accuracy, VERIFICATION_FAIL_RATIO)
+    AccuracyEstimate, assess_accuracy, band_noise, estimate_accuracy, VERIFICATION_FAIL_RATIO)
 from screw_calib.core.identification.checks import check_recording, DataIssue
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.imu_calibration import (
@@ -29,6 +29,7 @@ __all__ = [
     'AccuracyEstimate',
     'apply_imu_calibration',
     'apply_sensor_terms',
+    'assess_accuracy',
     'band_noise',
     'calibrate_imu',
     'check_recording',

@@ -24,15 +24,17 @@ share with the misfit the data reveal:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
 
+from screw_calib.core.errors import DataError
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.prepare import prepare
 from screw_calib.core.identification.results import IdentificationResult
-from screw_calib.core.identification.verification import VerificationHold, VerificationResult
+from screw_calib.core.identification.verification import (
+    VerificationHold, VerificationResult, verify_model)
 from screw_calib.core.kinematics import (
     axis_orientation_jacobians, FloatArray, joint_tip_covariances, skew, tip_pose_from_joints,
     workspace_poses)
@@ -370,3 +372,37 @@ def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], ax
             if k not in named:
                 named.append(k)
     return ratio, tuple(model.names[i] for i in named)
+
+
+def assess_accuracy(result: IdentificationResult, recording: Recording,
+                    config: IdentificationConfig = IdentificationConfig()
+                    ) -> tuple[VerificationResult | None, AccuracyEstimate]:
+    """
+    The result's verification (``identify_recording`` runs it), then its accuracy estimate.
+
+    A result without one (built elsewhere) is verified here with its gravity, lag and mean
+    IMU biases; ``estimate_accuracy`` then uses the residuals, the rest noise of
+    ``recording`` and the verification.
+
+    Returns
+    -------
+    verification : VerificationResult or None
+        None when ``verify_model`` refused the recording (the basis says why).
+    accuracy : AccuracyEstimate
+
+    """
+    verification = result.verification
+    if verification is None:
+        metadata = result.metadata or {}
+        try:
+            verification = verify_model(
+                recording, result.model, gravity_reference=result.gravity_reference,
+                gyro_bias=metadata.get('gyro_bias'), accel_bias=metadata.get('accel_bias'),
+                lag_s=result.lag_s, motion_threshold_rad_s=config.motion_threshold_rad_s,
+                margin_s=config.margin_s, keep_trace=False)
+        except DataError as err:
+            # The identification used this recording: what verification refuses it leaves out.
+            estimate = estimate_accuracy(result, recording, None, config=config)
+            return None, replace(estimate, basis=estimate.basis + (
+                f'verification not possible: {err}',))
+    return verification, estimate_accuracy(result, recording, verification, config=config)

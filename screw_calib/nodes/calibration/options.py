@@ -39,6 +39,7 @@ class CalibrateOptions:
     commander_params: tuple[str, ...]
     overwrite: bool = False
     quiet: bool = False
+    fail_on_verification: bool = False
 
 
 def _yaml_value(text: str) -> Any:

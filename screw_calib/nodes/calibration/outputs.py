@@ -117,11 +117,12 @@ def prepare_output(output: Path, overwrite: bool) -> None:
 
 
 def write_results(output: Path, result: Any, read: Any, motion: Any, summary: Any,
-                  errors: dict[str, Any] | None, bag: Path, topics: tuple[str, str]) -> None:
-    """Write calibration.yaml, robot.urdf and report.md."""
+                  errors: dict[str, Any] | None, bag: Path, topics: tuple[str, str],
+                  accuracy: Any = None) -> None:
+    """Write calibration.yaml (with the ``accuracy`` section), robot.urdf and report.md."""
     try:
         metadata = identification_metadata(result, read.recording, read.warnings, bag,
-                                           topics[0], topics[1], 'calibrate')
+                                           topics[0], topics[1], 'calibrate', accuracy)
         metadata['motion'] = motion.outcome.name
         if errors is not None:
             metadata['mock_tip_rms_mm'] = errors['tip_rms_mm']

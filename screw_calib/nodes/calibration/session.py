@@ -20,7 +20,8 @@ from rclpy.parameter import Parameter
 from screw_calib.commands.identify_run import format_vector, joint_table
 from screw_calib.core.errors import (
     BagError, DataError, exit_code_for, ExitCode, ModelError, ScrewCalibError)
-from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.identification import (
+    assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.io import load_bag, read_calibration
 from screw_calib.nodes.calibration.mock_process import MockArmProcess
 from screw_calib.nodes.calibration.options import (
@@ -85,12 +86,15 @@ def identify_bag(bag: Path, names: Sequence[str], options: CalibrateOptions,
     -------
     result : IdentificationResult
     read : the bag reader's result (recording + repair warnings)
+    accuracy : AccuracyEstimate
+        The result's accuracy estimate, verified on the recording's verification motion.
 
     """
     read = load_bag(bag, topics[0], topics[1], tuple(names))
     config = IdentificationConfig(gravity=options.identify_gravity, method=options.method,
                                   joint_order=tuple(names), fit_traces=True)
-    return identify_recording(read.recording, config, progress), read
+    result = identify_recording(read.recording, config, progress)
+    return result, read, assess_accuracy(result, read.recording, config)[1]
 
 
 class CalibrationSession:
@@ -192,7 +196,7 @@ class CalibrationSession:
         (self.output / 'report.md').write_text(
             report_text(None, motion, self.summary, None, self.output), encoding='utf-8')
 
-    def identify(self, motion: CommanderResult) -> tuple[Any, Any]:
+    def identify(self, motion: CommanderResult) -> tuple[Any, Any, Any]:
         """
         Identify from the bag (``identify_bag``).
 
@@ -220,12 +224,12 @@ class CalibrationSession:
         return truth_errors(result.model, read_calibration(self.mock.truth_path))
 
     def write(self, result: Any, read: Any, motion: CommanderResult,
-              errors: dict[str, Any] | None) -> None:
+              errors: dict[str, Any] | None, accuracy: Any = None) -> None:
         """Write the results into the output folder, then show the logs again."""
         self.progress.start('writing results', total=None)
         try:
             write_results(self.output, result, read, motion, self.summary, errors, self.bag,
-                          self.topics)
+                          self.topics, accuracy)
         finally:
             self.progress.done()
         self.release_logs()
@@ -247,14 +251,20 @@ def run_calibration(options: CalibrateOptions, argv: Sequence[str]) -> int:
         motion = session.record_motion()
         if motion.exit_code != ExitCode.OK or motion.outcome == Outcome.DRY_RUN:
             return session.motion_not_done(motion)
-        result, read = session.identify(motion)
+        result, read, accuracy = session.identify(motion)
         errors = session.mock_truth_errors(result)
-        session.write(result, read, motion, errors)
+        session.write(result, read, motion, errors, accuracy)
         print(joint_table(result))
+        print(f'estimated tip RMS error: {accuracy.tip_rms_mm:.3f} mm (calibration.yaml '
+              f'accuracy: for its basis)')
         if errors is not None:
             print(f'tip RMS error vs mock ground truth: {errors["tip_rms_mm"]:.3f} mm; axis '
                   f'errors [deg] {format_vector(errors["axis_deg"], digits=4)}')
+        for warning in accuracy.warnings:
+            print(f'calibrate: warning: {warning}', file=sys.stderr)
         print(f'calibrate: results in {options.output}')
+        if accuracy.verification_failed and options.fail_on_verification:
+            return ExitCode.VERIFICATION_FAILED
         if options.exit_after_calibration:
             return ExitCode.OK
         session.serve(result.model)

@@ -1,14 +1,15 @@
-"""The latched topics of a served model: screw axes, URDF, calibration YAML, screws."""
+"""The latched topics of a served model: screw axes, URDF, calibration YAML, screws, accuracy."""
 
 from __future__ import annotations
 
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 
 from screw_calib.core.description import urdf_from_model
 from screw_calib.core.kinematics import ArmModel
-from screw_calib.io import dumps_calibration, model_markers
+from screw_calib.io import accuracy_to_message, dumps_calibration, model_markers
 from screw_calib.nodes.ros import latched_qos
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import MarkerArray
@@ -40,7 +41,10 @@ class ModelTopics:
     Latched (transient local) publishers of a model, republished whenever the model changes.
 
     ``~/screw_axes`` (MarkerArray, an arrow per joint), ``~/robot_description`` (URDF),
-    ``~/calibration`` (the calibration YAML) and ``~/screws`` (n x 6 rows ``[w; v]``).
+    ``~/calibration`` (the calibration YAML), ``~/screws`` (n x 6 rows ``[w; v]``) and, when
+    the model carries an ``accuracy`` section, ``~/accuracy`` (``diagnostic_msgs/
+    DiagnosticArray``: the health-figure message ROS tools show; level WARN when the
+    verification failed).
 
     """
 
@@ -51,6 +55,8 @@ class ModelTopics:
         self.description_pub = node.create_publisher(String, '~/robot_description', latched)
         self.calibration_pub = node.create_publisher(String, '~/calibration', latched)
         self.screws_pub = node.create_publisher(Float64MultiArray, '~/screws', latched)
+        self.accuracy_pub = node.create_publisher(DiagnosticArray, '~/accuracy', latched)
+        self.node = node
 
     def publish(self, model: ArmModel) -> None:
         """Publish ``model`` on every topic."""
@@ -59,3 +65,8 @@ class ModelTopics:
         self.calibration_pub.publish(String(data=dumps_calibration(model)))
         self.screws_pub.publish(labelled_array(
             model.screws, ('joint:' + ','.join(model.names), 'screw:wx,wy,wz,vx,vy,vz')))
+        accuracy = (model.metadata or {}).get('accuracy')
+        if accuracy:
+            self.accuracy_pub.publish(accuracy_to_message(
+                accuracy, self.node.get_fully_qualified_name(),
+                self.node.get_clock().now().nanoseconds))
