@@ -378,7 +378,7 @@ def assess_accuracy(result: IdentificationResult, recording: Recording,
                     config: IdentificationConfig = IdentificationConfig()
                     ) -> tuple[VerificationResult | None, AccuracyEstimate]:
     """
-    The result's verification (``identify_recording`` runs it), then its accuracy estimate.
+    Return the result's verification (``identify_recording`` runs it) and accuracy estimate.
 
     A result without one (built elsewhere) is verified here with its gravity, lag and mean
     IMU biases; ``estimate_accuracy`` then uses the residuals, the rest noise of
