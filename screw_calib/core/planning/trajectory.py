@@ -324,6 +324,40 @@ class Arc:
         return self.start_s + 0.5 * self.period_s
 
 
+def waypoint_times(duration_s: float, rate_hz: float) -> FloatArray:
+    """
+    Return uniformly spaced point times ``0, 1/rate, ...``, ending exactly at ``duration_s``.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the motion [s].
+    rate_hz : float
+        Point rate [Hz], > 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        ``time_from_start`` of each point [s].
+
+    Raises
+    ------
+    PlanningError
+        If ``rate_hz`` is not a finite number > 0.
+
+    """
+    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) \
+            or not math.isfinite(rate_hz) or rate_hz <= 0.0:
+        raise PlanningError(f'rate_hz: expected a finite number > 0, got {rate_hz!r}')
+    count = int(math.floor(duration_s * rate_hz + 1e-9))
+    times = np.arange(count + 1) / float(rate_hz)
+    if duration_s - times[-1] > 1e-9:
+        times = np.append(times, duration_s)
+    else:
+        times[-1] = duration_s
+    return times
+
+
 class CalibrationPlan:
     """
     A planned calibration motion: home pose, joint windows and arcs, exact sampling.
@@ -558,15 +592,7 @@ class CalibrationPlan:
             Exact plan values at those times.
 
         """
-        if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) \
-                or not math.isfinite(rate_hz) or rate_hz <= 0.0:
-            raise PlanningError(f'rate_hz: expected a finite number > 0, got {rate_hz!r}')
-        count = int(math.floor(self.duration_s * rate_hz + 1e-9))
-        times = np.arange(count + 1) / float(rate_hz)
-        if self.duration_s - times[-1] > 1e-9:
-            times = np.append(times, self.duration_s)
-        else:
-            times[-1] = self.duration_s
+        times = waypoint_times(self.duration_s, rate_hz)
         positions, velocities, accelerations = self.sample(times)
         return times, positions, velocities, accelerations
 

@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import PlanningError, ShapeError
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.planning.trajectory import JointLimits, LIMIT_TOLERANCE
+from screw_calib.core.planning.trajectory import JointLimits, LIMIT_TOLERANCE, waypoint_times
 
 #: Peak ``ds/dtau`` and ``|d2s/dtau2|`` of the minimum-jerk profile.
 PEAK_RATE = 1.875
@@ -225,15 +225,7 @@ class VerificationPlan:
     def waypoints(self, rate_hz: float) -> tuple[FloatArray, FloatArray, FloatArray,
                                                  FloatArray]:
         """Uniform trajectory points ``times_s, q, qd, qdd`` ending exactly at ``duration_s``."""
-        if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) \
-                or not math.isfinite(rate_hz) or rate_hz <= 0.0:
-            raise PlanningError(f'rate_hz: expected a finite number > 0, got {rate_hz!r}')
-        count = int(math.floor(self.duration_s * rate_hz + 1e-9))
-        times = np.arange(count + 1) / float(rate_hz)
-        if self.duration_s - times[-1] > 1e-9:
-            times = np.append(times, self.duration_s)
-        else:
-            times[-1] = self.duration_s
+        times = waypoint_times(self.duration_s, rate_hz)
         return (times, *self.sample(times))
 
     def describe(self, names: Sequence[str]) -> str:
