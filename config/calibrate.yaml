@@ -26,6 +26,12 @@ trajectory_commander:
     waypoint_rate_hz: 50.0
     start_lead_s: 0.2
     dry_run: false
+    # IMU intrinsics pass before the arcs (about 50 s on the Ranger): off for the commander
+    # alone; calibrate turns it on (calibrate --no-imu-pass or --set imu_pass=false: off).
+    imu_pass: false
+    imu_pass_orientations: 14
+    imu_pass_hold_s: 1.2
+    imu_pass_max_s: 60.0
 recorder:
   ros__parameters:
     autostart: false

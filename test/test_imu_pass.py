@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from screw_calib.core.errors import PlanningError
+from screw_calib.core.errors import DataError, PlanningError
 from screw_calib.core.identification import (
     calibrate_imu, crop_recording, IdentificationConfig, identify_recording, ImuCalibration)
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
@@ -202,3 +202,37 @@ def test_identify_uses_the_pass_and_fits_the_arcs_outside_it():
     assert np.allclose(loaded.model.joints[0].axis, result.model.joints[0].axis, atol=1e-6)
     plain = identify_recording(arcs_only, config)
     assert plain.metadata['imu_calibration'] is None
+
+
+def test_identify_reuses_an_earlier_imu_calibration_file(tmp_path):
+    from screw_calib.commands.identify import main as identify_main
+    from screw_calib.io import read_calibration, read_imu_calibration, write_recording
+
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(5)
+    recording = other_generator(model, gravity_in_reference(base), imu, seed=5)
+    write_recording(recording, tmp_path / 'with_pass')
+    first = tmp_path / 'first.yaml'
+    assert identify_main(['identify', str(tmp_path / 'with_pass'), '-o', str(first),
+                          '--joints', model.names[5], '--quiet']) == 0
+    earlier = read_imu_calibration(first)
+    # Only joint_6's encoder is in the bag: holds are confirmed by the still gyro.
+    assert earlier.source == str(first) and earlier.orientations >= 10
+    assert earlier.calibrated_at.startswith('2001-09-09')       # the recording's first stamp
+    accel_true, gyro_true = frame_matrices(imu)
+    assert np.abs(earlier.gyro_matrix - gyro_true).max() < 2e-3
+    # The arcs alone, with the earlier calibration: applied, not looked for.
+    end = read_calibration(first).metadata['imu']['calibration']['pass_interval_s'][0]
+    write_recording(crop_recording(recording, -1.0, end), tmp_path / 'arcs')
+    second = tmp_path / 'second.yaml'
+    assert identify_main(['identify', str(tmp_path / 'arcs'), '-o', str(second), '--joints',
+                          model.names[5], '--imu-calibration', str(first), '--quiet']) == 0
+    reused = read_calibration(second).metadata['imu']['calibration']
+    assert reused['source'] == str(first)
+    assert np.allclose(reused['gyro_matrix'], earlier.gyro_matrix)
+    # A file without one is refused with the reason.
+    plain = tmp_path / 'plain.yaml'
+    assert identify_main(['identify', str(tmp_path / 'arcs'), '-o', str(plain), '--joints',
+                          model.names[5], '--quiet']) == 0
+    with pytest.raises(DataError, match='no imu.calibration section'):
+        read_imu_calibration(plain)

@@ -287,3 +287,46 @@ def test_limit_lists_must_match_the_joints() -> None:
         config.limits(3)
     limits = CommanderConfig(ArcProtocol(), limits_lower=(-1.0, -2.0)).limits(2)
     assert limits.upper.tolist() == [np.inf, np.inf]
+
+
+#: The commander's limits in config/calibrate.yaml (the Ranger mock arm's).
+YAML_LOWER = np.array([-3.1, -0.5, 0.2, -3.1, 0.8, -3.1])
+YAML_UPPER = np.array([3.1, 1.8, 2.4, 3.1, 3.0, 3.1])
+YAML_VELOCITY = np.array([1.5, 1.5, 1.5, 2.0, 2.0, 2.0])
+
+
+def test_imu_pass_runs_within_the_limits_before_the_arcs(mock_arm: Path) -> None:
+    log = mock_arm / 'imu_pass.log'
+    watcher = JointStateWatcher()
+    try:
+        watcher.wait_for(50)
+        process = start(COMMANDER, ['--ros-args', '-p', 'imu_pass:=true', '-p', 'repeats:=1',
+                                    '-p', 'periods_s:=[1.0]', '-p', 'settle_s:=0.5',
+                                    '-p', 'joint_states_timeout_s:=60.0'], log)
+        code = process.wait(300)
+    finally:
+        _, names, positions, velocities = watcher.close()
+    text = log.read_text(encoding='utf-8')
+    assert code == ExitCode.OK, text[-3000:]
+    assert 'IMU pass: ' in text and 'orientation spread' in text
+    assert text.index('IMU pass (') < text.index('joint 1 of 6 (joint_1)')
+    order = list(names[0])
+    columns = [order.index(f'joint_{k + 1}') for k in range(6)]
+    q = np.array(positions)[:, columns]
+    qd = np.array(velocities)[:, columns]
+    # Watched from outside: within the position and velocity limits all the way.
+    assert np.all(q >= YAML_LOWER - 1e-9) and np.all(q <= YAML_UPPER + 1e-9)
+    assert np.all(np.abs(qd) <= YAML_VELOCITY)
+    # The wrist reoriented the IMU; one wrist joint turned by at least half a turn.
+    assert np.ptp(q[:, 3:], axis=0).max() >= np.pi - 1e-3
+    assert not noise(text), text
+
+
+def test_imu_pass_the_limits_refuse_is_left_out_with_the_reason(mock_arm: Path) -> None:
+    code, text, positions = run_commander(mock_arm, 'pass_refused', [
+        '--dry-run', '--ros-args', '-p', 'imu_pass:=true', '-p',
+        'limits_lower:=[-3.1, -0.5, 0.2, -0.3, 1.9, -0.3]', '-p',
+        'limits_upper:=[3.1, 1.8, 2.4, 0.3, 2.5, 0.3]'])
+    assert code == ExitCode.OK, text
+    assert 'IMU pass: the joint limits reach an orientation spread of only' in text
+    assert 'DRY_RUN' in text and np.ptp(positions, axis=0).max() == 0.0

@@ -61,6 +61,9 @@ def build_parser(prog: str = 'identify') -> argparse.ArgumentParser:
     parser.add_argument('--report', default=None, metavar='report.html',
                         help='also write an HTML report (figures of the recording, the fit, '
                              'the chain, the tip uncertainty and the warnings)')
+    parser.add_argument('--imu-calibration', default=None, metavar='calibration.yaml',
+                        help='apply the IMU calibration (imu.calibration, from an IMU pass) of '
+                        'an earlier calibration file instead of looking for a pass in the bag')
     parser.add_argument('--quiet', action='store_true',
                         help='print only warnings and errors (no table, no progress)')
     return parser

@@ -22,7 +22,8 @@ from screw_calib.core.description import urdf_from_model
 from screw_calib.core.errors import exit_code_for, EXIT_CODE_MEANINGS, ExitCode, ScrewCalibError
 from screw_calib.core.identification import (
     assess_accuracy, IdentificationConfig, identify_recording)
-from screw_calib.io import identification_metadata, load_bag, write_calibration
+from screw_calib.io import (
+    identification_metadata, load_bag, read_imu_calibration, write_calibration)
 from screw_calib.report import ProgressLine, ReportInputs, write_report
 import yaml
 
@@ -99,11 +100,13 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
                  joint_topic: str = '/joint_states', joints: Sequence[str] | None = None,
                  gravity: str = 'auto', method: str = 'screw', urdf: str | Path | None = None,
                  progress: ProgressLine | None = None,
-                 report: str | Path | None = None) -> IdentifyOutcome:
+                 report: str | Path | None = None,
+                 imu_calibration: str | Path | None = None) -> IdentifyOutcome:
     """
     Read the bag, identify, write the calibration (and URDF, and HTML report); raise on failure.
 
-    ``progress`` is the progress line to show (default: none shown).
+    ``progress`` is the progress line to show (default: none shown); ``imu_calibration`` a
+    calibration file whose IMU calibration is applied (``read_imu_calibration``).
 
     Raises
     ------
@@ -120,9 +123,10 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
     progress.start('reading bag', total=None)
     read = load_bag(bag, imu_topic, joint_topic, joints)
     timings['read_s'] = time.perf_counter() - start
+    earlier = None if imu_calibration is None else read_imu_calibration(imu_calibration)
     config = IdentificationConfig(gravity=gravity, method=method,
                                   joint_order=tuple(joints) if joints else None,
-                                  fit_traces=report is not None)
+                                  fit_traces=report is not None, imu_calibration=earlier)
     progress.start('identifying')
     mark = time.perf_counter()
     result = identify_recording(read.recording, config, progress)
@@ -172,7 +176,7 @@ def run_and_report(options: argparse.Namespace, joints: tuple[str, ...] | None) 
     try:
         outcome = run_identify(options.bag, options.output, options.imu_topic,
                                options.joint_topic, joints, options.gravity, options.method,
-                               options.urdf, progress, options.report)
+                               options.urdf, progress, options.report, options.imu_calibration)
     except (ScrewCalibError, OSError, KeyboardInterrupt) as err:
         progress.done()
         code = exit_code_for(err)

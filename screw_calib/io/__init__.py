@@ -19,6 +19,7 @@ from screw_calib.io.bag_reader import BagReadResult, BagReadWarning, load_bag, r
 from screw_calib.io.bag_writer import BagWriter, write_recording
 from screw_calib.io.calibration_file import (
     dumps_calibration, identification_metadata, loads_calibration, read_calibration,
+    read_imu_calibration,
     write_calibration)
 from screw_calib.io.fast_cdr import (
     decode_imu, FastPathError, ImuBatchEncoder, JointStateBatchEncoder, JointStateDecoder,
@@ -55,6 +56,7 @@ __all__ = [
     'PoseStampedEncoder',
     'rclpy_message_types',
     'read_calibration',
+    'read_imu_calibration',
     'read_recording',
     'resolve_bag_storage',
     'rosbags_message_types',

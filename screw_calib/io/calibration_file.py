@@ -10,7 +10,8 @@ from typing import Any, Mapping, Sequence
 from screw_calib import __version__
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.description import model_from_dict, model_to_dict
-from screw_calib.core.errors import ModelError
+from screw_calib.core.errors import DataError, ModelError
+from screw_calib.core.identification import ImuCalibration
 from screw_calib.core.kinematics import ArmModel
 from screw_calib.core.recording import Recording
 import yaml
@@ -154,6 +155,26 @@ def write_calibration(path: str | os.PathLike, model: ArmModel,
             os.unlink(temporary)
         raise
     return file_path
+
+
+def read_imu_calibration(path: str | os.PathLike) -> ImuCalibration:
+    """
+    Read the IMU calibration (``imu.calibration``, from an IMU pass) of a calibration file.
+
+    Raises
+    ------
+    ModelError
+        The file is not a valid calibration file.
+    DataError
+        It carries no IMU pass calibration (naming the file and what to do).
+
+    """
+    model = read_calibration(path)
+    section = (model.metadata.get('imu') or {}).get('calibration')
+    if not section:
+        raise DataError(f'{path}: no imu.calibration section (an IMU calibration comes from a '
+                        f'recording with an IMU pass: calibrate, or identify such a bag)')
+    return ImuCalibration.from_dict(section, str(path))
 
 
 def identification_metadata(result: Any, recording: Recording, warnings: Sequence[str],

@@ -76,6 +76,10 @@ def build_parser(prog: str = 'calibrate') -> argparse.ArgumentParser:
     parser.add_argument('--overwrite', action='store_true',
                         help='replace the results of an earlier run in --output (its bag '
                         'included); without it an existing bag/ is an error')
+    parser.add_argument('--no-imu-pass', action='store_true',
+                        help='leave out the IMU intrinsics pass before the arcs (holds in '
+                        'spread orientations, about 50 s of arm time; run when the limits '
+                        'allow it)')
     parser.add_argument('--quiet', action='store_true',
                         help='no live progress line (it is shown on a terminal only)')
     parser.add_argument('--fail-on-verification', action='store_true',
@@ -145,7 +149,8 @@ def parse_options(argv: Sequence[str]) -> CalibrateOptions:
                             mock_params=tuple(options.mock_param),
                             commander_params=tuple(options.set),
                             overwrite=bool(options.overwrite), quiet=bool(options.quiet),
-                            fail_on_verification=bool(options.fail_on_verification))
+                            fail_on_verification=bool(options.fail_on_verification),
+                            imu_pass=not options.no_imu_pass)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -35,6 +35,18 @@ mapping produced here::
         significance_f: 1.2
         accel_scale_from_gravity: 1.0003   # rest |accel| / gravity_magnitude
         unobservable: [...]       # terms the motion left unobservable, with the motion to fix it
+        calibration:              # optional: the IMU pass (multi-position calibration)
+          accel_matrix: [[...]]   # symmetric, raw = M f + b; gyro_matrix: raw = M_g omega + b_g
+          gyro_matrix: [[...]]
+          accel_matrix_std: [[...]]
+          gyro_matrix_std: [[...]]
+          accel_bias: [...]       # [m/s^2] during the pass; gyro_bias [rad/s]; *_std beside
+          orientation_spread: 0.52  # smallest singular value of the gravity directions / sqrt(K)
+          orientations: 15
+          pass_interval_s: [0.6, 48.3]
+          calibrated_at: '2026-12-17T12:00:00+00:00'
+          residual_rms: 0.0017    # gravity-magnitude residual [m/s^2]
+          source: pass            # or the file it was loaded from
       accuracy:                   # optional: estimated accuracy of T(q) (no ground truth needed)
         tip_rms_mm: 0.4           # estimated RMS tip position error over the workspace sample
         basis: [...]              # how it was formed: covariance, residual and verification terms
@@ -88,7 +100,13 @@ IMU_MATRIX_KEYS = ('accel_matrix', 'accel_matrix_std', 'gyro_matrix', 'gyro_matr
 IMU_NUMBER_KEYS = ('lag_offset_s', 'lag_drift', 'lag_drift_std', 'significance_f',
                    'accel_scale_from_gravity')
 IMU_FLAG_KEYS = ('drift_applied', 'matrices_applied')
-IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable',)
+IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable', 'calibration')
+#: Keys of ``imu.calibration`` (the IMU pass: ``core.identification.ImuCalibration``).
+PASS_MATRIX_KEYS = ('accel_matrix', 'gyro_matrix', 'accel_matrix_std', 'gyro_matrix_std')
+PASS_VECTOR_KEYS = ('accel_bias', 'gyro_bias', 'accel_bias_std', 'gyro_bias_std')
+PASS_NUMBER_KEYS = ('orientation_spread', 'residual_rms')
+PASS_KEYS = PASS_MATRIX_KEYS + PASS_VECTOR_KEYS + PASS_NUMBER_KEYS + (
+    'orientations', 'pass_interval_s', 'calibrated_at', 'source')
 #: Keys of the optional ``accuracy`` section and their kinds (null = not estimated).
 ACCURACY_NUMBER_KEYS = ('tip_rms_mm', 'tip_sigma_rms_mm', 'tip_sigma_p95_mm', 'spread_rad',
                         'residual_inflation', 'verification_ratio')
@@ -336,6 +354,8 @@ def _imu_section(section: Any, label: str) -> dict:
                                  f'{_describe(value)}')
             out[key] = [[None if x is None else _number(x, where) for x in row]
                         for row in value]
+        elif key == 'calibration':
+            out[key] = None if value is None else _pass_section(value, where)
         else:
             if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
                 raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
@@ -370,6 +390,39 @@ def _accuracy_section(section: Any, label: str) -> dict:
             if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
                 raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
             out[key] = list(value)
+
+
+def _pass_section(section: Any, label: str) -> dict:
+    """Validate ``imu.calibration`` (keys of ``PASS_KEYS``; null marks a term not known)."""
+    if not isinstance(section, Mapping):
+        raise ModelError(f'{label}: expected a mapping, got {_describe(section)}')
+    _check_keys(section, PASS_KEYS, ('accel_matrix', 'gyro_matrix'), label)
+    out: dict[str, Any] = {}
+    for key, value in section.items():
+        where = f'{label}.{key}'
+        if key in PASS_MATRIX_KEYS:
+            if not isinstance(value, list) or len(value) != 3 or not all(
+                    isinstance(row, list) and len(row) == 3 for row in value):
+                raise ModelError(f'{where}: expected a 3x3 list of numbers, got '
+                                 f'{_describe(value)}')
+            out[key] = [[None if x is None else _number(x, where) for x in row]
+                        for row in value]
+        elif key in PASS_VECTOR_KEYS + ('pass_interval_s',):
+            size = 2 if key == 'pass_interval_s' else 3
+            if not isinstance(value, list) or len(value) != size:
+                raise ModelError(f'{where}: expected a list of {size} numbers, got '
+                                 f'{_describe(value)}')
+            out[key] = [None if x is None else _number(x, where) for x in value]
+        elif key in PASS_NUMBER_KEYS:
+            out[key] = None if value is None else _number(value, where)
+        elif key == 'orientations':
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ModelError(f'{where}: expected an integer >= 0, got {_describe(value)}')
+            out[key] = value
+        else:
+            if not isinstance(value, str):
+                raise ModelError(f'{where}: expected a string, got {_describe(value)}')
+            out[key] = value
     return out
 
 

@@ -50,8 +50,15 @@ SAME_ORIENTATION_RAD = math.radians(3.0)
 PASS_ORIENTATION_RAD = math.radians(25.0)
 #: Accelerometer magnitude under which a hold sees no gravity [m/s^2].
 MICROGRAVITY_MS2 = 0.5
+#: A hold's gyro, averaged over ``RATE_SPAN_S`` pieces, stays within this of its mean
+#: [rad/s]: the IMU is still too (encoders of joints left out of the recording cannot say).
+GYRO_STILL = 0.01
 #: Samples per integration chunk of the gyro (first-order rotation increments).
 CHUNK = 10
+#: A move is one joint's when the integrated gyro pieces add up to this share of their summed
+#: lengths and the angle to within this fraction of the encoder's (uncalibrated gyro: 1-3 %).
+SINGLE_AXIS_RATIO = 0.995
+SINGLE_AXIS_ANGLE_TOLERANCE = 0.05
 #: A joint moved between two holds when it changed by more than this [rad].
 MOVED_RAD = 1e-3
 
@@ -151,7 +158,7 @@ class ImuCalibration:
             if not np.all(np.isfinite(value)) or abs(np.linalg.det(value) - 1.0) > 0.2:
                 raise DataError(f'{source}: imu calibration {key!r}: expected a finite matrix '
                                 f'near identity, got {value.tolist()}')
-        spread = data.get('orientation_spread')
+        spread, residual = data.get('orientation_spread'), data.get('residual_rms')
         return cls(accel_matrix=accel, gyro_matrix=gyro,
                    accel_bias=array('accel_bias', (3,), False),
                    gyro_bias=array('gyro_bias', (3,), False),
@@ -161,7 +168,8 @@ class ImuCalibration:
                    gyro_bias_std=array('gyro_bias_std', (3,), False),
                    orientation_spread=math.nan if spread is None else float(spread),
                    orientations=int(data.get('orientations') or 0),
-                   calibrated_at=str(data.get('calibrated_at') or ''), source=source)
+                   calibrated_at=str(data.get('calibrated_at') or ''),
+                   residual_rms=math.nan if residual is None else float(residual), source=source)
 
 
 def apply_imu_calibration(recording: Recording, calibration: ImuCalibration) -> Recording:
@@ -211,12 +219,21 @@ def find_holds(recording: Recording) -> list[Hold]:
             continue
         start, end = start + TRIM_S, end - TRIM_S
         rows = finite & (imu_t >= start) & (imu_t <= end)
-        if rows.sum() < 20:
+        if rows.sum() < 20 or not _gyro_still(recording.gyro[rows], imu_t[rows]):
             continue
         holds.append(Hold(float(start), float(end), recording.accel[rows].mean(axis=0),
                           recording.gyro[rows].mean(axis=0), q[a:b].mean(axis=0),
                           int(rows.sum())))
     return holds
+
+
+def _gyro_still(gyro: FloatArray, times: FloatArray) -> bool:
+    """Whether the gyro's ``RATE_SPAN_S`` means all stay within ``GYRO_STILL`` of the mean."""
+    pieces = np.floor((times - times[0]) / RATE_SPAN_S).astype(np.intp)
+    counts = np.bincount(pieces)
+    sums = np.stack([np.bincount(pieces, weights=gyro[:, k]) for k in range(3)], axis=1)
+    means = sums[counts > 0] / counts[counts > 0, None]
+    return float(np.max(np.abs(means - gyro.mean(axis=0)))) < GYRO_STILL
 
 
 def _orientation_groups(holds: list[Hold]) -> list[list[int]]:
@@ -289,6 +306,12 @@ def _motions(recording: Recording, holds: list[Hold], first: int, last: int) -> 
         moved = np.flatnonzero(np.abs(h1.positions - h0.positions) > MOVED_RAD)
         angle = float(abs(h1.positions[moved[0]] - h0.positions[moved[0]])) \
             if moved.size == 1 else math.nan
+        # One axis fixed in the IMU: the pieces all point one way and add up to the encoder
+        # angle (a joint missing from the recording would have moved too otherwise).
+        total = float(np.linalg.norm(chunks.sum(axis=0)))
+        if not (total > SINGLE_AXIS_RATIO * float(np.linalg.norm(chunks, axis=1).sum())
+                and abs(total - angle) < SINGLE_AXIS_ANGLE_TOLERANCE * angle):
+            angle = math.nan
         motions.append(_Motion(chunks, k, k + 1, angle))
     return motions
 

@@ -38,6 +38,8 @@ MIN_SPREAD = 0.25
 #: Pass speed caps [rad/s], [rad/s^2] (the joint limits apply too, whichever is lower).
 PASS_MAX_VELOCITY = 2.0
 PASS_MAX_ACCELERATION = 5.0
+#: Distance kept from the position limits [rad] (the servo's tracking overshoot).
+POSITION_MARGIN_RAD = 0.03
 #: Shortest move [s] (the joints' controllers follow a gentle profile best).
 MIN_MOVE_S = 0.8
 #: Grid values per joint of the orientation search.
@@ -369,8 +371,8 @@ def plan_imu_pass(home: ArrayLike, limits: JointLimits | None = None,
                             f'gravity), got {gravity_reference!r}')
     notes = [] if model is not None else [
         'no model: gravity directions from a guessed spherical wrist (IMU z, y, x axes)']
-    low = np.maximum(limits.lower, home - math.pi)
-    high = np.minimum(limits.upper, home + math.pi)
+    low = np.minimum(np.maximum(limits.lower + POSITION_MARGIN_RAD, home - math.pi), home)
+    high = np.maximum(np.minimum(limits.upper - POSITION_MARGIN_RAD, home + math.pi), home)
     velocity = np.minimum(limits.max_velocity, PASS_MAX_VELOCITY)
     acceleration = np.minimum(limits.max_acceleration, PASS_MAX_ACCELERATION)
 

@@ -40,6 +40,7 @@ class CalibrateOptions:
     overwrite: bool = False
     quiet: bool = False
     fail_on_verification: bool = False
+    imu_pass: bool = True
 
 
 def _yaml_value(text: str) -> Any:

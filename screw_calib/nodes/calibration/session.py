@@ -154,7 +154,9 @@ class CalibrationSession:
 
     def start_nodes(self) -> None:
         """Create the commander and recorder nodes and spin them in the background."""
-        overrides = dict(MOCK_COMMANDER_DEFAULTS) if self.options.mock else {}
+        # calibrate runs the IMU pass (the commander alone does not, config/calibrate.yaml).
+        overrides = {'imu_pass': self.options.imu_pass}
+        overrides.update(MOCK_COMMANDER_DEFAULTS if self.options.mock else {})
         overrides.update(commander_overrides(self.options.commander_params))
         self.commander_node = TrajectoryCommanderNode(**overrides)
         self.recorder_node = RecorderNode(autostart=False)

@@ -48,6 +48,13 @@ PARAMETERS = (
     ParameterSpec('start_lead_s', 0.2, 'Delay between sending and starting a window [s].',
                   0.0, 60.0),
     ParameterSpec('dry_run', False, 'Print the planned motion and move nothing.'),
+    ParameterSpec('imu_pass', False, 'Run the IMU intrinsics pass (holds in spread '
+                  'orientations, one large rotation) before the arcs, when the limits allow.'),
+    ParameterSpec('imu_pass_orientations', 14, 'Held orientations of the IMU pass.', 10, 100),
+    ParameterSpec('imu_pass_hold_s', 1.2, 'Hold at each orientation of the IMU pass [s].',
+                  0.3, 10.0),
+    ParameterSpec('imu_pass_max_s', 60.0, 'Longest IMU pass [s]: fewer orientations beyond.',
+                  5.0, 600.0),
     ParameterSpec('imu_topic', IMU_TOPIC, 'IMU topic watched by the watchdog.'),
     ParameterSpec('joint_states_topic', JOINT_STATES_TOPIC, 'JointState topic.'),
     ParameterSpec('trajectory_topic', TRAJECTORY_TOPIC, 'JointTrajectory command topic.'),
@@ -73,6 +80,10 @@ class CommanderConfig:
     waypoint_rate_hz: float = 50.0
     start_lead_s: float = 0.2
     dry_run: bool = False
+    imu_pass: bool = False
+    imu_pass_orientations: int = 14
+    imu_pass_hold_s: float = 1.2
+    imu_pass_max_s: float = 60.0
     imu_topic: str = IMU_TOPIC
     joint_states_topic: str = JOINT_STATES_TOPIC
     trajectory_topic: str = TRAJECTORY_TOPIC
@@ -135,6 +146,10 @@ def config_from_parameters(values: dict[str, Any]) -> CommanderConfig:
         tracking_error_limit_rad=float(values['tracking_error_limit_rad']),
         waypoint_rate_hz=float(values['waypoint_rate_hz']),
         start_lead_s=float(values['start_lead_s']), dry_run=bool(values['dry_run']),
+        imu_pass=bool(values['imu_pass']),
+        imu_pass_orientations=int(values['imu_pass_orientations']),
+        imu_pass_hold_s=float(values['imu_pass_hold_s']),
+        imu_pass_max_s=float(values['imu_pass_max_s']),
         imu_topic=str(values['imu_topic']),
         joint_states_topic=str(values['joint_states_topic']),
         trajectory_topic=str(values['trajectory_topic']), **floats)

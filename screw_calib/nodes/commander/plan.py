@@ -9,7 +9,8 @@ import numpy as np
 
 from screw_calib.core.errors import PlanningError
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.planning import CalibrationPlan, JointLimits, plan_calibration
+from screw_calib.core.planning import (
+    CalibrationPlan, ImuPassPlan, JointLimits, plan_calibration, plan_imu_pass)
 from screw_calib.nodes.commander.config import CommanderConfig, DEG
 
 
@@ -31,6 +32,33 @@ def describe_plan(plan: CalibrationPlan, names: Sequence[str]) -> str:
     return '\n'.join(lines)
 
 
+def margin_limits(config: CommanderConfig, n: int) -> JointLimits | None:
+    """Return the limits with the rate limits less ``limit_margin`` (None: no limits)."""
+    limits = config.limits(n)
+    if limits is not None and config.limit_margin > 0.0:
+        keep = 1.0 - config.limit_margin
+        limits = JointLimits(limits.lower, limits.upper, limits.max_velocity * keep,
+                             limits.max_acceleration * keep)
+    return limits
+
+
+def pass_within_limits(config: CommanderConfig, home: Sequence[float],
+                       names: Sequence[str]) -> ImuPassPlan:
+    """
+    Plan the IMU pass about ``home`` within the limits less the margin (no model: a guessed wrist).
+
+    Raises
+    ------
+    PlanningError
+        When the limits allow no pass (the message says why).
+
+    """
+    return plan_imu_pass(np.asarray(home, dtype=float), margin_limits(config, len(names)),
+                         orientations=config.imu_pass_orientations,
+                         hold_s=config.imu_pass_hold_s, max_duration_s=config.imu_pass_max_s,
+                         joint_names=names)
+
+
 def plan_within_limits(config: CommanderConfig, home: Sequence[float],
                        names: Sequence[str]) -> CalibrationPlan:
     """
@@ -42,11 +70,7 @@ def plan_within_limits(config: CommanderConfig, home: Sequence[float],
         If the plan leaves a limit (nothing has moved).
 
     """
-    limits = config.limits(len(names))
-    if limits is not None and config.limit_margin > 0.0:
-        keep = 1.0 - config.limit_margin
-        limits = JointLimits(limits.lower, limits.upper, limits.max_velocity * keep,
-                             limits.max_acceleration * keep)
+    limits = margin_limits(config, len(names))
     try:
         return plan_calibration(np.asarray(home, dtype=float), config.protocol,
                                 limits=limits, joint_names=names)

@@ -2,9 +2,10 @@
 ``TrajectoryCommander``: the run, one phase after another, each watched while the arm moves.
 
 Phases: wait for the arm, plan (refused before anything moves if it leaves a limit), move to
-home, then one trajectory per joint window. Each motion phase sends a trajectory and follows
-it with ``follow``; a phase ends the run by raising ``MotionAbort``, after which the arm is
-told to hold.
+home, the IMU pass when ``imu_pass`` is set and the limits allow one (one trajectory; a pass
+the limits refuse is logged and left out), then one trajectory per joint window. Each motion
+phase sends a trajectory and follows it with ``follow``; a phase ends the run by raising
+``MotionAbort``, after which the arm is told to hold.
 
 Time base: trajectory start stamps and plan times are taken from the arm's own JointState
 header stamps (the controller's clock), so the commander works whether or not it runs with
@@ -23,12 +24,13 @@ import numpy as np
 from screw_calib.core.constants import NS_PER_S, S_PER_NS
 from screw_calib.core.errors import PlanningError
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.planning import CalibrationPlan
+from screw_calib.core.planning import CalibrationPlan, ImuPassPlan
 from screw_calib.nodes.commander.arm_link import ArmLink, POLL_S
 from screw_calib.nodes.commander.config import CommanderConfig
 from screw_calib.nodes.commander.outcome import (
     CommanderResult, HOLD_OUTCOMES, MotionAbort, Outcome)
-from screw_calib.nodes.commander.plan import describe_plan, home_move, plan_within_limits
+from screw_calib.nodes.commander.plan import (
+    describe_plan, home_move, pass_within_limits, plan_within_limits)
 from screw_calib.report import RunProgress
 
 
@@ -83,11 +85,16 @@ class TrajectoryCommander:
                     from err
             self.logger.info(describe_plan(plan, names))
             self.progress.plan('arcs', float(plan.duration_s))
+            imu_pass = self.plan_imu_pass(home, names) if self.config.imu_pass else None
+            if imu_pass is not None:
+                self.progress.plan('imu_pass', float(imu_pass.duration_s))
             if self.config.dry_run:
                 return CommanderResult(Outcome.DRY_RUN, 'dry run: nothing moved', plan, names)
             if np.max(np.abs(current - home)) > 1e-3:
                 self.move_to_home(names, current, home, cancel)
+            pass_start_ns = self.run_imu_pass(imu_pass, names, cancel) if imu_pass else 0
             start_ns, end_ns = self.run_arcs(plan, names, cancel)
+            start_ns = pass_start_ns or start_ns
             message = (f'calibration motion done: {len(plan.joint_order)} joints, '
                        f'{len(plan.arcs)} arcs, max tracking error '
                        f'{self._max_error:.4g} rad')
@@ -113,7 +120,42 @@ class TrajectoryCommander:
                               f'joint {list(names)}), got {len(self.config.home)}')
         return np.array(self.config.home)
 
+    def plan_imu_pass(self, home: FloatArray, names: Sequence[str]) -> ImuPassPlan | None:
+        """Plan the IMU pass and log it; None (logged with the reason) when the limits refuse."""
+        try:
+            imu_pass = pass_within_limits(self.config, home, names)
+        except PlanningError as err:
+            self.logger.warning(f'{err}')
+            return None
+        self.logger.info('\n'.join(imu_pass.describe()))
+        return imu_pass
+
     # --- motion phases ------------------------------------------------------------------------
+
+    def run_imu_pass(self, imu_pass: ImuPassPlan, names: Sequence[str],
+                     cancel: threading.Event) -> int:
+        """Run the IMU pass as one trajectory, watched like the arcs; return its start [ns]."""
+        rate = self.config.waypoint_rate_hz
+        count = int(imu_pass.duration_s * rate)
+        times = np.append(np.arange(count + 1) / rate, imu_pass.duration_s)
+        times = times[np.concatenate([np.diff(times) > 1e-9, [True]])]
+        q, qd, qdd = imu_pass.sample(times)
+        q[-1], qd[-1], qdd[-1] = imu_pass.home, 0.0, 0.0
+        start_ns = self.arm.measured(names)[0] + self.arm.start_lead_ns()
+        self._window_offset_s = 0.0
+        self.progress.begin('imu_pass', f'{imu_pass.orientations} orientations')
+        self.logger.info(f'IMU pass, {imu_pass.orientations} orientations: '
+                         f'{imu_pass.duration_s:.1f} s')
+        self.arm.send(names, start_ns, times, q, qd, qdd)
+        holds = [s for s in imu_pass.segments if s.kind == 'hold']
+        progress = [(s.start_s, f'hold {i + 1} of {len(holds)}')
+                    for i, s in enumerate(holds)]
+
+        def expected(t_s: float) -> FloatArray:
+            return imu_pass.sample(np.array([t_s]))[0][0]
+
+        self.follow(names, start_ns, imu_pass.duration_s, expected, cancel, progress, 'IMU pass')
+        return start_ns
 
     def move_to_home(self, names: Sequence[str], start: FloatArray, goal: FloatArray,
                      cancel: threading.Event) -> None:
