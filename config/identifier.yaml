@@ -3,6 +3,7 @@
 identifier:
   ros__parameters:
     calibration_file: ''            # calibration YAML to serve; '' = model given in-process or live
+    imu_calibration_file: ''        # IMU calibration (imu.calibration) applied to live windows
     publish_jacobian: false         # also publish ~/jacobian (6 x n Float64MultiArray) per JointState
     jacobian_frame: space           # space (twist in the reference frame) | body (in the IMU frame)
     reliable_input: false           # reliable keep-all input QoS (lossless replay) instead of sensor-data

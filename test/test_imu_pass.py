@@ -236,3 +236,22 @@ def test_identify_reuses_an_earlier_imu_calibration_file(tmp_path):
                           model.names[5], '--quiet']) == 0
     with pytest.raises(DataError, match='no imu.calibration section'):
         read_imu_calibration(plain)
+
+
+def test_live_engine_applies_an_earlier_imu_calibration_in_its_child_process():
+    from screw_calib.core.live import engine_from_identify, EngineProcess, EngineProcessConfig
+
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(6)
+    recording = other_generator(model, gravity_in_reference(base), imu, seed=6)
+    calibration = calibrate_imu(recording).calibration
+    window = crop_recording(recording, -1.0, calibration.pass_interval_s[0])
+    name = model.names[5]
+    in_thread = engine_from_identify(imu_calibration=calibration)(window, name)
+    plain = engine_from_identify()(window, name)
+    with EngineProcess(EngineProcessConfig(imu_calibration=calibration.to_dict())) as child:
+        in_child = child(window, name)
+    assert np.allclose(in_child.axis, in_thread.axis, atol=1e-9)
+    assert np.allclose(in_child.point, in_thread.point, atol=1e-9)
+    # The calibration changes the window's fit: a child that ignored it would not agree.
+    assert not np.allclose(plain.axis, in_thread.axis, atol=1e-6)

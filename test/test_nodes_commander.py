@@ -309,7 +309,7 @@ def test_imu_pass_runs_within_the_limits_before_the_arcs(mock_arm: Path) -> None
     text = log.read_text(encoding='utf-8')
     assert code == ExitCode.OK, text[-3000:]
     assert 'IMU pass: ' in text and 'orientation spread' in text
-    assert text.index('IMU pass (') < text.index('joint 1 of 6 (joint_1)')
+    assert text.index('IMU pass, ') < text.index('joint 1 of 6 (joint_1)')
     order = list(names[0])
     columns = [order.index(f'joint_{k + 1}') for k in range(6)]
     q = np.array(positions)[:, columns]

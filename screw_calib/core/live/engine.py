@@ -15,7 +15,8 @@ WindowEngine = Callable[[Recording, str], Joint]
 
 
 def engine_from_identify(config_factory: Callable[[str], object] | None = None,
-                         gravity: str = 'auto') -> WindowEngine:
+                         gravity: str = 'auto',
+                         imu_calibration: object | None = None) -> WindowEngine:
     """
     Window engine built on ``screw_calib.core.identification.identify_recording``.
 
@@ -26,10 +27,13 @@ def engine_from_identify(config_factory: Callable[[str], object] | None = None,
         ``IdentificationConfig(joint_order=(joint_name,), gravity=gravity)``.
     gravity : str
         Gravity model of the default configuration: ``'auto'``, ``'on'`` or ``'off'``.
+    imu_calibration : ImuCalibration, optional
+        An earlier IMU calibration the default configuration applies to every window.
 
     """
     def factory(name: str) -> object:
-        return IdentificationConfig(joint_order=(name,), gravity=gravity)
+        return IdentificationConfig(joint_order=(name,), gravity=gravity,
+                                    imu_calibration=imu_calibration)
 
     make_config = config_factory or factory
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+import json
 import math
 import os
 from pathlib import Path
@@ -64,6 +65,8 @@ class EngineProcessConfig:
         Increment of the child's scheduling niceness (0-19; higher yields more CPU).
     max_tasks : int
         Windows one child identifies before it is replaced by a fresh one.
+    imu_calibration : dict or None
+        ``ImuCalibration.to_dict()`` of an earlier IMU calibration the child applies.
 
     """
 
@@ -71,6 +74,7 @@ class EngineProcessConfig:
     timeout_s: float = 120.0
     niceness: int = 10
     max_tasks: int = 100
+    imu_calibration: dict | None = None
 
     def __post_init__(self) -> None:
         """Check ranges (EngineError names the field)."""
@@ -225,6 +229,8 @@ class EngineProcess:
                               if p and p != package_root])
         command = [sys.executable, '-m', 'screw_calib.core.live.engine_process',
                    '--gravity', self.config.gravity, '--niceness', str(self.config.niceness)]
+        if self.config.imu_calibration is not None:
+            command += ['--imu-calibration-json', json.dumps(self.config.imu_calibration)]
         try:
             # Its own session: a terminal's Ctrl-C goes to the parent, which then closes the
             # pipe; the child ends on end of stdin (also when the parent dies).
@@ -364,11 +370,15 @@ class EngineProcess:
         self.close()
 
 
-def _serve(gravity: str, request_fd: int, answer_fd: int) -> int:
+def _serve(gravity: str, request_fd: int, answer_fd: int,
+           imu_calibration: dict | None = None) -> int:
     """Child loop: answer identify requests until the request pipe ends."""
+    from screw_calib.core.identification import ImuCalibration
     from screw_calib.core.live.engine import engine_from_identify
 
-    engine = engine_from_identify(gravity=gravity)
+    calibration = None if imu_calibration is None else ImuCalibration.from_dict(
+        imu_calibration, imu_calibration.get('source') or 'imu_calibration')
+    engine = engine_from_identify(gravity=gravity, imu_calibration=calibration)
     try:
         write_frame(answer_fd, ('ready', os.getpid()))
         while True:
@@ -405,6 +415,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description='screw_calib engine worker (pipe protocol)')
     parser.add_argument('--gravity', choices=GRAVITY_MODES, default='auto')
     parser.add_argument('--niceness', type=int, default=0)
+    parser.add_argument('--imu-calibration-json', default=None)
     options = parser.parse_args(argv)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when this ends
     if options.niceness:
@@ -418,7 +429,9 @@ def main(argv: list[str] | None = None) -> int:
     answer_fd = os.dup(1)
     os.dup2(2, 1)
     sys.stdout = sys.stderr
-    return _serve(options.gravity, sys.stdin.fileno(), answer_fd)
+    earlier = None if options.imu_calibration_json is None else json.loads(
+        options.imu_calibration_json)
+    return _serve(options.gravity, sys.stdin.fileno(), answer_fd, earlier)
 
 
 if __name__ == '__main__':

@@ -25,7 +25,7 @@ from screw_calib.core.kinematics import Joint
 from screw_calib.core.live import (
     apply_model_imu_terms, ArcGroup, engine_from_identify, EngineProcess, EngineProcessConfig,
     LiveArcDetector, merge_joint, WindowEngine)
-from screw_calib.io import decode_imu, FastPathError
+from screw_calib.io import decode_imu, FastPathError, read_imu_calibration
 from screw_calib.nodes.ros import latched_qos, RawIntake
 from screw_calib.nodes.serving.parameters import live_config
 from sensor_msgs.msg import Imu
@@ -44,6 +44,17 @@ class LiveIdentification:
     feeds it through ``_feed_joint``.
 
     """
+
+    def _earlier_imu_calibration(self) -> Any:
+        """Return the IMU calibration of ``imu_calibration_file`` (None when empty)."""
+        path = self.params['imu_calibration_file']
+        if not path:
+            return None
+        calibration = read_imu_calibration(path)
+        self.get_logger().info(f'live identification applies the IMU calibration of {path} '
+                               f'({calibration.orientations} orientations, calibrated '
+                               f'{calibration.calibrated_at})')
+        return calibration
 
     def _init_live(self, node_name: str, engine: WindowEngine | None, input_qos: Any) -> None:
         """Create the live state; with ``live_identification`` the intake, engine and worker."""
@@ -73,20 +84,23 @@ class LiveIdentification:
         self._imu_topic = self.resolve_topic_name('imu/data_raw')
         self._imu_intake.subscribe(self._imu_topic, Imu, input_qos)
         self._imu_timer = self.create_timer(IMU_DRAIN_PERIOD_S, self._drain_imu)
+        earlier = self._earlier_imu_calibration()
         if self._engine is None and self.params['live.engine_process']:
             # Started now so its imports are done before the first group completes.
             try:
                 self._engine_process = EngineProcess(EngineProcessConfig(
                     gravity=self.params['live.gravity'],
                     timeout_s=self.params['live.engine_timeout_s'],
-                    niceness=self.params['live.engine_niceness']))
+                    niceness=self.params['live.engine_niceness'],
+                    imu_calibration=None if earlier is None else earlier.to_dict()))
             except EngineError as err:
                 raise ModelError(f'live.engine_process: {err}') from err
             self._engine = self._engine_process
         elif self._engine is None:
             # Import the engine now, not while the first group waits (the import holds
             # the GIL for a good part of a second).
-            self._engine = engine_from_identify(gravity=self.params['live.gravity'])
+            self._engine = engine_from_identify(gravity=self.params['live.gravity'],
+                                                imu_calibration=earlier)
         self._worker = threading.Thread(target=self._engine_loop, name='live_engine',
                                         daemon=True)
         self._worker.start()

@@ -14,6 +14,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('calibration_file', '',
                   'Calibration YAML to serve (screw_calib schema v1); empty: no file (a model '
                   'given in-process, or live identification from scratch).'),
+    ParameterSpec('imu_calibration_file', '',
+                  'Calibration YAML whose IMU calibration (imu.calibration, from an IMU pass) '
+                  'the live identification applies to every window; empty: none.'),
     ParameterSpec('publish_jacobian', False,
                   'Also publish the Jacobian on ~/jacobian for every JointState.'),
     ParameterSpec('jacobian_frame', 'space',
