@@ -115,18 +115,19 @@ def print_pass(gravity: dict, micro: dict) -> None:
           f"{gravity['pass_duration_s']:.1f} s of arm time before {gravity['arcs_duration_s']:.0f}"
           f" s of arcs, planned spread {gravity['plan_spread']:.3f}; mean / worst over "
           f"{len(gravity['rows'])} seeds\n")
-    header = f"{'case':44s} {'tip mm':>15s} {'axis deg':>15s}"
+    header = f"{'case':72s} {'tip mm':>15s} {'axis deg':>15s}"
     print(header)
     print('-' * len(header))
     for label, case in (('gravity, pass + 6 arcs x 2 speeds', gravity),
                         ('microgravity, pass + 6 arcs x 2 speeds', micro)):
         for which, name in (('with', 'pass found in the recording'),
                             ('without', 'same recording, pass cut off')):
-            print(f"{label + ': ' + name:44s} {_stat(case['rows'], which, 'tip_mm'):>15s} "
+            print(f"{label + ': ' + name:72s} {_stat(case['rows'], which, 'tip_mm'):>15s} "
                   f"{_stat(case['rows'], which, 'axis_deg'):>15s}")
-    print(f"\n{'matrix (largest element error, %)':44s} {'recovered':>15s} {'uncalibrated':>15s}")
+    print(f"\n{'matrix (largest element error, %)':72s} {'recovered':>15s} "
+          f"{'uncalibrated':>15s}")
     for key in ('accel', 'gyro'):
-        print(f"{key + 'erometer' if key == 'accel' else key:44s} "
+        print(f"{key + 'erometer' if key == 'accel' else key:72s} "
               f"{_stat(gravity['rows'], key + '_matrix_error_pct'):>15s} "
               f"{_stat(gravity['rows'], key + '_uncalibrated_pct'):>15s}")
     reasons = {w for row in micro['rows'] for w in row.get('pass_warnings', [])}
