@@ -205,6 +205,17 @@ def imu_intrinsics(recording: Recording, config: IdentificationConfig
     duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9
     part = crop_recording(recording, -1.0, cut_start) if cut_start > duration - cut_end \
         else crop_recording(recording, cut_end, math.inf)
+    # Every joint that moves in the recording must still move in the part kept for the arcs.
+    full = np.ptp(recording.joint_positions, axis=0)
+    kept = np.ptp(part.joint_positions, axis=0) if part.joint_stamp_ns.size > 1 \
+        else np.zeros_like(full)
+    lost = [name for name, a, b in zip(recording.joint_names, full, kept)
+            if a > config.min_sweep_rad and b < 0.5 * config.min_sweep_rad]
+    if lost:
+        return recording, None, [
+            f'IMU pass not used: the holds found between '
+            f'{cut_start:.1f} and {cut_end:.1f} s leave no arcs of {", ".join(lost)} on '
+            f'either side of them (a pass belongs before or after the arcs)']
     return apply_imu_calibration(part, search.calibration), search.calibration, []
 
 

@@ -62,12 +62,15 @@ def orientation_spread(directions: ArrayLike) -> float:
     Returns
     -------
     float
-        0 when all directions lie in a plane; ``1/sqrt(3) = 0.577`` for isotropic ones.
+        0 when all directions lie in a plane (or there are fewer than 3);
+        ``1/sqrt(3) = 0.577`` for isotropic ones.
 
     """
     d = np.asarray(directions, dtype=np.float64)
     if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] == 0:
         raise ShapeError(f'directions: expected shape (K, 3), got {d.shape}')
+    if d.shape[0] < 3:
+        return 0.0
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
     return float(np.linalg.svd(d, compute_uv=False)[-1] / math.sqrt(d.shape[0]))
 
