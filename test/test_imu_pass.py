@@ -72,7 +72,7 @@ def test_plan_reduced_by_the_duration_says_so():
     assert any('orientations instead of 14' in note for note in short.notes)
 
 
-def other_generator(model, gravity, imu, seed, arcs_first=True):
+def other_generator(model, gravity, imu, seed, arcs_first=True, arcs_after=False):
     """
     Make a pass without the planner (after arcs of the arc planner when ``arcs_first``).
 
@@ -98,11 +98,14 @@ def other_generator(model, gravity, imu, seed, arcs_first=True):
         qd_parts.append(np.zeros((count, home.size)))
         qdd_parts.append(np.zeros((count, home.size)))
 
-    if arcs_first:
-        arcs = plan_calibration(home, joints=[5])
-        t = np.arange(0.0, arcs.duration_s, dt)
-        for part, value in zip((q_parts, qd_parts, qdd_parts), arcs.sample(t)):
+    def arcs():
+        plan = plan_calibration(home, joints=[5])
+        t = np.arange(0.0, plan.duration_s, dt)
+        for part, value in zip((q_parts, qd_parts, qdd_parts), plan.sample(t)):
             part.append(value)
+
+    if arcs_first:
+        arcs()
     hold(home, 2.0)
     for start, end in zip(poses[:-1], poses[1:]):
         length = 1.0 + 0.6 * float(np.max(np.abs(end - start)))
@@ -115,6 +118,8 @@ def other_generator(model, gravity, imu, seed, arcs_first=True):
         qd_parts.append(ds[:, None] * delta)
         qdd_parts.append(dds[:, None] * delta)
         hold(end, 2.0 + rng.uniform(0.0, 0.5))
+    if arcs_after:
+        arcs()
     q, qd, qdd = (np.concatenate(p) for p in (q_parts, qd_parts, qdd_parts))
     gyro, accel = ideal_imu(model, q, qd, qdd, gravity)
     gyro, accel = imu.apply(gyro, accel, RATE_HZ, np.random.default_rng(seed))
@@ -255,3 +260,12 @@ def test_live_engine_applies_an_earlier_imu_calibration_in_its_child_process():
     assert np.allclose(in_child.point, in_thread.point, atol=1e-9)
     # The calibration changes the window's fit: a child that ignored it would not agree.
     assert not np.allclose(plain.axis, in_thread.axis, atol=1e-6)
+
+
+def test_a_pass_between_arcs_is_not_used_and_says_why():
+    model, base = ranger_mark1()
+    recording = other_generator(model, gravity_in_reference(base),
+                                consumer_without_stamp_terms(7), seed=7, arcs_after=True)
+    result = identify_recording(recording, IdentificationConfig(joint_order=(model.names[5],)))
+    assert result.metadata['imu_calibration'] is None
+    assert any('IMU pass not used' in w and 'on both sides' in w for w in result.warnings)

@@ -390,6 +390,7 @@ def _accuracy_section(section: Any, label: str) -> dict:
             if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
                 raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
             out[key] = list(value)
+    return out
 
 
 def _pass_section(section: Any, label: str) -> dict:

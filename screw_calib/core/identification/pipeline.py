@@ -203,19 +203,20 @@ def imu_intrinsics(recording: Recording, config: IdentificationConfig
             if search.holds >= MIN_ORIENTATIONS else []
     cut_start, cut_end = search.calibration.pass_interval_s
     duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9
-    part = crop_recording(recording, -1.0, cut_start) if cut_start > duration - cut_end \
+    before = cut_start > duration - cut_end
+    part = crop_recording(recording, -1.0, cut_start) if before \
         else crop_recording(recording, cut_end, math.inf)
-    # Every joint that moves in the recording must still move in the part kept for the arcs.
-    full = np.ptp(recording.joint_positions, axis=0)
-    kept = np.ptp(part.joint_positions, axis=0) if part.joint_stamp_ns.size > 1 \
-        else np.zeros_like(full)
-    lost = [name for name, a, b in zip(recording.joint_names, full, kept)
-            if a > config.min_sweep_rad and b < 0.5 * config.min_sweep_rad]
+    # The other side of the pass must hold no arcs: they would be lost with it.
+    other = crop_recording(recording, cut_end, math.inf) if before \
+        else crop_recording(recording, -1.0, cut_start)
+    lost = [] if other.joint_stamp_ns.size < 2 else [
+        name for name, sweep in zip(recording.joint_names, np.ptp(other.joint_positions, axis=0))
+        if sweep > config.min_sweep_rad]
     if lost:
         return recording, None, [
-            f'IMU pass not used: the holds found between '
-            f'{cut_start:.1f} and {cut_end:.1f} s leave no arcs of {", ".join(lost)} on '
-            f'either side of them (a pass belongs before or after the arcs)']
+            f'IMU pass not used: the holds found between {cut_start:.1f} and {cut_end:.1f} s '
+            f'have arcs of {", ".join(lost)} on both sides (a pass belongs before or after '
+            f'the arcs)']
     return apply_imu_calibration(part, search.calibration), search.calibration, []
 
 
