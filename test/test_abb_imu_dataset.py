@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
+import re
 
 import numpy as np
 import pytest
@@ -252,3 +254,28 @@ def test_identify_runs_on_a_raw_converted_bag(files: list[Path], tmp_path: Path,
     count = converted.recording.imu_stamp_ns.size
     assert f'/imu/data_raw: 1 of {count} messages have NaN/Inf' in err
     assert read_calibration(output).names == JOINT_NAMES
+
+
+@needs_dataset
+def test_a_clipped_real_gyro_is_found_and_named_as_the_cause(files: list[Path]) -> None:
+    """
+    The fast z half-turns clipped at 7 rad/s (an exact full scale): refused, naming clipping.
+
+    The quantised MPU gyros hold equal values at rest far more often than a white-noise
+    channel; the clip is still found. Unclipped, no recording reports saturation.
+    """
+    for path in files:
+        recording = load_dataset_file(path).recording
+        result = identify_recording(recording)
+        assert not any('saturates' in text for text in result.warnings), path
+        if path.parent.name != 'V_800':
+            continue
+        gyro = recording.gyro.copy()
+        gyro[:, 2] = np.clip(gyro[:, 2], -7.0, 7.0)
+        count = int(np.sum(np.abs(gyro[:, 2]) == 7.0))
+        with pytest.raises(DataError, match=r"joint 'rot_z': \d+ of its \d+ IMU samples are "
+                                            r'clipped') as raised:
+            identify_recording(replace(recording, gyro=gyro))
+        # Counted on the uniform grid the irregular stamps are resampled to.
+        clipped = int(re.search(r"'rot_z': (\d+) of", str(raised.value))[1])
+        assert count > 0 and clipped > 0, path

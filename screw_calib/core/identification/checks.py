@@ -70,7 +70,9 @@ SATURATION_MIN_RUN = 5
 #: Samples in such runs, per channel, above which the channel is reported.
 SATURATION_MIN_SAMPLES = 10
 #: Fraction of consecutive sample pairs (outside the runs) that must differ: a noisy channel.
-SATURATION_NOISY_FRACTION = 0.9
+#: Quantised real gyros (the MPU files of the ABB recordings, deg/s LSBs) change on 62-76 % of
+#: their pairs, a noise-free simulation on 23 % (it holds exact values at rest).
+SATURATION_NOISY_FRACTION = 0.5
 #: Largest plausible magnitudes: gyro [rad/s], accelerometer [m/s^2], encoder [rad or m].
 MAX_GYRO_RAD_S = 100.0
 MAX_ACCEL_M_S2 = 1000.0

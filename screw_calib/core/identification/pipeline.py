@@ -410,8 +410,16 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         to_reference_frame(fit, j, window_offsets(windows, home), screws_ref)
         fits[j] = fit
         screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
-        warnings_of[j] = joint_warnings(names[j], fit, vibration, arcs, sweep, config,
-                                        gyro_noise, accel_noise, tone_reported)
+        try:
+            warnings_of[j] = joint_warnings(names[j], fit, vibration, arcs, sweep, config,
+                                            gyro_noise, accel_noise, tone_reported)
+        except DataError as err:
+            if clip_warning is None:
+                raise
+            # What is left after clipping is the cause, not the encoder units.
+            raise DataError(f'joint {names[j]!r}: {clip_warning.split(";")[0]}; the rest does '
+                            f'not fit ({err}): too little unclipped motion is left, record '
+                            'again with slower arcs or a larger sensor range') from err
         if clip_warning is not None:
             warnings_of[j].insert(0, clip_warning)
         report_progress(progress, 0.25 + 0.7 * (n - j) / n)
