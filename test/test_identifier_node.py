@@ -348,7 +348,7 @@ def test_malformed_joint_states_do_not_stop_the_pose_stream(context: Any,
         client.destroy_node()
 
 
-def test_live_windows_get_the_served_calibrations_imu_terms(context: Any) -> None:
+def test_live_windows_get_the_served_calibrations_imu_terms(context: Any, tmp_path: Path) -> None:
     """The node hands the engine each window corrected by the served model's IMU matrices."""
     from screw_calib.core.identification import SensorTerms
     from screw_calib.core.live import ArcGroup
@@ -380,6 +380,23 @@ def test_live_windows_get_the_served_calibrations_imu_terms(context: Any) -> Non
         np.testing.assert_allclose(given[0].gyro @ gyro_matrix.T, window.gyro, atol=1e-12)
         np.testing.assert_allclose(given[0].accel @ accel_matrix.T, window.accel, atol=1e-12)
         assert identifier.model.metadata['imu'] == section
+    finally:
+        identifier.destroy_node()
+    # An imu_calibration_file replaces the served terms (its engine applies it): not both.
+    from screw_calib.core.identification import ImuCalibration
+    earlier = ImuCalibration(accel_matrix=np.eye(3), gyro_matrix=np.eye(3),
+                             accel_bias=np.zeros(3), gyro_bias=np.zeros(3))
+    path = write_calibration(tmp_path / 'imu.yaml', served, metadata={
+        'imu': dict(section, calibration=earlier.to_dict())})
+    given.clear()
+    identifier = IdentifierNode(model=served, engine=engine, context=context,
+                                parameter_overrides=[Parameter('live_identification', value=True),
+                                                     Parameter('imu_calibration_file',
+                                                               value=str(path))])
+    try:
+        identifier._identify_group(ArcGroup(model.names[2], 2, int(stamps[0]), int(stamps[-1]),
+                                            2, 0.5, np.zeros(model.dof), window))
+        np.testing.assert_array_equal(given[0].gyro, window.gyro)
     finally:
         identifier.destroy_node()
 

@@ -274,9 +274,11 @@ class LiveIdentification:
 
     def _identify_group(self, group: ArcGroup) -> None:
         started = time.monotonic()
-        # The served model's IMU terms, applied as offline identify applies them.
-        joint = self._engine(apply_model_imu_terms(group.recording, self._model),
-                             group.joint_name)
+        # The served model's IMU terms, applied as offline identify applies them; an
+        # imu_calibration_file replaces them (the engine applies it), never both at once.
+        window = group.recording if self.params['imu_calibration_file'] \
+            else apply_model_imu_terms(group.recording, self._model)
+        joint = self._engine(window, group.joint_name)
         elapsed = time.monotonic() - started
         live = self._live
         with self._lock:
