@@ -13,6 +13,13 @@ trajectory_commander:
     settle_s: 1.0
     alternate: true
     profile: minimum_jerk
+    # After the arcs: multi-joint moves through poses away from home, with holds (about 15 s
+    # of arm time); the identification checks the model and finds the chain order on them.
+    verification: true
+    verification_moves: 4
+    verification_amplitude_deg: 20.0
+    verification_move_s: 2.0
+    verification_hold_s: 1.0
     # Limits per joint, same order as joints (these fit the Ranger Mark I mock arm).
     limits_lower: [-3.1, -0.5, 0.2, -3.1, 0.8, -3.1]
     limits_upper: [3.1, 1.8, 2.4, 3.1, 3.0, 3.1]

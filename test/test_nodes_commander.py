@@ -88,7 +88,27 @@ def test_dry_run_prints_the_plan_and_moves_nothing(mock_arm: Path) -> None:
     assert code == ExitCode.OK, text
     assert 'DRY_RUN' in text and 'plan: 6 joints, 72 arcs' in text
     assert 'joint_6: t = ' in text
+    assert 'verification: 4 multi-joint moves' in text and 'to pose 4' in text
     assert positions.shape[0] > 50 and np.ptp(positions, axis=0).max() == 0.0
+    assert not noise(text), text
+
+
+def test_verification_moves_several_joints_away_from_home_within_the_limits(
+        mock_arm: Path) -> None:
+    # Joint 6 may rise only 0.1 rad above its home of 0: its poses go the other way or stay
+    # within the room; the arcs are short so the run is mostly the verification motion.
+    home = np.array([0.0, 0.63, 1.2109, 0.0, 2.2, 0.0])
+    code, text, positions = run_commander(mock_arm, 'verification', [
+        '--ros-args', '-p', 'repeats:=1', '-p', 'periods_s:=[1.0]', '-p', 'settle_s:=0.3',
+        '-p', 'sweep_deg:=4.0', '-p', 'limits_upper:=[3.1, 1.8, 2.4, 3.1, 3.0, 0.1]'])
+    assert code == ExitCode.OK, text
+    assert 'verification: 4 multi-joint moves' in text and '4 verification moves' in text
+    upper = np.array([3.1, 1.8, 2.4, 3.1, 3.0, 0.1])
+    lower = np.array([-3.1, -0.5, 0.2, -3.1, 0.8, -3.1])
+    assert np.all(positions.max(axis=0) <= upper) and np.all(positions.min(axis=0) >= lower)
+    away = np.abs(positions - home) > np.radians(10.0)
+    assert away.sum(axis=1).max() >= 5          # poses with most joints far from home
+    assert positions[:, 5].min() < -np.radians(10.0)
     assert not noise(text), text
 
 

@@ -93,7 +93,7 @@ def main(args: list[str] | None = None) -> int:
         result = node.commander.run(shutdown.event)
         print(f'trajectory_commander: {result.outcome.name}: {result.message}')
         if result.outcome == Outcome.DRY_RUN and result.plan is not None:
-            print(describe_plan(result.plan, result.joint_names))
+            print(describe_plan(result.plan, result.joint_names, result.verification))
         return result.exit_code
     except ScrewCalibError as err:
         print(f'trajectory_commander: error: {err}', file=sys.stderr)

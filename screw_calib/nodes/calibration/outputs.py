@@ -13,7 +13,7 @@ import shutil
 from typing import Any
 
 from screw_calib import __version__
-from screw_calib.commands.identify_run import joint_table
+from screw_calib.commands.identify_run import joint_table, order_and_verification_lines
 from screw_calib.core.description import urdf_from_model
 from screw_calib.core.errors import ExitCode
 from screw_calib.core.kinematics import axis_errors_deg, point_errors_mm, tip_rms_error_mm
@@ -55,6 +55,7 @@ def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any
                   f'({result.gravity_magnitude:.4f} m/s^2)', '',
                   '## Joints (reference frame: IMU at home)', '', '```',
                   joint_table(result), '```']
+        lines += [''] + [f'- {line}' for line in order_and_verification_lines(result)]
         if result.warnings:
             lines += ['', '## Warnings', ''] + [f'- {w}' for w in result.warnings]
     if errors is not None and result is not None:

@@ -17,7 +17,8 @@ from typing import Any, Sequence
 import rclpy
 from rclpy.parameter import Parameter
 
-from screw_calib.commands.identify_run import format_vector, joint_table
+from screw_calib.commands.identify_run import (
+    format_vector, joint_table, order_and_verification_lines)
 from screw_calib.core.errors import (
     BagError, DataError, exit_code_for, ExitCode, ModelError, ScrewCalibError)
 from screw_calib.core.identification import (
@@ -257,6 +258,8 @@ def run_calibration(options: CalibrateOptions, argv: Sequence[str]) -> int:
         errors = session.mock_truth_errors(result)
         session.write(result, read, motion, errors, accuracy)
         print(joint_table(result))
+        for line in order_and_verification_lines(result):
+            print(line)
         print(f'estimated tip RMS error: {accuracy.tip_rms_mm:.3f} mm (calibration.yaml '
               f'accuracy: for its basis)')
         if errors is not None:

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from screw_calib.core.errors import PlanningError, UsageError
-from screw_calib.core.planning import ArcProtocol, JointLimits
+from screw_calib.core.planning import ArcProtocol, JointLimits, VerificationProtocol
 from screw_calib.nodes.ros import IMU_TOPIC, JOINT_STATES_TOPIC, ParameterSpec, TRAJECTORY_TOPIC
 
 DEG = math.pi / 180.0
@@ -28,6 +28,18 @@ PARAMETERS = (
                   0.0, 1000.0),
     ParameterSpec('alternate', True, 'Alternate arc direction.'),
     ParameterSpec('profile', 'minimum_jerk', 'Arc profile: minimum_jerk or trapezoid.'),
+    ParameterSpec('verification', True, 'After the arcs, drive the verification motion: '
+                  'multi-joint moves through poses away from home, with holds (it checks the '
+                  'model and shows the chain order).'),
+    ParameterSpec('verification_moves', 4, 'Poses of the verification motion (one more move '
+                  'returns home).', 1, 100),
+    ParameterSpec('verification_amplitude_deg', 20.0, 'Offset of every joint from home at '
+                  'each verification pose [deg] (less, or the other way, near a limit).',
+                  0.1, 90.0),
+    ParameterSpec('verification_move_s', 2.0, 'Shortest duration of each verification move '
+                  '[s] (longer where the velocity/acceleration limits need it).', 0.1, 100.0),
+    ParameterSpec('verification_hold_s', 1.0, 'Hold at each verification pose [s].',
+                  0.05, 100.0),
     ParameterSpec('limits_lower', [], 'Lower position limits per joint [rad] (empty: none).'),
     ParameterSpec('limits_upper', [], 'Upper position limits per joint [rad] (empty: none).'),
     ParameterSpec('max_velocity', [], 'Velocity limits per joint [rad/s] (empty: none).'),
@@ -67,6 +79,7 @@ class CommanderConfig:
 
     protocol: ArcProtocol
     joints: tuple[str, ...] = ()
+    verification: VerificationProtocol | None = VerificationProtocol()
     home: tuple[float, ...] = ()
     limits_lower: tuple[float, ...] = ()
     limits_upper: tuple[float, ...] = ()
@@ -132,6 +145,12 @@ def config_from_parameters(values: dict[str, Any]) -> CommanderConfig:
                                settle_s=float(values['settle_s']),
                                alternate=bool(values['alternate']),
                                profile=str(values['profile']))
+        verification = VerificationProtocol(
+            moves=int(values['verification_moves']),
+            amplitude_rad=float(values['verification_amplitude_deg']) * DEG,
+            move_s=float(values['verification_move_s']),
+            hold_s=float(values['verification_hold_s'])) if bool(values['verification']) \
+            else None
     except PlanningError as err:
         raise UsageError(str(err)) from err
     floats = {name: tuple(float(v) for v in values[name])
@@ -139,6 +158,7 @@ def config_from_parameters(values: dict[str, Any]) -> CommanderConfig:
                            'max_acceleration')}
     return CommanderConfig(
         protocol=protocol, joints=tuple(str(j) for j in values['joints'] if str(j)),
+        verification=verification,
         limit_margin=float(values['limit_margin']),
         joint_states_timeout_s=float(values['joint_states_timeout_s']),
         watchdog_timeout_s=float(values['watchdog_timeout_s']),

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import enum
 
 from screw_calib.core.errors import ExitCode
-from screw_calib.core.planning import CalibrationPlan
+from screw_calib.core.planning import CalibrationPlan, VerificationPlan
 
 
 class Outcome(enum.Enum):
@@ -51,6 +51,8 @@ class CommanderResult:
         Arm-clock stamps of the motion (0 if nothing moved).
     max_tracking_error_rad : float
         Largest measured deviation from the plan.
+    verification : VerificationPlan or None
+        The verification motion run after the arcs (None: turned off or not planned).
 
     """
 
@@ -61,6 +63,7 @@ class CommanderResult:
     start_stamp_ns: int = 0
     end_stamp_ns: int = 0
     max_tracking_error_rad: float = 0.0
+    verification: VerificationPlan | None = None
 
     @property
     def exit_code(self) -> ExitCode:

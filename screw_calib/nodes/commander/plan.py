@@ -1,4 +1,4 @@
-"""The commander's motion before it moves: the plan within the limits, the move to home."""
+"""The commander's motion before it moves: the plans within the limits, the move to home."""
 
 from __future__ import annotations
 
@@ -10,12 +10,14 @@ import numpy as np
 from screw_calib.core.errors import PlanningError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.planning import (
-    CalibrationPlan, ImuPassPlan, JointLimits, plan_calibration, plan_imu_pass)
+    CalibrationPlan, ImuPassPlan, JointLimits, plan_calibration, plan_imu_pass,
+    plan_verification, VerificationPlan)
 from screw_calib.nodes.commander.config import CommanderConfig, DEG
 
 
-def describe_plan(plan: CalibrationPlan, names: Sequence[str]) -> str:
-    """Multi-line description of a plan (dry run and logs)."""
+def describe_plan(plan: CalibrationPlan, names: Sequence[str],
+                  verification: VerificationPlan | None = None) -> str:
+    """Multi-line description of a plan and its verification motion (dry run and logs)."""
     low, high = plan.position_range()
     velocity = plan.peak_velocity()
     acceleration = plan.peak_acceleration()
@@ -29,6 +31,8 @@ def describe_plan(plan: CalibrationPlan, names: Sequence[str]) -> str:
                      f'rad, range [{low[j]:.4f}, {high[j]:.4f}] rad, peak velocity '
                      f'{velocity[j]:.3f} rad/s, peak acceleration {acceleration[j]:.3f} '
                      'rad/s^2')
+    lines.append(verification.describe(names) if verification is not None else
+                 'verification: off')
     return '\n'.join(lines)
 
 
@@ -57,6 +61,25 @@ def pass_within_limits(config: CommanderConfig, home: Sequence[float],
                          orientations=config.imu_pass_orientations,
                          hold_s=config.imu_pass_hold_s, max_duration_s=config.imu_pass_max_s,
                          joint_names=names)
+
+
+def verification_within_limits(config: CommanderConfig, home: Sequence[float],
+                               names: Sequence[str]) -> VerificationPlan | None:
+    """
+    Plan the verification motion about ``home`` within the limits less the margin.
+
+    Returns None when ``config.verification`` is None (turned off).
+
+    Raises
+    ------
+    PlanningError
+        If it leaves a limit (nothing has moved).
+
+    """
+    if config.verification is None:
+        return None
+    return plan_verification(np.asarray(home, dtype=float), config.verification,
+                             margin_limits(config, len(names)))
 
 
 def plan_within_limits(config: CommanderConfig, home: Sequence[float],

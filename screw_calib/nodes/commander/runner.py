@@ -3,7 +3,9 @@
 
 Phases: wait for the arm, plan (refused before anything moves if it leaves a limit), move to
 home, the IMU pass when ``imu_pass`` is set and the limits allow one (one trajectory; a pass
-the limits refuse is logged and left out), then one trajectory per joint window. Each motion
+the limits refuse is logged and left out), then one trajectory per joint window, then the
+verification motion (one trajectory of multi-joint moves and holds,
+``core.planning.verification``) unless turned off. Each motion
 phase sends a trajectory and follows it with ``follow``; a phase ends the run by raising
 ``MotionAbort``, after which the arm is told to hold.
 
@@ -24,13 +26,14 @@ import numpy as np
 from screw_calib.core.constants import NS_PER_S, S_PER_NS
 from screw_calib.core.errors import PlanningError
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.planning import CalibrationPlan, ImuPassPlan
+from screw_calib.core.planning import CalibrationPlan, ImuPassPlan, VerificationPlan
 from screw_calib.nodes.commander.arm_link import ArmLink, POLL_S
 from screw_calib.nodes.commander.config import CommanderConfig
 from screw_calib.nodes.commander.outcome import (
     CommanderResult, HOLD_OUTCOMES, MotionAbort, Outcome)
 from screw_calib.nodes.commander.plan import (
-    describe_plan, home_move, pass_within_limits, plan_within_limits)
+    describe_plan, home_move, pass_within_limits, plan_within_limits,
+    verification_within_limits)
 from screw_calib.report import RunProgress
 
 
@@ -74,33 +77,41 @@ class TrajectoryCommander:
         cancel = cancel if cancel is not None else threading.Event()
         names: tuple[str, ...] = self.config.joints
         plan = None
+        verification = None
         start_ns = end_ns = 0
         try:
             names, _, current = self.arm.wait_for_joint_states(cancel)
             home = self._home(names, current)
             try:
                 plan = self.plan(home, names)
+                verification = verification_within_limits(self.config, home, names)
             except PlanningError as err:
                 raise MotionAbort(Outcome.REFUSED_LIMITS, f'plan refused before motion: {err}') \
                     from err
-            self.logger.info(describe_plan(plan, names))
+            self.logger.info(describe_plan(plan, names, verification))
             self.progress.plan('arcs', float(plan.duration_s))
+            if verification is not None:
+                self.progress.plan('verification', float(verification.duration_s))
             imu_pass = self.plan_imu_pass(home, names) if self.config.imu_pass else None
             if imu_pass is not None:
                 self.progress.plan('imu_pass', float(imu_pass.duration_s))
             if self.config.dry_run:
-                return CommanderResult(Outcome.DRY_RUN, 'dry run: nothing moved', plan, names)
+                return CommanderResult(Outcome.DRY_RUN, 'dry run: nothing moved', plan, names,
+                                       verification=verification)
             if np.max(np.abs(current - home)) > 1e-3:
                 self.move_to_home(names, current, home, cancel)
             pass_start_ns = self.run_imu_pass(imu_pass, names, cancel) if imu_pass else 0
             start_ns, end_ns = self.run_arcs(plan, names, cancel)
             start_ns = pass_start_ns or start_ns
+            if verification is not None:
+                end_ns = self.run_verification(verification, names, cancel)
+            moves = f', {len(verification.poses)} verification moves' if verification else ''
             message = (f'calibration motion done: {len(plan.joint_order)} joints, '
-                       f'{len(plan.arcs)} arcs, max tracking error '
+                       f'{len(plan.arcs)} arcs{moves}, max tracking error '
                        f'{self._max_error:.4g} rad')
             self.logger.info(message)
             return CommanderResult(Outcome.SUCCEEDED, message, plan, names, start_ns, end_ns,
-                                   self._max_error)
+                                   self._max_error, verification)
         except MotionAbort as abort:
             if abort.outcome in HOLD_OUTCOMES and names:
                 self.arm.hold(names)
@@ -108,7 +119,7 @@ class TrajectoryCommander:
                 self.logger.error
             log(f'{abort.outcome.name}: {abort}')
             return CommanderResult(abort.outcome, str(abort), plan, names, start_ns, end_ns,
-                                   self._max_error)
+                                   self._max_error, verification)
 
     def _home(self, names: tuple[str, ...], current: FloatArray) -> FloatArray:
         """Return the configured home, or the current position when none is configured."""
@@ -205,6 +216,27 @@ class TrajectoryCommander:
                         progress, names[joint])
             last_ns = start_ns + int((window_end - window_start) * NS_PER_S)
         return first_ns, last_ns
+
+    def run_verification(self, plan: VerificationPlan, names: Sequence[str],
+                         cancel: threading.Event) -> int:
+        """Run the verification motion as one trajectory; return its last stamp [ns]."""
+        times, q, qd, qdd = plan.waypoints(self.config.waypoint_rate_hz)
+        start_ns = self.arm.measured(names)[0] + self.arm.start_lead_ns()
+        count = len(plan.segments)
+        self._window_offset_s = 0.0
+        self.progress.begin('verification', f'move 1 of {count}')
+        self.logger.info(f'verification: {len(plan.poses)} multi-joint moves with holds and '
+                         f'the return home, {plan.duration_s:.2f} s')
+        self.arm.send(names, start_ns, times, q, qd, qdd)
+
+        def expected(t_s: float) -> FloatArray:
+            return plan.sample(np.array([t_s]))[0][0]
+
+        progress = [(start, f'move {k + 1} of {count}')
+                    for k, (start, _, _, _) in enumerate(plan.segments)]
+        self.follow(names, start_ns, plan.duration_s, expected, cancel, progress,
+                    'the verification moves')
+        return start_ns + int(plan.duration_s * NS_PER_S)
 
     def follow(self, names: Sequence[str], start_ns: int, duration_s: float,
                expected: Callable[[float], FloatArray], cancel: threading.Event,
