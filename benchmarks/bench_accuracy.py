@@ -13,18 +13,21 @@ Cases: Ranger Mark I with gravity and in microgravity (BMI088); the same with a 
 noise-free thesis table 5.1 arm beside table 5.2, and trend runs (sweep angle, repeats, one or
 two speeds) beside the thesis's figures 5.2-5.12.
 
-Then the error budget (``error_budget.py``): every sensor and arm error source alone at its
-datasheet magnitude, and each sensor profile with all its sources at once, beside the saved
-figures of the engine before the real-sensor work (``benchmarks/baselines/``).
+Then the chain order found from the data on shuffled JointState orders of three arms
+(``order_bench.py``), and the error budget (``error_budget.py``): every sensor and arm error
+source alone at its datasheet magnitude, and each sensor profile with all its sources at once,
+beside the saved figures of the engine before the real-sensor work (``benchmarks/baselines/``).
 
 Then the honesty of the accuracy estimate (``accuracy_honesty.py``): the calibration file's
 ``accuracy.tip_rms_mm`` over the true tip RMS, per case and seed.
 
 Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
 [--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2]
-[--no-pass | --pass-only] [--honesty-seeds 3] [--no-honesty | --honesty-only]``.
-Prints the tables and writes the same figures to ``bench-results/accuracy.json``
-(``accuracy_budget.json`` with ``--budget-only``). Timings are wall-clock on a shared
+[--no-pass | --pass-only] [--honesty-seeds 3] [--no-honesty | --honesty-only]
+[--order-seeds 10] [--no-order | --order-only]``. Prints the tables and writes the same
+figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
+``--budget-only``, ``accuracy_order.json`` with ``--order-only``). Timings are
+wall-clock on a shared
 2-core machine (noisy).
 """
 
@@ -41,6 +44,7 @@ from accuracy_honesty import print_honesty, run_honesty
 from error_budget import BASELINE, load_baseline, print_budget, run_budget
 from imu_pass_bench import print_pass, run_pass_case
 import numpy as np
+from order_bench import print_order, run_order
 
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import IdentificationConfig, identify_recording
@@ -55,6 +59,7 @@ RESULTS = ROOT / 'bench-results' / 'accuracy.json'
 BUDGET_RESULTS = ROOT / 'bench-results' / 'accuracy_budget.json'
 HONESTY_RESULTS = ROOT / 'bench-results' / 'accuracy_honesty.json'
 PASS_RESULTS = ROOT / 'bench-results' / 'accuracy_imu_pass.json'
+ORDER_RESULTS = ROOT / 'bench-results' / 'accuracy_order.json'
 DEG = math.pi / 180.0
 
 #: Thesis table 5.2(b), noise-free s0 of the table 5.1 arm (x, y, z per joint) [m].
@@ -202,9 +207,17 @@ def main() -> None:
                         help='skip the accuracy-estimate table')
     parser.add_argument('--honesty-only', action='store_true',
                         help='run only the accuracy-estimate table')
+    parser.add_argument('--order-seeds', type=int, default=10,
+                        help='shuffled recordings per arm of the chain order table')
+    parser.add_argument('--no-order', action='store_true', help='skip the chain order table')
+    parser.add_argument('--order-only', action='store_true',
+                        help='run only the chain order table')
     args = parser.parse_args()
     if args.honesty_only:
         honesty_main(args)
+        return
+    if args.order_only:
+        order_main(args)
         return
     if args.budget_only:
         budget_main(args)
@@ -288,10 +301,11 @@ def main() -> None:
     budget = None if args.no_budget else budget_main(args, write=False)
     imu_pass = None if args.no_pass else pass_main(args, write=False)
     honesty = None if args.no_honesty else honesty_main(args, write=False)
+    order = None if args.no_order else order_main(args, write=False)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
     payload = {'cases': cases, 'goals': GOALS, 'budget': budget, 'imu_pass': imu_pass,
-               'honesty': honesty,
+               'honesty': honesty, 'order': order,
                'checks': {k: bool(v) for k, v in checks.items()},
                'table_5_1': reference, 'thesis_trends': dict(THESIS_TRENDS),
                'trends': trend, 'seeds': args.seeds, 'load_average': load,
@@ -343,6 +357,19 @@ def honesty_main(args: argparse.Namespace, write: bool = True) -> dict:
                                                'load_average': load}, indent=2, default=str))
         print(f'\nwrote {HONESTY_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
     return honesty
+
+
+def order_main(args: argparse.Namespace, write: bool = True) -> dict:
+    """Run the chain order cases, print their table; write ``ORDER_RESULTS`` when asked."""
+    cases = run_order(args.order_seeds)
+    print_order(cases)
+    if write:
+        ORDER_RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        load = os.getloadavg()
+        ORDER_RESULTS.write_text(json.dumps({'order': cases, 'seeds': args.order_seeds,
+                                             'load_average': load}, indent=2, default=str))
+        print(f'\nwrote {ORDER_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+    return cases
 
 
 if __name__ == '__main__':

@@ -13,8 +13,10 @@ import pytest
 from screw_calib.commands.identify import EXIT_CODES, main
 from screw_calib.core.errors import EXIT_CODE_MEANINGS, ExitCode
 from screw_calib.core.identification import MAX_LEFT_OUT_FRACTION
-from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
-from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.kinematics import (
+    gravity_in_reference, panda, ranger_mark1, tip_rms_error_mm)
+from screw_calib.core.planning import (
+    ArcProtocol, plan_calibration, plan_verification, PlanSequence)
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.io.bag_writer import write_recording
@@ -78,6 +80,57 @@ def test_identify_writes_a_calibration_that_round_trips(
     assert metadata['imu_topic'] == '/imu/data_raw' and 'lag_s' in metadata
     assert metadata['imu_samples'] > 10000
     assert 'IMU-vs-encoder lag' in out
+
+
+@pytest.fixture(scope='module')
+def shuffled_panda_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple:
+    """Write a Panda bag (arcs, then the verification motion) with shuffled JointState."""
+    model, base = panda()
+    plan = PlanSequence([plan_calibration(model.home, PROTOCOL), plan_verification(model.home)])
+    recording = simulate_recording(model, gravity_in_reference(base), plan,
+                                   ImuNoiseProfile.bmi088(6), SIM)
+    permutation = [4, 0, 6, 2, 5, 1, 3]
+    recording = Recording(recording.imu_stamp_ns, recording.gyro, recording.accel,
+                          recording.joint_stamp_ns,
+                          tuple(recording.joint_names[p] for p in permutation),
+                          recording.joint_positions[:, permutation], recording.imu_frame)
+    path = tmp_path_factory.mktemp('panda') / 'shuffled_bag'
+    write_recording(recording, path)
+    return model, recording.joint_names, path
+
+
+def test_shuffled_panda_bag_without_joints_is_identified_in_chain_order(
+        shuffled_panda_bag: tuple, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    model, joint_state_order, bag = shuffled_panda_bag
+    assert joint_state_order != model.names
+    output = tmp_path / 'panda.yaml'
+    code, out, _ = run([bag, '-o', output], capsys)
+    assert code == ExitCode.OK
+    calibration = read_calibration(output)
+    assert calibration.names == model.names
+    order = calibration.metadata['order']
+    assert order['source'] == 'data' and order['joints'] == list(model.names)
+    assert order['confidence'] > 0.99
+    assert order['given']['order'] == list(joint_state_order)
+    assert 'chain order from the data: panda_joint1, panda_joint2' in out
+    verification = calibration.metadata['verification']
+    assert verification['holds'] == 4 and verification['moves'] == 5
+    assert verification['orientation_error_deg_max'] < 0.2
+    assert tip_rms_error_mm(calibration, model) < 1.0
+
+
+def test_joints_that_contradict_the_data_give_a_warning_naming_the_evidence(
+        shuffled_panda_bag: tuple, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    model, joint_state_order, bag = shuffled_panda_bag
+    output = tmp_path / 'given.yaml'
+    code, _, err = run([bag, '-o', output, '--joints', ','.join(joint_state_order)], capsys)
+    assert code == ExitCode.OK
+    assert read_calibration(output).names == joint_state_order
+    assert f'--joints order {list(joint_state_order)} contradicts the data: order ' \
+        f'{list(model.names)}' in err
+    assert 'gyro residual' in err and 'specific force' in err
+    order = read_calibration(output).metadata['order']
+    assert order['source'] == 'given' and order['best']['order'] == list(model.names)
 
 
 def test_joint_order_option_reorders_the_chain(bag: Path, tmp_path: Path,
