@@ -44,6 +44,9 @@ POSITION_MARGIN_RAD = 0.03
 MIN_MOVE_S = 0.8
 #: Grid values per joint of the orientation search.
 GRID_VALUES = 9
+#: Most candidate poses of one search (fewer grid values per joint as joints join): planning
+#: stays well under a second.
+MAX_CANDIDATES = 5000
 #: Joints of the first search (the wrist); more join one at a time.
 WRIST_JOINTS = 3
 #: Guessed wrist when no model is given: the last three joints about IMU z, y and x, gravity -z.
@@ -274,7 +277,8 @@ def _gravity_directions(model: ArmModel | None, gravity: FloatArray, home: Float
 def _search(joints: Sequence[int], home: FloatArray, low: FloatArray, high: FloatArray,
             count: int, directions_of) -> tuple[FloatArray, FloatArray]:
     """Greedy D-optimal choice of ``count - 1`` poses after home; poses and directions."""
-    axes = [np.linspace(low[j], high[j], GRID_VALUES) for j in joints]
+    values = max(3, min(GRID_VALUES, int(MAX_CANDIDATES ** (1.0 / max(len(joints), 1)))))
+    axes = [np.linspace(low[j], high[j], values) for j in joints]
     grid = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1).reshape(-1, len(joints))
     candidates = np.broadcast_to(home, (grid.shape[0], home.size)).copy()
     candidates[:, list(joints)] = grid
