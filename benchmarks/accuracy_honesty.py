@@ -1,11 +1,13 @@
 """
 Honesty of the accuracy estimate (``estimate_accuracy``) for ``bench_accuracy``.
 
-Each case simulates recordings with ``core.simulation`` (default arc protocol), identifies
-them, estimates ``tip_rms_mm`` from the data alone and compares it with the true tip RMS over
-the same 200 poses within +-0.5 rad of home: ``aligned_tip_rms_error_mm`` (after the best
-rotation of the identified frame, the accelerometer's sensing axes, onto the true one: a frame
-rotation is no error of ``T(q)`` in its own frame); the unaligned figure is printed beside it.
+Each case simulates recordings with ``core.simulation`` (default arc protocol, then the
+default verification motion unless ``verification=False``), identifies them, estimates
+``tip_rms_mm`` from the data alone (``assess_accuracy``, as ``identify`` writes it) and
+compares it with the true tip RMS over the same 200 poses within +-0.5 rad of home:
+``aligned_tip_rms_error_mm`` (after the best rotation of the identified frame, the
+accelerometer's sensing axes, onto the true one: a frame rotation is no error of ``T(q)`` in
+its own frame); the unaligned figure is printed beside it.
 The ratio estimate / truth should lie within ``RATIO_BOUNDS``.
 
 Cases: Ranger Mark I with gravity and in microgravity and a 7-DOF arm with the ideal IMU
@@ -21,11 +23,12 @@ import time
 import numpy as np
 
 from screw_calib.core.identification import (
-    estimate_accuracy, IdentificationConfig, identify_recording)
+    assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.core.kinematics import (
     aligned_tip_rms_error_mm, gravity_in_reference, ranger_mark1, seven_dof_arm,
     tip_rms_error_mm)
-from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.planning import (
+    ArcProtocol, plan_calibration, plan_verification, PlanSequence)
 from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
 
 #: Bounds of estimate / true tip RMS that count as honest.
@@ -54,12 +57,14 @@ CASES = (
 )
 
 
-def run_case(case: HonestyCase, seed: int) -> dict:
-    """Simulate, identify and estimate one seed of a case."""
+def run_case(case: HonestyCase, seed: int, verification: bool = True) -> dict:
+    """Simulate, identify and estimate one seed of a case (with the verification motion)."""
     model, base = ranger_mark1() if case.arm == 'ranger' else seven_dof_arm()
     gravity = gravity_in_reference(base) if case.gravity else np.zeros(3)
     profile = sensor_profile(case.profile, seed)
     plan = plan_calibration(model.home, ArcProtocol())
+    if verification:
+        plan = PlanSequence([plan, plan_verification(model.home)])
     recording = simulate_recording(
         model, gravity, plan, config=SimulationConfig(imu_rate_hz=profile.imu_rate_hz,
                                                       seed=seed),
@@ -67,7 +72,7 @@ def run_case(case: HonestyCase, seed: int) -> dict:
     config = IdentificationConfig(estimate_sensor_terms=case.sensor_terms)
     result = identify_recording(recording, config)
     start = time.process_time()
-    estimate = estimate_accuracy(result, recording, config=config)
+    estimate = assess_accuracy(result, recording, config)[1]
     cpu = time.process_time() - start
     truth = aligned_tip_rms_error_mm(result.model, model)
     return {'seed': seed, 'estimate_mm': estimate.tip_rms_mm, 'true_mm': truth,
@@ -78,11 +83,12 @@ def run_case(case: HonestyCase, seed: int) -> dict:
             'estimate_cpu_s': cpu, 'basis': list(estimate.basis)}
 
 
-def run_honesty(seeds: int, cases: tuple[HonestyCase, ...] = CASES) -> dict[str, dict]:
+def run_honesty(seeds: int, cases: tuple[HonestyCase, ...] = CASES,
+                verification: bool = True) -> dict[str, dict]:
     """Every case for seeds ``0 .. seeds - 1``: rows and the ratio range, by label."""
     out = {}
     for case in cases:
-        rows = [run_case(case, seed) for seed in range(seeds)]
+        rows = [run_case(case, seed, verification) for seed in range(seeds)]
         ratios = [r['ratio'] for r in rows]
         out[case.label] = {'rows': rows, 'ratio_min': float(min(ratios)),
                            'ratio_max': float(max(ratios)),

@@ -24,8 +24,8 @@ Then the honesty of the accuracy estimate (``accuracy_honesty.py``): the calibra
 Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
 [--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2]
 [--no-pass | --pass-only] [--honesty-seeds 3] [--no-honesty | --honesty-only]
-[--order-seeds 10] [--no-order | --order-only]``. Prints the tables and writes the same
-figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
+[--order-seeds 10] [--no-order | --order-only] [--no-verification]``. Prints the tables and
+writes the same figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
 ``--budget-only``, ``accuracy_order.json`` with ``--order-only``). Timings are
 wall-clock on a shared
 2-core machine (noisy).
@@ -212,6 +212,8 @@ def main() -> None:
     parser.add_argument('--no-order', action='store_true', help='skip the chain order table')
     parser.add_argument('--order-only', action='store_true',
                         help='run only the chain order table')
+    parser.add_argument('--no-verification', action='store_true',
+                        help='accuracy-estimate recordings without the verification motion')
     args = parser.parse_args()
     if args.honesty_only:
         honesty_main(args)
@@ -348,12 +350,13 @@ def pass_main(args: argparse.Namespace, write: bool = True) -> dict:
 
 def honesty_main(args: argparse.Namespace, write: bool = True) -> dict:
     """Run the accuracy-estimate cases, print the table; write ``HONESTY_RESULTS`` if asked."""
-    honesty = run_honesty(args.honesty_seeds)
+    honesty = run_honesty(args.honesty_seeds, verification=not args.no_verification)
     print_honesty(honesty)
     if write:
         HONESTY_RESULTS.parent.mkdir(parents=True, exist_ok=True)
         load = os.getloadavg()
         HONESTY_RESULTS.write_text(json.dumps({'honesty': honesty, 'seeds': args.honesty_seeds,
+                                               'verification': not args.no_verification,
                                                'load_average': load}, indent=2, default=str))
         print(f'\nwrote {HONESTY_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
     return honesty

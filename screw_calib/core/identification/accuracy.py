@@ -18,8 +18,9 @@ share with the misfit the data reveal:
 - the verification motion, when the recording holds one (``verify_model``): the orientation
   error at the holds against the orientation 1-sigma the axis covariances and the
   accelerometer noise predict there. A ratio beyond ``VERIFICATION_NOISE_RATIO`` inflates
-  every joint's share; which joints' axes explain the misfit comes from the
-  covariance-weighted least-squares update of the axes on the hold errors.
+  every joint's axis share (orientations see the axes, not the points); which joints' axes
+  explain the misfit comes from the covariance-weighted least-squares update of the axes on
+  the hold errors (parallel axes named together).
 """
 
 from __future__ import annotations
@@ -45,8 +46,9 @@ from screw_calib.core.signals import filter_rows, make_kernel
 MISFIT_CORRELATION = 6.0
 #: Residual-to-noise variance ratio read as noise: the scatter of both estimates.
 NOISE_RATIO_TOLERANCE = 0.1
-#: Significance F of IMU matrices left unapplied above which they count as a misfit.
-MATRIX_MISFIT_F = 2.0
+#: Significance F of IMU matrices left unapplied above which they count as a misfit (ideal-IMU
+#: recordings gave up to 2.3 in bench_accuracy, industrial ones 3.0 and 7.2).
+MATRIX_MISFIT_F = 2.5
 #: Verification ratio above which the verification fails (misfit far above the prediction).
 VERIFICATION_FAIL_RATIO = 3.0
 #: Verification ratio up to which the hold misfit counts as scatter (2 (K - 1) squared normal
@@ -281,10 +283,11 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
                                      hold_noise)
         basis.append(f'verification: {len(holds)} holds, orientation error RMS '
                      f'{verification.orientation_error_deg_rms:.3f} deg = {ratio:.2f} x the '
-                     f'predicted 1-sigma' + (f', every share x{ratio:.2f}'
+                     f'predicted 1-sigma' + (f', axis shares x{ratio:.2f}'
                                              if ratio > VERIFICATION_NOISE_RATIO else ''))
         if ratio > VERIFICATION_NOISE_RATIO:
-            factors = factors * ratio ** 2
+            # Hold orientations see the axes only: their shares grow, the points' do not.
+            factors[:, 0] *= ratio ** 2
         if ratio > VERIFICATION_FAIL_RATIO:
             warnings.append(
                 f'verification failed: the orientation error at the holds (RMS '
