@@ -16,7 +16,7 @@ from screw_calib.core.sensors import ideal_imu
 from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
 from screw_calib.io.calibration_file import dumps_calibration, loads_calibration
 
-#: Estimate / true tip RMS of the seeded case below; bench_accuracy measures 1.65 for it.
+#: Honest estimate / true tip RMS; bench_accuracy measures 0.97-1.71 on the ideal-IMU cases.
 RATIO_BOUNDS = (0.5, 2.0)
 #: Accelerometer cross-axis coupling planted as the wrong sensor model (the engine assumes
 #: none when it does not estimate the sensor terms).
