@@ -9,6 +9,7 @@ from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
     align_lines, aligned_tip_rms_error_mm, ArmModel, best_rotation, line_invariants, ranger_mark1,
     revolute, rotation_about_axis, tip_rms_error_mm)
+from screw_calib.nodes.calibration.outputs import truth_errors
 
 ROTATION = rotation_about_axis(np.array([1.0, 2.0, 2.0]) / 3.0, 0.4)
 
@@ -74,3 +75,12 @@ def test_aligned_tip_rms_ignores_a_rotated_reference_frame_but_not_a_wrong_point
     joints[1] = revolute(first.name, first.axis, first.point + 0.002 * perpendicular,
                          home=first.home)
     assert aligned_tip_rms_error_mm(ArmModel(joints), truth) > 0.2
+
+
+def test_calibrate_truth_errors_give_the_tip_error_before_and_after_the_frame_rotation() -> None:
+    truth, _ = ranger_mark1()
+    rotated = _rotated(truth, rotation_about_axis(np.array([0.0, 0.0, 1.0]), 0.02))
+    errors = truth_errors(rotated, truth)
+    assert errors['tip_rms_mm'] == pytest.approx(tip_rms_error_mm(rotated, truth))
+    assert errors['tip_rms_mm'] > 1.0
+    assert errors['aligned_tip_rms_mm'] < 1e-6

@@ -16,7 +16,8 @@ from screw_calib import __version__
 from screw_calib.commands.identify_run import joint_table, order_and_verification_lines
 from screw_calib.core.description import urdf_from_model
 from screw_calib.core.errors import ExitCode
-from screw_calib.core.kinematics import axis_errors_deg, point_errors_mm, tip_rms_error_mm
+from screw_calib.core.kinematics import (
+    aligned_tip_rms_error_mm, axis_errors_deg, point_errors_mm, tip_rms_error_mm)
 from screw_calib.io import identification_metadata, write_calibration
 from screw_calib.nodes.calibration.options import CalibrateError
 from screw_calib.report import ReportInputs, write_report
@@ -30,10 +31,13 @@ def truth_errors(model: Any, truth: Any) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``tip_rms_mm`` (float) and per joint ``axis_deg`` / ``point_mm`` lists.
+        ``tip_rms_mm`` (float), ``aligned_tip_rms_mm`` (float: after the best rotation of the
+        identified reference frame, the IMU's sensing axes at home, onto the true one) and per
+        joint ``axis_deg`` / ``point_mm`` lists.
 
     """
     return {'tip_rms_mm': float(tip_rms_error_mm(model, truth)),
+            'aligned_tip_rms_mm': float(aligned_tip_rms_error_mm(model, truth)),
             'axis_deg': [float(v) for v in axis_errors_deg(model, truth)],
             'point_mm': [float(v) for v in point_errors_mm(model, truth)]}
 
@@ -61,7 +65,9 @@ def report_text(result: Any, commander: Any, summary: Any, errors: dict[str, Any
     if errors is not None and result is not None:
         lines += ['', '## Error against the mock arm ground truth', '',
                   f'Tip RMS position error: **{errors["tip_rms_mm"]:.3f} mm** (200 random poses '
-                  'within +-0.5 rad of home).', '',
+                  'within +-0.5 rad of home); '
+                  f'**{errors["aligned_tip_rms_mm"]:.3f} mm** after the best rotation of the '
+                  "identified reference frame (the IMU's sensing axes) onto the true one.", '',
                   '| joint | axis error [deg] | point error [mm] |', '|---|---|---|']
         for joint, axis, point in zip(result.model.names, errors['axis_deg'],
                                       errors['point_mm']):

@@ -263,7 +263,8 @@ def run_calibration(options: CalibrateOptions, argv: Sequence[str]) -> int:
         print(f'estimated tip RMS error: {accuracy.tip_rms_mm:.3f} mm (calibration.yaml '
               f'accuracy: for its basis)')
         if errors is not None:
-            print(f'tip RMS error vs mock ground truth: {errors["tip_rms_mm"]:.3f} mm; axis '
+            print(f'tip RMS error vs mock ground truth: {errors["tip_rms_mm"]:.3f} mm '
+                  f'({errors["aligned_tip_rms_mm"]:.3f} mm after the best frame rotation); axis '
                   f'errors [deg] {format_vector(errors["axis_deg"], digits=4)}')
         for warning in accuracy.warnings:
             print(f'calibrate: warning: {warning}', file=sys.stderr)
