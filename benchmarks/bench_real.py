@@ -79,6 +79,10 @@ QUASI_STATIC_RAD_S = 0.3
 STEADY_RATE_CHANGE_RAD_S = 0.05
 #: Moving-average length of the accelerometer for the magnitude spread [samples].
 SMOOTHING_SAMPLES = 21
+#: Rate above which a phase's gyro samples define its rotation direction [rad/s].
+PHASE_RATE_RAD_S = 0.3
+#: Gyro samples with a component above this fraction of its channel's peak count as clipped.
+UNCLIPPED_FRACTION = 0.9
 #: Lever signals below this are not compared with the spread (a line through the tool) [m/s^2].
 MIN_LEVER_SIGNAL = 0.01
 
@@ -94,6 +98,12 @@ def data_limits(converted: DatasetRecording) -> dict:
       of ``|gyro|`` in the joint's phase and ``d`` the distance from the tool centre point to
       the joint's line [m/s^2]: the centripetal term the line position is read from.
     - ``robot_report_hz``: the rate of the robot's own reports (the "encoder").
+    - ``gyro_peak_rad_s``: the largest ``|gyro|`` component of the recording [rad/s] (where it
+      clips, the clipping level).
+    - ``raw_gyro_acute_deg``: per joint pair, the acute angle between the principal rotation
+      directions of the raw gyro in the two phases [deg], from samples turning faster than
+      ``PHASE_RATE_RAD_S`` with every component under ``UNCLIPPED_FRACTION`` of its channel's
+      peak: the gyro triad's own account of the angle, free of the engine and of clipping.
 
     """
     recording = converted.recording
@@ -112,7 +122,9 @@ def data_limits(converted: DatasetRecording) -> dict:
     low, high = np.percentile(magnitude, [5.0, 95.0])
     joint_time = recording.joint_stamp_ns * 1e-9
     imu_time = recording.imu_stamp_ns * 1e-9
-    signal = {}
+    signal, directions = {}, {}
+    channel_peak = np.abs(recording.gyro).max(axis=0)
+    unclipped = (np.abs(recording.gyro) < UNCLIPPED_FRACTION * channel_peak).all(axis=1)
     for k, name in enumerate(JOINT_NAMES):
         offset = truth.tool_start - truth.points[k]
         distance = float(np.linalg.norm(offset - truth.axes[k] * float(offset @ truth.axes[k])))
@@ -120,9 +132,15 @@ def data_limits(converted: DatasetRecording) -> dict:
         phase = (imu_time >= joint_time[moving[0]]) & (imu_time <= joint_time[moving[-1]])
         peak = float(np.percentile(speed[phase], 99.0))
         signal[name] = peak ** 2 * distance
+        turning = phase & (speed > PHASE_RATE_RAD_S) & unclipped
+        directions[name] = np.linalg.svd(recording.gyro[turning], full_matrices=False)[2][0]
     duration = float(joint_time[-1] - joint_time[0])
+    acute = {f'{a.removeprefix("rot_")}{b.removeprefix("rot_")}': float(np.degrees(np.arccos(
+        min(1.0, abs(float(directions[a] @ directions[b]))))))
+        for i, a in enumerate(JOINT_NAMES) for b in JOINT_NAMES[i + 1:]}
     return {'accel_magnitude_spread': float(high - low), 'lever_signal': signal,
-            'robot_report_hz': (joint_time.size - 1) / duration}
+            'robot_report_hz': (joint_time.size - 1) / duration,
+            'gyro_peak_rad_s': float(channel_peak.max()), 'raw_gyro_acute_deg': acute}
 
 
 def run(data: Path, methods: tuple[str, ...], clean: bool = True) -> list[dict]:
@@ -201,7 +219,8 @@ def print_limits(rows: list[dict]) -> None:
     """One line per recording: the accelerometer's magnitude spread beside the lever signal."""
     names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
     header = (f"{'recording':22s} {'robot Hz':>8s} {'|f| spread m/s2':>15s} "
-              f"{'omega^2 d m/s2 ' + names:>28s} {'spread / signal ' + names:>26s}")
+              f"{'omega^2 d m/s2 ' + names:>28s} {'spread / signal ' + names:>26s} "
+              f"{'gyro peak rad/s':>14s} {'raw gyro deg yz/yx/zx':>22s}")
     print(header)
     print('-' * len(header))
 
@@ -213,7 +232,9 @@ def print_limits(rows: list[dict]) -> None:
         signal = limits['lever_signal']
         print(f"{row['recording']:22s} {limits['robot_report_hz']:8.1f} {spread:15.3f} "
               f"{' '.join(f'{v:.3f}' for v in signal.values()):>28s} "
-              f"{' '.join(ratio(spread, v) for v in signal.values()):>26s}")
+              f"{' '.join(ratio(spread, v) for v in signal.values()):>26s} "
+              f"{limits['gyro_peak_rad_s']:14.2f} "
+              f"{' '.join(f'{v:.2f}' for v in limits['raw_gyro_acute_deg'].values()):>22s}")
 
 
 def main() -> None:
