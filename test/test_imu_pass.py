@@ -72,9 +72,12 @@ def test_plan_reduced_by_the_duration_says_so():
     assert any('orientations instead of 14' in note for note in short.notes)
 
 
-def other_generator(model, gravity, imu, seed, arcs_first=True, arcs_after=False):
+def other_generator(model, gravity, imu, seed, arcs_first=True, arcs_after=False,
+                    holds_after=()):
     """
     Make a pass without the planner (after arcs of the arc planner when ``arcs_first``).
+
+    ``holds_after``: poses held 1.5 s each after everything else (a verification motion).
 
     Random wrist poses in random order, 2-2.5 s holds, cosine moves, and a 200 deg turn of
     joint 4 (not the last).
@@ -104,10 +107,7 @@ def other_generator(model, gravity, imu, seed, arcs_first=True, arcs_after=False
         for part, value in zip((q_parts, qd_parts, qdd_parts), plan.sample(t)):
             part.append(value)
 
-    if arcs_first:
-        arcs()
-    hold(home, 2.0)
-    for start, end in zip(poses[:-1], poses[1:]):
+    def move(start, end):
         length = 1.0 + 0.6 * float(np.max(np.abs(end - start)))
         tau = np.arange(0.0, length, dt) / length
         s = 0.5 - 0.5 * np.cos(math.pi * tau)
@@ -117,9 +117,18 @@ def other_generator(model, gravity, imu, seed, arcs_first=True, arcs_after=False
         q_parts.append(start + s[:, None] * delta)
         qd_parts.append(ds[:, None] * delta)
         qdd_parts.append(dds[:, None] * delta)
+
+    if arcs_first:
+        arcs()
+    hold(home, 2.0)
+    for start, end in zip(poses[:-1], poses[1:]):
+        move(start, end)
         hold(end, 2.0 + rng.uniform(0.0, 0.5))
     if arcs_after:
         arcs()
+    for pose in holds_after:
+        move(q_parts[-1][-1], pose)
+        hold(pose, 1.5)
     q, qd, qdd = (np.concatenate(p) for p in (q_parts, qd_parts, qdd_parts))
     gyro, accel = ideal_imu(model, q, qd, qdd, gravity)
     gyro, accel = imu.apply(gyro, accel, RATE_HZ, np.random.default_rng(seed))
@@ -269,3 +278,22 @@ def test_a_pass_between_arcs_is_not_used_and_says_why():
     result = identify_recording(recording, IdentificationConfig(joint_order=(model.names[5],)))
     assert result.metadata['imu_calibration'] is None
     assert any('IMU pass not used' in w and 'on both sides' in w for w in result.warnings)
+
+
+def test_holds_away_from_home_after_the_arcs_are_not_part_of_the_pass():
+    """A verification motion after the arcs: the pass stays before the arcs, the arcs are kept."""
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(4)
+    verification = []
+    for k in range(4):
+        pose = model.home.copy()
+        pose[1:4] += (0.6 if k % 2 else -0.6) * np.array([1.0, 0.5, 1.0])
+        verification.append(pose)
+    recording = other_generator(model, gravity_in_reference(base), imu, seed=4,
+                                arcs_first=False, arcs_after=True, holds_after=verification)
+    result = identify_recording(recording, IdentificationConfig(joint_order=(model.names[5],)))
+    assert result.metadata['imu_calibration'] is not None
+    passes = [i for i in result.intervals if i.kind == 'imu_pass']
+    windows = [i for i in result.intervals if i.kind == 'window']
+    assert len(passes) == 1 and windows
+    assert passes[0].end_s <= min(w.start_s for w in windows)

@@ -48,6 +48,9 @@ RATE_SPAN_S = 0.05
 SAME_ORIENTATION_RAD = math.radians(3.0)
 #: Holds farther than this from the most held direction belong to the pass [rad].
 PASS_ORIENTATION_RAD = math.radians(25.0)
+#: Longest motion between two holds of one pass [s]: the arcs between a pass and later holds
+#: away from home (a verification motion) take longer.
+MAX_PASS_GAP_S = 15.0
 #: Accelerometer magnitude under which a hold sees no gravity [m/s^2].
 MICROGRAVITY_MS2 = 0.5
 #: A hold's gyro, averaged over ``RATE_SPAN_S`` pieces, stays within this of its mean
@@ -406,7 +409,13 @@ def calibrate_imu(recording: Recording,
     home = means[groups.index(home_group)] / np.linalg.norm(means[groups.index(home_group)])
     away = [k for k, h in enumerate(holds)
             if float(h.accel @ home) / np.linalg.norm(h.accel) < math.cos(PASS_ORIENTATION_RAD)]
-    first, last = max(away[0] - 1, 0), min(away[-1] + 1, len(holds) - 1)
+    # Holds away from home separated by more than MAX_PASS_GAP_S belong to other motions (the
+    # verification holds after the arcs): the pass is the run with the most of them.
+    runs = np.split(np.array(away), 1 + np.flatnonzero(
+        np.array([holds[b].start_s - holds[a].end_s for a, b in zip(away, away[1:])])
+        > MAX_PASS_GAP_S))
+    run = max(runs, key=len)
+    first, last = max(int(run[0]) - 1, 0), min(int(run[-1]) + 1, len(holds) - 1)
     counts = np.array([sum(holds[k].samples for k in g) for g in groups], dtype=float)
     accel_rate = _noise_per_sample(recording)
     weights = np.sqrt(counts) / max(accel_rate, 1e-9)
