@@ -9,6 +9,7 @@ drawn, and saves screenshots under the test's tmp_path:
 
 from __future__ import annotations
 
+from dataclasses import replace
 import json
 from pathlib import Path
 import re
@@ -160,6 +161,25 @@ def test_imu_terms_figure_shows_the_imu_section_with_its_uncertainties(sample_in
                 assert f'>{shown}</text>' in block, (key, i, j)
                 assert f'>± {std:.0f}</text>' in block, (key, i, j)
     assert f'lag {sample_inputs.result.lag_s * 1e3 + 0.0:+.3f} ms' in block
+    assert block.count('data-kind="matrix cell"') == 18
+
+
+def test_imu_terms_figure_shows_the_imu_pass_matrices_that_were_applied(sample_inputs):
+    result = sample_inputs.result
+    terms = dict(result.model.metadata['imu'])
+    accel = [[1.002, 0.0003, 0.0], [0.0003, 0.999, 0.0], [0.0, 0.0, 1.0]]
+    gyro = [[1.0, 0.0, 0.0], [0.0, 1.0015, 0.0], [0.0, 0.0, 0.9991]]
+    small = [[1e-5] * 3] * 3
+    terms['calibration'] = {'accel_matrix': accel, 'gyro_matrix': gyro,
+                            'accel_matrix_std': small, 'gyro_matrix_std': small}
+    metadata = dict(result.model.metadata, imu=terms)
+    inputs = ReportInputs(replace(result, model=replace(result.model, metadata=metadata)),
+                          sample_inputs.recording, 'x', 'test')
+    block = figure_blocks(render_report(inputs))['5']
+    assert '(imu.calibration: IMU pass)' in block
+    assert block.count('(applied)') == 2
+    for shown in ('+2000', '+300', '\u22121000', '+1500', '\u2212900'):
+        assert f'>{shown}</text>' in block, shown
     assert block.count('data-kind="matrix cell"') == 18
 
 

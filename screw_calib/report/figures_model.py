@@ -278,16 +278,20 @@ def _bias_bars(panel: Panel, estimates: FloatArray, title: str) -> None:
 def _matrices(canvas: Canvas, inputs: ReportInputs) -> None:
     """Draw the imu: section's matrices minus identity (value ± std per cell [ppm]) and the lag."""
     terms = inputs.result.model.metadata.get('imu') or {}
+    # An IMU pass (or a loaded IMU calibration) is what corrected the samples: show its matrices.
+    matrices = terms.get('calibration') or terms
+    source = 'imu.calibration: IMU pass' if terms.get('calibration') else 'imu: section'
     top = 250.0
-    canvas.text(20.0, top - 22.0, 'sensor matrices − identity [ppm] (imu: section)', 11.5, INK,
+    canvas.text(20.0, top - 22.0, f'sensor matrices − identity [ppm] ({source})', 11.5, INK,
                 weight='600')
     for m, (key, title) in enumerate((('accel_matrix', 'accelerometer'),
                                       ('gyro_matrix', 'gyro'))):
         left = 20.0 + m * 272.0
-        applied = 'applied' if terms.get('matrices_applied') else 'not applied'
+        applied = 'applied' if terms.get('calibration') or terms.get('matrices_applied') \
+            else 'not applied'
         canvas.text(left, top - 6.0, f'{title} ({applied})', 10.0, MUTED)
-        value = _matrix(terms.get(key))
-        std = _matrix(terms.get(f'{key}_std'))
+        value = _matrix(matrices.get(key))
+        std = _matrix(matrices.get(f'{key}_std'))
         if not np.isfinite(std).any():
             canvas.rect(left, top, 254.0, 128.0, '#eef1f4', kind='matrix not estimated')
             canvas.text(left + 127.0, top + 64.0, 'not estimated from this recording', 10.5,
