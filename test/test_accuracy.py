@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 
 from screw_calib.core.identification import (
-    band_noise, estimate_accuracy, IdentificationConfig, identify_recording, verify_model)
+    assess_accuracy, band_noise, estimate_accuracy, IdentificationConfig, identify_recording,
+    verify_model)
 from screw_calib.core.kinematics import (
     aligned_tip_rms_error_mm, ArmModel, gravity_in_reference, ranger_mark1, rotation_about_axis)
-from screw_calib.core.planning import ArcProtocol, plan_calibration
+from screw_calib.core.planning import (
+    ArcProtocol, plan_calibration, plan_verification, PlanSequence)
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu
 from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
@@ -87,6 +89,25 @@ def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal)
     # the part of a cross-axis coupling the fit cannot absorb).
     assert estimate.tip_rms_mm > 3.0 * plain.tip_rms_mm
     assert estimate.residual_inflation > 1.5 * plain.residual_inflation
+
+
+def test_with_the_verification_motion_a_wrong_sensor_model_is_not_under_estimated(arm):
+    model, gravity = arm
+    profile = sensor_profile('ideal', 0)
+    plan = PlanSequence([plan_calibration(model.home, ArcProtocol()),
+                         plan_verification(model.home)])
+    recording = simulate_recording(model, gravity, plan, config=SimulationConfig(seed=0),
+                                   imu_errors=profile.imu)
+    coupling = np.eye(3) + CROSS_AXIS * np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]])
+    wrong = dataclasses.replace(recording, accel=recording.accel @ coupling.T)
+    config = IdentificationConfig(estimate_sensor_terms=False)
+    distorted = identify_recording(wrong, config)
+    _, estimate = assess_accuracy(distorted, wrong, config)
+    truth = aligned_tip_rms_error_mm(distorted.model, model)
+    # The holds see the coupling the arcs' residuals miss: this case measured estimate / truth
+    # 0.84-0.90 on seeds 0-2 (0.32-0.33 on the arcs alone), so 0.5 leaves a margin of 1.7.
+    assert estimate.verification_failed
+    assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
 
 
 def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate_hz=1000.0):

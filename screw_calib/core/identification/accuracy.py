@@ -11,8 +11,9 @@ share with the misfit the data reveal:
   sample) against the rest noise in the same band (the rest phases through the fit's own
   modulating kernel, ``band_noise``). Residual above the noise is model misfit. Unlike noise
   it does not average out over the samples: it repeats with every arc of the same motion, so
-  its variance counts ``MISFIT_CORRELATION`` times (an empirical factor, set on simulated
-  recordings with known truth: ``benchmarks/bench_accuracy.py``);
+  its variance counts ``GYRO_MISFIT_CORRELATION`` or ``ACCEL_MISFIT_CORRELATION`` times
+  (empirical factors, set on seeds 0-1 of the simulated recordings with known truth in
+  ``benchmarks/bench_accuracy.py``);
 - IMU matrices the sensor-term fit found significant but left unapplied (``imu`` section):
   their estimated size turns the axes and scales the lever arms;
 - the verification motion, when the recording holds one (``verify_model``): the orientation
@@ -42,8 +43,12 @@ from screw_calib.core.kinematics import (
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, make_kernel
 
-#: Weight of a residual variance above the band noise, relative to noise (see module text).
-MISFIT_CORRELATION = 6.0
+#: Weight of a gyro residual variance above the band noise, relative to noise (see module
+#: text). Lower than the accelerometer's: gyro scale and misalignment leave large rate
+#: residuals but turn the fitted axis little (its direction is a ratio of the rates).
+GYRO_MISFIT_CORRELATION = 1.5
+#: Weight of an accelerometer residual variance above the band noise, relative to noise.
+ACCEL_MISFIT_CORRELATION = 6.0
 #: Residual-to-noise variance ratio read as noise: the scatter of both estimates.
 NOISE_RATIO_TOLERANCE = 0.1
 #: Significance F of IMU matrices left unapplied above which they count as a misfit (ideal-IMU
@@ -166,19 +171,19 @@ def band_noise(recording: Recording, config: IdentificationConfig = Identificati
     return levels[0], levels[1]
 
 
-def _misfit_factor(residual: float, noise: float) -> float:
+def _misfit_factor(residual: float, noise: float, correlation: float) -> float:
     """
     Variance factor of one residual on its covariance (which already scales with it).
 
     With the residual variance ``r^2 = s^2 + e^2`` (noise ``s^2``, misfit ``e^2``), counting the
-    misfit ``MISFIT_CORRELATION`` times gives ``1 + (MISFIT_CORRELATION - 1) e^2 / r^2``.
+    misfit ``correlation`` times gives ``1 + (correlation - 1) e^2 / r^2``.
 
     """
     if not (math.isfinite(residual) and math.isfinite(noise)) or noise <= 0.0 \
             or residual <= 0.0:
         return 1.0
     misfit_share = 1.0 - (1.0 + NOISE_RATIO_TOLERANCE) * (noise / residual) ** 2
-    return 1.0 + (MISFIT_CORRELATION - 1.0) * max(misfit_share, 0.0)
+    return 1.0 + (correlation - 1.0) * max(misfit_share, 0.0)
 
 
 def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
@@ -261,13 +266,14 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         gyro_noise, accel_noise = band_noise(recording, config)
     if math.isfinite(gyro_noise) or math.isfinite(accel_noise):
         for i, joint in enumerate(result.joints):
-            gyro = _misfit_factor(joint.gyro_residual_rms, gyro_noise)
-            accel = _misfit_factor(joint.residual_rms, accel_noise)
+            gyro = _misfit_factor(joint.gyro_residual_rms, gyro_noise, GYRO_MISFIT_CORRELATION)
+            accel = _misfit_factor(joint.residual_rms, accel_noise, ACCEL_MISFIT_CORRELATION)
             # The axis comes from the gyro; the point from the accelerometer and the gyro rate.
             factors[i] = (gyro, max(gyro, accel))
         basis.append(f'fit residuals over the rest noise in the fit band (gyro '
                      f'{gyro_noise:.2e} rad/s, accel {accel_noise:.2e} m/s^2 per sample): '
-                     f'misfit variance counted x{MISFIT_CORRELATION:g}, shares x'
+                     f'misfit variance counted x{GYRO_MISFIT_CORRELATION:g} (gyro), '
+                     f'x{ACCEL_MISFIT_CORRELATION:g} (accel), shares x'
                      f'{math.sqrt(float(factors.max())):.2f} at most')
     else:
         basis.append('fit residuals taken as noise (no rest phases to judge them against)')
