@@ -15,36 +15,12 @@ import pytest
 
 from screw_calib.core.description import link_sketch, urdf_from_model
 from screw_calib.core.kinematics import (
-    arm_from_modified_dh, ArmModel, imu_mount_transform, ModifiedDHRow, RANGER_MARK1_DH,
-    RANGER_MARK1_HOME, rotation_about_axis)
+    arm_from_modified_dh, ArmModel, imu_mount_transform, ModifiedDHRow, PANDA_DH, PANDA_HOME,
+    RANGER_MARK1_DH, RANGER_MARK1_HOME, rotation_about_axis, UR5E_DH, UR5E_HOME)
 from test_urdf import visual_endpoints
 import yourdfpy
 
 DEG = math.pi / 180.0
-
-#: Universal Robots UR5e (standard DH d1, a2, a3, d4, d5, d6) written as modified DH.
-UR5E_DH = (
-    ModifiedDHRow(0.0, 0.0, 0.1625),
-    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
-    ModifiedDHRow(0.0, -0.425, 0.0),
-    ModifiedDHRow(0.0, -0.3922, 0.1333),
-    ModifiedDHRow(90.0 * DEG, 0.0, 0.0997),
-    ModifiedDHRow(-90.0 * DEG, 0.0, 0.0996),
-)
-UR5E_HOME = (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)
-
-#: Franka Emika Panda (its published modified-DH table), with the flange as the tool row.
-PANDA_DH = (
-    ModifiedDHRow(0.0, 0.0, 0.333),
-    ModifiedDHRow(-90.0 * DEG, 0.0, 0.0),
-    ModifiedDHRow(90.0 * DEG, 0.0, 0.316),
-    ModifiedDHRow(90.0 * DEG, 0.0825, 0.0),
-    ModifiedDHRow(-90.0 * DEG, -0.0825, 0.384),
-    ModifiedDHRow(90.0 * DEG, 0.0, 0.0),
-    ModifiedDHRow(90.0 * DEG, 0.088, 0.0),
-    ModifiedDHRow(0.0, 0.0, 0.107, type='fixed'),
-)
-PANDA_HOME = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 
 
 def random_chain_rows(rng: np.random.Generator, dof: int) -> tuple[ModifiedDHRow, ...]:

@@ -7,8 +7,8 @@ the reference arms and the errors of one model against another.
 
 from screw_calib.core.kinematics.arms import (
     DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, DEG, gravity_in_reference, imu_mount_transform,
-    panda, ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
-    thesis_table_5_1_arm, ur5e)
+    panda, PANDA_DH, PANDA_HOME, ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
+    thesis_table_5_1_arm, ur5e, UR5E_DH, UR5E_HOME)
 from screw_calib.core.kinematics.chain import (
     body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
 from screw_calib.core.kinematics.compare import (
@@ -59,6 +59,8 @@ __all__ = [
     'matrix_from_rpy',
     'ModifiedDHRow',
     'panda',
+    'PANDA_DH',
+    'PANDA_HOME',
     'point_errors_mm',
     'quaternion_from_matrix',
     'ranger_mark1',
@@ -79,6 +81,8 @@ __all__ = [
     'transform_from',
     'UNIT_TOLERANCE',
     'ur5e',
+    'UR5E_DH',
+    'UR5E_HOME',
     'workspace_poses',
     'workspace_uncertainty',
     'WorkspaceUncertainty',
