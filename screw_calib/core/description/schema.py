@@ -348,18 +348,11 @@ def _imu_section(section: Any, label: str) -> dict:
         elif key in IMU_NUMBER_KEYS:
             out[key] = None if value is None else _number(value, where)
         elif key in IMU_MATRIX_KEYS:
-            if not isinstance(value, list) or len(value) != 3 or not all(
-                    isinstance(row, list) and len(row) == 3 for row in value):
-                raise ModelError(f'{where}: expected a 3x3 list of numbers, got '
-                                 f'{_describe(value)}')
-            out[key] = [[None if x is None else _number(x, where) for x in row]
-                        for row in value]
+            out[key] = _nullable_matrix3(value, where)
         elif key == 'calibration':
             out[key] = None if value is None else _pass_section(value, where)
         else:
-            if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
-                raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
-            out[key] = list(value)
+            out[key] = _string_list(value, where)
     return out
 
 
@@ -387,9 +380,7 @@ def _accuracy_section(section: Any, label: str) -> dict:
             out[key] = {_string(name, where): _number(mm, f'{where}.{name}')
                         for name, mm in value.items()}
         else:
-            if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
-                raise ModelError(f'{where}: expected a list of strings, got {_describe(value)}')
-            out[key] = list(value)
+            out[key] = _string_list(value, where)
     return out
 
 
@@ -402,12 +393,7 @@ def _pass_section(section: Any, label: str) -> dict:
     for key, value in section.items():
         where = f'{label}.{key}'
         if key in PASS_MATRIX_KEYS:
-            if not isinstance(value, list) or len(value) != 3 or not all(
-                    isinstance(row, list) and len(row) == 3 for row in value):
-                raise ModelError(f'{where}: expected a 3x3 list of numbers, got '
-                                 f'{_describe(value)}')
-            out[key] = [[None if x is None else _number(x, where) for x in row]
-                        for row in value]
+            out[key] = _nullable_matrix3(value, where)
         elif key in PASS_VECTOR_KEYS + ('pass_interval_s',):
             size = 2 if key == 'pass_interval_s' else 3
             if not isinstance(value, list) or len(value) != size:
@@ -425,6 +411,21 @@ def _pass_section(section: Any, label: str) -> dict:
                 raise ModelError(f'{where}: expected a string, got {_describe(value)}')
             out[key] = value
     return out
+
+
+def _nullable_matrix3(value: Any, label: str) -> list[list[float | None]]:
+    """Return a 3x3 list of numbers, each of which may be null (a term not known)."""
+    if not isinstance(value, list) or len(value) != 3 or not all(
+            isinstance(row, list) and len(row) == 3 for row in value):
+        raise ModelError(f'{label}: expected a 3x3 list of numbers, got {_describe(value)}')
+    return [[None if x is None else _number(x, label) for x in row] for row in value]
+
+
+def _string_list(value: Any, label: str) -> list[str]:
+    """Return ``value`` as a list if it is a list of strings."""
+    if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+        raise ModelError(f'{label}: expected a list of strings, got {_describe(value)}')
+    return list(value)
 
 
 def _check_keys(mapping: Mapping, allowed: tuple[str, ...], required: tuple[str, ...],
