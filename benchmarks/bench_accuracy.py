@@ -13,8 +13,9 @@ Cases: Ranger Mark I with gravity and in microgravity (BMI088); the same with a 
 noise-free thesis table 5.1 arm beside table 5.2, and trend runs (sweep angle, repeats, one or
 two speeds) beside the thesis's figures 5.2-5.12.
 
-Then the chain order found from the data on shuffled JointState orders of three arms
-(``order_bench.py``), and the error budget (``error_budget.py``): every sensor and arm error
+Then the chain order found from the data on shuffled JointState orders (``order_bench.py``:
+three arms with the verification motion, foreign-bag motions, sensor profiles, 8- and 9-joint
+modular arms), and the error budget (``error_budget.py``): every sensor and arm error
 source alone at its datasheet magnitude, and each sensor profile with all its sources at once,
 beside the saved figures of the engine before the real-sensor work (``benchmarks/baselines/``).
 
@@ -24,7 +25,8 @@ Then the honesty of the accuracy estimate (``accuracy_honesty.py``): the calibra
 Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget-seeds 2]
 [--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2]
 [--no-pass | --pass-only] [--honesty-seeds 3] [--no-honesty | --honesty-only]
-[--order-seeds 10] [--no-order | --order-only] [--no-verification]``. Prints the tables and
+[--order-seeds 10] [--order-filter TEXT] [--no-order | --order-only]
+[--no-verification]``. Prints the tables and
 writes the same figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
 ``--budget-only``, ``accuracy_order.json`` with ``--order-only``). Timings are
 wall-clock on a shared
@@ -44,7 +46,7 @@ from accuracy_honesty import print_honesty, run_honesty
 from error_budget import BASELINE, load_baseline, print_budget, run_budget
 from imu_pass_bench import print_pass, run_pass_case
 import numpy as np
-from order_bench import print_order, run_order
+from order_bench import CASES as ORDER_CASES, print_order, run_order
 
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.identification import IdentificationConfig, identify_recording
@@ -209,6 +211,8 @@ def main() -> None:
                         help='run only the accuracy-estimate table')
     parser.add_argument('--order-seeds', type=int, default=10,
                         help='shuffled recordings per arm of the chain order table')
+    parser.add_argument('--order-filter', default='',
+                        help='run only the chain order rows whose arm/motion/imu contains this')
     parser.add_argument('--no-order', action='store_true', help='skip the chain order table')
     parser.add_argument('--order-only', action='store_true',
                         help='run only the chain order table')
@@ -364,7 +368,8 @@ def honesty_main(args: argparse.Namespace, write: bool = True) -> dict:
 
 def order_main(args: argparse.Namespace, write: bool = True) -> dict:
     """Run the chain order cases, print their table; write ``ORDER_RESULTS`` when asked."""
-    cases = run_order(args.order_seeds)
+    cases = run_order(args.order_seeds, tuple(
+        c for c in ORDER_CASES if args.order_filter in f'{c.arm}/{c.motion}/{c.imu}'))
     print_order(cases)
     if write:
         ORDER_RESULTS.parent.mkdir(parents=True, exist_ok=True)

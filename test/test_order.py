@@ -6,13 +6,16 @@ import numpy as np
 import pytest
 
 from screw_calib.core.errors import PlanningError
-from screw_calib.core.identification import segment_motion
+from screw_calib.core.identification import identify_recording, segment_motion
 from screw_calib.core.identification.order import discover_order, reorder
+from screw_calib.core.identification.order_search import (
+    chain_screws, MAX_EXHAUSTIVE_DOF, model_in_order, window_screws)
 from screw_calib.core.kinematics import (
-    ArmModel, gravity_in_reference, Joint, ranger_mark1, seven_dof_arm)
+    ArmModel, gravity_in_reference, Joint, modular_arm, ranger_mark1, seven_dof_arm,
+    tip_rms_error_mm)
 from screw_calib.core.planning import (
-    ArcProtocol, JointLimits, plan_calibration, plan_verification, PlanSequence,
-    VerificationProtocol)
+    ArcProtocol, JointLimits, plan_calibration, plan_posed_arcs, plan_verification,
+    PlanSequence, VerificationProtocol)
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
@@ -121,3 +124,72 @@ def test_arcs_then_verification_keep_every_arc_a_single_joint_window():
     assert [len(w.arcs) for w in segmentation.windows] == [1] * 6
     assert all(w.end_s <= arcs.duration_s + 0.2 for w in segmentation.windows)
     assert sequence.duration_s - arcs.duration_s <= 20.0
+
+
+def test_window_screws_moved_back_along_the_same_order_are_the_model_screws():
+    truth, _ = ranger_mark1()
+    offsets = np.random.default_rng(3).uniform(-0.5, 0.5, (6, 6))
+    window = window_screws(truth, offsets)
+    # Joint 6 has no distal joint: its window screw is its reference screw; joint 1's is not.
+    assert np.allclose(window[5], truth.screws[5])
+    assert not np.allclose(window[0], truth.screws[0], atol=1e-3)
+    assert np.allclose(chain_screws(window, offsets, range(6)), truth.screws, atol=1e-12)
+    moved = model_in_order(truth, window, offsets, truth.names[::-1])
+    assert moved.names == truth.names[::-1]
+    assert not np.allclose(moved.screws[::-1], truth.screws, atol=1e-3)
+
+
+def posed_poses(home, seed):
+    """Row j: home with the next n // 2 joints after j displaced by 0.3-0.5 rad."""
+    rng = np.random.default_rng(seed)
+    n = home.size
+    poses = np.tile(home, (n, 1))
+    for j in range(n):
+        others = [(j + 1 + i) % n for i in range(n // 2)]
+        poses[j, others] += rng.choice([-1.0, 1.0], n // 2) * rng.uniform(0.3, 0.5, n // 2)
+    return poses
+
+
+def test_arcs_away_from_home_without_verification_motion_reveal_the_order():
+    truth, base = ranger_mark1()
+    gravity = gravity_in_reference(base)
+    plan = plan_posed_arcs(truth.home, posed_poses(truth.home, 0),
+                           ArcProtocol(repeats=1, periods_s=(1.0,)))
+    recording = simulate_recording(truth, gravity, plan, noise=ImuNoiseProfile.bmi088(seed=0),
+                                   config=SimulationConfig(seed=0))
+    recording = shuffled(recording, [3, 0, 5, 1, 4, 2])
+    result = identify_recording(recording)
+    assert result.order.source == 'data' and result.model.names == truth.names
+    assert result.order.confidence > 0.99
+    # The arcs, not the moves between them, hold most of the motion away from home.
+    assert result.order.informative_s > 0.5 * plan.duration_s
+    assert tip_rms_error_mm(result.model, truth) < 1.0
+
+
+def test_one_multi_joint_move_after_arcs_at_home_reveals_the_order():
+    truth, base = ranger_mark1()
+    gravity = gravity_in_reference(base)
+    plan = PlanSequence([plan_calibration(truth.home, ArcProtocol(repeats=1, periods_s=(1.0,))),
+                         plan_verification(truth.home, VerificationProtocol(moves=1, seed=1))])
+    recording = simulate_recording(truth, gravity, plan, noise=ImuNoiseProfile.bmi088(seed=1),
+                                   config=SimulationConfig(seed=1))
+    recording = shuffled(recording, [5, 4, 3, 2, 1, 0])
+    evidence = discover_order(recording, reorder(truth, recording.joint_names),
+                              gravity_reference=gravity)
+    assert evidence.source == 'data' and evidence.order == truth.names
+    assert evidence.confidence > 0.99
+    # One move and its hold: about 5 s away from home.
+    assert evidence.informative_s < 6.0
+
+
+def test_order_of_a_nine_joint_modular_arm_is_found_beyond_the_exhaustive_search():
+    truth, base = modular_arm(9, seed=9)
+    assert truth.dof > MAX_EXHAUSTIVE_DOF
+    gravity = gravity_in_reference(base)
+    recording = verification_recording(truth, gravity, 4)
+    recording = shuffled(recording, np.random.default_rng(4).permutation(truth.dof))
+    evidence = discover_order(recording, reorder(truth, recording.joint_names),
+                              gravity_reference=gravity)
+    assert evidence.source == 'data' and evidence.order == truth.names
+    assert evidence.confidence > 0.99
+    assert evidence.given.rate_residual_rms > 10 * evidence.best.rate_residual_rms

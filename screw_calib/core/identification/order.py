@@ -1,19 +1,20 @@
 """
 Chain order from the data: which ordering of the identified joints explains the IMU.
 
-The screws identified from single-joint arcs at home do not depend on the order of the joints,
-but the IMU readings under any other motion do: joint ``i``'s axis as the IMU senses it is
-``(R_{i+1} ... R_n)^T w_i``, turned only by the joints between it and the IMU. So wherever two
-or more joints stand away from home (multi-joint moves, holds, arcs of one joint while another
-is displaced), each candidate order predicts a different gyro, and at holds a different gravity
-direction; joints with parallel axes commute in rotation and are told apart by the specific
-force (their points).
+The screws identified from single-joint arcs at home do not depend on the order of the joints
+(arcs run while other joints stand displaced are moved to the reference frame along each
+candidate order: ``order_search.chain_screws``), but the IMU readings under any other motion
+do: joint ``i``'s axis as the IMU senses it is ``(R_{i+1} ... R_n)^T w_i``, turned only by the
+joints between it and the IMU. So wherever two or more joints stand away from home (multi-joint
+moves, holds, arcs of one joint while another is displaced), each candidate order predicts a
+different gyro, and at holds a different gravity direction; joints with parallel axes commute
+in rotation and are told apart by the specific force (their points).
 
 ``discover_order`` scores orders on those samples in two stages:
 
-1. every permutation (depth-first from the tip, sharing the rotation products of common
-   suffixes; chains of up to ``MAX_EXHAUSTIVE_DOF`` joints) on the gyro and the gravity
-   direction at rest, rotations only;
+1. every permutation (chains of up to ``MAX_EXHAUSTIVE_DOF`` joints), or a local search over
+   joint moves for longer chains (``order_search``), on the gyro and the gravity direction at
+   rest, rotations only;
 2. the orders that stage 1 cannot tell apart (log-likelihood within ``STAGE_TWO_MARGIN``),
    plus the given one, on the full rigid-body prediction (``ideal_imu``: rate and specific
    force).
@@ -21,9 +22,11 @@ force (their points).
 Each channel's residual is treated as Gaussian with an unknown variance, so an order's score is
 ``-(N/2) ln(RSS / N)`` per channel with ``N`` the number of independent samples (the motion's
 duration over the smoothing window, times 3 axes). The confidence is the best order's share of
-``exp(score)`` among the stage-2 candidates. The data may leave some pairs open (motion that
-displaces only a few joints): of the orders within ``TIE_MARGIN`` of the best, the one closest
-to the JointState (or given) order, by the number of pairs put the other way round, is used.
+``exp(score)`` among the stage-2 candidates. Where the arcs ran away from home, each candidate
+is scored with its own screws and with the gravity that fits them best. The data may leave
+some pairs open (motion that displaces only a few joints): of the orders within ``TIE_MARGIN``
+of the best, the one closest to the JointState (or given) order, by the number of pairs put
+the other way round, is used.
 """
 
 from __future__ import annotations
@@ -35,14 +38,14 @@ from typing import Sequence
 import numpy as np
 
 from screw_calib.core.errors import DataError
+from screw_calib.core.identification.order_search import (
+    MAX_EXHAUSTIVE_DOF, model_in_order, RotationScorer, window_screws)
 from screw_calib.core.identification.verification import (
     HOLD_AWAY_RAD, motion_on_grid, MotionOnGrid, SMOOTHING_S)
-from screw_calib.core.kinematics import ArmModel, FloatArray, skew
+from screw_calib.core.kinematics import ArmModel, FloatArray, tip_pose_from_joints
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu
 
-#: Longest chain whose order is searched (every permutation is scored; 7! = 5040).
-MAX_EXHAUSTIVE_DOF = 7
 #: Samples kept for the scoring of stage 1 (every order) and stage 2, evenly spread over the
 #: informative ones.
 STAGE_ONE_SAMPLES = 160
@@ -58,6 +61,9 @@ MAX_STAGE_TWO = 120
 #: Residual variance floors (keep the log finite on noise-free data): (rad/s)^2, (m/s^2)^2.
 GYRO_FLOOR = 1e-10
 ACCEL_FLOOR = 1e-8
+#: Window offsets below this count as home in the search: the axes they turn by so little
+#: [rad] are far from what tells orders apart.
+OFFSET_FLOOR_RAD = 1e-4
 #: A joint counts as moving above this smoothed encoder rate [rad/s].
 MOVING_RAD_S = 0.01
 
@@ -164,56 +170,6 @@ def channel_score(rss: FloatArray, samples: int, independent: float, floor: floa
     return -0.5 * independent * np.log(rss / samples + floor)
 
 
-class _RotationScorer:
-    """
-    Stage 1: gyro and gravity direction at rest for every order, rotations only.
-
-    A suffix rotation ``S`` (the product of the placed joints' rotations) is kept for all
-    samples at once as a ``(3, 3 M)`` array (row ``i``, column ``j M + m``), so placing joint
-    ``k`` before it, ``R_k S = S + sin(dq_k) K S + (1 - cos(dq_k)) K^2 S`` with ``K = [w_k]``,
-    is two plain 3x3 products.
-    """
-
-    def __init__(self, axes: FloatArray, angles: FloatArray, rates: FloatArray,
-                 gyro: FloatArray, static: np.ndarray, down: FloatArray | None,
-                 accel: FloatArray) -> None:
-        self.n = axes.shape[0]
-        self.count = gyro.shape[0]
-        self.axes = axes
-        self.rates = rates.T.copy()
-        self.gyro = gyro.T.copy()
-        self.skews = [skew(w) for w in axes]
-        self.skews2 = [k @ k for k in self.skews]
-        self.sines = [np.tile(np.sin(angles[:, j]), 3) for j in range(self.n)]
-        self.versines = [np.tile(1.0 - np.cos(angles[:, j]), 3) for j in range(self.n)]
-        self.static = static
-        self.down = down
-        self.accel_static = accel[static].T.copy() if down is not None else None
-        self.leaves: list[tuple[tuple[int, ...], float, float]] = []
-
-    def run(self) -> None:
-        identity = np.repeat(np.eye(3), self.count, axis=1)
-        self._place((), identity, np.zeros((3, self.count)))
-
-    def _place(self, suffix: tuple[int, ...], rotation: FloatArray, predicted: FloatArray
-               ) -> None:
-        if len(suffix) == self.n:
-            gyro_rss = float(np.sum((self.gyro - predicted) ** 2))
-            accel_rss = 0.0
-            if self.down is not None and self.static.any():
-                expected = (self.down @ rotation).reshape(3, self.count)[:, self.static]
-                accel_rss = float(np.sum((self.accel_static - expected) ** 2))
-            self.leaves.append((suffix, gyro_rss, accel_rss))
-            return
-        for k in range(self.n):
-            if k in suffix:
-                continue
-            column = (self.axes[k] @ rotation).reshape(3, self.count)
-            turned = rotation + self.sines[k] * (self.skews[k] @ rotation) \
-                + self.versines[k] * (self.skews2[k] @ rotation)
-            self._place((k,) + suffix, turned, predicted + column * self.rates[k])
-
-
 def reorder(model: ArmModel, order: Sequence[str]) -> ArmModel:
     """Return the model with its joints in ``order`` (same screws)."""
     return ArmModel(tuple(model.joint(name) for name in order),
@@ -224,7 +180,8 @@ def reorder(model: ArmModel, order: Sequence[str]) -> ArmModel:
 def discover_order(recording: Recording, model: ArmModel, *,
                    gravity_reference: FloatArray | None = None,
                    gyro_bias: FloatArray | None = None, accel_bias: FloatArray | None = None,
-                   lag_s: float = 0.0, given: Sequence[str] | None = None) -> OrderEvidence:
+                   lag_s: float = 0.0, given: Sequence[str] | None = None,
+                   window_offsets: FloatArray | None = None) -> OrderEvidence:
     """
     Find the chain order that explains the IMU where two or more joints are away from home.
 
@@ -243,6 +200,10 @@ def discover_order(recording: Recording, model: ArmModel, *,
         IMU stamps behind the encoder stamps [s].
     given : sequence of str, optional
         An order the user gave (``--joints``); default: the model's order is the JointState's.
+    window_offsets : numpy.ndarray, shape (n, n), optional
+        Row ``j``: where every joint stood during joint ``j``'s windows, relative to home
+        [rad], model order (``IdentificationResult.metadata['window_offsets']``); default:
+        every joint's arcs at home.
 
     Returns
     -------
@@ -265,23 +226,27 @@ def discover_order(recording: Recording, model: ArmModel, *,
     steps = np.diff(t_enc, append=t_enc[-1])
     informative_s = float(steps[away].sum())
     rows = np.zeros(0, dtype=int)
-    if informative_s >= MIN_INFORMATIVE_S and 2 <= model.dof <= MAX_EXHAUSTIVE_DOF:
+    if informative_s >= MIN_INFORMATIVE_S and model.dof >= 2:
         grid = motion_on_grid(recording, names, lag_s,
                               span_s=(float(t_enc[away][0]), float(t_enc[away][-1])))
         rows = np.flatnonzero(informative_rows(grid, home))
         dt = float(grid.time_s[1] - grid.time_s[0]) if grid.time_s.size > 1 else 1.0
         informative_s = rows.size * dt
-    if model.dof < 2 or model.dof > MAX_EXHAUSTIVE_DOF or informative_s < MIN_INFORMATIVE_S:
+    if model.dof < 2 or informative_s < MIN_INFORMATIVE_S:
         reason = (f'the recording holds {informative_s:.2f} s with two or more joints away from '
                   f'home (at least {MIN_INFORMATIVE_S:.0f} s needed: multi-joint moves, holds '
                   f'away from home, or arcs while another joint is displaced)')
-        if model.dof > MAX_EXHAUSTIVE_DOF:
-            reason = (f'the order search covers chains of up to {MAX_EXHAUSTIVE_DOF} joints, '
-                      f'got {model.dof}')
         source = 'the given order' if given is not None else 'the JointState order'
         return OrderEvidence(order=base_order, source=fallback_source, confidence=math.nan,
                              informative_s=informative_s,
                              note=f'chain order is {source}, not checked: {reason}')
+    offsets = np.zeros((model.dof, model.dof)) if window_offsets is None \
+        else np.array(window_offsets, dtype=float)
+    np.fill_diagonal(offsets, 0.0)
+    offsets[np.abs(offsets) < OFFSET_FLOOR_RAD] = 0.0
+    # Arcs run away from home: the screws, and the gravity found with them, follow the order.
+    posed = bool(np.any(offsets != 0.0))
+    window = window_screws(model, offsets)
     if rows.size > MAX_SAMPLES:
         rows = rows[np.linspace(0, rows.size - 1, MAX_SAMPLES).round().astype(int)]
     independent = 3.0 * min(rows.size, informative_s / SMOOTHING_S)
@@ -301,20 +266,30 @@ def discover_order(recording: Recording, model: ArmModel, *,
     moving_s = float((~static).sum()) / rows.size * informative_s
     static_s = informative_s - moving_s
     gravity_on = bool(np.linalg.norm(gravity) > 0.0)
-    axes = np.stack([j.axis for j in model.joints])
     few = np.linspace(0, rows.size - 1, min(rows.size, STAGE_ONE_SAMPLES)).round().astype(int)
-    scorer = _RotationScorer(axes, q[few] - home, qd[few], gyro[few], static[few],
-                             -gravity if gravity_on else None, accel[few])
-    scorer.run()
-    leaves = scorer.leaves
     n_static = int(static[few].sum())
-    gyro_rss = np.array([leaf[1] for leaf in leaves])
-    accel_rss = np.array([leaf[2] for leaf in leaves])
-    stage_one = channel_score(gyro_rss, few.size, 3.0 * min(few.size, moving_s / SMOOTHING_S),
-                              GYRO_FLOOR)
-    if gravity_on and n_static:
-        stage_one = stage_one + channel_score(
-            accel_rss, n_static, 3.0 * min(n_static, static_s / SMOOTHING_S), ACCEL_FLOOR)
+    gyro_independent = 3.0 * min(few.size, moving_s / SMOOTHING_S)
+    accel_independent = 3.0 * min(n_static, static_s / SMOOTHING_S)
+    use_accel = gravity_on and n_static > 0
+
+    def stage_one_score(gyro_rss: FloatArray, accel_rss: FloatArray) -> FloatArray:
+        score = channel_score(gyro_rss, few.size, gyro_independent, GYRO_FLOOR)
+        if use_accel:
+            score = score + channel_score(accel_rss, n_static, accel_independent, ACCEL_FLOOR)
+        return score
+
+    scorer = RotationScorer(
+        window[:, :3], offsets, q[few] - home, qd[few], gyro[few], static[few],
+        -gravity if gravity_on else None, accel[few], fit_down=posed,
+        objective=lambda g, a: float(stage_one_score(np.array([g]), np.array([a]))[0]))
+    if model.dof <= MAX_EXHAUSTIVE_DOF:
+        scorer.run_exhaustive()
+    else:
+        scorer.run_local_search([names.index(n) for n in base_order], STAGE_TWO_MARGIN,
+                                MAX_STAGE_TWO)
+    leaves = list(scorer.leaves.items())
+    stage_one = stage_one_score(np.array([leaf[1][0] for leaf in leaves]),
+                                np.array([leaf[1][1] for leaf in leaves]))
     ranked = np.argsort(-stage_one)
     keep = [int(i) for i in ranked[:MAX_STAGE_TWO]
             if stage_one[i] >= stage_one[ranked[0]] - STAGE_TWO_MARGIN]
@@ -323,11 +298,15 @@ def discover_order(recording: Recording, model: ArmModel, *,
         orders.append(base_order)
     scored = []
     for order in orders:
-        candidate_model = reorder(model, order)
-        gyro_pred, accel_pred = ideal_imu(candidate_model,
-                                          q[:, [names.index(n) for n in order]],
-                                          qd[:, [names.index(n) for n in order]],
-                                          qdd[:, [names.index(n) for n in order]], gravity)
+        columns = [names.index(n) for n in order]
+        candidate_model = model_in_order(model, window, offsets, order) if posed \
+            else reorder(model, order)
+        candidate_gravity = gravity
+        if posed and gravity_on:
+            candidate_gravity = fitted_gravity(candidate_model, q[:, columns], qd[:, columns],
+                                               qdd[:, columns], accel)
+        gyro_pred, accel_pred = ideal_imu(candidate_model, q[:, columns], qd[:, columns],
+                                          qdd[:, columns], candidate_gravity)
         g_rss = float(np.sum((gyro - gyro_pred) ** 2))
         a_rss = float(np.sum((accel - accel_pred) ** 2))
         score = float(channel_score(np.array([g_rss]), rows.size, independent,
@@ -382,6 +361,20 @@ def discover_order(recording: Recording, model: ArmModel, *,
                          informative_s=informative_s, candidates=len(scored),
                          warnings=tuple(warnings), note='the JointState order contradicts the '
                          'data' + open_note)
+
+
+def fitted_gravity(model: ArmModel, positions: FloatArray, velocities: FloatArray,
+                   accelerations: FloatArray, accel: FloatArray) -> FloatArray:
+    """
+    Gravity in the reference frame that best explains the specific force for this model.
+
+    ``a_m = f_m - R_m^T g`` with ``f_m`` the prediction without gravity, so the least-squares
+    ``g = -mean_m R_m (a_m - f_m)`` [m/s^2], shape (3,).
+
+    """
+    _, free = ideal_imu(model, positions, velocities, accelerations, np.zeros(3))
+    rotations = tip_pose_from_joints(model, positions)[:, :3, :3]
+    return -np.einsum('mij,mj->i', rotations, accel - free) / accel.shape[0]
 
 
 def kendall_distance(first: Sequence[str], second: Sequence[str]) -> int:

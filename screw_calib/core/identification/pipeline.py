@@ -316,7 +316,8 @@ def identify_recording(recording: Recording,
         order = discover_order(measured, result.model, gravity_reference=result.gravity_reference,
                                gyro_bias=result.metadata.get('gyro_bias'),
                                accel_bias=result.metadata.get('accel_bias'),
-                               lag_s=result.lag_s, given=config.joint_order)
+                               lag_s=result.lag_s, given=config.joint_order,
+                               window_offsets=result.metadata.get('window_offsets'))
         if order.source == 'data' and order.order != result.model.names:
             # The screws were moved to the reference frame along the assumed order.
             result, measured = identify_screws(
@@ -469,7 +470,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                   'accel_bias': np.mean(accel_biases, axis=0),
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude,
-                  'imu': imu_terms, 'imu_calibration': imu_calibration},
+                  'imu': imu_terms, 'imu_calibration': imu_calibration,
+                  'window_offsets': np.stack([f.offsets for f in fits])},
         intervals=labelled_intervals(diagnostics, skipped_sorted) + pass_interval(
             imu_calibration, (int(recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9)), \
         prep.recording

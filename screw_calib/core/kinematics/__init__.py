@@ -7,8 +7,8 @@ the reference arms and the errors of one model against another.
 
 from screw_calib.core.kinematics.arms import (
     DEFAULT_IMU_MOUNT_RPY, DEFAULT_IMU_MOUNT_XYZ, DEG, gravity_in_reference, imu_mount_transform,
-    panda, PANDA_DH, PANDA_HOME, ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, seven_dof_arm,
-    thesis_table_5_1_arm, ur5e, UR5E_DH, UR5E_HOME)
+    modular_arm, panda, PANDA_DH, PANDA_HOME, ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME,
+    seven_dof_arm, thesis_table_5_1_arm, ur5e, UR5E_DH, UR5E_HOME)
 from screw_calib.core.kinematics.chain import (
     body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
 from screw_calib.core.kinematics.compare import (
@@ -58,6 +58,7 @@ __all__ = [
     'matrix_from_quaternion',
     'matrix_from_rpy',
     'ModifiedDHRow',
+    'modular_arm',
     'panda',
     'PANDA_DH',
     'PANDA_HOME',

@@ -4,6 +4,7 @@ Reference arms used by the simulator, the mock arm, tests and benchmarks.
 - Ranger Mark I: modified-DH table 6.3 and home pose table 6.4 of the thesis.
 - The 5-DOF simulated arm of thesis table 5.1 (screws given directly).
 - A 7-DOF arm (Ranger-like chain with an extra wrist roll) for redundancy tests.
+- Seeded modular arms of any length (``modular_arm``: random modified-DH modules).
 - Universal Robots UR5e (nominal DH parameters published by Universal Robots; joints 2, 3 and
   4 parallel) and Franka Emika Panda (modified DH of Franka's documentation, 7 joints), each
   at a home pose away from singularities, with their joint names.
@@ -97,6 +98,34 @@ def seven_dof_arm(imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatA
     )
     mount = imu_mount_transform() if imu_mount is None else imu_mount
     return arm_from_modified_dh(rows, RANGER_MARK1_HOME + (0.4,), imu_mount=mount)
+
+
+def modular_arm(dof: int, seed: int = 0,
+                imu_mount: FloatArray | None = None) -> tuple[ArmModel, FloatArray]:
+    """
+    Build a seeded chain of ``dof`` revolute modules, as a reconfigurable arm may be assembled.
+
+    Each module's modified-DH row has a twist of -90, 0 or +90 deg (0: an axis parallel to the
+    previous one), a link length in [0.05, 0.3] m and an offset in [0, 0.25] m; the home pose
+    is drawn within +-0.8 rad; a 0.1 m tool row ends the chain.
+
+    Returns
+    -------
+    model : ArmModel
+        ``dof`` revolute screws, joints ``module_1 ... module_<dof>``.
+    base_to_reference : numpy.ndarray, shape (4, 4)
+        Reference frame in the base frame.
+
+    """
+    rng = np.random.default_rng(seed)
+    twists = rng.choice([-90.0, 0.0, 90.0], dof) * DEG
+    twists[0] = 0.0
+    rows = tuple(ModifiedDHRow(float(alpha), float(a), float(d)) for alpha, a, d in zip(
+        twists, rng.uniform(0.05, 0.3, dof), rng.uniform(0.0, 0.25, dof)))
+    rows += (ModifiedDHRow(0.0, 0.0, 0.1, type='fixed'),)
+    mount = imu_mount_transform() if imu_mount is None else imu_mount
+    return arm_from_modified_dh(rows, rng.uniform(-0.8, 0.8, dof), imu_mount=mount,
+                                names=[f'module_{k + 1}' for k in range(dof)])
 
 
 #: UR5e nominal DH (standard convention: d_i, a_i, alpha_i) in modified-DH rows.

@@ -29,7 +29,7 @@ from screw_calib.core.constants import NS_PER_S, STANDARD_GRAVITY
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import ArmModel, as_nonnegative, as_vector, FloatArray
 from screw_calib.core.planning import (
-    CalibrationPlan, ImuPassPlan, PlanSequence, VerificationPlan)
+    CalibrationPlan, ImuPassPlan, PlanSequence, PosedArcsPlan, VerificationPlan)
 from screw_calib.core.recording import Recording
 from screw_calib.core.sensors import ideal_imu, ImuErrorModel
 from screw_calib.core.simulation.arm_errors import ArmErrorModel
@@ -461,7 +461,7 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike,
         True chain (reference frame = IMU at home); ``plan.home`` is the commanded home.
     gravity_reference : array_like, shape (3,)
         Gravity in the reference frame [m/s^2] (zeros for microgravity).
-    plan : CalibrationPlan, ImuPassPlan, VerificationPlan or PlanSequence
+    plan : CalibrationPlan, ImuPassPlan, VerificationPlan, PosedArcsPlan or PlanSequence
         Commanded motion, ``plan.dof == model.dof`` (e.g. the arcs then the verification
         motion: ``PlanSequence([arcs, verification])``).
     noise : ImuNoiseProfile, optional
@@ -500,9 +500,10 @@ def simulate_recording(model: ArmModel, gravity_reference: ArrayLike,
     arm = ArmErrorModel() if arm_errors is None else arm_errors
     if not isinstance(model, ArmModel):
         raise ModelError(f'model: expected ArmModel, got {type(model).__name__}')
-    if not isinstance(plan, (CalibrationPlan, ImuPassPlan, PlanSequence, VerificationPlan)):
-        raise ShapeError(f'plan: expected CalibrationPlan, ImuPassPlan, VerificationPlan or '
-                         f'PlanSequence, got {type(plan).__name__}')
+    if not isinstance(plan, (CalibrationPlan, ImuPassPlan, PlanSequence, PosedArcsPlan,
+                             VerificationPlan)):
+        raise ShapeError(f'plan: expected CalibrationPlan, ImuPassPlan, VerificationPlan, '
+                         f'PosedArcsPlan or PlanSequence, got {type(plan).__name__}')
     if plan.dof != model.dof:
         raise ShapeError(f'plan: expected {model.dof} joints like the model, got {plan.dof}')
     gravity = as_vector(gravity_reference, 3, 'gravity_reference')
