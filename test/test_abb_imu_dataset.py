@@ -13,6 +13,7 @@ from screw_calib.commands.identify import main
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ExitCode
 from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.identification.noisy_clipping import near_level_runs
 from screw_calib.core.kinematics import rotation_about_axis
 from screw_calib.io.abb_imu_dataset import (
     BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
@@ -254,6 +255,50 @@ def test_identify_runs_on_a_raw_converted_bag(files: list[Path], tmp_path: Path,
     count = converted.recording.imu_stamp_ns.size
     assert f'/imu/data_raw: 1 of {count} messages have NaN/Inf' in err
     assert read_calibration(output).names == JOINT_NAMES
+
+
+def z_phase_gyro_per_encoder(recording) -> tuple[float, float]:
+    """Gyro angle over the z phase per encoder travel, and the phase's peak gyro [rad/s]."""
+    t = recording.imu_stamp_ns * 1e-9
+    t_enc = recording.joint_stamp_ns * 1e-9
+    q = recording.joint_positions[:, 1]
+    moving = np.flatnonzero(np.abs(q) > 0.02)
+    phase = (t >= t_enc[moving[0]] - 1.0) & (t <= t_enc[moving[-1]] + 1.0)
+    gyro = recording.gyro[phase]
+    direction = np.linalg.svd(gyro[np.linalg.norm(gyro, axis=1) > 0.3],
+                              full_matrices=False)[2][0]
+    rate = gyro @ direction
+    angle = np.abs(0.5 * (rate[1:] + rate[:-1]) * np.diff(t[phase])).sum()
+    enc = (t_enc >= t_enc[moving[0]] - 1.0) & (t_enc <= t_enc[moving[-1]] + 1.0)
+    return float(angle / np.abs(np.diff(q[enc])).sum()), float(np.abs(rate).max())
+
+
+@needs_dataset
+def test_the_fast_z_flat_tops_are_the_robots_cruise_not_a_clip(files: list[Path]) -> None:
+    """
+    At 800 mm/s the gyros hold 7.1-7.9 rad/s near their extremes, yet nothing was clipped.
+
+    Each sensor's gyro turns as far per robot radian over the fast z phase as over the slow
+    one, whose 1.7 rad/s peak no sensor clips (within 0.5 %; the LSM9DS0 reads 0.91 at both
+    speeds: its scale): a clip would cut the angle of each flat top. So the engine leaves
+    nothing out and warns of no clipping, though the flat tops are runs near the extremes.
+    """
+    slow = {path.stem: path for path in files if path.parent.name == 'eV50p'}
+    for path in files:
+        if path.parent.name != 'V_800':
+            continue
+        recording = load_dataset_file(path).recording
+        fast_ratio, fast_peak = z_phase_gyro_per_encoder(recording)
+        slow_ratio, slow_peak = z_phase_gyro_per_encoder(
+            load_dataset_file(slow[path.stem]).recording)
+        assert fast_peak > 7.0 and slow_peak < 1.8, path
+        assert abs(fast_ratio / slow_ratio - 1.0) < 0.005, path
+        level, runs = near_level_runs(recording.gyro[:, 2], np.ones(len(recording.gyro), bool),
+                                      float('nan'), 1)
+        assert level > 7.0 and runs, path
+        result = identify_recording(recording)
+        assert not any('clipped' in text or 'saturates' in text for text in result.warnings)
+        assert not any(i.kind == 'excluded' and 'clipped' in i.label for i in result.intervals)
 
 
 @needs_dataset

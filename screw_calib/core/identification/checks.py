@@ -23,7 +23,8 @@ Checks
   smallest value for runs of consecutive samples (clipping at an unknown full scale, each sign
   on its own). Clipped samples would bias the screws by millimetres to centimetres: the engine
   leaves them out of the fit (``clipped_samples``), and refuses a joint with too few samples
-  left. This is the only saturation detection of the package.
+  left. A gyro clip that holds no exact value needs the encoder to be told from an honest
+  flat top: the pipeline finds it per joint (``noisy_clipping``).
 - ``check_plausible_values`` (error): finite but physically impossible samples (a gyro faster
   than any MEMS range, an accelerometer beyond 100 g, encoder positions beyond 10^4 rad).
   Corrupted payload bytes in a bag

@@ -18,7 +18,9 @@ Identification pipeline: joint screws, biases and gravity from one tip IMU plus 
    (``lag.estimate_lag``): a constant IMU-vs-encoder lag, removed.
 3. Per joint, distal joints first, over all of its windows at once (``fit.fit_joint``): axis
    and gyro bias from the gyro, then point, accelerometer bias and gravity from the
-   accelerometer; no measured signal is differentiated (modulating functions). The screw
+   accelerometer; no measured signal is differentiated (modulating functions). Gyro runs
+   clipped without holding one value (``noisy_clipping``: short of the encoder rate) are then
+   left out of this and every later fit, and the joint is fitted again. The screw
    found in the IMU frame of the window is moved to the IMU-at-home frame with the already
    identified distal joints (``to_reference_frame``; proximal joints do not matter). Windows
    of a joint whose other joints stand elsewhere than in its longest window are skipped and
@@ -53,6 +55,8 @@ from screw_calib.core.identification.fit import fit_joint, JointFit
 from screw_calib.core.identification.imu_calibration import (
     apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration)
 from screw_calib.core.identification.lag import estimate_lag
+from screw_calib.core.identification.noisy_clipping import (
+    clipped_by_scale, find_noisy_clipping, with_left_out)
 from screw_calib.core.identification.order import discover_order
 from screw_calib.core.identification.prepare import (
     encoder_at, prepare, PreparedRecording, rest_statistics, window_index_ranges)
@@ -405,6 +409,20 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         clip_warning = clipped_in_windows(prep, j, windows, ranges, lag)
         fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
                         keep_trace=config.fit_traces)
+        noisy, clips = find_noisy_clipping(prep, j, ranges, kernel, lag, gyro_noise)
+        if not clips:
+            noisy, clips = clipped_by_scale(prep, j, ranges, fit.scale, kernel, lag,
+                                            gyro_noise, min_length, windows)
+        if clips:
+            # Left out for every later fit too: a clip belongs to the channel, not the joint.
+            prep = with_left_out(prep, noisy)
+            skipped.extend(SkippedInterval(start, end, (names[j],),
+                                           f'gyro axis {"xyz"[c.axis]} clipped')
+                           for c in clips for start, end in c.intervals_s)
+            ranges = [r for w in windows for r in window_index_ranges(prep, w, lag, min_length)]
+            clip_warning = clipped_in_windows(prep, j, windows, ranges, lag)
+            fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
+                            keep_trace=config.fit_traces)
         vibration = vibration_ratio(prep, j, ranges)
         arcs, sweep = arc_sweep(windows)
         used[j] = (windows, arcs, sweep)
@@ -423,6 +441,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                             'again with slower arcs or a larger sensor range') from err
         if clip_warning is not None:
             warnings_of[j].insert(0, clip_warning)
+        warnings_of[j][:0] = [f'{c.describe()}; left out' for c in clips]
         report_progress(progress, 0.25 + 0.7 * (n - j) / n)
     frames = window_frames(fits, screws_ref)
     gravity_ref = solve_gravity(fits, frames) if prep.gravity_on else np.zeros(3)
