@@ -29,7 +29,7 @@ import numpy as np
 from screw_calib.commands.identify_run import run_identify
 from screw_calib.core.kinematics import align_lines, line_invariants
 from screw_calib.io.abb_imu_dataset import (
-    dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset)
+    dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset, phase_turn)
 from screw_calib.io.bag_writer import write_recording
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,6 +100,9 @@ def data_limits(converted: DatasetRecording) -> dict:
     - ``robot_report_hz``: the rate of the robot's own reports (the "encoder").
     - ``gyro_peak_rad_s``: the largest ``|gyro|`` component of the recording [rad/s] (where it
       clips, the clipping level).
+    - ``phase_turn``: per joint (``abb_imu_dataset.phase_turn``), the gyro's angle per radian of
+      robot travel over its phase (the gyro scale; a clip would cut it short), the peak rate
+      [rad/s] and the samples within 1 % of it (a flat top).
     - ``raw_gyro_acute_deg``: per joint pair, the acute angle between the principal rotation
       directions of the raw gyro in the two phases [deg], from samples turning faster than
       ``PHASE_RATE_RAD_S`` with every component under ``UNCLIPPED_FRACTION`` of its channel's
@@ -138,7 +141,12 @@ def data_limits(converted: DatasetRecording) -> dict:
     acute = {f'{a.removeprefix("rot_")}{b.removeprefix("rot_")}': float(np.degrees(np.arccos(
         min(1.0, abs(float(directions[a] @ directions[b]))))))
         for i, a in enumerate(JOINT_NAMES) for b in JOINT_NAMES[i + 1:]}
+    turns = {name: phase_turn(recording, k) for k, name in enumerate(JOINT_NAMES)}
     return {'accel_magnitude_spread': float(high - low), 'lever_signal': signal,
+            'phase_turn': {name: {'gyro_per_robot_radian': turn.gyro_per_robot_radian,
+                                  'peak_rad_s': turn.peak_rad_s,
+                                  'flat_top_samples': turn.flat_top_samples}
+                           for name, turn in turns.items()},
             'robot_report_hz': (joint_time.size - 1) / duration,
             'gyro_peak_rad_s': float(channel_peak.max()), 'raw_gyro_acute_deg': acute}
 
@@ -237,6 +245,21 @@ def print_limits(rows: list[dict]) -> None:
               f"{' '.join(f'{v:.2f}' for v in limits['raw_gyro_acute_deg'].values()):>22s}")
 
 
+def print_turns(rows: list[dict]) -> None:
+    """One line per recording: each phase's gyro angle per robot radian, peak and flat top."""
+    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
+    header = (f"{'recording':22s} {'gyro rad per robot rad ' + names:>34s} "
+              f"{'peak rad/s ' + names:>24s} {'samples within 1 % ' + names:>30s}")
+    print(header)
+    print('-' * len(header))
+    for row in rows:
+        turns = list(row['limits']['phase_turn'].values())
+        ratios = ' '.join(f"{t['gyro_per_robot_radian']:.4f}" for t in turns)
+        peaks = ' '.join(f"{t['peak_rad_s']:.2f}" for t in turns)
+        tops = ' '.join(str(t['flat_top_samples']) for t in turns)
+        print(f"{row['recording']:22s} {ratios:>34s} {peaks:>24s} {tops:>30s}")
+
+
 def main() -> None:
     """Run, print the table and the goals, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -262,6 +285,10 @@ def main() -> None:
           'range; truth: one g everywhere) beside the centripetal term the lines are read from '
           "(omega_peak^2 times the tool centre point's distance to the line)\n")
     print_limits(rows)
+    print('\nThe gyro against the robot per phase: its angle per radian of robot travel (the gyro '
+          'scale; a clip would cut it short of the same sensor at the other speed), its peak '
+          'rate and the samples within 1 % of that peak (a flat top)\n')
+    print_turns(rows)
     summaries = {method: summary(rows, method) for method in methods}
     # The baseline is of the cleaned conversion: compared only with cleaned runs.
     before = (json.loads(BASELINE.read_text())['summary']

@@ -15,9 +15,11 @@ from screw_calib.core.errors import DataError, ExitCode
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.identification.noisy_clipping import near_level_runs
 from screw_calib.core.kinematics import rotation_about_axis
+from screw_calib.core.recording import Recording
 from screw_calib.io.abb_imu_dataset import (
     BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
-    load_dataset_file, locate_dataset, rotations_from_quaternions, VARIABLES, write_dataset_bag)
+    load_dataset_file, locate_dataset, phase_turn, rotations_from_quaternions, VARIABLES,
+    write_dataset_bag)
 from screw_calib.io.bag_reader import read_recording
 from screw_calib.io.calibration_file import read_calibration
 
@@ -257,20 +259,30 @@ def test_identify_runs_on_a_raw_converted_bag(files: list[Path], tmp_path: Path,
     assert read_calibration(output).names == JOINT_NAMES
 
 
-def z_phase_gyro_per_encoder(recording) -> tuple[float, float]:
-    """Gyro angle over the z phase per encoder travel, and the phase's peak gyro [rad/s]."""
-    t = recording.imu_stamp_ns * 1e-9
-    t_enc = recording.joint_stamp_ns * 1e-9
-    q = recording.joint_positions[:, 1]
-    moving = np.flatnonzero(np.abs(q) > 0.02)
-    phase = (t >= t_enc[moving[0]] - 1.0) & (t <= t_enc[moving[-1]] + 1.0)
-    gyro = recording.gyro[phase]
-    direction = np.linalg.svd(gyro[np.linalg.norm(gyro, axis=1) > 0.3],
-                              full_matrices=False)[2][0]
-    rate = gyro @ direction
-    angle = np.abs(0.5 * (rate[1:] + rate[:-1]) * np.diff(t[phase])).sum()
-    enc = (t_enc >= t_enc[moving[0]] - 1.0) & (t_enc <= t_enc[moving[-1]] + 1.0)
-    return float(angle / np.abs(np.diff(q[enc])).sum()), float(np.abs(rate).max())
+def test_phase_turn_reads_the_gyro_scale_and_the_angle_a_clip_cuts() -> None:
+    """A z half-turn and back (trapezoid, 8 rad/s cruise) read by a gyro of scale 0.9."""
+    t = np.arange(0.0, 4.0, 0.01)
+    ramp = np.clip(np.minimum(t - 1.0, 1.5 - t) / 0.1, 0.0, 1.0)
+    rate = 8.0 * (ramp - np.clip(np.minimum(t - 2.2, 2.7 - t) / 0.1, 0.0, 1.0))
+    angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * 0.01)])
+    gyro = np.zeros((t.size, 3))
+    gyro[:, 2] = 0.9 * rate
+    stamps = (t * 1e9).astype(np.int64)
+    robot = np.zeros((t.size, 3))
+    robot[:, 1] = angle
+
+    def recording(z: np.ndarray) -> Recording:
+        return Recording(stamps, np.column_stack([gyro[:, :2], z]), np.zeros((t.size, 3)),
+                         stamps, JOINT_NAMES, robot)
+    turn = phase_turn(recording(gyro[:, 2]), 1)
+    assert turn.gyro_per_robot_radian == pytest.approx(0.9, rel=1e-3)
+    assert turn.peak_rad_s == pytest.approx(7.2)
+    # 0.3 s at the peak each way: 31 samples (the 0.1 s ramps hold none within 1 %).
+    assert turn.flat_top_samples == 2 * 31
+    clipped = phase_turn(recording(np.clip(gyro[:, 2], -6.0, 6.0)), 1)
+    # Each 3.2 rad turn loses a trapezoid 1.2 rad/s high, 0.3 s at the top, 1/3 s at the clip.
+    lost = 1.2 * (0.3 + 1.0 / 3.0) / 2.0
+    assert clipped.gyro_per_robot_radian == pytest.approx((0.9 * 3.2 - lost) / 3.2, abs=2e-3)
 
 
 @needs_dataset
@@ -283,16 +295,15 @@ def test_the_fast_z_flat_tops_are_the_robots_cruise_not_a_clip(files: list[Path]
     speeds: its scale): a clip would cut the angle of each flat top. So the engine leaves
     nothing out and warns of no clipping, though the flat tops are runs near the extremes.
     """
-    slow = {path.stem: path for path in files if path.parent.name == 'eV50p'}
+    slow_files = {path.stem: path for path in files if path.parent.name == 'eV50p'}
     for path in files:
         if path.parent.name != 'V_800':
             continue
         recording = load_dataset_file(path).recording
-        fast_ratio, fast_peak = z_phase_gyro_per_encoder(recording)
-        slow_ratio, slow_peak = z_phase_gyro_per_encoder(
-            load_dataset_file(slow[path.stem]).recording)
-        assert fast_peak > 7.0 and slow_peak < 1.8, path
-        assert abs(fast_ratio / slow_ratio - 1.0) < 0.005, path
+        fast = phase_turn(recording, 1)
+        slow = phase_turn(load_dataset_file(slow_files[path.stem]).recording, 1)
+        assert fast.peak_rad_s > 7.0 and slow.peak_rad_s < 1.8, path
+        assert abs(fast.gyro_per_robot_radian / slow.gyro_per_robot_radian - 1.0) < 0.005, path
         level, runs = near_level_runs(recording.gyro[:, 2], np.ones(len(recording.gyro), bool),
                                       float('nan'), 1)
         assert level > 7.0 and runs, path

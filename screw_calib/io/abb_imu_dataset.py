@@ -54,6 +54,12 @@ GLITCH_TOLERANCE_RAD = np.radians(1.0)
 PHASE_ANGLE_RAD = np.radians(2.0)
 #: Stamp of dataset time 0 [ns].
 START_STAMP_NS = 1_700_000_000 * NS_PER_S
+#: Margin around a joint's phase for ``phase_turn`` [s]; faster gyro samples than
+#: ``TURNING_RATE_RAD_S`` give the phase's rotation direction; samples within
+#: ``FLAT_TOP_FRACTION`` of its peak rate make its flat top.
+PHASE_MARGIN_S = 1.0
+TURNING_RATE_RAD_S = 0.3
+FLAT_TOP_FRACTION = 0.01
 VARIABLES = ('MATLABtime', 'SENSgyro', 'SENSacc', 'ABBposition', 'ABBquaternion',
              'TokenPosition')
 
@@ -335,6 +341,62 @@ def load_dataset_file(path: str | Path, clean: bool = True) -> DatasetRecording:
         joint_positions=angles[~glitch], imu_frame=sensor.lower())
     return DatasetRecording(source, sensor, folder, recording, truth, nonfinite, nonincreasing,
                             int(np.count_nonzero(glitch)), bool(clean))
+
+
+@dataclass(frozen=True)
+class PhaseTurn:
+    """
+    How the gyro turned during one virtual joint's phase, against the robot (``phase_turn``).
+
+    Attributes
+    ----------
+    gyro_per_robot_radian : float
+        The gyro's rate along the phase's rotation direction, integrated in absolute value,
+        per radian of robot travel (sum of ``|dq|``): the gyro scale, and short of it by the
+        angle a clip cuts off.
+    peak_rad_s : float
+        Largest ``|rate|`` along that direction [rad/s].
+    flat_top_samples : int
+        Samples within ``FLAT_TOP_FRACTION`` of the peak.
+
+    """
+
+    gyro_per_robot_radian: float
+    peak_rad_s: float
+    flat_top_samples: int
+
+
+def phase_turn(recording: Recording, joint: int) -> PhaseTurn:
+    """
+    Compare the gyro with the robot over one joint's phase (``PHASE_MARGIN_S`` either side).
+
+    Parameters
+    ----------
+    recording : Recording
+        A converted recording (``load_dataset_file``).
+    joint : int
+        Column in ``JOINT_NAMES``.
+
+    Returns
+    -------
+    PhaseTurn
+
+    """
+    t = recording.imu_stamp_ns * 1e-9
+    t_robot = recording.joint_stamp_ns * 1e-9
+    q = recording.joint_positions[:, joint]
+    moving = np.flatnonzero(np.abs(q) > PHASE_ANGLE_RAD)
+    start, end = t_robot[moving[0]] - PHASE_MARGIN_S, t_robot[moving[-1]] + PHASE_MARGIN_S
+    phase = (t >= start) & (t <= end)
+    gyro = recording.gyro[phase]
+    turning = gyro[np.linalg.norm(gyro, axis=1) > TURNING_RATE_RAD_S]
+    rate = gyro @ np.linalg.svd(turning, full_matrices=False)[2][0]
+    angle = float(np.abs(0.5 * (rate[1:] + rate[:-1]) * np.diff(t[phase])).sum())
+    robot = (t_robot >= start) & (t_robot <= end)
+    peak = float(np.abs(rate).max())
+    return PhaseTurn(gyro_per_robot_radian=angle / float(np.abs(np.diff(q[robot])).sum()),
+                     peak_rad_s=peak,
+                     flat_top_samples=int(np.sum(np.abs(rate) >= (1 - FLAT_TOP_FRACTION) * peak)))
 
 
 def write_dataset_bag(path: str | Path, bag: str | Path, clean: bool = True,

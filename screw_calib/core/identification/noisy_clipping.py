@@ -5,16 +5,17 @@ A real sensor's clip is not always one repeated value (``checks.plateau_samples`
 inside the chip after the converter, resampling, or a scale applied after the clip make the
 samples wobble just below the full scale. A flat top near a channel's largest value is no
 evidence on its own: a robot cruising at its speed limit draws the same shape (the fast z
-half-turns of the real ABB recordings, whose gyro angle matches the robot's). What an
-honest peak cannot do is fall short of the motion: after a joint's first fit, the fitted axis
-and scale turn the encoder rate into the gyro the joint should produce, and a clipped run
-lies below it.
+half-turns of the real ABB recordings, whose gyro turns as far per robot radian as at a
+fifth of the speed). What an honest peak cannot do is fall short of the motion.
 
-``find_noisy_clipping`` takes, per gyro channel and sign, the samples within ``NEAR_LEVEL_*``
-of the channel's extreme (in runs of ``MIN_RUN`` or more, inside the joint's ranges) and
-compares the fit's filtered rows centred on them with the model: the mean shortfall must
-exceed ``SHORTFALL_FRACTION`` of the level and ``SHORTFALL_SPREADS`` times the RMS residual
-of the joint's other rows. The engine leaves such samples out and fits the joint again.
+``find_noisy_clipping`` runs after a joint's first fit. Per gyro channel and sign, the runs of
+``MIN_RUN`` or more samples within ``NEAR_LEVEL_*`` of the channel's extreme (inside the
+joint's ranges) are compared, on the fit's filtered rows, with the channel's gain and offset
+on the encoder rate fitted on its rows at speed away from the runs: a mean shortfall over
+``SHORTFALL_FRACTION`` of the level and ``SHORTFALL_SPREADS`` robust spreads of those rows is
+a clip. Without ``MIN_REFERENCE_ROWS`` such rows nothing is decided there; a joint that then
+fails the encoder-scale check is tried without its runs (``clipped_by_scale``). The engine
+leaves the clipped samples out of this and every later fit and fits the joint again.
 """
 
 from __future__ import annotations
@@ -35,20 +36,23 @@ from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.signals import Kernel, row_centers
 
 #: Samples within this fraction of a channel's extreme (or ``NEAR_LEVEL_NOISE`` rest noise
-#: sigmas, the larger) are candidates: the real LSM9DS0 and MPU flat tops wobble by 0.2-0.4 %.
+#: sigmas, the larger) are candidates: the real LSM9DS0 and MPU flat tops wobble by 0.15-0.27 %
+#: (standard deviation over the top).
 NEAR_LEVEL_FRACTION = 0.02
 NEAR_LEVEL_NOISE = 6.0
 #: Consecutive candidate samples that make a run (as for exact plateaus).
 MIN_RUN = SATURATION_MIN_RUN
 #: Smallest mean shortfall of the gyro under its model over the runs, as a fraction of the
-#: level: the real fast cruises lie within 3.5 % of their model on 13 Hz robot reports.
+#: level: honest peaks of the seeded 3-joint simulations (noisy, ideal, trapezoid cruises)
+#: fall short by at most 0.5 %, a clip 6 % below the peaks by 4-6 %.
 SHORTFALL_FRACTION = 0.02
-#: ... and in robust spreads (1.4826 median absolute deviations: a clip biases the first fit,
-#: whose residual then grows near the runs) of the joint's rows away from the runs.
+#: ... and in robust spreads (1.4826 median absolute deviations) of the reference rows'
+#: residual: where the encoder explains the gyro poorly (slow, jittered encoders) the model's
+#: own error must not pass for a clip.
 SHORTFALL_SPREADS = 5.0
 MAD_TO_SIGMA = 1.4826
-#: The reference rows: away from every candidate run, the channel at this fraction of the
-#: level or more on the same side; fewest of them for a decision.
+#: The reference rows: half a kernel or farther from the candidate's runs, the channel at this
+#: fraction of the level or more on the same side; fewest of them for a decision.
 FAST_FRACTION = 0.1
 MIN_REFERENCE_ROWS = 10
 
