@@ -313,6 +313,28 @@ def test_the_fast_z_flat_tops_are_the_robots_cruise_not_a_clip(files: list[Path]
 
 
 @needs_dataset
+def test_a_noisy_real_clip_the_encoder_cannot_confirm_is_named_beside_the_scale(
+        files: list[Path]) -> None:
+    """
+    The fast z half-turns clipped at 5 rad/s plus 0.02 rad/s noise (no exact plateau).
+
+    The 13 Hz robot reports and 0.2 s ramps leave no unclipped motion at speed to compare the
+    flat tops with, so the clip is not confirmed: the encoder-scale error names it beside.
+    """
+    for path in files:
+        if path.parent.name != 'V_800':
+            continue
+        recording = load_dataset_file(path).recording
+        gyro = recording.gyro.copy()
+        noise = np.random.default_rng(0).normal(0.0, 0.02, gyro.shape[0])
+        gyro[:, 2] = np.clip(gyro[:, 2], -5.0, 5.0) + noise
+        with pytest.raises(DataError, match=r"joint 'rot_z' encoder scale: .*; or the gyro "
+                                            r'clipped: axis z near \+5\.0\d* rad/s for \d+ '
+                                            r'samples in 1 run; axis z near -5\.0'):
+            identify_recording(replace(recording, gyro=gyro))
+
+
+@needs_dataset
 def test_a_clipped_real_gyro_is_found_and_named_as_the_cause(files: list[Path]) -> None:
     """
     The fast z half-turns clipped at 7 rad/s (an exact full scale): refused, naming clipping.

@@ -14,8 +14,9 @@ joint's ranges) are compared, on the fit's filtered rows, with the channel's gai
 on the encoder rate fitted on its rows at speed away from the runs: a mean shortfall over
 ``SHORTFALL_FRACTION`` of the level and ``SHORTFALL_SPREADS`` robust spreads of those rows is
 a clip. Without ``MIN_REFERENCE_ROWS`` such rows nothing is decided there; a joint that then
-fails the encoder-scale check is tried without its runs (``clipped_by_scale``). The engine
-leaves the clipped samples out of this and every later fit and fits the joint again.
+fails the encoder-scale check is tried without its runs (``clipped_by_scale``), and if that
+fails too the error names the runs (``suspected_clipping``). The engine leaves the clipped
+samples out of this and every later fit and fits the joint again.
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ MAD_TO_SIGMA = 1.4826
 #: fraction of the level or more on the same side; fewest of them for a decision.
 FAST_FRACTION = 0.1
 MIN_REFERENCE_ROWS = 10
+#: A joint's encoder scale this low (but failing the check) may come from a clip, which only
+#: lowers the gyro against the encoder; degrees (0.0175) or a gear ratio do not look like one.
+MIN_CLIPPED_SCALE = 0.3
 
 
 @dataclass(frozen=True)
@@ -303,3 +307,27 @@ def clipped_by_scale(prep: PreparedRecording, joint: int, ranges: Sequence[tuple
     evidence = (f'with them the gyro turns {scale:.4g} rad per encoder unit, without them '
                 f'{trial_scale:.4g} (expected 1)')
     return held, [c.clip(prep.imu_time, evidence) for c in candidates]
+
+
+def suspected_clipping(prep: PreparedRecording, ranges: Sequence[tuple[int, int]],
+                       scale: float, noise: float) -> str | None:
+    """
+    Return what to add to a failed encoder-scale check when a clip could explain it.
+
+    Only for a ``scale`` in [``MIN_CLIPPED_SCALE``, 1 - ``SCALE_ERROR``) with runs near a gyro
+    channel's extreme in the joint's ranges (``near_level_candidates``) that neither search
+    could decide on; else None.
+    """
+    if not MIN_CLIPPED_SCALE <= scale < 1.0 - SCALE_ERROR:
+        return None
+    candidates = near_level_candidates(prep, ranges, noise)
+    if not candidates:
+        return None
+    parts = []
+    for c in candidates:
+        count = sum(b - a for a, b in c.runs)
+        parts.append(f'axis {"xyz"[c.axis]} near {c.level:+.4g} rad/s for {count} samples '
+                     f'in {len(c.runs)} run{"s" if len(c.runs) > 1 else ""}')
+    return (f'or the gyro clipped: {"; ".join(parts)}, with too little unclipped motion at '
+            'speed beside them to tell a clip from a cruise (slower arcs or a larger gyro '
+            'range would)')

@@ -56,7 +56,7 @@ from screw_calib.core.identification.imu_calibration import (
     apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration)
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.noisy_clipping import (
-    clipped_by_scale, find_noisy_clipping, with_left_out)
+    clipped_by_scale, find_noisy_clipping, suspected_clipping, with_left_out)
 from screw_calib.core.identification.order import discover_order
 from screw_calib.core.identification.prepare import (
     encoder_at, prepare, PreparedRecording, rest_statistics, window_index_ranges)
@@ -434,7 +434,10 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                                             gyro_noise, accel_noise, tone_reported)
         except DataError as err:
             if clip_warning is None:
-                raise
+                hint = suspected_clipping(prep, ranges, fit.scale, gyro_noise)
+                if hint is None:
+                    raise
+                raise DataError(f'{err}; {hint}') from err
             # What is left after clipping is the cause, not the encoder units.
             raise DataError(f'joint {names[j]!r}: {clip_warning.split(";")[0]}; the rest does '
                             f'not fit ({err}): too little unclipped motion is left, record '
