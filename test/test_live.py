@@ -311,7 +311,9 @@ def test_live_applies_and_publishes_the_served_models_imu_terms(
     publishes keeps the same ``imu:`` section. Live from scratch the screws carry the IMU
     distortion (degrees off) and the section says the terms were not estimated.
     """
-    offline = identify_recording(consumer_recording, IdentificationConfig()).model
+    # The accelerometer delay is left out here (test_live_applies_the_served_accel_delay).
+    offline = identify_recording(consumer_recording,
+                                 IdentificationConfig(estimate_accel_delay=False)).model
     assert offline.metadata['imu']['matrices_applied']
     served = live_model(consumer_recording, offline)
     scratch = live_model(consumer_recording, None)
@@ -330,3 +332,26 @@ def test_live_applies_and_publishes_the_served_models_imu_terms(
     calibration, terms = model_imu_terms(offline)
     assert calibration is None and terms.matrices_applied
     np.testing.assert_array_equal(terms.gyro_matrix, offline.metadata['imu']['gyro_matrix'])
+
+
+def test_live_applies_the_served_accel_delay(consumer_recording: Recording) -> None:
+    """
+    The served accelerometer delay reaches the live windows: their fits match offline's.
+
+    The profile's accelerometer filter (50 Hz) lags its gyro filter (100 Hz); removing the
+    delay lowers every joint's accelerometer residual offline. Served that calibration, each
+    live window's residual is offline's within 10 %; served it with the delay not applied,
+    the residuals stay high. (Points differ by the IMU resampling grid's phase, which the
+    window's own grid does not share: 0.01-0.02 mm.)
+    """
+    offline = identify_recording(consumer_recording).model
+    imu = offline.metadata['imu']
+    assert imu['accel_delay_applied']
+    served = live_model(consumer_recording, offline)
+    undelayed = replace(offline, metadata=dict(
+        offline.metadata, imu=dict(imu, accel_delay_applied=False)))
+    without = live_model(consumer_recording, undelayed)
+    for live, raw, ref in zip(served.joints, without.joints, offline.joints):
+        assert abs(live.quality.residual_rms / ref.quality.residual_rms - 1.0) < 0.1
+        assert raw.quality.residual_rms > 1.2 * ref.quality.residual_rms
+    assert loads_calibration(dumps_calibration(served)).metadata['imu']['accel_delay_applied']

@@ -27,6 +27,9 @@ mapping produced here::
         lag_drift: 3.0e-4         # [s/s] IMU clock-rate error
         lag_drift_std: 2.0e-6
         drift_applied: true
+        accel_delay_s: 1.6e-3     # [s] accelerometer late against the gyro (its filter)
+        accel_delay_std_s: 1.0e-4
+        accel_delay_applied: true
         accel_matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # raw = M f + b
         accel_matrix_std: [[...]]  # same shape
         gyro_matrix: [[...]]      # raw gyro = M_g omega + b_g, omega in the accel frame
@@ -98,8 +101,8 @@ TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints', 'metadata
 #: Keys of the optional ``imu`` section and their kinds.
 IMU_MATRIX_KEYS = ('accel_matrix', 'accel_matrix_std', 'gyro_matrix', 'gyro_matrix_std')
 IMU_NUMBER_KEYS = ('lag_offset_s', 'lag_drift', 'lag_drift_std', 'significance_f',
-                   'accel_scale_from_gravity')
-IMU_FLAG_KEYS = ('drift_applied', 'matrices_applied')
+                   'accel_scale_from_gravity', 'accel_delay_s', 'accel_delay_std_s')
+IMU_FLAG_KEYS = ('drift_applied', 'matrices_applied', 'accel_delay_applied')
 IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable', 'calibration')
 #: Keys of ``imu.calibration`` (the IMU pass: ``core.identification.ImuCalibration``).
 PASS_MATRIX_KEYS = ('accel_matrix', 'gyro_matrix', 'accel_matrix_std', 'gyro_matrix_std')

@@ -8,6 +8,7 @@ that need them alone. ``verify_model`` compares a model's predicted IMU with the
 motion it was not fitted on.
 """
 
+from screw_calib.core.identification.accel_delay import AccelDelay, shift_accelerometer
 from screw_calib.core.identification.accuracy import (
     AccuracyEstimate, assess_accuracy, band_noise, estimate_accuracy, VERIFICATION_FAIL_RATIO)
 from screw_calib.core.identification.checks import check_recording, DataIssue
@@ -26,6 +27,7 @@ from screw_calib.core.identification.verification import (
     VerificationHold, VerificationMove, VerificationResult, VerificationTrace, verify_model)
 
 __all__ = [
+    'AccelDelay',
     'AccuracyEstimate',
     'apply_imu_calibration',
     'apply_sensor_terms',
@@ -52,6 +54,7 @@ __all__ = [
     'PassSearch',
     'screen_recording',
     'segment_motion',
+    'shift_accelerometer',
     'VERIFICATION_FAIL_RATIO',
     'SensorTerms',
     'VerificationHold',

@@ -66,6 +66,9 @@ class IdentificationConfig:
     estimate_sensor_terms : bool
         Estimate the IMU terms shared by all joints (``core.identification.sensor_terms``:
         lag drift, accelerometer and gyro matrices) and fit the corrected recording.
+    estimate_accel_delay : bool
+        With ``estimate_sensor_terms``: estimate the accelerometer's delay against the gyro
+        (``core.identification.accel_delay``) and remove it when significant.
     fit_traces : bool
         Keep each joint's filtered measured and modelled signals (``JointDiagnostics.
         fit_trace``, for plots) and the verification's (``VerificationResult.trace``); off by
@@ -99,6 +102,7 @@ class IdentificationConfig:
     thesis_smoothing_s: float = 0.08
     gravity_magnitude: float = STANDARD_GRAVITY
     estimate_sensor_terms: bool = True
+    estimate_accel_delay: bool = True
     fit_traces: bool = False
     imu_pass: bool = True
     imu_calibration: object | None = None
@@ -123,8 +127,8 @@ class IdentificationConfig:
                     or not math.isfinite(value) or not low <= value <= high:
                 raise DataError(f'IdentificationConfig.{label}: expected a number in '
                                 f'[{low}, {high}], got {value!r}')
-        for label in ('estimate_lag', 'estimate_sensor_terms', 'fit_traces', 'imu_pass',
-                      'discover_order'):
+        for label in ('estimate_lag', 'estimate_sensor_terms', 'estimate_accel_delay',
+                      'fit_traces', 'imu_pass', 'discover_order'):
             if not isinstance(getattr(self, label), (bool, np.bool_)):
                 raise DataError(f'IdentificationConfig.{label}: expected a bool, '
                                 f'got {getattr(self, label)!r}')

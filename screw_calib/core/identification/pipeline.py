@@ -15,7 +15,8 @@ Identification pipeline: joint screws, biases and gravity from one tip IMU plus 
    detection from the rest-phase accelerometer magnitude (``gravity='auto'``).
 2. IMU terms shared by all joints (``sensor_terms``: lag drift, accelerometer and gyro
    matrices), applied to the recording when significant; then clock alignment
-   (``lag.estimate_lag``): a constant IMU-vs-encoder lag, removed.
+   (``lag.estimate_lag``): a constant IMU-vs-encoder lag, removed; then the accelerometer's
+   delay against the gyro (``accel_delay``), removed when significant.
 3. Per joint, distal joints first, over all of its windows at once (``fit.fit_joint``): axis
    and gyro bias from the gyro, then point, accelerometer bias and gravity from the
    accelerometer; no measured signal is differentiated (modulating functions). Gyro runs
@@ -47,6 +48,8 @@ from typing import Sequence
 import numpy as np
 
 from screw_calib.core.errors import DataError, ObservabilityError
+from screw_calib.core.identification.accel_delay import (
+    AccelDelay, estimate_accel_delay, MAX_DELAY_S, shift_accelerometer)
 from screw_calib.core.identification.checks import (
     check_recording, clipped_samples, raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.identification.config import (
@@ -363,7 +366,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
     # plateau); the pass may crop the recording, so the mask follows the stamps.
     clipped_stamps = recording.imu_stamp_ns[clipped]
     recording, imu_calibration, pass_warnings = imu_intrinsics(recording, config)
-    prep = prepare(recording, config, np.isin(recording.imu_stamp_ns, clipped_stamps))
+    left_out = np.isin(recording.imu_stamp_ns, clipped_stamps)
+    prep = prepare(recording, config, left_out)
     report_progress(progress, 0.1)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
     warnings = check_warnings + pass_warnings + list(prep.warnings)
@@ -390,6 +394,23 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
     if config.estimate_lag and abs(lag) >= config.max_lag_s - 1e-4:
         warnings.append(f'estimated lag {lag * 1e3:.2f} ms sits at the search limit '
                         f'max_lag_s={config.max_lag_s}: the true lag may be larger')
+    selected = [select_windows(prep, j, config.still_tolerance_rad) for j in range(n)]
+    accel_delay = AccelDelay()
+    estimate_delay = config.estimate_sensor_terms and config.estimate_accel_delay
+    if estimate_delay:
+        accel_delay = estimate_accel_delay(prep, kernel, lag, [w for w, _ in selected])
+        if accel_delay.applied:
+            # On the samples as recorded, as the live identifier applies it to its windows
+            # (the correction is a time-domain operator: it does not commute with resampling).
+            corrected = shift_accelerometer(recording, accel_delay.delay_s)
+            if sensor_terms.changes_recording:
+                corrected = apply_sensor_terms(corrected, sensor_terms)
+            prep = prepare(corrected, config, left_out)
+        if accel_delay.note:
+            sensor_terms = replace(sensor_terms,
+                                   unobservable=sensor_terms.unobservable + (accel_delay.note,))
+        if abs(accel_delay.delay_s) > MAX_DELAY_S:
+            warnings.append(accel_delay.note)
     report_progress(progress, 0.25)
     home = prep.segmentation.home
     skipped = list(prep.segmentation.skipped)
@@ -399,7 +420,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
     warnings_of: list[list[str]] = [[] for _ in range(n)]
     used: list[tuple[list[JointWindow], tuple[ArcInterval, ...], float] | None] = [None] * n
     for j in reversed(range(n)):
-        windows, extra = select_windows(prep, j, config.still_tolerance_rad)
+        windows, extra = selected[j]
         skipped.extend(extra)
         ranges = [r for w in windows for r in window_index_ranges(prep, w, lag, min_length)]
         if not ranges:
@@ -474,7 +495,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             warnings=tuple(warnings_of[j]), fit_trace=fit.trace))
         warnings.extend(f'{names[j]}: {text}' for text in warnings_of[j])
     imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
-    imu_terms = sensor_terms.to_dict()
+    imu_terms = sensor_terms.to_dict() | (accel_delay.to_dict() if estimate_delay else {})
     if imu_calibration is not None:
         imu_terms['calibration'] = imu_calibration.to_dict()
     model = ArmModel(tuple(joints), reference_frame=config.reference_frame, imu_frame=imu_frame,

@@ -3,7 +3,8 @@ The IMU terms of the model being served, applied to live windows as offline ``id
 
 Offline, ``identify_recording`` corrects the whole recording before fitting the screws: first
 an IMU calibration (``imu.calibration``, from an IMU pass or loaded), then the shared sensor
-terms (``imu``: gyro and accelerometer matrices, lag drift) when they were applied. The model
+terms (``imu``: gyro and accelerometer matrices, lag drift) when they were applied, and the
+accelerometer's delay against the gyro (``accel_delay_s``) when it was applied. The model
 keeps both in ``metadata['imu']``, the calibration file's ``imu:`` section. Live windows are
 single-joint recordings: their shared terms cannot be estimated from one joint, so the live
 identifier applies the served model's terms to each window before the engine fits it, and the
@@ -17,15 +18,16 @@ it leaves is the window's own lag estimate, as offline.
 from __future__ import annotations
 
 from screw_calib.core.identification import (
-    apply_imu_calibration, apply_sensor_terms, ImuCalibration, SensorTerms)
+    AccelDelay, apply_imu_calibration, apply_sensor_terms, ImuCalibration, SensorTerms,
+    shift_accelerometer)
 from screw_calib.core.kinematics import ArmModel
 from screw_calib.core.recording import Recording
 
 #: The ``unobservable`` entry of a model identified live from scratch.
-LIVE_UNOBSERVABLE = ('IMU matrices and lag drift: live identification fits one joint window at '
-                     'a time and the shared IMU terms need every joint at once; identify a '
-                     'recording of all joints offline and serve its calibration_file to apply '
-                     'them live')
+LIVE_UNOBSERVABLE = ('IMU matrices, lag drift and accelerometer delay: live identification '
+                     'fits one joint window at a time and the shared IMU terms need every joint '
+                     'at once; identify a recording of all joints offline and serve its '
+                     'calibration_file to apply them live')
 
 
 def model_imu_terms(model: ArmModel | None) -> tuple[ImuCalibration | None, SensorTerms | None]:
@@ -70,9 +72,13 @@ def apply_model_imu_terms(recording: Recording, model: ArmModel | None) -> Recor
         recording = apply_imu_calibration(recording, calibration)
     if terms is not None and terms.changes_recording:
         recording = apply_sensor_terms(recording, terms)
+    section = (model.metadata or {}).get('imu') if model is not None else None
+    delay = AccelDelay.from_dict(section or {})
+    if delay.applied:
+        recording = shift_accelerometer(recording, delay.delay_s)
     return recording
 
 
 def live_imu_section() -> dict:
     """Return the ``imu`` section of a model identified live from scratch (nothing estimated)."""
-    return SensorTerms(unobservable=(LIVE_UNOBSERVABLE,)).to_dict()
+    return SensorTerms(unobservable=(LIVE_UNOBSERVABLE,)).to_dict() | AccelDelay().to_dict()
