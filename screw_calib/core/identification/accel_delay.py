@@ -41,8 +41,8 @@ MIN_APPLIED_DELAY_S = 2e-4
 MAX_DELAY_S = 0.05
 #: Joints with an estimate needed. The joints' scatter is the check that they measure one
 #: sensor delay and not each its own timing error; with 3 joints it has 2 degrees of freedom,
-#: too few (the real recordings in shared/: 3 joints agree on -3 to -8 ms that make their
-#: lines worse when removed).
+#: too few (the real recordings in shared/: 3 joints give -1 to -9 ms that make their lines
+#: worse when removed).
 MIN_DELAY_JOINTS = 4
 #: Largest scatter of the joints' estimates about their mean (chi-square per degree of
 #: freedom) at which they are taken to measure one delay.
