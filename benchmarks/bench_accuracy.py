@@ -26,7 +26,7 @@ Usage: ``python benchmarks/bench_accuracy.py [--seeds 3] [--no-trends] [--budget
 [--no-budget | --budget-only] [--save-baseline] [--pass-seeds 2]
 [--no-pass | --pass-only] [--honesty-seeds 3] [--no-honesty | --honesty-only]
 [--order-seeds 10] [--order-filter TEXT] [--no-order | --order-only]
-[--no-verification]``. Prints the tables and
+[--no-verification] [--budget-rows TEXTS]``. Prints the tables and
 writes the same figures to ``bench-results/accuracy.json`` (``accuracy_budget.json`` with
 ``--budget-only``, ``accuracy_order.json`` with ``--order-only``). Timings are
 wall-clock on a shared
@@ -217,7 +217,11 @@ def main() -> None:
     parser.add_argument('--order-only', action='store_true',
                         help='run only the chain order table')
     parser.add_argument('--no-verification', action='store_true',
-                        help='accuracy-estimate recordings without the verification motion')
+                        help='accuracy-estimate and error-budget recordings without the '
+                        'verification motion (arcs only)')
+    parser.add_argument('--budget-rows', default='',
+                        help='comma-separated texts: only the error-budget rows whose label '
+                        'holds one (e.g. "arm:,profile: hobby")')
     args = parser.parse_args()
     if args.honesty_only:
         honesty_main(args)
@@ -322,7 +326,8 @@ def main() -> None:
 
 def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
     """Run and print the error budget; save it as the baseline if asked."""
-    budget = run_budget(args.budget_seeds)
+    budget = run_budget(args.budget_seeds, not args.no_verification,
+                        tuple(text for text in args.budget_rows.split(',') if text))
     print_budget(budget, load_baseline())
     load = os.getloadavg()
     if args.save_baseline:
@@ -333,6 +338,7 @@ def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
     if write:
         BUDGET_RESULTS.parent.mkdir(parents=True, exist_ok=True)
         BUDGET_RESULTS.write_text(json.dumps({'budget': budget, 'seeds': args.budget_seeds,
+                                              'verification': not args.no_verification,
                                               'load_average': load}, indent=2, default=str))
         print(f'\nwrote {BUDGET_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
     return budget

@@ -10,12 +10,24 @@ simulates with ``core.simulation`` and identifies with the engine:
   ``ARM_TERM_MAGNITUDES`` for the arm terms;
 - one row per profile (ideal, industrial, consumer, hobby) with all its sources at once.
 
-Each row gives the tip RMS after the best rotation of the identified reference frame onto the
-true one (``aligned_tip_rms_error_mm``: a sensor's sensing axes are not its case), the worst
-axis error, and whether a warning fired, as mean / worst over the seeds. A failed
-identification is a row too (its error). ``run_budget`` results saved with ``--save-baseline``
-are printed beside later runs: ``benchmarks/baselines/accuracy_budget_before.json`` holds the
-engine before the real-sensor work.
+Each recording is what ``calibrate`` records: the arcs, then the default verification motion
+(``plan_verification``; ``verification=False`` for arcs alone). Each row gives the tip RMS after
+the best rotation of the identified reference frame onto the true one
+(``aligned_tip_rms_error_mm``: a sensor's sensing axes are not its case), the worst axis error,
+whether a warning fired (the note that no IMU pass was found, which every such recording gets,
+is not counted), the accuracy estimate the calibration file gets (``assess_accuracy``:
+``tip_rms_mm``) and its ratio to the tip RMS, as mean / worst over the seeds (the ratio as
+its range). A failed identification is a row too (its error).
+
+On an arm whose joints give under gravity the tip RMS compares the identified model with the
+rigid true one, whose home differs from the encoders' by the sag at home; the arm itself sags
+as well. ``in_use_tip_rms_mm`` is the error a user of the model sees on that arm: the
+identified tip at the encoder readings against the true tip at the link angles those readings
+come from (rows with compliance only), and the truth their ratio is taken against.
+
+``run_budget`` results saved with ``--save-baseline`` are printed beside later runs:
+``benchmarks/baselines/accuracy_budget_before.json`` holds the engine before the real-sensor
+work.
 """
 
 from __future__ import annotations
@@ -27,10 +39,12 @@ import time
 
 import numpy as np
 
-from screw_calib.core.identification import identify_recording
+from screw_calib.core.identification import assess_accuracy, identify_recording
 from screw_calib.core.kinematics import (
-    aligned_tip_rms_error_mm, axis_errors_deg, gravity_in_reference, ranger_mark1)
-from screw_calib.core.planning import ArcProtocol, plan_calibration
+    aligned_tip_rms_error_mm, ArmModel, axis_errors_deg, best_rotation, gravity_in_reference,
+    invert_transform, ranger_mark1, tip_pose_from_joints, workspace_poses)
+from screw_calib.core.planning import (
+    ArcProtocol, plan_calibration, plan_verification, PlanSequence)
 from screw_calib.core.sensors import IMU_TERMS
 from screw_calib.core.simulation import (
     ARM_TERM_MAGNITUDES, ARM_TERMS, ArmErrorModel, PROFILE_NAMES, sensor_profile,
@@ -39,6 +53,9 @@ from screw_calib.core.simulation import (
 BASELINE = Path(__file__).resolve().parent / 'baselines' / 'accuracy_budget_before.json'
 #: IMU terms whose datasheet magnitude comes from the hobby profile (none in the consumer one).
 HOBBY_TERMS = ('dropped', 'nan')
+#: Start of the note every recording without an IMU pass gets (the verification holds are too
+#: few orientations for one): not counted as a warning of the row's error source.
+PASS_NOTE = 'IMU pass not used'
 #: Terms every single-source row keeps: the ideal IMU's white noise and constant bias.
 FLOOR_TERMS = ('noise', 'bias')
 
@@ -76,11 +93,32 @@ def case_errors(case: BudgetCase, seed: int) -> tuple:
     return imu, ArmErrorModel(), ideal.imu_rate_hz
 
 
-def run_row(case: BudgetCase, seeds: int) -> dict:
-    """Simulate and identify one row for every seed."""
+def in_use_tip_rms_mm(identified: ArmModel, truth: ArmModel, arm: ArmErrorModel,
+                      gravity: np.ndarray) -> float:
+    """
+    Tip RMS [mm] of the identified model on the compliant true arm, after the frame rotation.
+
+    Over the workspace sample of ``aligned_tip_rms_error_mm``: the identified tip at each
+    encoder reading against the true tip at the link angles behind it, in the frame of the IMU
+    at home (the links at ``truth.home``, where the recording's rests were: the identified
+    frame's origin; the encoders read the sag on top of it there).
+    """
+    readings = workspace_poses(truth, 200, 0.5, 0)
+    links = arm.sagged_links(truth, readings, gravity)
+    true_tip = (invert_transform(tip_pose_from_joints(truth, truth.home[None, :])[0])
+                @ tip_pose_from_joints(truth, links))[:, :3, 3]
+    estimated = tip_pose_from_joints(identified, readings)[:, :3, 3]
+    error = estimated @ best_rotation(estimated, true_tip).T - true_tip
+    return float(1e3 * np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
+
+
+def run_row(case: BudgetCase, seeds: int, verification: bool = True) -> dict:
+    """Simulate, identify and estimate one row for every seed (arcs, then the verification)."""
     model, base = ranger_mark1()
     gravity = gravity_in_reference(base)
     plan = plan_calibration(model.home, ArcProtocol())
+    if verification:
+        plan = PlanSequence([plan, plan_verification(model.home)])
     rows = []
     for seed in range(seeds):
         imu, arm, rate = case_errors(case, seed)
@@ -93,30 +131,48 @@ def run_row(case: BudgetCase, seeds: int) -> dict:
         except Exception as err:  # noqa: B902 - a failure is a figure of the budget
             rows.append({'seed': seed, 'error': f'{type(err).__name__}: {err}'[:300]})
             continue
-        rows.append({'seed': seed, 'seconds': time.perf_counter() - start,
-                     'tip_mm': aligned_tip_rms_error_mm(result.model, model),
-                     'axis_deg': float(axis_errors_deg(result.model, model).max()),
-                     'warned': bool(result.warnings), 'warnings': len(result.warnings)})
+        seconds = time.perf_counter() - start
+        estimate = assess_accuracy(result, recording)[1]
+        warnings = [w for w in result.warnings + estimate.warnings
+                    if not w.startswith(PASS_NOTE)]
+        tip = aligned_tip_rms_error_mm(result.model, model)
+        row = {'seed': seed, 'seconds': seconds, 'tip_mm': tip,
+               'axis_deg': float(axis_errors_deg(result.model, model).max()),
+               'warned': bool(warnings), 'warnings': warnings,
+               'estimate_mm': estimate.tip_rms_mm,
+               'verification_ratio': estimate.verification_ratio}
+        if arm.compliance_rad_per_nm > 0.0:
+            row['in_use_tip_mm'] = in_use_tip_rms_mm(result.model, model, arm, gravity)
+        # The estimate is of the error in use: on a sagging arm, against that truth.
+        row['ratio'] = estimate.tip_rms_mm / row.get('in_use_tip_mm', tip)
+        rows.append(row)
     done = [r for r in rows if 'error' not in r]
     out: dict = {'label': case.label, 'rows': rows, 'failed': len(rows) - len(done)}
     if done:
-        for key in ('tip_mm', 'axis_deg'):
-            values = [r[key] for r in done]
-            out[key] = {'mean': float(np.mean(values)), 'worst': float(max(values))}
+        for key in ('tip_mm', 'axis_deg', 'estimate_mm', 'in_use_tip_mm'):
+            values = [r[key] for r in done if key in r]
+            if values:
+                out[key] = {'mean': float(np.mean(values)), 'worst': float(max(values))}
+        ratios = [r['ratio'] for r in done]
+        out['ratio'] = {'min': float(min(ratios)), 'max': float(max(ratios))}
         out['warned'] = f"{sum(r['warned'] for r in done)}/{len(done)}"
     return out
 
 
-def run_budget(seeds: int) -> dict[str, dict]:
-    """Every row of the budget, by label."""
-    return {case.label: run_row(case, seeds) for case in budget_cases()}
+def run_budget(seeds: int, verification: bool = True,
+               only: tuple[str, ...] = ()) -> dict[str, dict]:
+    """Every row of the budget (or those whose label holds a text of ``only``), by label."""
+    return {case.label: run_row(case, seeds, verification) for case in budget_cases()
+            if not only or any(text in case.label for text in only)}
 
 
 def _cell(row: dict | None, key: str) -> str:
     if row is None:
         return '-'
     if key not in row:
-        return 'FAILED' if row.get('failed') else '-'
+        return 'FAILED' if row.get('failed') and key == 'tip_mm' else '-'
+    if key == 'ratio':
+        return f"{row[key]['min']:.2f}-{row[key]['max']:.2f}"
     return f"{row[key]['mean']:.3f} / {row[key]['worst']:.3f}"
 
 
@@ -126,8 +182,11 @@ def print_budget(budget: dict[str, dict], baseline: dict[str, dict] | None) -> N
                            'ideal IMU noise and bias)', ('imu:', 'arm:')),
                           ('each profile, all its sources at once', ('profile:',))):
         print(f'\nError budget: {title}; tip RMS after the best frame rotation, mm and deg as '
-              'mean / worst over the seeds\n')
-        header = (f"{'source':28s} {'tip mm':>15s} {'worst axis deg':>15s} {'warned':>7s}  "
+              'mean / worst over the seeds; estimate = accuracy.tip_rms_mm, ratio = estimate / '
+              'truth (range; the in-use tip RMS where there is one); in use = the tip RMS on '
+              'the sagging arm\n')
+        header = (f"{'source':28s} {'tip mm':>15s} {'worst axis deg':>15s} {'warned':>7s} "
+                  f"{'estimate mm':>15s} {'ratio':>9s} {'in use mm':>15s}  "
                   f"{'before: tip mm':>15s} {'axis deg':>15s} {'warned':>7s}")
         print(header)
         print('-' * len(header))
@@ -136,7 +195,9 @@ def print_budget(budget: dict[str, dict], baseline: dict[str, dict] | None) -> N
                 continue
             before = None if baseline is None else baseline.get(label)
             print(f"{label:28s} {_cell(row, 'tip_mm'):>15s} {_cell(row, 'axis_deg'):>15s} "
-                  f"{row.get('warned', '-'):>7s}  {_cell(before, 'tip_mm'):>15s} "
+                  f"{row.get('warned', '-'):>7s} {_cell(row, 'estimate_mm'):>15s} "
+                  f"{_cell(row, 'ratio'):>9s} {_cell(row, 'in_use_tip_mm'):>15s}  "
+                  f"{_cell(before, 'tip_mm'):>15s} "
                   f"{_cell(before, 'axis_deg'):>15s} "
                   f"{(before or {}).get('warned', '-'):>7s}")
             errors = {r['error'] for r in row['rows'] if 'error' in r}

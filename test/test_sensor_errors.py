@@ -10,12 +10,12 @@ import pytest
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    ArmModel, gravity_in_reference, ranger_mark1, revolute)
+    ArmModel, gravity_in_reference, gravity_torques, ranger_mark1, revolute)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.sensors import (
     first_order_lowpass, IMU_TERMS, ImuErrorModel, ImuErrorStream)
 from screw_calib.core.simulation import (
-    ARM_TERMS, ArmErrorModel, backlash_offsets, gravity_torques, ImuNoiseProfile,
+    ARM_TERMS, ArmErrorModel, backlash_offsets, ImuNoiseProfile,
     PROFILE_NAMES, sensor_profile, simulate_recording, SimulationConfig)
 
 RATE = 1000.0

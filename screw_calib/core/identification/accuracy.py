@@ -32,9 +32,11 @@ import math
 import numpy as np
 
 from screw_calib.core.errors import DataError
+from screw_calib.core.identification.arm_checks import sag_tip_displacements
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.prepare import prepare
 from screw_calib.core.identification.results import IdentificationResult
+from screw_calib.core.identification.screening import screen_recording
 from screw_calib.core.identification.verification import (
     VerificationHold, VerificationResult, verify_model)
 from screw_calib.core.kinematics import (
@@ -150,7 +152,8 @@ def band_noise(recording: Recording, config: IdentificationConfig = Identificati
         [m/s^2] per sample, NaN likewise.
 
     """
-    prep = prepare(recording, config)
+    # As the identification does: NaN/Inf rows and stray stamps left out first.
+    prep = prepare(screen_recording(recording)[0], config)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
     auto = np.asarray(kernel.autocorrelation, dtype=np.float64)
     rest = prep.imu_rest & prep.valid
@@ -309,6 +312,17 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         basis.append('no verification motion: residuals and covariance only')
     per_joint = {name: 1e3 * math.sqrt(float(factors[i] @ shares[i]))
                  for i, name in enumerate(names)}
+    kappa = np.array([j.sag_kappa for j in result.joints])
+    if np.any(kappa != 0.0):
+        # Significant sag under gravity (``arm_checks``): a tip motion no rigid model follows.
+        moved = sag_tip_displacements(model, result.gravity_reference, kappa, q)
+        sag_mm = 1e3 * np.sqrt(np.mean(np.sum(moved ** 2, axis=1), axis=0))
+        per_joint = {name: math.hypot(per_joint[name], float(sag_mm[i]))
+                     for i, name in enumerate(names)}
+        together = 1e3 * math.sqrt(float(np.mean(np.sum(moved.sum(axis=2) ** 2, axis=1))))
+        sagging = ', '.join(name for name, k in zip(names, kappa) if k)
+        basis.append(f'link sag under gravity ({sagging}): the tip displacement away from '
+                     f'home, {together:.3f} mm RMS, added to their shares')
     tip_rms = math.sqrt(sum(mm ** 2 for mm in per_joint.values()))
     return AccuracyEstimate(
         tip_rms_mm=tip_rms, tip_sigma_rms_mm=sigma_rms,

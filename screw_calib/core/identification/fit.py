@@ -168,6 +168,44 @@ def fit_axis(pieces: Sequence[FilteredRange], kernel: Kernel, joint_name: str) -
                    modelled_gyro=modelled)
 
 
+def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: FloatArray,
+                 gyro_bias: FloatArray, kernel: Kernel, home: float, gravity_on: bool
+                 ) -> tuple[list[FloatArray], list[FloatArray]]:
+    """
+    Return the filtered rows of ``fit_point``'s model, per range.
+
+    Returns
+    -------
+    blocks : list of numpy.ndarray, shape (K, 3, p)
+        Per range, the ``p`` columns (point in ``e1, e2``, constant, gravity in ``e1, e2``)
+        of each filtered row.
+    targets : list of numpy.ndarray, shape (3 K,)
+        Per range, ``h * f`` flattened.
+
+    """
+    h, h1, stride = kernel.weights, kernel.first_derivative, kernel.stride
+    e1, e2 = perpendicular_basis(axis)
+    eye = np.eye(3)
+    block_list, y_all = [], []
+    for piece in pieces:
+        a, b, q = piece.start, piece.end, piece.positions
+        qd = (recording.gyro[a:b] - gyro_bias) @ axis
+        tang = filter_rows(qd, -h1, stride)
+        cent = filter_rows(qd * qd, h, stride)
+        cols = [tang[:, None] * e2 - cent[:, None] * e1,
+                -tang[:, None] * e1 - cent[:, None] * e2]
+        cols += [np.broadcast_to(eye[c], (tang.size, 3)) for c in range(3)]
+        if gravity_on:
+            dq = q - home
+            cos_f = filter_rows(np.cos(dq), h, stride)
+            sin_f = filter_rows(np.sin(dq), h, stride)
+            cols += [-cos_f[:, None] * e1 + sin_f[:, None] * e2,
+                     -cos_f[:, None] * e2 - sin_f[:, None] * e1]
+        block_list.append(np.stack(cols, axis=2))             # (K, 3, p)
+        y_all.append(filter_rows(recording.accel[a:b], h, stride).reshape(-1))
+    return block_list, y_all
+
+
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
               kernel: Kernel, home: float, gravity_on: bool) -> PointFit:
     """
@@ -199,30 +237,12 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         Model gravity.
 
     """
-    h, h1, stride = kernel.weights, kernel.first_derivative, kernel.stride
     rho0 = float(kernel.autocorrelation[0])
-    axis, gyro_bias, sigma_g2 = axis_fit.axis, axis_fit.gyro_bias, axis_fit.gyro_noise_variance
+    axis, sigma_g2 = axis_fit.axis, axis_fit.gyro_noise_variance
     e1, e2 = perpendicular_basis(axis)
-    eye = np.eye(3)
-    blocks_all, y_all, block_list = [], [], []
-    for piece in pieces:
-        a, b, q = piece.start, piece.end, piece.positions
-        qd = (recording.gyro[a:b] - gyro_bias) @ axis
-        tang = filter_rows(qd, -h1, stride)
-        cent = filter_rows(qd * qd, h, stride)
-        cols = [tang[:, None] * e2 - cent[:, None] * e1,
-                -tang[:, None] * e1 - cent[:, None] * e2]
-        cols += [np.broadcast_to(eye[c], (tang.size, 3)) for c in range(3)]
-        if gravity_on:
-            dq = q - home
-            cos_f = filter_rows(np.cos(dq), h, stride)
-            sin_f = filter_rows(np.sin(dq), h, stride)
-            cols += [-cos_f[:, None] * e1 + sin_f[:, None] * e2,
-                     -cos_f[:, None] * e2 - sin_f[:, None] * e1]
-        blocks = np.stack(cols, axis=2)                       # (K, 3, p)
-        block_list.append(blocks)
-        blocks_all.append(blocks.reshape(-1, blocks.shape[2]))
-        y_all.append(filter_rows(recording.accel[a:b], h, stride).reshape(-1))
+    block_list, y_all = point_design(recording, pieces, axis, axis_fit.gyro_bias, kernel, home,
+                                     gravity_on)
+    blocks_all = [blocks.reshape(-1, blocks.shape[2]) for blocks in block_list]
     big = np.concatenate(blocks_all)
     y = np.concatenate(y_all)
     normal = big.T @ big

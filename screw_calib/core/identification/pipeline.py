@@ -50,6 +50,8 @@ import numpy as np
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.accel_delay import (
     AccelDelay, estimate_accel_delay, MAX_DELAY_S, shift_accelerometer)
+from screw_calib.core.identification.arm_checks import (
+    compliance_warning, joint_compliance, JointCompliance, sag_tip_mm)
 from screw_calib.core.identification.checks import (
     check_recording, clipped_samples, raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.identification.config import (
@@ -74,7 +76,8 @@ from screw_calib.core.identification.sensor_terms import (
     apply_sensor_terms, estimate_sensor_terms, SensorTerms)
 from screw_calib.core.identification.thesis_method import identify_thesis
 from screw_calib.core.identification.verification import verify_model
-from screw_calib.core.kinematics import ArmModel, exp_twist, FloatArray, Joint, JointQuality
+from screw_calib.core.kinematics import (
+    ArmModel, exp_twist, FloatArray, Joint, JointQuality, revolute)
 from screw_calib.core.planning import MIN_ORIENTATIONS
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import make_kernel
@@ -419,6 +422,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
     screws_ref = np.zeros((n, 6))
     warnings_of: list[list[str]] = [[] for _ in range(n)]
     used: list[tuple[list[JointWindow], tuple[ArcInterval, ...], float] | None] = [None] * n
+    compliance: list[JointCompliance] = [None] * n  # type: ignore[list-item]
     for j in reversed(range(n)):
         windows, extra = selected[j]
         skipped.extend(extra)
@@ -445,6 +449,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
                             keep_trace=config.fit_traces)
         vibration = vibration_ratio(prep, j, ranges)
+        compliance[j] = joint_compliance(prep, j, ranges, kernel, lag, fit)
         arcs, sweep = arc_sweep(windows)
         used[j] = (windows, arcs, sweep)
         to_reference_frame(fit, j, window_offsets(windows, home), screws_ref)
@@ -469,6 +474,13 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         report_progress(progress, 0.25 + 0.7 * (n - j) / n)
     frames = window_frames(fits, screws_ref)
     gravity_ref = solve_gravity(fits, frames) if prep.gravity_on else np.zeros(3)
+    if prep.gravity_on:
+        rigid = ArmModel(tuple(revolute(names[j], fits[j].axis, fits[j].point, float(home[j]))
+                               for j in range(n)))
+        compliance = sag_tip_mm(rigid, gravity_ref, compliance)
+        for j in range(n):
+            if compliance[j].significant:
+                warnings_of[j].append(compliance_warning(compliance[j]))
     diagnostics = []
     joints = []
     accel_biases = []
@@ -492,7 +504,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             encoder_scale=fit.scale, lever_arm_m=fit.lever_arm_m,
             residual_rms=fit.residual_rms, gyro_residual_rms=fit.gyro_residual_rms,
             point_covariance=fit.point_cov, axis_covariance=fit.axis_cov,
-            warnings=tuple(warnings_of[j]), fit_trace=fit.trace))
+            warnings=tuple(warnings_of[j]), fit_trace=fit.trace,
+            sag_kappa=compliance[j].kappa if compliance[j].significant else 0.0))
         warnings.extend(f'{names[j]}: {text}' for text in warnings_of[j])
     imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
     imu_terms = sensor_terms.to_dict() | (accel_delay.to_dict() if estimate_delay else {})
@@ -514,7 +527,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude,
                   'imu': imu_terms, 'imu_calibration': imu_calibration,
-                  'window_offsets': np.stack([f.offsets for f in fits])},
+                  'window_offsets': np.stack([f.offsets for f in fits]),
+                  'compliance': {c.name: c.to_dict() for c in compliance}},
         intervals=labelled_intervals(diagnostics, skipped_sorted) + pass_interval(
             imu_calibration, (int(recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9)), \
         prep.recording

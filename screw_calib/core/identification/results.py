@@ -105,6 +105,9 @@ class JointDiagnostics:
         The joint's warnings.
     fit_trace : FitTrace or None
         The fit's rows (``IdentificationConfig.fit_traces``), else None.
+    sag_kappa : float
+        The joint's deflection per gravity torque of a 1 kg IMU load where it is significant
+        (``arm_checks``) [rad/(N m) kg]; 0 otherwise.
 
     """
 
@@ -124,6 +127,7 @@ class JointDiagnostics:
     axis_covariance: FloatArray
     warnings: tuple[str, ...] = ()
     fit_trace: FitTrace | None = None
+    sag_kappa: float = 0.0
 
 
 @dataclass(frozen=True)

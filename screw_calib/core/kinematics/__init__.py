@@ -22,6 +22,7 @@ from screw_calib.core.kinematics.lie import (
     rotation_vector_from_matrix, rpy_from_matrix, skew, transform_from)
 from screw_calib.core.kinematics.model import (
     ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
+from screw_calib.core.kinematics.statics import gravity_torques
 from screw_calib.core.kinematics.uncertainty import (
     axis_orientation_jacobians, joint_tip_covariances, tip_position_covariance,
     workspace_poses, workspace_uncertainty, WorkspaceUncertainty)
@@ -46,6 +47,7 @@ __all__ = [
     'exp_twist',
     'FloatArray',
     'gravity_in_reference',
+    'gravity_torques',
     'imu_mount_transform',
     'invert_transform',
     'Joint',

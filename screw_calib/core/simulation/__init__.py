@@ -6,7 +6,7 @@ profiles (``ImuNoiseProfile``) and the datasheet sensor and arm error terms (``s
 """
 
 from screw_calib.core.simulation.arm_errors import (
-    ARM_TERMS, ArmErrorModel, backlash_offsets, gravity_torques)
+    ARM_TERMS, ArmErrorModel, backlash_offsets)
 from screw_calib.core.simulation.commanded_arm import (
     ArmSimulator, ArmSimulatorConfig, CommandTrajectory, SampleBatch)
 from screw_calib.core.simulation.joint_tracker import SecondOrderJointTracker
@@ -23,7 +23,6 @@ __all__ = [
     'ArmSimulatorConfig',
     'backlash_offsets',
     'CommandTrajectory',
-    'gravity_torques',
     'ImuNoiseProfile',
     'PROFILE_NAMES',
     'quantise',

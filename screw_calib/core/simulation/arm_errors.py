@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    ArmModel, as_nonnegative, FloatArray, tip_pose_from_joints)
+    ArmModel, as_nonnegative, FloatArray, gravity_torques)
 from screw_calib.core.sensors import SwitchableTerms
 
 #: Term name -> the ``ArmErrorModel`` fields it switches.
@@ -129,36 +129,37 @@ class ArmErrorModel(SwitchableTerms):
             reading += backlash_offsets(q, self.backlash_rad)
         return reading
 
+    def sagged_links(self, model: ArmModel, readings: ArrayLike,
+                     gravity_reference: ArrayLike) -> FloatArray:
+        """
+        Return the link positions at which the compliant encoders read ``readings``.
 
-def gravity_torques(model: ArmModel, positions: FloatArray, gravity_reference: ArrayLike,
-                    mass_kg: float) -> FloatArray:
-    """
-    Torque [N m] about each joint axis of a tip point mass's weight, shape (M, n).
+        The compliance term of ``encoder_readings`` inverted by fixed-point iteration (its
+        deflection is far below a radian); backlash is left out (it depends on the path).
 
-    The weight ``m g`` acts at the tip; the load a joint's motor holds is the moment about the
-    joint's current axis, ``((p_tip - p_j) x m g) . w_j``. Revolute joints only (prismatic
-    columns get the force along the axis).
-    """
-    g = np.asarray(gravity_reference, dtype=np.float64)
-    tip = tip_pose_from_joints(model, positions)[:, :3, 3]
-    weight = mass_kg * g
-    torques = np.empty(positions.shape)
-    # Current joint axes: the prefix exp([S_1] dq_1) ... exp([S_{j-1}] dq_{j-1}) moves joint j.
-    for j, joint in enumerate(model.joints):
-        if j == 0:
-            rotation = np.broadcast_to(np.eye(3), (positions.shape[0], 3, 3))
-            origin = np.zeros((positions.shape[0], 3))
-        else:
-            prefix = ArmModel(model.joints[:j])
-            pose = tip_pose_from_joints(prefix, positions[:, :j])
-            rotation, origin = pose[:, :3, :3], pose[:, :3, 3]
-        axis = rotation @ joint.axis
-        point = np.einsum('nij,j->ni', rotation, joint.point) + origin
-        if joint.type == 'prismatic':
-            torques[:, j] = axis @ weight
-            continue
-        torques[:, j] = np.sum(np.cross(tip - point, weight) * axis, axis=1)
-    return torques
+        Parameters
+        ----------
+        model : ArmModel
+            True chain.
+        readings : array_like, shape (M, n)
+            Encoder readings [rad].
+        gravity_reference : array_like, shape (3,)
+            Gravity in the reference frame [m/s^2].
+
+        Returns
+        -------
+        numpy.ndarray, shape (M, n)
+
+        """
+        e = np.array(readings, dtype=np.float64)
+        if e.ndim != 2 or e.shape[1] != model.dof:
+            raise ShapeError(f'readings: expected shape (M, {model.dof}), got {e.shape}')
+        q = e.copy()
+        if self.compliance_rad_per_nm > 0.0:
+            for _ in range(6):
+                q = e - self.compliance_rad_per_nm * gravity_torques(
+                    model, q, gravity_reference, self.tip_mass_kg)
+        return q
 
 
 def backlash_offsets(positions: FloatArray, play_rad: float) -> FloatArray:
