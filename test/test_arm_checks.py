@@ -7,7 +7,7 @@ import pytest
 
 from screw_calib.core.identification import (
     estimate_accuracy, IdentificationConfig, identify_recording)
-from screw_calib.core.identification.arm_checks import sag_column
+from screw_calib.core.identification.arm_checks import sag_harmonics
 from screw_calib.core.kinematics import (
     ArmModel, best_rotation, gravity_in_reference, gravity_torques, invert_transform,
     ranger_mark1, revolute, tip_pose_from_joints, workspace_poses)
@@ -49,7 +49,7 @@ def sagging(arm):
     return _identify(arm, ArmErrorModel(compliance_rad_per_nm=COMPLIANCE, tip_mass_kg=1.0))
 
 
-def test_sag_column_is_the_specific_force_change_of_the_deflection() -> None:
+def test_sag_harmonics_are_the_specific_force_change_of_the_deflection() -> None:
     # One horizontal joint, the IMU 0.4 m off the axis; gravity across it.
     axis = np.array([0.0, 1.0, 0.0])
     point = np.array([-0.4, 0.0, 0.05])
@@ -58,13 +58,15 @@ def test_sag_column_is_the_specific_force_change_of_the_deflection() -> None:
     dq = np.linspace(-0.3, 0.3, 7)
     kappa = 1e-5
     torque = gravity_torques(model, dq[:, None], gravity, 1.0)[:, 0]
+
     # The IMU frame at home is the reference: the specific force of gravity at link angle q.
     def specific_force(q):
         rotation = tip_pose_from_joints(model, q[:, None])[:, :3, :3]
         return -np.einsum('kji,j->ki', rotation, gravity)
     # The encoder reads dq; the link is at dq - kappa tau.
     change = specific_force(dq - kappa * torque) - specific_force(dq)
-    column = sag_column(dq, 0.0, axis, point, gravity)
+    constant, cos2, sin2 = sag_harmonics(axis, point, gravity)
+    column = constant + np.outer(np.cos(2.0 * dq), cos2) + np.outer(np.sin(2.0 * dq), sin2)
     # First order in the deflection (4e-5 rad here): equal to well within 1 % of the column.
     np.testing.assert_allclose(change, kappa * column, atol=1e-2 * kappa * 9.81)
     assert np.max(np.abs(column)) > 1.0

@@ -122,34 +122,33 @@ def sag_tip_mm(model: ArmModel, gravity_reference: FloatArray,
             for c, mm in zip(compliance, share)]
 
 
-def sag_column(positions: FloatArray, home: float, axis: FloatArray, point: FloatArray,
-               gravity_perp: FloatArray) -> FloatArray:
+def sag_harmonics(axis: FloatArray, point: FloatArray,
+                  gravity_perp: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """
     Return the specific-force change per unit ``kappa`` of a link sagging under 1 kg at the IMU.
 
+    With the torque ``tau(dq) = A cos dq + B sin dq`` and the fit's gravity slope
+    ``dG/ddq = sin dq g + cos dq (a x g)``, ``-tau dG/ddq`` is a constant plus a second
+    harmonic: ``constant + cos2 cos(2 dq) + sin2 sin(2 dq)`` [m/s^2 per rad/(N m) kg].
+
     Parameters
     ----------
-    positions : numpy.ndarray, shape (K,)
-        Encoder positions of the joint [rad].
-    home : float
-        Its home position [rad].
     axis, point, gravity_perp : numpy.ndarray, shape (3,)
         The rigid fit's axis, point and gravity across the axis, IMU frame at home.
 
     Returns
     -------
-    numpy.ndarray, shape (K, 3)
-        ``-tau(dq) dG/ddq`` [m/s^2 per rad/(N m) kg].
+    constant, cos2, sin2 : numpy.ndarray, shape (3,)
 
     """
-    dq = positions - home
     lever = -point - (axis @ -point) * axis                      # axis to the IMU, across
-    cos, sin = np.cos(dq)[:, None], np.sin(dq)[:, None]
-    # Torque of 1 kg at the IMU about the axis as the lever turns with the link.
-    torque = (cos[:, 0] * float(np.cross(lever, gravity_perp) @ axis)
-              + sin[:, 0] * float(np.cross(np.cross(axis, lever), gravity_perp) @ axis))
-    slope = sin * gravity_perp + cos * np.cross(axis, gravity_perp)
-    return -torque[:, None] * slope
+    across = np.cross(axis, gravity_perp)
+    cos_torque = float(np.cross(lever, gravity_perp) @ axis)
+    sin_torque = float(np.cross(np.cross(axis, lever), gravity_perp) @ axis)
+    constant = -0.5 * (cos_torque * across + sin_torque * gravity_perp)
+    cos2 = -0.5 * (cos_torque * across - sin_torque * gravity_perp)
+    sin2 = -0.5 * (cos_torque * gravity_perp + sin_torque * across)
+    return constant, cos2, sin2
 
 
 def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int, int]],
@@ -162,7 +161,8 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
     prep, joint, ranges, kernel, lag_s
         As ``fit.fit_joint`` was called.
     fit : JointFit
-        Its result, still in the IMU frame of the windows.
+        Its result, still in the IMU frame of the windows (with ``keep_rows``, its rows are
+        reused).
 
     Returns
     -------
@@ -177,17 +177,24 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
             < MIN_TORQUE_NM_PER_KG:
         return JointCompliance(name, math.nan, math.nan)
     home = float(prep.segmentation.home[joint])
-    pieces = filter_ranges(prep, joint, ranges, kernel, lag_s)
-    blocks, targets = point_design(prep.recording, pieces, fit.axis, fit.gyro_bias, kernel,
-                                   home, True)
+    pieces = fit.pieces if fit.pieces is not None else filter_ranges(
+        prep, joint, ranges, kernel, lag_s)
+    blocks, targets = fit.point_rows if fit.point_rows is not None else point_design(
+        prep.recording, pieces, fit.axis, fit.gyro_bias, kernel, home, True)
+    # The constant part lies in the fit's constant columns: the harmonics alone suffice.
+    _, cos2, sin2 = sag_harmonics(fit.axis, fit.point, fit.gravity_perp)
     extended = []
     for piece, block in zip(pieces, blocks):
-        column = filter_rows(sag_column(piece.positions, home, fit.axis, fit.point,
-                                        fit.gravity_perp), kernel.weights, kernel.stride)
+        double = 2.0 * (piece.positions - home)
+        column = (filter_rows(np.cos(double), kernel.weights, kernel.stride)[:, None] * cos2
+                  + filter_rows(np.sin(double), kernel.weights, kernel.stride)[:, None] * sin2)
         extended.append(np.concatenate([block, column[:, :, None]], axis=2))
     big = np.concatenate([b.reshape(-1, b.shape[2]) for b in extended])
     normal = big.T @ big
-    theta = np.linalg.lstsq(big, np.concatenate(targets), rcond=None)[0]
+    try:
+        theta = np.linalg.solve(normal, big.T @ np.concatenate(targets))
+    except np.linalg.LinAlgError:
+        return JointCompliance(name, math.nan, math.nan)
     middle = fit.residual_rms ** 2 * sum(banded_gram(b, kernel) for b in extended)
     inverse = np.linalg.pinv(normal)
     kappa_std = math.sqrt(max(float((inverse @ middle @ inverse)[-1, -1]), 0.0))

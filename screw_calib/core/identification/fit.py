@@ -98,6 +98,8 @@ class JointFit:
     body_axis: FloatArray
     lever_arm_m: float
     trace: FitTrace | None = None
+    pieces: list[FilteredRange] | None = None
+    point_rows: tuple[list[FloatArray], list[FloatArray]] | None = None
 
 
 def perpendicular_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -207,7 +209,8 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
 
 
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
-              kernel: Kernel, home: float, gravity_on: bool) -> PointFit:
+              kernel: Kernel, home: float, gravity_on: bool,
+              rows: tuple[list[FloatArray], list[FloatArray]] | None = None) -> PointFit:
     """
     Point, accelerometer constant and gravity from one linear solve of the filtered model.
 
@@ -235,13 +238,15 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         Home position of the joint [rad].
     gravity_on : bool
         Model gravity.
+    rows : tuple, optional
+        ``point_design`` of the same arguments, when the caller has it already.
 
     """
     rho0 = float(kernel.autocorrelation[0])
     axis, sigma_g2 = axis_fit.axis, axis_fit.gyro_noise_variance
     e1, e2 = perpendicular_basis(axis)
-    block_list, y_all = point_design(recording, pieces, axis, axis_fit.gyro_bias, kernel, home,
-                                     gravity_on)
+    block_list, y_all = rows if rows is not None else point_design(
+        recording, pieces, axis, axis_fit.gyro_bias, kernel, home, gravity_on)
     blocks_all = [blocks.reshape(-1, blocks.shape[2]) for blocks in block_list]
     big = np.concatenate(blocks_all)
     y = np.concatenate(y_all)
@@ -276,7 +281,7 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
 
 def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
               kernel: Kernel, lag_s: float, gravity_on: bool,
-              keep_trace: bool = False) -> JointFit:
+              keep_trace: bool = False, keep_rows: bool = False) -> JointFit:
     """
     Axis, gyro bias, point, accelerometer bias and gravity of one joint over its IMU ranges.
 
@@ -298,6 +303,9 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
         Model gravity.
     keep_trace : bool
         Also keep the filtered rows, measured and modelled (``JointFit.trace``).
+    keep_rows : bool
+        Also keep the filtered ranges and the point fit's rows (``JointFit.pieces``,
+        ``point_rows``) for a further fit on the same rows.
 
     Returns
     -------
@@ -307,8 +315,10 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
     """
     pieces = filter_ranges(prep, joint, ranges, kernel, lag_s)
     axis_fit = fit_axis(pieces, kernel, prep.names[joint])
-    point_fit = fit_point(prep.recording, pieces, axis_fit, kernel,
-                          float(prep.segmentation.home[joint]), gravity_on)
+    home = float(prep.segmentation.home[joint])
+    rows = point_design(prep.recording, pieces, axis_fit.axis, axis_fit.gyro_bias, kernel, home,
+                        gravity_on)
+    point_fit = fit_point(prep.recording, pieces, axis_fit, kernel, home, gravity_on, rows)
     axis = axis_fit.axis
     trace = None
     if keep_trace:
@@ -324,4 +334,5 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                     residual_rms=math.sqrt(point_fit.accel_noise_variance),
                     gyro_residual_rms=math.sqrt(axis_fit.gyro_noise_variance),
                     samples=int(sum(b - a for a, b in ranges)), offsets=np.zeros(0),
-                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, trace=trace)
+                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, trace=trace,
+                    pieces=pieces if keep_rows else None, point_rows=rows if keep_rows else None)

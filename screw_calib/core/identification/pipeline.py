@@ -433,7 +433,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                 f'({kernel.length * prep.dt_s:.2f} s plus margins)')
         clip_warning = clipped_in_windows(prep, j, windows, ranges, lag)
         fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
-                        keep_trace=config.fit_traces)
+                        keep_trace=config.fit_traces, keep_rows=prep.gravity_on)
         noisy, clips = find_noisy_clipping(prep, j, ranges, kernel, lag, gyro_noise)
         if not clips:
             noisy, clips = clipped_by_scale(prep, j, ranges, fit.scale, kernel, lag,
@@ -447,9 +447,10 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             ranges = [r for w in windows for r in window_index_ranges(prep, w, lag, min_length)]
             clip_warning = clipped_in_windows(prep, j, windows, ranges, lag)
             fit = fit_joint(prep, j, ranges, kernel, lag, prep.gravity_on,
-                            keep_trace=config.fit_traces)
+                            keep_trace=config.fit_traces, keep_rows=prep.gravity_on)
         vibration = vibration_ratio(prep, j, ranges)
         compliance[j] = joint_compliance(prep, j, ranges, kernel, lag, fit)
+        fit.pieces = fit.point_rows = None
         arcs, sweep = arc_sweep(windows)
         used[j] = (windows, arcs, sweep)
         to_reference_frame(fit, j, window_offsets(windows, home), screws_ref)
