@@ -7,7 +7,7 @@ simulates with ``core.simulation`` and identifies with the engine:
 - one row per error source at its datasheet magnitude, alone on top of the ideal IMU's white
   noise and constant bias: the consumer profile's level for IMU terms (``sensor_profile``),
   the hobby profile's for dropped and NaN samples (a wired consumer IMU has none), and
-  ``ARM_TERM_MAGNITUDES`` for the arm terms;
+  ``ARM_TERM_MAGNITUDES`` for the arm terms, and the hobby profile's compliance alone;
 - one row per profile (ideal, industrial, consumer, hobby) with all its sources at once.
 
 Each recording is what ``calibrate`` records: the arcs, then the default verification motion
@@ -74,6 +74,8 @@ def budget_cases() -> list[BudgetCase]:
     cases = [BudgetCase(f'imu: {term}', 'imu', term) for term in IMU_TERMS
              if term not in FLOOR_TERMS]
     cases += [BudgetCase(f'arm: {term}', 'arm', term) for term in ARM_TERMS]
+    # A hobby servo arm's compliance alone (20 x the budget's): the sag the engine names.
+    cases += [BudgetCase('arm: compliance, hobby level', 'hobby_arm', 'compliance')]
     cases += [BudgetCase(f'profile: {name}', 'profile', name) for name in PROFILE_NAMES]
     return cases
 
@@ -86,6 +88,8 @@ def case_errors(case: BudgetCase, seed: int) -> tuple:
         return profile.imu, profile.arm, profile.imu_rate_hz
     if case.kind == 'arm':
         return ideal.imu, ARM_TERM_MAGNITUDES.only(case.term), ideal.imu_rate_hz
+    if case.kind == 'hobby_arm':
+        return ideal.imu, sensor_profile('hobby', seed).arm.only(case.term), ideal.imu_rate_hz
     source = sensor_profile('hobby' if case.term in HOBBY_TERMS else 'consumer', seed).imu
     # The single source on top of the ideal IMU's own noise and bias.
     floor = {name: getattr(ideal.imu, name) for term in FLOOR_TERMS for name in IMU_TERMS[term]}

@@ -436,8 +436,10 @@ def check_vibration(recording: Recording,
             issues.append(DataIssue('vibration', 'warning', (
                 f'{label} axis {"xyz"[axis]}: narrowband vibration at {frequency:.1f} Hz, '
                 f'{rms:.3g} {unit} RMS ({ratio_text} above the noise floor): the IMU may not be '
-                'rigidly mounted or a motor shakes it; the identification filters it out, but '
-                'check the mount (a loose mount also bends at low frequency)')))
+                'rigidly mounted, a motor shakes it, or a position controller updating at that '
+                'rate steps the arm; the identification filters it out, but check the mount '
+                '(a loose mount also bends at low frequency) and the servo update rate (a '
+                'stepped command also jolts the arcs the fit uses)')))
     return issues
 
 
