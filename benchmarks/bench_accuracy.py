@@ -212,7 +212,8 @@ def main() -> None:
     parser.add_argument('--order-seeds', type=int, default=10,
                         help='shuffled recordings per arm of the chain order table')
     parser.add_argument('--order-filter', default='',
-                        help='run only the chain order rows whose arm/motion/imu contains this')
+                        help='run only the chain order rows whose arm/motion/imu contains one of '
+                        'these (comma-separated)')
     parser.add_argument('--no-order', action='store_true', help='skip the chain order table')
     parser.add_argument('--order-only', action='store_true',
                         help='run only the chain order table')
@@ -375,7 +376,8 @@ def honesty_main(args: argparse.Namespace, write: bool = True) -> dict:
 def order_main(args: argparse.Namespace, write: bool = True) -> dict:
     """Run the chain order cases, print their table; write ``ORDER_RESULTS`` when asked."""
     cases = run_order(args.order_seeds, tuple(
-        c for c in ORDER_CASES if args.order_filter in f'{c.arm}/{c.motion}/{c.imu}'))
+        c for c in ORDER_CASES
+        if any(text in f'{c.arm}/{c.motion}/{c.imu}' for text in args.order_filter.split(','))))
     print_order(cases)
     if write:
         ORDER_RESULTS.parent.mkdir(parents=True, exist_ok=True)

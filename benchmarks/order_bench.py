@@ -147,14 +147,15 @@ def run_order_case(case: OrderCase, seeds: int) -> dict:
     confidences = [r['confidence'] for r in rows if math.isfinite(r['confidence'])]
     wrong = [r['confidence'] for r in rows if not r['right'] and math.isfinite(r['confidence'])]
     tips = [r['tip_mm'] for r in rows if math.isfinite(r['tip_mm'])]
+    holds = [r['orientation_error_deg_max'] for r in rows
+             if math.isfinite(r['orientation_error_deg_max'])]
     return {'arm': case.arm, 'dof': model.dof, 'motion': case.motion, 'imu': case.imu,
             'rows': rows, 'right': sum(r['right'] for r in rows), 'seeds': seeds,
             'min_confidence': float(min(confidences)) if confidences else float('nan'),
             'max_confidence_wrong': float(max(wrong)) if wrong else float('nan'),
             'tip_mm_mean': float(np.mean(tips)) if tips else float('nan'),
             'tip_mm_worst': float(max(tips)) if tips else float('nan'),
-            'hold_error_deg_worst': float(np.nanmax(
-                [r['orientation_error_deg_max'] for r in rows] + [np.nan])),
+            'hold_error_deg_worst': float(max(holds)) if holds else float('nan'),
             'cpu_s_mean': float(np.mean([r['cpu_s'] for r in rows]))}
 
 

@@ -226,10 +226,8 @@ class RotationScorer:
             self._leaf(order, rotation, predicted)
         return self.objective(*self.leaves[order])
 
-    def _axis(self, k: int, suffix: tuple[int, ...]) -> int:
+    def _axis(self, k: int, suffix: tuple[int, ...]) -> None:
         """Set joint ``k``'s reference-frame axis for the placed ``suffix``."""
-        if not self.posed:
-            return k
         turn = np.eye(3)
         for i in suffix:
             if self.offsets[k, i] != 0.0:
@@ -237,11 +235,11 @@ class RotationScorer:
         self.axes[k] = turn @ self.window_axes[k]
         self.skews[k] = skew(self.axes[k])
         self.skews2[k] = self.skews[k] @ self.skews[k]
-        return k
 
     def _step(self, k: int, suffix: tuple[int, ...], rotation: FloatArray,
               predicted: FloatArray) -> tuple[FloatArray, FloatArray]:
-        self._axis(k, suffix)
+        if self.posed:
+            self._axis(k, suffix)
         column = (self.axes[k] @ rotation).reshape(3, self.count)
         turned = rotation + self.sines[k] * (self.skews[k] @ rotation) \
             + self.versines[k] * (self.skews2[k] @ rotation)
@@ -252,13 +250,14 @@ class RotationScorer:
         gyro_rss = float(np.sum((self.gyro - predicted) ** 2))
         accel_rss = 0.0
         if self.down is not None and self.static.any():
-            rotations = rotation.reshape(3, 3, self.count)[:, :, self.static]
-            down = self.down
             if self.fit_down:
                 # Least squares over the rests: a_m = R_m^T d  =>  d = mean(R_m a_m).
+                rotations = rotation.reshape(3, 3, self.count)[:, :, self.static]
                 down = np.einsum('ijm,jm->i', rotations, self.accel_static) \
                     / self.accel_static.shape[1]
-            expected = np.einsum('i,ijm->jm', down, rotations)
+                expected = np.einsum('i,ijm->jm', down, rotations)
+            else:
+                expected = (self.down @ rotation).reshape(3, self.count)[:, self.static]
             accel_rss = float(np.sum((self.accel_static - expected) ** 2))
         self.leaves[order] = (gyro_rss, accel_rss)
 
@@ -270,5 +269,9 @@ class RotationScorer:
         for k in range(self.n):
             if k in suffix:
                 continue
-            turned, summed = self._step(k, suffix, rotation, predicted)
-            self._place((k,) + suffix, turned, summed)
+            if self.posed:
+                self._axis(k, suffix)
+            column = (self.axes[k] @ rotation).reshape(3, self.count)
+            turned = rotation + self.sines[k] * (self.skews[k] @ rotation) \
+                + self.versines[k] * (self.skews2[k] @ rotation)
+            self._place((k,) + suffix, turned, predicted + column * self.rates[k])
