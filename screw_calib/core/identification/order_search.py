@@ -27,7 +27,7 @@ from screw_calib.core.kinematics import (
 #: Longest chain whose order is searched exhaustively (7! = 5040 leaves).
 MAX_EXHAUSTIVE_DOF = 7
 #: Seeded random starts of the local search (besides the JointState order).
-SEARCH_STARTS = 6
+SEARCH_STARTS = 12
 #: Seed of the local search's random starts (the search is deterministic).
 SEARCH_SEED = 12
 
