@@ -7,7 +7,9 @@ import pytest
 
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.identification.sensor_terms import apply_sensor_terms, SensorTerms
-from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1, tip_pose_from_joints
+from screw_calib.core.kinematics import (
+    axis_errors_deg, gravity_in_reference, ranger_mark1, rotation_vector_from_matrix,
+    tip_pose_from_joints)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.recording import Recording
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
@@ -30,15 +32,17 @@ def _rotation_x(angle: float) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def _distorted_recording(seed: int, distort: bool,
-                         accel_scale: float = 1.0) -> tuple[Recording, object]:
+def _distorted_recording(seed: int, distort: bool, accel_scale: float = 1.0,
+                         triad_only: bool = False) -> tuple[Recording, object]:
     model, base_to_reference = ranger_mark1()
     plan = plan_calibration(model.home, ArcProtocol())
     recording, truth = simulate_recording(model, gravity_in_reference(base_to_reference), plan,
                                           None, SimulationConfig(seed=seed), return_truth=True)
     gyro, accel = truth.gyro, truth.accel
     stamps = recording.imu_stamp_ns
-    if distort:
+    if triad_only:
+        gyro = gyro @ _rotation_x(TRIAD_ROTATION_RAD).T
+    elif distort:
         gyro = gyro @ (GYRO_MATRIX @ _rotation_x(TRIAD_ROTATION_RAD)).T
         accel = accel @ ACCEL_MATRIX.T
         since = (stamps - stamps[0]).astype(np.float64)
@@ -100,6 +104,28 @@ def test_sensor_terms_fix_the_calibration(distorted):
     assert fixed < 1.0, f'{fixed:.3f} mm with the terms, {raw:.3f} mm without'
 
 
+def test_triad_rotation_alone_is_applied_as_a_rotation():
+    # The full matrix set is not significant from arcs alone; the rotation (3 parameters) is.
+    recording, model = _distorted_recording(seed=2, distort=False, triad_only=True)
+    result = identify_recording(recording)
+    imu = result.metadata['imu']
+    assert imu['matrix_terms'] == ['gyro rotation']
+    assert any('accelerometer matrix' in note and 'weakly observable' in note
+               for note in imu['unobservable'])
+    np.testing.assert_allclose(imu['accel_matrix'], np.eye(3), atol=0.0)
+    estimate = np.array(imu['gyro_matrix'])
+    np.testing.assert_allclose(estimate @ estimate.T, np.eye(3), atol=1e-12)
+    truth = _rotation_x(TRIAD_ROTATION_RAD)
+    miss = float(np.linalg.norm(rotation_vector_from_matrix(estimate @ truth.T)))
+    assert miss < 0.1 * TRIAD_ROTATION_RAD, f'{math.degrees(miss):.3f} deg off the triad rotation'
+    # The axes come from the gyro: corrected they are in the accelerometer's frame, the truth's.
+    plain = identify_recording(recording, IdentificationConfig(estimate_sensor_terms=False))
+    assert axis_errors_deg(plain.model, model).max() > 0.4
+    assert axis_errors_deg(result.model, model).max() < 0.1
+    fixed, raw = _aligned_tip_rms_mm(result.model, model), _aligned_tip_rms_mm(plain.model, model)
+    assert fixed < 0.5 * raw, f'{fixed:.3f} mm with the rotation, {raw:.3f} mm without'
+
+
 def test_ideal_imu_leaves_the_engine_unchanged():
     recording, model = _distorted_recording(seed=0, distort=False)
     result = identify_recording(recording)
@@ -153,7 +179,8 @@ def test_imu_section_round_trip_and_validation():
     model, _ = ranger_mark1()
     terms = SensorTerms(accel_matrix=ACCEL_MATRIX, gyro_matrix=GYRO_MATRIX,
                         matrices_applied=True, lag_drift=3e-4, lag_drift_std=2e-6,
-                        drift_applied=True, unobservable=('lag drift: move more joints',))
+                        drift_applied=True, unobservable=('lag drift: move more joints',),
+                        matrix_terms=('gyro rotation', 'gyro scale'))
     text = dumps_calibration(model, {'imu': terms.to_dict()})
     body = yaml.safe_load(text)['screw_calib']
     assert 'imu' in body and 'imu' not in body.get('metadata', {})
@@ -162,6 +189,7 @@ def test_imu_section_round_trip_and_validation():
     assert read['accel_matrix_std'][0][0] is None      # not estimated: null, not a number
     assert read['lag_drift'] == 3e-4 and read['drift_applied'] is True
     assert read['unobservable'] == ['lag drift: move more joints']
+    assert SensorTerms.from_dict(read).matrix_terms == ('gyro rotation', 'gyro scale')
     assert 'imu' not in loads_calibration(dumps_calibration(model)).metadata
     body['imu']['gyro_matrix'] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     with pytest.raises(ModelError, match='imu.gyro_matrix'):

@@ -35,7 +35,9 @@ mapping produced here::
         gyro_matrix: [[...]]      # raw gyro = M_g omega + b_g, omega in the accel frame
         gyro_matrix_std: [[...]]
         matrices_applied: false   # the matrices are identity unless applied
-        significance_f: 1.2
+        matrix_terms: []          # applied: [gyro rotation, gyro scale, gyro cross-axis,
+                                  # accelerometer matrix], the largest nested set significant
+        significance_f: 1.2       # largest F of the terms left unapplied
         accel_scale_from_gravity: 1.0003   # rest |accel| / gravity_magnitude
         unobservable: [...]       # terms the motion left unobservable, with the motion to fix it
         calibration:              # optional: the IMU pass (multi-position calibration)
@@ -103,7 +105,8 @@ IMU_MATRIX_KEYS = ('accel_matrix', 'accel_matrix_std', 'gyro_matrix', 'gyro_matr
 IMU_NUMBER_KEYS = ('lag_offset_s', 'lag_drift', 'lag_drift_std', 'significance_f',
                    'accel_scale_from_gravity', 'accel_delay_s', 'accel_delay_std_s')
 IMU_FLAG_KEYS = ('drift_applied', 'matrices_applied', 'accel_delay_applied')
-IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable', 'calibration')
+IMU_KEYS = IMU_NUMBER_KEYS + IMU_FLAG_KEYS + IMU_MATRIX_KEYS + ('unobservable', 'matrix_terms',
+                                                                'calibration')
 #: Keys of ``imu.calibration`` (the IMU pass: ``core.identification.ImuCalibration``).
 PASS_MATRIX_KEYS = ('accel_matrix', 'gyro_matrix', 'accel_matrix_std', 'gyro_matrix_std')
 PASS_VECTOR_KEYS = ('accel_bias', 'gyro_bias', 'accel_bias_std', 'gyro_bias_std')

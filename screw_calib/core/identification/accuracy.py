@@ -56,6 +56,9 @@ NOISE_RATIO_TOLERANCE = 0.1
 #: Significance F of IMU matrices left unapplied above which they count as a misfit (ideal-IMU
 #: recordings gave up to 2.3 in bench_accuracy, industrial ones 3.0 and 7.2).
 MATRIX_MISFIT_F = 2.5
+#: The sensor-term (``imu.matrix_terms``) that completes each matrix, by its std key.
+FULLY_APPLIED_TERM = {'accel_matrix_std': 'accelerometer matrix',
+                      'gyro_matrix_std': 'gyro cross-axis'}
 #: Verification ratio above which the verification fails (misfit far above the prediction).
 VERIFICATION_FAIL_RATIO = 3.0
 #: Verification ratio up to which the hold misfit counts as scatter (2 (K - 1) squared normal
@@ -193,13 +196,20 @@ def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
     """
     Per-element variance of an IMU matrix the data show but the engine left unapplied.
 
-    ``significance_f`` is the residual drop the matrices would bring per parameter, in noise
-    variances: above ``MATRIX_MISFIT_F`` the unapplied matrix is taken to differ from identity
-    by ``(F - 1)`` times its element variance. Zero when applied (its residual error is in
-    the fit residuals) or not estimated.
+    ``significance_f`` is the residual drop the unapplied matrix terms would bring per
+    parameter, in noise variances: above ``MATRIX_MISFIT_F`` an unapplied matrix is taken to
+    differ from its estimate by ``(F - 1)`` times its element variance. Zero when the matrix is
+    applied in full (its residual error is in the fit residuals) or not estimated.
 
     """
-    if not imu or imu.get('matrices_applied') or imu.get('significance_f') is None:
+    if not imu or imu.get('significance_f') is None:
+        return 0.0
+    terms = imu.get('matrix_terms')
+    if terms is None:
+        applied = bool(imu.get('matrices_applied'))
+    else:
+        applied = FULLY_APPLIED_TERM[key] in terms
+    if applied:
         return 0.0
     significance = float(imu['significance_f'])
     std = np.array(imu.get(key) or [], dtype=np.float64)

@@ -182,8 +182,9 @@ def sensor_warnings(terms: SensorTerms, gravity_on: bool) -> list[str]:
         out.append(f'the accelerometer measures gravity {scale:.4f} x gravity_magnitude: '
                    f'accelerometer scale error (corrected only where the matrices are '
                    f'applied), or set gravity_magnitude to the local value')
-    if not terms.matrices_applied and terms.significance_f > MATRIX_WARNING_F:
-        out.append(f'IMU distortion (scale, cross-axis, triad misalignment) is visible '
-                   f'(F = {terms.significance_f:.1f}) but too weakly observable to correct: '
-                   f'{MATRIX_MOTION_ADVICE}')
+    if terms.significance_f > MATRIX_WARNING_F:
+        applied = ', '.join(terms.matrix_terms) or 'none'
+        out.append(f'IMU distortion (scale, cross-axis, triad misalignment) beyond the terms '
+                   f'applied ({applied}) is visible (F = {terms.significance_f:.1f}) but too '
+                   f'weakly observable to correct: {MATRIX_MOTION_ADVICE}')
     return out

@@ -15,10 +15,16 @@ a fit over all joints at once sees them:
   gravity-rotation terms ``-M_a g_perp`` and ``M_a (a x g_perp)``) keeps its normal matrix;
   a Gauss-Newton fit over all joints then finds ``M_a``, gravity (magnitude
   ``gravity_magnitude``), each joint's axis in the accelerometer frame, lever arm and bias, and
-  ``M_g`` from the gyro regression vectors ``w_j = M_g a_j``. The matrices are applied only when
-  they explain the data significantly better than identity matrices (an F test): short arcs
-  about one home leave them weakly observable, and a noisy estimate would cost more than the
-  distortion it removes.
+  ``M_g = (I + S_g) Exp(theta)`` from the gyro regression vectors ``w_j = M_g a_j``.
+- **Nested models.** Short arcs about one home leave the full set weakly observable, and a
+  noisy estimate would cost more than the distortion it removes; its parts are not equally
+  weak. The triad rotation ``theta`` needs only each joint's axis as both sensors see it (the
+  accelerometer through its lever-arm and gravity-rotation terms, both perpendicular to the
+  axis); the gyro scale and cross-axis (``S_g``) add the encoders' angles; the accelerometer
+  matrix needs lengths (lever arms, gravity) that these arcs barely turn. The models identity,
+  + rotation, + gyro scale, + gyro cross-axis, + accelerometer matrix are fitted in that order
+  and each step is kept when its F test passes; the largest kept model is applied, and the
+  terms left out go to ``unobservable`` with the motion that would fix them.
 
 ``apply_sensor_terms`` turns the raw recording into a corrected one (encoder stamps moved by the
 lag line, IMU samples through the inverse matrices); the engine then fits the corrected
@@ -37,7 +43,7 @@ from screw_calib.core.errors import DataError
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
-from screw_calib.core.kinematics import FloatArray
+from screw_calib.core.kinematics import FloatArray, rotation_about_axis
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, Kernel
 
@@ -83,11 +89,15 @@ class SensorTerms:
     gyro_matrix_std : numpy.ndarray, shape (3, 3)
         Standard deviations of its entries (NaN when not estimated).
     matrices_applied : bool
-        Whether the matrices differ significantly from identity and are applied.
+        Whether any matrix term is applied (``matrix_terms``).
+    matrix_terms : tuple of str
+        The matrix terms applied (of ``MATRIX_TERM_SLICES``: the largest nested model the data
+        support); every other part of the matrices is identity.
     drift_applied : bool
         Whether the lag drift is applied.
     significance_f : float
-        F statistic of the matrix fit (NaN when not estimated).
+        Largest F statistic of the matrix terms left unapplied: the variance they would explain
+        per parameter over the residual variance (NaN when not estimated or all applied).
     accel_scale_from_gravity : float
         Gravity magnitude the accelerometer reports (identity matrices, biases separated by
         the gravity rotation of every joint) over ``gravity_magnitude``; NaN when not
@@ -105,6 +115,7 @@ class SensorTerms:
     gyro_matrix: FloatArray = field(default_factory=lambda: np.eye(3))
     gyro_matrix_std: FloatArray = field(default_factory=lambda: np.full((3, 3), math.nan))
     matrices_applied: bool = False
+    matrix_terms: tuple[str, ...] = ()
     drift_applied: bool = False
     significance_f: float = math.nan
     accel_scale_from_gravity: float = math.nan
@@ -130,6 +141,7 @@ class SensorTerms:
             'gyro_matrix': matrix(self.gyro_matrix),
             'gyro_matrix_std': matrix(self.gyro_matrix_std),
             'matrices_applied': bool(self.matrices_applied),
+            'matrix_terms': list(self.matrix_terms),
             'significance_f': None if not math.isfinite(self.significance_f)
             else float(self.significance_f),
             'accel_scale_from_gravity': None if not math.isfinite(self.accel_scale_from_gravity)
@@ -171,6 +183,7 @@ class SensorTerms:
                     gyro_matrix=matrix('gyro_matrix', np.eye(3)),
                     gyro_matrix_std=matrix('gyro_matrix_std', np.full((3, 3), math.nan)),
                     matrices_applied=bool(data.get('matrices_applied', False)),
+                    matrix_terms=tuple(data.get('matrix_terms') or ()),
                     drift_applied=bool(data.get('drift_applied', False)),
                     significance_f=number('significance_f', math.nan),
                     accel_scale_from_gravity=number('accel_scale_from_gravity', math.nan),
@@ -385,29 +398,92 @@ def _symmetric(e: FloatArray) -> FloatArray:
 #: joint (axis 2, lever arm 2, accelerometer bias 3) of the all-joint fit.
 GLOBAL_PARAMETERS = 18
 JOINT_PARAMETERS = 7
+#: Global parameter slices: the accelerometer's symmetric part, gravity, and the gyro matrix
+#: ``(I + S_g) Exp(theta)``: the triad rotation ``theta``, then the diagonal (per-axis scale) and
+#: off-diagonal entries of the symmetric ``S_g``.
+ACCEL_SLICE, GRAVITY_SLICE = slice(0, 6), slice(6, 9)
+GYRO_ROTATION_SLICE, GYRO_SCALE_SLICE, GYRO_CROSS_SLICE = slice(9, 12), slice(12, 15), \
+    slice(15, 18)
+
+
+#: Matrix terms of the nested models, each with its global parameters.
+MATRIX_TERM_SLICES = {
+    'gyro rotation': GYRO_ROTATION_SLICE,
+    'gyro scale': GYRO_SCALE_SLICE,
+    'gyro cross-axis': GYRO_CROSS_SLICE,
+    'accelerometer matrix': ACCEL_SLICE,
+}
+
+
+@dataclass(frozen=True)
+class MatrixModel:
+    """
+    One of the nested sensor-matrix models of the all-joint fit.
+
+    Attributes
+    ----------
+    terms : tuple of str
+        Free matrix terms (keys of ``MATRIX_TERM_SLICES``); every other part is identity.
+
+    """
+
+    terms: tuple[str, ...]
+
+    @property
+    def parameters(self) -> int:
+        """Free matrix parameters."""
+        return sum(MATRIX_TERM_SLICES[t].stop - MATRIX_TERM_SLICES[t].start for t in self.terms)
+
+    def active(self) -> FloatArray:
+        """Mask of the free global parameters (gravity always free)."""
+        mask = np.zeros(GLOBAL_PARAMETERS, dtype=bool)
+        mask[GRAVITY_SLICE] = True
+        for term in self.terms:
+            mask[MATRIX_TERM_SLICES[term]] = True
+        return mask
+
+
+#: The nested models, simplest first: each adds one term to the one before. The triad rotation
+#: (3 parameters) needs only each joint's axis seen by both sensors; the gyro scale and
+#: cross-axis need the encoders' angles too, the accelerometer matrix the lever arms' and
+#: gravity's lengths over arcs that turn gravity little.
+MATRIX_MODELS = tuple(MatrixModel(tuple(MATRIX_TERM_SLICES)[:k])
+                      for k in range(len(MATRIX_TERM_SLICES) + 1))
+
+
+def _rotation_from_vector(theta: FloatArray) -> FloatArray:
+    angle = math.sqrt(float(theta @ theta))
+    if angle < 1e-15:
+        return np.eye(3)
+    return rotation_about_axis(theta / angle, angle)
+
+
+def gyro_matrix_from(x: FloatArray) -> FloatArray:
+    """Return the gyro matrix ``(I + S_g) Exp(theta)`` of the fit's global parameters."""
+    return (np.eye(3) + _symmetric(x[GYRO_SCALE_SLICE.start:GYRO_CROSS_SLICE.stop])) \
+        @ _rotation_from_vector(x[GYRO_ROTATION_SLICE])
 
 
 class _AllJointModel:
     """Parameters and residuals of the all-joint fit (internal)."""
 
     def __init__(self, stats: Sequence[_FreeJointStatistics], gravity_magnitude: float,
-                 fit_matrices: bool, gravity_prior: bool = True) -> None:
+                 matrices: MatrixModel, gravity_prior: bool = True) -> None:
         self.stats = stats
         self.gravity_prior = gravity_prior
         self.g0 = gravity_magnitude
-        self.fit_matrices = fit_matrices
+        self.matrices = matrices
         self.bases = [s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats]
         self.frames = [_tangent_basis(b) for b in self.bases]
 
     def unpack(self, x: FloatArray):
         n = len(self.stats)
-        e = x[0:6] if self.fit_matrices else np.zeros(6)
-        accel = np.eye(3) + _symmetric(e)
-        gravity = x[6:9]
-        gyro = x[9:18].reshape(3, 3)
+        accel = np.eye(3) + _symmetric(x[ACCEL_SLICE])
+        gravity = x[GRAVITY_SLICE]
+        gyro = gyro_matrix_from(x)
         axes, levers, biases = [], [], []
         for j in range(n):
-            k = 18 + 7 * j
+            k = GLOBAL_PARAMETERS + JOINT_PARAMETERS * j
             e1, e2 = self.frames[j]
             a = self.bases[j] + x[k] * e1 + x[k + 1] * e2
             a = a / math.sqrt(float(a @ a))
@@ -436,9 +512,7 @@ class _AllJointModel:
         return np.concatenate(out)
 
     def initial(self, gravity_guess: FloatArray) -> FloatArray:
-        axes = np.stack(self.bases, axis=1)
-        gyro0 = np.stack([s.gyro_vector for s in self.stats], axis=1) @ np.linalg.pinv(axes)
-        x = [np.zeros(6), np.asarray(gravity_guess, dtype=float), gyro0.ravel()]
+        x = [np.zeros(6), np.asarray(gravity_guess, dtype=float), np.zeros(9)]
         for s, a, (e1, e2) in zip(self.stats, self.bases, self.frames):
             lever = s.coefficients[1]
             g_par = float(a @ gravity_guess) * a
@@ -451,8 +525,7 @@ def _gauss_newton(model: _AllJointModel,
                   x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Minimise the model's residuals from ``x``; return x, residuals and Jacobian."""
     active = np.ones(x.size, dtype=bool)
-    if not model.fit_matrices:
-        active[:6] = False
+    active[:GLOBAL_PARAMETERS] = model.matrices.active()
     jac = np.zeros((0, x.size))
     resid = model.residuals(x)
     joints = len(model.stats)
@@ -493,13 +566,17 @@ def _gauss_newton(model: _AllJointModel,
             damping *= 10.0
         if not improved or float(np.max(np.abs(delta))) < 1e-10:
             break
-    return x, resid, jac
+    return x, resid, jac[:, active]
 
 
 def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: FloatArray,
                         gravity_magnitude: float) -> dict | None:
     """
-    All-joint fit of the accelerometer and gyro matrices, with and without them.
+    All-joint fit of the nested sensor-matrix models; the simplest one the data support.
+
+    Every model of ``MATRIX_MODELS`` is fitted; each one's F statistic (the variance it
+    explains per added parameter over the previous accepted model, over the residual variance of
+    the largest model) decides whether it is accepted.
 
     Parameters
     ----------
@@ -513,7 +590,8 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     Returns
     -------
     dict or None
-        ``accel_matrix``, ``gyro_matrix``, their standard deviations and ``significance_f``;
+        ``accel_matrix``, ``gyro_matrix``, their standard deviations, ``model`` (the selected
+        one), ``significance_f`` (of the selected step) and ``candidates`` (name, F per step);
         None when the axes are coplanar or the fit fails.
 
     """
@@ -521,26 +599,63 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     singular = np.linalg.svd(axes, compute_uv=False)
     if len(stats) < 3 or singular[-1] < 0.2:
         return None
-    fixed = _AllJointModel(stats, gravity_magnitude, fit_matrices=False)
-    x0, resid0, _ = _gauss_newton(fixed, fixed.initial(gravity_guess))
-    scale_only = _AllJointModel(stats, gravity_magnitude, fit_matrices=False,
+    fits = []
+    x = None
+    for matrices in MATRIX_MODELS:
+        model = _AllJointModel(stats, gravity_magnitude, matrices)
+        x, resid, jac = _gauss_newton(model, model.initial(gravity_guess) if x is None else x)
+        fits.append((matrices, model, x, float(resid @ resid), jac))
+    # Gravity's magnitude with the accelerometer matrix identity: the accelerometer's scale.
+    gyro_only = len(MATRIX_MODELS) - 2
+    scale_only = _AllJointModel(stats, gravity_magnitude, MATRIX_MODELS[gyro_only],
                                 gravity_prior=False)
-    gravity_free = scale_only.unpack(_gauss_newton(scale_only, x0)[0])[1]
-    free = _AllJointModel(stats, gravity_magnitude, fit_matrices=True)
-    x1, resid1, jac = _gauss_newton(free, x0)
-    chi0, chi1 = float(resid0 @ resid0), float(resid1 @ resid1)
-    dof = resid1.size - x1.size
-    if not (math.isfinite(chi1) and dof > 0 and chi1 > 0):
+    gravity_free = scale_only.unpack(_gauss_newton(scale_only, fits[gyro_only][2])[0])[1]
+    chi_full, jac_full = fits[-1][3], fits[-1][4]
+    dof = jac_full.shape[0] - jac_full.shape[1]
+    if not (math.isfinite(chi_full) and dof > 0 and chi_full > 0):
         return None
-    scale = chi1 / dof
-    significance = (chi0 - chi1) / 6.0 / scale
-    cov = np.linalg.pinv(jac.T @ jac) * scale
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    accel, _, gyro, *_ = free.unpack(x1)
-    return {'accel_matrix': accel, 'gyro_matrix': gyro,
+    variance = chi_full / dof
+    chosen, steps = 0, []
+    for k in range(1, len(fits)):
+        extra = fits[k][0].parameters - fits[chosen][0].parameters
+        f = (fits[chosen][3] - fits[k][3]) / extra / variance
+        steps.append((fits[k][0], f, k))
+        if f > MATRIX_SIGNIFICANCE_F:
+            chosen = k
+    matrices, model, x, _, jac = fits[chosen]
+    accel, _, gyro, *_ = model.unpack(x)
+    # Each matrix's uncertainty from the selected model where it is applied, else from the
+    # largest model (how far from identity the data could place it).
+    accel_std, _ = _matrix_std(fits[chosen] if 'accelerometer matrix' in matrices.terms
+                               else fits[-1], variance)
+    _, gyro_std = _matrix_std(fits[chosen] if matrices.terms else fits[-1], variance)
+    return {'accel_matrix': accel, 'gyro_matrix': gyro, 'model': matrices,
             'accel_scale': float(np.linalg.norm(gravity_free)) / gravity_magnitude,
-            'accel_matrix_std': np.abs(_symmetric(std[:6])),
-            'gyro_matrix_std': std[9:18].reshape(3, 3), 'significance_f': float(significance)}
+            'accel_matrix_std': accel_std, 'gyro_matrix_std': gyro_std,
+            'significance_f': max((f for _, f, k in steps if k > chosen), default=math.nan),
+            'unapplied': tuple(t for t in MATRIX_MODELS[-1].terms if t not in matrices.terms)}
+
+
+def _matrix_std(fit: tuple, variance: float) -> tuple[FloatArray, FloatArray]:
+    """Return the accelerometer and gyro matrix entries' standard deviations of one fit."""
+    matrices, model, x, _, jac = fit
+    cov = np.zeros((x.size, x.size))
+    active = np.ones(x.size, dtype=bool)
+    active[:GLOBAL_PARAMETERS] = matrices.active()
+    cov[np.ix_(active, active)] = np.linalg.pinv(jac.T @ jac) * variance
+    accel_std = np.abs(_symmetric(np.sqrt(np.maximum(np.diag(cov)[ACCEL_SLICE], 0.0))))
+    # The gyro matrix is a function of (theta, S_g): its entries' covariance through the
+    # derivative of that function at the estimate.
+    part = slice(GYRO_ROTATION_SLICE.start, GYRO_CROSS_SLICE.stop)
+    base = gyro_matrix_from(x).ravel()
+    derivative = np.zeros((9, 9))
+    for i in range(9):
+        probe = x.copy()
+        probe[part.start + i] += 1e-7
+        derivative[:, i] = (gyro_matrix_from(probe).ravel() - base) / 1e-7
+    gyro_cov = derivative @ cov[part, part] @ derivative.T
+    gyro_std = np.sqrt(np.maximum(np.diag(gyro_cov), 0.0)).reshape(3, 3)
+    return accel_std, gyro_std
 
 
 #: F statistic above which an unapplied matrix estimate still earns a warning.
@@ -632,15 +747,14 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
         notes.append(f'accelerometer and gyro matrices: need {MIN_MATRIX_JOINTS} or more joints '
                      f'with non-coplanar axes, each moved alone from home')
         return SensorTerms(**terms, unobservable=tuple(notes))
-    applied = fit['significance_f'] > MATRIX_SIGNIFICANCE_F
-    if not applied:
-        significance = fit['significance_f']
-        notes.append(f'accelerometer and gyro matrices: weakly observable from these arcs '
-                     f'(F = {significance:.1f}, applied above '
+    selected = fit['model']
+    if fit['unapplied']:
+        notes.append(f'{", ".join(fit["unapplied"])}: weakly observable from these arcs '
+                     f'(F = {fit["significance_f"]:.1f} at most, applied above '
                      f'{MATRIX_SIGNIFICANCE_F:g}); {MATRIX_MOTION_ADVICE}')
+    applied = selected.parameters > 0
     return SensorTerms(**terms, accel_scale_from_gravity=fit['accel_scale'],
-                       accel_matrix=fit['accel_matrix'] if applied else np.eye(3),
-                       accel_matrix_std=fit['accel_matrix_std'],
-                       gyro_matrix=fit['gyro_matrix'] if applied else np.eye(3),
-                       gyro_matrix_std=fit['gyro_matrix_std'], matrices_applied=applied,
+                       accel_matrix=fit['accel_matrix'], accel_matrix_std=fit['accel_matrix_std'],
+                       gyro_matrix=fit['gyro_matrix'], gyro_matrix_std=fit['gyro_matrix_std'],
+                       matrices_applied=applied, matrix_terms=selected.terms,
                        significance_f=fit['significance_f'], unobservable=tuple(notes))
