@@ -17,7 +17,12 @@ the best rotation of the identified reference frame onto the true one
 whether a warning fired (the note that no IMU pass was found, which every such recording gets,
 is not counted), the accuracy estimate the calibration file gets (``assess_accuracy``:
 ``tip_rms_mm``) and its ratio to the tip RMS, as mean / worst over the seeds (the ratio as
-its range). A failed identification is a row too (its error).
+its range). A failed identification is a row too (its error). The JSON rows also hold the
+worst axis error after the frame rotation (``aligned_axis_deg``), the IMU matrix terms applied
+(``matrix_terms``) and the frame floor (``frame_floor_deg``): the angle between the simulated
+case frame (the truth's reference) and the orthonormal frame nearest the accelerometer's
+sensing axes (the engine's reference, the polar factor of the accelerometer matrix), which no
+recording can observe.
 
 On an arm whose joints give under gravity the tip RMS compares the identified model with the
 rigid true one, whose home differs from the encoders' by the sag at home; the arm itself sags
@@ -34,9 +39,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import json
+import math
 from pathlib import Path
 import time
 
+from imu_pass_bench import aligned_axis_errors_deg
 import numpy as np
 
 from screw_calib.core.identification import assess_accuracy, identify_recording
@@ -116,6 +123,12 @@ def in_use_tip_rms_mm(identified: ArmModel, truth: ArmModel, arm: ArmErrorModel,
     return float(1e3 * np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
 
 
+def frame_floor_deg(accel_matrix: np.ndarray) -> float:
+    """Angle [deg] of the rotation between a sensor's case and its accelerometer's polar frame."""
+    u, _, vt = np.linalg.svd(accel_matrix)
+    return math.degrees(math.acos(min(1.0, (float(np.trace(u @ vt)) - 1.0) / 2.0)))
+
+
 def run_row(case: BudgetCase, seeds: int, verification: bool = True) -> dict:
     """Simulate, identify and estimate one row for every seed (arcs, then the verification)."""
     model, base = ranger_mark1()
@@ -144,7 +157,11 @@ def run_row(case: BudgetCase, seeds: int, verification: bool = True) -> dict:
                'axis_deg': float(axis_errors_deg(result.model, model).max()),
                'warned': bool(warnings), 'warnings': warnings,
                'estimate_mm': estimate.tip_rms_mm,
-               'verification_ratio': estimate.verification_ratio}
+               'verification_ratio': estimate.verification_ratio,
+               'aligned_axis_deg': float(aligned_axis_errors_deg(result.model, model).max()),
+               'matrix_terms': list((result.model.metadata.get('imu') or {}).get(
+                   'matrix_terms') or []),
+               'frame_floor_deg': frame_floor_deg(imu.accel_matrix())}
         if arm.compliance_rad_per_nm > 0.0:
             row['in_use_tip_mm'] = in_use_tip_rms_mm(result.model, model, arm, gravity)
         # The estimate is of the error in use: on a sagging arm, against that truth.
