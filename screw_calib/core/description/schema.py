@@ -37,7 +37,7 @@ mapping produced here::
         matrices_applied: false   # the matrices are identity unless applied
         matrix_terms: []          # applied: [gyro rotation, gyro scale, gyro cross-axis,
                                   # accelerometer matrix], the largest nested set significant
-        significance_f: 1.2       # largest F of the terms left unapplied
+        significance_f: 1.2       # F of the terms left unapplied, together
         accel_scale_from_gravity: 1.0003   # rest |accel| / gravity_magnitude
         unobservable: [...]       # terms the motion left unobservable, with the motion to fix it
         calibration:              # optional: the IMU pass (multi-position calibration)

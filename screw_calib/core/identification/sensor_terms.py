@@ -50,6 +50,9 @@ from screw_calib.core.signals import filter_rows, Kernel
 #: F statistic (variance explained per matrix parameter over the residual variance) above which
 #: the estimated matrices are applied.
 MATRIX_SIGNIFICANCE_F = 20.0
+#: A matrix step is applied only when it moves an entry by more than this: no IMU is known to
+#: 1e-5, and on noise-free data numerical residuals of 1e-8 pass any F test.
+MIN_MATRIX_CHANGE = 1e-5
 #: Lag change over the recording below which the drift is not applied [s].
 MIN_LAG_CHANGE_S = 3e-4
 #: The lag drift is applied when it exceeds this many standard deviations.
@@ -96,8 +99,9 @@ class SensorTerms:
     drift_applied : bool
         Whether the lag drift is applied.
     significance_f : float
-        Largest F statistic of the matrix terms left unapplied: the variance they would explain
-        per parameter over the residual variance (NaN when not estimated or all applied).
+        F statistic of the matrix terms left unapplied, together: the variance they would
+        explain per parameter over the residual variance (NaN when not estimated or all
+        applied).
     accel_scale_from_gravity : float
         Gravity magnitude the accelerometer reports (identity matrices, biases separated by
         the gravity rotation of every joint) over ``gravity_magnitude``; NaN when not
@@ -591,8 +595,9 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     -------
     dict or None
         ``accel_matrix``, ``gyro_matrix``, their standard deviations, ``model`` (the selected
-        one), ``significance_f`` (of the selected step) and ``candidates`` (name, F per step);
-        None when the axes are coplanar or the fit fails.
+        one), ``unapplied`` (the terms it leaves out) and ``significance_f`` (their F statistic
+        together, against the largest model; NaN when none is left out); None when the axes
+        are coplanar or the fit fails.
 
     """
     axes = np.stack([s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats])
@@ -615,25 +620,41 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     if not (math.isfinite(chi_full) and dof > 0 and chi_full > 0):
         return None
     variance = chi_full / dof
-    chosen, steps = 0, []
+    chosen = 0
     for k in range(1, len(fits)):
         extra = fits[k][0].parameters - fits[chosen][0].parameters
-        f = (fits[chosen][3] - fits[k][3]) / extra / variance
-        steps.append((fits[k][0], f, k))
-        if f > MATRIX_SIGNIFICANCE_F:
+        if (fits[chosen][3] - fits[k][3]) / extra / variance > MATRIX_SIGNIFICANCE_F \
+                and _matrix_change(fits[chosen], fits[k]) > MIN_MATRIX_CHANGE:
             chosen = k
-    matrices, model, x, _, jac = fits[chosen]
+    matrices, model, x = fits[chosen][:3]
     accel, _, gyro, *_ = model.unpack(x)
     # Each matrix's uncertainty from the selected model where it is applied, else from the
     # largest model (how far from identity the data could place it).
     accel_std, _ = _matrix_std(fits[chosen] if 'accelerometer matrix' in matrices.terms
                                else fits[-1], variance)
     _, gyro_std = _matrix_std(fits[chosen] if matrices.terms else fits[-1], variance)
+    # Terms whose estimate stays within MIN_MATRIX_CHANGE of the applied matrices are not
+    # left out: there is nothing to correct.
+    material = _matrix_change(fits[chosen], fits[-1]) > MIN_MATRIX_CHANGE
     return {'accel_matrix': accel, 'gyro_matrix': gyro, 'model': matrices,
             'accel_scale': float(np.linalg.norm(gravity_free)) / gravity_magnitude,
             'accel_matrix_std': accel_std, 'gyro_matrix_std': gyro_std,
-            'significance_f': max((f for _, f, k in steps if k > chosen), default=math.nan),
-            'unapplied': tuple(t for t in MATRIX_MODELS[-1].terms if t not in matrices.terms)}
+            'significance_f': _left_out_f(fits[chosen], fits[-1], variance) if material
+            else math.nan,
+            'unapplied': tuple(t for t in MATRIX_MODELS[-1].terms
+                               if material and t not in matrices.terms)}
+
+
+def _matrix_change(before: tuple, after: tuple) -> float:
+    """Largest change of a matrix entry from one model's fit to another's."""
+    old, new = before[1].unpack(before[2]), after[1].unpack(after[2])
+    return max(float(np.max(np.abs(new[0] - old[0]))), float(np.max(np.abs(new[2] - old[2]))))
+
+
+def _left_out_f(chosen: tuple, largest: tuple, variance: float) -> float:
+    """F statistic of every matrix term the chosen model leaves out, together (NaN: none)."""
+    extra = largest[0].parameters - chosen[0].parameters
+    return (chosen[3] - largest[3]) / extra / variance if extra else math.nan
 
 
 def _matrix_std(fit: tuple, variance: float) -> tuple[FloatArray, FloatArray]:
@@ -750,7 +771,7 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
     selected = fit['model']
     if fit['unapplied']:
         notes.append(f'{", ".join(fit["unapplied"])}: weakly observable from these arcs '
-                     f'(F = {fit["significance_f"]:.1f} at most, applied above '
+                     f'(F = {fit["significance_f"]:.1f} together, a step applied above '
                      f'{MATRIX_SIGNIFICANCE_F:g}); {MATRIX_MOTION_ADVICE}')
     applied = selected.parameters > 0
     return SensorTerms(**terms, accel_scale_from_gravity=fit['accel_scale'],
