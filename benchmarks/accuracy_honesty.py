@@ -12,7 +12,9 @@ The ratio estimate / truth should lie within ``RATIO_BOUNDS``.
 
 Cases: Ranger Mark I with gravity and in microgravity and a 7-DOF arm with the ideal IMU
 (``sensor_profile('ideal')``); the Ranger with the industrial and the consumer profiles, with
-the IMU sensor terms estimated (``IdentificationConfig.estimate_sensor_terms``) and without.
+the IMU sensor terms estimated (``IdentificationConfig.estimate_sensor_terms``) and without;
+the Ranger with the consumer profile and the IMU intrinsics pass (``plan_imu_pass``) before
+the arcs, as ``calibrate`` records it.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from screw_calib.core.kinematics import (
     aligned_tip_rms_error_mm, gravity_in_reference, ranger_mark1, seven_dof_arm,
     tip_rms_error_mm)
 from screw_calib.core.planning import (
-    ArcProtocol, plan_calibration, plan_verification, PlanSequence)
+    ArcProtocol, JointLimits, plan_calibration, plan_imu_pass, plan_verification, PlanSequence)
 from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
 
 #: Bounds of estimate / true tip RMS that count as honest.
@@ -37,13 +39,14 @@ RATIO_BOUNDS = (0.5, 2.0)
 
 @dataclass(frozen=True)
 class HonestyCase:
-    """One row: the arm, gravity, the sensor profile and whether sensor terms are estimated."""
+    """One row: arm, gravity, sensor profile, sensor terms estimated, IMU pass recorded."""
 
     label: str
     arm: str
     gravity: bool
     profile: str
     sensor_terms: bool = True
+    imu_pass: bool = False
 
 
 CASES = (
@@ -54,22 +57,32 @@ CASES = (
     HonestyCase('ranger industrial, no sensor terms', 'ranger', True, 'industrial', False),
     HonestyCase('ranger consumer, sensor terms', 'ranger', True, 'consumer'),
     HonestyCase('ranger consumer, no sensor terms', 'ranger', True, 'consumer', False),
+    HonestyCase('ranger consumer, IMU pass', 'ranger', True, 'consumer', imu_pass=True),
 )
+
+
+def simulate_case(case: HonestyCase, seed: int, verification: bool = True):
+    """Return the true model, the simulated recording and the identification settings."""
+    model, base = ranger_mark1() if case.arm == 'ranger' else seven_dof_arm()
+    gravity = gravity_in_reference(base) if case.gravity else np.zeros(3)
+    profile = sensor_profile(case.profile, seed)
+    plans = [plan_calibration(model.home, ArcProtocol())]
+    if case.imu_pass:
+        plans.insert(0, plan_imu_pass(model.home, JointLimits.from_model(model), model,
+                                      gravity))
+    if verification:
+        plans.append(plan_verification(model.home))
+    recording = simulate_recording(
+        model, gravity, plans[0] if len(plans) == 1 else PlanSequence(plans),
+        config=SimulationConfig(imu_rate_hz=profile.imu_rate_hz, seed=seed),
+        imu_errors=profile.imu, arm_errors=profile.arm)
+    config = IdentificationConfig(estimate_sensor_terms=case.sensor_terms)
+    return model, recording, config
 
 
 def run_case(case: HonestyCase, seed: int, verification: bool = True) -> dict:
     """Simulate, identify and estimate one seed of a case (with the verification motion)."""
-    model, base = ranger_mark1() if case.arm == 'ranger' else seven_dof_arm()
-    gravity = gravity_in_reference(base) if case.gravity else np.zeros(3)
-    profile = sensor_profile(case.profile, seed)
-    plan = plan_calibration(model.home, ArcProtocol())
-    if verification:
-        plan = PlanSequence([plan, plan_verification(model.home)])
-    recording = simulate_recording(
-        model, gravity, plan, config=SimulationConfig(imu_rate_hz=profile.imu_rate_hz,
-                                                      seed=seed),
-        imu_errors=profile.imu, arm_errors=profile.arm)
-    config = IdentificationConfig(estimate_sensor_terms=case.sensor_terms)
+    model, recording, config = simulate_case(case, seed, verification)
     result = identify_recording(recording, config)
     start = time.process_time()
     estimate = assess_accuracy(result, recording, config)[1]
