@@ -29,7 +29,8 @@ from screw_calib.commands.identify import main as identify_main
 from screw_calib.core.description.schema import SCHEMA_VERSION
 from screw_calib.core.errors import BagError, DataError, ExitCode, ModelError
 from screw_calib.core.identification import (
-    check_recording, DataIssue, IdentificationConfig, identify_recording, MAX_LEFT_OUT_FRACTION)
+    check_recording, DataIssue, IdentificationConfig, identify_recording, MAX_LEFT_OUT_FRACTION,
+    MIN_JOINT_STEP_PERIODS)
 from screw_calib.core.identification.checks import (
     GAP_PERIODS, MAX_ACCEL_M_S2, MAX_DROPPED_FRACTION)
 from screw_calib.core.kinematics import tip_rms_error_mm
@@ -356,6 +357,28 @@ def test_duplicated_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     code, _, err, _ = identify(tmp_path, capsys, _written(conflicting, tmp_path / 'bag2'))
     assert code == ExitCode.DATA
     assert 'pairs of messages share a header stamp but differ' in err
+
+
+def test_joint_states_stamped_nearly_together(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], clean: Recording) -> None:
+    """
+    Receipt-time JointState stamps 1 us after the previous one (a jittered driver): averaged.
+
+    A cubic spline through two knots 1 us apart among 10 ms steps rings by orders of magnitude
+    and swamps the lag search; averaged with their predecessor (warned), the samples serve.
+
+    """
+    stamps = clean.joint_stamp_ns.copy()
+    piled = np.arange(50, stamps.size - 1, 97)
+    stamps[piled] = stamps[piled - 1] + 1_000
+    piled_up = dataclasses.replace(clean, joint_stamp_ns=stamps)
+    code, _, err, output = identify(tmp_path, capsys, _written(piled_up, tmp_path / 'bag'))
+    assert code == ExitCode.OK, err
+    assert f'joint_states: {piled.size} of {stamps.size} samples stamped within ' \
+           f'{MIN_JOINT_STEP_PERIODS:g} of a sample period of the previous one were averaged' \
+           in err
+    assert tip_error_mm(output) < ACCURATE_MM
+    assert read_calibration(output).metadata['lag_s'] == pytest.approx(0.0, abs=2e-3)
 
 
 def test_an_80_ms_imu_lag(tmp_path: Path, capsys: pytest.CaptureFixture[str],

@@ -20,7 +20,8 @@ from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
     LabelledInterval)
 from screw_calib.core.identification.screening import (
-    leave_out_bad_rows, MAX_BACKWARD_STEP_NS, MAX_LEFT_OUT_FRACTION, screen_recording)
+    leave_out_bad_rows, MAX_BACKWARD_STEP_NS, MAX_LEFT_OUT_FRACTION, MIN_JOINT_STEP_PERIODS,
+    screen_recording)
 from screw_calib.core.identification.segmentation import excursions, segment_motion
 from screw_calib.core.identification.sensor_terms import apply_sensor_terms, SensorTerms
 from screw_calib.core.identification.verification import (
@@ -51,6 +52,7 @@ __all__ = [
     'leave_out_bad_rows',
     'MAX_BACKWARD_STEP_NS',
     'MAX_LEFT_OUT_FRACTION',
+    'MIN_JOINT_STEP_PERIODS',
     'PassSearch',
     'screen_recording',
     'segment_motion',

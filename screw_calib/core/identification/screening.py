@@ -9,8 +9,9 @@ warning says how many, of which stream and where. A stream where more than
 link is broken, not glitching.
 
 ``leave_out_bad_rows`` serves one stream (the bag reader calls it per topic before sorting);
-``screen_recording`` applies it to both streams of a ``Recording`` and sorts stamps that are
-out of order by less than ``MAX_BACKWARD_STEP_NS``. A sustained backward step (every later
+``screen_recording`` applies it to both streams of a ``Recording``, sorts stamps that are
+out of order by less than ``MAX_BACKWARD_STEP_NS`` and averages JointState samples stamped
+nearly together (``merge_close_samples``). A sustained backward step (every later
 stamp lower) is a clock jump, not a stray stamp, and stays an error (``Recording.validate``).
 """
 
@@ -32,6 +33,10 @@ MAX_LEFT_OUT_FRACTION = 0.01
 #: A stamp behind the previous one by more than this is no reordering: a stray stamp when the
 #: stream resumes its order after it, a clock jump otherwise [ns].
 MAX_BACKWARD_STEP_NS = 100_000_000
+#: JointState samples stamped closer than this fraction of the median period to the previous
+#: one are averaged with it: receipt-time stamps of a jittered driver can fall nanoseconds
+#: apart, and a cubic spline through two such knots rings by orders of magnitude.
+MIN_JOINT_STEP_PERIODS = 0.05
 
 
 def stray_stamps(stamp_ns: NDArray[np.int64]) -> NDArray[np.bool_]:
@@ -131,9 +136,52 @@ def _sorted_stream(label: str, stamp_ns: NDArray[np.int64],
     return np.argsort(stamp_ns, kind='stable')
 
 
+def merge_close_samples(stamp_ns: NDArray[np.int64], values: FloatArray,
+                        min_step_periods: float = MIN_JOINT_STEP_PERIODS
+                        ) -> tuple[NDArray[np.int64], FloatArray, int]:
+    """
+    Average each run of samples stamped closer than ``min_step_periods`` median periods.
+
+    Parameters
+    ----------
+    stamp_ns : numpy.ndarray of int64, shape (M,)
+        Stamps, increasing [ns].
+    values : numpy.ndarray, shape (M, n)
+        The samples.
+    min_step_periods : float
+        Shortest kept stamp step, as a fraction of the median step.
+
+    Returns
+    -------
+    stamp_ns : numpy.ndarray of int64, shape (K,)
+        The mean stamp of each run [ns].
+    values : numpy.ndarray, shape (K, n)
+        The mean sample of each run.
+    merged : int
+        Samples averaged into their predecessor (``M - K``).
+
+    """
+    if stamp_ns.size < 3:
+        return stamp_ns, values, 0
+    steps = np.diff(stamp_ns)
+    close = steps < min_step_periods * float(np.median(steps))
+    if not close.any():
+        return stamp_ns, values, 0
+    run = np.concatenate([[0], np.cumsum(~close)])
+    counts = np.bincount(run).astype(float)
+    # Mean stamp as an offset from the run's first stamp (int64 ns do not fit a float sum).
+    first = stamp_ns[np.concatenate([[0], np.flatnonzero(~close) + 1])]
+    offsets = np.bincount(run, weights=(stamp_ns - first[run]).astype(float)) / counts
+    merged_values = np.stack([np.bincount(run, weights=values[:, k]) / counts
+                              for k in range(values.shape[1])], axis=1)
+    return first + np.round(offsets).astype(np.int64), merged_values, int(close.sum())
+
+
 def screen_recording(recording: Recording) -> tuple[Recording, list[str]]:
     """
     Leave out NaN/Inf rows and stray stamps of both streams; sort slightly reordered stamps.
+
+    JointState samples stamped nearly together are then averaged (``merge_close_samples``).
 
     Parameters
     ----------
@@ -145,7 +193,7 @@ def screen_recording(recording: Recording) -> tuple[Recording, list[str]]:
     recording : Recording
         The input when nothing was wrong, else a repaired copy.
     warnings : list of str
-        What was left out or sorted, per stream.
+        What was left out, sorted or averaged, per stream.
 
     Raises
     ------
@@ -178,4 +226,12 @@ def screen_recording(recording: Recording) -> tuple[Recording, list[str]]:
     if joint_order is not None:
         screened = replace(screened, joint_stamp_ns=screened.joint_stamp_ns[joint_order],
                            joint_positions=screened.joint_positions[joint_order])
+    if (np.diff(screened.joint_stamp_ns) > 0).all():
+        stamps, positions, merged = merge_close_samples(screened.joint_stamp_ns,
+                                                        screened.joint_positions)
+        if merged:
+            notes.append(f'joint_states: {merged} of {screened.joint_stamp_ns.size} samples '
+                         f'stamped within {MIN_JOINT_STEP_PERIODS:g} of a sample period of the '
+                         f'previous one were averaged with it (receipt-time stamp jitter)')
+            screened = replace(screened, joint_stamp_ns=stamps, joint_positions=positions)
     return screened, notes
