@@ -479,41 +479,52 @@ class _AllJointModel:
         self.matrices = matrices
         self.bases = [s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats]
         self.frames = [_tangent_basis(b) for b in self.bases]
+        # The joints' statistics stacked, so that the residuals are a few array operations
+        # (the Gauss-Newton fit evaluates them ~70 times per model).
+        self.roots = np.stack([s.information_root for s in stats])
+        self.coefficients = np.stack([s.coefficients for s in stats])
+        self.gyro_vectors = np.stack([s.gyro_vector for s in stats])
+        self.gyro_weights = 1.0 / np.sqrt([s.gyro_vector_variance for s in stats])
+        self.base_array = np.stack(self.bases)
+        self.e1 = np.stack([e1 for e1, _ in self.frames])
+        self.e2 = np.stack([e2 for _, e2 in self.frames])
+
+    def joint_arrays(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Axes, lever arms and accelerometer biases of every joint, each ``(J, 3)``."""
+        own = x[GLOBAL_PARAMETERS:].reshape(len(self.stats), JOINT_PARAMETERS)
+        axes = self.base_array + own[:, 0:1] * self.e1 + own[:, 1:2] * self.e2
+        axes = axes / np.sqrt(np.sum(axes * axes, axis=1, keepdims=True))
+        levers = own[:, 2:3] * self.e1 + own[:, 3:4] * self.e2
+        levers = levers - axes * np.sum(axes * levers, axis=1, keepdims=True)
+        return axes, levers, own[:, 4:7]
 
     def unpack(self, x: FloatArray):
-        n = len(self.stats)
         accel = np.eye(3) + _symmetric(x[ACCEL_SLICE])
-        gravity = x[GRAVITY_SLICE]
-        gyro = gyro_matrix_from(x)
-        axes, levers, biases = [], [], []
-        for j in range(n):
-            k = GLOBAL_PARAMETERS + JOINT_PARAMETERS * j
-            e1, e2 = self.frames[j]
-            a = self.bases[j] + x[k] * e1 + x[k + 1] * e2
-            a = a / math.sqrt(float(a @ a))
-            r = x[k + 2] * e1 + x[k + 3] * e2
-            r = r - a * float(a @ r)
-            axes.append(a)
-            levers.append(r)
-            biases.append(x[k + 4:k + 7])
-        return accel, gravity, gyro, axes, levers, biases
+        axes, levers, biases = self.joint_arrays(x)
+        return accel, x[GRAVITY_SLICE], gyro_matrix_from(x), list(axes), list(levers), \
+            list(biases)
 
     def residuals(self, x: FloatArray) -> FloatArray:
-        accel, gravity, gyro, axes, levers, biases = self.unpack(x)
-        out = []
-        for s, a, r, b in zip(self.stats, axes, levers, biases):
-            g_par = float(a @ gravity) * a
-            g_perp = gravity - g_par
-            predicted = np.stack([accel @ _cross(a, r), accel @ r, b - accel @ g_par,
-                                  -accel @ g_perp, accel @ _cross(a, g_perp)])
-            out.append((s.information_root.T @ (s.coefficients - predicted)).ravel())
-            out.append((s.gyro_vector - gyro @ a) / math.sqrt(s.gyro_vector_variance))
+        accel = np.eye(3) + _symmetric(x[ACCEL_SLICE])
+        gravity = x[GRAVITY_SLICE]
+        axes, levers, biases = self.joint_arrays(x)
+        g_par = (axes @ gravity)[:, None] * axes
+        g_perp = gravity - g_par
+        # Per joint, the free coefficients' model: M_a (a x r), M_a r, b - M_a g_par,
+        # -M_a g_perp, M_a (a x g_perp).
+        predicted = np.stack([np.cross(axes, levers), levers, g_par, -g_perp,
+                              np.cross(axes, g_perp)], axis=1) @ accel.T
+        predicted[:, 2] = biases - predicted[:, 2]
+        accel_rows = np.einsum('jkm,jkn->jmn', self.roots, self.coefficients - predicted)
+        gyro_rows = (self.gyro_vectors - axes @ gyro_matrix_from(x).T) \
+            * self.gyro_weights[:, None]
         # Without this constraint the gravity magnitude measures the accelerometer scale
         # against ``gravity_magnitude``; with it, the magnitude fixes the matrices' scale.
         weight = 1.0 if self.gravity_prior else 0.0
-        out.append([weight * (math.sqrt(float(gravity @ gravity)) - self.g0)
-                    / (GRAVITY_MAGNITUDE_RELATIVE_STD * self.g0)])
-        return np.concatenate(out)
+        prior = weight * (math.sqrt(float(gravity @ gravity)) - self.g0) \
+            / (GRAVITY_MAGNITUDE_RELATIVE_STD * self.g0)
+        return np.concatenate([np.concatenate([accel_rows.reshape(len(self.stats), -1),
+                                               gyro_rows], axis=1).ravel(), [prior]])
 
     def initial(self, gravity_guess: FloatArray) -> FloatArray:
         x = [np.zeros(6), np.asarray(gravity_guess, dtype=float), np.zeros(9)]
