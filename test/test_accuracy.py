@@ -18,7 +18,7 @@ from screw_calib.core.sensors import ideal_imu
 from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
 from screw_calib.io.calibration_file import dumps_calibration, loads_calibration
 
-#: Honest estimate / true tip RMS; bench_accuracy measures 0.97-1.71 on the ideal-IMU cases.
+#: Honest estimate / true tip RMS; bench_accuracy measures 0.82-1.66 on the ideal-IMU cases.
 RATIO_BOUNDS = (0.5, 2.0)
 #: Accelerometer cross-axis coupling planted as the wrong sensor model (the engine assumes
 #: none when it does not estimate the sensor terms).
@@ -85,7 +85,7 @@ def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal)
     estimate = estimate_accuracy(distorted, wrong, config=config)
     truth = aligned_tip_rms_error_mm(distorted.model, model)
     assert truth > 3.0 * aligned_tip_rms_error_mm(result.model, model)   # the error is real
-    # The estimate grows with the error (5x here; the truth grows 26x: the residuals see only
+    # The estimate grows with the error (4.4x here; the truth grows 26x: the residuals see only
     # the part of a cross-axis coupling the fit cannot absorb).
     assert estimate.tip_rms_mm > 3.0 * plain.tip_rms_mm
     assert estimate.residual_inflation > 1.5 * plain.residual_inflation
@@ -105,7 +105,7 @@ def test_with_the_verification_motion_a_wrong_sensor_model_is_not_under_estimate
     _, estimate = assess_accuracy(distorted, wrong, config)
     truth = aligned_tip_rms_error_mm(distorted.model, model)
     # The holds see the coupling the arcs' residuals miss: this case measured estimate / truth
-    # 0.84-0.90 on seeds 0-2 (0.32-0.33 on the arcs alone), so 0.5 leaves a margin of 1.7.
+    # 0.79-0.85 on seeds 0-2 (0.26-0.27 on the arcs alone), so 0.5 leaves a margin of 1.6.
     assert estimate.verification_failed
     assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
 

@@ -4,24 +4,35 @@ An estimate of the identified model's tip accuracy that needs no ground truth.
 ``estimate_accuracy`` gives ``tip_rms_mm``: the RMS position error of ``T(q)`` expected over
 poses drawn uniformly within ``home +- spread_rad`` for every joint (the sample of the
 project's accuracy metric, ``tip_rms_error_mm``). It starts from the propagated covariance of
-the joints' axes and points (``core.kinematics.joint_tip_covariances``) and grows each joint's
-share with the misfit the data reveal:
+the joints' axes and points (``core.kinematics.joint_tip_covariances``), which already scales
+with the fit residuals, and grows it with the misfit the data reveal:
 
-- the fit residuals: each joint's gyro and accelerometer residual (white-noise equivalent per
-  sample) against the rest noise in the same band (the rest phases through the fit's own
-  modulating kernel, ``band_noise``). Residual above the noise is model misfit. Unlike noise
-  it does not average out over the samples: it repeats with every arc of the same motion, so
-  its variance counts ``GYRO_MISFIT_CORRELATION`` or ``ACCEL_MISFIT_CORRELATION`` times
-  (empirical factors, set on seeds 0-1 of the simulated recordings with known truth in
-  ``benchmarks/bench_accuracy.py``);
 - IMU matrices the sensor-term fit found significant but left unapplied (``imu`` section):
-  their estimated size turns the axes and scales the lever arms;
-- the verification motion, when the recording holds one (``verify_model``): the orientation
-  error at the holds against the orientation 1-sigma the axis covariances and the
-  accelerometer noise predict there. A ratio beyond ``VERIFICATION_NOISE_RATIO`` inflates
-  every joint's axis share (orientations see the axes, not the points); which joints' axes
-  explain the misfit comes from the covariance-weighted least-squares update of the axes on
-  the hold errors (parallel axes named together).
+  ``MATRIX_MISFIT_SHARE`` of their estimated size turns the axes and scales the lever arms;
+- the verification motion, when the recording holds one with at least two holds away from
+  home under gravity (``verify_model``): the orientation error at the holds against the
+  orientation 1-sigma the axis covariances and the accelerometer noise predict there. A ratio
+  beyond ``VERIFICATION_NOISE_RATIO`` inflates every joint's axis share (orientations see the
+  axes, not the points); which joints' axes explain the misfit comes from the
+  covariance-weighted least-squares update of the axes on the hold errors (parallel axes
+  named together). A sensor model wrong enough to bend the fit shows at the holds (a 2 %
+  accelerometer cross-axis coupling gives 60 times the predicted error), so with holds the
+  fit residuals count once, through the covariance;
+- without such holds, the fit residuals: each joint's accelerometer residual (white-noise
+  equivalent per sample) against the rest noise in the same band (the rest phases through
+  the fit's own modulating kernel, ``band_noise``). Residual above the noise is model misfit.
+  Unlike noise it does not average out over the samples: it repeats with every arc of the
+  same motion, so its variance counts ``ACCEL_MISFIT_CORRELATION`` times on the joint's
+  point share. Not so when the IMU matrices come from an ``imu.calibration`` (the intrinsics
+  pass or a loaded file) rather than from the arcs: on the simulated consumer IMU with the
+  pass, the accelerometer residuals stay 2-3 times the noise (filter lag, clock jitter) while
+  the true tip error lies below the covariance's 1-sigma. Gyro residuals do not count beyond
+  the covariance: gyro scale and misalignment leave large rate residuals but barely turn the
+  fitted axes (an axis is a ratio of the rates).
+
+The two empirical constants (``ACCEL_MISFIT_CORRELATION``, ``MATRIX_MISFIT_SHARE``) and the
+cases in which the residuals count once were set on seeds 0-1 of the simulated recordings
+with known truth in ``benchmarks/bench_accuracy.py``.
 """
 
 from __future__ import annotations
@@ -45,12 +56,9 @@ from screw_calib.core.kinematics import (
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, make_kernel
 
-#: Weight of a gyro residual variance above the band noise, relative to noise (see module
-#: text). Lower than the accelerometer's: gyro scale and misalignment leave large rate
-#: residuals but turn the fitted axis little (its direction is a ratio of the rates).
-GYRO_MISFIT_CORRELATION = 1.5
-#: Weight of an accelerometer residual variance above the band noise, relative to noise.
-ACCEL_MISFIT_CORRELATION = 6.0
+#: Weight of an accelerometer residual variance above the band noise, relative to noise, on
+#: recordings without verification holds (see module text).
+ACCEL_MISFIT_CORRELATION = 4.0
 #: Residual-to-noise variance ratio read as noise: the scatter of both estimates.
 NOISE_RATIO_TOLERANCE = 0.1
 #: Significance F of IMU matrices left unapplied above which they count as a misfit (ideal-IMU
@@ -59,6 +67,8 @@ MATRIX_MISFIT_F = 2.5
 #: The sensor-term (``imu.matrix_terms``) that completes each matrix, by its std key.
 FULLY_APPLIED_TERM = {'accel_matrix_std': 'accelerometer matrix',
                       'gyro_matrix_std': 'gyro cross-axis'}
+#: Share of the ``(F - 1)`` element variances of unapplied significant IMU matrices counted.
+MATRIX_MISFIT_SHARE = 0.5
 #: Verification ratio above which the verification fails (misfit far above the prediction).
 VERIFICATION_FAIL_RATIO = 3.0
 #: Verification ratio up to which the hold misfit counts as scatter (2 (K - 1) squared normal
@@ -198,8 +208,9 @@ def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
 
     ``significance_f`` is the residual drop the unapplied matrix terms would bring per
     parameter, in noise variances: above ``MATRIX_MISFIT_F`` an unapplied matrix is taken to
-    differ from its estimate by ``(F - 1)`` times its element variance. Zero when the matrix is
-    applied in full (its residual error is in the fit residuals) or not estimated.
+    differ from its estimate by ``MATRIX_MISFIT_SHARE (F - 1)`` times its element variance.
+    Zero when the matrix is applied in full (its residual error is in the fit residuals) or
+    not estimated.
 
     """
     if not imu or imu.get('significance_f') is None:
@@ -215,7 +226,7 @@ def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
     std = np.array(imu.get(key) or [], dtype=np.float64)
     if significance <= MATRIX_MISFIT_F or std.size == 0 or not np.any(np.isfinite(std)):
         return 0.0
-    return (significance - 1.0) * float(np.nanmean(std ** 2))
+    return MATRIX_MISFIT_SHARE * (significance - 1.0) * float(np.nanmean(std ** 2))
 
 
 def estimate_accuracy(result: IdentificationResult, recording: Recording | None = None,
@@ -269,37 +280,41 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         terms = joint_tip_covariances(model, q, axis_cov, point_cov)
         significance = float(imu['significance_f'])
         basis.append(f'IMU matrices left unapplied although significant (F = '
-                     f'{significance:.1f} > {MATRIX_MISFIT_F:g}): their estimated size added '
-                     f'to the axis and point covariances')
+                     f'{significance:.1f} > {MATRIX_MISFIT_F:g}): {MATRIX_MISFIT_SHARE:g} (F - 1) '
+                     f'times their element variances added to the axis and point covariances')
     # Mean over the poses of each joint's axis and point share of trace(C_tip) [m^2].
     shares = np.trace(terms, axis1=3, axis2=4).mean(axis=2)
     factors = np.ones((model.dof, 2))
-    gyro_noise = accel_noise = math.nan
+    holds = [] if verification is None else [
+        h for h in verification.holds if math.isfinite(h.orientation_error_deg)]
+    use_holds = len(holds) >= 2 and np.linalg.norm(result.gravity_reference) > 0.0
+    accel_noise = math.nan
     if recording is not None and result.method == 'screw':
-        gyro_noise, accel_noise = band_noise(recording, config)
-    if math.isfinite(gyro_noise) or math.isfinite(accel_noise):
+        accel_noise = band_noise(recording, config)[1]
+    if use_holds:
+        basis.append('fit residuals counted once (through the covariance): the verification '
+                     'holds judge the misfit')
+    elif imu and imu.get('calibration'):
+        basis.append('fit residuals counted once (through the covariance): the IMU matrices '
+                     'come from the imu.calibration, not from the arcs')
+    elif math.isfinite(accel_noise):
         for i, joint in enumerate(result.joints):
-            gyro = _misfit_factor(joint.gyro_residual_rms, gyro_noise, GYRO_MISFIT_CORRELATION)
-            accel = _misfit_factor(joint.residual_rms, accel_noise, ACCEL_MISFIT_CORRELATION)
-            # The axis comes from the gyro; the point from the accelerometer and the gyro rate.
-            factors[i] = (gyro, max(gyro, accel))
-        basis.append(f'fit residuals over the rest noise in the fit band (gyro '
-                     f'{gyro_noise:.2e} rad/s, accel {accel_noise:.2e} m/s^2 per sample): '
-                     f'misfit variance counted x{GYRO_MISFIT_CORRELATION:g} (gyro), '
-                     f'x{ACCEL_MISFIT_CORRELATION:g} (accel), shares x'
+            # The point comes from the accelerometer; the axis from the gyro.
+            factors[i, 1] = _misfit_factor(joint.residual_rms, accel_noise,
+                                           ACCEL_MISFIT_CORRELATION)
+        basis.append(f'fit residuals over the rest noise in the fit band (accel '
+                     f'{accel_noise:.2e} m/s^2 per sample): misfit variance counted '
+                     f'x{ACCEL_MISFIT_CORRELATION:g}, shares x'
                      f'{math.sqrt(float(factors.max())):.2f} at most')
     else:
         basis.append('fit residuals taken as noise (no rest phases to judge them against)')
     residual_mm = 1e3 * math.sqrt(float(np.sum(factors * shares)))
     inflation = residual_mm / sigma_rms if sigma_rms > 0.0 else 1.0
     ratio, misfit, warnings = None, (), []
-    holds = [] if verification is None else [
-        h for h in verification.holds if math.isfinite(h.orientation_error_deg)]
-    if len(holds) >= 2 and np.linalg.norm(result.gravity_reference) > 0.0:
+    if use_holds:
         hold_noise = accel_noise if math.isfinite(accel_noise) \
             else float(result.metadata.get('accel_noise_rest', math.nan))
-        ratio, misfit = _hold_misfit(result, holds, axis_cov * factors[:, :1, None],
-                                     hold_noise)
+        ratio, misfit = _hold_misfit(result, holds, axis_cov, hold_noise)
         basis.append(f'verification: {len(holds)} holds, orientation error RMS '
                      f'{verification.orientation_error_deg_rms:.3f} deg = {ratio:.2f} x the '
                      f'predicted 1-sigma' + (f', axis shares x{ratio:.2f}'
