@@ -24,9 +24,8 @@ with the fit residuals, and grows it with the misfit the data reveal:
   Unlike noise it does not average out over the samples: it repeats with every arc of the
   same motion, so its variance counts ``ACCEL_MISFIT_CORRELATION`` times on the joint's
   point share. Not so when the IMU matrices come from an ``imu.calibration`` (the intrinsics
-  pass or a loaded file) rather than from the arcs: on the simulated consumer IMU with the
-  pass, the accelerometer residuals stay 2-3 times the noise (filter lag, clock jitter) while
-  the true tip error lies below the covariance's 1-sigma. Gyro residuals do not count beyond
+  pass or a loaded file) rather than from the arcs: the matrices that bend the fit are then
+  known. Gyro residuals do not count beyond
   the covariance: gyro scale and misalignment leave large rate residuals but barely turn the
   fitted axes (an axis is a ratio of the rates).
 
