@@ -91,6 +91,26 @@ def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal)
     assert estimate.residual_inflation > 1.5 * plain.residual_inflation
 
 
+def test_imu_matrices_applied_from_the_arcs_count_their_own_uncertainty(arm):
+    """
+    Consumer IMU, arcs alone: the matrices the engine estimates and applies carry an error.
+
+    The corrected recording fits well, so only the matrices' own standard deviations can tell
+    (seed 1: the estimate is 0.33 of the truth without them, 0.99 with them).
+
+    """
+    model, gravity = arm
+    profile = sensor_profile('consumer', 1)
+    recording = simulate_recording(model, gravity, plan_calibration(model.home, ArcProtocol()),
+                                   config=SimulationConfig(seed=1), imu_errors=profile.imu)
+    result = identify_recording(recording)
+    assert 'accelerometer matrix' in result.model.metadata['imu']['matrix_terms']
+    estimate = assess_accuracy(result, recording)[1]
+    truth = aligned_tip_rms_error_mm(result.model, model)
+    assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
+    assert any('estimated from the arcs and applied' in line for line in estimate.basis)
+
+
 def test_with_the_verification_motion_a_wrong_sensor_model_is_not_under_estimated(arm):
     model, gravity = arm
     profile = sensor_profile('ideal', 0)

@@ -9,6 +9,9 @@ with the fit residuals, and grows it with the misfit the data reveal:
 
 - IMU matrices the sensor-term fit found significant but left unapplied (``imu`` section):
   ``MATRIX_MISFIT_SHARE`` of their estimated size turns the axes and scales the lever arms;
+- IMU matrices the sensor-term fit estimated from the arcs and applied: their own standard
+  deviations do the same (the corrected recording fits well, so the residuals cannot show
+  the correction's error);
 - the verification motion, when the recording holds one with at least two holds away from
   home under gravity (``verify_model``): the orientation error at the holds against the
   orientation 1-sigma the axis covariances and the accelerometer noise predict there. A ratio
@@ -68,6 +71,8 @@ FULLY_APPLIED_TERM = {'accel_matrix_std': 'accelerometer matrix',
                       'gyro_matrix_std': 'gyro cross-axis'}
 #: Share of the ``(F - 1)`` element variances of unapplied significant IMU matrices counted.
 MATRIX_MISFIT_SHARE = 0.5
+#: Weight of an applied IMU matrix's element variance (its estimation error).
+APPLIED_MATRIX_SHARE = 1.0
 #: Verification ratio above which the verification fails (misfit far above the prediction).
 VERIFICATION_FAIL_RATIO = 3.0
 #: Verification ratio up to which the hold misfit counts as scatter (2 (K - 1) squared normal
@@ -228,6 +233,30 @@ def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
     return MATRIX_MISFIT_SHARE * (significance - 1.0) * float(np.nanmean(std ** 2))
 
 
+def _applied_matrix_variance(imu: dict | None, key: str) -> float:
+    """
+    Per-element variance of an IMU matrix the engine estimated from the arcs and applied.
+
+    The correction is itself an estimate: its error turns the axes and scales the lever arms
+    of the corrected recording, which then fits well (the residuals do not show it). Zero
+    when the matrix is not applied, or comes from an ``imu.calibration`` (the IMU pass).
+
+    """
+    if not imu or imu.get('calibration'):
+        return 0.0
+    terms = imu.get('matrix_terms')
+    if terms is None:
+        applied = bool(imu.get('matrices_applied'))
+    elif key == 'accel_matrix_std':
+        applied = 'accelerometer matrix' in terms
+    else:
+        applied = any(term.startswith('gyro') for term in terms)
+    std = np.array(imu.get(key) or [], dtype=np.float64)
+    if not applied or std.size == 0 or not np.any(np.isfinite(std)):
+        return 0.0
+    return APPLIED_MATRIX_SHARE * float(np.nanmean(std ** 2))
+
+
 def estimate_accuracy(result: IdentificationResult, recording: Recording | None = None,
                       verification: VerificationResult | None = None, *,
                       config: IdentificationConfig = IdentificationConfig(),
@@ -269,6 +298,11 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
     imu = (model.metadata or {}).get('imu')
     accel_misfit = _matrix_misfit_variance(imu, 'accel_matrix_std')
     gyro_misfit = _matrix_misfit_variance(imu, 'gyro_matrix_std')
+    unapplied = accel_misfit > 0.0 or gyro_misfit > 0.0
+    accel_applied = _applied_matrix_variance(imu, 'accel_matrix_std')
+    gyro_applied = _applied_matrix_variance(imu, 'gyro_matrix_std')
+    accel_misfit += accel_applied
+    gyro_misfit += gyro_applied
     if accel_misfit > 0.0 or gyro_misfit > 0.0:
         # A matrix error dM turns an axis by (I - a a^T) dM_g a and scales a lever arm r by
         # dM r: with i.i.d. elements, covariances s_g^2 (I - a a^T) and s^2 |r|^2 (I - a a^T).
@@ -277,6 +311,11 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
             axis_cov[i] = axis_cov[i] + gyro_misfit * across
             point_cov[i] = point_cov[i] + accel_misfit * float(joint.point @ joint.point) * across
         terms = joint_tip_covariances(model, q, axis_cov, point_cov)
+    if accel_applied > 0.0 or gyro_applied > 0.0:
+        basis.append(f'IMU matrices estimated from the arcs and applied: '
+                     f'{APPLIED_MATRIX_SHARE:g} times their element variances added to the '
+                     f'axis and point covariances')
+    if unapplied:
         significance = float(imu['significance_f'])
         basis.append(f'IMU matrices left unapplied although significant (F = '
                      f'{significance:.1f} > {MATRIX_MISFIT_F:g}): {MATRIX_MISFIT_SHARE:g} (F - 1) '
