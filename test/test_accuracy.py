@@ -128,6 +128,9 @@ def test_with_the_verification_motion_a_wrong_sensor_model_is_not_under_estimate
     # 0.79-0.85 on seeds 0-2 (0.26-0.27 on the arcs alone), so 0.5 leaves a margin of 1.6.
     assert estimate.verification_failed
     assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
+    # A failed verification also lets the points' residual misfit count (the holds see axes).
+    assert any(line.startswith('verification failed: point shares grown') for line in
+               estimate.basis)
 
 
 def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate_hz=1000.0):

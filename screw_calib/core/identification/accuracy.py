@@ -360,6 +360,16 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         if ratio > VERIFICATION_NOISE_RATIO:
             # Hold orientations see the axes only: their shares grow, the points' do not.
             factors[:, 0] *= ratio ** 2
+        if ratio > VERIFICATION_FAIL_RATIO and math.isfinite(accel_noise) \
+                and not (imu and imu.get('calibration')):
+            # A failed verification shows the model wrong: the points' residual misfit, which
+            # the holds cannot see, counts as without holds.
+            for i, joint in enumerate(result.joints):
+                factors[i, 1] = _misfit_factor(joint.residual_rms, accel_noise,
+                                               ACCEL_MISFIT_CORRELATION)
+            basis.append(f'verification failed: point shares grown by the fit residuals over '
+                         f'the rest noise as without holds (x'
+                         f'{math.sqrt(float(factors[:, 1].max())):.2f} at most)')
         if ratio > VERIFICATION_FAIL_RATIO:
             warnings.append(
                 f'verification failed: the orientation error at the holds (RMS '
