@@ -56,6 +56,9 @@ MIN_INFORMATIVE_S = 1.0
 STAGE_TWO_MARGIN = 25.0
 #: Orders within this log-likelihood of the best are not ruled out by the data.
 TIE_MARGIN = 10.0
+#: Confidence below which the order found is reported as uncertain (a warning): a wrong order
+#: is wrong everywhere away from home, so a one-in-twenty chance of it is worth saying.
+UNCERTAIN_CONFIDENCE = 0.95
 #: Most orders scored in stage 2.
 MAX_STAGE_TWO = 120
 #: Residual variance floors (keep the log finite on noise-free data): (rad/s)^2, (m/s^2)^2.
@@ -350,7 +353,7 @@ def discover_order(recording: Recording, model: ArmModel, *,
             base_order, 0.0), best=chosen, runner_up=runner_up, given=given_candidate,
             informative_s=informative_s, candidates=len(scored), warnings=tuple(warnings),
             note='the given order is kept against the data')
-    if confidence < 0.5 and runner_up is not None:
+    if confidence < UNCERTAIN_CONFIDENCE and runner_up is not None:
         warnings.append(f'chain order uncertain (confidence {confidence:.2f}): '
                         f'{list(chosen.order)} and {list(runner_up.order)} explain the motion '
                         f'away from home almost equally well (gyro residual '
