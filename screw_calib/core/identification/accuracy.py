@@ -69,6 +69,8 @@ MATRIX_MISFIT_F = 2.5
 #: The sensor-term (``imu.matrix_terms``) that completes each matrix, by its std key.
 FULLY_APPLIED_TERM = {'accel_matrix_std': 'accelerometer matrix',
                       'gyro_matrix_std': 'gyro cross-axis'}
+#: How the names of the sensor-terms that apply part of each matrix begin, by its std key.
+PART_TERM_PREFIX = {'accel_matrix_std': 'accelerometer', 'gyro_matrix_std': 'gyro'}
 #: Share of the ``(F - 1)`` element variances of unapplied significant IMU matrices counted.
 MATRIX_MISFIT_SHARE = 0.5
 #: Weight of an applied IMU matrix's element variance (its estimation error).
@@ -206,6 +208,30 @@ def _misfit_factor(residual: float, noise: float, correlation: float) -> float:
     return 1.0 + (correlation - 1.0) * max(misfit_share, 0.0)
 
 
+def _matrix_applied(imu: dict, key: str, *, in_full: bool) -> bool:
+    """
+    Whether the engine applied the IMU matrix of std ``key``: in full, or any part of it.
+
+    An ``imu`` section without ``matrix_terms`` says only ``matrices_applied`` (all matrices or
+    none).
+
+    """
+    terms = imu.get('matrix_terms')
+    if terms is None:
+        return bool(imu.get('matrices_applied'))
+    if in_full:
+        return FULLY_APPLIED_TERM[key] in terms
+    return any(term.startswith(PART_TERM_PREFIX[key]) for term in terms)
+
+
+def _matrix_element_variance(imu: dict, key: str) -> float:
+    """Mean of the finite element variances of the IMU matrix std ``key``; 0 without any."""
+    std = np.array(imu.get(key) or [], dtype=np.float64)
+    if std.size == 0 or not np.any(np.isfinite(std)):
+        return 0.0
+    return float(np.nanmean(std ** 2))
+
+
 def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
     """
     Per-element variance of an IMU matrix the data show but the engine left unapplied.
@@ -217,20 +243,13 @@ def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
     not estimated.
 
     """
-    if not imu or imu.get('significance_f') is None:
-        return 0.0
-    terms = imu.get('matrix_terms')
-    if terms is None:
-        applied = bool(imu.get('matrices_applied'))
-    else:
-        applied = FULLY_APPLIED_TERM[key] in terms
-    if applied:
+    if not imu or imu.get('significance_f') is None \
+            or _matrix_applied(imu, key, in_full=True):
         return 0.0
     significance = float(imu['significance_f'])
-    std = np.array(imu.get(key) or [], dtype=np.float64)
-    if significance <= MATRIX_MISFIT_F or std.size == 0 or not np.any(np.isfinite(std)):
+    if significance <= MATRIX_MISFIT_F:
         return 0.0
-    return MATRIX_MISFIT_SHARE * (significance - 1.0) * float(np.nanmean(std ** 2))
+    return MATRIX_MISFIT_SHARE * (significance - 1.0) * _matrix_element_variance(imu, key)
 
 
 def _applied_matrix_variance(imu: dict | None, key: str) -> float:
@@ -242,19 +261,9 @@ def _applied_matrix_variance(imu: dict | None, key: str) -> float:
     when the matrix is not applied, or comes from an ``imu.calibration`` (the IMU pass).
 
     """
-    if not imu or imu.get('calibration'):
+    if not imu or imu.get('calibration') or not _matrix_applied(imu, key, in_full=False):
         return 0.0
-    terms = imu.get('matrix_terms')
-    if terms is None:
-        applied = bool(imu.get('matrices_applied'))
-    elif key == 'accel_matrix_std':
-        applied = 'accelerometer matrix' in terms
-    else:
-        applied = any(term.startswith('gyro') for term in terms)
-    std = np.array(imu.get(key) or [], dtype=np.float64)
-    if not applied or std.size == 0 or not np.any(np.isfinite(std)):
-        return 0.0
-    return APPLIED_MATRIX_SHARE * float(np.nanmean(std ** 2))
+    return APPLIED_MATRIX_SHARE * _matrix_element_variance(imu, key)
 
 
 def estimate_accuracy(result: IdentificationResult, recording: Recording | None = None,
@@ -329,6 +338,12 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
     accel_noise = math.nan
     if recording is not None and result.method == 'screw':
         accel_noise = band_noise(recording, config)[1]
+
+    def point_misfit_factors() -> FloatArray:
+        # The point comes from the accelerometer (the axis from the gyro): (n,) factors.
+        return np.array([_misfit_factor(joint.residual_rms, accel_noise,
+                                        ACCEL_MISFIT_CORRELATION) for joint in result.joints])
+
     if use_holds:
         basis.append('fit residuals counted once (through the covariance): the verification '
                      'holds judge the misfit')
@@ -336,10 +351,7 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         basis.append('fit residuals counted once (through the covariance): the IMU matrices '
                      'come from the imu.calibration, not from the arcs')
     elif math.isfinite(accel_noise):
-        for i, joint in enumerate(result.joints):
-            # The point comes from the accelerometer; the axis from the gyro.
-            factors[i, 1] = _misfit_factor(joint.residual_rms, accel_noise,
-                                           ACCEL_MISFIT_CORRELATION)
+        factors[:, 1] = point_misfit_factors()
         basis.append(f'fit residuals over the rest noise in the fit band (accel '
                      f'{accel_noise:.2e} m/s^2 per sample): misfit variance counted '
                      f'x{ACCEL_MISFIT_CORRELATION:g}, shares x'
@@ -364,9 +376,7 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
                 and not (imu and imu.get('calibration')):
             # A failed verification shows the model wrong: the points' residual misfit, which
             # the holds cannot see, counts as without holds.
-            for i, joint in enumerate(result.joints):
-                factors[i, 1] = _misfit_factor(joint.residual_rms, accel_noise,
-                                               ACCEL_MISFIT_CORRELATION)
+            factors[:, 1] = point_misfit_factors()
             basis.append(f'verification failed: point shares grown by the fit residuals over '
                          f'the rest noise as without holds (x'
                          f'{math.sqrt(float(factors[:, 1].max())):.2f} at most)')
