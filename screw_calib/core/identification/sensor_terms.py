@@ -477,17 +477,17 @@ class _AllJointModel:
         self.gravity_prior = gravity_prior
         self.g0 = gravity_magnitude
         self.matrices = matrices
-        self.bases = [s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats]
-        self.frames = [_tangent_basis(b) for b in self.bases]
         # The joints' statistics stacked, so that the residuals are a few array operations
         # (the Gauss-Newton fit evaluates them ~70 times per model).
         self.roots = np.stack([s.information_root for s in stats])
         self.coefficients = np.stack([s.coefficients for s in stats])
         self.gyro_vectors = np.stack([s.gyro_vector for s in stats])
         self.gyro_weights = 1.0 / np.sqrt([s.gyro_vector_variance for s in stats])
-        self.base_array = np.stack(self.bases)
-        self.e1 = np.stack([e1 for e1, _ in self.frames])
-        self.e2 = np.stack([e2 for _, e2 in self.frames])
+        # Each joint's axis is parametrised about its gyro direction, in a tangent frame: (J, 3).
+        self.base_array = np.stack([g / np.linalg.norm(g) for g in self.gyro_vectors])
+        frames = [_tangent_basis(base) for base in self.base_array]
+        self.e1 = np.stack([e1 for e1, _ in frames])
+        self.e2 = np.stack([e2 for _, e2 in frames])
 
     def joint_arrays(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Axes, lever arms and accelerometer biases of every joint, each ``(J, 3)``."""
@@ -528,7 +528,7 @@ class _AllJointModel:
 
     def initial(self, gravity_guess: FloatArray) -> FloatArray:
         x = [np.zeros(6), np.asarray(gravity_guess, dtype=float), np.zeros(9)]
-        for s, a, (e1, e2) in zip(self.stats, self.bases, self.frames):
+        for s, a, e1, e2 in zip(self.stats, self.base_array, self.e1, self.e2):
             lever = s.coefficients[1]
             g_par = float(a @ gravity_guess) * a
             x.append(np.concatenate([[0.0, 0.0, lever @ e1, lever @ e2],
