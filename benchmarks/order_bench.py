@@ -62,7 +62,8 @@ class OrderCase:
 #: The rows (``seeds=None``: the ``--order-seeds`` count).
 CASES = (
     OrderCase('ranger'), OrderCase('ur5e'), OrderCase('panda'),
-    OrderCase('ranger', 'posed arcs'), OrderCase('panda', 'posed arcs'),
+    OrderCase('ranger', 'posed arcs'), OrderCase('ur5e', 'posed arcs'),
+    OrderCase('panda', 'posed arcs'),
     OrderCase('ranger', 'one move'), OrderCase('panda', 'one move'),
     OrderCase('ranger', 'arcs at home'),
     OrderCase('ranger', imu='industrial'), OrderCase('panda', imu='industrial'),
@@ -116,6 +117,14 @@ def simulate_case(case: OrderCase, model, gravity: np.ndarray, seed: int) -> Rec
                               imu_errors=profile.imu, arm_errors=profile.arm)
 
 
+def order_margin(order) -> float:
+    """Log-likelihood by which the order used beats the best other order (NaN: not scored)."""
+    used = order.best if order.source == 'data' else order.given
+    if used is None or order.runner_up is None:
+        return float('nan')
+    return float(used.score - order.runner_up.score)
+
+
 def run_order_case(case: OrderCase, seeds: int) -> dict:
     """Identify ``seeds`` shuffled recordings of one case; rows and a summary."""
     model, base = ARMS[case.arm]()
@@ -139,6 +148,7 @@ def run_order_case(case: OrderCase, seeds: int) -> dict:
                      'found': list(result.model.names), 'right': bool(right),
                      'source': order.source, 'confidence': order.confidence,
                      'note': order.note, 'warnings': list(order.warnings),
+                     'margin': order_margin(order),
                      'tip_mm': float(tip_rms_error_mm(result.model, model)) if in_chain_order
                      else float('nan'),
                      'orientation_error_deg_max':
@@ -146,6 +156,7 @@ def run_order_case(case: OrderCase, seeds: int) -> dict:
                      'cpu_s': cpu})
     confidences = [r['confidence'] for r in rows if math.isfinite(r['confidence'])]
     wrong = [r['confidence'] for r in rows if not r['right'] and math.isfinite(r['confidence'])]
+    margins = [r['margin'] for r in rows if math.isfinite(r['margin'])]
     tips = [r['tip_mm'] for r in rows if math.isfinite(r['tip_mm'])]
     holds = [r['orientation_error_deg_max'] for r in rows
              if math.isfinite(r['orientation_error_deg_max'])]
@@ -153,6 +164,7 @@ def run_order_case(case: OrderCase, seeds: int) -> dict:
             'rows': rows, 'right': sum(r['right'] for r in rows), 'seeds': seeds,
             'min_confidence': float(min(confidences)) if confidences else float('nan'),
             'max_confidence_wrong': float(max(wrong)) if wrong else float('nan'),
+            'min_margin': float(min(margins)) if margins else float('nan'),
             'tip_mm_mean': float(np.mean(tips)) if tips else float('nan'),
             'tip_mm_worst': float(max(tips)) if tips else float('nan'),
             'hold_error_deg_worst': float(max(holds)) if holds else float('nan'),
@@ -169,16 +181,18 @@ def print_order(cases: dict) -> None:
     print('\nChain order from the data (shuffled JointState order, no joint order given; '
           f'{PROTOCOL.repeats} arcs x {len(PROTOCOL.periods_s)} speeds per joint; gravity)\n')
     header = (f"{'arm':9s} {'dof':>3s} {'motion':13s} {'imu':10s} {'right':>7s} "
-              f"{'min conf':>9s} {'conf wrong':>11s} {'tip mm mean/worst':>18s} {'hold deg':>9s} "
-              f"{'cpu s/run':>10s}")
+              f"{'min conf':>9s} {'conf wrong':>11s} {'margin':>7s} {'tip mm mean/worst':>18s} "
+              f"{'hold deg':>9s} {'cpu s/run':>10s}")
     print(header)
     print('-' * len(header))
     for case in cases.values():
         print(f"{case['arm']:9s} {case['dof']:3d} {case['motion']:13s} {case['imu']:10s} "
               f"{case['right']:>3d}/{case['seeds']:<3d} {case['min_confidence']:9.3f} "
-              f"{case['max_confidence_wrong']:11.3f} {case['tip_mm_mean']:8.3f} / "
+              f"{case['max_confidence_wrong']:11.3f} {case['min_margin']:7.0f} "
+              f"{case['tip_mm_mean']:8.3f} / "
               f"{case['tip_mm_worst']:7.3f} {case['hold_error_deg_worst']:9.4f} "
               f"{case['cpu_s_mean']:10.2f}")
     print('\narcs at home: right = the JointState order kept with no confidence (nothing in '
           'the recording reveals the order); conf wrong: the highest confidence of a wrong '
-          'order (nan: none wrong)')
+          'order (nan: none wrong); margin: the smallest log-likelihood by which the order '
+          'used beats the best other one')

@@ -166,6 +166,32 @@ def test_arcs_away_from_home_without_verification_motion_reveal_the_order():
     assert tip_rms_error_mm(result.model, truth) < 1.0
 
 
+def test_parallel_joints_posed_arcs_are_ordered_by_the_moves_with_gravity_and_bias_refitted():
+    # Seed 7: scored with the gravity and accelerometer bias formed along the JointState order,
+    # 0.5 m/s^2 of specific force is left unexplained and Ranger joints 2 and 3 (parallel) tie.
+    truth, base = ranger_mark1()
+    gravity = gravity_in_reference(base)
+    seed = 7
+    plan = plan_posed_arcs(truth.home, posed_poses(truth.home, seed),
+                           ArcProtocol(repeats=1, periods_s=(1.0,)))
+    recording = simulate_recording(truth, gravity, plan, noise=ImuNoiseProfile.bmi088(seed=seed),
+                                   config=SimulationConfig(seed=seed))
+    recording = shuffled(recording, np.random.default_rng(seed).permutation(truth.dof))
+    result = identify_recording(recording)
+    order = result.order
+    assert order.source == 'data' and result.model.names == truth.names
+    assert order.confidence > 0.99 and not order.warnings
+    swapped = truth.names[:1] + truth.names[2:0:-1] + truth.names[3:]
+    assert order.runner_up.order == swapped
+    # Rotations commute for parallel axes: the gyro is alike, the specific force of the moves
+    # decides, once gravity and bias are fitted with each order (BMI088 noise: ~0.03 m/s^2).
+    assert order.runner_up.rate_residual_rms == pytest.approx(order.best.rate_residual_rms,
+                                                              rel=1e-3)
+    assert order.best.specific_force_residual_rms < 0.1
+    assert order.runner_up.specific_force_residual_rms > \
+        1.5 * order.best.specific_force_residual_rms
+
+
 def test_one_multi_joint_move_after_arcs_at_home_reveals_the_order():
     truth, base = ranger_mark1()
     gravity = gravity_in_reference(base)

@@ -23,7 +23,8 @@ Each channel's residual is treated as Gaussian with an unknown variance, so an o
 ``-(N/2) ln(RSS / N)`` per channel with ``N`` the number of independent samples (the motion's
 duration over the smoothing window, times 3 axes). The confidence is the best order's share of
 ``exp(score)`` among the stage-2 candidates. Where the arcs ran away from home, each candidate
-is scored with its own screws and with the gravity that fits them best. The data may leave
+is scored with its own screws and with the gravity and accelerometer bias that fit them best
+(the identification formed both along the JointState order). The data may leave
 some pairs open (motion that displaces only a few joints): of the orders within ``TIE_MARGIN``
 of the best, the one closest to the JointState (or given) order, by the number of pairs put
 the other way round, is used.
@@ -304,14 +305,14 @@ def discover_order(recording: Recording, model: ArmModel, *,
         columns = [names.index(n) for n in order]
         candidate_model = model_in_order(model, window, offsets, order) if posed \
             else reorder(model, order)
-        candidate_gravity = gravity
+        candidate_gravity, candidate_bias = gravity, np.zeros(3)
         if posed and gravity_on:
-            candidate_gravity = fitted_gravity(candidate_model, q[:, columns], qd[:, columns],
-                                               qdd[:, columns], accel)
+            candidate_gravity, candidate_bias = fitted_gravity_and_bias(
+                candidate_model, q[:, columns], qd[:, columns], qdd[:, columns], accel)
         gyro_pred, accel_pred = ideal_imu(candidate_model, q[:, columns], qd[:, columns],
                                           qdd[:, columns], candidate_gravity)
         g_rss = float(np.sum((gyro - gyro_pred) ** 2))
-        a_rss = float(np.sum((accel - accel_pred) ** 2))
+        a_rss = float(np.sum((accel - candidate_bias - accel_pred) ** 2))
         score = float(channel_score(np.array([g_rss]), rows.size, independent,
                                     GYRO_FLOOR)[0]
                       + channel_score(np.array([a_rss]), rows.size, independent,
@@ -366,18 +367,38 @@ def discover_order(recording: Recording, model: ArmModel, *,
                          'data' + open_note)
 
 
-def fitted_gravity(model: ArmModel, positions: FloatArray, velocities: FloatArray,
-                   accelerations: FloatArray, accel: FloatArray) -> FloatArray:
+def fitted_gravity_and_bias(model: ArmModel, positions: FloatArray, velocities: FloatArray,
+                            accelerations: FloatArray, accel: FloatArray
+                            ) -> tuple[FloatArray, FloatArray]:
     """
-    Gravity in the reference frame that best explains the specific force for this model.
+    Gravity in the reference frame and accelerometer bias that best explain the specific force.
 
-    ``a_m = f_m - R_m^T g`` with ``f_m`` the prediction without gravity, so the least-squares
-    ``g = -mean_m R_m (a_m - f_m)`` [m/s^2], shape (3,).
+    ``a_m = f_m - R_m^T g + b`` with ``f_m`` the prediction without gravity, solved by least
+    squares for ``g`` [m/s^2] and ``b`` [m/s^2], shape (3,) each. Both follow the order: the
+    identification formed them from the window frames along the JointState order.
 
     """
     _, free = ideal_imu(model, positions, velocities, accelerations, np.zeros(3))
     rotations = tip_pose_from_joints(model, positions)[:, :3, :3]
-    return -np.einsum('mij,mj->i', rotations, accel - free) / accel.shape[0]
+    return gravity_and_bias(rotations, free - accel)
+
+
+def gravity_and_bias(rotations: FloatArray, down: FloatArray
+                     ) -> tuple[FloatArray, FloatArray]:
+    """
+    Least squares ``down_m = R_m^T g - b`` over the samples: ``(g, b)``, shape (3,) each.
+
+    ``rotations`` (M, 3, 3) turn the IMU frame into the reference frame; ``down`` (M, 3) is
+    in the IMU frame. A single orientation leaves ``g`` and ``b`` apart only by their norm
+    (minimum-norm solution).
+
+    """
+    count = rotations.shape[0]
+    total = rotations.sum(axis=0)
+    normal = np.block([[count * np.eye(3), -total], [-total.T, count * np.eye(3)]])
+    rhs = np.concatenate([np.einsum('mij,mj->i', rotations, down), -down.sum(axis=0)])
+    solution = np.linalg.lstsq(normal, rhs, rcond=1e-9)[0]
+    return solution[:3], solution[3:]
 
 
 def kendall_distance(first: Sequence[str], second: Sequence[str]) -> int:
