@@ -15,7 +15,7 @@ from screw_calib.core.identification.checks import (
     raise_for_errors, reports_accelerometer_tone)
 from screw_calib.core.kinematics import ArmModel, revolute
 from screw_calib.core.planning import ArcProtocol, plan_calibration
-from screw_calib.core.recording import Recording
+from screw_calib.core.recording import median_period_s, median_step_ns, Recording
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 
 MODEL = ArmModel((revolute('j1', (0, 0, 1), (0.35, 0.1, 0.0), home=0.1),
@@ -50,6 +50,14 @@ def shifted(stamps: np.ndarray, after: int, by_ns: int) -> np.ndarray:
     out = stamps.copy()
     out[after:] += by_ns
     return out
+
+
+def test_median_period_ignores_a_dropout_and_a_close_pair() -> None:
+    """100 Hz stamps with a 60 ms dropout and a sample 1 ms after its predecessor: 10 ms."""
+    stamp_ns = np.array([0, 10, 20, 80, 81, 90, 100, 110], dtype=np.int64) * 1_000_000
+    assert median_step_ns(stamp_ns) == 10_000_000.0
+    assert median_period_s(stamp_ns) == pytest.approx(0.01, rel=1e-12)
+    assert median_period_s(stamp_ns[:1]) == 0.0
 
 
 def test_clean_recordings_have_no_issue(clean: Recording) -> None:

@@ -12,6 +12,31 @@ from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.kinematics import FloatArray
 
 
+def median_step_ns(stamp_ns: NDArray[np.int64]) -> float:
+    """
+    Median step between successive stamps of a stream.
+
+    Parameters
+    ----------
+    stamp_ns : numpy.ndarray of int64, shape (M,)
+        Stamps, increasing [ns].
+
+    Returns
+    -------
+    float
+        The median step [ns]; 0 for fewer than 2 stamps.
+
+    """
+    if stamp_ns.size < 2:
+        return 0.0
+    return float(np.median(np.diff(stamp_ns)))
+
+
+def median_period_s(stamp_ns: NDArray[np.int64]) -> float:
+    """Median sample interval [s] of stamps ``(M,)`` [ns] (``median_step_ns``); 0 below 2."""
+    return median_step_ns(stamp_ns) * S_PER_NS
+
+
 @dataclass(frozen=True)
 class Recording:
     """

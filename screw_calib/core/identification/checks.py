@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.recording import Recording
+from screw_calib.core.recording import median_period_s, Recording
 
 SEVERITIES = ('error', 'warning')
 
@@ -124,13 +124,6 @@ class DataIssue:
                              f'got {self.severity!r}')
 
 
-def _median_period_s(stamp_ns: np.ndarray) -> float:
-    """Median sample interval [s] (0 for fewer than 2 samples)."""
-    if stamp_ns.size < 2:
-        return 0.0
-    return float(np.median(np.diff(stamp_ns))) * S_PER_NS
-
-
 def check_stream_alignment(recording: Recording,
                            min_overlap_fraction: float = MIN_OVERLAP_FRACTION,
                            long_gap_s: float = LONG_GAP_S) -> list[DataIssue]:
@@ -165,7 +158,7 @@ def check_stream_alignment(recording: Recording,
         steps = np.diff(stamps) * S_PER_NS
         longest = int(np.argmax(steps))
         step = float(steps[longest])
-        if step < max(long_gap_s, 50.0 * _median_period_s(stamps)):
+        if step < max(long_gap_s, 50.0 * median_period_s(stamps)):
             continue
         # A jump shifts everything after it: this stream then ends `step` later than the other
         # (relative to how they started); a dropout leaves the ends aligned.
@@ -207,7 +200,7 @@ def check_stream_gaps(recording: Recording, gap_periods: float = GAP_PERIODS
     """
     issues: list[DataIssue] = []
     imu = recording.imu_stamp_ns
-    period = _median_period_s(imu)
+    period = median_period_s(imu)
     if period > 0.0:
         expected = int(round((imu[-1] - imu[0]) * S_PER_NS / period)) + 1
         missing = expected - imu.size
@@ -225,7 +218,7 @@ def check_stream_gaps(recording: Recording, gap_periods: float = GAP_PERIODS
         if stamps.size < 2:
             continue
         steps = np.diff(stamps)
-        period = _median_period_s(stamps)
+        period = median_period_s(stamps)
         gaps = np.flatnonzero(steps * S_PER_NS > gap_periods * period)
         if gaps.size == 0:
             continue
@@ -399,7 +392,7 @@ def check_vibration(recording: Recording,
 
     """
     issues: list[DataIssue] = []
-    period = _median_period_s(recording.imu_stamp_ns)
+    period = median_period_s(recording.imu_stamp_ns)
     if period <= 0.0:
         return issues
     rate_hz = 1.0 / period

@@ -35,7 +35,7 @@ from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.planning import MIN_ORIENTATIONS, MIN_SPREAD, orientation_spread
-from screw_calib.core.recording import Recording
+from screw_calib.core.recording import median_period_s, Recording
 
 #: Shortest run of still encoders that counts as a hold [s] (before trimming).
 MIN_HOLD_S = 0.6
@@ -429,8 +429,8 @@ def calibrate_imu(recording: Recording,
     sigma_direction = max(accel_rate / gravity_magnitude / math.sqrt(np.mean(gyro_samples)),
                           1e-6)
     sigma_angle = max(_gyro_noise(recording, holds) * math.sqrt(
-        np.mean([m.chunks.shape[0] * CHUNK for m in motions] or [1])) * _period(recording),
-        1e-7)
+        np.mean([m.chunks.shape[0] * CHUNK for m in motions] or [1]))
+        * median_period_s(recording.imu_stamp_ns), 1e-7)
     inverse, gyro_cov = _fit_gyro(motions, directions, sigma_direction, sigma_angle)
     gyro_matrix = np.linalg.inv(inverse)
     # Entry std of M_g from that of M_g^-1: dM = -M dK M.
@@ -451,10 +451,6 @@ def calibrate_imu(recording: Recording,
                          0.5 * (holds[last].start_s + holds[last].end_s)),
         calibrated_at=calibrated_at, residual_rms=residual_rms)
     return PassSearch(calibration, '', len(holds))
-
-
-def _period(recording: Recording) -> float:
-    return float(np.median(np.diff(recording.imu_stamp_ns))) * 1e-9
 
 
 def _noise_per_sample(recording: Recording) -> float:

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.errors import DataError
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.recording import Recording
+from screw_calib.core.recording import median_step_ns, Recording
 
 #: Largest fraction of a stream's samples that may be left out (NaN/Inf rows and stray stamps
 #: together); above it the recording is refused.
@@ -164,7 +164,7 @@ def merge_close_samples(stamp_ns: NDArray[np.int64], values: FloatArray,
     if stamp_ns.size < 3:
         return stamp_ns, values, 0
     steps = np.diff(stamp_ns)
-    close = steps < min_step_periods * float(np.median(steps))
+    close = steps < min_step_periods * median_step_ns(stamp_ns)
     if not close.any():
         return stamp_ns, values, 0
     run = np.concatenate([[0], np.cumsum(~close)])
