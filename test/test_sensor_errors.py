@@ -204,6 +204,24 @@ def test_compliance_reads_the_gravity_torque_over_the_stiffness() -> None:
     assert reading[1, 0] == pytest.approx(math.pi / 2, abs=1e-12)
 
 
+@pytest.mark.parametrize('method, name', [('encoder_readings', 'positions'),
+                                          ('sagged_links', 'readings')])
+def test_arm_error_model_refuses_positions_not_one_column_per_joint(method: str,
+                                                                    name: str) -> None:
+    """Both arm-error methods name the argument, the (M, n) expected and the shape got."""
+    model = ArmModel([revolute('j1', [0.0, 1.0, 0.0], [-0.5, 0.0, 0.0]),
+                      revolute('j2', [0.0, 0.0, 1.0], [0.0, 0.0, 0.0])])
+    call = getattr(ArmErrorModel(compliance_rad_per_nm=1e-4), method)
+    gravity = np.array([0.0, 0.0, -9.81])
+    for wrong in (np.zeros((4, 3)), np.zeros(2)):
+        with pytest.raises(ShapeError) as err:
+            call(model, wrong, gravity)
+        message = str(err.value)
+        assert message.startswith(f'{name}:') and '(M, 2)' in message \
+            and message.endswith(f'got {wrong.shape}')
+    assert call(model, np.zeros((4, 2)), gravity).shape == (4, 2)
+
+
 @pytest.fixture(scope='module')
 def ranger() -> tuple:
     model, base = ranger_mark1()

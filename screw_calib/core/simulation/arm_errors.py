@@ -118,9 +118,7 @@ class ArmErrorModel(SwitchableTerms):
         numpy.ndarray, shape (M, n)
 
         """
-        q = np.array(positions, dtype=np.float64)
-        if q.ndim != 2 or q.shape[1] != model.dof:
-            raise ShapeError(f'positions: expected shape (M, {model.dof}), got {q.shape}')
+        q = _joint_rows(positions, model, 'positions')
         reading = q.copy()
         if self.compliance_rad_per_nm > 0.0 and q.shape[0]:
             reading += self.compliance_rad_per_nm * gravity_torques(
@@ -151,15 +149,21 @@ class ArmErrorModel(SwitchableTerms):
         numpy.ndarray, shape (M, n)
 
         """
-        e = np.array(readings, dtype=np.float64)
-        if e.ndim != 2 or e.shape[1] != model.dof:
-            raise ShapeError(f'readings: expected shape (M, {model.dof}), got {e.shape}')
+        e = _joint_rows(readings, model, 'readings')
         q = e.copy()
         if self.compliance_rad_per_nm > 0.0:
             for _ in range(6):
                 q = e - self.compliance_rad_per_nm * gravity_torques(
                     model, q, gravity_reference, self.tip_mass_kg)
         return q
+
+
+def _joint_rows(values: ArrayLike, model: ArmModel, name: str) -> FloatArray:
+    """Float64 copy of ``values`` as ``(M, n)`` rows of the chain's joints, else ``ShapeError``."""
+    array = np.array(values, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != model.dof:
+        raise ShapeError(f'{name}: expected shape (M, {model.dof}), got {array.shape}')
+    return array
 
 
 def backlash_offsets(positions: FloatArray, play_rad: float) -> FloatArray:
