@@ -313,16 +313,20 @@ def main() -> None:
     imu_pass = None if args.no_pass else pass_main(args, write=False)
     honesty = None if args.no_honesty else honesty_main(args, write=False)
     order = None if args.no_order else order_main(args, write=False)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    write_results(RESULTS, {'cases': cases, 'goals': GOALS, 'budget': budget,
+                            'imu_pass': imu_pass, 'honesty': honesty, 'order': order,
+                            'checks': {k: bool(v) for k, v in checks.items()},
+                            'table_5_1': reference, 'thesis_trends': dict(THESIS_TRENDS),
+                            'trends': trend, 'seeds': args.seeds,
+                            'standard_gravity': STANDARD_GRAVITY})
+
+
+def write_results(path: Path, payload: dict) -> None:
+    """Write ``payload`` and the load average as JSON to ``path``; print where."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
-    payload = {'cases': cases, 'goals': GOALS, 'budget': budget, 'imu_pass': imu_pass,
-               'honesty': honesty, 'order': order,
-               'checks': {k: bool(v) for k, v in checks.items()},
-               'table_5_1': reference, 'thesis_trends': dict(THESIS_TRENDS),
-               'trends': trend, 'seeds': args.seeds, 'load_average': load,
-               'standard_gravity': STANDARD_GRAVITY}
-    RESULTS.write_text(json.dumps(payload, indent=2, default=str))
-    print(f'\nwrote {RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+    path.write_text(json.dumps({**payload, 'load_average': load}, indent=2, default=str))
+    print(f'\nwrote {path.relative_to(ROOT)} (load average {load[0]:.2f})')
 
 
 def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
@@ -330,18 +334,11 @@ def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
     budget = run_budget(args.budget_seeds, not args.no_verification,
                         tuple(text for text in args.budget_rows.split(',') if text))
     print_budget(budget, load_baseline())
-    load = os.getloadavg()
     if args.save_baseline:
-        BASELINE.parent.mkdir(parents=True, exist_ok=True)
-        BASELINE.write_text(json.dumps({'budget': budget, 'seeds': args.budget_seeds,
-                                        'load_average': load}, indent=2))
-        print(f'\nwrote {BASELINE.relative_to(ROOT)}')
+        write_results(BASELINE, {'budget': budget, 'seeds': args.budget_seeds})
     if write:
-        BUDGET_RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        BUDGET_RESULTS.write_text(json.dumps({'budget': budget, 'seeds': args.budget_seeds,
-                                              'verification': not args.no_verification,
-                                              'load_average': load}, indent=2, default=str))
-        print(f'\nwrote {BUDGET_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+        write_results(BUDGET_RESULTS, {'budget': budget, 'seeds': args.budget_seeds,
+                                       'verification': not args.no_verification})
     return budget
 
 
@@ -351,11 +348,7 @@ def pass_main(args: argparse.Namespace, write: bool = True) -> dict:
              'microgravity': run_pass_case(args.pass_seeds, gravity_on=False)}
     print_pass(cases['gravity'], cases['microgravity'])
     if write:
-        PASS_RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        load = os.getloadavg()
-        PASS_RESULTS.write_text(json.dumps({'imu_pass': cases, 'seeds': args.pass_seeds,
-                                            'load_average': load}, indent=2, default=str))
-        print(f'\nwrote {PASS_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+        write_results(PASS_RESULTS, {'imu_pass': cases, 'seeds': args.pass_seeds})
     return cases
 
 
@@ -364,12 +357,8 @@ def honesty_main(args: argparse.Namespace, write: bool = True) -> dict:
     honesty = run_honesty(args.honesty_seeds, verification=not args.no_verification)
     print_honesty(honesty)
     if write:
-        HONESTY_RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        load = os.getloadavg()
-        HONESTY_RESULTS.write_text(json.dumps({'honesty': honesty, 'seeds': args.honesty_seeds,
-                                               'verification': not args.no_verification,
-                                               'load_average': load}, indent=2, default=str))
-        print(f'\nwrote {HONESTY_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+        write_results(HONESTY_RESULTS, {'honesty': honesty, 'seeds': args.honesty_seeds,
+                                        'verification': not args.no_verification})
     return honesty
 
 
@@ -380,11 +369,7 @@ def order_main(args: argparse.Namespace, write: bool = True) -> dict:
         if any(text in f'{c.arm}/{c.motion}/{c.imu}' for text in args.order_filter.split(','))))
     print_order(cases)
     if write:
-        ORDER_RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        load = os.getloadavg()
-        ORDER_RESULTS.write_text(json.dumps({'order': cases, 'seeds': args.order_seeds,
-                                             'load_average': load}, indent=2, default=str))
-        print(f'\nwrote {ORDER_RESULTS.relative_to(ROOT)} (load average {load[0]:.2f})')
+        write_results(ORDER_RESULTS, {'order': cases, 'seeds': args.order_seeds})
     return cases
 
 
