@@ -208,7 +208,7 @@ def test_compliance_reads_the_gravity_torque_over_the_stiffness() -> None:
                                           ('sagged_links', 'readings')])
 def test_arm_error_model_refuses_positions_not_one_column_per_joint(method: str,
                                                                     name: str) -> None:
-    """Both arm-error methods name the argument, the (M, n) expected and the shape got."""
+    """Both arm-error methods name the argument, the (N, n) expected and the shape got."""
     model = ArmModel([revolute('j1', [0.0, 1.0, 0.0], [-0.5, 0.0, 0.0]),
                       revolute('j2', [0.0, 0.0, 1.0], [0.0, 0.0, 0.0])])
     call = getattr(ArmErrorModel(compliance_rad_per_nm=1e-4), method)
@@ -217,7 +217,7 @@ def test_arm_error_model_refuses_positions_not_one_column_per_joint(method: str,
         with pytest.raises(ShapeError) as err:
             call(model, wrong, gravity)
         message = str(err.value)
-        assert message.startswith(f'{name}:') and '(M, 2)' in message \
+        assert message.startswith(f'{name}:') and '(N, 2)' in message \
             and message.endswith(f'got {wrong.shape}')
     assert call(model, np.zeros((4, 2)), gravity).shape == (4, 2)
 

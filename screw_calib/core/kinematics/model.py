@@ -258,6 +258,33 @@ class ArmModel:
                              f'got {q.shape}')
         return q
 
+    def positions_rows(self, positions: ArrayLike, name: str = 'positions') -> FloatArray:
+        """
+        Validate a sequence of joint positions for this model, one row per sample.
+
+        Parameters
+        ----------
+        positions : array_like, shape (N, n)
+            Joint positions [rad or m], chain order.
+        name : str
+            Argument name used in errors.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, n)
+            Float64 positions.
+
+        Raises
+        ------
+        ShapeError
+            If ``positions`` is not two-dimensional with one column per joint.
+
+        """
+        q = np.asarray(positions, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != self.dof:
+            raise ShapeError(f'{name}: expected shape (N, {self.dof}), got {q.shape}')
+        return q
+
 
 def revolute(name: str, axis: Sequence[float], point: Sequence[float],
              home: float = 0.0, **kwargs: float) -> Joint:

@@ -109,9 +109,7 @@ def joint_tip_covariances(model: ArmModel, positions: ArrayLike, axis_covariance
         If a covariance stack or the positions do not match the chain.
 
     """
-    q = np.asarray(positions, dtype=np.float64)
-    if q.ndim != 2 or q.shape[1] != model.dof:
-        raise ShapeError(f'positions: expected shape (N, {model.dof}), got {q.shape}')
+    q = model.positions_rows(positions)
     axis_cov = _covariance_stack(axis_covariances, model.dof, 'axis_covariances')
     point_cov = _covariance_stack(point_covariances, model.dof, 'point_covariances')
     terms = np.zeros((model.dof, 2, q.shape[0], 3, 3))
@@ -188,9 +186,7 @@ def axis_orientation_jacobians(model: ArmModel, positions: ArrayLike) -> FloatAr
         If the positions do not match the chain.
 
     """
-    q = np.asarray(positions, dtype=np.float64)
-    if q.ndim != 2 or q.shape[1] != model.dof:
-        raise ShapeError(f'positions: expected shape (N, {model.dof}), got {q.shape}')
+    q = model.positions_rows(positions)
     jacobians = np.empty((model.dof, q.shape[0], 3, 3))
     for i in range(model.dof):
         for k in range(3):

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
     ArmModel, as_nonnegative, FloatArray, gravity_torques)
 from screw_calib.core.sensors import SwitchableTerms
@@ -118,7 +117,7 @@ class ArmErrorModel(SwitchableTerms):
         numpy.ndarray, shape (M, n)
 
         """
-        q = _joint_rows(positions, model, 'positions')
+        q = model.positions_rows(positions)
         reading = q.copy()
         if self.compliance_rad_per_nm > 0.0 and q.shape[0]:
             reading += self.compliance_rad_per_nm * gravity_torques(
@@ -149,21 +148,13 @@ class ArmErrorModel(SwitchableTerms):
         numpy.ndarray, shape (M, n)
 
         """
-        e = _joint_rows(readings, model, 'readings')
+        e = model.positions_rows(readings, 'readings')
         q = e.copy()
         if self.compliance_rad_per_nm > 0.0:
             for _ in range(6):
                 q = e - self.compliance_rad_per_nm * gravity_torques(
                     model, q, gravity_reference, self.tip_mass_kg)
         return q
-
-
-def _joint_rows(values: ArrayLike, model: ArmModel, name: str) -> FloatArray:
-    """Float64 copy of ``values`` as ``(M, n)`` rows of the chain's joints, else ``ShapeError``."""
-    array = np.array(values, dtype=np.float64)
-    if array.ndim != 2 or array.shape[1] != model.dof:
-        raise ShapeError(f'{name}: expected shape (M, {model.dof}), got {array.shape}')
-    return array
 
 
 def backlash_offsets(positions: FloatArray, play_rad: float) -> FloatArray:
