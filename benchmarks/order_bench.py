@@ -63,7 +63,7 @@ class OrderCase:
 CASES = (
     OrderCase('ranger'), OrderCase('ur5e'), OrderCase('panda'),
     OrderCase('ranger', 'posed arcs'), OrderCase('ur5e', 'posed arcs'),
-    OrderCase('panda', 'posed arcs'),
+    OrderCase('panda', 'posed arcs'), OrderCase('ranger', 'posed arcs', 'consumer'),
     OrderCase('ranger', 'one move'), OrderCase('panda', 'one move'),
     OrderCase('ranger', 'arcs at home'),
     OrderCase('ranger', imu='industrial'), OrderCase('panda', imu='industrial'),
@@ -149,6 +149,12 @@ def run_order_case(case: OrderCase, seeds: int) -> dict:
                      'source': order.source, 'confidence': order.confidence,
                      'note': order.note, 'warnings': list(order.warnings),
                      'margin': order_margin(order),
+                     'runner_up': list(order.runner_up.order) if order.runner_up else None,
+                     'specific_force_rms': order.best.specific_force_residual_rms
+                     if order.best else float('nan'),
+                     'runner_up_specific_force_rms':
+                         order.runner_up.specific_force_residual_rms if order.runner_up
+                         else float('nan'),
                      'tip_mm': float(tip_rms_error_mm(result.model, model)) if in_chain_order
                      else float('nan'),
                      'orientation_error_deg_max':
