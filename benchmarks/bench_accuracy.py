@@ -345,8 +345,9 @@ def budget_main(args: argparse.Namespace, write: bool = True) -> dict:
 def pass_main(args: argparse.Namespace, write: bool = True) -> dict:
     """Run the IMU pass cases, print their tables; write ``PASS_RESULTS`` when asked."""
     cases = {'gravity': run_pass_case(args.pass_seeds, gravity_on=True),
-             'microgravity': run_pass_case(args.pass_seeds, gravity_on=False)}
-    print_pass(cases['gravity'], cases['microgravity'])
+             'microgravity': run_pass_case(args.pass_seeds, gravity_on=False),
+             'industrial': run_pass_case(args.pass_seeds, profile_name='industrial')}
+    print_pass(cases['gravity'], cases['microgravity'], cases['industrial'])
     if write:
         write_results(PASS_RESULTS, {'imu_pass': cases, 'seeds': args.pass_seeds})
     return cases

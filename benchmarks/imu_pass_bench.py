@@ -1,10 +1,11 @@
 """
 The IMU intrinsics pass in ``bench_accuracy``: each recording with the pass beside itself without.
 
-Ranger Mark I, consumer profile (``sensor_profile('consumer', seed)``, every term on), the
-planned pass (``plan_imu_pass``, the Ranger's nominal model and gravity) followed by the default
-arcs (6 arcs x 2 speeds per joint). Each recording is identified as it is (the engine finds the
-pass) and with the pass cut off (the same samples from the end of the pass on, no pass to find).
+Ranger Mark I, consumer profile (``sensor_profile('consumer', seed)``, every term on; also the
+industrial profile with gravity), the planned pass (``plan_imu_pass``, the Ranger's nominal
+model and gravity) followed by the default arcs (6 arcs x 2 speeds per joint). Each recording
+is identified as it is (the engine finds the pass) and with the pass cut off (the same samples
+from the end of the pass on, no pass to find).
 Rows: tip RMS after the best frame rotation, the largest axis error after the same rotation, the
 recovered accelerometer and gyro matrices against the simulated ones (element by element, in the
 engine's frame: the symmetric polar factor of the simulated accelerometer matrix), and the
@@ -58,7 +59,7 @@ def _identify(recording, config, model) -> dict:
             'cpu_s': time.process_time() - start, 'result': result}
 
 
-def run_pass_case(seeds: int, gravity_on: bool = True) -> dict:
+def run_pass_case(seeds: int, gravity_on: bool = True, profile_name: str = 'consumer') -> dict:
     """Simulate ``seeds`` pass + arcs recordings and identify each with and without the pass."""
     model, base = ranger_mark1()
     gravity = gravity_in_reference(base)
@@ -67,7 +68,7 @@ def run_pass_case(seeds: int, gravity_on: bool = True) -> dict:
     plan = PlanSequence([imu_pass, arcs])
     rows = []
     for seed in range(seeds):
-        profile = sensor_profile('consumer', seed)
+        profile = sensor_profile(profile_name, seed)
         recording = simulate_recording(
             model, gravity if gravity_on else np.zeros(3), plan,
             config=SimulationConfig(imu_rate_hz=profile.imu_rate_hz, seed=seed),
@@ -92,8 +93,9 @@ def run_pass_case(seeds: int, gravity_on: bool = True) -> dict:
         elif result is not None:
             row['pass_warnings'] = [w for w in result.warnings if 'IMU pass' in w]
         rows.append(row)
-    return {'pass_duration_s': imu_pass.duration_s, 'orientations': imu_pass.orientations,
-            'plan_spread': imu_pass.spread, 'arcs_duration_s': arcs.duration_s, 'rows': rows}
+    return {'profile': profile_name, 'pass_duration_s': imu_pass.duration_s,
+            'orientations': imu_pass.orientations, 'plan_spread': imu_pass.spread,
+            'arcs_duration_s': arcs.duration_s, 'rows': rows}
 
 
 def _stat(rows: list[dict], *keys: str) -> str:
@@ -109,22 +111,25 @@ def _stat(rows: list[dict], *keys: str) -> str:
     return f'{np.mean(values):.3f} / {max(values):.3f}'
 
 
-def print_pass(gravity: dict, micro: dict) -> None:
-    """Print the pass tables (mean / worst over the seeds)."""
-    print(f"\nIMU pass (Ranger, consumer profile): {gravity['orientations']} orientations, "
+def print_pass(gravity: dict, micro: dict, industrial: dict | None = None) -> None:
+    """Print the pass tables (mean / worst over the seeds); the industrial case when given."""
+    print(f"\nIMU pass (Ranger): {gravity['orientations']} orientations, "
           f"{gravity['pass_duration_s']:.1f} s of arm time before {gravity['arcs_duration_s']:.0f}"
           f" s of arcs, planned spread {gravity['plan_spread']:.3f}; mean / worst over "
           f"{len(gravity['rows'])} seeds\n")
     header = f"{'case':72s} {'tip mm':>15s} {'axis deg':>15s}"
     print(header)
     print('-' * len(header))
-    for label, case in (('gravity, pass + 6 arcs x 2 speeds', gravity),
-                        ('microgravity, pass + 6 arcs x 2 speeds', micro)):
+    cases = [('consumer, gravity, pass + 6 arcs x 2 speeds', gravity),
+             ('consumer, microgravity, pass + 6 arcs x 2 speeds', micro)]
+    if industrial is not None:
+        cases.append(('industrial, gravity, pass + 6 arcs x 2 speeds', industrial))
+    for label, case in cases:
         for which, name in (('with', 'pass found in the recording'),
                             ('without', 'same recording, pass cut off')):
             print(f"{label + ': ' + name:72s} {_stat(case['rows'], which, 'tip_mm'):>15s} "
                   f"{_stat(case['rows'], which, 'axis_deg'):>15s}")
-    print(f"\n{'matrix (largest element error, %)':72s} {'recovered':>15s} "
+    print(f"\n{'consumer matrix (largest element error, %)':72s} {'recovered':>15s} "
           f"{'uncalibrated':>15s}")
     for key in ('accel', 'gyro'):
         print(f"{key + 'erometer' if key == 'accel' else key:72s} "
