@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from screw_calib.commands.identify_run import run_identify
+from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.kinematics import align_lines, line_invariants
 from screw_calib.io.abb_imu_dataset import (
     dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset, phase_turn)
@@ -83,8 +84,39 @@ SMOOTHING_SAMPLES = 21
 PHASE_RATE_RAD_S = 0.3
 #: Gyro samples with a component above this fraction of its channel's peak count as clipped.
 UNCLIPPED_FRACTION = 0.9
+#: Gauss-Newton iterations of the bias-only sphere fit (converged to 1e-9 m/s^2 within 5).
+SPHERE_ITERATIONS = 10
 #: Lever signals below this are not compared with the spread (a line through the tool) [m/s^2].
 MIN_LEVER_SIGNAL = 0.01
+
+
+def sphere_bias(samples: np.ndarray, radius: float = STANDARD_GRAVITY) -> np.ndarray:
+    """
+    Return the bias ``b`` of the sphere ``|f - b| = radius`` nearest accelerometer samples.
+
+    Gauss-Newton on ``|f - b| - radius`` from the mean-centred start ``b = 0``: the bias alone,
+    the scale held at the gravity magnitude the engine takes as the accelerometer's reference.
+
+    Parameters
+    ----------
+    samples : numpy.ndarray, shape (N, 3)
+        Quasi-static specific forces [m/s^2].
+    radius : float
+        Gravity magnitude [m/s^2].
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        The bias [m/s^2].
+
+    """
+    bias = np.zeros(3)
+    for _ in range(SPHERE_ITERATIONS):
+        offset = samples - bias
+        norms = np.linalg.norm(offset, axis=1)
+        jacobian = -offset / norms[:, None]
+        bias = bias - np.linalg.lstsq(jacobian, norms - radius, rcond=None)[0]
+    return bias
 
 
 def data_limits(converted: DatasetRecording) -> dict:
@@ -94,6 +126,9 @@ def data_limits(converted: DatasetRecording) -> dict:
     - ``accel_magnitude_spread``: 5-95 % range of ``|f|`` (averaged over ``SMOOTHING_SAMPLES``)
       over quasi-static IMU samples [m/s^2]: the orientation-dependent accelerometer error
       (scale, cross-axis, bias) that a gravity model of fixed magnitude leaves in every fit.
+    - ``accel_spread_after_bias``: the same range of ``|f - b|`` after the bias-only sphere fit
+      ``b`` of those samples (``sphere_bias``, radius ``STANDARD_GRAVITY``) [m/s^2]: what is
+      left once each joint's constant has taken a bias, the part the fits cannot absorb.
     - ``lever_signal``: per joint, ``omega_peak^2 d`` with ``omega_peak`` the 99th percentile
       of ``|gyro|`` in the joint's phase and ``d`` the distance from the tool centre point to
       the joint's line [m/s^2]: the centripetal term the line position is read from.
@@ -123,6 +158,8 @@ def data_limits(converted: DatasetRecording) -> dict:
                       axis=1)
     magnitude = np.linalg.norm(smooth, axis=1)[steady]
     low, high = np.percentile(magnitude, [5.0, 95.0])
+    centred = np.linalg.norm(smooth[steady] - sphere_bias(smooth[steady]), axis=1)
+    low_b, high_b = np.percentile(centred, [5.0, 95.0])
     joint_time = recording.joint_stamp_ns * 1e-9
     imu_time = recording.imu_stamp_ns * 1e-9
     signal, directions = {}, {}
@@ -142,7 +179,8 @@ def data_limits(converted: DatasetRecording) -> dict:
         min(1.0, abs(float(directions[a] @ directions[b]))))))
         for i, a in enumerate(JOINT_NAMES) for b in JOINT_NAMES[i + 1:]}
     turns = {name: phase_turn(recording, k) for k, name in enumerate(JOINT_NAMES)}
-    return {'accel_magnitude_spread': float(high - low), 'lever_signal': signal,
+    return {'accel_magnitude_spread': float(high - low),
+            'accel_spread_after_bias': float(high_b - low_b), 'lever_signal': signal,
             'phase_turn': {name: {'gyro_per_robot_radian': turn.gyro_per_robot_radian,
                                   'peak_rad_s': turn.peak_rad_s,
                                   'flat_top_samples': turn.flat_top_samples}
@@ -224,10 +262,11 @@ def print_table(rows: list[dict], methods: tuple[str, ...]) -> None:
 
 
 def print_limits(rows: list[dict]) -> None:
-    """One line per recording: the accelerometer's magnitude spread beside the lever signal."""
+    """One line per recording: the accelerometer magnitude spread (raw, after the bias), signal."""
     names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
     header = (f"{'recording':22s} {'robot Hz':>8s} {'|f| spread m/s2':>15s} "
-              f"{'omega^2 d m/s2 ' + names:>28s} {'spread / signal ' + names:>26s} "
+              f"{'after bias':>10s} "
+              f"{'omega^2 d m/s2 ' + names:>28s} {'after bias / signal ' + names:>26s} "
               f"{'gyro peak rad/s':>14s} {'raw gyro deg yz/yx/zx':>22s}")
     print(header)
     print('-' * len(header))
@@ -237,10 +276,12 @@ def print_limits(rows: list[dict]) -> None:
     for row in rows:
         limits = row['limits']
         spread = limits['accel_magnitude_spread']
+        left = limits['accel_spread_after_bias']
         signal = limits['lever_signal']
         print(f"{row['recording']:22s} {limits['robot_report_hz']:8.1f} {spread:15.3f} "
+              f'{left:10.3f} '
               f"{' '.join(f'{v:.3f}' for v in signal.values()):>28s} "
-              f"{' '.join(ratio(spread, v) for v in signal.values()):>26s} "
+              f"{' '.join(ratio(left, v) for v in signal.values()):>26s} "
               f"{limits['gyro_peak_rad_s']:14.2f} "
               f"{' '.join(f'{v:.2f}' for v in limits['raw_gyro_acute_deg'].values()):>22s}")
 
@@ -282,8 +323,9 @@ def main() -> None:
           'the best rigid motion; truth: angles 90 deg, distances 0 mm\n')
     print_table(rows, methods)
     print('\nWhat the data allows: the accelerometer magnitude over quasi-static samples (5-95 % '
-          'range; truth: one g everywhere) beside the centripetal term the lines are read from '
-          "(omega_peak^2 times the tool centre point's distance to the line)\n")
+          'range; truth: one g everywhere), also after the bias of a 1 g sphere fit, beside the '
+          "centripetal term the lines are read from (omega_peak^2 times the tool centre point's "
+          'distance to the line)\n')
     print_limits(rows)
     print('\nThe gyro against the robot per phase: its angle per radian of robot travel (the gyro '
           'scale; a clip would cut it short of the same sensor at the other speed), its peak '

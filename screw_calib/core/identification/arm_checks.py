@@ -180,7 +180,7 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
     pieces = fit.pieces if fit.pieces is not None else filter_ranges(
         prep, joint, ranges, kernel, lag_s)
     blocks, targets = fit.point_rows if fit.point_rows is not None else point_design(
-        prep.recording, pieces, fit.axis, fit.gyro_bias, kernel, home, True)
+        prep.recording, pieces, fit.axis, fit.gyro_bias, kernel, home, True, fit.gyro_scale)
     # The constant part lies in the fit's constant columns: the harmonics alone suffice.
     _, cos2, sin2 = sag_harmonics(fit.axis, fit.point, fit.gravity_perp)
     extended = []

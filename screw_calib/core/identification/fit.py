@@ -9,6 +9,10 @@ no measured signal is differentiated. Everything is in the IMU frame of the join
 Covariances are sandwich estimates ``B^-1 M B^-1`` with the kernel's known correlation between
 filtered rows (``banded_gram``), for the accelerometer noise (through ``h``) and the gyro
 noise (through ``h'``, in the tangential regressor) separately.
+
+The point fit weighs its filtered rows (``robust_row_weights``): real recordings hold bursts the
+rigid-body model does not explain, at the starts and stops of the arcs, a few rows large enough
+to move a lever arm by centimetres, and white noise almost never reaches the limit.
 """
 
 from __future__ import annotations
@@ -20,11 +24,29 @@ from typing import Sequence
 import numpy as np
 
 from screw_calib.core.errors import ObservabilityError
+from screw_calib.core.identification.angle_scale import gyro_angle_scale, joint_gyro_scale
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
 from screw_calib.core.identification.results import FitTrace
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_centers
+
+
+#: A filtered accelerometer row (3 values) whose residual norm exceeds this many median row
+#: norms is down-weighted (Huber). White noise never gets there (9 medians are 14 sigma of a
+#: Gaussian row); the bursts of the real ABB recordings at the starts and stops of the arcs
+#: do: their median worst line is 16.6 mm unweighted, 10.7 at 9 medians, 8.0 at 6, 7.4 at 3
+#: (with the angle scale). Systematic misfit grows with the motion, and a lower limit sets
+#: aside the fast rows that carry the lever arm: a simulated gyro clipped behind a 15 Hz
+#: low-pass (``test_noisy_clipping``, seeds 0-4) loses 0.01-0.1 mm of tip accuracy at 9
+#: medians, 0.3-0.5 at 6, 0.7-1.1 at 3.
+ROBUST_ROW_LIMIT = 9.0
+#: Rows whose residual norm is below this keep their weight [m/s^2]: a noise-free simulation's
+#: approximation residuals (up to 1e-4 m/s^2, heavy-tailed) hold nothing to set aside; the
+#: simulated BMI088's filtered rows have a median residual of 7e-3-1.3e-2 m/s^2.
+ROBUST_FLOOR_M_S2 = 1e-3
+#: Reweighting iterations of the point fit (the real recordings' lever arms settle within 4).
+ROBUST_ITERATIONS = 6
 
 
 @dataclass
@@ -67,7 +89,12 @@ class AxisFit:
 
 @dataclass
 class PointFit:
-    """Result of ``fit_point`` (IMU frame of the windows)."""
+    """
+    Result of ``fit_point`` (IMU frame of the windows).
+
+    ``row_weights`` (R,) is each filtered row's weight in the solve (``robust_row_weights``);
+    ``downweighted_rows`` counts those below 1.
+    """
 
     point: FloatArray
     constant: FloatArray
@@ -77,11 +104,20 @@ class PointFit:
     lever_arm_m: float
     filtered_accel: FloatArray
     modelled_accel: FloatArray
+    row_weights: FloatArray
+    downweighted_rows: int
 
 
 @dataclass
 class JointFit:
-    """Body-frame fit of one joint (``fit_joint``); the orchestration moves it to the reference."""
+    """
+    Body-frame fit of one joint (``fit_joint``); the orchestration moves it to the reference.
+
+    ``scale`` is the gyro rate per encoder rate (``fit_axis``); ``gyro_scale`` the gyro's turn
+    per encoder radian used in the lever-arm terms (``angle_scale.joint_gyro_scale``: 1 where
+    the estimate is not significant); ``downweighted_rows`` of the point fit's
+    ``filtered_rows`` have weights below 1.
+    """
 
     axis: FloatArray
     point: FloatArray
@@ -97,6 +133,9 @@ class JointFit:
     offsets: FloatArray
     body_axis: FloatArray
     lever_arm_m: float
+    gyro_scale: float = 1.0
+    downweighted_rows: int = 0
+    filtered_rows: int = 0
     trace: FitTrace | None = None
     pieces: list[FilteredRange] | None = None
     point_rows: tuple[list[FloatArray], list[FloatArray]] | None = None
@@ -171,10 +210,14 @@ def fit_axis(pieces: Sequence[FilteredRange], kernel: Kernel, joint_name: str) -
 
 
 def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: FloatArray,
-                 gyro_bias: FloatArray, kernel: Kernel, home: float, gravity_on: bool
-                 ) -> tuple[list[FloatArray], list[FloatArray]]:
+                 gyro_bias: FloatArray, kernel: Kernel, home: float, gravity_on: bool,
+                 gyro_scale: float = 1.0) -> tuple[list[FloatArray], list[FloatArray]]:
     """
     Return the filtered rows of ``fit_point``'s model, per range.
+
+    ``gyro_scale`` (gyro radian per encoder radian, ``angle_scale.gyro_angle_scale``) divides
+    the gyro rate of the lever-arm terms: a gyro reading ``s`` times the joint rate would
+    shrink the lever arm by ``1 / s^2``.
 
     Returns
     -------
@@ -191,7 +234,7 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
     block_list, y_all = [], []
     for piece in pieces:
         a, b, q = piece.start, piece.end, piece.positions
-        qd = (recording.gyro[a:b] - gyro_bias) @ axis
+        qd = (recording.gyro[a:b] - gyro_bias) @ axis / gyro_scale
         tang = filter_rows(qd, -h1, stride)
         cent = filter_rows(qd * qd, h, stride)
         cols = [tang[:, None] * e2 - cent[:, None] * e1,
@@ -208,21 +251,53 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
     return block_list, y_all
 
 
+def robust_row_weights(residual: FloatArray, floor: float = 0.0) -> FloatArray:
+    """
+    Return the Huber weights of filtered rows from their residuals.
+
+    Parameters
+    ----------
+    residual : numpy.ndarray, shape (R, 3)
+        Residual of each filtered row.
+    floor : float
+        Residual norm below which a row keeps its weight.
+
+    Returns
+    -------
+    numpy.ndarray, shape (R,)
+        ``min(1, L / |r|)`` with ``L = max(ROBUST_ROW_LIMIT m, floor)``, ``m`` the median row
+        norm: the weight of a row's squared residual (its rows enter the solve times the
+        square root).
+
+    """
+    norms = np.linalg.norm(residual, axis=1)
+    limit = max(ROBUST_ROW_LIMIT * float(np.median(norms)), floor)
+    if limit <= 0.0:
+        return np.ones(norms.size)
+    return np.minimum(1.0, limit / np.maximum(norms, 1e-300))
+
+
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
               kernel: Kernel, home: float, gravity_on: bool,
-              rows: tuple[list[FloatArray], list[FloatArray]] | None = None) -> PointFit:
+              rows: tuple[list[FloatArray], list[FloatArray]] | None = None,
+              gyro_scale: float = 1.0) -> PointFit:
     """
-    Point, accelerometer constant and gravity from one linear solve of the filtered model.
+    Point, accelerometer constant and gravity from a reweighted linear solve of the model.
 
     ``h * f = (-h' * qdot) axis x r - (h * qdot^2) r + c - (h * cos dq) g_perp
-    + (h * sin dq) axis x g_perp``, with ``qdot = axis . (gyro - b_g)``, ``dq = q - home``,
-    ``r = -point`` (perpendicular to the axis: two unknowns in the basis ``e1, e2``),
-    ``c = b_a - (axis . g) axis`` and ``g_perp`` the gravity perpendicular to the axis (two
-    unknowns, only with ``gravity_on``).
+    + (h * sin dq) axis x g_perp``, with ``qdot = axis . (gyro - b_g) / gyro_scale``,
+    ``dq = q - home``, ``r = -point`` (perpendicular to the axis: two unknowns in the basis
+    ``e1, e2``), ``c = b_a - (axis . g) axis`` and ``g_perp`` the gravity perpendicular to the
+    axis (two unknowns, only with ``gravity_on``).
 
-    The accelerometer white-noise variance per sample is the residual's minus the gyro noise
-    share ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by ``rho_0``; the point covariance is
-    the sandwich of both noises.
+    Each filtered row (3 values) has a weight ``w`` (``robust_row_weights``, refreshed
+    ``ROBUST_ITERATIONS`` times from the plain solve, ``ROBUST_FLOOR_M_S2`` the floor): the
+    solve is ``(B^T W B) theta = B^T W y``. The accelerometer white-noise variance per sample
+    is the residual's over all rows, unweighted (the down-weighted bursts count as noise at
+    their full size, so the covariance does not shrink for rows the fit set aside), minus the
+    gyro noise share ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by ``rho_0``; the point
+    covariance is the sandwich ``(B^T W B)^-1 M (B^T W B)^-1`` of both noises, ``M`` on the
+    weighted rows ``W B`` with the kernel's correlation between rows.
 
     Parameters
     ----------
@@ -240,23 +315,31 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         Model gravity.
     rows : tuple, optional
         ``point_design`` of the same arguments, when the caller has it already.
+    gyro_scale : float
+        Gyro radian per encoder radian (``point_design``).
 
     """
     rho0 = float(kernel.autocorrelation[0])
     axis, sigma_g2 = axis_fit.axis, axis_fit.gyro_noise_variance
     e1, e2 = perpendicular_basis(axis)
     block_list, y_all = rows if rows is not None else point_design(
-        recording, pieces, axis, axis_fit.gyro_bias, kernel, home, gravity_on)
-    blocks_all = [blocks.reshape(-1, blocks.shape[2]) for blocks in block_list]
-    big = np.concatenate(blocks_all)
-    y = np.concatenate(y_all)
-    normal = big.T @ big
-    try:
-        theta = np.linalg.solve(normal, big.T @ y)
-    except np.linalg.LinAlgError:
-        theta = np.linalg.lstsq(big, y, rcond=None)[0]
-    modelled = big @ theta
-    resid = y - modelled
+        recording, pieces, axis, axis_fit.gyro_bias, kernel, home, gravity_on, gyro_scale)
+    blocks_3 = np.concatenate(block_list)                     # (R, 3, p)
+    targets = np.concatenate(y_all).reshape(-1, 3)            # (R, 3)
+    weights = np.ones(targets.shape[0])
+    for iteration in range(ROBUST_ITERATIONS + 1):
+        root = np.sqrt(weights)
+        big = (blocks_3 * root[:, None, None]).reshape(-1, blocks_3.shape[2])
+        normal = big.T @ big
+        rhs = big.T @ (targets * root[:, None]).reshape(-1)
+        try:
+            theta = np.linalg.solve(normal, rhs)
+        except np.linalg.LinAlgError:
+            theta = np.linalg.lstsq(big, (targets * root[:, None]).reshape(-1), rcond=None)[0]
+        modelled = blocks_3 @ theta                           # (R, 3)
+        if iteration < ROBUST_ITERATIONS:
+            weights = robust_row_weights(targets - modelled, ROBUST_FLOOR_M_S2)
+    resid = targets - modelled
     basis = np.stack([e1, e2], axis=1)                        # (3, 2)
     r = basis @ theta[:2]
     # Two white noises reach the filtered rows: the accelerometer's through h, and the gyro's
@@ -265,18 +348,23 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     tangential = np.cross(axis, r)
     gyro_share = sigma_g2 * float(tangential @ tangential) * float(
         kernel.derivative_autocorrelation[0]) / 3.0
-    sigma_a2 = max(float(np.mean(resid ** 2)) - gyro_share, 0.1 * float(np.mean(resid ** 2)))
-    sigma_a2 /= rho0
-    middle = sigma_a2 * sum(banded_gram(blocks, kernel) for blocks in block_list)
-    middle += sigma_g2 * sum(
-        banded_gram((blocks.transpose(0, 2, 1) @ tangential)[:, None, :], kernel,
-                    kernel.derivative_autocorrelation) for blocks in block_list)
+    resid_power = float(np.mean(resid ** 2))
+    sigma_a2 = max(resid_power - gyro_share, 0.1 * resid_power) / rho0
+    start = 0
+    middle = np.zeros_like(normal)
+    for blocks in block_list:
+        weighted = blocks * weights[start:start + blocks.shape[0], None, None]
+        start += blocks.shape[0]
+        middle += sigma_a2 * banded_gram(weighted, kernel)
+        middle += sigma_g2 * banded_gram((weighted.transpose(0, 2, 1) @ tangential)[:, None, :],
+                                         kernel, kernel.derivative_autocorrelation)
     cov = sandwich_covariance(normal, middle, 1.0)
     return PointFit(point=-r, constant=theta[2:5],
                     gravity_perp=basis @ theta[5:7] if gravity_on else np.zeros(3),
                     accel_noise_variance=sigma_a2, point_cov=basis @ cov[:2, :2] @ basis.T,
-                    lever_arm_m=float(np.linalg.norm(r)), filtered_accel=y.reshape(-1, 3),
-                    modelled_accel=modelled.reshape(-1, 3))
+                    lever_arm_m=float(np.linalg.norm(r)), filtered_accel=targets,
+                    modelled_accel=modelled, row_weights=weights,
+                    downweighted_rows=int(np.count_nonzero(weights < 1.0)))
 
 
 def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
@@ -316,9 +404,14 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
     pieces = filter_ranges(prep, joint, ranges, kernel, lag_s)
     axis_fit = fit_axis(pieces, kernel, prep.names[joint])
     home = float(prep.segmentation.home[joint])
+    angle_scale = gyro_angle_scale(prep.recording, [(p.start, p.end) for p in pieces],
+                                   [p.positions for p in pieces], axis_fit.axis,
+                                   axis_fit.gyro_bias, axis_fit.gyro_noise_variance)
+    scale = joint_gyro_scale(angle_scale)
     rows = point_design(prep.recording, pieces, axis_fit.axis, axis_fit.gyro_bias, kernel, home,
-                        gravity_on)
-    point_fit = fit_point(prep.recording, pieces, axis_fit, kernel, home, gravity_on, rows)
+                        gravity_on, scale)
+    point_fit = fit_point(prep.recording, pieces, axis_fit, kernel, home, gravity_on, rows,
+                          scale)
     axis = axis_fit.axis
     trace = None
     if keep_trace:
@@ -334,5 +427,7 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                     residual_rms=math.sqrt(point_fit.accel_noise_variance),
                     gyro_residual_rms=math.sqrt(axis_fit.gyro_noise_variance),
                     samples=int(sum(b - a for a, b in ranges)), offsets=np.zeros(0),
-                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, trace=trace,
+                    body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, gyro_scale=scale,
+                    downweighted_rows=point_fit.downweighted_rows,
+                    filtered_rows=int(point_fit.row_weights.size), trace=trace,
                     pieces=pieces if keep_rows else None, point_rows=rows if keep_rows else None)

@@ -506,7 +506,9 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             residual_rms=fit.residual_rms, gyro_residual_rms=fit.gyro_residual_rms,
             point_covariance=fit.point_cov, axis_covariance=fit.axis_cov,
             warnings=tuple(warnings_of[j]), fit_trace=fit.trace,
-            sag_kappa=compliance[j].kappa if compliance[j].significant else 0.0))
+            sag_kappa=compliance[j].kappa if compliance[j].significant else 0.0,
+            gyro_scale=fit.gyro_scale, downweighted_rows=fit.downweighted_rows,
+            filtered_rows=fit.filtered_rows))
         warnings.extend(f'{names[j]}: {text}' for text in warnings_of[j])
     imu_frame = config.imu_frame or recording.imu_frame or 'imu_link'
     imu_terms = sensor_terms.to_dict() | (accel_delay.to_dict() if estimate_delay else {})

@@ -9,7 +9,7 @@ import numpy as np
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.config import IdentificationConfig
-from screw_calib.core.identification.fit import JointFit
+from screw_calib.core.identification.fit import JointFit, ROBUST_ROW_LIMIT
 from screw_calib.core.identification.prepare import PreparedRecording
 from screw_calib.core.identification.segmentation import ArcInterval, JointWindow
 from screw_calib.core.identification.sensor_terms import (
@@ -20,11 +20,16 @@ from screw_calib.core.signals import savgol_coeffs
 SMALL_LEVER_ARM_M = 0.02
 #: Fewest arcs per joint without a warning.
 MIN_ARCS = 3
-#: Encoder-scale deviation (|regression vector| - 1) that warns, and that is an error.
+#: Deviation of the gyro's turn per encoder radian from 1 that warns (``JointFit.gyro_scale``),
+#: and of the rate regression's ``|w_raw|`` that is an error (``JointFit.scale``).
 SCALE_WARN = 0.02
 SCALE_ERROR = 0.2
 #: Deviation of the accelerometer's gravity magnitude from ``gravity_magnitude`` that warns.
 ACCEL_SCALE_WARN = 0.01
+#: Share of the point fit's filtered rows down-weighted (``fit.ROBUST_ROW_LIMIT``) above which
+#: a joint warns: white noise down-weights none, the real ABB recordings 0-4.3 %, the simulated
+#: hobby profile (gear play, a 100 Hz position loop) up to 12.5 %.
+DOWNWEIGHTED_SHARE_WARN = 0.05
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0
 #: High-frequency accelerometer RMS in motion / at rest above which motion-excited vibration
@@ -145,9 +150,10 @@ def joint_warnings(name: str, fit: JointFit, vibration: float, arcs: Sequence[Ar
             f'joint {name!r} encoder scale: the gyro turns {fit.scale:.4g} rad per encoder unit '
             f'about '
             f'the axis (expected 1: encoder positions in radians). Degrees would give 0.01745')
-    if abs(fit.scale - 1.0) > SCALE_WARN:
-        out.append(f'gyro rate is {fit.scale:.4f} x the encoder rate (expected 1): encoder '
-                   f'scale, gear ratio or gyro scale error')
+    if abs(fit.gyro_scale - 1.0) > SCALE_WARN:
+        out.append(f'the gyro turns {fit.gyro_scale:.4f} rad per encoder radian (expected 1): '
+                   f'encoder scale, gear ratio or gyro scale error (the lever arm is fitted '
+                   f'with the encoder as the reference)')
     if sweep < config.min_sweep_rad:
         out.append(f'largest arc sweeps {math.degrees(sweep):.2f} deg, below '
                    f'{math.degrees(config.min_sweep_rad):.1f} deg: point poorly observable')
@@ -161,6 +167,13 @@ def joint_warnings(name: str, fit: JointFit, vibration: float, arcs: Sequence[Ar
         if ratio > RIGIDITY_RATIO:
             out.append(f'accelerometer residual {fit.residual_rms:.4g} m/s^2 is {ratio:.1f} x '
                        f'the rest noise: non-rigid IMU mount, vibration or unmodelled motion')
+    if fit.filtered_rows and fit.downweighted_rows > DOWNWEIGHTED_SHARE_WARN * fit.filtered_rows:
+        out.append(f'{fit.downweighted_rows} of {fit.filtered_rows} filtered accelerometer rows '
+                   f'({100.0 * fit.downweighted_rows / fit.filtered_rows:.0f} %) lie beyond '
+                   f'{ROBUST_ROW_LIMIT:g} median residuals and were down-weighted in the point '
+                   f'fit: bursts the rigid-body model does not explain, often at the starts and '
+                   f'stops of the arcs (a mount that rings or slips, gear play, an encoder that '
+                   f'lags the motion); the point rests on the rest of the rows')
     if vibration > VIBRATION_RATIO and not tone_reported:
         out.append(f'motion-excited vibration: accelerometer content above 15 Hz is '
                    f'{vibration:.1f} x higher while this joint moves fast than at '

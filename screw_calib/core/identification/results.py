@@ -108,6 +108,14 @@ class JointDiagnostics:
     sag_kappa : float
         The joint's deflection per gravity torque of a 1 kg IMU load where it is significant
         (``arm_checks``) [rad/(N m) kg]; 0 otherwise.
+    gyro_scale : float
+        The gyro's turn per encoder turn about the axis, from the integrated gyro against the
+        encoder angles, where it differs from 1 significantly (else 1): it divides the gyro
+        rate in the lever-arm terms (the encoders are the scale reference).
+    downweighted_rows, filtered_rows : int
+        Filtered accelerometer rows of the point fit whose residual lay beyond the robust
+        limit (``fit.ROBUST_ROW_LIMIT`` median row norms) and were down-weighted, and all its
+        rows (0 and 0 for the thesis method).
 
     """
 
@@ -128,6 +136,9 @@ class JointDiagnostics:
     warnings: tuple[str, ...] = ()
     fit_trace: FitTrace | None = None
     sag_kappa: float = 0.0
+    gyro_scale: float = 1.0
+    downweighted_rows: int = 0
+    filtered_rows: int = 0
 
 
 @dataclass(frozen=True)
