@@ -12,7 +12,7 @@ noise (through ``h'``, in the tangential regressor) separately.
 
 The point fit weighs its filtered rows (``robust_row_weights``): real recordings hold bursts the
 rigid-body model does not explain, at the starts and stops of the arcs, a few rows large enough
-to move a lever arm by centimetres, and white noise almost never reaches the limit.
+to move a lever arm by centimetres, and white noise never reaches the limit.
 """
 
 from __future__ import annotations
@@ -33,14 +33,16 @@ from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_cente
 
 
 #: A filtered accelerometer row (3 values) whose residual norm exceeds this many median row
-#: norms is down-weighted (Huber). White noise never gets there (9 medians are 14 sigma of a
-#: Gaussian row); the bursts of the real ABB recordings at the starts and stops of the arcs
-#: do: their median worst line is 16.6 mm unweighted, 10.7 at 9 medians, 8.0 at 6, 7.4 at 3
-#: (with the angle scale). Systematic misfit grows with the motion, and a lower limit sets
-#: aside the fast rows that carry the lever arm: a simulated gyro clipped behind a 15 Hz
-#: low-pass (``test_noisy_clipping``, seeds 0-4) loses 0.01-0.1 mm of tip accuracy at 9
-#: medians, 0.3-0.5 at 6, 0.7-1.1 at 3.
+#: norms is down-weighted (Huber), and beyond ``ROBUST_REJECT`` times as many it gets no
+#: weight. White noise never gets there (9 medians are 14 sigma of a Gaussian row); the
+#: bursts of the real ABB recordings at the starts and stops of the arcs do: their median worst
+#: line is 16.6 mm unweighted, 10.7 with the Huber weights at 9 medians, 7.1 with the rows
+#: beyond 18 rejected (8.3 beyond 27). Systematic misfit grows with the motion, and a lower
+#: limit sets aside the fast rows that carry the lever arm: a simulated gyro clipped behind a
+#: 15 Hz low-pass (``test_noisy_clipping``, seeds 0-4) loses 0.01-0.1 mm of tip accuracy at 9
+#: medians (as much with the rejection), 0.3-0.5 at 6, 0.7-1.1 at 3.
 ROBUST_ROW_LIMIT = 9.0
+ROBUST_REJECT = 2.0
 #: Rows whose residual norm is below this keep their weight [m/s^2]: a noise-free simulation's
 #: approximation residuals (up to 1e-4 m/s^2, heavy-tailed) hold nothing to set aside; the
 #: simulated BMI088's filtered rows have a median residual of 7e-3-1.3e-2 m/s^2.
@@ -253,7 +255,7 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
 
 def robust_row_weights(residual: FloatArray, floor: float = 0.0) -> FloatArray:
     """
-    Return the Huber weights of filtered rows from their residuals.
+    Return the weights of filtered rows from their residuals: Huber, with far outliers rejected.
 
     Parameters
     ----------
@@ -266,15 +268,17 @@ def robust_row_weights(residual: FloatArray, floor: float = 0.0) -> FloatArray:
     -------
     numpy.ndarray, shape (R,)
         ``min(1, L / |r|)`` with ``L = max(ROBUST_ROW_LIMIT m, floor)``, ``m`` the median row
-        norm: the weight of a row's squared residual (its rows enter the solve times the
-        square root).
+        norm, and 0 beyond ``ROBUST_REJECT L``: the weight of a row's squared residual (its
+        rows enter the solve times the square root).
 
     """
     norms = np.linalg.norm(residual, axis=1)
     limit = max(ROBUST_ROW_LIMIT * float(np.median(norms)), floor)
     if limit <= 0.0:
         return np.ones(norms.size)
-    return np.minimum(1.0, limit / np.maximum(norms, 1e-300))
+    weights = np.minimum(1.0, limit / np.maximum(norms, 1e-300))
+    weights[norms > ROBUST_REJECT * limit] = 0.0
+    return weights
 
 
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,

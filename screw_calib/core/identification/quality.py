@@ -27,7 +27,7 @@ SCALE_ERROR = 0.2
 #: Deviation of the accelerometer's gravity magnitude from ``gravity_magnitude`` that warns.
 ACCEL_SCALE_WARN = 0.01
 #: Share of the point fit's filtered rows down-weighted (``fit.ROBUST_ROW_LIMIT``) above which
-#: a joint warns: white noise down-weights none, the real ABB recordings 0-4.3 %, the simulated
+#: a joint warns: white noise down-weights none, the real ABB recordings 0-4.9 %, the simulated
 #: hobby profile (gear play, a 100 Hz position loop) up to 12.5 %.
 DOWNWEIGHTED_SHARE_WARN = 0.05
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
