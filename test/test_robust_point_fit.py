@@ -10,7 +10,7 @@ import pytest
 
 from screw_calib.core.identification import fit as fit_module
 from screw_calib.core.identification import IdentificationConfig, identify_recording
-from screw_calib.core.identification.fit import ROBUST_ROW_LIMIT, robust_row_weights
+from screw_calib.core.identification.row_weights import ROBUST_ROW_LIMIT, robust_row_weights
 from screw_calib.core.kinematics import (
     align_lines, gravity_in_reference, point_errors_mm, ranger_mark1)
 from screw_calib.core.planning import ArcProtocol, plan_calibration

@@ -10,9 +10,8 @@ Covariances are sandwich estimates ``B^-1 M B^-1`` with the kernel's known corre
 filtered rows (``banded_gram``), for the accelerometer noise (through ``h``) and the gyro
 noise (through ``h'``, in the tangential regressor) separately.
 
-The point fit weighs its filtered rows (``robust_row_weights``): real recordings hold bursts the
-rigid-body model does not explain, at the starts and stops of the arcs, a few rows large enough
-to move a lever arm by centimetres, and white noise never reaches the limit.
+The point fit weighs its filtered rows (``row_weights.robust_row_weights``): real recordings
+hold bursts the rigid-body model does not explain at the starts and stops of the arcs.
 """
 
 from __future__ import annotations
@@ -27,26 +26,13 @@ from screw_calib.core.errors import ObservabilityError
 from screw_calib.core.identification.angle_scale import gyro_angle_scale, joint_gyro_scale
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
 from screw_calib.core.identification.results import FitTrace
+from screw_calib.core.identification.row_weights import (
+    ROBUST_FLOOR_M_S2, robust_row_weights)
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_centers
 
 
-#: A filtered accelerometer row (3 values) whose residual norm exceeds this many median row
-#: norms is down-weighted (Huber), and beyond ``ROBUST_REJECT`` times as many it gets no
-#: weight. White noise never gets there (9 medians are 14 sigma of a Gaussian row); the
-#: bursts of the real ABB recordings at the starts and stops of the arcs do: their median worst
-#: line is 16.6 mm unweighted, 10.7 with the Huber weights at 9 medians, 7.1 with the rows
-#: beyond 18 rejected (8.3 beyond 27). Systematic misfit grows with the motion, and a lower
-#: limit sets aside the fast rows that carry the lever arm: a simulated gyro clipped behind a
-#: 15 Hz low-pass (``test_noisy_clipping``, seeds 0-4) loses 0.01-0.1 mm of tip accuracy at 9
-#: medians (as much with the rejection), 0.3-0.5 at 6, 0.7-1.1 at 3.
-ROBUST_ROW_LIMIT = 9.0
-ROBUST_REJECT = 2.0
-#: Rows whose residual norm is below this keep their weight [m/s^2]: a noise-free simulation's
-#: approximation residuals (up to 1e-4 m/s^2, heavy-tailed) hold nothing to set aside; the
-#: simulated BMI088's filtered rows have a median residual of 7e-3-1.3e-2 m/s^2.
-ROBUST_FLOOR_M_S2 = 1e-3
 #: Reweighting iterations of the point fit (the real recordings' lever arms settle within 4).
 ROBUST_ITERATIONS = 6
 
@@ -251,34 +237,6 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
         block_list.append(np.stack(cols, axis=2))             # (K, 3, p)
         y_all.append(filter_rows(recording.accel[a:b], h, stride).reshape(-1))
     return block_list, y_all
-
-
-def robust_row_weights(residual: FloatArray, floor: float = 0.0) -> FloatArray:
-    """
-    Return the weights of filtered rows from their residuals: Huber, with far outliers rejected.
-
-    Parameters
-    ----------
-    residual : numpy.ndarray, shape (R, 3)
-        Residual of each filtered row.
-    floor : float
-        Residual norm below which a row keeps its weight.
-
-    Returns
-    -------
-    numpy.ndarray, shape (R,)
-        ``min(1, L / |r|)`` with ``L = max(ROBUST_ROW_LIMIT m, floor)``, ``m`` the median row
-        norm, and 0 beyond ``ROBUST_REJECT L``: the weight of a row's squared residual (its
-        rows enter the solve times the square root).
-
-    """
-    norms = np.linalg.norm(residual, axis=1)
-    limit = max(ROBUST_ROW_LIMIT * float(np.median(norms)), floor)
-    if limit <= 0.0:
-        return np.ones(norms.size)
-    weights = np.minimum(1.0, limit / np.maximum(norms, 1e-300))
-    weights[norms > ROBUST_REJECT * limit] = 0.0
-    return weights
 
 
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,

@@ -9,8 +9,9 @@ import numpy as np
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.config import IdentificationConfig
-from screw_calib.core.identification.fit import JointFit, ROBUST_ROW_LIMIT
+from screw_calib.core.identification.fit import JointFit
 from screw_calib.core.identification.prepare import PreparedRecording
+from screw_calib.core.identification.row_weights import ROBUST_ROW_LIMIT
 from screw_calib.core.identification.segmentation import ArcInterval, JointWindow
 from screw_calib.core.identification.sensor_terms import (
     MATRIX_MOTION_ADVICE, MATRIX_WARNING_F, SensorTerms)
@@ -26,9 +27,9 @@ SCALE_WARN = 0.02
 SCALE_ERROR = 0.2
 #: Deviation of the accelerometer's gravity magnitude from ``gravity_magnitude`` that warns.
 ACCEL_SCALE_WARN = 0.01
-#: Share of the point fit's filtered rows down-weighted (``fit.ROBUST_ROW_LIMIT``) above which
-#: a joint warns: white noise down-weights none, the real ABB recordings 0-4.9 %, the simulated
-#: hobby profile (gear play, a 100 Hz position loop) up to 12.5 %.
+#: Share of the point fit's filtered rows down-weighted (``row_weights.ROBUST_ROW_LIMIT``)
+#: above which a joint warns: white noise down-weights none, the real ABB recordings 0-4.9 %,
+#: the simulated hobby profile (gear play, a 100 Hz position loop) up to 12.5 %.
 DOWNWEIGHTED_SHARE_WARN = 0.05
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0

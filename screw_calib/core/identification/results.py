@@ -114,8 +114,8 @@ class JointDiagnostics:
         rate in the lever-arm terms (the encoders are the scale reference).
     downweighted_rows, filtered_rows : int
         Filtered accelerometer rows of the point fit whose residual lay beyond the robust
-        limit (``fit.ROBUST_ROW_LIMIT`` median row norms) and were down-weighted, and all its
-        rows (0 and 0 for the thesis method).
+        limit (``row_weights.ROBUST_ROW_LIMIT`` median row norms) and were down-weighted, and
+        all its rows (0 and 0 for the thesis method).
 
     """
 
