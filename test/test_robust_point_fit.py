@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from screw_calib.core.identification import (
+    assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.core.identification import fit as fit_module
-from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.identification.row_weights import ROBUST_ROW_LIMIT, robust_row_weights
 from screw_calib.core.kinematics import (
-    align_lines, gravity_in_reference, point_errors_mm, ranger_mark1)
+    align_lines, aligned_tip_rms_error_mm, gravity_in_reference, point_errors_mm, ranger_mark1)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.simulation import ImuNoiseProfile, simulate_recording, SimulationConfig
 from screw_calib.io.abb_imu_dataset import (
@@ -21,7 +22,7 @@ from screw_calib.io.abb_imu_dataset import (
 SHORT = ArcProtocol(repeats=2, periods_s=(1.0, 2.0), settle_s=0.5, rest_s=0.3)
 #: Without the IMU matrices, which would take a gyro scale common to every joint themselves.
 PLAIN = IdentificationConfig(estimate_sensor_terms=False)
-#: Planted gyro scale: a consumer gyro off by 5 % shrinks every lever arm by 1 / 0.95^2.
+#: Planted gyro scale: a consumer gyro off by 5 % lengthens every lever arm by about 1 / 0.95.
 GYRO_SCALE = 0.95
 #: Planted bursts: a 10 ms half-sine knock of 20 m/s^2 along each joint's tangent, signed as
 #: the joint's acceleration, at every 5th start or stop of its motion (4 per joint).
@@ -103,12 +104,32 @@ def test_knocks_at_the_ramps_do_not_move_the_points(ranger_recording, monkeypatc
     assert np.all(plain > BURST_PLAIN_MIN_MM), plain
 
 
+def test_knocks_set_aside_count_neither_as_noise_nor_as_sag(ranger_recording) -> None:
+    """
+    The point covariance and the sag fit rest on the rows the weighted solve kept.
+
+    Counted at their full size the knocks made every point 1-sigma 12 mm (the points are
+    0.1-2.2 mm off), posed as link sag on two joints and took ``tip_rms_mm`` to 9 times the
+    truth. Here the 1-sigma stays under 1.5 mm (0.5-1.0 mm; 0.4-0.5 without the knocks), no
+    joint warns of sag and the estimate is 1.13 times the truth (0.5-2 allowed).
+    """
+    model, recording = ranger_recording
+    knocked = with_bursts(recording, model)
+    result = identify_recording(knocked, PLAIN)
+    point_std_mm = [1e3 * np.sqrt(np.trace(d.point_covariance)) for d in result.joints]
+    assert max(point_std_mm) < 1.5, point_std_mm
+    assert not any('link sag' in text for text in result.warnings), result.warnings
+    estimate = assess_accuracy(result, knocked, PLAIN)[1].tip_rms_mm
+    ratio = estimate / aligned_tip_rms_error_mm(result.model, model)
+    assert 0.5 <= ratio <= 2.0, ratio
+
+
 def test_a_planted_gyro_scale_is_found_from_the_encoder_angles(ranger_recording) -> None:
     """
     A gyro reading 0.95 rad per radian: found per joint, and the lever arms stay right.
 
-    Taken as it is, the gyro rate shrinks each lever arm by 1 / 0.95^2 (tens of mm on the
-    Ranger); the recording without a scale error keeps 1 exactly.
+    Taken as it is, the gyro rate lengthens each lever arm by about 1 / 0.95 (tens of mm on
+    the Ranger); the recording without a scale error keeps 1 exactly.
     """
     model, recording = ranger_recording
     scaled = dataclasses.replace(recording, gyro=GYRO_SCALE * recording.gyro)

@@ -189,13 +189,22 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
         column = (filter_rows(np.cos(double), kernel.weights, kernel.stride)[:, None] * cos2
                   + filter_rows(np.sin(double), kernel.weights, kernel.stride)[:, None] * sin2)
         extended.append(np.concatenate([block, column[:, :, None]], axis=2))
-    big = np.concatenate([b.reshape(-1, b.shape[2]) for b in extended])
+    # The rigid fit's row weights: a burst it set aside must not pose as sag either.
+    stacked = np.concatenate(extended)                           # (R, 3, p + 1)
+    weights = fit.row_weights if fit.row_weights is not None \
+        and fit.row_weights.size == stacked.shape[0] else np.ones(stacked.shape[0])
+    root = np.sqrt(weights)
+    big = (stacked * root[:, None, None]).reshape(-1, stacked.shape[2])
     normal = big.T @ big
+    target = (np.concatenate(targets).reshape(-1, 3) * root[:, None]).reshape(-1)
     try:
-        theta = np.linalg.solve(normal, big.T @ np.concatenate(targets))
+        theta = np.linalg.solve(normal, big.T @ target)
     except np.linalg.LinAlgError:
         return JointCompliance(name, math.nan, math.nan)
-    middle = fit.residual_rms ** 2 * sum(banded_gram(b, kernel) for b in extended)
+    bounds = np.cumsum([0] + [b.shape[0] for b in extended])
+    middle = fit.residual_rms ** 2 * sum(
+        banded_gram(b * weights[lo:hi, None, None], kernel)
+        for b, lo, hi in zip(extended, bounds[:-1], bounds[1:]))
     inverse = np.linalg.pinv(normal)
     kappa_std = math.sqrt(max(float((inverse @ middle @ inverse)[-1, -1]), 0.0))
     return JointCompliance(name, float(theta[-1]), kappa_std)

@@ -104,7 +104,8 @@ class JointFit:
     ``scale`` is the gyro rate per encoder rate (``fit_axis``); ``gyro_scale`` the gyro's turn
     per encoder radian used in the lever-arm terms (``angle_scale.joint_gyro_scale``: 1 where
     the estimate is not significant); ``downweighted_rows`` of the point fit's
-    ``filtered_rows`` have weights below 1.
+    ``filtered_rows`` have weights below 1, ``row_weights`` (R,) holds them, for a further fit
+    on the same rows.
     """
 
     axis: FloatArray
@@ -124,6 +125,7 @@ class JointFit:
     gyro_scale: float = 1.0
     downweighted_rows: int = 0
     filtered_rows: int = 0
+    row_weights: FloatArray | None = None
     trace: FitTrace | None = None
     pieces: list[FilteredRange] | None = None
     point_rows: tuple[list[FloatArray], list[FloatArray]] | None = None
@@ -204,8 +206,9 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
     Return the filtered rows of ``fit_point``'s model, per range.
 
     ``gyro_scale`` (gyro radian per encoder radian, ``angle_scale.gyro_angle_scale``) divides
-    the gyro rate of the lever-arm terms: a gyro reading ``s`` times the joint rate would
-    shrink the lever arm by ``1 / s^2``.
+    the gyro rate of the lever-arm terms: taken as it is, a gyro reading ``s`` times the joint
+    rate lengthens the fitted lever arm by about ``1 / s`` (the tangential term, linear in the
+    rate, outweighs the centripetal one).
 
     Returns
     -------
@@ -255,10 +258,10 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     Each filtered row (3 values) has a weight ``w`` (``robust_row_weights``, refreshed
     ``ROBUST_ITERATIONS`` times from the plain solve, ``ROBUST_FLOOR_M_S2`` the floor): the
     solve is ``(B^T W B) theta = B^T W y``. The accelerometer white-noise variance per sample
-    is the residual's over all rows, unweighted (the down-weighted bursts count as noise at
-    their full size, so the covariance does not shrink for rows the fit set aside), minus the
-    gyro noise share ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by ``rho_0``; the point
-    covariance is the sandwich ``(B^T W B)^-1 M (B^T W B)^-1`` of both noises, ``M`` on the
+    is the weighted mean residual power (``sum w |r|^2 / (3 sum w)``: the noise of the rows the
+    solve rests on, not of the bursts it set aside), minus the gyro noise share
+    ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by ``rho_0``; the point covariance is the
+    sandwich ``(B^T W B)^-1 M (B^T W B)^-1`` of both noises, ``M`` on the
     weighted rows ``W B`` with the kernel's correlation between rows.
 
     Parameters
@@ -310,7 +313,8 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     tangential = np.cross(axis, r)
     gyro_share = sigma_g2 * float(tangential @ tangential) * float(
         kernel.derivative_autocorrelation[0]) / 3.0
-    resid_power = float(np.mean(resid ** 2))
+    # The noise of the rows the solve rests on: a burst set aside is no noise of the point.
+    resid_power = float(weights @ np.sum(resid ** 2, axis=1)) / (3.0 * float(np.sum(weights)))
     sigma_a2 = max(resid_power - gyro_share, 0.1 * resid_power) / rho0
     start = 0
     middle = np.zeros_like(normal)
@@ -391,5 +395,6 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                     samples=int(sum(b - a for a, b in ranges)), offsets=np.zeros(0),
                     body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, gyro_scale=scale,
                     downweighted_rows=point_fit.downweighted_rows,
-                    filtered_rows=int(point_fit.row_weights.size), trace=trace,
+                    filtered_rows=int(point_fit.row_weights.size),
+                    row_weights=point_fit.row_weights, trace=trace,
                     pieces=pieces if keep_rows else None, point_rows=rows if keep_rows else None)
