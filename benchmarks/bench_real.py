@@ -94,7 +94,7 @@ def sphere_bias(samples: np.ndarray, radius: float = STANDARD_GRAVITY) -> np.nda
     """
     Return the bias ``b`` of the sphere ``|f - b| = radius`` nearest accelerometer samples.
 
-    Gauss-Newton on ``|f - b| - radius`` from the mean-centred start ``b = 0``: the bias alone,
+    Gauss-Newton on ``|f - b| - radius`` from the start ``b = 0``: the bias alone,
     the scale held at the gravity magnitude the engine takes as the accelerometer's reference.
 
     Parameters

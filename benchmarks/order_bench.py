@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from screw_calib.core.identification import identify_recording
+from screw_calib.core.identification import identify_recording, OrderEvidence
 from screw_calib.core.kinematics import (
     gravity_in_reference, modular_arm, panda, ranger_mark1, tip_rms_error_mm, ur5e)
 from screw_calib.core.planning import (
@@ -117,7 +117,7 @@ def simulate_case(case: OrderCase, model, gravity: np.ndarray, seed: int) -> Rec
                               imu_errors=profile.imu, arm_errors=profile.arm)
 
 
-def order_margin(order) -> float:
+def order_margin(order: OrderEvidence) -> float:
     """Log-likelihood by which the order used beats the best other order (NaN: not scored)."""
     used = order.best if order.source == 'data' else order.given
     if used is None or order.runner_up is None:

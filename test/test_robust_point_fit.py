@@ -59,6 +59,10 @@ def test_row_weights_leave_noise_cap_outliers_and_reject_far_ones() -> None:
     assert weights[6] == 0.0
     assert np.count_nonzero(weights < 1.0) == 2
     assert np.all(robust_row_weights(residual, floor=2e3) == 1.0)
+    residual[7] = np.nan
+    weights = robust_row_weights(residual)
+    assert weights[7] == 0.0 and np.count_nonzero(weights < 1.0) == 3
+    assert robust_row_weights(np.zeros((0, 3))).shape == (0,)
 
 
 def with_bursts(recording, model):

@@ -18,6 +18,10 @@ ADVICE = (
      "Mount the IMU farther from this joint's axis, or accept a weaker point estimate for it."),
     (r'non-rigid IMU mount|unmodelled motion|the encoder does not explain',
      'Tighten the IMU mount (no foam, no cable pull), check for backlash, then record again.'),
+    (r'down-weighted in the point fit',
+     'Look at the starts and stops of the arcs in the timeline: a knock, a mount that slips or '
+     'gear play there; tighten the mount or lengthen the arc periods (--set periods_s=[...]), '
+     'then record again.'),
     (r'vibration',
      'Stiffen the IMU mount or lower the arc speed (--set periods_s=[...]); a steady tone '
      'usually comes from a fan or a motor drive near the sensor.'),

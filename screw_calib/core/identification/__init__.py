@@ -15,6 +15,7 @@ from screw_calib.core.identification.checks import check_recording, DataIssue
 from screw_calib.core.identification.config import IdentificationConfig
 from screw_calib.core.identification.imu_calibration import (
     apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration, PassSearch)
+from screw_calib.core.identification.order import OrderEvidence
 from screw_calib.core.identification.pipeline import identify_recording
 from screw_calib.core.identification.results import (
     FitTrace, IdentificationResult, INTERVAL_KINDS, JointDiagnostics, labelled_intervals,
@@ -53,6 +54,7 @@ __all__ = [
     'MAX_BACKWARD_STEP_NS',
     'MAX_LEFT_OUT_FRACTION',
     'MIN_JOINT_STEP_PERIODS',
+    'OrderEvidence',
     'PassSearch',
     'screen_recording',
     'segment_motion',

@@ -23,6 +23,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
+from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 
@@ -79,7 +80,7 @@ def gyro_angle_scale(recording: Recording, ranges: Sequence[tuple[int, int]],
     count = len(ranges)
     designs, targets, walks = [], [], []
     for k, ((a, b), q) in enumerate(zip(ranges, positions)):
-        t = (recording.imu_stamp_ns[a:b] - recording.imu_stamp_ns[a]) * 1e-9
+        t = (recording.imu_stamp_ns[a:b] - recording.imu_stamp_ns[a]) * S_PER_NS
         rate = (recording.gyro[a:b] - gyro_bias) @ axis
         step = np.diff(t)
         angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * step)])

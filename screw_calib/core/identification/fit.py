@@ -27,14 +27,10 @@ from screw_calib.core.identification.angle_scale import gyro_angle_scale, joint_
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
 from screw_calib.core.identification.results import FitTrace
 from screw_calib.core.identification.row_weights import (
-    ROBUST_FLOOR_M_S2, robust_row_weights)
+    ROBUST_FLOOR_M_S2, ROBUST_ITERATIONS, robust_row_weights)
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_centers
-
-
-#: Reweighting iterations of the point fit (the real recordings' lever arms settle within 4).
-ROBUST_ITERATIONS = 6
 
 
 @dataclass

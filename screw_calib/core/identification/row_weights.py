@@ -23,6 +23,8 @@ from screw_calib.core.kinematics import FloatArray
 #: 15 Hz low-pass (``test_noisy_clipping``, seeds 0-4) loses 0.01-0.1 mm of tip accuracy at 9
 #: medians (as much with the rejection), 0.3-0.5 at 6, 0.7-1.1 at 3.
 ROBUST_ROW_LIMIT = 9.0
+#: Reweighting iterations of the point fit (the real recordings' lever arms settle within 4).
+ROBUST_ITERATIONS = 6
 #: Rows beyond this many limits get no weight: a burst's pull, bounded by the Huber weight,
 #: left the 150 mm/s MPU6050's lines 33 mm off (7.5 mm rejected).
 ROBUST_REJECT = 2.0
@@ -32,7 +34,7 @@ ROBUST_REJECT = 2.0
 ROBUST_FLOOR_M_S2 = 1e-3
 
 
-def robust_row_weights(residual: FloatArray, floor: float = 0.0) -> FloatArray:
+def robust_row_weights(residual: FloatArray, floor: float = ROBUST_FLOOR_M_S2) -> FloatArray:
     """
     Return the weights of filtered rows from their residuals: Huber, with far outliers rejected.
 
@@ -41,20 +43,24 @@ def robust_row_weights(residual: FloatArray, floor: float = 0.0) -> FloatArray:
     residual : numpy.ndarray, shape (R, 3)
         Residual of each filtered row.
     floor : float
-        Residual norm below which a row keeps its weight.
+        Residual norm below which a row keeps its weight [m/s^2].
 
     Returns
     -------
     numpy.ndarray, shape (R,)
         ``min(1, L / |r|)`` with ``L = max(ROBUST_ROW_LIMIT m, floor)``, ``m`` the median row
-        norm, and 0 beyond ``ROBUST_REJECT L``: the weight of a row's squared residual (its
-        rows enter the solve times the square root).
+        norm, and 0 beyond ``ROBUST_REJECT L`` and for rows that are not finite: the weight of
+        a row's squared residual (its rows enter the solve times the square root). Empty in,
+        empty out.
 
     """
     norms = np.linalg.norm(residual, axis=1)
-    limit = max(ROBUST_ROW_LIMIT * float(np.median(norms)), floor)
+    finite = np.isfinite(norms)
+    if not finite.any():
+        return finite.astype(np.float64)
+    limit = max(ROBUST_ROW_LIMIT * float(np.median(norms[finite])), floor)
     if limit <= 0.0:
-        return np.ones(norms.size)
-    weights = np.minimum(1.0, limit / np.maximum(norms, 1e-300))
+        return finite.astype(np.float64)
+    weights = np.minimum(1.0, limit / np.maximum(np.where(finite, norms, np.inf), 1e-300))
     weights[norms > ROBUST_REJECT * limit] = 0.0
     return weights
