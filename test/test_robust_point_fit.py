@@ -193,9 +193,18 @@ def test_the_real_lsm9ds0_gyro_scale_matches_the_robots_travel() -> None:
 
 @needs_dataset
 def test_the_real_knocked_recording_keeps_its_lines(monkeypatch) -> None:
-    """The 150 mm/s MPU6050 recording: its lines within 12 mm, a plain solve's beyond 50."""
+    """
+    The 150 mm/s MPU6050 recording: its lines within 12 mm, a plain solve's beyond 50.
+
+    Under 5 % of its rows are down-weighted, but a plain solve would move the y point about
+    150 mm: the warning says so.
+    """
     path = next(p for p in dataset_files(DATASET)
                 if p.parent.name == 'eV50p' and p.stem.startswith('MPU6050'))
     assert real_line_errors_mm(path).max() < KNOCKED_LINE_MM
+    warnings = identify_recording(load_dataset_file(path).recording).warnings
+    moved = [w for w in warnings if 'down-weighted in the point fit' in w]
+    assert len(moved) == 1 and moved[0].startswith('rot_y:'), warnings
+    assert float(moved[0].split('would move ')[1].split(' mm')[0]) > KNOCKED_PLAIN_MM
     monkeypatch.setattr(fit_module, 'ROBUST_ITERATIONS', 0)
     assert real_line_errors_mm(path).max() > KNOCKED_PLAIN_MM

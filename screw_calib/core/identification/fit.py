@@ -77,7 +77,8 @@ class PointFit:
     Result of ``fit_point`` (IMU frame of the windows).
 
     ``row_weights`` (R,) is each filtered row's weight in the solve (``robust_row_weights``);
-    ``downweighted_rows`` counts those below 1.
+    ``downweighted_rows`` counts those below 1; ``plain_point_shift_m`` is how far the point
+    of one plain (unweighted) solve lies from this one [m].
     """
 
     point: FloatArray
@@ -90,6 +91,7 @@ class PointFit:
     modelled_accel: FloatArray
     row_weights: FloatArray
     downweighted_rows: int
+    plain_point_shift_m: float = 0.0
 
 
 @dataclass
@@ -101,7 +103,7 @@ class JointFit:
     per encoder radian used in the lever-arm terms (``angle_scale.joint_gyro_scale``: 1 where
     the estimate is not significant); ``downweighted_rows`` of the point fit's
     ``filtered_rows`` have weights below 1, ``row_weights`` (R,) holds them, for a further fit
-    on the same rows.
+    on the same rows; ``plain_point_shift_m`` as in ``PointFit``.
     """
 
     axis: FloatArray
@@ -122,6 +124,7 @@ class JointFit:
     downweighted_rows: int = 0
     filtered_rows: int = 0
     row_weights: FloatArray | None = None
+    plain_point_shift_m: float = 0.0
     trace: FitTrace | None = None
     pieces: list[FilteredRange] | None = None
     point_rows: tuple[list[FloatArray], list[FloatArray]] | None = None
@@ -298,6 +301,8 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         except np.linalg.LinAlgError:
             theta = np.linalg.lstsq(big, (targets * root[:, None]).reshape(-1), rcond=None)[0]
         modelled = blocks_3 @ theta                           # (R, 3)
+        if iteration == 0:
+            plain_theta = theta.copy()
         if iteration < ROBUST_ITERATIONS:
             weights = robust_row_weights(targets - modelled, ROBUST_FLOOR_M_S2)
     resid = targets - modelled
@@ -326,7 +331,9 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
                     accel_noise_variance=sigma_a2, point_cov=basis @ cov[:2, :2] @ basis.T,
                     lever_arm_m=float(np.linalg.norm(r)), filtered_accel=targets,
                     modelled_accel=modelled, row_weights=weights,
-                    downweighted_rows=int(np.count_nonzero(weights < 1.0)))
+                    downweighted_rows=int(np.count_nonzero(weights < 1.0)),
+                    plain_point_shift_m=float(np.linalg.norm(
+                        basis @ (theta[:2] - plain_theta[:2]))))
 
 
 def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, int]],
@@ -392,5 +399,6 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                     body_axis=axis.copy(), lever_arm_m=point_fit.lever_arm_m, gyro_scale=scale,
                     downweighted_rows=point_fit.downweighted_rows,
                     filtered_rows=int(point_fit.row_weights.size),
-                    row_weights=point_fit.row_weights, trace=trace,
+                    row_weights=point_fit.row_weights,
+                    plain_point_shift_m=point_fit.plain_point_shift_m, trace=trace,
                     pieces=pieces if keep_rows else None, point_rows=rows if keep_rows else None)

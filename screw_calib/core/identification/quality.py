@@ -31,6 +31,11 @@ ACCEL_SCALE_WARN = 0.01
 #: above which a joint warns: white noise down-weights none, the real ABB recordings 0-4.9 %,
 #: the simulated hobby profile (gear play, a 100 Hz position loop) up to 12.5 %.
 DOWNWEIGHTED_SHARE_WARN = 0.05
+#: The down-weighted rows warn too when one plain solve would put the point this many of its
+#: 1-sigma away, and at least ``PLAIN_SHIFT_MIN_M`` (the 150 mm/s MPU6050 of the real
+#: recordings: 4.9 % of its rows, a plain solve 150 mm off its y point).
+PLAIN_SHIFT_SIGMA = 3.0
+PLAIN_SHIFT_MIN_M = 1e-3
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
 RIGIDITY_RATIO = 4.0
 #: High-frequency accelerometer RMS in motion / at rest above which motion-excited vibration
@@ -168,13 +173,18 @@ def joint_warnings(name: str, fit: JointFit, vibration: float, arcs: Sequence[Ar
         if ratio > RIGIDITY_RATIO:
             out.append(f'accelerometer residual {fit.residual_rms:.4g} m/s^2 is {ratio:.1f} x '
                        f'the rest noise: non-rigid IMU mount, vibration or unmodelled motion')
-    if fit.filtered_rows and fit.downweighted_rows > DOWNWEIGHTED_SHARE_WARN * fit.filtered_rows:
+    point_sigma_m = math.sqrt(max(float(np.trace(fit.point_cov)), 0.0))
+    shifted = fit.plain_point_shift_m > max(PLAIN_SHIFT_SIGMA * point_sigma_m, PLAIN_SHIFT_MIN_M)
+    if fit.filtered_rows and fit.downweighted_rows and (
+            shifted or fit.downweighted_rows > DOWNWEIGHTED_SHARE_WARN * fit.filtered_rows):
         out.append(f'{fit.downweighted_rows} of {fit.filtered_rows} filtered accelerometer rows '
                    f'({100.0 * fit.downweighted_rows / fit.filtered_rows:.0f} %) lie beyond '
                    f'{ROBUST_ROW_LIMIT:g} median residuals and were down-weighted in the point '
                    f'fit: bursts the rigid-body model does not explain, often at the starts and '
                    f'stops of the arcs (a mount that rings or slips, gear play, an encoder that '
-                   f'lags the motion); the point rests on the rest of the rows')
+                   f'lags the motion); the point rests on the rest of the rows (with them it '
+                   f'would move {1e3 * fit.plain_point_shift_m:.1f} mm, '
+                   f'{fit.plain_point_shift_m / max(point_sigma_m, 1e-12):.0f} x its 1-sigma)')
     if vibration > VIBRATION_RATIO and not tone_reported:
         out.append(f'motion-excited vibration: accelerometer content above 15 Hz is '
                    f'{vibration:.1f} x higher while this joint moves fast than at '
