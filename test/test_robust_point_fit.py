@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from screw_calib.core.description import model_from_dict, model_to_dict
 from screw_calib.core.identification import (
     assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.core.identification import fit as fit_module
@@ -142,8 +143,13 @@ def test_a_planted_gyro_scale_is_found_from_the_encoder_angles(ranger_recording)
         assert diag.gyro_scale == pytest.approx(GYRO_SCALE, abs=2e-3)
     assert np.all(point_errors_mm(result.model, model) < 2.0), point_errors_mm(result.model, model)
     assert any('0.95' in text and 'per encoder radian' in text for text in result.warnings)
+    # The calibration file carries the scale each lever arm was fitted with.
+    stored = model_from_dict(model_to_dict(result.model))
+    for joint, diag in zip(stored.joints, result.joints):
+        assert joint.quality.gyro_scale == pytest.approx(diag.gyro_scale, abs=1e-12)
     plain = identify_recording(recording, PLAIN)
     assert all(diag.gyro_scale == 1.0 for diag in plain.joints)
+    assert all(joint.quality.gyro_scale == 1.0 for joint in plain.model.joints)
 
 
 # ----------------------------------------------------------------------------- real recordings

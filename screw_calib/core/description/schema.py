@@ -20,6 +20,8 @@ mapping produced here::
           residual_rms: 0.02
           arcs: 6
           samples: 6000
+          gyro_scale: 1.0         # gyro rad per encoder rad the lever arm was fitted with
+          downweighted_rows: 0    # point-fit rows set aside (bursts)
           warnings: []
       metadata: {lag_s: 0.002}    # optional, free-form (numbers, strings, lists, mappings)
       imu:                        # optional: IMU terms estimated with the joints (null = not
@@ -120,8 +122,8 @@ ACCURACY_KEYS = ACCURACY_NUMBER_KEYS + ('basis', 'per_joint_mm', 'poses', 'misfi
 REQUIRED_TOP_LEVEL_KEYS = ('version', 'reference_frame', 'imu_frame', 'joints')
 JOINT_KEYS = ('name', 'type', 'axis', 'point', 'home', 'limits')
 REQUIRED_JOINT_KEYS = ('name', 'type', 'axis', 'point', 'home')
-FLOAT_QUALITY_KEYS = ('axis_std_deg', 'point_std_mm', 'residual_rms')
-INT_QUALITY_KEYS = ('arcs', 'samples')
+FLOAT_QUALITY_KEYS = ('axis_std_deg', 'point_std_mm', 'residual_rms', 'gyro_scale')
+INT_QUALITY_KEYS = ('arcs', 'samples', 'downweighted_rows')
 QUALITY_KEYS = FLOAT_QUALITY_KEYS + INT_QUALITY_KEYS + ('warnings',)
 
 

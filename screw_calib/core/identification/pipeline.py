@@ -494,7 +494,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
             axis_std_deg=math.degrees(math.sqrt(max(float(np.trace(fit.axis_cov)), 0.0))),
             point_std_mm=1e3 * math.sqrt(max(float(np.trace(fit.point_cov)), 0.0)),
             residual_rms=fit.residual_rms, arcs=len(arcs), samples=fit.samples,
-            warnings=tuple(warnings_of[j]))
+            warnings=tuple(warnings_of[j]), gyro_scale=fit.gyro_scale,
+            downweighted_rows=fit.downweighted_rows)
         joints.append(Joint(name=names[j], type='revolute', axis=fit.axis, point=fit.point,
                             home=float(home[j]), quality=quality))
         diagnostics.append(JointDiagnostics(

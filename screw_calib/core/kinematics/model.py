@@ -43,6 +43,11 @@ class JointQuality:
         Number of IMU samples used.
     warnings : tuple of str
         Human-readable warnings about observability or data quality.
+    gyro_scale : float
+        Gyro radian per encoder radian the lever-arm terms were fitted with (1 where the
+        gyro's own scale was not significant; NaN: not estimated).
+    downweighted_rows : int
+        Filtered accelerometer rows the point fit down-weighted (bursts it set aside).
 
     """
 
@@ -52,6 +57,8 @@ class JointQuality:
     arcs: int = 0
     samples: int = 0
     warnings: tuple[str, ...] = ()
+    gyro_scale: float = math.nan
+    downweighted_rows: int = 0
 
 
 @dataclass(frozen=True)
