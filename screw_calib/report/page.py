@@ -216,7 +216,11 @@ def _imu_terms_table(result) -> str:
                     'these arcs</td></tr>')
     scales = ', '.join(f'{escape(d.name)} {1e6 * (d.encoder_scale - 1.0):+.0f}'
                        for d in diagnostics)
-    rows.append(f'<tr><td>scale − 1 [ppm]</td><td colspan="3">{scales}</td></tr>')
+    rows.append(f'<tr><td>gyro/encoder rate − 1 [ppm]</td><td colspan="3">{scales}</td></tr>')
+    used = ', '.join(f'{escape(d.name)} {d.gyro_scale:.4f}' for d in diagnostics
+                     if d.gyro_scale != 1.0)
+    rows.append('<tr><td>gyro scale in the lever arms</td><td colspan="3">'
+                f'{used or "1 on every joint (no significant gyro scale)"}</td></tr>')
     rows.append(f'<tr><td>lag [ms]</td><td colspan="3">{result.lag_s * 1e3 + 0.0:+.3f} '
                 '(IMU stamps behind encoder stamps)</td></tr>')
     terms = result.model.metadata.get('imu') or {}
