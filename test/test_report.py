@@ -131,6 +131,20 @@ def test_timeline_shades_and_names_an_imu_pass_and_verification_moves(sample_inp
     assert '>IMU pass</text>' in block and '>verification moves</text>' in block
 
 
+def test_imu_terms_name_the_gyro_scale_the_lever_arms_were_fitted_with(sample_inputs):
+    """The sample's ideal gyro: scale 1 everywhere; a joint fitted with 0.9512 is named."""
+    plain = figure_blocks(render_report(sample_inputs))['5']
+    assert '1 on every joint (no significant gyro scale)' in plain
+    joints = list(sample_inputs.result.joints)
+    joints[1] = replace(joints[1], gyro_scale=0.9512)
+    scaled = replace(sample_inputs.result, joints=tuple(joints))
+    inputs = ReportInputs(scaled, sample_inputs.recording, 'x', 'test')
+    block = figure_blocks(render_report(inputs))['5']
+    assert f'{joints[1].name} 0.9512' in block
+    assert f'{joints[0].name} 1.0000' not in block
+    assert 'no significant gyro scale' not in block
+
+
 def test_uncertainty_figure_shows_the_accuracy_section_and_says_when_there_is_none(
         sample_inputs):
     plain = figure_blocks(render_report(sample_inputs))['4']
