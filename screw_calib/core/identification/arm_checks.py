@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-from screw_calib.core.identification.fit import filter_ranges, JointFit, point_design
+from screw_calib.core.identification.fit import (
+    filter_ranges, JointFit, point_design, weighted_pieces)
 from screw_calib.core.identification.prepare import PreparedRecording
 from screw_calib.core.kinematics import (
     ArmModel, FloatArray, gravity_torques, space_jacobian, tip_pose_from_joints, workspace_poses)
@@ -201,10 +202,8 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
         theta = np.linalg.solve(normal, big.T @ target)
     except np.linalg.LinAlgError:
         return JointCompliance(name, math.nan, math.nan)
-    bounds = np.cumsum([0] + [b.shape[0] for b in extended])
     middle = fit.residual_rms ** 2 * sum(
-        banded_gram(b * weights[lo:hi, None, None], kernel)
-        for b, lo, hi in zip(extended, bounds[:-1], bounds[1:]))
+        banded_gram(weighted, kernel) for weighted in weighted_pieces(extended, weights))
     inverse = np.linalg.pinv(normal)
     kappa_std = math.sqrt(max(float((inverse @ middle @ inverse)[-1, -1]), 0.0))
     return JointCompliance(name, float(theta[-1]), kappa_std)

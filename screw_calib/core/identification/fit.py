@@ -26,8 +26,7 @@ from screw_calib.core.errors import ObservabilityError
 from screw_calib.core.identification.angle_scale import gyro_angle_scale, joint_gyro_scale
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
 from screw_calib.core.identification.results import FitTrace
-from screw_calib.core.identification.row_weights import (
-    ROBUST_FLOOR_M_S2, ROBUST_ITERATIONS, robust_row_weights)
+from screw_calib.core.identification.row_weights import ROBUST_ITERATIONS, robust_row_weights
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_centers
@@ -241,6 +240,23 @@ def point_design(recording: Recording, pieces: Sequence[FilteredRange], axis: Fl
     return block_list, y_all
 
 
+def weighted_pieces(block_list: Sequence[FloatArray], weights: FloatArray) -> list[FloatArray]:
+    """
+    Return each range's rows times their weights, for the kernel's gram of each range.
+
+    Parameters
+    ----------
+    block_list : sequence of numpy.ndarray, shape (K, 3, p)
+        Per range, the filtered rows (``point_design``, with any further columns).
+    weights : numpy.ndarray, shape (R,)
+        The weight of every row of all ranges in order (``R`` the sum of the ``K``).
+
+    """
+    bounds = np.cumsum([blocks.shape[0] for blocks in block_list])[:-1]
+    return [blocks * w[:, None, None]
+            for blocks, w in zip(block_list, np.split(weights, bounds))]
+
+
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
               kernel: Kernel, home: float, gravity_on: bool,
               rows: tuple[list[FloatArray], list[FloatArray]] | None = None,
@@ -254,8 +270,8 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     ``e1, e2``), ``c = b_a - (axis . g) axis`` and ``g_perp`` the gravity perpendicular to the
     axis (two unknowns, only with ``gravity_on``).
 
-    Each filtered row (3 values) has a weight ``w`` (``robust_row_weights``, refreshed
-    ``ROBUST_ITERATIONS`` times from the plain solve, ``ROBUST_FLOOR_M_S2`` the floor): the
+    Each filtered row (3 values) has a weight ``w`` (``robust_row_weights``, refreshed from the
+    plain solve until the weights settle, at most ``ROBUST_ITERATIONS`` times): the
     solve is ``(B^T W B) theta = B^T W y``. The accelerometer white-noise variance per sample
     is the weighted mean residual power (``sum w |r|^2 / (3 sum w)``: the noise of the rows the
     solve rests on, not of the bursts it set aside), minus the gyro noise share
@@ -303,8 +319,12 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         modelled = blocks_3 @ theta                           # (R, 3)
         if iteration == 0:
             plain_theta = theta.copy()
-        if iteration < ROBUST_ITERATIONS:
-            weights = robust_row_weights(targets - modelled, ROBUST_FLOOR_M_S2)
+        if iteration == ROBUST_ITERATIONS:
+            break
+        refreshed = robust_row_weights(targets - modelled)
+        if np.array_equal(refreshed, weights):
+            break                             # settled: a further solve would repeat this one
+        weights = refreshed
     resid = targets - modelled
     basis = np.stack([e1, e2], axis=1)                        # (3, 2)
     r = basis @ theta[:2]
@@ -317,11 +337,8 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     # The noise of the rows the solve rests on: a burst set aside is no noise of the point.
     resid_power = float(weights @ np.sum(resid ** 2, axis=1)) / (3.0 * float(np.sum(weights)))
     sigma_a2 = max(resid_power - gyro_share, 0.1 * resid_power) / rho0
-    start = 0
     middle = np.zeros_like(normal)
-    for blocks in block_list:
-        weighted = blocks * weights[start:start + blocks.shape[0], None, None]
-        start += blocks.shape[0]
+    for weighted in weighted_pieces(block_list, weights):
         middle += sigma_a2 * banded_gram(weighted, kernel)
         middle += sigma_g2 * banded_gram((weighted.transpose(0, 2, 1) @ tangential)[:, None, :],
                                          kernel, kernel.derivative_autocorrelation)

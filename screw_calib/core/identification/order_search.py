@@ -269,9 +269,4 @@ class RotationScorer:
         for k in range(self.n):
             if k in suffix:
                 continue
-            if self.posed:
-                self._axis(k, suffix)
-            column = (self.axes[k] @ rotation).reshape(3, self.count)
-            turned = rotation + self.sines[k] * (self.skews[k] @ rotation) \
-                + self.versines[k] * (self.skews2[k] @ rotation)
-            self._place((k,) + suffix, turned, predicted + column * self.rates[k])
+            self._place((k,) + suffix, *self._step(k, suffix, rotation, predicted))
