@@ -12,9 +12,9 @@ from screw_calib.core.description import common_normal_feet, link_sketch, projec
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import (
     adjoint, ArmModel, body_jacobian, chain_for, dh_frames, exp_twist, invert_transform, Joint,
-    KinematicChain, matrix_from_quaternion, quaternion_from_matrix, ranger_mark1, RANGER_MARK1_DH,
-    RANGER_MARK1_HOME, rotation_vector_from_matrix, seven_dof_arm, skew, space_jacobian,
-    thesis_table_5_1_arm, tip_pose_from_joints)
+    KinematicChain, matrix_from_quaternion, matrix_from_rotation_vector, quaternion_from_matrix,
+    ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, rotation_vector_from_matrix, seven_dof_arm,
+    skew, space_jacobian, thesis_table_5_1_arm, tip_pose_from_joints)
 from screw_calib.core.kinematics import chain as kinematics
 
 # Modern Robotics (Lynch & Park), Example 4.5 / 4.7 depending on the edition: the UR5 6R arm.
@@ -374,3 +374,13 @@ def test_rotation_vector_is_the_inverse_of_the_exponential_near_zero_generic_and
     assert same.max() < 1e-7
     np.testing.assert_allclose(Rotation.from_rotvec(got).as_matrix(), matrices, atol=1e-12)
     assert rotation_vector_from_matrix(np.eye(3)).tolist() == [0.0, 0.0, 0.0]
+
+
+def test_matrix_from_rotation_vector_matches_scipy_and_undoes_the_log():
+    rng = np.random.default_rng(11)
+    rotvecs = rng.normal(size=(200, 3)) * rng.uniform(0.0, 1.0, size=(200, 1))
+    for rotvec in rotvecs:
+        matrix = matrix_from_rotation_vector(rotvec)
+        np.testing.assert_allclose(matrix, Rotation.from_rotvec(rotvec).as_matrix(), atol=1e-14)
+        np.testing.assert_allclose(rotation_vector_from_matrix(matrix), rotvec, atol=1e-12)
+    assert matrix_from_rotation_vector(np.zeros(3)).tolist() == np.eye(3).tolist()

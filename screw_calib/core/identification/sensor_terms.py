@@ -43,7 +43,7 @@ from screw_calib.core.errors import DataError
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
-from screw_calib.core.kinematics import FloatArray, rotation_about_axis
+from screw_calib.core.kinematics import FloatArray, matrix_from_rotation_vector
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, Kernel
 
@@ -455,17 +455,10 @@ MATRIX_MODELS = tuple(MatrixModel(tuple(MATRIX_TERM_SLICES)[:k])
                       for k in range(len(MATRIX_TERM_SLICES) + 1))
 
 
-def _rotation_from_vector(theta: FloatArray) -> FloatArray:
-    angle = math.sqrt(float(theta @ theta))
-    if angle < 1e-15:
-        return np.eye(3)
-    return rotation_about_axis(theta / angle, angle)
-
-
 def gyro_matrix_from(x: FloatArray) -> FloatArray:
     """Return the gyro matrix ``(I + S_g) Exp(theta)`` of the fit's global parameters."""
     return (np.eye(3) + _symmetric(x[GYRO_SCALE_SLICE.start:GYRO_CROSS_SLICE.stop])) \
-        @ _rotation_from_vector(x[GYRO_ROTATION_SLICE])
+        @ matrix_from_rotation_vector(x[GYRO_ROTATION_SLICE])
 
 
 class _AllJointModel:

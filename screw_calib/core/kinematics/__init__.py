@@ -18,7 +18,8 @@ from screw_calib.core.kinematics.dh import arm_from_modified_dh, dh_frames, Modi
 from screw_calib.core.kinematics.ik import solve_ik
 from screw_calib.core.kinematics.lie import (
     adjoint, as_nonnegative, as_vector, exp_twist, FloatArray, invert_transform,
-    matrix_from_quaternion, matrix_from_rpy, quaternion_from_matrix, rotation_about_axis,
+    matrix_from_quaternion, matrix_from_rotation_vector, matrix_from_rpy, quaternion_from_matrix,
+    rotation_about_axis,
     rotation_vector_from_matrix, rpy_from_matrix, skew, transform_from)
 from screw_calib.core.kinematics.model import (
     ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
@@ -58,6 +59,7 @@ __all__ = [
     'line_invariants',
     'LineAlignment',
     'matrix_from_quaternion',
+    'matrix_from_rotation_vector',
     'matrix_from_rpy',
     'ModifiedDHRow',
     'modular_arm',

@@ -283,6 +283,28 @@ def rotation_vector_from_matrix(rotation: ArrayLike) -> FloatArray:
     return vector * scale[..., None]
 
 
+def matrix_from_rotation_vector(vector: ArrayLike) -> FloatArray:
+    """
+    Return the rotation ``exp([v])`` of a rotation vector: ``rotation_vector_from_matrix`` undone.
+
+    Parameters
+    ----------
+    vector : array_like, shape (3,)
+        Axis times angle [rad].
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        The rotation matrix; the identity for a vector shorter than 1e-15 rad.
+
+    """
+    v = np.asarray(vector, dtype=np.float64)
+    angle = math.sqrt(float(v @ v))
+    if angle < 1e-15:
+        return np.eye(3)
+    return rotation_about_axis(v / angle, angle)
+
+
 def matrix_from_quaternion(quaternion: ArrayLike) -> FloatArray:
     """
     Rotation matrices of quaternions ``[x, y, z, w]`` (batched; normalised first).

@@ -23,7 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from screw_calib.core.errors import ShapeError
-from screw_calib.core.kinematics import as_nonnegative, as_vector, FloatArray, rotation_about_axis
+from screw_calib.core.kinematics import (
+    as_nonnegative, as_vector, FloatArray, matrix_from_rotation_vector)
 
 #: Term name -> the ``ImuErrorModel`` fields it switches.
 IMU_TERMS = {
@@ -210,7 +211,7 @@ class ImuErrorModel(SwitchableTerms):
 
     def gyro_matrix(self) -> FloatArray:
         """``(I + diag(scale) + cross) R_ga^T``: true rate in the accel frame -> gyro output."""
-        rotation = rotation_about_axis(*_axis_angle(self.gyro_triad_rotation_rad))
+        rotation = matrix_from_rotation_vector(self.gyro_triad_rotation_rad)
         return _triad(self.gyro_scale, self.gyro_cross_axis) @ rotation.T
 
     def accel_matrix(self) -> FloatArray:
@@ -353,13 +354,6 @@ class ImuErrorStream:
         if count:
             self._last_stamp = float(stamps[-1])
         return stamps, delivered, nan
-
-
-def _axis_angle(rotation_vector: FloatArray) -> tuple[FloatArray, float]:
-    angle = float(np.linalg.norm(rotation_vector))
-    if angle == 0.0:
-        return np.array([0.0, 0.0, 1.0]), 0.0
-    return rotation_vector / angle, angle
 
 
 def _triad(scale: FloatArray, cross_axis: FloatArray) -> FloatArray:
