@@ -9,7 +9,7 @@ from screw_calib.core.identification import (
     estimate_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.core.identification.arm_checks import sag_harmonics
 from screw_calib.core.kinematics import (
-    ArmModel, best_rotation, gravity_in_reference, gravity_torques, invert_transform,
+    ArmModel, best_rotation, gravity_in_reference, gravity_torques, invert_transform, Joint,
     ranger_mark1, revolute, tip_pose_from_joints, workspace_poses)
 from screw_calib.core.planning import ArcProtocol, plan_calibration
 from screw_calib.core.simulation import (
@@ -47,6 +47,29 @@ def rigid(arm):
 @pytest.fixture(scope='module')
 def sagging(arm):
     return _identify(arm, ArmErrorModel(compliance_rad_per_nm=COMPLIANCE, tip_mass_kg=1.0))
+
+
+def test_gravity_torques_are_the_moments_about_the_current_axes_and_the_slide_force() -> None:
+    # A revolute base about z, a prismatic slide along its x, an elbow about y: the torque of
+    # each revolute joint from the moment about its moved axis, the slide's from the force.
+    model = ArmModel([revolute('base', [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]),
+                      Joint(name='slide', type='prismatic', axis=np.array([1.0, 0.0, 0.0]),
+                            point=np.zeros(3), home=0.0),
+                      revolute('elbow', [0.0, 1.0, 0.0], [0.3, 0.0, 0.1])])
+    gravity = np.array([0.2, -0.5, -9.8])
+    q = np.random.default_rng(5).uniform(-1.0, 1.0, size=(20, 3))
+    torques = gravity_torques(model, q, gravity, 1.5)
+    weight = 1.5 * gravity
+    for row, position in zip(torques, q):
+        tip = tip_pose_from_joints(model, position[None, :])[0, :3, 3]
+        base_turn = tip_pose_from_joints(ArmModel(model.joints[:1]), position[None, :1])[0]
+        slide = base_turn[:3, :3] @ model.joints[1].axis
+        moved = tip_pose_from_joints(ArmModel(model.joints[:2]), position[None, :2])[0]
+        elbow_axis = moved[:3, :3] @ model.joints[2].axis
+        elbow_point = moved[:3, :3] @ model.joints[2].point + moved[:3, 3]
+        expected = [np.cross(tip, weight)[2], slide @ weight,
+                    np.cross(tip - elbow_point, weight) @ elbow_axis]
+        np.testing.assert_allclose(row, expected, atol=1e-12)
 
 
 def test_sag_harmonics_are_the_specific_force_change_of_the_deflection() -> None:

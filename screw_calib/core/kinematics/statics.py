@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from screw_calib.core.kinematics.chain import tip_pose_from_joints
+from screw_calib.core.kinematics.chain import space_jacobian, tip_pose_from_joints
 from screw_calib.core.kinematics.lie import FloatArray
 from screw_calib.core.kinematics.model import ArmModel
 
@@ -20,27 +20,24 @@ def gravity_torques(model: ArmModel, positions: FloatArray, gravity_reference: A
     """
     Torque [N m] about each joint axis of a tip point mass's weight, shape (M, n).
 
-    The weight ``m g`` acts at the tip; the load a joint's motor holds is the moment about the
-    joint's current axis, ``((p_tip - p_j) x m g) . w_j``. Revolute joints only (prismatic
-    columns get the force along the axis).
+    The weight ``F = m g`` at the tip ``p`` is the spatial wrench ``[p x F; F]``; the load a
+    joint's motor holds is its column of the space Jacobian against it, ``J_s(q)^T [p x F; F]``:
+    the moment ``((p - p_j) x F) . w_j`` about a revolute joint's current axis, the force
+    along a prismatic one's.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The chain.
+    positions : numpy.ndarray, shape (M, n)
+        Joint positions [rad or m].
+    gravity_reference : array_like, shape (3,)
+        Gravity in the reference frame [m/s^2].
+    mass_kg : float
+        The tip mass [kg].
+
     """
-    g = np.asarray(gravity_reference, dtype=np.float64)
+    weight = mass_kg * np.asarray(gravity_reference, dtype=np.float64)
     tip = tip_pose_from_joints(model, positions)[:, :3, 3]
-    weight = mass_kg * g
-    torques = np.empty(positions.shape)
-    # Current joint axes: the prefix exp([S_1] dq_1) ... exp([S_{j-1}] dq_{j-1}) moves joint j.
-    for j, joint in enumerate(model.joints):
-        if j == 0:
-            rotation = np.broadcast_to(np.eye(3), (positions.shape[0], 3, 3))
-            origin = np.zeros((positions.shape[0], 3))
-        else:
-            prefix = ArmModel(model.joints[:j])
-            pose = tip_pose_from_joints(prefix, positions[:, :j])
-            rotation, origin = pose[:, :3, :3], pose[:, :3, 3]
-        axis = rotation @ joint.axis
-        point = np.einsum('nij,j->ni', rotation, joint.point) + origin
-        if joint.type == 'prismatic':
-            torques[:, j] = axis @ weight
-            continue
-        torques[:, j] = np.sum(np.cross(tip - point, weight) * axis, axis=1)
-    return torques
+    wrench = np.concatenate([np.cross(tip, weight), np.broadcast_to(weight, tip.shape)], axis=1)
+    return np.einsum('mkn,mk->mn', space_jacobian(model, positions), wrench)
