@@ -25,6 +25,9 @@ a fit over all joints at once sees them:
   + rotation, + gyro scale, + gyro cross-axis, + accelerometer matrix are fitted in that order
   and each step is kept when its F test passes; the largest kept model is applied, and the
   terms left out go to ``unobservable`` with the motion that would fix them.
+- **Holds away from home** (a verification motion's poses) add gravity's magnitude in other
+  orientations (``hold_gravity``): the accelerometer step and the matrices' uncertainties are
+  decided with them, the gyro steps without (the holds bear on the accelerometer alone).
 
 ``apply_sensor_terms`` turns the raw recording into a corrected one (encoder stamps moved by the
 lag line, IMU samples through the inverse matrices); the engine then fits the corrected
@@ -40,6 +43,7 @@ from typing import Sequence
 import numpy as np
 
 from screw_calib.core.errors import DataError
+from screw_calib.core.identification.hold_gravity import hold_magnitudes, HoldMagnitudes
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
@@ -465,8 +469,10 @@ class _AllJointModel:
     """Parameters and residuals of the all-joint fit (internal)."""
 
     def __init__(self, stats: Sequence[_FreeJointStatistics], gravity_magnitude: float,
-                 matrices: MatrixModel, gravity_prior: bool = True) -> None:
+                 matrices: MatrixModel, gravity_prior: bool = True,
+                 holds: HoldMagnitudes | None = None) -> None:
         self.stats = stats
+        self.holds = holds
         self.gravity_prior = gravity_prior
         self.g0 = gravity_magnitude
         self.matrices = matrices
@@ -516,8 +522,20 @@ class _AllJointModel:
         weight = 1.0 if self.gravity_prior else 0.0
         prior = weight * (math.sqrt(float(gravity @ gravity)) - self.g0) \
             / (GRAVITY_MAGNITUDE_RELATIVE_STD * self.g0)
-        return np.concatenate([np.concatenate([accel_rows.reshape(len(self.stats), -1),
-                                               gyro_rows], axis=1).ravel(), [prior]])
+        joint_rows = np.concatenate([accel_rows.reshape(len(self.stats), -1), gyro_rows],
+                                    axis=1).ravel()
+        if self.holds is None:
+            return np.concatenate([joint_rows, [prior]])
+        # Each hold away from home: the corrected specific force has gravity's magnitude.
+        force = np.einsum('ij,kj->ki', np.linalg.inv(accel),
+                          self.holds.accel - biases[self.holds.joint])
+        hold_rows = (np.sqrt(np.sum(force * force, axis=1)) - self.g0) / self.holds.sigma
+        return np.concatenate([joint_rows, hold_rows, [prior]])
+
+    @property
+    def joint_rows(self) -> int:
+        """Residual rows per joint (the hold rows and the prior follow them all)."""
+        return self.roots.shape[1] * 3 + 3
 
     def initial(self, gravity_guess: FloatArray) -> FloatArray:
         x = [np.zeros(6), np.asarray(gravity_guess, dtype=float), np.zeros(9)]
@@ -537,7 +555,8 @@ def _gauss_newton(model: _AllJointModel,
     jac = np.zeros((0, x.size))
     resid = model.residuals(x)
     joints = len(model.stats)
-    rows = (resid.size - 1) // joints
+    rows = model.joint_rows
+    hold_start = joints * rows
     damping = 1e-6
     for _ in range(ITERATIONS):
         jac = np.zeros((resid.size, x.size))
@@ -555,6 +574,11 @@ def _gauss_newton(model: _AllJointModel,
             change = model.residuals(probe) - resid
             for j, column in enumerate(columns):
                 jac[j * rows:(j + 1) * rows, column] = change[j * rows:(j + 1) * rows] / steps[j]
+            if model.holds is not None:
+                # A hold's row moves with the bias of the joint it is tied to.
+                held = hold_start + np.arange(model.holds.joint.size)
+                jac[held, columns[model.holds.joint]] = change[held] \
+                    / steps[model.holds.joint]
         # Levenberg-Marquardt: shrink the step until the cost drops.
         sub = jac[:, active]
         normal = sub.T @ sub
@@ -578,13 +602,16 @@ def _gauss_newton(model: _AllJointModel,
 
 
 def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: FloatArray,
-                        gravity_magnitude: float) -> dict | None:
+                        gravity_magnitude: float,
+                        holds: HoldMagnitudes | None = None) -> dict | None:
     """
     All-joint fit of the nested sensor-matrix models; the simplest one the data support.
 
     Every model of ``MATRIX_MODELS`` is fitted; each one's F statistic (the variance it
     explains per added parameter over the previous accepted model, over the residual variance of
-    the largest model) decides whether it is accepted.
+    the largest model) decides whether it is accepted. Holds away from home (``holds``) bear on
+    the accelerometer matrix alone: the gyro steps are decided without them, the accelerometer
+    step and the matrices' uncertainties with them.
 
     Parameters
     ----------
@@ -594,6 +621,8 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
         Starting gravity in the IMU-at-home frame [m/s^2].
     gravity_magnitude : float
         Local gravity [m/s^2]: the accelerometer's scale reference.
+    holds : HoldMagnitudes, optional
+        Gravity's magnitude at holds in other orientations (``hold_magnitudes``).
 
     Returns
     -------
@@ -619,34 +648,63 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     scale_only = _AllJointModel(stats, gravity_magnitude, MATRIX_MODELS[gyro_only],
                                 gravity_prior=False)
     gravity_free = scale_only.unpack(_gauss_newton(scale_only, fits[gyro_only][2])[0])[1]
-    chi_full, jac_full = fits[-1][3], fits[-1][4]
-    dof = jac_full.shape[0] - jac_full.shape[1]
-    if not (math.isfinite(chi_full) and dof > 0 and chi_full > 0):
+    variance = _residual_variance(fits[-1])
+    if not math.isfinite(variance):
         return None
-    variance = chi_full / dof
     chosen = 0
-    for k in range(1, len(fits)):
-        extra = fits[k][0].parameters - fits[chosen][0].parameters
-        if (fits[chosen][3] - fits[k][3]) / extra / variance > MATRIX_SIGNIFICANCE_F \
+    for k in range(1, len(fits) - 1):
+        if _step_f(fits[chosen], fits[k], variance) > MATRIX_SIGNIFICANCE_F \
                 and _matrix_change(fits[chosen], fits[k]) > MIN_MATRIX_CHANGE:
             chosen = k
-    matrices, model, x = fits[chosen][:3]
+    # The accelerometer step: the chosen gyro model against the largest, holds included (the
+    # gyro model itself is applied as fitted without them).
+    base, largest = fits[chosen], fits[-1]
+    if holds is not None:
+        base, largest = (_with_holds(fit, stats, gravity_magnitude, holds)
+                         for fit in (base, largest))
+        variance = _residual_variance(largest)
+        if not math.isfinite(variance):
+            return None
+    applied = _step_f(base, largest, variance) > MATRIX_SIGNIFICANCE_F \
+        and _matrix_change(base, largest) > MIN_MATRIX_CHANGE
+    selected = largest if applied else fits[chosen]
+    matrices, model, x = selected[:3]
     accel, _, gyro, *_ = model.unpack(x)
     # Each matrix's uncertainty from the selected model where it is applied, else from the
     # largest model (how far from identity the data could place it).
-    accel_std, _ = _matrix_std(fits[chosen] if 'accelerometer matrix' in matrices.terms
-                               else fits[-1], variance)
-    _, gyro_std = _matrix_std(fits[chosen] if matrices.terms else fits[-1], variance)
+    accel_std, _ = _matrix_std(largest, variance)
+    _, gyro_std = _matrix_std(base if matrices.terms and not applied else largest, variance)
     # Terms whose estimate stays within MIN_MATRIX_CHANGE of the applied matrices are not
     # left out: there is nothing to correct.
-    material = _matrix_change(fits[chosen], fits[-1]) > MIN_MATRIX_CHANGE
+    material = not applied and _matrix_change(base, largest) > MIN_MATRIX_CHANGE
     return {'accel_matrix': accel, 'gyro_matrix': gyro, 'model': matrices,
             'accel_scale': float(np.linalg.norm(gravity_free)) / gravity_magnitude,
             'accel_matrix_std': accel_std, 'gyro_matrix_std': gyro_std,
-            'significance_f': _left_out_f(fits[chosen], fits[-1], variance) if material
+            'significance_f': _left_out_f(base, largest, variance) if material
             else math.nan,
             'unapplied': tuple(t for t in MATRIX_MODELS[-1].terms
                                if material and t not in matrices.terms)}
+
+
+def _residual_variance(fit: tuple) -> float:
+    """Residual variance per degree of freedom of one fit (NaN when there is none)."""
+    chi, jac = fit[3], fit[4]
+    dof = jac.shape[0] - jac.shape[1]
+    return chi / dof if math.isfinite(chi) and dof > 0 and chi > 0 else math.nan
+
+
+def _step_f(before: tuple, after: tuple, variance: float) -> float:
+    """Residual drop from one nested model to a larger one, per added parameter."""
+    extra = after[0].parameters - before[0].parameters
+    return (before[3] - after[3]) / extra / variance
+
+
+def _with_holds(fit: tuple, stats: Sequence[_FreeJointStatistics], gravity_magnitude: float,
+                holds: HoldMagnitudes) -> tuple:
+    """Refit the same nested model with the holds' rows, from the fit's solution."""
+    model = _AllJointModel(stats, gravity_magnitude, fit[0], holds=holds)
+    x, resid, jac = _gauss_newton(model, fit[2])
+    return fit[0], model, x, float(resid @ resid), jac
 
 
 def _matrix_change(before: tuple, after: tuple) -> float:
@@ -750,7 +808,7 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
 
     min_length = kernel.length + 4 * kernel.stride
     home = prep.segmentation.home
-    stats = []
+    stats, centres = [], []
     for joint in range(prep.columns.size):
         others = np.delete(np.arange(prep.columns.size), joint)
         ranges = []
@@ -764,9 +822,13 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
             found = free_joint_statistics(prep, joint, ranges, kernel, shifted)
             if found is not None:
                 stats.append(found)
+                # The time its bias coefficient stands for (``free_joint_statistics``).
+                centres.append(0.5 * float(prep.imu_time[ranges[0][0]]
+                                           + prep.imu_time[ranges[-1][1] - 1]))
     gravity_guess = -np.median(prep.recording.accel[rest], axis=0)
     gravity_guess *= gravity_magnitude / max(float(np.linalg.norm(gravity_guess)), 1e-9)
-    fit = fit_sensor_matrices(stats, gravity_guess, gravity_magnitude) \
+    fit = fit_sensor_matrices(stats, gravity_guess, gravity_magnitude,
+                              hold_magnitudes(prep, -gravity_guess, np.array(centres))) \
         if len(stats) >= MIN_MATRIX_JOINTS else None
     if fit is None:
         notes.append(f'accelerometer and gyro matrices: need {MIN_MATRIX_JOINTS} or more joints '

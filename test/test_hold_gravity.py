@@ -1,0 +1,91 @@
+"""Holds away from home in the sensor-terms fit (core.identification.hold_gravity)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from screw_calib.core.identification import IdentificationConfig, identify_recording
+from screw_calib.core.identification.hold_gravity import hold_magnitudes
+from screw_calib.core.identification.imu_calibration import find_holds
+from screw_calib.core.identification.prepare import prepare
+from screw_calib.core.kinematics import (
+    best_rotation, gravity_in_reference, ranger_mark1, tip_pose_from_joints)
+from screw_calib.core.planning import (
+    ArcProtocol, plan_calibration, plan_verification, PlanSequence, VerificationProtocol)
+from screw_calib.core.sensors import ImuErrorModel
+from screw_calib.core.simulation import simulate_recording, SimulationConfig
+
+DEG = math.pi / 180.0
+MICRO_G = 9.80665e-6
+RATE_HZ = 1000.0
+#: An accelerometer calibrated to 0.1 % (ADIS16470 / Xsens MTi class residuals): scale and
+#: cross-axis; ADIS16470-class noise and small biases, an ideal gyro triad.
+IMU = ImuErrorModel(
+    accel_scale=np.array([-1e-3, 0.5e-3, 0.3e-3]),
+    accel_cross_axis=np.array([[0.0, 0.8e-3, -0.4e-3], [0.6e-3, 0.0, 0.9e-3],
+                               [-0.2e-3, 0.5e-3, 0.0]]),
+    gyro_noise_density=0.008 * DEG, accel_noise_density=63.0 * MICRO_G,
+    accel_bias=np.array([3e-3, -2e-3, 4e-3]), gyro_bias=np.array([1e-4, -2e-4, 1e-4]))
+
+
+def _polar_accel_matrix(imu: ImuErrorModel) -> np.ndarray:
+    """The accelerometer matrix in the frame of its nearest orthonormal axes (symmetric)."""
+    u, _, vt = np.linalg.svd(imu.accel_matrix())
+    return imu.accel_matrix() @ (u @ vt).T
+
+
+def _aligned_axis_errors_deg(estimated, truth) -> np.ndarray:
+    """Axis errors after the rotation that best maps the estimated tip positions on the true."""
+    q = truth.home + np.random.default_rng(0).uniform(-0.5, 0.5, size=(200, truth.dof))
+    rotation = best_rotation(tip_pose_from_joints(estimated, q)[:, :3, 3],
+                             tip_pose_from_joints(truth, q)[:, :3, 3])
+    a = np.stack([j.axis for j in estimated.joints]) @ rotation.T
+    b = np.stack([j.axis for j in truth.joints])
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+
+
+@pytest.fixture(scope='module')
+def recorded():
+    """The default arcs, then the default verification motion, with the 0.1 % accelerometer."""
+    model, base = ranger_mark1()
+    plan = PlanSequence([plan_calibration(model.home, ArcProtocol()),
+                         plan_verification(model.home)])
+    recording = simulate_recording(model, gravity_in_reference(base), plan,
+                                   config=SimulationConfig(imu_rate_hz=RATE_HZ, seed=2),
+                                   imu_errors=IMU)
+    return model, recording
+
+
+def test_holds_carry_their_noise_and_the_nearest_joints_bias(recorded):
+    _, recording = recorded
+    prep = prepare(recording, IdentificationConfig())
+    home_accel = np.median(prep.recording.accel[prep.imu_rest], axis=0)
+    end = float(prep.imu_time[-1])
+    holds = hold_magnitudes(prep, home_accel, np.array([0.0, end]))
+    # Every verification pose (each >= 20 deg per joint from home) and nothing at home.
+    assert holds.accel.shape == (VerificationProtocol().moves, 3)
+    # The verification follows the arcs: its holds are nearest the later joint time.
+    np.testing.assert_array_equal(holds.joint, 1)
+    # Each hold's spread against white noise averaged over its samples.
+    away = [h for h in find_holds(prep.recording)
+            if any(np.allclose(h.accel, a) for a in holds.accel)]
+    expected = np.array([IMU.accel_noise_density * math.sqrt(RATE_HZ) / math.sqrt(h.samples)
+                         for h in away])
+    ratio = holds.sigma / expected
+    assert np.all((ratio > 0.4) & (ratio < 1.8)), ratio
+    assert 0.7 < float(np.mean(ratio)) < 1.3, ratio
+
+
+def test_holds_make_a_calibrated_accelerometer_matrix_observable(recorded):
+    model, recording = recorded
+    result = identify_recording(recording)
+    imu = result.metadata['imu']
+    assert 'accelerometer matrix' in imu['matrix_terms'], imu['unobservable']
+    truth = _polar_accel_matrix(IMU)
+    miss = float(np.abs(np.array(imu['accel_matrix']) - truth).max())
+    size = float(np.abs(truth - np.eye(3)).max())
+    assert miss < 0.5 * size, f'accelerometer matrix off by {miss:.2e} (distortion {size:.2e})'
+    # Left in, the 0.1 % distortion turns the axes against the tip frame by 0.06-0.07 deg.
+    worst = float(_aligned_axis_errors_deg(result.model, model).max())
+    assert worst < 0.04, f'worst axis {worst:.4f} deg after the frame rotation'
