@@ -23,6 +23,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.fit import filter_ranges, fit_axis
@@ -170,7 +171,7 @@ def _gyro_angle(rate: FloatArray, positions: FloatArray, dt_s: float) -> FloatAr
     last, so neither the gyro bias left nor a slow encoder's interpolation between its reports
     (the timing the delay is measured against) reaches the gravity terms.
     """
-    angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]))]) * dt_s
+    angle = cumulative_trapezoid(rate, dx=dt_s, initial=0.0)
     ramp = np.linspace(0.0, 1.0, rate.size)
     return positions[0] + angle + ramp * (positions[-1] - positions[0] - angle[-1])
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 from typing import NamedTuple, Sequence
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.kinematics import FloatArray
@@ -83,7 +84,7 @@ def gyro_angle_scale(recording: Recording, ranges: Sequence[tuple[int, int]],
         t = (recording.imu_stamp_ns[a:b] - recording.imu_stamp_ns[a]) * S_PER_NS
         rate = (recording.gyro[a:b] - gyro_bias) @ axis
         step = np.diff(t)
-        angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * step)])
+        angle = cumulative_trapezoid(rate, t, initial=0.0)
         design = np.zeros((b - a, 1 + 2 * count))
         design[:, 0] = q - q[0]
         design[:, 1 + 2 * k] = 1.0
