@@ -9,7 +9,8 @@ identified lines are compared after the best rigid alignment onto the robot's (r
 the axes, translation from the lines) and by the mount-free invariants: the angles between
 the three identified axes (truth 90 deg) and the distances between their lines (truth 0 mm).
 A second table (``data_limits``) measures what each recording allows: the accelerometer
-magnitude's spread over orientations beside the centripetal term the lines are read from.
+magnitude's spread over orientations beside the centripetal term the lines are read from; a
+last one (``noise_floor``) what the screw engine's own covariances give in the same comparison.
 
 Usage: ``python benchmarks/bench_real.py [--data DIR] [--methods screw,thesis]
 [--output FILE] [--raw]``. Prints a table and writes ``bench-results/bench_real.json``.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 import tempfile
@@ -59,6 +61,13 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
     truth = converted.truth
     aligned = align_lines(axes, points, truth.axes, truth.points)
     angles, distances = line_invariants(axes, points)
+    floor = noise_floor(axes, points, [result.joints[i].axis_covariance for i in order],
+                        [result.joints[i].point_covariance for i in order])
+    # The z line's offset at the truth point from its axis error alone: the distance along
+    # the axis from the aligned identified point to the truth point, times the angle.
+    z_index = JOINT_NAMES.index('rot_z')
+    aligned_point = aligned.rotation @ points[z_index] + aligned.translation
+    along = abs(float((aligned_point - truth.points[z_index]) @ truth.axes[z_index]))
     return {
         'calibrated': True,
         'seconds': time.perf_counter() - start,
@@ -70,7 +79,46 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
         'line_distances_mm': {f'{JOINT_NAMES[i]}-{JOINT_NAMES[j]}': float(distances[i, j])
                               for i, j in PAIRS},
         'warnings': len(result.warnings),
+        'point_std_mm': dict(zip(JOINT_NAMES, [result.model.joints[i].quality.point_std_mm
+                                               for i in order])),
+        'noise_only_worst_line_mm': floor[0], 'noise_only_within_goal': floor[1],
+        'z_axis_tilt_mm': 1e3 * along * math.sin(math.radians(
+            float(aligned.axis_errors_deg[z_index]))),
+        'z_truth_point_along_axis_mm': 1e3 * along,
     }
+
+
+#: Draws of the noise-only comparison (``noise_floor``) and its seed.
+NOISE_DRAWS = 1000
+NOISE_SEED = 0
+
+
+def noise_floor(axes: np.ndarray, points: np.ndarray, axis_covariances: list,
+                point_covariances: list) -> tuple[float, float]:
+    """
+    Return what the fit's own covariances alone give in this benchmark's comparison.
+
+    ``NOISE_DRAWS`` draws of the three lines, each joint's point and axis from a normal with
+    the joint's covariance about the identified one, aligned onto the identified lines with
+    ``align_lines`` as the truth comparison is: the median of each draw's worst line error
+    [mm] and the fraction of draws whose worst line is within ``GOALS['median_line_mm']``.
+    """
+    rng = np.random.default_rng(NOISE_SEED)
+
+    def drawn(means: np.ndarray, covariances: list) -> np.ndarray:
+        # (NOISE_DRAWS, n, 3): each row's mean plus its covariance's square root times N(0, I).
+        roots = []
+        for covariance in covariances:
+            values, vectors = np.linalg.eigh(covariance)
+            roots.append(vectors * np.sqrt(np.clip(values, 0.0, None)))
+        normal = rng.standard_normal((NOISE_DRAWS, len(roots), 3))
+        return means[None] + np.einsum('kij,nkj->nki', np.array(roots), normal)
+    drawn_axes = drawn(axes, axis_covariances)
+    drawn_axes /= np.linalg.norm(drawn_axes, axis=2)[:, :, None]
+    drawn_points = drawn(points, point_covariances)
+    worst = np.array([align_lines(a, p, axes, points).line_errors_mm.max()
+                      for a, p in zip(drawn_axes, drawn_points)])
+    return float(np.median(worst)), float(np.mean(worst <= GOALS['median_line_mm']))
 
 
 #: Gyro magnitude below which IMU samples count as quasi-static for the magnitude spread [rad/s].
@@ -221,6 +269,9 @@ def summary(rows: list[dict], method: str) -> dict:
     out['median_line_mm'] = float(np.median([v for r in done
                                              for v in r['line_errors_mm'].values()]))
     out['worst_line_mm'] = float(max(lines))
+    if all('noise_only_worst_line_mm' in r for r in done):
+        out['median_noise_only_worst_line_mm'] = float(np.median(
+            [r['noise_only_worst_line_mm'] for r in done]))
     out['worst_axis_deg'] = {name: float(max(r['axis_errors_deg'][name] for r in done))
                              for name in JOINT_NAMES}
     out['axis_deg_range'] = [float(min(min(r['axis_errors_deg'].values()) for r in done)),
@@ -301,6 +352,27 @@ def print_turns(rows: list[dict]) -> None:
         print(f"{row['recording']:22s} {ratios:>34s} {peaks:>24s} {tops:>30s}")
 
 
+def print_noise(rows: list[dict]) -> None:
+    """One line per recording: the fit's own 1-sigma per line, the noise-only worst line."""
+    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
+    header = (f"{'recording':22s} {'line err mm ' + names:>24s} {'1-sigma mm ' + names:>23s} "
+              f"{'noise-only worst mm':>19s} {'within 5 mm':>11s} "
+              f"{'z: along mm x axis err = mm':>28s}")
+    print(header)
+    print('-' * len(header))
+    for row in rows:
+        cell = row['screw']
+        if not cell['calibrated']:
+            continue
+        errors = ' '.join(f'{v:.1f}' for v in cell['line_errors_mm'].values())
+        sigmas = ' '.join(f'{v:.1f}' for v in cell['point_std_mm'].values())
+        tilt = (f"{cell['z_truth_point_along_axis_mm']:.0f} x "
+                f"{cell['axis_errors_deg']['rot_z']:.2f} = {cell['z_axis_tilt_mm']:.1f}")
+        print(f"{row['recording']:22s} {errors:>24s} {sigmas:>23s} "
+              f"{cell['noise_only_worst_line_mm']:19.1f} {cell['noise_only_within_goal']:11.2f} "
+              f'{tilt:>28s}')
+
+
 def main() -> None:
     """Run, print the table and the goals, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -331,6 +403,13 @@ def main() -> None:
           'scale; a clip would cut it short of the same sensor at the other speed), its peak '
           'rate and the samples within 1 % of that peak (a flat top)\n')
     print_turns(rows)
+    if 'screw' in methods:
+        print("\nThe screw engine's own noise per line: the point's 1-sigma (point_std_mm), the "
+              "median worst line and the fraction within 5 mm of lines drawn from each joint's "
+              'point and axis covariance and aligned as above (noise only), and the offset of '
+              'the z line at the truth point from its axis error alone (its distance along '
+              'the axis from the aligned identified point, times the angle)\n')
+        print_noise(rows)
     summaries = {method: summary(rows, method) for method in methods}
     # The baseline is of the cleaned conversion: compared only with cleaned runs.
     before = (json.loads(BASELINE.read_text())['summary']

@@ -8,12 +8,15 @@ import re
 
 import numpy as np
 import pytest
+from scipy.io import loadmat
 
 from screw_calib.commands.identify import main
 from screw_calib.core.constants import STANDARD_GRAVITY
 from screw_calib.core.errors import DataError, ExitCode
 from screw_calib.core.identification import IdentificationConfig, identify_recording
 from screw_calib.core.identification.noisy_clipping import near_level_runs
+from screw_calib.core.identification.receipt_stamps import (
+    BACKLOG_PERIODS, correct_receipt_stamps)
 from screw_calib.core.kinematics import rotation_about_axis
 from screw_calib.core.recording import Recording
 from screw_calib.io.abb_imu_dataset import (
@@ -357,3 +360,29 @@ def test_a_clipped_real_gyro_is_found_and_named_as_the_cause(files: list[Path]) 
         # Counted on the uniform grid the irregular stamps are resampled to.
         clipped = int(re.search(r"'rot_z': (\d+) of", str(raised.value))[1])
         assert count > 0 and clipped > 0, path
+
+
+@needs_dataset
+def test_each_recording_starts_with_a_flushed_queue_read_on_the_sensors_own_cycle(
+        converted: dict) -> None:
+    """
+    The host stamps each sample on receipt: the first seconds arrive as a flushed queue.
+
+    Reference: the cycle time each sensor reports (``SENScycle_time`` in the file, not read by
+    the converter). The period found from the receipt stamps alone agrees with it to 0.5 %;
+    the first samples arrive over a second after they were taken.
+    """
+    for path, item in converted.items():
+        cycle = loadmat(path, variable_names=('SENScycle_time',))['SENScycle_time'].ravel()
+        cycle_s = float(np.median(cycle[np.isfinite(cycle) & (cycle > 0)]))
+        times = item.recording.imu_time
+        # 86-100 samples a second afterwards, three or four times as many in the first.
+        assert np.count_nonzero(times < 1.0) > 2.0 / cycle_s, path
+        correction = correct_receipt_stamps(times)
+        assert correction is not None, path
+        assert correction.period_s == pytest.approx(cycle_s, rel=5e-3), path
+        assert correction.largest_delay_s > 1.0, path
+        delayed = times - correction.times_s > BACKLOG_PERIODS * correction.period_s
+        assert np.all(delayed[:50]), path
+        result = identify_recording(item.recording)
+        assert any('receipt times' in text for text in result.warnings), path

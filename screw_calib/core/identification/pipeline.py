@@ -33,7 +33,8 @@ Identification pipeline: joint screws, biases and gravity from one tip IMU plus 
 Decisions on bad input: a chain joint that never moves alone, or whose largest arc sweeps
 under a fifth of ``min_sweep_rad``, raises ``ObservabilityError`` naming it (no model with a
 made-up screw is returned; leave the joint out of ``joint_order`` to identify the others).
-All times in the result are seconds since the first IMU stamp (``start_stamp_ns``).
+All times in the result are seconds since the first IMU sample (``start_stamp_ns``: its stamp,
+or where a queued stream's first sample was taken, ``receipt_stamps``).
 
 ``method='thesis'`` runs the published recipe instead (``thesis_method``) and returns the
 same result type.
@@ -524,7 +525,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         gravity_magnitude=float(np.linalg.norm(gravity_ref)), gravity_reference=gravity_ref,
         home=home.copy(), skipped_intervals=skipped_sorted,
         warnings=tuple(warnings), joints=tuple(diagnostics), method='screw',
-        start_stamp_ns=int(recording.imu_stamp_ns[0]),
+        start_stamp_ns=int(prep.recording.imu_stamp_ns[0]),
         metadata={'kernel_width_s': config.kernel_width_s, 'gyro_noise_rest': gyro_noise,
                   'accel_noise_rest': accel_noise,
                   'accel_bias': np.mean(accel_biases, axis=0),
@@ -534,7 +535,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
                   'window_offsets': np.stack([f.offsets for f in fits]),
                   'compliance': {c.name: c.to_dict() for c in compliance}},
         intervals=labelled_intervals(diagnostics, skipped_sorted) + pass_interval(
-            imu_calibration, (int(recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9)), \
+            imu_calibration, (int(prep.recording.imu_stamp_ns[0]) - original_start_ns) * 1e-9)), \
         prep.recording
 
 
