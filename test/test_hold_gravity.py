@@ -30,13 +30,13 @@ IMU = ImuErrorModel(
 
 
 def _polar_accel_matrix(imu: ImuErrorModel) -> np.ndarray:
-    """The accelerometer matrix in the frame of its nearest orthonormal axes (symmetric)."""
+    """Return the accelerometer matrix in the frame of its nearest orthonormal axes (symmetric)."""
     u, _, vt = np.linalg.svd(imu.accel_matrix())
     return imu.accel_matrix() @ (u @ vt).T
 
 
 def _aligned_axis_errors_deg(estimated, truth) -> np.ndarray:
-    """Axis errors after the rotation that best maps the estimated tip positions on the true."""
+    """Return axis errors after the rotation that best maps estimated tip positions on the true."""
     q = truth.home + np.random.default_rng(0).uniform(-0.5, 0.5, size=(200, truth.dof))
     rotation = best_rotation(tip_pose_from_joints(estimated, q)[:, :3, 3],
                              tip_pose_from_joints(truth, q)[:, :3, 3])
@@ -47,7 +47,7 @@ def _aligned_axis_errors_deg(estimated, truth) -> np.ndarray:
 
 @pytest.fixture(scope='module')
 def recorded():
-    """The default arcs, then the default verification motion, with the 0.1 % accelerometer."""
+    """Record the default arcs, then the default verification motion, 0.1 % accelerometer."""
     model, base = ranger_mark1()
     plan = PlanSequence([plan_calibration(model.home, ArcProtocol()),
                          plan_verification(model.home)])
