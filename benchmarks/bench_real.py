@@ -248,7 +248,9 @@ def run(data: Path, methods: tuple[str, ...], clean: bool = True) -> list[dict]:
                'nan_rows_left_out': int(converted.nonfinite_rows.size),
                'stamps_back_left_out': int(converted.nonincreasing_rows.size),
                'truth_fit_residual_mm': converted.truth.fit_residual_mm.tolist(),
-               'limits': data_limits(converted)}
+               # What the data allow is read from the rows a sensor can have measured.
+               'limits': data_limits(converted if clean
+                                     else load_dataset_file(path, clean=True))}
         with tempfile.TemporaryDirectory(prefix='bench_real_') as folder:
             bag = Path(folder) / 'bag'
             write_recording(converted.recording, bag)
