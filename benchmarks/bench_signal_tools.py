@@ -1,14 +1,15 @@
 """
-Signal-tools benchmark: numpy-only spline, convolution and Savitzky-Golay beside scipy.
+Signal-tools benchmark: numpy-only spline, convolution, Savitzky-Golay and running integral.
 
 Measures, in the same run:
 
 - run time of ``screw_calib.core.signals`` (``CubicSpline``, ``oaconvolve_valid``,
-  ``savgol_coeffs``) against ``scipy.interpolate.CubicSpline``, ``scipy.signal.oaconvolve`` /
-  ``np.convolve`` and ``scipy.signal.savgol_coeffs``, with the largest difference seen;
+  ``savgol_coeffs``, ``cumulative_trapezoid``) against ``scipy.interpolate.CubicSpline``,
+  ``scipy.signal.oaconvolve`` / ``np.convolve``, ``scipy.signal.savgol_coeffs`` and
+  ``scipy.integrate.cumulative_trapezoid``, with the largest difference seen;
 - what using scipy instead would add to the start-up of ``screw-calib identify``: the import
-  time of ``scipy.interpolate`` and of ``scipy.signal`` in fresh interpreters that have already
-  imported everything ``identify`` imports (which includes no scipy module).
+  time of ``scipy.interpolate``, ``scipy.signal`` and ``scipy.integrate`` in fresh interpreters
+  that have already imported everything ``identify`` imports (which includes no scipy module).
 
 Timings are the best of several repeats; the load average is recorded because the machine may
 be shared. Prints a table and writes the same figures to ``bench-results/signal_tools.json``.
@@ -29,10 +30,12 @@ import time
 from typing import Callable
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid as scipy_cumulative_trapezoid
 from scipy.interpolate import CubicSpline as ScipyCubicSpline
 from scipy.signal import oaconvolve, savgol_coeffs as scipy_savgol_coeffs
 
-from screw_calib.core.signals import CubicSpline, oaconvolve_valid, savgol_coeffs
+from screw_calib.core.signals import (
+    CubicSpline, cumulative_trapezoid, oaconvolve_valid, savgol_coeffs)
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What ``screw-calib identify`` imports before it reads a bag.
@@ -113,13 +116,22 @@ def main(argv: list[str] | None = None) -> int:
                      relative_difference(savgol_coeffs(length, 3),
                                          scipy_savgol_coeffs(length, 3))))
 
+    # A gyro rate at irregular 1 kHz stamps, integrated to an angle.
+    rate = np.sin(3.0 * x) + 1e-3 * rng.normal(size=x.size)
+    rows.append((f'cumulative trapezoid n={x.size}',
+                 best_time(lambda: cumulative_trapezoid(rate, x), repeats, 3),
+                 best_time(lambda: scipy_cumulative_trapezoid(rate, x, initial=0.0), repeats, 3),
+                 relative_difference(cumulative_trapezoid(rate, x),
+                                     scipy_cumulative_trapezoid(rate, x, initial=0.0))))
+
     import_repeats = 3 if args.quick else 5
     ours_import = import_seconds('screw_calib.core.signals', import_repeats)
-    scipy_import = import_seconds('scipy.interpolate, scipy.signal', import_repeats)
+    scipy_import = import_seconds('scipy.interpolate, scipy.signal, scipy.integrate',
+                                  import_repeats)
     rows.append(('import (fresh interpreter)', min(ours_import), min(scipy_import), 0.0))
     identify_imports = import_seconds(IDENTIFY_IMPORTS, import_repeats)
     added = {module: import_seconds(module, import_repeats, IDENTIFY_IMPORTS)
-             for module in ('scipy.interpolate', 'scipy.signal')}
+             for module in ('scipy.interpolate', 'scipy.signal', 'scipy.integrate')}
 
     print(f'{"case":<34}{"ours [ms]":>12}{"reference [ms]":>16}{"speed-up":>10}'
           f'{"rel. diff":>11}')
@@ -135,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                    'speedup': reference_s / ours_s, 'relative_difference': difference}
                   for name, ours_s, reference_s, difference in rows],
         'import_signals_s': ours_import,
-        'import_scipy_interpolate_signal_s': scipy_import,
+        'import_scipy_interpolate_signal_integrate_s': scipy_import,
         'import_identify_s': identify_imports,
         'import_after_identify_s': added,
     }

@@ -1,17 +1,18 @@
-"""Numpy-only spline, convolution and Savitzky-Golay helpers against scipy and by hand."""
+"""Numpy-only spline, convolution, Savitzky-Golay and integral helpers against scipy, by hand."""
 
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from scipy.integrate import cumulative_trapezoid as scipy_cumulative_trapezoid
 from scipy.interpolate import CubicSpline as ScipyCubicSpline
 from scipy.signal import oaconvolve, savgol_coeffs as scipy_savgol_coeffs
 
 from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.signals import (
-    CubicSpline, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid, savgol_coeffs,
-    solve_tridiagonal)
+    CubicSpline, cumulative_trapezoid, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid,
+    savgol_coeffs, solve_tridiagonal)
 
 
 def jittered_knots(rng: np.random.Generator, count: int, gaps: bool) -> np.ndarray:
@@ -202,8 +203,40 @@ def test_savgol_rejects_bad_input():
         savgol_coeffs(0, 0)
 
 
-def test_module_does_not_import_scipy():
-    code = ('import sys, screw_calib.core.signals.primitives; '
+# --------------------------------------------------------------------------------------------
+# cumulative_trapezoid
+# --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('count', [1, 2, 3, 1000])
+def test_cumulative_trapezoid_matches_scipy_on_uneven_stamps(count):
+    rng = np.random.default_rng(count)
+    t = jittered_knots(rng, max(count, 2), gaps=True)[:count]
+    y = rng.normal(size=(count, 3))
+    np.testing.assert_allclose(cumulative_trapezoid(y, t),
+                               scipy_cumulative_trapezoid(y, t, axis=0, initial=0.0),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cumulative_trapezoid(y[:, 0], dx=0.004),
+                               scipy_cumulative_trapezoid(y[:, 0], dx=0.004, initial=0.0),
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_cumulative_trapezoid_integrates_a_line_exactly():
+    t = np.array([0.0, 0.5, 0.6, 2.0])
+    # The integral of 2 t + 1 is t^2 + t, which the trapezoid rule gives exactly.
+    np.testing.assert_allclose(cumulative_trapezoid(2.0 * t + 1.0, t), t ** 2 + t, rtol=1e-15)
+
+
+def test_cumulative_trapezoid_rejects_mismatched_times():
+    with pytest.raises(ShapeError, match=r'times: expected shape \(3,\), got \(2,\)'):
+        cumulative_trapezoid(np.ones(3), np.array([0.0, 1.0]))
+
+
+@pytest.mark.parametrize('module', ['screw_calib.core.signals.primitives',
+                                    'screw_calib.core.identification',
+                                    'screw_calib.commands.identify_run'])
+def test_module_does_not_import_scipy(module):
+    # scipy.interpolate, .signal and .integrate each add 0.5-1.2 s to identify's start-up.
+    code = (f'import sys, {module}; '
             'print(sorted(m for m in sys.modules if m.split(".")[0] == "scipy"))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True)

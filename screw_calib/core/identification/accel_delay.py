@@ -23,7 +23,6 @@ import math
 from typing import Sequence
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 
 from screw_calib.core.errors import DataError, ObservabilityError
 from screw_calib.core.identification.fit import filter_ranges, fit_axis
@@ -31,7 +30,7 @@ from screw_calib.core.identification.prepare import PreparedRecording, window_in
 from screw_calib.core.identification.segmentation import JointWindow
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
-from screw_calib.core.signals import banded_gram, filter_rows, Kernel
+from screw_calib.core.signals import banded_gram, cumulative_trapezoid, filter_rows, Kernel
 
 #: The delay is applied when it exceeds this many standard deviations ...
 DELAY_SIGMAS = 3.0
@@ -171,7 +170,7 @@ def _gyro_angle(rate: FloatArray, positions: FloatArray, dt_s: float) -> FloatAr
     last, so neither the gyro bias left nor a slow encoder's interpolation between its reports
     (the timing the delay is measured against) reaches the gravity terms.
     """
-    angle = cumulative_trapezoid(rate, dx=dt_s, initial=0.0)
+    angle = cumulative_trapezoid(rate, dx=dt_s)
     ramp = np.linspace(0.0, 1.0, rate.size)
     return positions[0] + angle + ramp * (positions[-1] - positions[0] - angle[-1])
 

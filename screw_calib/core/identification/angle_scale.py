@@ -22,11 +22,11 @@ from __future__ import annotations
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 
 from screw_calib.core.constants import S_PER_NS
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
+from screw_calib.core.signals import cumulative_trapezoid
 
 #: The angle scale is used when it differs from 1 by more than this many standard deviations
 #: of its random-walk noise (a 1 in 15,000 chance for an ideal gyro) ...
@@ -84,7 +84,7 @@ def gyro_angle_scale(recording: Recording, ranges: Sequence[tuple[int, int]],
         t = (recording.imu_stamp_ns[a:b] - recording.imu_stamp_ns[a]) * S_PER_NS
         rate = (recording.gyro[a:b] - gyro_bias) @ axis
         step = np.diff(t)
-        angle = cumulative_trapezoid(rate, t, initial=0.0)
+        angle = cumulative_trapezoid(rate, t)
         design = np.zeros((b - a, 1 + 2 * count))
         design[:, 0] = q - q[0]
         design[:, 1 + 2 * k] = 1.0

@@ -1,19 +1,20 @@
 """
 Signal primitives of the engine.
 
-Numpy-only spline, convolution and Savitzky-Golay coefficients, and the modulating-function kernels
-that replace numerical differentiation.
+Numpy-only spline, convolution, Savitzky-Golay coefficients and running integral, and the
+modulating-function kernels that replace numerical differentiation.
 """
 
 from screw_calib.core.signals.modulating import (
     banded_gram, filter_rows, Kernel, make_kernel, row_centers)
 from screw_calib.core.signals.primitives import (
-    CubicSpline, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid, savgol_coeffs,
-    solve_tridiagonal)
+    CubicSpline, cumulative_trapezoid, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid,
+    savgol_coeffs, solve_tridiagonal)
 
 __all__ = [
     'banded_gram',
     'CubicSpline',
+    'cumulative_trapezoid',
     'DIRECT_CONVOLVE_MAX_TAPS',
     'fft_block_size',
     'filter_rows',

@@ -1,9 +1,10 @@
 """
-Numpy-only replacements for the three scipy routines the identification uses.
+Numpy-only replacements for the four scipy routines the identification uses.
 
-Importing ``scipy.interpolate`` and ``scipy.signal`` pulls in ``scipy.stats``, ``scipy.special``
-and more, which would add several times the import time of everything else ``identify``
-imports (``benchmarks/bench_signal_tools.py`` measures both); this module imports numpy only.
+Importing ``scipy.interpolate``, ``scipy.signal`` and ``scipy.integrate`` pulls in
+``scipy.stats``, ``scipy.special`` and more, which would add several times the import time of
+everything else ``identify`` imports (``benchmarks/bench_signal_tools.py`` measures them); this
+module imports numpy only.
 
 - ``CubicSpline``: interpolating cubic spline with scipy's default not-a-knot end conditions
   (``scipy.interpolate.CubicSpline(x, y)``, axis 0), including scipy's special cases for two
@@ -15,6 +16,8 @@ imports (``benchmarks/bench_signal_tools.py`` measures both); this module import
   ``np.convolve`` for short ones.
 - ``savgol_coeffs``: ``scipy.signal.savgol_coeffs(window_length, polyorder, deriv, delta)`` for
   ``use='conv'`` and the default centred position.
+- ``cumulative_trapezoid``: ``scipy.integrate.cumulative_trapezoid(y, x, dx, axis=0,
+  initial=0)``, the running trapezoid integral starting at 0.
 """
 
 from __future__ import annotations
@@ -416,3 +419,46 @@ def savgol_coeffs(window_length: int, polyorder: int, deriv: int = 0,
     target[deriv] = math.factorial(deriv) / delta ** deriv
     coefficients, _, _, _ = np.linalg.lstsq(design, target, rcond=None)
     return coefficients
+
+
+# --------------------------------------------------------------------------------------------
+# Running integral
+# --------------------------------------------------------------------------------------------
+
+def cumulative_trapezoid(values: ArrayLike, times: ArrayLike | None = None,
+                         dx: float = 1.0) -> FloatArray:
+    """
+    Return the running trapezoid integral along axis 0, starting at 0.
+
+    Parameters
+    ----------
+    values : array_like, shape (N, ...)
+        Samples of the integrand.
+    times : array_like, shape (N,), optional
+        Sample times (increasing); without them the samples are ``dx`` apart.
+    dx : float
+        Sample spacing when ``times`` is not given.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, ...)
+        ``out[0] = 0``, ``out[k] = sum_{i < k} (values[i] + values[i + 1]) / 2 * step_i``.
+
+    Raises
+    ------
+    ShapeError
+        If ``times`` does not have one entry per sample.
+
+    """
+    y = np.asarray(values, dtype=np.float64)
+    if times is None:
+        steps = np.full(max(y.shape[0] - 1, 0), float(dx))
+    else:
+        t = np.asarray(times, dtype=np.float64)
+        if t.shape != (y.shape[0],):
+            raise ShapeError(f'times: expected shape ({y.shape[0]},), got {t.shape}')
+        steps = np.diff(t)
+    steps = steps.reshape((-1,) + (1,) * (y.ndim - 1))
+    out = np.zeros_like(y)
+    out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * steps, axis=0)
+    return out
