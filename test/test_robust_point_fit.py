@@ -12,6 +12,7 @@ from screw_calib.core.description import model_from_dict, model_to_dict
 from screw_calib.core.identification import (
     assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.core.identification import fit as fit_module
+from screw_calib.core.identification import receipt_stamps as receipt_module
 from screw_calib.core.identification.row_weights import ROBUST_ROW_LIMIT, robust_row_weights
 from screw_calib.core.kinematics import (
     align_lines, aligned_tip_rms_error_mm, gravity_in_reference, point_errors_mm, ranger_mark1)
@@ -165,6 +166,8 @@ PHASE_TURN_TOLERANCE = 0.01
 #: Worst line of the 150 mm/s MPU6050 after the best rigid motion [mm]: 81.5 with a plain
 #: solve, 33.0 with Huber weights alone, 7.5 with the far rows rejected.
 KNOCKED_LINE_MM = 12.0
+#: Its worst line on the sample clock (3.9 mm).
+RESTAMPED_LINE_MM = 5.0
 KNOCKED_PLAIN_MM = 50.0
 
 
@@ -200,17 +203,25 @@ def test_the_real_lsm9ds0_gyro_scale_matches_the_robots_travel() -> None:
 @needs_dataset
 def test_the_real_knocked_recording_keeps_its_lines(monkeypatch) -> None:
     """
-    The 150 mm/s MPU6050 recording: its lines within 12 mm, a plain solve's beyond 50.
+    The 150 mm/s MPU6050 recording on its stamps as received: lines within 12 mm, plain beyond 50.
 
-    Under 5 % of its rows are down-weighted, but a plain solve would move the y point about
-    150 mm: the warning says so.
+    Its first arcs arrive compressed in time (a queue flushing): bursts the rigid-body model
+    does not explain. Under 5 % of its rows are down-weighted, but a plain solve would move the
+    y point about 150 mm: the warning says so. On the sample clock the bursts are gone.
     """
     path = next(p for p in dataset_files(DATASET)
                 if p.parent.name == 'eV50p' and p.stem.startswith('MPU6050'))
+
+    def moved_warnings() -> list[str]:
+        warnings = identify_recording(load_dataset_file(path).recording).warnings
+        return [w for w in warnings if 'down-weighted in the point fit' in w]
+
+    assert real_line_errors_mm(path).max() < RESTAMPED_LINE_MM
+    assert moved_warnings() == []
+    monkeypatch.setattr(receipt_module, 'BURST_STEPS', 10 ** 9)
     assert real_line_errors_mm(path).max() < KNOCKED_LINE_MM
-    warnings = identify_recording(load_dataset_file(path).recording).warnings
-    moved = [w for w in warnings if 'down-weighted in the point fit' in w]
-    assert len(moved) == 1 and moved[0].startswith('rot_y:'), warnings
+    moved = moved_warnings()
+    assert len(moved) == 1 and moved[0].startswith('rot_y:'), moved
     assert float(moved[0].split('would move ')[1].split(' mm')[0]) > KNOCKED_PLAIN_MM
     monkeypatch.setattr(fit_module, 'ROBUST_ITERATIONS', 0)
     assert real_line_errors_mm(path).max() > KNOCKED_PLAIN_MM
