@@ -317,6 +317,7 @@ class _FreeJointStatistics:
     gyro_vector_variance: float      # per component [(rad/s)^2]
     coefficients: FloatArray         # (5, 3): tangential, centripetal, bias, cos, sin
     information_root: FloatArray     # (5, 5): L with N / s2 = L L^T
+    bias_time_s: float               # time the bias coefficient stands for (prep.imu_time)
 
 
 def free_joint_statistics(prep, joint: int, ranges: Sequence[tuple[int, int]],
@@ -381,7 +382,8 @@ def free_joint_statistics(prep, joint: int, ranges: Sequence[tuple[int, int]],
     reduced = normal[:kept, :kept] - normal[:kept, kept:] @ np.linalg.solve(
         normal[kept:, kept:], normal[kept:, :kept])
     root = np.linalg.cholesky(reduced / s2)
-    return _FreeJointStatistics(w, max(variance_w, 1e-30), coefficients[:kept], root)
+    return _FreeJointStatistics(w, max(variance_w, 1e-30), coefficients[:kept], root,
+                                float(middle))
 
 
 def _tangent_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -808,7 +810,7 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
 
     min_length = kernel.length + 4 * kernel.stride
     home = prep.segmentation.home
-    stats, centres = [], []
+    stats = []
     for joint in range(prep.columns.size):
         others = np.delete(np.arange(prep.columns.size), joint)
         ranges = []
@@ -822,13 +824,11 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
             found = free_joint_statistics(prep, joint, ranges, kernel, shifted)
             if found is not None:
                 stats.append(found)
-                # The time its bias coefficient stands for (``free_joint_statistics``).
-                centres.append(0.5 * float(prep.imu_time[ranges[0][0]]
-                                           + prep.imu_time[ranges[-1][1] - 1]))
     gravity_guess = -np.median(prep.recording.accel[rest], axis=0)
     gravity_guess *= gravity_magnitude / max(float(np.linalg.norm(gravity_guess)), 1e-9)
     fit = fit_sensor_matrices(stats, gravity_guess, gravity_magnitude,
-                              hold_magnitudes(prep, -gravity_guess, np.array(centres))) \
+                              hold_magnitudes(prep, -gravity_guess,
+                                              np.array([j.bias_time_s for j in stats]))) \
         if len(stats) >= MIN_MATRIX_JOINTS else None
     if fit is None:
         notes.append(f'accelerometer and gyro matrices: need {MIN_MATRIX_JOINTS} or more joints '
