@@ -42,6 +42,8 @@ BASELINE = ROOT / 'benchmarks' / 'baselines' / 'bench_real_before.json'
 METHODS = ('screw', 'thesis')
 #: Pairs of joints whose invariants are reported (rot_y-rot_z, rot_y-rot_x, rot_z-rot_x).
 PAIRS = ((0, 1), (0, 2), (1, 2))
+#: The joints' short names as the tables' column groups print them (y/z/x).
+JOINT_LABELS = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
 GOALS = {'calibrated': 8, 'median_line_mm': 5.0, 'rot_y_rot_x_axis_deg': 0.5}
 
 
@@ -290,14 +292,18 @@ def _round(value: object) -> object:
     return round(value, 2) if isinstance(value, float) else value
 
 
-def print_table(rows: list[dict], methods: tuple[str, ...]) -> None:
-    """One line per recording and method."""
-    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
-    header = (f"{'recording':22s} {'method':7s} {'axis err deg ' + names:>24s} "
-              f"{'line err mm ' + names:>24s} {'angles deg yz/yx/zx':>22s} "
-              f"{'dist mm yz/yx/zx':>20s} {'lag ms':>7s}")
+def print_header(header: str) -> None:
+    """Print a table's header line and the rule under it."""
     print(header)
     print('-' * len(header))
+
+
+def print_table(rows: list[dict], methods: tuple[str, ...]) -> None:
+    """One line per recording and method."""
+    header = (f"{'recording':22s} {'method':7s} {'axis err deg ' + JOINT_LABELS:>24s} "
+              f"{'line err mm ' + JOINT_LABELS:>24s} {'angles deg yz/yx/zx':>22s} "
+              f"{'dist mm yz/yx/zx':>20s} {'lag ms':>7s}")
+    print_header(header)
     for row in rows:
         for method in methods:
             cell = row[method]
@@ -316,13 +322,11 @@ def print_table(rows: list[dict], methods: tuple[str, ...]) -> None:
 
 def print_limits(rows: list[dict]) -> None:
     """One line per recording: the accelerometer magnitude spread (raw, after the bias), signal."""
-    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
     header = (f"{'recording':22s} {'robot Hz':>8s} {'|f| spread m/s2':>15s} "
-              f"{'after bias':>10s} "
-              f"{'omega^2 d m/s2 ' + names:>28s} {'after bias / signal ' + names:>26s} "
+              f"{'after bias':>10s} {'omega^2 d m/s2 ' + JOINT_LABELS:>28s} "
+              f"{'after bias / signal ' + JOINT_LABELS:>26s} "
               f"{'gyro peak rad/s':>14s} {'raw gyro deg yz/yx/zx':>22s}")
-    print(header)
-    print('-' * len(header))
+    print_header(header)
 
     def ratio(spread: float, signal: float) -> str:
         return f'{spread / signal:.2f}' if signal > MIN_LEVER_SIGNAL else '-'
@@ -341,11 +345,9 @@ def print_limits(rows: list[dict]) -> None:
 
 def print_turns(rows: list[dict]) -> None:
     """One line per recording: each phase's gyro angle per robot radian, peak and flat top."""
-    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
-    header = (f"{'recording':22s} {'gyro rad per robot rad ' + names:>34s} "
-              f"{'peak rad/s ' + names:>24s} {'samples within 1 % ' + names:>30s}")
-    print(header)
-    print('-' * len(header))
+    header = (f"{'recording':22s} {'gyro rad per robot rad ' + JOINT_LABELS:>34s} "
+              f"{'peak rad/s ' + JOINT_LABELS:>24s} {'samples within 1 % ' + JOINT_LABELS:>30s}")
+    print_header(header)
     for row in rows:
         turns = list(row['limits']['phase_turn'].values())
         ratios = ' '.join(f"{t['gyro_per_robot_radian']:.4f}" for t in turns)
@@ -356,12 +358,11 @@ def print_turns(rows: list[dict]) -> None:
 
 def print_noise(rows: list[dict]) -> None:
     """One line per recording: the fit's own 1-sigma per line, the noise-only worst line."""
-    names = '/'.join(name.removeprefix('rot_') for name in JOINT_NAMES)
-    header = (f"{'recording':22s} {'line err mm ' + names:>24s} {'1-sigma mm ' + names:>23s} "
+    header = (f"{'recording':22s} {'line err mm ' + JOINT_LABELS:>24s} "
+              f"{'1-sigma mm ' + JOINT_LABELS:>23s} "
               f"{'noise-only worst mm':>19s} {'within 5 mm':>11s} "
               f"{'z: along mm x axis err = mm':>28s}")
-    print(header)
-    print('-' * len(header))
+    print_header(header)
     for row in rows:
         cell = row['screw']
         if not cell['calibrated']:
