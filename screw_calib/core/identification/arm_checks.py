@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from screw_calib.core.identification.fit import (
-    filter_ranges, JointFit, point_design, weighted_pieces)
+    filter_ranges, JointFit, point_design, weighted_pieces, weighted_system)
 from screw_calib.core.identification.prepare import PreparedRecording
 from screw_calib.core.kinematics import (
     ArmModel, FloatArray, gravity_torques, space_jacobian, tip_pose_from_joints, workspace_poses)
@@ -194,10 +194,8 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
     stacked = np.concatenate(extended)                           # (R, 3, p + 1)
     weights = fit.row_weights if fit.row_weights is not None \
         and fit.row_weights.size == stacked.shape[0] else np.ones(stacked.shape[0])
-    root = np.sqrt(weights)
-    big = (stacked * root[:, None, None]).reshape(-1, stacked.shape[2])
+    big, target = weighted_system(stacked, np.concatenate(targets).reshape(-1, 3), weights)
     normal = big.T @ big
-    target = (np.concatenate(targets).reshape(-1, 3) * root[:, None]).reshape(-1)
     try:
         theta = np.linalg.solve(normal, big.T @ target)
     except np.linalg.LinAlgError:

@@ -10,8 +10,9 @@ Covariances are sandwich estimates ``B^-1 M B^-1`` with the kernel's known corre
 filtered rows (``banded_gram``), for the accelerometer noise (through ``h``) and the gyro
 noise (through ``h'``, in the tangential regressor) separately.
 
-The point fit weighs its filtered rows (``row_weights.robust_row_weights``): real recordings
-hold bursts the rigid-body model does not explain at the starts and stops of the arcs.
+The point fit weighs its filtered rows (``row_weights.robust_row_weights``): a recording can
+hold bursts the rigid-body model does not explain at the starts and stops of the arcs (a mount
+that rings or slips, gear play, stamps compressed in time).
 """
 
 from __future__ import annotations
@@ -257,6 +258,33 @@ def weighted_pieces(block_list: Sequence[FloatArray], weights: FloatArray) -> li
             for blocks, w in zip(block_list, np.split(weights, bounds))]
 
 
+def weighted_system(blocks: FloatArray, targets: FloatArray,
+                    weights: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """
+    Return the design and target of a row-weighted least-squares solve.
+
+    Parameters
+    ----------
+    blocks : numpy.ndarray, shape (R, 3, p)
+        The filtered rows of all ranges (``point_design``, with any further columns).
+    targets : numpy.ndarray, shape (R, 3)
+        The filtered accelerometer rows.
+    weights : numpy.ndarray, shape (R,)
+        Each row's weight.
+
+    Returns
+    -------
+    design : numpy.ndarray, shape (3R, p)
+        ``sqrt(w)`` times the rows: ``design^T design = B^T W B``.
+    target : numpy.ndarray, shape (3R,)
+        ``sqrt(w)`` times the targets.
+
+    """
+    root = np.sqrt(weights)
+    return ((blocks * root[:, None, None]).reshape(-1, blocks.shape[2]),
+            (targets * root[:, None]).reshape(-1))
+
+
 def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: AxisFit,
               kernel: Kernel, home: float, gravity_on: bool,
               rows: tuple[list[FloatArray], list[FloatArray]] | None = None,
@@ -308,14 +336,12 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     targets = np.concatenate(y_all).reshape(-1, 3)            # (R, 3)
     weights = np.ones(targets.shape[0])
     for iteration in range(ROBUST_ITERATIONS + 1):
-        root = np.sqrt(weights)
-        big = (blocks_3 * root[:, None, None]).reshape(-1, blocks_3.shape[2])
+        big, target = weighted_system(blocks_3, targets, weights)
         normal = big.T @ big
-        rhs = big.T @ (targets * root[:, None]).reshape(-1)
         try:
-            theta = np.linalg.solve(normal, rhs)
+            theta = np.linalg.solve(normal, big.T @ target)
         except np.linalg.LinAlgError:
-            theta = np.linalg.lstsq(big, (targets * root[:, None]).reshape(-1), rcond=None)[0]
+            theta = np.linalg.lstsq(big, target, rcond=None)[0]
         modelled = blocks_3 @ theta                           # (R, 3)
         if iteration == 0:
             plain_theta = theta.copy()

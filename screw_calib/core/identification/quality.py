@@ -28,12 +28,14 @@ SCALE_ERROR = 0.2
 #: Deviation of the accelerometer's gravity magnitude from ``gravity_magnitude`` that warns.
 ACCEL_SCALE_WARN = 0.01
 #: Share of the point fit's filtered rows down-weighted (``row_weights.ROBUST_ROW_LIMIT``)
-#: above which a joint warns: white noise down-weights none, the real ABB recordings 0-4.9 %,
-#: the simulated hobby profile (gear play, a 100 Hz position loop) up to 12.5 %.
+#: above which a joint warns: white noise down-weights none, the real ABB recordings on their
+#: stamps as received 0-4.9 % (0-5 % on the sample clock), the simulated hobby profile (gear
+#: play, a 100 Hz position loop) up to 12.5 %.
 DOWNWEIGHTED_SHARE_WARN = 0.05
 #: The down-weighted rows warn too when one plain solve would put the point this many of its
 #: 1-sigma away, and at least ``PLAIN_SHIFT_MIN_M`` (the 150 mm/s MPU6050 of the real
-#: recordings: 4.9 % of its rows, a plain solve 150 mm off its y point).
+#: recordings on its stamps as received: 4.9 % of its rows, a plain solve 150 mm off its y
+#: point).
 PLAIN_SHIFT_SIGMA = 3.0
 PLAIN_SHIFT_MIN_M = 1e-3
 #: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
