@@ -43,13 +43,12 @@ import math
 from pathlib import Path
 import time
 
-from imu_pass_bench import aligned_axis_errors_deg
 import numpy as np
 
 from screw_calib.core.identification import assess_accuracy, identify_recording
 from screw_calib.core.kinematics import (
-    aligned_tip_rms_error_mm, ArmModel, axis_errors_deg, best_rotation, gravity_in_reference,
-    invert_transform, ranger_mark1, tip_pose_from_joints, workspace_poses)
+    aligned_axis_errors_deg, aligned_tip_rms_error_mm, ArmModel, axis_errors_deg, best_rotation,
+    gravity_in_reference, invert_transform, ranger_mark1, tip_pose_from_joints, workspace_poses)
 from screw_calib.core.planning import (
     ArcProtocol, plan_calibration, plan_verification, PlanSequence)
 from screw_calib.core.sensors import IMU_TERMS

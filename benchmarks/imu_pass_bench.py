@@ -22,23 +22,10 @@ import numpy as np
 from screw_calib.core.identification import (
     crop_recording, IdentificationConfig, identify_recording)
 from screw_calib.core.kinematics import (
-    aligned_tip_rms_error_mm, best_rotation, gravity_in_reference, ranger_mark1,
-    tip_pose_from_joints)
+    aligned_axis_errors_deg, aligned_tip_rms_error_mm, gravity_in_reference, ranger_mark1)
 from screw_calib.core.planning import (
     ArcProtocol, JointLimits, plan_calibration, plan_imu_pass, PlanSequence)
 from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
-
-
-def aligned_axis_errors_deg(estimated, truth, n_poses: int = 200, spread_rad: float = 0.5,
-                            seed: int = 0) -> np.ndarray:
-    """Axis errors [deg] after the rotation ``aligned_tip_rms_error_mm`` applies, shape (n,)."""
-    rng = np.random.default_rng(seed)
-    q = truth.home + rng.uniform(-spread_rad, spread_rad, size=(n_poses, truth.dof))
-    rotation = best_rotation(tip_pose_from_joints(estimated, q)[:, :3, 3],
-                             tip_pose_from_joints(truth, q)[:, :3, 3])
-    a = np.stack([j.axis for j in estimated.joints]) @ rotation.T
-    b = np.stack([j.axis for j in truth.joints])
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
 
 
 def engine_frame_matrices(imu) -> tuple[np.ndarray, np.ndarray]:

@@ -7,8 +7,8 @@ import pytest
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    align_lines, aligned_tip_rms_error_mm, ArmModel, best_rotation, line_invariants, ranger_mark1,
-    revolute, rotation_about_axis, tip_rms_error_mm)
+    align_lines, aligned_axis_errors_deg, aligned_tip_rms_error_mm, ArmModel, axis_errors_deg,
+    best_rotation, line_invariants, ranger_mark1, revolute, rotation_about_axis, tip_rms_error_mm)
 from screw_calib.nodes.calibration.outputs import truth_errors
 
 ROTATION = rotation_about_axis(np.array([1.0, 2.0, 2.0]) / 3.0, 0.4)
@@ -75,6 +75,20 @@ def test_aligned_tip_rms_ignores_a_rotated_reference_frame_but_not_a_wrong_point
     joints[1] = revolute(first.name, first.axis, first.point + 0.002 * perpendicular,
                          home=first.home)
     assert aligned_tip_rms_error_mm(ArmModel(joints), truth) > 0.2
+
+
+def test_aligned_axis_errors_ignore_a_rotated_reference_frame_but_not_a_turned_axis() -> None:
+    truth, _ = ranger_mark1()
+    rotated = _rotated(truth, rotation_about_axis(np.array([0.0, 0.0, 1.0]), 0.02))
+    # As identified every axis not along z is turned by up to the frame's 0.02 rad.
+    assert axis_errors_deg(rotated, truth).max() > 0.5
+    assert aligned_axis_errors_deg(rotated, truth).max() < 1e-6
+    joints = list(truth.joints)
+    turned = rotation_about_axis(np.cross(joints[3].axis, [1.0, 0.0, 0.0]), 0.01) @ joints[3].axis
+    joints[3] = revolute(joints[3].name, turned, joints[3].point, home=joints[3].home)
+    errors = aligned_axis_errors_deg(ArmModel(joints), truth)
+    # One axis turned by 0.57 deg: the best frame rotation takes only part of it away.
+    assert errors[3] > 0.2 and errors[3] == errors.max()
 
 
 def test_calibrate_truth_errors_give_the_tip_error_before_and_after_the_frame_rotation() -> None:

@@ -10,7 +10,7 @@ from screw_calib.core.identification.hold_gravity import hold_magnitudes
 from screw_calib.core.identification.imu_calibration import find_holds
 from screw_calib.core.identification.prepare import prepare
 from screw_calib.core.kinematics import (
-    best_rotation, gravity_in_reference, ranger_mark1, tip_pose_from_joints)
+    aligned_axis_errors_deg, gravity_in_reference, ranger_mark1)
 from screw_calib.core.planning import (
     ArcProtocol, plan_calibration, plan_verification, PlanSequence, VerificationProtocol)
 from screw_calib.core.sensors import ImuErrorModel
@@ -33,16 +33,6 @@ def _polar_accel_matrix(imu: ImuErrorModel) -> np.ndarray:
     """Return the accelerometer matrix in the frame of its nearest orthonormal axes (symmetric)."""
     u, _, vt = np.linalg.svd(imu.accel_matrix())
     return imu.accel_matrix() @ (u @ vt).T
-
-
-def _aligned_axis_errors_deg(estimated, truth) -> np.ndarray:
-    """Return axis errors after the rotation that best maps estimated tip positions on the true."""
-    q = truth.home + np.random.default_rng(0).uniform(-0.5, 0.5, size=(200, truth.dof))
-    rotation = best_rotation(tip_pose_from_joints(estimated, q)[:, :3, 3],
-                             tip_pose_from_joints(truth, q)[:, :3, 3])
-    a = np.stack([j.axis for j in estimated.joints]) @ rotation.T
-    b = np.stack([j.axis for j in truth.joints])
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
 
 
 @pytest.fixture(scope='module')
@@ -87,5 +77,5 @@ def test_holds_make_a_calibrated_accelerometer_matrix_observable(recorded):
     size = float(np.abs(truth - np.eye(3)).max())
     assert miss < 0.5 * size, f'accelerometer matrix off by {miss:.2e} (distortion {size:.2e})'
     # Left in, the 0.1 % distortion turns the axes against the tip frame by 0.06-0.07 deg.
-    worst = float(_aligned_axis_errors_deg(result.model, model).max())
+    worst = float(aligned_axis_errors_deg(result.model, model).max())
     assert worst < 0.04, f'worst axis {worst:.4f} deg after the frame rotation'

@@ -12,8 +12,8 @@ from screw_calib.core.kinematics.arms import (
 from screw_calib.core.kinematics.chain import (
     body_jacobian, chain_for, KinematicChain, space_jacobian, tip_pose_from_joints)
 from screw_calib.core.kinematics.compare import (
-    align_lines, aligned_tip_rms_error_mm, axis_errors_deg, best_rotation, line_invariants,
-    LineAlignment, point_errors_mm, tip_rms_error_mm)
+    align_lines, aligned_axis_errors_deg, aligned_tip_rms_error_mm, axis_errors_deg,
+    best_rotation, line_invariants, LineAlignment, point_errors_mm, tip_rms_error_mm)
 from screw_calib.core.kinematics.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
 from screw_calib.core.kinematics.ik import solve_ik
 from screw_calib.core.kinematics.lie import (
@@ -31,6 +31,7 @@ from screw_calib.core.kinematics.uncertainty import (
 __all__ = [
     'adjoint',
     'align_lines',
+    'aligned_axis_errors_deg',
     'aligned_tip_rms_error_mm',
     'arm_from_modified_dh',
     'ArmModel',

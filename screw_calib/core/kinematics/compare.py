@@ -101,6 +101,20 @@ def aligned_tip_rms_error_mm(estimated: ArmModel, truth: ArmModel, n_poses: int 
     return float(1e3 * np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
 
 
+def aligned_axis_errors_deg(estimated: ArmModel, truth: ArmModel, n_poses: int = 200,
+                            spread_rad: float = 0.5, seed: int = 0) -> FloatArray:
+    """
+    Axis errors [deg] after the rotation ``aligned_tip_rms_error_mm`` applies, shape (n,).
+
+    The estimated axes are turned by the best rotation of the estimated tip positions onto the
+    true ones over the same seeded poses, then compared as ``axis_errors_deg`` does.
+    """
+    p_est, p_true = _tip_positions(estimated, truth, n_poses, spread_rad, seed, least_poses=2)
+    rotation = best_rotation(p_est, p_true)
+    return _angles_deg(np.stack([j.axis for j in estimated.joints]) @ rotation.T,
+                       np.stack([j.axis for j in truth.joints]))
+
+
 def axis_errors_deg(estimated: ArmModel, truth: ArmModel) -> FloatArray:
     """Angle between estimated and true joint axes [deg], shape (n,); a flipped axis gives 180."""
     _check_same_dof(estimated, truth)
