@@ -51,7 +51,7 @@ from screw_calib.core.kinematics import (
     gravity_in_reference, invert_transform, ranger_mark1, tip_pose_from_joints, workspace_poses)
 from screw_calib.core.planning import (
     ArcProtocol, plan_calibration, plan_verification, PlanSequence)
-from screw_calib.core.sensors import IMU_TERMS
+from screw_calib.core.sensors import IMU_TERMS, ImuErrorModel
 from screw_calib.core.simulation import (
     ARM_TERM_MAGNITUDES, ARM_TERMS, ArmErrorModel, PROFILE_NAMES, sensor_profile,
     simulate_recording, SimulationConfig)
@@ -122,10 +122,10 @@ def in_use_tip_rms_mm(identified: ArmModel, truth: ArmModel, arm: ArmErrorModel,
     return float(1e3 * np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
 
 
-def frame_floor_deg(accel_matrix: np.ndarray) -> float:
+def frame_floor_deg(imu: ImuErrorModel) -> float:
     """Angle [deg] of the rotation between a sensor's case and its accelerometer's polar frame."""
-    u, _, vt = np.linalg.svd(accel_matrix)
-    return math.degrees(math.acos(min(1.0, (float(np.trace(u @ vt)) - 1.0) / 2.0)))
+    rotation = imu.sensing_frame_rotation()
+    return math.degrees(math.acos(min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
 
 
 def run_row(case: BudgetCase, seeds: int, verification: bool = True) -> dict:
@@ -160,7 +160,7 @@ def run_row(case: BudgetCase, seeds: int, verification: bool = True) -> dict:
                'aligned_axis_deg': float(aligned_axis_errors_deg(result.model, model).max()),
                'matrix_terms': list((result.model.metadata.get('imu') or {}).get(
                    'matrix_terms') or []),
-               'frame_floor_deg': frame_floor_deg(imu.accel_matrix())}
+               'frame_floor_deg': frame_floor_deg(imu)}
         if arm.compliance_rad_per_nm > 0.0:
             row['in_use_tip_mm'] = in_use_tip_rms_mm(result.model, model, arm, gravity)
         # The estimate is of the error in use: on a sagging arm, against that truth.

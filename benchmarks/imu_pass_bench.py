@@ -30,8 +30,7 @@ from screw_calib.core.simulation import sensor_profile, simulate_recording, Simu
 
 def engine_frame_matrices(imu) -> tuple[np.ndarray, np.ndarray]:
     """Return the simulated accelerometer and gyro matrices in the engine's (polar) frame."""
-    u, _, vt = np.linalg.svd(imu.accel_matrix())
-    rotation = u @ vt
+    rotation = imu.sensing_frame_rotation()
     return imu.accel_matrix() @ rotation.T, imu.gyro_matrix() @ rotation.T
 
 

@@ -29,12 +29,6 @@ IMU = ImuErrorModel(
     accel_bias=np.array([3e-3, -2e-3, 4e-3]), gyro_bias=np.array([1e-4, -2e-4, 1e-4]))
 
 
-def _polar_accel_matrix(imu: ImuErrorModel) -> np.ndarray:
-    """Return the accelerometer matrix in the frame of its nearest orthonormal axes (symmetric)."""
-    u, _, vt = np.linalg.svd(imu.accel_matrix())
-    return imu.accel_matrix() @ (u @ vt).T
-
-
 @pytest.fixture(scope='module')
 def recorded():
     """Record the default arcs, then the default verification motion, 0.1 % accelerometer."""
@@ -72,7 +66,7 @@ def test_holds_make_a_calibrated_accelerometer_matrix_observable(recorded):
     result = identify_recording(recording)
     imu = result.metadata['imu']
     assert 'accelerometer matrix' in imu['matrix_terms'], imu['unobservable']
-    truth = _polar_accel_matrix(IMU)
+    truth = IMU.accel_matrix() @ IMU.sensing_frame_rotation().T
     miss = float(np.abs(np.array(imu['accel_matrix']) - truth).max())
     size = float(np.abs(truth - np.eye(3)).max())
     assert miss < 0.5 * size, f'accelerometer matrix off by {miss:.2e} (distortion {size:.2e})'

@@ -263,3 +263,19 @@ def test_a_stepped_controller_puts_steps_in_the_motion(ranger: tuple) -> None:
     freqs = np.fft.rfftfreq(stepped.gyro.shape[0], 1e-3)
     band = (freqs > 95) & (freqs < 105)
     assert rate[band].max() > 5 * np.median(rate[(freqs > 60) & (freqs < 90)])
+
+
+def test_sensing_frame_rotation_is_the_polar_factor_of_the_accelerometer_matrix() -> None:
+    assert np.array_equal(ImuErrorModel().sensing_frame_rotation(), np.eye(3))
+    # An antisymmetric cross-axis coupling is a small rotation of the sensing axes: it is all
+    # frame, the symmetric scale part stays in the matrix.
+    angle = 0.01
+    coupling = np.array([[0.0, -angle, 0.0], [angle, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    imu = ImuErrorModel(accel_scale=np.array([0.01, -0.02, 0.005]), accel_cross_axis=coupling)
+    rotation = imu.sensing_frame_rotation()
+    np.testing.assert_allclose(rotation @ rotation.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(rotation) == pytest.approx(1.0)
+    symmetric = imu.accel_matrix() @ rotation.T
+    np.testing.assert_allclose(symmetric, symmetric.T, atol=1e-12)
+    turned = math.degrees(math.acos((np.trace(rotation) - 1.0) / 2.0))
+    assert turned == pytest.approx(math.degrees(angle), rel=0.05)

@@ -218,6 +218,16 @@ class ImuErrorModel(SwitchableTerms):
         """``I + diag(scale) + cross``: true specific force -> accelerometer output."""
         return _triad(self.accel_scale, self.accel_cross_axis)
 
+    def sensing_frame_rotation(self) -> FloatArray:
+        """
+        Return the rotation from the case to the accelerometer's nearest orthonormal axes.
+
+        The polar factor ``U V^T`` of ``accel_matrix() = U S V^T``: the frame an identification
+        on this IMU's output works in; ``accel_matrix() @ R^T`` is symmetric. Shape (3, 3).
+        """
+        u, _, vt = np.linalg.svd(self.accel_matrix())
+        return u @ vt
+
     def apply(self, gyro: ArrayLike, accel: ArrayLike, rate_hz: float,
               rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
         """
