@@ -16,14 +16,16 @@ from screw_calib.core.kinematics import FloatArray
 #: A filtered accelerometer row (3 values) whose residual norm exceeds this many median row
 #: norms is down-weighted (Huber), and beyond ``ROBUST_REJECT`` times as many it gets no
 #: weight. White noise never gets there (9 medians are 14 sigma of a Gaussian row); the
-#: bursts of the real ABB recordings at the starts and stops of the arcs do: their median worst
+#: bursts of the real ABB recordings on their stamps as received (a queue flushing compresses
+#: the first arcs, ``receipt_stamps``) at the starts and stops of the arcs do: their median worst
 #: line is 16.6 mm unweighted, 10.7 with the Huber weights at 9 medians, 7.1 with the rows
 #: beyond 18 rejected (8.3 beyond 27). Systematic misfit grows with the motion, and a lower
 #: limit sets aside the fast rows that carry the lever arm: a simulated gyro clipped behind a
 #: 15 Hz low-pass (``test_noisy_clipping``, seeds 0-4) loses 0.01-0.1 mm of tip accuracy at 9
 #: medians (as much with the rejection), 0.3-0.5 at 6, 0.7-1.1 at 3.
 ROBUST_ROW_LIMIT = 9.0
-#: Reweighting iterations of the point fit (the real recordings' lever arms settle within 4).
+#: Reweighting iterations of the point fit (the real recordings' lever arms on their stamps as
+#: received settle within 4).
 ROBUST_ITERATIONS = 6
 #: Rows beyond this many limits get no weight: a burst's pull, bounded by the Huber weight,
 #: left the 150 mm/s MPU6050's lines 33 mm off (7.5 mm rejected).
