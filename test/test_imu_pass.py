@@ -297,3 +297,45 @@ def test_holds_away_from_home_after_the_arcs_are_not_part_of_the_pass():
     windows = [i for i in result.intervals if i.kind == 'window']
     assert len(passes) == 1 and windows
     assert passes[0].end_s <= min(w.start_s for w in windows)
+
+
+def test_a_queue_flushing_at_the_start_of_a_pass_is_read_on_the_sample_clock():
+    """
+    A queue flushed at the start compresses the pass's first moves; the pass reads them aright.
+
+    A driver that stamps on receipt and flushes a queue at the start (as in every real
+    recording of the ABB dataset) compresses those moves in time. The stamps are moved onto
+    the sample clock before the pass is searched, so the pass, the crop at its end and the
+    arcs after it read one time base: the gyro matrix comes out as from the sample times, and
+    the arcs' joint as without the queue.
+    """
+    model, base = ranger_mark1()
+    imu = consumer_without_stamp_terms(5)
+    recording = other_generator(model, gravity_in_reference(base), imu, seed=5,
+                                arcs_first=False, arcs_after=True)
+    origin = int(recording.imu_stamp_ns[0])
+    taken = (recording.imu_stamp_ns - origin) * 1e-9
+    rng = np.random.default_rng(5)
+    # The first 8 s (the first hold and moves of the pass) wait, then flush 0.4 ms apart.
+    stamps = taken + np.abs(rng.standard_normal(taken.size)) * 2e-3
+    stamps = np.where(taken < 8.0, np.maximum(stamps, 8.0 + np.arange(taken.size) * 4e-4),
+                      stamps)
+    step = 1e-6 * np.arange(stamps.size)
+    stamps = np.maximum.accumulate(stamps - step) + step
+    queued = replace(recording, imu_stamp_ns=origin + np.round(stamps * 1e9).astype(np.int64))
+    assert float(np.max(stamps - taken)) > 5.0
+    config = IdentificationConfig(joint_order=(model.names[5],))
+    clean = identify_recording(recording, config)
+    result = identify_recording(queued, config)
+    assert any('receipt times' in text for text in result.warnings)
+    found = result.metadata['imu_calibration']
+    assert found is not None, result.warnings
+    _, gyro_true = frame_matrices(imu)
+    # As from the sample times (4e-4 off there); read on the flushed stamps the first moves
+    # turn several times too fast for their angle.
+    assert np.abs(found.gyro_matrix - gyro_true).max() < 2e-3
+    # The arcs part after the pass starts where it does on the sample times.
+    assert abs(result.start_stamp_ns - clean.start_stamp_ns) < 0.02e9
+    joint, reference = result.model.joints[0], clean.model.joints[0]
+    assert math.degrees(math.acos(min(1.0, abs(float(joint.axis @ reference.axis))))) < 0.05
+    assert np.linalg.norm(np.cross(joint.point - reference.point, reference.axis)) < 1e-3

@@ -9,7 +9,9 @@ Identification pipeline: joint screws, biases and gravity from one tip IMU plus 
    clocks, implausible values) raise ``DataError``; warning-severity ones (stream gaps,
    clipping, narrowband vibration) open ``result.warnings``. Clipped IMU samples
    (``checks.clipped_samples``) are left out of every fit; a joint left with less than
-   ``MIN_KEPT_FRACTION`` of its motion raises ``DataError`` naming it.
+   ``MIN_KEPT_FRACTION`` of its motion raises ``DataError`` naming it. The IMU stamps of a
+   queued stream are moved onto the sensor's sample clock (``receipt_stamps``, a warning), so
+   the IMU pass, both methods and the verification read one time base.
 1. Preparation (``prepare.prepare``): validation, the IMU on a uniform grid (gaps excluded),
    segmentation of the encoder data into single-joint windows (``segmentation``), gravity
    detection from the rest-phase accelerometer magnitude (``gravity='auto'``).
@@ -68,6 +70,7 @@ from screw_calib.core.identification.prepare import (
     encoder_at, prepare, PreparedRecording, rest_statistics, window_index_ranges)
 from screw_calib.core.identification.quality import (
     arc_sweep, check_observable, joint_warnings, sensor_warnings, vibration_ratio)
+from screw_calib.core.identification.receipt_stamps import on_sample_clock
 from screw_calib.core.identification.results import (
     IdentificationResult, JointDiagnostics, labelled_intervals, LabelledInterval)
 from screw_calib.core.identification.screening import screen_recording
@@ -358,6 +361,9 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
     recording, screen_warnings = screen_recording(recording)
     issues = check_recording(recording)
     check_warnings = screen_warnings + raise_for_errors(issues)
+    recording, queue = on_sample_clock(recording)
+    if queue is not None:
+        check_warnings.append(queue.describe())
     clipped = clipped_samples(recording)
     # A steady accelerometer tone is the data checks' warning; the per-joint motion-excited
     # vibration test would report the same cause again.

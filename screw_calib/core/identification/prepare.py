@@ -19,7 +19,6 @@ from screw_calib.core.constants import NS_PER_S, S_PER_NS
 from screw_calib.core.errors import DataError
 from screw_calib.core.identification.checks import GAP_PERIODS
 from screw_calib.core.identification.config import IdentificationConfig
-from screw_calib.core.identification.receipt_stamps import correct_receipt_stamps
 from screw_calib.core.identification.segmentation import JointWindow, segment_motion, Segmentation
 from screw_calib.core.kinematics import FloatArray
 from screw_calib.core.recording import Recording
@@ -175,9 +174,8 @@ def resample_imu(recording: Recording, warnings: list[str],
     """
     Put the IMU samples on a uniform time grid (the kernel filters assume one).
 
-    Receipt-time stamps of a queued stream are first moved onto the sensor's sample clock
-    (``receipt_stamps.correct_receipt_stamps``, with a warning); the time base then starts at
-    the first sample's corrected time, before its stamp. Uniform streams pass through
+    The stamps are sample times (``identify_screws`` moves those of a queued stream onto the
+    sensor's clock first, ``receipt_stamps.on_sample_clock``). Uniform streams pass through
     untouched. Otherwise gyro and accelerometer are linearly
     interpolated on the grid of the median interval; grid samples inside a stream gap (a step
     longer than ``GAP_PERIODS`` intervals, reported by ``check_stream_gaps``) are marked invalid
@@ -201,13 +199,6 @@ def resample_imu(recording: Recording, warnings: list[str],
     """
     t = recording.imu_time
     origin_ns = int(recording.imu_stamp_ns[0])
-    queue = correct_receipt_stamps(t)
-    if queue is not None:
-        # The first sample was taken before it arrived: the time base starts there.
-        shift_ns = int(np.round(queue.times_s[0] * NS_PER_S))
-        origin_ns += shift_ns
-        t = queue.times_s - shift_ns * S_PER_NS
-        warnings.append(queue.describe())
     steps = np.diff(t)
     dt = float(np.median(steps))
     if not dt > 0:
@@ -215,7 +206,7 @@ def resample_imu(recording: Recording, warnings: list[str],
     if left_out is None:
         left_out = np.zeros(t.size, dtype=bool)
     off = np.abs(steps - dt) > JITTER_TOLERANCE * dt
-    if not off.any() and queue is None:
+    if not off.any():
         return recording, t, dt, ~left_out, left_out.copy()
     grid = np.arange(int(np.floor(t[-1] / dt + 1e-9)) + 1) * dt
     after = np.clip(np.searchsorted(t, grid, side='right'), 1, t.size - 1)

@@ -26,11 +26,13 @@ samples until the queue has caught up.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from screw_calib.core.constants import NS_PER_S
 from screw_calib.core.kinematics import FloatArray
+from screw_calib.core.recording import Recording
 
 #: A sample more than this many periods above the lower envelope was queued: the stream's
 #: stamps are receipt times and are moved onto the envelope.
@@ -156,3 +158,32 @@ def correct_receipt_stamps(times_s: FloatArray) -> ReceiptCorrection | None:
         return None
     return ReceiptCorrection(times_s=envelope, period_s=period, burst=burst, queued=queued,
                              largest_delay_s=float(delay.max()))
+
+
+def on_sample_clock(recording: Recording) -> tuple[Recording, ReceiptCorrection | None]:
+    """
+    Return the recording with its IMU stamps on the sensor's sample clock, and the correction.
+
+    Every later step (the IMU pass, the grid, the fits, the verification) then reads one time
+    base. The first stamp can move back: the first sample was taken before it arrived.
+
+    Parameters
+    ----------
+    recording : Recording
+        As screened (increasing IMU stamps).
+
+    Returns
+    -------
+    recording : Recording
+        The input when ``correct_receipt_stamps`` finds no queue, else a copy with the
+        corrected stamps [ns] (samples and encoder data untouched).
+    correction : ReceiptCorrection or None
+        What was done (``describe`` gives the warning), or None.
+
+    """
+    correction = correct_receipt_stamps(recording.imu_time)
+    if correction is None:
+        return recording, None
+    stamps = int(recording.imu_stamp_ns[0]) \
+        + np.round(correction.times_s * NS_PER_S).astype(np.int64)
+    return replace(recording, imu_stamp_ns=stamps), correction
