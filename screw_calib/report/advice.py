@@ -28,6 +28,10 @@ ADVICE = (
     (r'lag .* search limit',
      'Check the IMU and encoder clocks (one time source, header stamps at sampling); raise the '
      'lag search range only if a large lag is real.'),
+    (r'read as receipt times',
+     'The IMU driver stamps each message when it arrives, and its queue flushed: stamp every '
+     'sample with its sampling time (the sensor clock or its sample counter). The engine has '
+     'moved the stamps onto the sample clock, so this result stands.'),
     (r'irregular|resampled',
      'The IMU stream has irregular stamps or dropped samples: check the driver rate and the '
      'transport (QoS depth, USB), then record again if the gaps are long.'),
