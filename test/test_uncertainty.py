@@ -4,12 +4,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics import (
-    ArmModel, axis_orientation_jacobians, joint_tip_covariances, ranger_mark1,
-    rotation_vector_from_matrix, tip_pose_from_joints, tip_position_covariance, workspace_poses,
-    workspace_uncertainty)
+    aligned_tip_rms_error_mm, ArmModel, axis_orientation_jacobians, drawn_tip_rms_mm,
+    joint_tip_covariances, ranger_mark1, revolute, rotation_vector_from_matrix,
+    tip_pose_from_joints, tip_position_covariance, workspace_poses, workspace_uncertainty)
 
 AXIS_STD_RAD = np.radians(0.05)
 POINT_STD_M = 0.5e-3
@@ -114,3 +115,53 @@ def test_joint_terms_add_up_to_the_tip_covariance_and_the_sample_is_the_metrics(
                                tip_position_covariance(model, q, axis_cov, point_cov))
     assert np.array_equal(q, workspace_uncertainty(model, axis_cov, point_cov, n_poses=5,
                                                    seed=3).positions)
+
+
+def test_drawn_tip_rms_of_an_isotropic_point_follows_the_chi_distribution():
+    # One joint about z through c, turned by pi: the tip (the origin) moves by (I - R) dc =
+    # 2 (dc_x, dc_y, 0), so with dc ~ N(0, s^2 I) the tip error is 2 s times chi with 2 dof.
+    model = ArmModel((revolute('j', [0.0, 0.0, 1.0], [0.3, 0.1, 0.0]),))
+    std_m = 1e-3
+    drawn = drawn_tip_rms_mm(model, [[np.pi]], np.zeros((1, 3, 3)),
+                             std_m ** 2 * np.eye(3)[None], draws=4000, seed=2, aligned=False)
+    assert drawn.shape == (4000,)
+    scale_mm = 2e3 * std_m
+    assert stats.kstest(drawn, stats.chi(2, scale=scale_mm).cdf).pvalue > 1e-3
+    # Neither three dof (the component along the axis moves nothing) nor a wrong scale fits.
+    assert stats.kstest(drawn, stats.chi(3, scale=scale_mm).cdf).pvalue < 1e-6
+    assert stats.kstest(drawn, stats.chi(2, scale=1.2 * scale_mm).cdf).pvalue < 1e-6
+
+
+def test_drawn_tip_rms_matches_models_drawn_and_compared_as_the_truth_is():
+    model = ranger_mark1()[0]
+    axis_cov, point_cov = joint_covariances(model, np.array([1.0, 3.0, 0.5, 2.0, 1.0, 0.2]))
+    poses, pose_seed = 60, 3
+    rng = np.random.default_rng(5)
+    compared = []
+    for _ in range(300):
+        joints = []
+        for joint, c_axis, c_point in zip(model.joints, axis_cov, point_cov):
+            axis = joint.axis + rng.multivariate_normal(np.zeros(3), c_axis)
+            point = joint.point + rng.multivariate_normal(np.zeros(3), c_point)
+            joints.append(dataclasses.replace(joint, axis=axis / np.linalg.norm(axis),
+                                              point=point))
+        drawn = ArmModel(tuple(joints), reference_frame=model.reference_frame,
+                         imu_frame=model.imu_frame)
+        compared.append(aligned_tip_rms_error_mm(model, drawn, poses, 0.5, pose_seed))
+    compared = np.array(compared)
+    q = workspace_poses(model, poses, 0.5, pose_seed)
+    aligned = drawn_tip_rms_mm(model, q, axis_cov, point_cov, draws=4000, seed=1)
+    unaligned = drawn_tip_rms_mm(model, q, axis_cov, point_cov, draws=4000, seed=1,
+                                 aligned=False)
+    # 300 exact comparisons: about 3 % scatter on the mean square, 5 % on the deciles.
+    assert np.mean(aligned ** 2) == pytest.approx(np.mean(compared ** 2), rel=0.1)
+    np.testing.assert_allclose(np.percentile(aligned, [10, 50, 90]),
+                               np.percentile(compared, [10, 50, 90]), rtol=0.12)
+    # The frame rotation the alignment takes off is seen (about 25 % of the mean square) ...
+    assert np.mean(unaligned ** 2) > 1.15 * np.mean(compared ** 2)
+    # ... and without it the mean square is the first-order tip covariance's trace.
+    expected = np.mean(np.trace(tip_position_covariance(model, q, axis_cov, point_cov),
+                                axis1=1, axis2=2))
+    assert np.mean(unaligned ** 2) == pytest.approx(1e6 * expected, rel=0.05)
+    with pytest.raises(ShapeError, match='draws'):
+        drawn_tip_rms_mm(model, q, axis_cov, point_cov, draws=0)

@@ -39,7 +39,7 @@ with known truth in ``benchmarks/bench_accuracy.py``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
@@ -114,6 +114,11 @@ class AccuracyEstimate:
         Half-width of the sample about home [rad].
     warnings : tuple of str
         A failed verification, with the joints the misfit points at.
+    axis_covariances, point_covariances : numpy.ndarray, shape (n, 3, 3)
+        The joints' axis [rad^2] and point [m^2] covariances ``tip_rms_mm`` stands for: the
+        propagated ones grown by the misfit (without the link sag, a displacement no draw
+        gives); their tip covariance's trace, averaged over the sample, is
+        ``tip_rms_mm^2`` less the sag's share.
 
     """
 
@@ -128,6 +133,8 @@ class AccuracyEstimate:
     poses: int
     spread_rad: float
     warnings: tuple[str, ...] = ()
+    axis_covariances: FloatArray | None = field(default=None, compare=False, repr=False)
+    point_covariances: FloatArray | None = field(default=None, compare=False, repr=False)
 
     @property
     def verification_failed(self) -> bool:
@@ -412,7 +419,8 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         tip_sigma_p95_mm=float(np.percentile(sigma_mm, 95.0)), per_joint_mm=per_joint,
         residual_inflation=inflation, verification_ratio=ratio, misfit_joints=misfit,
         basis=tuple(basis), poses=int(n_poses), spread_rad=float(spread_rad),
-        warnings=tuple(warnings))
+        warnings=tuple(warnings), axis_covariances=factors[:, 0, None, None] * axis_cov,
+        point_covariances=factors[:, 1, None, None] * point_cov)
 
 
 def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], axis_cov: FloatArray,

@@ -25,8 +25,9 @@ from screw_calib.core.kinematics.model import (
     ArmModel, Joint, JOINT_TYPES, JointQuality, revolute, UNIT_TOLERANCE)
 from screw_calib.core.kinematics.statics import gravity_torques
 from screw_calib.core.kinematics.uncertainty import (
-    axis_orientation_jacobians, joint_tip_covariances, tip_position_covariance,
-    workspace_poses, workspace_uncertainty, WorkspaceUncertainty)
+    axis_orientation_jacobians, drawn_tip_rms_mm, joint_tip_covariances,
+    tip_parameter_jacobians, tip_position_covariance, workspace_poses, workspace_uncertainty,
+    WorkspaceUncertainty)
 
 __all__ = [
     'adjoint',
@@ -45,6 +46,7 @@ __all__ = [
     'DEFAULT_IMU_MOUNT_RPY',
     'DEFAULT_IMU_MOUNT_XYZ',
     'DEG',
+    'drawn_tip_rms_mm',
     'dh_frames',
     'exp_twist',
     'FloatArray',
@@ -81,6 +83,7 @@ __all__ = [
     'solve_ik',
     'space_jacobian',
     'thesis_table_5_1_arm',
+    'tip_parameter_jacobians',
     'tip_pose_from_joints',
     'tip_position_covariance',
     'tip_rms_error_mm',

@@ -146,25 +146,28 @@ def best_rotation(source: ArrayLike, target: ArrayLike,
 
     Parameters
     ----------
-    source, target : array_like, shape (K, 3)
-        Vectors to align (K >= 2, not all parallel).
+    source, target : array_like, shape (..., K, 3)
+        Vectors to align (K >= 2, not all parallel); leading dimensions (a stack of problems)
+        broadcast against each other.
     weights : array_like, shape (K,), optional
         Non-negative weights (default 1).
 
     Returns
     -------
-    numpy.ndarray, shape (3, 3)
+    numpy.ndarray, shape (..., 3, 3)
 
     """
     a = np.asarray(source, dtype=np.float64)
     b = np.asarray(target, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape:
-        raise ShapeError(f'source, target: expected two arrays of shape (K, 3), got {a.shape} '
-                         f'and {b.shape}')
-    w = np.ones(a.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
-    u, _, vt = np.linalg.svd((b * w[:, None]).T @ a)
-    sign = np.sign(np.linalg.det(u @ vt)) or 1.0
-    return u @ np.diag([1.0, 1.0, sign]) @ vt
+    if a.ndim < 2 or a.shape[-1] != 3 or b.ndim < 2 or b.shape[-2:] != a.shape[-2:]:
+        raise ShapeError(f'source, target: expected two arrays of shape (..., K, 3), got '
+                         f'{a.shape} and {b.shape}')
+    w = np.ones(a.shape[-2]) if weights is None else np.asarray(weights, dtype=np.float64)
+    u, _, vt = np.linalg.svd(np.swapaxes(b * w[:, None], -1, -2) @ a)
+    sign = np.sign(np.linalg.det(u @ vt))
+    flip = np.ones(sign.shape + (3,))
+    flip[..., 2] = np.where(sign == 0.0, 1.0, sign)
+    return (u * flip[..., None, :]) @ vt
 
 
 def _perpendicular(vectors: FloatArray, axes: FloatArray) -> FloatArray:

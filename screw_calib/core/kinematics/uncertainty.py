@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ShapeError
 from screw_calib.core.kinematics.chain import tip_pose_from_joints
+from screw_calib.core.kinematics.compare import best_rotation
 from screw_calib.core.kinematics.lie import FloatArray
 from screw_calib.core.kinematics.model import ArmModel
 
@@ -112,17 +113,97 @@ def joint_tip_covariances(model: ArmModel, positions: ArrayLike, axis_covariance
     q = model.positions_rows(positions)
     axis_cov = _covariance_stack(axis_covariances, model.dof, 'axis_covariances')
     point_cov = _covariance_stack(point_covariances, model.dof, 'point_covariances')
-    terms = np.zeros((model.dof, 2, q.shape[0], 3, 3))
+    jacobians = tip_parameter_jacobians(model, q)
+    return jacobians @ np.stack([axis_cov, point_cov], axis=1)[:, :, None] \
+        @ jacobians.transpose(0, 1, 2, 4, 3)
+
+
+def tip_parameter_jacobians(model: ArmModel, positions: ArrayLike) -> FloatArray:
+    """
+    Sensitivity of the tip position to each joint's axis direction and point.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The chain.
+    positions : array_like, shape (N, n)
+        Joint positions [rad or m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 2, N, 3, 3)
+        ``[i, 0, k]`` maps a change of joint ``i``'s axis (reference frame) to the tip
+        position change at pose ``k`` [m/rad], ``[i, 1, k]`` a change of its point [m/m]
+        (zero for a prismatic joint).
+
+    Raises
+    ------
+    ShapeError
+        If the positions do not match the chain.
+
+    """
+    q = model.positions_rows(positions)
+    jacobians = np.zeros((model.dof, 2, q.shape[0], 3, 3))
     for i, joint in enumerate(model.joints):
-        kinds = [(0, 'axis', axis_cov[i])]
-        if joint.type == 'revolute':
-            kinds.append((1, 'point', point_cov[i]))
-        for slot, kind, parameter_cov in kinds:
-            jacobian = np.empty((q.shape[0], 3, 3))
+        kinds = ((0, 'axis'), (1, 'point')) if joint.type == 'revolute' else ((0, 'axis'),)
+        for slot, kind in kinds:
             for k in range(3):
-                jacobian[:, :, k] = _tip_derivative(model, i, kind, k, q)
-            terms[i, slot] = jacobian @ parameter_cov @ jacobian.transpose(0, 2, 1)
-    return terms
+                jacobians[i, slot, :, :, k] = _tip_derivative(model, i, kind, k, q)
+    return jacobians
+
+
+def drawn_tip_rms_mm(model: ArmModel, positions: ArrayLike, axis_covariances: ArrayLike,
+                     point_covariances: ArrayLike, draws: int = 500, seed: int = 0,
+                     aligned: bool = True) -> FloatArray:
+    """
+    RMS tip position error over the poses of models drawn from the joints' covariances.
+
+    Each draw displaces every joint's axis and point by an independent normal draw of its
+    covariance (as ``tip_position_covariance`` assumes), the tip error at each pose to first
+    order (``tip_parameter_jacobians``). It is the spread of the tip RMS error a model
+    identified with these covariances would show against its truth, one recording at a time.
+
+    Parameters
+    ----------
+    model, positions, axis_covariances, point_covariances
+        As in ``tip_position_covariance``.
+    draws : int
+        Number of drawn models (>= 1).
+    seed : int
+        Seed of the draws.
+    aligned : bool
+        Take each draw's error after the best rotation of the model's tip positions onto the
+        drawn ones about the reference origin, as ``aligned_tip_rms_error_mm`` compares.
+
+    Returns
+    -------
+    numpy.ndarray, shape (draws,)
+        ``sqrt(mean over the poses of |error|^2)`` of each draw [mm].
+
+    Raises
+    ------
+    ShapeError
+        If a covariance stack or the positions do not match the chain, or ``draws`` is not
+        an integer >= 1.
+
+    """
+    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
+        raise ShapeError(f'draws: expected an integer >= 1, got {draws!r}')
+    q = model.positions_rows(positions)
+    covariances = np.stack([_covariance_stack(axis_covariances, model.dof, 'axis_covariances'),
+                            _covariance_stack(point_covariances, model.dof,
+                                              'point_covariances')], axis=1)
+    # Square roots of the (n, 2) parameter covariances; round-off negatives count as zero.
+    values, vectors = np.linalg.eigh(0.5 * (covariances + covariances.transpose(0, 1, 3, 2)))
+    roots = vectors * np.sqrt(np.maximum(values, 0.0))[..., None, :]
+    normal = np.random.default_rng(seed).standard_normal((int(draws),) + covariances.shape[:3])
+    steps = np.einsum('ikab,dikb->dika', roots, normal)             # (D, n, 2, 3)
+    jacobians = tip_parameter_jacobians(model, q)                  # (n, 2, N, 3, 3)
+    errors = np.einsum('ikpab,dikb->dpa', jacobians, steps)         # (D, N, 3)
+    if aligned:
+        tips = tip_pose_from_joints(model, q)[:, :3, 3]
+        errors = tips @ np.swapaxes(best_rotation(tips, tips + errors), -1, -2) - tips - errors
+    return 1e3 * np.sqrt(np.mean(np.sum(errors ** 2, axis=2), axis=1))
 
 
 def _tip_derivative(model: ArmModel, joint_index: int, kind: str, component: int,
