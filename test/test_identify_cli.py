@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 import subprocess
 import sys
@@ -10,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from screw_calib.commands.identify import EXIT_CODES, main
+from screw_calib.commands.identify import EXIT_CODES, main, single_threaded_blas
 from screw_calib.core.errors import EXIT_CODE_MEANINGS, ExitCode
 from screw_calib.core.identification import MAX_LEFT_OUT_FRACTION
 from screw_calib.core.kinematics import (
@@ -215,3 +216,44 @@ def test_console_script_runs_as_a_process(bag: Path, tmp_path: Path) -> None:
     assert done.returncode == ExitCode.OK, done.stderr
     assert done.stdout == ''
     assert read_calibration(tmp_path / 'c.yaml').names[0] == 'joint_1'
+
+
+def test_single_threaded_blas_sets_one_thread_only_for_a_process_without_numpy(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ('OPENBLAS_NUM_THREADS', 'GOTO_NUM_THREADS', 'OMP_NUM_THREADS'):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.delitem(sys.modules, 'numpy')
+    with single_threaded_blas():
+        assert os.environ.get('OPENBLAS_NUM_THREADS') == '1'
+    assert 'OPENBLAS_NUM_THREADS' not in os.environ
+    monkeypatch.setenv('OMP_NUM_THREADS', '2')
+    with single_threaded_blas():
+        assert 'OPENBLAS_NUM_THREADS' not in os.environ
+    monkeypatch.undo()
+    monkeypatch.delenv('OPENBLAS_NUM_THREADS', raising=False)
+    with single_threaded_blas():      # numpy loaded: its thread count is the caller's
+        assert 'OPENBLAS_NUM_THREADS' not in os.environ
+
+
+@pytest.mark.skipif(not Path('/proc/self/task').is_dir() or (os.cpu_count() or 1) < 2,
+                    reason='counts threads in /proc/self/task; OpenBLAS starts none on 1 core')
+def test_identify_runs_its_own_process_on_one_thread_and_leaves_a_callers_blas_alone(
+        bag: Path, tmp_path: Path) -> None:
+    script = ('import os, sys\n'
+              '{preload}'
+              'from screw_calib.commands.identify import main\n'
+              f'code = main(["identify", {str(bag)!r}, "-o", {str(tmp_path / "c.yaml")!r}, '
+              '"--quiet"])\n'
+              'print(code, len(os.listdir("/proc/self/task")), '
+              '"OPENBLAS_NUM_THREADS" in os.environ)\n')
+    environment = {name: value for name, value in os.environ.items()
+                   if name not in ('OPENBLAS_NUM_THREADS', 'GOTO_NUM_THREADS', 'OMP_NUM_THREADS')}
+    outputs = []
+    for preload in ('', 'import numpy\n'):
+        done = subprocess.run([sys.executable, '-c', script.format(preload=preload)],
+                              capture_output=True, text=True, timeout=120, env=environment)
+        outputs.append(done.stdout.split())
+        assert done.returncode == 0, done.stderr
+    own, caller = outputs
+    assert own == [str(int(ExitCode.OK)), '1', 'False']
+    assert caller[0] == str(int(ExitCode.OK)) and int(caller[1]) > 1 and caller[2] == 'False'

@@ -12,6 +12,8 @@ It imports no ROS package: it runs from a plain pip install.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
 import os
 import sys
 
@@ -81,6 +83,31 @@ def parse_joints(text: str | None) -> tuple[str, ...] | None:
     return names
 
 
+#: The variables OpenBLAS (numpy's BLAS) reads its thread count from, in its order.
+BLAS_THREAD_VARIABLES = ('OPENBLAS_NUM_THREADS', 'GOTO_NUM_THREADS', 'OMP_NUM_THREADS')
+
+
+@contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """
+    Load numpy inside this block with one BLAS thread, unless the environment sets a count.
+
+    identify's products are small: BLAS worker threads add CPU time (0.2 s of 1.9 s in
+    ``benchmarks/bench_identify_speed.py``) and, on a shared machine, wall time. OpenBLAS reads
+    the count once, when numpy loads, so a process that has loaded numpy already (a caller
+    running ``main`` in-process) keeps its own; the environment is restored on exit.
+
+    """
+    if 'numpy' in sys.modules or any(name in os.environ for name in BLAS_THREAD_VARIABLES):
+        yield
+        return
+    os.environ['OPENBLAS_NUM_THREADS'] = '1'
+    try:
+        yield
+    finally:
+        del os.environ['OPENBLAS_NUM_THREADS']
+
+
 def main(args: list[str] | None = None) -> int:
     """
     Entry point; ``args`` is the full argument vector including the program name.
@@ -105,7 +132,8 @@ def main(args: list[str] | None = None) -> int:
         print(f'identify: error: {err}', file=sys.stderr)
         return ExitCode.USAGE
     # The bag reader, the identification and the report load for a run only, not for --help.
-    from screw_calib.commands.identify_run import run_and_report
+    with single_threaded_blas():
+        from screw_calib.commands.identify_run import run_and_report
     return run_and_report(options, joints)
 
 
