@@ -90,15 +90,17 @@ def test_microgravity_report_says_gravity_is_off(microgravity_report):
     assert figure_blocks(html)['5'].count('data-kind="matrix not estimated"') == 2
 
 
-def test_identify_without_report_never_imports_the_plotting_library(tmp_path):
+def test_identify_without_report_never_imports_the_plotting_library_or_the_renderer(tmp_path):
     script = ('import sys\n'
               'from screw_calib.commands.identify import main\n'
               f'code = main(["identify", {str(SAMPLE_BAG)!r}, "-o", '
               f'{str(tmp_path / "c.yaml")!r}, "--quiet"])\n'
-              'print(code, "matplotlib" in sys.modules, "tqdm" in sys.modules)\n')
+              'print(code, "matplotlib" in sys.modules, "tqdm" in sys.modules, '
+              '"screw_calib.report.render" in sys.modules)\n')
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                           timeout=300)
-    assert done.stdout.split() == [str(int(ExitCode.OK)), 'False', 'False'], done.stderr
+    assert done.stdout.split() == [str(int(ExitCode.OK)), 'False', 'False', 'False'], \
+        done.stderr
 
 
 @pytest.fixture(scope='module')

@@ -24,7 +24,7 @@ from screw_calib.core.identification import (
     assess_accuracy, IdentificationConfig, identify_recording)
 from screw_calib.io import (
     identification_metadata, load_bag, read_imu_calibration, write_calibration)
-from screw_calib.report import ProgressLine, ReportInputs, write_report
+from screw_calib.report import ProgressLine, ReportInputs
 import yaml
 
 
@@ -159,6 +159,8 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
 def write_identify_report(path: str | Path, result: Any, read: Any, bag: Path,
                           progress: ProgressLine, calibration: Path | None = None) -> Path:
     """Write the HTML report of one identification (``calibration``: the file written)."""
+    from screw_calib.report import write_report  # the renderer loads for a report only
+
     progress.start('writing report', total=None)
     document = None
     if calibration is not None:
