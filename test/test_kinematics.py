@@ -146,6 +146,32 @@ def test_single_pose_equals_batched(name):
         np.testing.assert_allclose(jacobian, js[k], atol=1e-14)
 
 
+@pytest.mark.parametrize('name', sorted(MODELS))
+def test_single_pose_tables_are_built_on_a_fresh_chains_first_single_pose_call(name):
+    model = MODELS[name]()
+    q = random_positions(model, 12, 2)
+    batch = KinematicChain(model)
+    poses, jacobians = batch.tip_pose(q), batch.space_jacobian(q)
+    assert '_table4' not in vars(batch)            # batches alone never build them
+    calls = {'tip_pose': lambda c: c.tip_pose(q[1]),
+             'space_jacobian': lambda c: c.space_jacobian(q[1]),
+             'body_jacobian': lambda c: c.body_jacobian(q[1]),
+             'pose_and_space_jacobian': lambda c: c.pose_and_space_jacobian(q[1])}
+    for label, call in calls.items():
+        got = call(KinematicChain(model))
+        if label == 'tip_pose':
+            np.testing.assert_allclose(got, poses[1], atol=1e-14)
+        elif label == 'space_jacobian':
+            np.testing.assert_allclose(got, jacobians[1], atol=1e-14)
+        elif label == 'pose_and_space_jacobian':
+            np.testing.assert_allclose(got[0], poses[1], atol=1e-14)
+            np.testing.assert_allclose(got[1], jacobians[1], atol=1e-14)
+        else:
+            np.testing.assert_allclose(got, body_jacobian(model, q)[1], atol=1e-14)
+    with pytest.raises(AttributeError, match='no attribute'):
+        batch.not_a_table
+
+
 def test_batched_fk_across_chunk_boundaries(monkeypatch):
     model = ranger_mark1()[0]
     q = random_positions(model, 5, 50)

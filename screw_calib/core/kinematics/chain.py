@@ -24,6 +24,7 @@ the model's identity (models are immutable).
 from __future__ import annotations
 
 from collections import OrderedDict
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -83,6 +84,12 @@ def _trigonometric_basis() -> tuple[FloatArray, FloatArray, FloatArray]:
 
 
 _ALPHAS, _PHASES, _MIXING = _trigonometric_basis()
+
+
+#: Attributes of ``KinematicChain`` that ``_build_single_pose_tables`` sets.
+_SINGLE_POSE_TABLES = frozenset({
+    '_projection', '_shift', '_prismatic_slots', '_groups', '_gather', '_table4', '_table6',
+    '_feature_projection', '_feature_shift', '_folded4', '_folded6'})
 
 
 class KinematicChain:
@@ -153,13 +160,24 @@ class KinematicChain:
                 first4[i] = twist
                 base6[i] = np.eye(6)
                 first6[i] = ad
-        self._build_single_pose_tables(base4, first4, second4, base6, first6, second6)
+        # The single-pose tables take half the build: made on first single-pose use
+        # (``__getattr__``), since a chain for one batch of poses (a perturbed model of the
+        # accuracy estimate's finite differences) never needs them.
+        self._factor_bases = (base4, first4, second4, base6, first6, second6)
         # Batched path: per joint ``W = [B^T, F^T, G^T]`` (see ``_batched_product``); prismatic
         # joints have no ``G`` term and use the first two blocks only.
         self._weights4 = [self._weights(base4[i], first4[i], second4[i], self.revolute[i])
                           for i in range(n)]
         self._weights6 = [self._weights(base6[i], first6[i], second6[i], self.revolute[i])
                           for i in range(n)]
+
+    def __getattr__(self, name: str) -> Any:
+        """Build the single-pose tables on first access to one of them."""
+        bases = self.__dict__.get('_factor_bases')
+        if name not in _SINGLE_POSE_TABLES or bases is None:
+            raise AttributeError(f'{type(self).__name__!r} object has no attribute {name!r}')
+        self._build_single_pose_tables(*bases)
+        return self.__dict__[name]
 
     def _build_single_pose_tables(self, base4: FloatArray, first4: FloatArray,
                                   second4: FloatArray, base6: FloatArray, first6: FloatArray,
