@@ -395,9 +395,15 @@ def _tangent_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross product of two 3-vectors (``np.cross`` costs ~20 us per call)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    """
+    Cross products of 3-vectors along the last axis, shape (..., 3).
+
+    ``np.cross``'s products and differences, without its ~20 us of axis handling per call
+    (the all-joint fit's residuals take two per evaluation, ~400 evaluations per run).
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _symmetric(e: FloatArray) -> FloatArray:
@@ -513,8 +519,8 @@ class _AllJointModel:
         g_perp = gravity - g_par
         # Per joint, the free coefficients' model: M_a (a x r), M_a r, b - M_a g_par,
         # -M_a g_perp, M_a (a x g_perp).
-        predicted = np.stack([np.cross(axes, levers), levers, g_par, -g_perp,
-                              np.cross(axes, g_perp)], axis=1) @ accel.T
+        predicted = np.stack([_cross(axes, levers), levers, g_par, -g_perp,
+                              _cross(axes, g_perp)], axis=1) @ accel.T
         predicted[:, 2] = biases - predicted[:, 2]
         accel_rows = np.einsum('jkm,jkn->jmn', self.roots, self.coefficients - predicted)
         gyro_rows = (self.gyro_vectors - axes @ gyro_matrix_from(x).T) \
