@@ -12,7 +12,9 @@ a temporary folder, then times:
   ``read_sequentially`` (the library's ``iter_messages``, one object per message);
 - our reader (``load_bag``: MCAP index + bulk numpy decoders), in-process and as a cold process,
   and in-process on the same data in sqlite3 storage (rosbags Reader + bulk decoders);
-- the whole ``screw-calib identify`` as a process (wall time and peak RSS), and in-process
+- the whole ``screw-calib identify`` as a process (wall time and peak RSS), also with the
+  package's bytecode cached as an installed package has it (a checkout run with
+  ``PYTHONDONTWRITEBYTECODE`` compiles every module at each start), and in-process
   with its read / identify / write split;
 - the import time of the command alone;
 - the rosbags typestore ``load_bag`` builds (Imu and JointState only, ``reader_typestore``)
@@ -80,7 +82,8 @@ CLI_PROGRAM = HWM_REPORT + ('import runpy\n'
                             "runpy.run_module('screw_calib.cli', run_name='__main__')\n")
 
 
-def run_process(args: list[str]) -> tuple[float, float, int, str, float]:
+def run_process(args: list[str], env: dict[str, str] | None = None
+                ) -> tuple[float, float, int, str, float]:
     """
     Run a command; return wall time [s], peak RSS [MB], exit code, stderr and CPU time [s].
 
@@ -91,7 +94,7 @@ def run_process(args: list[str]) -> tuple[float, float, int, str, float]:
     """
     start = time.perf_counter()
     process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                               text=True)
+                               text=True, env=env)
     _, status, usage = os.wait4(process.pid, 0)
     wall = time.perf_counter() - start
     stderr = process.stderr.read() if process.stderr else ''
@@ -290,6 +293,16 @@ def run(folder: Path, repeats: int, images: bool) -> dict[str, Any]:
     figures['identify_process_s'] = [w for w, _, _, _, _ in end_to_end]
     figures['identify_process_cpu_s'] = [c for _, _, _, _, c in end_to_end]
     figures['identify_process_peak_rss_mb'] = max(r for _, r, _, _, _ in end_to_end)
+    # An installed package has its modules' bytecode; a source checkout run with
+    # PYTHONDONTWRITEBYTECODE compiles every module at each start. Cached in the bench folder.
+    figures['sources_compiled_each_run'] = bool(os.environ.get('PYTHONDONTWRITEBYTECODE'))
+    cached = {name: value for name, value in os.environ.items()
+              if name != 'PYTHONDONTWRITEBYTECODE'}
+    cached['PYTHONPYCACHEPREFIX'] = str(folder / 'bytecode')
+    run_process(command, cached)
+    with_bytecode = [run_process(command, cached) for _ in range(repeats)]
+    figures['identify_process_bytecode_cached_s'] = [w for w, _, _, _, _ in with_bytecode]
+    figures['identify_process_bytecode_cached_cpu_s'] = [c for _, _, _, _, c in with_bytecode]
     if images:
         big = folder / 'bench_100s_images'
         if big.exists():
@@ -337,12 +350,17 @@ def print_table(figures: dict[str, Any]) -> None:
     print(f"{'  peak RSS':<52} {figures['import_only_process_peak_rss_mb']:>8.1f}  MB")
     for label, times in figures['typestore_build_s'].items():
         row(f'typestore {label}', times)
-    for key in ('read_s', 'identify_s', 'write_s', 'total_s'):
+    for key in ('read_s', 'identify_s', 'accuracy_s', 'write_s', 'total_s'):
         row(f'identify in-process: {key[:-2]}',
             [t[key] for t in figures['identify_in_process_s']])
     row('screw-calib identify, end to end (process)', figures['identify_process_s'])
     row('  CPU time of that process', figures['identify_process_cpu_s'])
     print(f"{'  peak RSS':<52} {figures['identify_process_peak_rss_mb']:>8.1f}  MB")
+    if figures['sources_compiled_each_run']:
+        print('  (PYTHONDONTWRITEBYTECODE is set: that process compiled every module it imports)')
+    row('  the same with the bytecode cached, as installed',
+        figures['identify_process_bytecode_cached_s'])
+    row('  CPU time of that process', figures['identify_process_bytecode_cached_cpu_s'])
     best = min(figures['identify_process_s'])
     print(f"  end to end best {best:.2f} s wall, {min(figures['identify_process_cpu_s']):.2f} s "
           f"CPU: {'within' if best <= BUDGET_S else 'OVER'} the {BUDGET_S:.0f} s wall budget "
