@@ -11,10 +11,11 @@ from scipy.spatial.transform import Rotation
 from screw_calib.core.description import common_normal_feet, link_sketch, project_point_onto_line
 from screw_calib.core.errors import ModelError, ShapeError
 from screw_calib.core.kinematics import (
-    adjoint, ArmModel, body_jacobian, chain_for, dh_frames, exp_twist, invert_transform, Joint,
-    KinematicChain, matrix_from_quaternion, matrix_from_rotation_vector, quaternion_from_matrix,
-    ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME, rotation_vector_from_matrix, seven_dof_arm,
-    skew, space_jacobian, thesis_table_5_1_arm, tip_pose_from_joints)
+    adjoint, ArmModel, body_jacobian, chain_for, cross, dh_frames, exp_twist, invert_transform,
+    Joint, KinematicChain, matrix_from_quaternion, matrix_from_rotation_vector,
+    quaternion_from_matrix, ranger_mark1, RANGER_MARK1_DH, RANGER_MARK1_HOME,
+    rotation_vector_from_matrix, seven_dof_arm, skew, space_jacobian, thesis_table_5_1_arm,
+    tip_pose_from_joints)
 from screw_calib.core.kinematics import chain as kinematics
 
 # Modern Robotics (Lynch & Park), Example 4.5 / 4.7 depending on the edition: the UR5 6R arm.
@@ -410,3 +411,13 @@ def test_matrix_from_rotation_vector_matches_scipy_and_undoes_the_log():
         np.testing.assert_allclose(matrix, Rotation.from_rotvec(rotvec).as_matrix(), atol=1e-14)
         np.testing.assert_allclose(rotation_vector_from_matrix(matrix), rotvec, atol=1e-12)
     assert matrix_from_rotation_vector(np.zeros(3)).tolist() == np.eye(3).tolist()
+
+
+@pytest.mark.parametrize('shape', [(3,), (6, 3), (2, 5, 3)])
+def test_cross_is_numpys_cross_product_to_the_bit(shape):
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=shape), rng.normal(size=shape)
+    got = cross(a, b)
+    assert got.shape == shape
+    np.testing.assert_array_equal(got, np.cross(a, b))
+    np.testing.assert_allclose(np.sum(got * a, axis=-1), 0.0, atol=1e-12)

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from screw_calib.core.identification import IdentificationConfig, identify_recording
-from screw_calib.core.identification.sensor_terms import (
-    _cross, apply_sensor_terms, SensorTerms)
+from screw_calib.core.identification.sensor_terms import apply_sensor_terms, SensorTerms
 from screw_calib.core.kinematics import (
     axis_errors_deg, gravity_in_reference, ranger_mark1, rotation_vector_from_matrix,
     tip_pose_from_joints)
@@ -198,13 +197,3 @@ def test_imu_section_round_trip_and_validation():
     body['imu'] = {'lag_drift': 1e-4, 'colour': 'red'}
     with pytest.raises(ModelError, match="unknown field 'colour'"):
         loads_calibration(yaml.safe_dump({'screw_calib': body}))
-
-
-@pytest.mark.parametrize('shape', [(3,), (6, 3), (2, 5, 3)])
-def test_row_cross_product_is_numpys_to_the_bit(shape):
-    rng = np.random.default_rng(3)
-    a, b = rng.normal(size=shape), rng.normal(size=shape)
-    got = _cross(a, b)
-    assert got.shape == shape
-    np.testing.assert_array_equal(got, np.cross(a, b))
-    np.testing.assert_allclose(np.sum(got * a, axis=-1), 0.0, atol=1e-12)

@@ -47,7 +47,7 @@ from screw_calib.core.identification.hold_gravity import hold_magnitudes, HoldMa
 from screw_calib.core.identification.lag import estimate_lag
 from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
-from screw_calib.core.kinematics import FloatArray, matrix_from_rotation_vector
+from screw_calib.core.kinematics import cross, FloatArray, matrix_from_rotation_vector
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, Kernel
 
@@ -394,18 +394,6 @@ def _tangent_basis(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
     return e1, np.cross(axis, e1)
 
 
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """
-    Cross products of 3-vectors along the last axis, shape (..., 3).
-
-    ``np.cross``'s products and differences, without its ~20 us of axis handling per call
-    (the all-joint fit's residuals take two per evaluation, ~400 evaluations per run).
-    """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def _symmetric(e: FloatArray) -> FloatArray:
     return np.array([[e[0], e[3], e[4]], [e[3], e[1], e[5]], [e[4], e[5], e[2]]])
 
@@ -519,8 +507,8 @@ class _AllJointModel:
         g_perp = gravity - g_par
         # Per joint, the free coefficients' model: M_a (a x r), M_a r, b - M_a g_par,
         # -M_a g_perp, M_a (a x g_perp).
-        predicted = np.stack([_cross(axes, levers), levers, g_par, -g_perp,
-                              _cross(axes, g_perp)], axis=1) @ accel.T
+        predicted = np.stack([cross(axes, levers), levers, g_par, -g_perp,
+                              cross(axes, g_perp)], axis=1) @ accel.T
         predicted[:, 2] = biases - predicted[:, 2]
         accel_rows = np.einsum('jkm,jkn->jmn', self.roots, self.coefficients - predicted)
         gyro_rows = (self.gyro_vectors - axes @ gyro_matrix_from(x).T) \

@@ -17,7 +17,7 @@ from screw_calib.core.kinematics.compare import (
 from screw_calib.core.kinematics.dh import arm_from_modified_dh, dh_frames, ModifiedDHRow
 from screw_calib.core.kinematics.ik import solve_ik
 from screw_calib.core.kinematics.lie import (
-    adjoint, as_nonnegative, as_vector, exp_twist, FloatArray, invert_transform,
+    adjoint, as_nonnegative, as_vector, cross, exp_twist, FloatArray, invert_transform,
     matrix_from_quaternion, matrix_from_rotation_vector, matrix_from_rpy, quaternion_from_matrix,
     rotation_about_axis,
     rotation_vector_from_matrix, rpy_from_matrix, skew, transform_from)
@@ -43,6 +43,7 @@ __all__ = [
     'best_rotation',
     'body_jacobian',
     'chain_for',
+    'cross',
     'DEFAULT_IMU_MOUNT_RPY',
     'DEFAULT_IMU_MOUNT_XYZ',
     'DEG',

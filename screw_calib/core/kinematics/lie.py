@@ -82,6 +82,32 @@ def as_nonnegative(value: float, name: str) -> float:
     return number
 
 
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """
+    Cross products of 3-vectors along the last axis: ``np.cross``'s arithmetic, to the bit.
+
+    ``np.cross`` spends ~20 us per call on axis handling; chain builds (one screw per joint)
+    and the all-joint sensor fit's residuals call this hundreds of times per identification.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray, shape (..., 3)
+        float64 vectors of the same shape.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3)
+        ``a x b``.
+
+    """
+    if a.ndim == 1:
+        return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                         a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def skew(vector: ArrayLike) -> FloatArray:
     """
     Return the skew-symmetric matrix ``[v]x`` of 3-vectors (batched).

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from screw_calib.core.errors import ModelError, ShapeError
-from screw_calib.core.kinematics.lie import as_vector, FloatArray
+from screw_calib.core.kinematics.lie import as_vector, cross, FloatArray
 
 JOINT_TYPES = ('revolute', 'prismatic')
 UNIT_TOLERANCE = 1e-6
@@ -151,7 +151,7 @@ class Joint:
         """
         if self.type == 'prismatic':
             return np.concatenate([np.zeros(3), self.axis])
-        return np.concatenate([self.axis, np.cross(self.point, self.axis)])
+        return np.concatenate([self.axis, cross(self.point, self.axis)])
 
 
 @dataclass(frozen=True)
