@@ -14,7 +14,7 @@ from screw_calib.core.kinematics import (
 from screw_calib.core.planning import (
     ArcProtocol, plan_calibration, plan_verification, PlanSequence, VerificationProtocol)
 from screw_calib.core.sensors import ImuErrorModel
-from screw_calib.core.simulation import simulate_recording, SimulationConfig
+from screw_calib.core.simulation import sensor_profile, simulate_recording, SimulationConfig
 
 DEG = math.pi / 180.0
 MICRO_G = 9.80665e-6
@@ -73,3 +73,39 @@ def test_holds_make_a_calibrated_accelerometer_matrix_observable(recorded):
     # Left in, the 0.1 % distortion turns the axes against the tip frame by 0.06-0.07 deg.
     worst = float(aligned_axis_errors_deg(result.model, model).max())
     assert worst < 0.04, f'worst axis {worst:.4f} deg after the frame rotation'
+
+
+def _arcs_and_verification(imu, arm, rate_hz: float, seed: int):
+    """Record the default arcs and verification motion on the Ranger with the given errors."""
+    model, base = ranger_mark1()
+    plan = PlanSequence([plan_calibration(model.home, ArcProtocol()),
+                         plan_verification(model.home)])
+    recording = simulate_recording(model, gravity_in_reference(base), plan,
+                                   config=SimulationConfig(imu_rate_hz=rate_hz, seed=seed),
+                                   imu_errors=imu, arm_errors=arm)
+    return model, recording
+
+
+def test_hold_magnitudes_apply_an_accelerometer_matrix_the_arcs_leave_weak():
+    # Industrial seed 0: the all-joint step's F stays under its threshold, the holds' own
+    # magnitudes reject the identity matrix and agree with the fitted one.
+    profile = sensor_profile('industrial', 0)
+    model, recording = _arcs_and_verification(profile.imu, profile.arm, profile.imu_rate_hz, 0)
+    result = identify_recording(recording)
+    imu = result.metadata['imu']
+    assert 'accelerometer matrix' in imu['matrix_terms'], imu['unobservable']
+    # Left in, its 0.1 % distortion holds the worst axis at 0.07 deg after the frame rotation.
+    worst = float(aligned_axis_errors_deg(result.model, model).max())
+    assert worst < 0.04, f'worst axis {worst:.4f} deg after the frame rotation'
+
+
+def test_hold_magnitudes_keep_out_a_matrix_that_takes_up_joint_sag():
+    # A rigid-sensor arm giving under gravity (hobby servo compliance): the sag turns the arcs'
+    # gravity, not its magnitude at the holds, so the matrix the arcs pull misses the holds.
+    ideal = sensor_profile('ideal', 1)
+    arm = sensor_profile('hobby', 1).arm.only('compliance')
+    _, recording = _arcs_and_verification(ideal.imu, arm, ideal.imu_rate_hz, 1)
+    imu = identify_recording(recording).metadata['imu']
+    assert 'accelerometer matrix' not in imu['matrix_terms']
+    assert any(note.startswith('accelerometer matrix: the fitted one misses')
+               for note in imu['unobservable']), imu['unobservable']

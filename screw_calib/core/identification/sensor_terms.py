@@ -27,7 +27,11 @@ a fit over all joints at once sees them:
   terms left out go to ``unobservable`` with the motion that would fix them.
 - **Holds away from home** (a verification motion's poses) add gravity's magnitude in other
   orientations (``hold_gravity``): the accelerometer step and the matrices' uncertainties are
-  decided with them, the gyro steps without (the holds bear on the accelerometer alone).
+  decided with them, the gyro steps without (the holds bear on the accelerometer alone). A
+  joint giving under gravity turns the arcs' gravity as an accelerometer matrix would, but
+  leaves the magnitude at a hold alone; so the holds' own rows, against their own noise,
+  also apply the matrix when identity misses their magnitudes (``HOLD_MAGNITUDE_P``), and
+  keep it out when the fitted matrix misses them too (the arcs pulled it elsewhere).
 
 ``apply_sensor_terms`` turns the raw recording into a corrected one (encoder stamps moved by the
 lag line, IMU samples through the inverse matrices); the engine then fits the corrected
@@ -41,6 +45,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy.stats import chi2
 
 from screw_calib.core.errors import DataError
 from screw_calib.core.identification.hold_gravity import hold_magnitudes, HoldMagnitudes
@@ -72,6 +77,10 @@ MAX_LAG_DRIFT = 1e-3
 ITERATIONS = 10
 #: Weight of the gravity-magnitude constraint, as a relative standard deviation.
 GRAVITY_MAGNITUDE_RELATIVE_STD = 1e-4
+#: Chance that the holds' gravity magnitudes, normalised by their noise, exceed their
+#: chi-square limit (K holds, K degrees of freedom) under a right model: above it, the identity
+#: accelerometer matrix is rejected, or the fitted one is kept out as contradicting them.
+HOLD_MAGNITUDE_P = 1e-3
 
 
 @dataclass(frozen=True)
@@ -607,7 +616,9 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     explains per added parameter over the previous accepted model, over the residual variance of
     the largest model) decides whether it is accepted. Holds away from home (``holds``) bear on
     the accelerometer matrix alone: the gyro steps are decided without them, the accelerometer
-    step and the matrices' uncertainties with them.
+    step and the matrices' uncertainties with them. With holds the accelerometer step is also
+    taken when the holds' rows reject the identity matrix, and never when they reject the
+    fitted one (chi-square limit at ``HOLD_MAGNITUDE_P``).
 
     Parameters
     ----------
@@ -625,7 +636,8 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     dict or None
         ``accel_matrix``, ``gyro_matrix``, their standard deviations, ``model`` (the selected
         one), ``unapplied`` (the terms it leaves out) and ``significance_f`` (their F statistic
-        together, against the largest model; NaN when none is left out); None when the axes
+        together, against the largest model; NaN when none is left out), ``holds_contradict``
+        (the fitted accelerometer matrix misses the holds' magnitudes); None when the axes
         are coplanar or the fit fails.
 
     """
@@ -661,8 +673,14 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
         variance = _residual_variance(largest)
         if not math.isfinite(variance):
             return None
-    applied = _step_f(base, largest, variance) > MATRIX_SIGNIFICANCE_F \
-        and _matrix_change(base, largest) > MIN_MATRIX_CHANGE
+    applied = _step_f(base, largest, variance) > MATRIX_SIGNIFICANCE_F
+    holds_contradict = False
+    if holds is not None:
+        # The holds' rows alone, in their own noise: sag-immune evidence for the matrix.
+        limit = float(chi2.isf(HOLD_MAGNITUDE_P, holds.sigma.size))
+        holds_contradict = _hold_chi2(largest) > limit
+        applied = (applied or _hold_chi2(base) > limit) and not holds_contradict
+    applied = applied and _matrix_change(base, largest) > MIN_MATRIX_CHANGE
     selected = largest if applied else fits[chosen]
     matrices, model, x = selected[:3]
     accel, _, gyro, *_ = model.unpack(x)
@@ -678,6 +696,7 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
             'accel_matrix_std': accel_std, 'gyro_matrix_std': gyro_std,
             'significance_f': _left_out_f(base, largest, variance) if material
             else math.nan,
+            'holds_contradict': holds_contradict,
             'unapplied': tuple(t for t in MATRIX_MODELS[-1].terms
                                if material and t not in matrices.terms)}
 
@@ -701,6 +720,14 @@ def _with_holds(fit: tuple, stats: Sequence[_FreeJointStatistics], gravity_magni
     model = _AllJointModel(stats, gravity_magnitude, fit[0], holds=holds)
     x, resid, jac = _gauss_newton(model, fit[2])
     return fit[0], model, x, float(resid @ resid), jac
+
+
+def _hold_chi2(fit: tuple) -> float:
+    """Sum of the squared hold rows of a fit with holds (each in its own noise)."""
+    model = fit[1]
+    start = len(model.stats) * model.joint_rows
+    rows = model.residuals(fit[2])[start:start + model.holds.sigma.size]
+    return float(rows @ rows)
 
 
 def _matrix_change(before: tuple, after: tuple) -> float:
@@ -829,8 +856,14 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
                      f'with non-coplanar axes, each moved alone from home')
         return SensorTerms(**terms, unobservable=tuple(notes))
     selected = fit['model']
-    if fit['unapplied']:
-        notes.append(f'{", ".join(fit["unapplied"])}: weakly observable from these arcs '
+    unapplied = fit['unapplied']
+    if fit['holds_contradict']:
+        notes.append('accelerometer matrix: the fitted one misses the gravity magnitude at the '
+                     'holds away from home beyond their noise, so it is not applied; the arcs '
+                     'turn in a way a rigid arm does not (a joint giving under gravity)')
+        unapplied = tuple(t for t in unapplied if t != 'accelerometer matrix')
+    if unapplied:
+        notes.append(f'{", ".join(unapplied)}: weakly observable from these arcs '
                      f'(F = {fit["significance_f"]:.1f} together, a step applied above '
                      f'{MATRIX_SIGNIFICANCE_F:g}); {MATRIX_MOTION_ADVICE}')
     applied = selected.parameters > 0
