@@ -636,9 +636,10 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     dict or None
         ``accel_matrix``, ``gyro_matrix``, their standard deviations, ``model`` (the selected
         one), ``unapplied`` (the terms it leaves out) and ``significance_f`` (their F statistic
-        together, against the largest model; NaN when none is left out), ``holds_contradict``
-        (the fitted accelerometer matrix misses the holds' magnitudes); None when the axes
-        are coplanar or the fit fails.
+        together, against the largest model; NaN when none is left out), ``hold_misfit``
+        (sum of the squared hold rows of the largest model) and ``hold_limit`` (their
+        chi-square limit; both NaN without holds); None when the axes are coplanar or the fit
+        fails.
 
     """
     axes = np.stack([s.gyro_vector / np.linalg.norm(s.gyro_vector) for s in stats])
@@ -674,12 +675,12 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
         if not math.isfinite(variance):
             return None
     applied = _step_f(base, largest, variance) > MATRIX_SIGNIFICANCE_F
-    holds_contradict = False
+    hold_misfit, limit = math.nan, math.nan
     if holds is not None:
         # The holds' rows alone, in their own noise: sag-immune evidence for the matrix.
         limit = float(chi2.isf(HOLD_MAGNITUDE_P, holds.sigma.size))
-        holds_contradict = _hold_chi2(largest) > limit
-        applied = (applied or _hold_chi2(base) > limit) and not holds_contradict
+        hold_misfit = _hold_chi2(largest)
+        applied = (applied or _hold_chi2(base) > limit) and not hold_misfit > limit
     applied = applied and _matrix_change(base, largest) > MIN_MATRIX_CHANGE
     selected = largest if applied else fits[chosen]
     matrices, model, x = selected[:3]
@@ -696,7 +697,7 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
             'accel_matrix_std': accel_std, 'gyro_matrix_std': gyro_std,
             'significance_f': _left_out_f(base, largest, variance) if material
             else math.nan,
-            'holds_contradict': holds_contradict,
+            'hold_misfit': hold_misfit, 'hold_limit': limit,
             'unapplied': tuple(t for t in MATRIX_MODELS[-1].terms
                                if material and t not in matrices.terms)}
 
@@ -857,10 +858,12 @@ def estimate_sensor_terms(prep: PreparedRecording, kernel: Kernel, max_lag_s: fl
         return SensorTerms(**terms, unobservable=tuple(notes))
     selected = fit['model']
     unapplied = fit['unapplied']
-    if fit['holds_contradict']:
-        notes.append('accelerometer matrix: the fitted one misses the gravity magnitude at the '
-                     'holds away from home beyond their noise, so it is not applied; the arcs '
-                     'turn in a way a rigid arm does not (a joint giving under gravity)')
+    if fit['hold_misfit'] > fit['hold_limit']:
+        notes.append(f'accelerometer matrix: the fitted one misses the gravity magnitude at the '
+                     f'holds away from home beyond their noise (chi-square '
+                     f'{fit["hold_misfit"]:.1f}, limit {fit["hold_limit"]:.1f}), so it is not '
+                     f'applied; the arcs turn in a way a rigid arm does not (a joint giving '
+                     f'under gravity)')
         unapplied = tuple(t for t in unapplied if t != 'accelerometer matrix')
     if unapplied:
         notes.append(f'{", ".join(unapplied)}: weakly observable from these arcs '
