@@ -183,6 +183,18 @@ def test_unknown_lag_is_estimated_and_removed(ranger, noisy_recordings) -> None:
     assert tip_rms_error_mm(ignored.model, model) > tip
 
 
+def test_the_lag_search_gives_the_same_lag_one_lag_at_a_time(
+        noisy_recordings, monkeypatch) -> None:
+    """The coarse and fine searches cost blocks of lags at once; one per block is the same."""
+    from screw_calib.core.identification import lag as lag_search
+
+    recording = noisy_recordings[3]
+    in_blocks = identify_recording(recording).lag_s
+    monkeypatch.setattr(lag_search, 'LAG_BLOCK_VALUES', 1)
+    assert identify_recording(recording).lag_s == in_blocks
+    assert in_blocks == pytest.approx(0.003, abs=1e-4)
+
+
 def test_an_80_ms_lag_is_found_by_the_default_search(ranger) -> None:
     """An 80 ms IMU lag (wireless IMUs show 70-90 ms) lies inside the default +-0.5 s search."""
     model, gravity = ranger

@@ -21,6 +21,8 @@ from screw_calib.core.signals import filter_rows, Kernel, oaconvolve_valid
 COARSE_STEP_KERNELS = 0.025
 #: Step of the fine search around the coarse minimum [s].
 FINE_STEP_S = 1e-3
+#: Encoder rates interpolated at once in the lag search (lags x rows; bounds its memory).
+LAG_BLOCK_VALUES = 1 << 18
 
 
 def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
@@ -80,12 +82,24 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
             row += c.size
         return rate, acc
 
-    def cost(lag: float) -> float:
-        rate, _ = encoder(lag, False)
-        return float(np.sum((observed - np.abs(rate)) ** 2))
+    def costs_of(grid: FloatArray) -> FloatArray:
+        # All lags of a block at once, row k the concatenated rates at grid[k]: the same
+        # interpolations and row sums as one lag at a time, without ~20 us of calls per lag.
+        costs = np.empty(grid.size)
+        block = max(1, LAG_BLOCK_VALUES // max(observed.size, 1))
+        for first in range(0, grid.size, block):
+            lags = grid[first:first + block, None]
+            rate = np.empty((lags.shape[0], observed.size))
+            row = 0
+            for segment, c in centers:
+                rate[:, row:row + c.size] = np.interp(c - lags, fine_t[segment],
+                                                      fine_rate[segment])
+                row += c.size
+            costs[first:first + lags.shape[0]] = np.sum((observed - np.abs(rate)) ** 2, axis=1)
+        return costs
 
     def best_of(grid: FloatArray) -> tuple[float, int, FloatArray]:
-        costs = np.array([cost(lag) for lag in grid])
+        costs = costs_of(grid)
         best = int(np.argmin(costs))
         return float(grid[best]), best, costs
 
