@@ -1,4 +1,4 @@
-"""Numpy-only spline, convolution, Savitzky-Golay and integral helpers against scipy, by hand."""
+"""Numpy-only spline, convolution, Savitzky-Golay, integral and chi-square helpers vs scipy."""
 
 import subprocess
 import sys
@@ -8,9 +8,11 @@ import pytest
 from scipy.integrate import cumulative_trapezoid as scipy_cumulative_trapezoid
 from scipy.interpolate import CubicSpline as ScipyCubicSpline
 from scipy.signal import oaconvolve, savgol_coeffs as scipy_savgol_coeffs
+from scipy.stats import chi2
 
 from screw_calib.core.errors import DataError, ShapeError
 from screw_calib.core.signals import (
+    chi_square_isf, chi_square_sf,
     CubicSpline, cumulative_trapezoid, DIRECT_CONVOLVE_MAX_TAPS, fft_block_size, oaconvolve_valid,
     savgol_coeffs, solve_tridiagonal)
 
@@ -241,3 +243,20 @@ def test_module_does_not_import_scipy(module):
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == '[]'
+
+
+@pytest.mark.parametrize('dof', [1, 2, 3, 6, 13, 40])
+def test_chi_square_quantile_and_tail_match_scipy(dof):
+    for probability in (1e-9, 1e-3, 0.05, 0.5, 0.999):
+        quantile = chi_square_isf(probability, dof)
+        assert quantile == pytest.approx(chi2.isf(probability, dof), rel=1e-12)
+        assert chi_square_sf(quantile, dof) == pytest.approx(probability, rel=1e-12)
+    for x in (0.0, 0.3, 4.0, 35.0):
+        assert chi_square_sf(x, dof) == pytest.approx(chi2.sf(x, dof), rel=1e-12)
+
+
+def test_chi_square_quantile_rejects_bad_arguments():
+    with pytest.raises(ShapeError, match=r'probability: expected a value in \(0, 1\), got 1.0'):
+        chi_square_isf(1.0, 3)
+    with pytest.raises(ShapeError, match='dof: expected a positive integer, got 2.5'):
+        chi_square_isf(0.5, 2.5)

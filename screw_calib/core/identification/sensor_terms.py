@@ -45,7 +45,6 @@ import math
 from typing import Sequence
 
 import numpy as np
-from scipy.stats import chi2
 
 from screw_calib.core.errors import DataError
 from screw_calib.core.identification.hold_gravity import hold_magnitudes, HoldMagnitudes
@@ -54,7 +53,7 @@ from screw_calib.core.identification.prepare import (
     encoder_at, PreparedRecording, window_index_ranges)
 from screw_calib.core.kinematics import cross, FloatArray, matrix_from_rotation_vector
 from screw_calib.core.recording import Recording
-from screw_calib.core.signals import filter_rows, Kernel
+from screw_calib.core.signals import chi_square_isf, filter_rows, Kernel
 
 #: F statistic (variance explained per matrix parameter over the residual variance) above which
 #: the estimated matrices are applied.
@@ -678,7 +677,7 @@ def fit_sensor_matrices(stats: Sequence[_FreeJointStatistics], gravity_guess: Fl
     hold_misfit, limit = math.nan, math.nan
     if holds is not None:
         # The holds' rows alone, in their own noise: sag-immune evidence for the matrix.
-        limit = float(chi2.isf(HOLD_MAGNITUDE_P, holds.sigma.size))
+        limit = chi_square_isf(HOLD_MAGNITUDE_P, holds.sigma.size)
         hold_misfit = _hold_chi2(largest)
         applied = (applied or _hold_chi2(base) > limit) and not hold_misfit > limit
     applied = applied and _matrix_change(base, largest) > MIN_MATRIX_CHANGE
