@@ -12,7 +12,9 @@ noise (through ``h'``, in the tangential regressor) separately.
 
 The point fit weighs its filtered rows (``row_weights.robust_row_weights``): a recording can
 hold bursts the rigid-body model does not explain at the starts and stops of the arcs (a mount
-that rings or slips, gear play, stamps compressed in time).
+that rings or slips, gear play, stamps compressed in time). It then solves once more under the
+rows' correlation measured from the residuals (``prewhitening``): real accelerometer noise in
+motion is coloured, and its covariance is that solve's.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ import numpy as np
 from screw_calib.core.errors import ObservabilityError
 from screw_calib.core.identification.angle_scale import gyro_angle_scale, joint_gyro_scale
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
+from screw_calib.core.identification.prewhitening import (
+    AUTOCOVARIANCE_SUPPORTS, residual_autocovariance, whitened_solve)
 from screw_calib.core.identification.results import FitTrace
 from screw_calib.core.identification.row_weights import ROBUST_ITERATIONS, robust_row_weights
 from screw_calib.core.kinematics import FloatArray
@@ -300,12 +304,16 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
 
     Each filtered row (3 values) has a weight ``w`` (``robust_row_weights``, refreshed from the
     plain solve until the weights settle, at most ``ROBUST_ITERATIONS`` times): the
-    solve is ``(B^T W B) theta = B^T W y``. The accelerometer white-noise variance per sample
-    is the weighted mean residual power (``sum w |r|^2 / (3 sum w)``: the noise of the rows the
-    solve rests on, not of the bursts it set aside), minus the gyro noise share
-    ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by ``rho_0``; the point covariance is the
-    sandwich ``(B^T W B)^-1 M (B^T W B)^-1`` of both noises, ``M`` on the
-    weighted rows ``W B`` with the kernel's correlation between rows.
+    solve is ``(B^T W B) theta = B^T W y``. Its residuals give the rows' autocovariance over
+    ``AUTOCOVARIANCE_SUPPORTS`` kernel supports (``prewhitening``), and the final solve is the
+    generalised least squares under it, each row's variance divided by its weight
+    (``whitened_solve``), whose sandwich over the whitened rows is the covariance. The
+    accelerometer white-noise variance per sample is the weighted mean residual power
+    (``sum w |r|^2 / (3 sum w)``: the noise of the rows the solve rests on, not of the bursts
+    it set aside), minus the gyro noise share ``sigma_g^2 |axis x r|^2 rho'_0 / 3``, divided by
+    ``rho_0``. Where the whitened solve is singular (no residual noise), the weighted solve
+    stands, with the sandwich covariance ``(B^T W B)^-1 M (B^T W B)^-1`` of both noises,
+    ``M`` on the weighted rows ``W B`` with the kernel's correlation between rows.
 
     Parameters
     ----------
@@ -351,6 +359,16 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
         if np.array_equal(refreshed, weights):
             break                             # settled: a further solve would repeat this one
         weights = refreshed
+    # The rows' noise is correlated beyond the kernel (coloured vibration, slow misfit): solve
+    # again under the correlation the residuals show, with the robust weights kept.
+    sizes = np.cumsum([blocks.shape[0] for blocks in block_list])[:-1]
+    autocovariance = residual_autocovariance(
+        np.split(targets - modelled, sizes), np.split(weights, sizes),
+        AUTOCOVARIANCE_SUPPORTS * int(kernel.autocorrelation.size))
+    whitened = whitened_solve(block_list, np.split(targets, sizes), weights, autocovariance)
+    if whitened is not None:
+        theta, whitened_cov = whitened
+        modelled = blocks_3 @ theta
     resid = targets - modelled
     basis = np.stack([e1, e2], axis=1)                        # (3, 2)
     r = basis @ theta[:2]
@@ -363,12 +381,16 @@ def fit_point(recording: Recording, pieces: Sequence[FilteredRange], axis_fit: A
     # The noise of the rows the solve rests on: a burst set aside is no noise of the point.
     resid_power = float(weights @ np.sum(resid ** 2, axis=1)) / (3.0 * float(np.sum(weights)))
     sigma_a2 = max(resid_power - gyro_share, 0.1 * resid_power) / rho0
-    middle = np.zeros_like(normal)
-    for weighted in weighted_pieces(block_list, weights):
-        middle += sigma_a2 * banded_gram(weighted, kernel)
-        middle += sigma_g2 * banded_gram((weighted.transpose(0, 2, 1) @ tangential)[:, None, :],
-                                         kernel, kernel.derivative_autocorrelation)
-    cov = sandwich_covariance(normal, middle, 1.0)
+    if whitened is not None:
+        cov = whitened_cov
+    else:
+        middle = np.zeros_like(normal)
+        for weighted in weighted_pieces(block_list, weights):
+            middle += sigma_a2 * banded_gram(weighted, kernel)
+            middle += sigma_g2 * banded_gram(
+                (weighted.transpose(0, 2, 1) @ tangential)[:, None, :], kernel,
+                kernel.derivative_autocorrelation)
+        cov = sandwich_covariance(normal, middle, 1.0)
     return PointFit(point=-r, constant=theta[2:5],
                     gravity_perp=basis @ theta[5:7] if gravity_on else np.zeros(3),
                     accel_noise_variance=sigma_a2, point_cov=basis @ cov[:2, :2] @ basis.T,
