@@ -9,6 +9,7 @@ import pytest
 from screw_calib.core.errors import DataError, PlanningError
 from screw_calib.core.identification import (
     calibrate_imu, crop_recording, IdentificationConfig, identify_recording, ImuCalibration)
+from screw_calib.core.identification.imu_calibration import find_holds
 from screw_calib.core.kinematics import gravity_in_reference, ranger_mark1
 from screw_calib.core.planning import (
     JointLimits, MIN_SPREAD, orientation_spread, plan_calibration, plan_imu_pass)
@@ -339,3 +340,59 @@ def test_a_queue_flushing_at_the_start_of_a_pass_is_read_on_the_sample_clock():
     joint, reference = result.model.joints[0], clean.model.joints[0]
     assert math.degrees(math.acos(min(1.0, abs(float(joint.axis @ reference.axis))))) < 0.05
     assert np.linalg.norm(np.cross(joint.point - reference.point, reference.axis)) < 1e-3
+
+
+def hold_recording(still_s: float, gyro_sigma: float = 0.004, seed: int = 0) -> Recording:
+    """One joint: 0.5 s of motion, ``still_s`` still, 0.5 s of motion; 1 kHz IMU noise only."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, still_s + 1.0, 1e-3)
+    q = 0.2 * np.clip(t, None, 0.5) + 0.2 * np.clip(t - 0.5 - still_s, 0.0, None)
+    stamps = (t * 1e9).astype(np.int64) + 10 ** 18
+    accel = np.array([0.0, 0.0, 9.80665]) + 0.01 * rng.standard_normal((t.size, 3))
+    return Recording(imu_stamp_ns=stamps, gyro=gyro_sigma * rng.standard_normal((t.size, 3)),
+                     accel=accel, joint_stamp_ns=stamps[::10], joint_names=('j',),
+                     joint_positions=q[::10, None], imu_frame='imu')
+
+
+@pytest.mark.parametrize('still_s', [2.252, 2.26])
+def test_a_hold_is_not_lost_to_the_samples_after_its_last_whole_span(still_s):
+    """
+    The gyro-still test averages 50 ms spans; the few samples after the last whole one join it.
+
+    Alone, a span of a few samples is held to the 0.01 rad/s limit by their noise: samples
+    3 sigma high there (a consumer gyro's 0.004 rad/s) lost the hold at home after an IMU
+    pass, and the pass then took in the arcs that followed it. A real turn still counts.
+    """
+    recording = hold_recording(still_s)
+    [hold] = find_holds(recording)
+    t = (recording.imu_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+    inside = np.flatnonzero((t >= hold.start_s) & (t <= hold.end_s))
+    spans = np.floor((t[inside] - t[inside[0]]) / 0.05)
+    tail = inside[spans == spans.max()]
+    assert tail.size < 25
+    gyro = recording.gyro.copy()
+    gyro[tail, 0] = gyro[inside, 0].mean() + 0.012
+    assert len(find_holds(replace(recording, gyro=gyro))) == 1
+    gyro[inside[-60:], 0] += 0.05
+    assert find_holds(replace(recording, gyro=gyro)) == []
+
+
+def test_a_pass_that_would_take_in_every_arc_is_not_used_and_says_why():
+    """A knock in the hold at home after the pass: the pass is not stretched over the arcs."""
+    model, base = ranger_mark1()
+    recording = other_generator(model, gravity_in_reference(base),
+                                consumer_without_stamp_terms(4), seed=4, arcs_first=False,
+                                arcs_after=True)
+    arcs_start_s = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9 \
+        - plan_calibration(model.home, joints=[5]).duration_s
+    last = [h for h in find_holds(recording) if h.start_s < arcs_start_s][-1]
+    t = (recording.imu_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+    middle = 0.5 * (last.start_s + last.end_s)
+    gyro = recording.gyro.copy()
+    gyro[(t > middle) & (t < middle + 0.03), 0] += 0.05
+    knocked = replace(recording, gyro=gyro)
+    assert all(h.start_s != last.start_s for h in find_holds(knocked))
+    result = identify_recording(knocked, IdentificationConfig(joint_order=(model.names[5],)))
+    assert result.metadata['imu_calibration'] is None
+    assert any('IMU pass not used' in w and 'no motion of joint_6' in w for w in result.warnings)
+    assert result.model.joints[0].name == model.names[5]

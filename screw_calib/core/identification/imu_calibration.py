@@ -231,9 +231,18 @@ def find_holds(recording: Recording) -> list[Hold]:
 
 
 def _gyro_still(gyro: FloatArray, times: FloatArray) -> bool:
-    """Whether the gyro's ``RATE_SPAN_S`` means all stay within ``GYRO_STILL`` of the mean."""
+    """
+    Whether the gyro's ``RATE_SPAN_S`` means all stay within ``GYRO_STILL`` of the mean.
+
+    The samples left over after the last whole span join the span before them: a piece of a
+    few samples would be held to the limit by its noise alone (a consumer gyro's one sample
+    is 0.004 rad/s, 1-sigma).
+    """
     pieces = np.floor((times - times[0]) / RATE_SPAN_S).astype(np.intp)
     counts = np.bincount(pieces)
+    if counts.size > 1 and counts[-1] < 0.5 * np.max(counts):
+        pieces = np.minimum(pieces, counts.size - 2)
+        counts = np.bincount(pieces)
     sums = np.stack([np.bincount(pieces, weights=gyro[:, k]) for k in range(3)], axis=1)
     means = sums[counts > 0] / counts[counts > 0, None]
     return float(np.max(np.abs(means - gyro.mean(axis=0)))) < GYRO_STILL

@@ -231,6 +231,19 @@ def imu_intrinsics(recording: Recording, config: IdentificationConfig
             f'IMU pass not used: the holds found between {cut_start:.1f} and {cut_end:.1f} s '
             f'have arcs of {", ".join(lost)} on both sides (a pass belongs before or after '
             f'the arcs)']
+    # A hold missed after the pass stretches it over the arcs that follow: a chain joint
+    # whose motion would all be cut away keeps the whole recording.
+    chain = config.joint_order or recording.joint_names
+    left = np.ptp(part.joint_positions, axis=0) if part.joint_stamp_ns.size >= 2 \
+        else np.zeros(len(recording.joint_names))
+    swallowed = [name for name, whole, kept in zip(
+        recording.joint_names, np.ptp(recording.joint_positions, axis=0), left)
+        if name in chain and whole > config.min_sweep_rad >= kept]
+    if swallowed:
+        return recording, None, [
+            f'IMU pass not used: the pass found between {cut_start:.1f} and {cut_end:.1f} s '
+            f'would leave no motion of {", ".join(swallowed)} outside it (a still hold at '
+            f'home after the pass ends it)']
     return apply_imu_calibration(part, search.calibration), search.calibration, []
 
 
