@@ -8,7 +8,7 @@ import pytest
 
 from screw_calib.core.identification import (
     assess_accuracy, band_noise, estimate_accuracy, IdentificationConfig, identify_recording,
-    verify_model)
+    ImuCalibration, verify_model)
 from screw_calib.core.kinematics import (
     aligned_tip_rms_error_mm, ArmModel, gravity_in_reference, ranger_mark1, rotation_about_axis)
 from screw_calib.core.planning import (
@@ -109,6 +109,34 @@ def test_imu_matrices_applied_from_the_arcs_count_their_own_uncertainty(arm):
     truth = aligned_tip_rms_error_mm(result.model, model)
     assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
     assert any('estimated from the arcs and applied' in line for line in estimate.basis)
+
+
+def test_an_imu_calibration_counts_its_own_matrix_uncertainty(ideal):
+    """
+    Matrices from an ``imu.calibration`` (the IMU pass) are estimates too: their stds count.
+
+    Identity matrices with element stds of 0.02 % and 0.1 %: the estimate grows over the one of
+    a calibration without stds, and the growth in tip variance scales with the squared std
+    (the stds enter as element variances, as those of matrices estimated from the arcs).
+    """
+    recording, config, _ = ideal
+
+    def estimate(std: float) -> object:
+        calibration = ImuCalibration(
+            accel_matrix=np.eye(3), gyro_matrix=np.eye(3), accel_bias=np.zeros(3),
+            gyro_bias=np.zeros(3), accel_matrix_std=np.full((3, 3), std),
+            gyro_matrix_std=np.full((3, 3), std), source='test')
+        with_calibration = dataclasses.replace(config, imu_calibration=calibration)
+        result = identify_recording(recording, with_calibration)
+        return estimate_accuracy(result, recording, config=with_calibration)
+
+    none, small, large = estimate(math.nan), estimate(2e-4), estimate(1e-3)
+    assert not any('imu.calibration and applied' in line for line in none.basis)
+    assert any('imu.calibration and applied' in line for line in large.basis)
+    assert none.tip_rms_mm < small.tip_rms_mm < large.tip_rms_mm
+    growth = (large.tip_rms_mm ** 2 - none.tip_rms_mm ** 2) \
+        / (small.tip_rms_mm ** 2 - none.tip_rms_mm ** 2)
+    assert growth == pytest.approx(25.0, rel=0.05)
 
 
 def test_with_the_verification_motion_a_wrong_sensor_model_is_not_under_estimated(arm):

@@ -261,14 +261,19 @@ def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
 
 def _applied_matrix_variance(imu: dict | None, key: str) -> float:
     """
-    Per-element variance of an IMU matrix the engine estimated from the arcs and applied.
+    Per-element variance of an IMU matrix applied to the recording: from the arcs or a pass.
 
     The correction is itself an estimate: its error turns the axes and scales the lever arms
-    of the corrected recording, which then fits well (the residuals do not show it). Zero
-    when the matrix is not applied, or comes from an ``imu.calibration`` (the IMU pass).
+    of the corrected recording, which then fits well (the residuals do not show it). An
+    ``imu.calibration`` (the IMU pass or a loaded file) gives its own element stds; a matrix
+    estimated from the arcs counts where the engine applied it. Zero otherwise.
 
     """
-    if not imu or imu.get('calibration') or not _matrix_applied(imu, key, in_full=False):
+    if not imu:
+        return 0.0
+    if imu.get('calibration'):
+        return APPLIED_MATRIX_SHARE * _matrix_element_variance(imu['calibration'], key)
+    if not _matrix_applied(imu, key, in_full=False):
         return 0.0
     return APPLIED_MATRIX_SHARE * _matrix_element_variance(imu, key)
 
@@ -328,7 +333,8 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
             point_cov[i] = point_cov[i] + accel_misfit * float(joint.point @ joint.point) * across
         terms = joint_tip_covariances(model, q, axis_cov, point_cov)
     if accel_applied > 0.0 or gyro_applied > 0.0:
-        basis.append(f'IMU matrices estimated from the arcs and applied: '
+        source = 'the imu.calibration' if imu.get('calibration') else 'the arcs'
+        basis.append(f'IMU matrices estimated from {source} and applied: '
                      f'{APPLIED_MATRIX_SHARE:g} times their element variances added to the '
                      f'axis and point covariances')
     if unapplied:
