@@ -9,9 +9,9 @@ with the fit residuals, and grows it with the misfit the data reveal:
 
 - IMU matrices the sensor-term fit found significant but left unapplied (``imu`` section):
   ``MATRIX_MISFIT_SHARE`` of their estimated size turns the axes and scales the lever arms;
-- IMU matrices the sensor-term fit estimated from the arcs and applied: their own standard
-  deviations do the same (the corrected recording fits well, so the residuals cannot show
-  the correction's error);
+- IMU matrices applied to the recording, estimated from the arcs or taken from an
+  ``imu.calibration`` (the IMU pass): their own standard deviations do the same (the
+  corrected recording fits well, so the residuals cannot show the correction's error);
 - the verification motion, when the recording holds one with at least two holds away from
   home under gravity (``verify_model``): the orientation error at the holds against the
   orientation 1-sigma the axis covariances and the accelerometer noise predict there. A ratio
