@@ -26,20 +26,25 @@ def joint_covariances(model: ArmModel, scale: np.ndarray) -> tuple[np.ndarray, n
     return np.array(axis_cov), np.array(point_cov)
 
 
+def drawn_model(model, axis_cov, point_cov, rng: np.random.Generator) -> ArmModel:
+    """One model with every joint's axis and point drawn from its covariance."""
+    joints = []
+    for joint, c_axis, c_point in zip(model.joints, axis_cov, point_cov):
+        axis = joint.axis + rng.multivariate_normal(np.zeros(3), c_axis)
+        point = joint.point + rng.multivariate_normal(np.zeros(3), c_point)
+        joints.append(dataclasses.replace(joint, axis=axis / np.linalg.norm(axis),
+                                          point=point))
+    return ArmModel(tuple(joints), reference_frame=model.reference_frame,
+                    imu_frame=model.imu_frame)
+
+
 def monte_carlo_rms_mm(model, q, axis_cov, point_cov, draws: int, seed: int) -> np.ndarray:
     """RMS tip displacement [mm] per pose over models drawn from the covariances."""
     rng = np.random.default_rng(seed)
     nominal = tip_pose_from_joints(model, q)[:, :3, 3]
     squared = np.zeros(q.shape[0])
     for _ in range(draws):
-        joints = []
-        for joint, c_axis, c_point in zip(model.joints, axis_cov, point_cov):
-            axis = joint.axis + rng.multivariate_normal(np.zeros(3), c_axis)
-            point = joint.point + rng.multivariate_normal(np.zeros(3), c_point)
-            joints.append(dataclasses.replace(joint, axis=axis / np.linalg.norm(axis),
-                                              point=point))
-        drawn = ArmModel(tuple(joints), reference_frame=model.reference_frame,
-                         imu_frame=model.imu_frame)
+        drawn = drawn_model(model, axis_cov, point_cov, rng)
         squared += np.sum((tip_pose_from_joints(drawn, q)[:, :3, 3] - nominal) ** 2, axis=1)
     return 1e3 * np.sqrt(squared / draws)
 
@@ -139,14 +144,7 @@ def test_drawn_tip_rms_matches_models_drawn_and_compared_as_the_truth_is():
     rng = np.random.default_rng(5)
     compared = []
     for _ in range(300):
-        joints = []
-        for joint, c_axis, c_point in zip(model.joints, axis_cov, point_cov):
-            axis = joint.axis + rng.multivariate_normal(np.zeros(3), c_axis)
-            point = joint.point + rng.multivariate_normal(np.zeros(3), c_point)
-            joints.append(dataclasses.replace(joint, axis=axis / np.linalg.norm(axis),
-                                              point=point))
-        drawn = ArmModel(tuple(joints), reference_frame=model.reference_frame,
-                         imu_frame=model.imu_frame)
+        drawn = drawn_model(model, axis_cov, point_cov, rng)
         compared.append(aligned_tip_rms_error_mm(model, drawn, poses, 0.5, pose_seed))
     compared = np.array(compared)
     q = workspace_poses(model, poses, 0.5, pose_seed)
