@@ -315,7 +315,7 @@ def test_a_queue_flushing_at_the_start_of_a_pass_is_read_on_the_sample_clock():
     recording = other_generator(model, gravity_in_reference(base), imu, seed=5,
                                 arcs_first=False, arcs_after=True)
     origin = int(recording.imu_stamp_ns[0])
-    taken = (recording.imu_stamp_ns - origin) * 1e-9
+    taken = recording.imu_time
     rng = np.random.default_rng(5)
     # The first 8 s (the first hold and moves of the pass) wait, then flush 0.4 ms apart.
     stamps = taken + np.abs(rng.standard_normal(taken.size)) * 2e-3
@@ -365,7 +365,7 @@ def test_a_hold_is_not_lost_to_the_samples_after_its_last_whole_span(still_s):
     """
     recording = hold_recording(still_s)
     [hold] = find_holds(recording)
-    t = (recording.imu_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
+    t = recording.imu_time
     inside = np.flatnonzero((t >= hold.start_s) & (t <= hold.end_s))
     spans = np.floor((t[inside] - t[inside[0]]) / 0.05)
     tail = inside[spans == spans.max()]
@@ -383,10 +383,9 @@ def test_a_pass_that_would_take_in_every_arc_is_not_used_and_says_why():
     recording = other_generator(model, gravity_in_reference(base),
                                 consumer_without_stamp_terms(4), seed=4, arcs_first=False,
                                 arcs_after=True)
-    arcs_start_s = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9 \
-        - plan_calibration(model.home, joints=[5]).duration_s
+    t = recording.imu_time
+    arcs_start_s = t[-1] - plan_calibration(model.home, joints=[5]).duration_s
     last = [h for h in find_holds(recording) if h.start_s < arcs_start_s][-1]
-    t = (recording.imu_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9
     middle = 0.5 * (last.start_s + last.end_s)
     gyro = recording.gyro.copy()
     gyro[(t > middle) & (t < middle + 0.03), 0] += 0.05
