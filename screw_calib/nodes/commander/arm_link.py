@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 from builtin_interfaces.msg import Duration
 import numpy as np
+from rclpy.duration import Duration as RosDuration
 from rclpy.serialization import deserialize_message
 
 from screw_calib.core.constants import NS_PER_S, S_PER_NS, split_stamp_ns, stamp_ns_from_time
@@ -25,6 +26,8 @@ from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 POLL_S = 0.01
+#: Longest wait for the arm to acknowledge a hold command before the process goes on [s].
+HOLD_ACK_TIMEOUT_S = 2.0
 #: Wall time allowed for a trajectory to reach the arm before its start stamp [s]; scaled by
 #: the arm clock's observed rate (sim seconds per wall second) into the start lead.
 #: 1 s covers the scheduling stalls seen on a loaded 2-core machine (0.8 s measured).
@@ -188,8 +191,12 @@ class ArmLink:
             return
         q = measured[1][None]
         self.send(names, 0, np.array([0.05]), q, np.zeros_like(q), np.zeros_like(q))
-        time.sleep(0.2)     # let the reliable publisher deliver before a process exits
-        self.logger.warning(f'holding position {np.round(measured[1], 4).tolist()}')
+        # The command is reliable: wait for the arm's acknowledgement before a process exits.
+        acknowledged = self._publisher.wait_for_all_acked(RosDuration(seconds=HOLD_ACK_TIMEOUT_S))
+        self.logger.warning(f'holding position {np.round(measured[1], 4).tolist()}'
+                            + ('' if acknowledged else
+                               f' (not acknowledged by every subscriber of '
+                               f'{self._publisher.topic_name} within {HOLD_ACK_TIMEOUT_S:g} s)'))
 
     def destroy(self) -> None:
         """Release the raw subscriptions."""
