@@ -47,6 +47,7 @@ import numpy as np
 from screw_calib.core.errors import DataError
 from screw_calib.core.identification.arm_checks import sag_tip_displacements
 from screw_calib.core.identification.config import IdentificationConfig
+from screw_calib.core.identification.noise_floor import rest_spans
 from screw_calib.core.identification.prepare import prepare
 from screw_calib.core.identification.results import IdentificationResult
 from screw_calib.core.identification.screening import screen_recording
@@ -182,10 +183,7 @@ def band_noise(recording: Recording, config: IdentificationConfig = Identificati
     prep = prepare(screen_recording(recording)[0], config)
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
     auto = np.asarray(kernel.autocorrelation, dtype=np.float64)
-    rest = prep.imu_rest & prep.valid
-    change = np.diff(rest.astype(np.int8), prepend=0, append=0)
-    spans = [(a, b) for a, b in zip(np.flatnonzero(change == 1), np.flatnonzero(change == -1))
-             if b - a >= kernel.length + 2 * kernel.stride]
+    spans = rest_spans(prep, kernel.length + 2 * kernel.stride)
     levels = []
     for data in (prep.recording.gyro, prep.recording.accel):
         squares, expected = 0.0, 0.0

@@ -63,6 +63,7 @@ from screw_calib.core.identification.fit import fit_joint, JointFit
 from screw_calib.core.identification.imu_calibration import (
     apply_imu_calibration, calibrate_imu, crop_recording, ImuCalibration)
 from screw_calib.core.identification.lag import estimate_lag
+from screw_calib.core.identification.noise_floor import rest_noise_floor
 from screw_calib.core.identification.noisy_clipping import (
     clipped_by_scale, find_noisy_clipping, suspected_clipping, with_left_out)
 from screw_calib.core.identification.order import discover_order
@@ -435,6 +436,10 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         if abs(accel_delay.delay_s) > MAX_DELAY_S:
             warnings.append(accel_delay.note)
     report_progress(progress, 0.25)
+    # The residual warnings' reference: the noise at rest in the band the fit sees, where a
+    # sample-to-sample difference misses what an IMU's internal low-pass removed.
+    gyro_floor, accel_floor = (floor if math.isfinite(floor) else noise for floor, noise in zip(
+        rest_noise_floor(prep, kernel), (gyro_noise, accel_noise)))
     home = prep.segmentation.home
     skipped = list(prep.segmentation.skipped)
     min_length = kernel.length + 4 * kernel.stride
@@ -478,7 +483,7 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         screws_ref[j] = np.concatenate([fit.axis, np.cross(fit.point, fit.axis)])
         try:
             warnings_of[j] = joint_warnings(names[j], fit, vibration, arcs, sweep, config,
-                                            gyro_noise, accel_noise, tone_reported)
+                                            gyro_floor, accel_floor, tone_reported)
         except DataError as err:
             if clip_warning is None:
                 hint = suspected_clipping(prep, ranges, fit.scale, gyro_noise)
@@ -546,7 +551,8 @@ def identify_screws(recording: Recording, config: IdentificationConfig,
         warnings=tuple(warnings), joints=tuple(diagnostics), method='screw',
         start_stamp_ns=int(prep.recording.imu_stamp_ns[0]),
         metadata={'kernel_width_s': config.kernel_width_s, 'gyro_noise_rest': gyro_noise,
-                  'accel_noise_rest': accel_noise,
+                  'accel_noise_rest': accel_noise, 'gyro_noise_floor': gyro_floor,
+                  'accel_noise_floor': accel_floor,
                   'accel_bias': np.mean(accel_biases, axis=0),
                   'gyro_bias': np.mean([f.gyro_bias for f in fits], axis=0),
                   'rest_accel_magnitude': prep.rest_accel_magnitude,

@@ -38,7 +38,10 @@ DOWNWEIGHTED_SHARE_WARN = 0.05
 #: point).
 PLAIN_SHIFT_SIGMA = 3.0
 PLAIN_SHIFT_MIN_M = 1e-3
-#: Residual / rest-noise ratio above which the mount is flagged as non-rigid.
+#: Residual / rest-noise-floor ratio (``noise_floor.rest_noise_floor``) above which a joint's
+#: accelerometer or gyro misfit is flagged: simulated Ranger recordings on a rigid mount read
+#: 0.8-1.3 (ideal, industrial and consumer profiles, internal low-pass included, seed 0; none
+#: of seeds 0-4 reaches 4), a 5 Hz wobble of 0.3 m/s^2 RMS 33-35, a 125 Hz position loop 5.5-18.
 RIGIDITY_RATIO = 4.0
 #: High-frequency accelerometer RMS in motion / at rest above which motion-excited vibration
 #: is flagged (when ``check_vibration`` found no steady accelerometer tone).
@@ -142,9 +145,12 @@ def joint_warnings(name: str, fit: JointFit, vibration: float, arcs: Sequence[Ar
     """
     Observability and data-quality warnings of one joint.
 
-    ``vibration`` is the joint's ``vibration_ratio``. ``tone_reported``: ``check_vibration``
-    already warned about a steady accelerometer tone, so the motion-excited vibration test
-    stays quiet (one warning per cause).
+    ``vibration`` is the joint's ``vibration_ratio``. ``gyro_noise`` [rad/s] and
+    ``accel_noise`` [m/s^2] are the white-noise levels per sample the residuals are compared
+    with (``noise_floor.rest_noise_floor``: what the fit's band holds at rest, which a
+    sample-to-sample difference underestimates behind an IMU's internal low-pass).
+    ``tone_reported``: ``check_vibration`` already warned about a steady accelerometer tone,
+    so the motion-excited vibration test stays quiet (one warning per cause).
 
     Raises
     ------

@@ -173,8 +173,10 @@ class IdentificationResult:
         First IMU stamp: the zero of every time in this result.
     metadata : dict
         Free-form figures: ``kernel_width_s``, rest noise levels ``gyro_noise_rest`` [rad/s]
-        and ``accel_noise_rest`` [m/s^2], mean ``accel_bias`` [m/s^2] and ``gyro_bias``
-        [rad/s] over the joints (IMU frame), ``rest_accel_magnitude`` [m/s^2].
+        and ``accel_noise_rest`` [m/s^2] (sample to sample), ``gyro_noise_floor`` and
+        ``accel_noise_floor`` (``noise_floor.rest_noise_floor``: the residual warnings'
+        reference), mean ``accel_bias`` [m/s^2] and ``gyro_bias`` [rad/s] over the joints (IMU
+        frame), ``rest_accel_magnitude`` [m/s^2].
     intervals : tuple of LabelledInterval
         Labelled intervals in time order: the joints' windows and the excluded intervals
         (``labelled_intervals``), plus any a caller adds with ``with_intervals`` (an IMU pass,
