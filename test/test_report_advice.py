@@ -1,4 +1,4 @@
-"""The report's advice for the stamp warnings the engine gives."""
+"""The report's advice for the stamp and residual warnings the engine gives."""
 
 import numpy as np
 
@@ -27,3 +27,13 @@ def test_jittered_stamps_keep_the_transport_advice() -> None:
                         'largest 9.10 ms): resampled on a uniform grid')
     assert 'driver rate' in advice
     assert 'sampling time' not in advice
+
+
+def test_a_gyro_residual_gets_the_timing_advice_and_an_accelerometer_one_the_mount() -> None:
+    """A gyro that does not follow the encoder points at clocks and rates, not at the mount."""
+    gyro = advice_for('j1: gyro residual 0.03336 rad/s is 4.5 x the rest noise: the IMU turns '
+                      'in a way the encoder does not explain')
+    accel = advice_for('j1: accelerometer residual 1.539 m/s^2 is 33.1 x the rest noise: '
+                       'non-rigid IMU mount, vibration or unmodelled motion')
+    assert 'at sampling on one clock' in gyro and 'Tighten the IMU mount' not in gyro
+    assert 'Tighten the IMU mount' in accel
