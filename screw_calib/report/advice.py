@@ -19,11 +19,12 @@ ADVICE = (
     (r'non-rigid IMU mount|unmodelled motion',
      'Tighten the IMU mount (no foam, no cable pull), check for backlash, then record again.'),
     # A gyro misfit is timing more than the mount: in the simulator a 300 ppm IMU clock alone
-    # gives a 26 s recording 4.2 x, backlash or a stepped position loop leave it at 1.0-1.1 x.
+    # gives a 26 s recording 4.2 x; backlash, a stepped position loop or 13 Hz joint states
+    # leave it at 1.0-1.6 x.
     (r'the encoder does not explain',
      'The gyro does not follow the encoder: stamp the IMU and the joint states at sampling on '
-     'one clock, publish the joint states fast enough for the arcs, check for '
-     'gear play between encoder and link and for a mount that twists, then record again.'),
+     'one clock, check for gear play between encoder and link and for a mount that twists, '
+     'then record again.'),
     (r'down-weighted in the point fit',
      'Look at the starts and stops of the arcs in the timeline: a knock, a mount that slips or '
      'gear play there; tighten the mount or lengthen the arc periods (--set periods_s=[...]), '
