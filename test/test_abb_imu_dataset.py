@@ -17,7 +17,7 @@ from screw_calib.core.identification import IdentificationConfig, identify_recor
 from screw_calib.core.identification.noisy_clipping import near_level_runs
 from screw_calib.core.identification.receipt_stamps import (
     BACKLOG_PERIODS, correct_receipt_stamps)
-from screw_calib.core.kinematics import rotation_about_axis
+from screw_calib.core.kinematics import align_lines, rotation_about_axis
 from screw_calib.core.recording import Recording
 from screw_calib.io.abb_imu_dataset import (
     BASE_AXES, dataset_files, fit_rotation_centre, joint_angles, JOINT_NAMES,
@@ -386,3 +386,24 @@ def test_each_recording_starts_with_a_flushed_queue_read_on_the_sensors_own_cycl
         assert np.all(delayed[:50]), path
         result = identify_recording(item.recording)
         assert any('receipt times' in text for text in result.warnings), path
+
+
+@needs_dataset
+def test_the_lines_of_the_eight_recordings_take_the_gyro_between_13_hz_reports(
+        converted: dict) -> None:
+    """
+    Between 13 Hz robot reports the gravity terms read the gyro's angle: lines within 3.7 mm.
+
+    The robot's speed-ups fall between its reports (``angle_fusion``). Median line error over
+    the 24 lines after the best rigid alignment: 3.27 mm, 4.18 mm with the encoder spline alone.
+    """
+    errors = []
+    for item in converted.values():
+        model = identify_recording(item.recording, IdentificationConfig()).model
+        order = [model.names.index(name) for name in JOINT_NAMES]
+        aligned = align_lines(np.array([model.joints[i].axis for i in order]),
+                              np.array([model.joints[i].point for i in order]),
+                              item.truth.axes, item.truth.points)
+        errors.extend(aligned.line_errors_mm)
+    assert len(errors) == 24
+    assert np.median(errors) < 3.7, sorted(np.round(errors, 2))

@@ -619,9 +619,8 @@ def test_a_13_hz_encoder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     """
     Encoders at 13 Hz (the real ABB recordings) against a 250 Hz and a 1 kHz IMU: accurate.
 
-    Stamped on receipt with 1 ms jitter. Measured over simulation seeds 1-5: 0.15-0.34 mm
-    (250 Hz IMU) and 0.15-0.38 mm (1 kHz); without the jitter 0.12-0.37 mm, as with 100 Hz
-    encoders (0.12-0.37 mm).
+    Stamped on receipt with 1 ms jitter. Measured over simulation seeds 1-5: 0.14-0.32 mm
+    (250 Hz IMU) and 0.12-0.37 mm (1 kHz), as with 100 Hz encoders (0.14-0.32 and 0.12-0.37 mm).
 
     """
     plan = plan_calibration(MODEL.home, PROTOCOL)

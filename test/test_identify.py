@@ -46,13 +46,13 @@ def ranger():
 
 @pytest.fixture(scope='module')
 def noisy_recordings(ranger):
-    """Three BMI088 recordings with gravity (seeds 0-2), plus one with a 3 ms IMU lag."""
+    """Three BMI088 recordings with gravity (seeds 0-2), plus one with a 10 ms IMU lag."""
     model, gravity = ranger
     plan = plan_calibration(model.home, SHORT)
     out = [simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(seed),
                               SimulationConfig(seed=seed)) for seed in range(3)]
     out.append(simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(7),
-                                  SimulationConfig(seed=7, imu_lag_s=0.003)))
+                                  SimulationConfig(seed=7, imu_lag_s=0.010)))
     return out
 
 
@@ -170,17 +170,17 @@ def test_noisy_recordings_land_within_their_reported_uncertainty(ranger,
 
 
 def test_unknown_lag_is_estimated_and_removed(ranger, noisy_recordings) -> None:
-    """A 3 ms IMU lag is found to 0.1 ms; ignoring it costs accuracy."""
+    """A 10 ms IMU lag is found to 0.1 ms; ignoring it costs accuracy (0.47 mm against 0.30)."""
     model, _ = ranger
     recording = noisy_recordings[3]
     result = identify_recording(recording)
-    assert result.lag_s == pytest.approx(0.003, abs=1e-4)
+    assert result.lag_s == pytest.approx(0.010, abs=1e-4)
     assert result.model.metadata['lag_s'] == result.lag_s
     tip = tip_rms_error_mm(result.model, model)
     assert tip < NOISY_TIP_MM
     ignored = identify_recording(recording, IdentificationConfig(estimate_lag=False))
     assert ignored.lag_s == 0.0
-    assert tip_rms_error_mm(ignored.model, model) > tip
+    assert tip_rms_error_mm(ignored.model, model) > 1.3 * tip
 
 
 def test_the_lag_search_gives_the_same_lag_one_lag_at_a_time(
@@ -192,7 +192,7 @@ def test_the_lag_search_gives_the_same_lag_one_lag_at_a_time(
     in_blocks = identify_recording(recording).lag_s
     monkeypatch.setattr(lag_search, 'LAG_BLOCK_VALUES', 1)
     assert identify_recording(recording).lag_s == in_blocks
-    assert in_blocks == pytest.approx(0.003, abs=1e-4)
+    assert in_blocks == pytest.approx(0.010, abs=1e-4)
 
 
 def test_an_80_ms_lag_is_found_by_the_default_search(ranger) -> None:

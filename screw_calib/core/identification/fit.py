@@ -19,13 +19,14 @@ motion is coloured, and its covariance is that solve's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Sequence
 
 import numpy as np
 
 from screw_calib.core.errors import ObservabilityError
+from screw_calib.core.identification.angle_fusion import fused_angle, fusion_samples
 from screw_calib.core.identification.angle_scale import gyro_angle_scale, joint_gyro_scale
 from screw_calib.core.identification.prepare import encoder_at, PreparedRecording
 from screw_calib.core.identification.prewhitening import (
@@ -33,7 +34,7 @@ from screw_calib.core.identification.prewhitening import (
 from screw_calib.core.identification.results import FitTrace
 from screw_calib.core.identification.row_weights import ROBUST_ITERATIONS, robust_row_weights
 from screw_calib.core.kinematics import FloatArray
-from screw_calib.core.recording import Recording
+from screw_calib.core.recording import median_period_s, Recording
 from screw_calib.core.signals import banded_gram, filter_rows, Kernel, row_centers
 
 
@@ -442,6 +443,11 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                                    [p.positions for p in pieces], axis_fit.axis,
                                    axis_fit.gyro_bias, axis_fit.gyro_noise_variance)
     scale = joint_gyro_scale(angle_scale)
+    # The gravity terms read the encoder angle with the gyro's detail between slow reports.
+    samples = fusion_samples(median_period_s(prep.recording.joint_stamp_ns), prep.dt_s)
+    pieces = [replace(p, positions=fused_angle(
+        (prep.recording.gyro[p.start:p.end] - axis_fit.gyro_bias) @ axis_fit.axis / scale,
+        prep.imu_time[p.start:p.end], p.positions, samples)) for p in pieces]
     rows = point_design(prep.recording, pieces, axis_fit.axis, axis_fit.gyro_bias, kernel, home,
                         gravity_on, scale)
     point_fit = fit_point(prep.recording, pieces, axis_fit, kernel, home, gravity_on, rows,
