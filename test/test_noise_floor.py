@@ -111,3 +111,30 @@ def test_a_stepped_position_controller_on_a_consumer_imu_still_warns() -> None:
     stepped = _simulate(sensor_profile('consumer', 0).imu, ArmErrorModel(controller_rate_hz=125.0))
     warned = _joint_warnings(stepped, ACCEL_WARNING)
     assert [w.split(':')[0] for w in warned] == list(MODEL.names)
+
+
+def test_the_floor_is_scipys_welch_average_over_the_rest_spans(low_passed: Recording) -> None:
+    """The spectrum is ``scipy.signal.welch`` (Blackman-Harris, half overlap, linear detrend)."""
+    from scipy.signal import welch
+
+    from screw_calib.core.identification.noise_floor import (
+        FLOOR_FIRST_BIN, FLOOR_LAST_BIN, rest_spans)
+    config = IdentificationConfig()
+    prep = prepare(low_passed, config)
+    kernel = make_kernel(config.kernel_width_s, prep.dt_s)
+    length = int(kernel.length)
+    step = length // 2
+    expected = []
+    for data in (prep.recording.gyro, prep.recording.accel):
+        total, segments = 0.0, 0
+        for a, b in rest_spans(prep, length):
+            count = (b - a - length) // step + 1
+            _, density = welch(data[a:b], window='blackmanharris', nperseg=length,
+                               noverlap=length - step, detrend='linear', axis=0)
+            # One-sided density at unit rate: twice the per-sample variance of white noise.
+            total = total + 0.5 * density.mean(axis=1) * count
+            segments += count
+        expected.append(math.sqrt(float(np.median(
+            (total / segments)[FLOOR_FIRST_BIN:FLOOR_LAST_BIN + 1]))))
+    assert segments >= 20
+    np.testing.assert_allclose(rest_noise_floor(prep, kernel), expected, rtol=1e-9)

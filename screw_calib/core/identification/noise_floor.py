@@ -16,6 +16,10 @@ removed), averaged over the segments and the three axes, and the median over the
 ``FLOOR_FIRST_BIN`` to ``FLOOR_LAST_BIN`` (15-45 Hz for the default kernel). The median
 ignores a narrow tone, the band lies below the corner of common IMU filters, and white noise
 of variance ``s^2`` per sample reads ``s`` at every rate.
+
+The spectrum is ``scipy.signal.welch``'s (to 1e-9, ``test_noise_floor.py``), written with numpy:
+``identify`` imports no scipy module, and ``scipy.signal`` alone would add its import time to
+every start (``benchmarks/bench_signal_tools.py`` measures it).
 """
 
 from __future__ import annotations
