@@ -134,3 +134,34 @@ def test_estimate_grows_to_the_error_on_the_sagging_arm(arm, rigid, sagging):
     # estimate (0.2 mm) would be 20 times too small.
     assert 0.5 <= estimate.tip_rms_mm / truth <= 2.0
     assert estimate.tip_rms_mm > 10.0 * rigid_estimate.tip_rms_mm
+
+
+def test_the_sag_fit_rebuilds_the_rows_the_point_fit_solved(monkeypatch) -> None:
+    """
+    Without the point fit's kept rows, ``joint_compliance`` rebuilds the same rows.
+
+    Behind 13 Hz encoders the point fit reads the fused angle (``angle_fusion``); rows rebuilt
+    from the encoder angle alone would give another sag estimate (0.1396 against 0.1401).
+    """
+    import dataclasses
+
+    from screw_calib.core.identification import arm_checks, pipeline
+    from test_data_checks import CONFIG, GRAVITY, MODEL, NOISE, PROTOCOL
+
+    pairs = []
+
+    def both(prep, joint, ranges, kernel, lag_s, fit):
+        kept = arm_checks.joint_compliance(prep, joint, ranges, kernel, lag_s, fit)
+        rebuilt = arm_checks.joint_compliance(prep, joint, ranges, kernel, lag_s,
+                                              dataclasses.replace(fit, pieces=None,
+                                                                  point_rows=None))
+        pairs.append((kept.kappa, rebuilt.kappa))
+        return kept
+
+    monkeypatch.setattr(pipeline, 'joint_compliance', both)
+    recording = simulate_recording(MODEL, GRAVITY, plan_calibration(MODEL.home, PROTOCOL), NOISE,
+                                   CONFIG, arm_errors=ArmErrorModel(joint_rate_hz=13.0))
+    identify_recording(recording)
+    kappas = np.array(pairs)
+    assert kappas.shape == (3, 2) and np.all(np.isfinite(kappas))
+    np.testing.assert_array_equal(kappas[:, 0], kappas[:, 1])

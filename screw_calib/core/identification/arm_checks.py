@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from screw_calib.core.identification.fit import (
-    filter_ranges, JointFit, point_design, weighted_pieces, weighted_system)
+    filter_ranges, JointFit, point_design, weighted_pieces, weighted_system, with_fused_angle)
 from screw_calib.core.identification.prepare import PreparedRecording
 from screw_calib.core.kinematics import (
     ArmModel, FloatArray, gravity_torques, space_jacobian, tip_pose_from_joints, workspace_poses)
@@ -178,8 +178,9 @@ def joint_compliance(prep: PreparedRecording, joint: int, ranges: list[tuple[int
             < MIN_TORQUE_NM_PER_KG:
         return JointCompliance(name, math.nan, math.nan)
     home = float(prep.segmentation.home[joint])
-    pieces = fit.pieces if fit.pieces is not None else filter_ranges(
-        prep, joint, ranges, kernel, lag_s)
+    pieces = fit.pieces if fit.pieces is not None else with_fused_angle(
+        prep, filter_ranges(prep, joint, ranges, kernel, lag_s), fit.axis, fit.gyro_bias,
+        fit.gyro_scale)
     blocks, targets = fit.point_rows if fit.point_rows is not None else point_design(
         prep.recording, pieces, fit.axis, fit.gyro_bias, kernel, home, True, fit.gyro_scale)
     # The constant part lies in the fit's constant columns: the harmonics alone suffice.

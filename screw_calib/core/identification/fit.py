@@ -164,6 +164,20 @@ def filter_ranges(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[in
     return pieces
 
 
+def with_fused_angle(prep: PreparedRecording, pieces: Sequence[FilteredRange], axis: FloatArray,
+                     gyro_bias: FloatArray, gyro_scale: float) -> list[FilteredRange]:
+    """
+    Return the ranges with the angle the point fit's gravity terms read (``angle_fusion``).
+
+    The encoder angle, with the gyro's detail between slow encoder reports; the rate is the
+    gyro along ``axis`` less ``gyro_bias`` [rad/s], over ``gyro_scale``.
+    """
+    samples = fusion_samples(median_period_s(prep.recording.joint_stamp_ns), prep.dt_s)
+    return [replace(p, positions=fused_angle(
+        (prep.recording.gyro[p.start:p.end] - gyro_bias) @ axis / gyro_scale,
+        prep.imu_time[p.start:p.end], p.positions, samples)) for p in pieces]
+
+
 def fit_axis(pieces: Sequence[FilteredRange], kernel: Kernel, joint_name: str) -> AxisFit:
     """
     Axis and gyro bias from ``h * gyro = w_raw (-h' * q) + b_g``; ``axis = w_raw / |w_raw|``.
@@ -443,11 +457,7 @@ def fit_joint(prep: PreparedRecording, joint: int, ranges: Sequence[tuple[int, i
                                    [p.positions for p in pieces], axis_fit.axis,
                                    axis_fit.gyro_bias, axis_fit.gyro_noise_variance)
     scale = joint_gyro_scale(angle_scale)
-    # The gravity terms read the encoder angle with the gyro's detail between slow reports.
-    samples = fusion_samples(median_period_s(prep.recording.joint_stamp_ns), prep.dt_s)
-    pieces = [replace(p, positions=fused_angle(
-        (prep.recording.gyro[p.start:p.end] - axis_fit.gyro_bias) @ axis_fit.axis / scale,
-        prep.imu_time[p.start:p.end], p.positions, samples)) for p in pieces]
+    pieces = with_fused_angle(prep, pieces, axis_fit.axis, axis_fit.gyro_bias, scale)
     rows = point_design(prep.recording, pieces, axis_fit.axis, axis_fit.gyro_bias, kernel, home,
                         gravity_on, scale)
     point_fit = fit_point(prep.recording, pieces, axis_fit, kernel, home, gravity_on, rows,
