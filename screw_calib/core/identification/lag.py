@@ -70,32 +70,29 @@ def estimate_lag(prep: PreparedRecording, kernel: Kernel, max_lag_s: float,
     if float(np.max(observed)) < 1e-3:
         return 0.0
 
-    def encoder(lag: float, derivative: bool) -> tuple[FloatArray, FloatArray | None]:
-        rate = np.empty(observed.size)
-        acc = np.empty(observed.size) if derivative else None
+    def interpolated(tables: list[FloatArray], lags: FloatArray) -> FloatArray:
+        # Row k: every segment's table at its row centres shifted by lags[k], concatenated.
+        out = np.empty((lags.size, observed.size))
         row = 0
         for segment, c in centers:
-            shifted = c - lag
-            rate[row:row + c.size] = np.interp(shifted, fine_t[segment], fine_rate[segment])
-            if derivative:
-                acc[row:row + c.size] = np.interp(shifted, fine_t[segment], fine_acc[segment])
+            out[:, row:row + c.size] = np.interp(c - lags[:, None], fine_t[segment],
+                                                 tables[segment])
             row += c.size
-        return rate, acc
+        return out
+
+    def encoder(lag: float, derivative: bool) -> tuple[FloatArray, FloatArray | None]:
+        lags = np.array([lag])
+        acc = interpolated(fine_acc, lags)[0] if derivative else None
+        return interpolated(fine_rate, lags)[0], acc
 
     def costs_of(grid: FloatArray) -> FloatArray:
-        # All lags of a block at once, row k the concatenated rates at grid[k]: the same
-        # interpolations and row sums as one lag at a time, without ~20 us of calls per lag.
+        # All lags of a block at once: the same interpolations and row sums as one lag at a
+        # time, without ~20 us of calls per lag; the block bounds the memory.
         costs = np.empty(grid.size)
         block = max(1, LAG_BLOCK_VALUES // max(observed.size, 1))
         for first in range(0, grid.size, block):
-            lags = grid[first:first + block, None]
-            rate = np.empty((lags.shape[0], observed.size))
-            row = 0
-            for segment, c in centers:
-                rate[:, row:row + c.size] = np.interp(c - lags, fine_t[segment],
-                                                      fine_rate[segment])
-                row += c.size
-            costs[first:first + lags.shape[0]] = np.sum((observed - np.abs(rate)) ** 2, axis=1)
+            rate = interpolated(fine_rate, grid[first:first + block])
+            costs[first:first + rate.shape[0]] = np.sum((observed - np.abs(rate)) ** 2, axis=1)
         return costs
 
     def best_of(grid: FloatArray) -> tuple[float, int, FloatArray]:
