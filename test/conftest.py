@@ -66,3 +66,15 @@ def loopback_environment() -> None:
 def project_root() -> Path:
     """Return the repository root."""
     return PROJECT_ROOT
+
+
+@pytest.fixture(scope='session')
+def served_calibration(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """
+    One reduced ``calibrate --mock`` run, served and stopped by SIGINT (live_support).
+
+    Shared by the tests that judge its results and its exit, so the run is made once.
+    """
+    from live_support import calibrate_serve_and_interrupt
+
+    return calibrate_serve_and_interrupt(tmp_path_factory.mktemp('served_calibration'))

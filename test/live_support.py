@@ -7,6 +7,7 @@ session's ROS_DOMAIN_ID, ``SCREW_CALIB_TEST_DOMAIN_ID`` when set), which checks 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import os
 from pathlib import Path
 import signal
@@ -14,6 +15,8 @@ import subprocess
 import sys
 import time
 from typing import Callable, Sequence
+
+import numpy as np
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
@@ -166,3 +169,63 @@ class JointStateWatcher:
             positions.append(list(msg.position))
             velocities.append(list(msg.velocity))
         return stamps, names, positions, velocities
+
+
+# --- one reduced calibrate --mock run, served, shared by the tests that judge it -------------
+
+#: The mock arm's home and the arcs' sweep.
+HOME = np.array([0.0, 0.63, 1.2109, 0.0, 2.2, 0.0])
+SWEEP = np.radians(15.0)
+#: 3 repeats; a generous watchdog and start lead so a loaded CI machine does not trip the
+#: safety stops on the success paths (the kill test keeps the default 2 s watchdog).
+REDUCED = ['--set', 'repeats=3', '--set', 'watchdog_timeout_s=10.0', '--set',
+           'start_lead_s=2.0']
+#: Limits just around the reduced plan (peak 0.982 rad/s, 6.05 rad/s^2, +-15 deg), with the
+#: commander's 5 % limit margin for the servo's overshoot: 0.982 / 0.95 = 1.034.
+LOWER = HOME - SWEEP - np.radians(0.5)
+UPPER = HOME + SWEEP + np.radians(0.5)
+MAX_VELOCITY = 1.04
+MAX_ACCELERATION = 6.4
+TIGHT_LIMITS = ['--set', f'limits_lower={LOWER.tolist()}', '--set',
+                f'limits_upper={UPPER.tolist()}', '--set', f'max_velocity={[MAX_VELOCITY] * 6}',
+                '--set', f'max_acceleration={[MAX_ACCELERATION] * 6}']
+#: Wall time the calibration serves tip poses before SIGINT [s]: /clock and JointState
+#: callbacks keep running meanwhile.
+SERVE_S = 2.0
+
+
+@dataclass(frozen=True)
+class ServedCalibration:
+    """A finished ``calibrate --mock`` run: calibrated, served, stopped by SIGINT."""
+
+    code: int
+    log: Path
+    output: Path
+    stamps: list[int]
+    names: list[list[str]]
+    positions: list[list[float]]
+    velocities: list[list[float]]
+
+
+def calibrate_serve_and_interrupt(folder: Path) -> ServedCalibration:
+    """
+    Run ``calibrate --mock`` (reduced plan, tight limits) until it serves, then SIGINT it.
+
+    Its joint states are watched from outside the pipeline for the whole run; stdout and
+    stderr go to one log.
+    """
+    output = folder / 'out'
+    log = folder / 'calibrate.log'
+    watcher = JointStateWatcher()
+    try:
+        process = start('screw_calib.nodes.calibrate',
+                        ['--mock', '--output', str(output), *REDUCED, *TIGHT_LIMITS], log)
+        try:
+            wait_for_text(log, 'serving tip poses', 400.0, process)
+            time.sleep(SERVE_S)
+            code = stop(process, signal.SIGINT, timeout_s=60.0)
+        finally:
+            stop(process, signal.SIGKILL)
+    finally:
+        stamps, names, positions, velocities = watcher.close()
+    return ServedCalibration(code, log, output, stamps, names, positions, velocities)

@@ -10,20 +10,20 @@ retrieves the exception, and the task prints it when collected. ``BackgroundExec
 ends the spin loop, waits for the handed callbacks, and only then shuts the executor down.
 
 The first test forces the race (every worker busy, one more callback queued at ``stop``); the
-others run the real ``calibrate --mock`` process through an abort and through serving.
+others run the real ``calibrate --mock`` process through an abort and through serving (the
+session's ``served_calibration``, whose results test_live_calibration.py judges).
 """
 
 from __future__ import annotations
 
 import gc
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import threading
 import time
 
-from live_support import node_env, PROJECT_ROOT
+from live_support import node_env, PROJECT_ROOT, ServedCalibration
 import pytest
 import rclpy
 from screw_calib.core.errors import ExitCode
@@ -200,25 +200,9 @@ def test_abort_exit_is_quiet(tmp_path: Path) -> None:
     assert not _noise(text), text[-3000:]
 
 
-def test_serving_exit_is_quiet(tmp_path: Path) -> None:
-    """Calibrate with a short plan, serve tip poses, stop with SIGINT: exit 0, clean stderr."""
-    process, out, err = _calibrate(tmp_path, [
-        '--set', 'repeats=1', '--set', 'periods_s=[1.0]', '--set', 'rest_s=0.2', '--set',
-        'settle_s=0.3'])
-    try:
-        deadline = time.monotonic() + 300
-        while 'serving tip poses' not in err.read_text(encoding='utf-8'):
-            assert process.poll() is None, err.read_text(encoding='utf-8')[-3000:]
-            assert time.monotonic() < deadline, 'calibrate never started serving'
-            time.sleep(0.2)
-        time.sleep(2.0)    # serve a while: /clock and JointState callbacks keep running
-        process.send_signal(signal.SIGINT)
-        code = _finish(process, 60)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(10)
-    text = err.read_text(encoding='utf-8')
-    assert code == ExitCode.OK, text[-3000:]
-    assert 'calibrate: results in' in out.read_text(encoding='utf-8')
+def test_serving_exit_is_quiet(served_calibration: ServedCalibration) -> None:
+    """Calibrate, serve tip poses, stop with SIGINT while serving: exit 0, clean output."""
+    text = served_calibration.log.read_text(encoding='utf-8')
+    assert served_calibration.code == ExitCode.OK, text[-3000:]
+    assert 'serving tip poses' in text and 'calibrate: results in' in text
     assert not _noise(text), text[-3000:]

@@ -7,6 +7,8 @@ against the mock's ground truth with gravity and in microgravity; the bag gives 
 same screws through offline ``identify``; bag counts equal the recorder's received counts
 (rosbags and mcap-ros2-support); the mock's joint states never leave the commanded limits;
 killing the arm aborts the motion with a clear message and leaves a complete, readable bag.
+The run with gravity is the session's ``served_calibration`` (conftest.py), whose serving and
+SIGINT exit test_calibrate_exit.py judges.
 """
 
 from __future__ import annotations
@@ -15,27 +17,13 @@ from pathlib import Path
 import re
 import signal
 
-from live_support import bag_counts, JointStateWatcher, mcap_counts, start, stop, wait_until
+from live_support import (bag_counts, HOME, JointStateWatcher, LOWER, MAX_VELOCITY, mcap_counts,
+                          REDUCED, ServedCalibration, start, stop, SWEEP, UPPER, wait_until)
 import numpy as np
 import pytest
 
 from screw_calib.core.errors import ExitCode
 
-#: 3 repeats; a generous watchdog and start lead so a loaded CI machine does not trip the
-#: safety stops on the success paths (the kill test keeps the default 2 s watchdog).
-REDUCED = ['--set', 'repeats=3', '--set', 'watchdog_timeout_s=10.0', '--set',
-           'start_lead_s=2.0']
-HOME = np.array([0.0, 0.63, 1.2109, 0.0, 2.2, 0.0])
-SWEEP = np.radians(15.0)
-#: Limits just around the reduced plan (peak 0.982 rad/s, 6.05 rad/s^2, +-15 deg), with the
-#: commander's 5 % limit margin for the servo's overshoot: 0.982 / 0.95 = 1.034.
-LOWER = HOME - SWEEP - np.radians(0.5)
-UPPER = HOME + SWEEP + np.radians(0.5)
-MAX_VELOCITY = 1.04
-MAX_ACCELERATION = 6.4
-TIGHT_LIMITS = ['--set', f'limits_lower={LOWER.tolist()}', '--set',
-                f'limits_upper={UPPER.tolist()}', '--set', f'max_velocity={[MAX_VELOCITY] * 6}',
-                '--set', f'max_acceleration={[MAX_ACCELERATION] * 6}']
 #: Tip RMS bounds [mm]: measured 0.23-0.28 mm with gravity, 0.32-0.39 mm in microgravity
 #: (three runs each).
 GRAVITY_TIP_MM = 0.5
@@ -63,19 +51,12 @@ def recorder_counts(log: Path) -> dict[str, int]:
 
 
 def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
-        tmp_path: Path) -> None:
-    output = tmp_path / 'out'
-    log = tmp_path / 'calibrate.log'
-    watcher = JointStateWatcher()
-    try:
-        process = start('screw_calib.nodes.calibrate',
-                        ['--mock', '--output', str(output), '--exit-after-calibration',
-                         *REDUCED, *TIGHT_LIMITS], log)
-        code = process.wait(400)
-    finally:
-        stamps, names, positions, velocities = watcher.close()
+        tmp_path: Path, served_calibration: ServedCalibration) -> None:
+    run = served_calibration
+    output, log = run.output, run.log
+    stamps, names, positions, velocities = run.stamps, run.names, run.positions, run.velocities
     text = log.read_text(encoding='utf-8')
-    assert code == ExitCode.OK, text[-3000:]
+    assert run.code == ExitCode.OK, text[-3000:]
     for name in ('calibration.yaml', 'robot.urdf', 'report.md', 'report.html',
                  'ground_truth.yaml'):
         assert (output / name).is_file()
@@ -87,9 +68,9 @@ def test_calibrate_mock_with_gravity_within_limits_and_offline_identify_agrees(
     # The bag holds exactly what the recorder received; two independent readers agree.
     counts = recorder_counts(log)
     assert counts['gaps'] == 0
-    assert bag_counts(output / 'bag') == {k: counts[k] for k in ('/imu/data_raw',
-                                                                 '/joint_states')}
-    assert mcap_counts(output / 'bag') == bag_counts(output / 'bag')
+    read = bag_counts(output / 'bag')
+    assert read == {k: counts[k] for k in ('/imu/data_raw', '/joint_states')}
+    assert mcap_counts(output / 'bag') == read
     # The arm never left the commanded limits (watched from outside the pipeline).
     assert len(stamps) > 1000 and all(n == names[0] for n in names)
     q = np.array(positions)
@@ -139,9 +120,10 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
     log = tmp_path / 'calibrate.log'
     watcher = JointStateWatcher()
     try:
+        # No IMU pass: the arcs come first, without 42 s of arm time before them.
         process = start('screw_calib.nodes.calibrate',
-                        ['--output', str(output), '--exit-after-calibration', '--set',
-                         'repeats=3', '--set', 'start_lead_s=2.0'], log)
+                        ['--output', str(output), '--exit-after-calibration', '--no-imu-pass',
+                         '--set', 'repeats=3', '--set', 'start_lead_s=2.0'], log)
         # Kill the arm in the middle of joint_1's arcs: once it is seen 0.1 rad from home.
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import JointState
@@ -166,9 +148,9 @@ def test_killing_the_arm_aborts_and_keeps_a_complete_bag(tmp_path: Path) -> None
     assert 'bag of what was recorded' in text
     counts = recorder_counts(log)
     assert counts['/imu/data_raw'] > 1000
-    assert bag_counts(output / 'bag') == {k: counts[k] for k in ('/imu/data_raw',
-                                                                 '/joint_states')}
-    assert mcap_counts(output / 'bag') == bag_counts(output / 'bag')
+    read = bag_counts(output / 'bag')
+    assert read == {k: counts[k] for k in ('/imu/data_raw', '/joint_states')}
+    assert mcap_counts(output / 'bag') == read
     assert not (output / 'calibration.yaml').exists()
     assert 'ABORTED_DATA_TIMEOUT' in (output / 'report.md').read_text(encoding='utf-8')
 
