@@ -4,6 +4,7 @@ Shared pytest set-up: every process a test starts stays on loopback, in its own 
 The loopback policy belongs to the test harness, not to the shipped nodes: the environment is
 set here before any test imports rclpy, every child process inherits it, and every process a
 test starts (``subprocess.Popen``, so ``subprocess.run`` too) is checked for it before it runs.
+The test process itself loads numpy and scipy with one BLAS thread.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import subprocess
 from typing import Any
 
 import pytest
+
+from screw_calib.commands.identify import single_threaded_blas
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 LOOPBACK_PROFILE = PROJECT_ROOT / 'config' / 'fastdds_loopback.xml'
@@ -53,6 +56,14 @@ class LoopbackPopen(subprocess.Popen):
 
 
 subprocess.Popen = LoopbackPopen  # type: ignore[misc]
+
+# numpy's and scipy's OpenBLAS read their thread count once, when they load: the tests run the
+# engine on one BLAS thread, as ``identify`` and the live engine's child process run it (on 2
+# shared cores the worker threads of the small products cost several times their CPU). The
+# variable is gone again afterwards: the processes the tests start get the usual environment.
+with single_threaded_blas():
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
 
 
 @pytest.fixture(autouse=True)
