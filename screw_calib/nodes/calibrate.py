@@ -166,8 +166,11 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     try:
         options = parse_options(argv)
-        # rclpy, the nodes and the identification load for a run only, not for --help.
-        from screw_calib.nodes.calibration.session import run_calibration
+        # rclpy, the nodes and the identification load for a run only, not for --help; numpy
+        # with one BLAS thread, as in identify (the mock arm's process keeps the default).
+        from screw_calib.commands.identify import single_threaded_blas
+        with single_threaded_blas():
+            from screw_calib.nodes.calibration.session import run_calibration
         return run_calibration(options, argv)
     except CalibrateError as err:
         print(f'calibrate: error: {err}', file=sys.stderr)
