@@ -85,10 +85,17 @@ def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal)
     estimate = estimate_accuracy(distorted, wrong, config=config)
     truth = aligned_tip_rms_error_mm(distorted.model, model)
     assert truth > 3.0 * aligned_tip_rms_error_mm(result.model, model)   # the error is real
-    # The estimate grows with the error (4.4x here; the truth grows 26x: the residuals see only
-    # the part of a cross-axis coupling the fit cannot absorb).
-    assert estimate.tip_rms_mm > 3.0 * plain.tip_rms_mm
+    # The residuals see only the part of a cross-axis coupling the fit cannot absorb: they
+    # grow the estimate 4.4x while the truth grows 26x. The all-joint matrix fit sees the
+    # coupling itself (estimate / truth 1.59-1.68 on seeds 0-2 with it, 0.26-0.27 without).
     assert estimate.residual_inflation > 1.5 * plain.residual_inflation
+    assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
+    assert any('not estimated by the identification (sensor terms off)' in line
+               for line in estimate.basis)
+    assert any('accelerometer matrix' in warning and 'sensor terms off' in warning
+               for warning in estimate.warnings)
+    # An IMU without distortion leaves nothing to count or warn about.
+    assert not any('sensor terms off' in line for line in plain.basis + plain.warnings)
 
 
 def test_imu_matrices_applied_from_the_arcs_count_their_own_uncertainty(arm):
@@ -152,13 +159,19 @@ def test_with_the_verification_motion_a_wrong_sensor_model_is_not_under_estimate
     distorted = identify_recording(wrong, config)
     _, estimate = assess_accuracy(distorted, wrong, config)
     truth = aligned_tip_rms_error_mm(distorted.model, model)
-    # The holds see the coupling the arcs' residuals miss: this case measured estimate / truth
-    # 0.79-0.85 on seeds 0-2 (0.26-0.27 on the arcs alone), so 0.5 leaves a margin of 1.6.
-    assert estimate.verification_failed
+    # The coupling counts through the all-joint matrix fit, and in the holds' prediction too:
+    # estimate / truth 1.25-1.32 on seeds 0-2, the hold error 1.70-1.76 x its prediction.
     assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
-    # A failed verification also lets the points' residual misfit count (the holds see axes).
+    assert not estimate.verification_failed
+    # A model wrong beyond that distortion fails the verification (joint_4 turned by 10 deg:
+    # 5.8 x the prediction, which holds the distortion's 1 deg at the holds). The points'
+    # residual misfit, which the holds cannot see, then counts as without holds.
+    bent = tilted(distorted, 3, 10.0)
+    failed = estimate_accuracy(bent, wrong, verify_model(
+        wrong, bent.model, gravity_reference=bent.gravity_reference), config=config)
+    assert failed.verification_failed and 'joint_4' in failed.misfit_joints
     assert any(line.startswith('verification failed: point shares grown') for line in
-               estimate.basis)
+               failed.basis)
 
 
 def verification_recording(model, gravity, offsets, move_s=1.5, hold_s=1.0, rate_hz=1000.0):

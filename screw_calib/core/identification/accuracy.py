@@ -9,6 +9,11 @@ with the fit residuals, and grows it with the misfit the data reveal:
 
 - IMU matrices the sensor-term fit found significant but left unapplied (``imu`` section):
   ``MATRIX_MISFIT_SHARE`` of their estimated size turns the axes and scales the lever arms;
+- with the sensor terms off (``IdentificationConfig.estimate_sensor_terms``), the matrices
+  the all-joint fit of ``estimate_sensor_terms`` finds significant in the recording as
+  identified: ``MATRIX_MISFIT_SHARE`` of their squared deviation from identity does the same
+  (the fit absorbs a distorted sensor into the screws, and a scaled lever arm fits as well as
+  the true one, so the residuals barely show it), and a warning says so;
 - IMU matrices applied to the recording, estimated from the arcs or taken from an
   ``imu.calibration`` (the IMU pass): their own standard deviations do the same (the
   corrected recording fits well, so the residuals cannot show the correction's error);
@@ -18,9 +23,10 @@ with the fit residuals, and grows it with the misfit the data reveal:
   beyond ``VERIFICATION_NOISE_RATIO`` inflates every joint's axis share (orientations see the
   axes, not the points); which joints' axes explain the misfit comes from the
   covariance-weighted least-squares update of the axes on the hold errors (parallel axes
-  named together). A sensor model wrong enough to bend the fit shows at the holds (a 2 %
-  accelerometer cross-axis coupling gives 60 times the predicted error), so with holds the
-  fit residuals count once, through the covariance;
+  named together). An accelerometer matrix left in the recording (unapplied or not
+  estimated) turns the gravity the holds measure as well: its element variance joins the
+  hold noise. A sensor model wrong enough to bend the fit otherwise shows at the holds, so
+  with holds the fit residuals count once, through the covariance;
 - without such holds, the fit residuals: each joint's accelerometer residual (white-noise
   equivalent per sample) against the rest noise in the same band (the rest phases through
   the fit's own modulating kernel, ``band_noise``). Residual above the noise is model misfit.
@@ -32,9 +38,10 @@ with the fit residuals, and grows it with the misfit the data reveal:
   the covariance: gyro scale and misalignment leave large rate residuals but barely turn the
   fitted axes (an axis is a ratio of the rates).
 
-The two empirical constants (``ACCEL_MISFIT_CORRELATION``, ``MATRIX_MISFIT_SHARE``) and the
-cases in which the residuals count once were set on seeds 0-1 of the simulated recordings
-with known truth in ``benchmarks/bench_accuracy.py``.
+The two empirical constants (``ACCEL_MISFIT_CORRELATION`` and ``MATRIX_MISFIT_SHARE`` of
+``imu_misfit``, which owns the IMU-matrix variances) and the cases in which the residuals count
+once were set on seeds 0-1 of the simulated recordings with known truth in
+``benchmarks/bench_accuracy.py``.
 """
 
 from __future__ import annotations
@@ -47,15 +54,16 @@ import numpy as np
 from screw_calib.core.errors import DataError
 from screw_calib.core.identification.arm_checks import sag_tip_displacements
 from screw_calib.core.identification.config import IdentificationConfig
+from screw_calib.core.identification.hold_misfit import hold_misfit
+from screw_calib.core.identification.imu_misfit import (
+    APPLIED_MATRIX_SHARE, applied_matrix_variance, matrices_estimated, MATRIX_MISFIT_F,
+    MATRIX_MISFIT_SHARE, unapplied_matrix_variance, uncorrected_matrix_variances)
 from screw_calib.core.identification.noise_floor import rest_spans
-from screw_calib.core.identification.prepare import prepare
+from screw_calib.core.identification.prepare import prepare, PreparedRecording
 from screw_calib.core.identification.results import IdentificationResult
 from screw_calib.core.identification.screening import screen_recording
-from screw_calib.core.identification.verification import (
-    VerificationHold, VerificationResult, verify_model)
-from screw_calib.core.kinematics import (
-    axis_orientation_jacobians, FloatArray, joint_tip_covariances, skew, tip_pose_from_joints,
-    workspace_poses)
+from screw_calib.core.identification.verification import VerificationResult, verify_model
+from screw_calib.core.kinematics import FloatArray, joint_tip_covariances, workspace_poses
 from screw_calib.core.recording import Recording
 from screw_calib.core.signals import filter_rows, make_kernel
 
@@ -64,27 +72,11 @@ from screw_calib.core.signals import filter_rows, make_kernel
 ACCEL_MISFIT_CORRELATION = 4.0
 #: Residual-to-noise variance ratio read as noise: the scatter of both estimates.
 NOISE_RATIO_TOLERANCE = 0.1
-#: Significance F of IMU matrices left unapplied above which they count as a misfit (ideal-IMU
-#: recordings gave up to 2.3 in bench_accuracy, industrial ones 3.0 and 7.2).
-MATRIX_MISFIT_F = 2.5
-#: The sensor-term (``imu.matrix_terms``) that completes each matrix, by its std key.
-FULLY_APPLIED_TERM = {'accel_matrix_std': 'accelerometer matrix',
-                      'gyro_matrix_std': 'gyro cross-axis'}
-#: How the names of the sensor-terms that apply part of each matrix begin, by its std key.
-PART_TERM_PREFIX = {'accel_matrix_std': 'accelerometer', 'gyro_matrix_std': 'gyro'}
-#: Share of the ``(F - 1)`` element variances of unapplied significant IMU matrices counted.
-MATRIX_MISFIT_SHARE = 0.5
-#: Weight of an applied IMU matrix's element variance (its estimation error).
-APPLIED_MATRIX_SHARE = 1.0
 #: Verification ratio above which the verification fails (misfit far above the prediction).
 VERIFICATION_FAIL_RATIO = 3.0
 #: Verification ratio up to which the hold misfit counts as scatter (2 (K - 1) squared normal
 #: errors over K = 4 holds exceed 1.5^2 times their mean about 5 % of the time).
 VERIFICATION_NOISE_RATIO = 1.5
-#: Axes closer than 5 deg to parallel (or antiparallel) count as parallel for the attribution.
-PARALLEL_COSINE = math.cos(math.radians(5.0))
-#: Share of the explained hold misfit that names a joint in ``misfit_joints``.
-MISFIT_JOINT_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -114,7 +106,8 @@ class AccuracyEstimate:
     spread_rad : float
         Half-width of the sample about home [rad].
     warnings : tuple of str
-        A failed verification, with the joints the misfit points at.
+        A failed verification, with the joints the misfit points at; IMU matrices the arcs
+        show but the identification did not estimate (sensor terms off).
     axis_covariances, point_covariances : numpy.ndarray, shape (n, 3, 3)
         The joints' axis [rad^2] and point [m^2] covariances ``tip_rms_mm`` stands for: the
         propagated ones grown by the misfit (without the link sag, a displacement no draw
@@ -179,8 +172,17 @@ def band_noise(recording: Recording, config: IdentificationConfig = Identificati
         [m/s^2] per sample, NaN likewise.
 
     """
-    # As the identification does: NaN/Inf rows and stray stamps left out first.
-    prep = prepare(screen_recording(recording)[0], config)
+    return _band_noise_of(_prepared(recording, config), config)
+
+
+def _prepared(recording: Recording, config: IdentificationConfig) -> PreparedRecording:
+    """Prepare the raw recording as the identification does (bad rows left out first)."""
+    return prepare(screen_recording(recording)[0], config)
+
+
+def _band_noise_of(prep: PreparedRecording, config: IdentificationConfig
+                   ) -> tuple[float, float]:
+    """``band_noise`` of a prepared recording."""
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
     auto = np.asarray(kernel.autocorrelation, dtype=np.float64)
     spans = rest_spans(prep, kernel.length + 2 * kernel.stride)
@@ -211,69 +213,6 @@ def _misfit_factor(residual: float, noise: float, correlation: float) -> float:
         return 1.0
     misfit_share = 1.0 - (1.0 + NOISE_RATIO_TOLERANCE) * (noise / residual) ** 2
     return 1.0 + (correlation - 1.0) * max(misfit_share, 0.0)
-
-
-def _matrix_applied(imu: dict, key: str, *, in_full: bool) -> bool:
-    """
-    Whether the engine applied the IMU matrix of std ``key``: in full, or any part of it.
-
-    An ``imu`` section without ``matrix_terms`` says only ``matrices_applied`` (all matrices or
-    none).
-
-    """
-    terms = imu.get('matrix_terms')
-    if terms is None:
-        return bool(imu.get('matrices_applied'))
-    if in_full:
-        return FULLY_APPLIED_TERM[key] in terms
-    return any(term.startswith(PART_TERM_PREFIX[key]) for term in terms)
-
-
-def _matrix_element_variance(imu: dict, key: str) -> float:
-    """Mean of the finite element variances of the IMU matrix std ``key``; 0 without any."""
-    std = np.array(imu.get(key) or [], dtype=np.float64)
-    if std.size == 0 or not np.any(np.isfinite(std)):
-        return 0.0
-    return float(np.nanmean(std ** 2))
-
-
-def _matrix_misfit_variance(imu: dict | None, key: str) -> float:
-    """
-    Per-element variance of an IMU matrix the data show but the engine left unapplied.
-
-    ``significance_f`` is the residual drop the unapplied matrix terms would bring per
-    parameter, in noise variances: above ``MATRIX_MISFIT_F`` an unapplied matrix is taken to
-    differ from its estimate by ``MATRIX_MISFIT_SHARE (F - 1)`` times its element variance.
-    Zero when the matrix is applied in full (its residual error is in the fit residuals) or
-    not estimated.
-
-    """
-    if not imu or imu.get('significance_f') is None \
-            or _matrix_applied(imu, key, in_full=True):
-        return 0.0
-    significance = float(imu['significance_f'])
-    if significance <= MATRIX_MISFIT_F:
-        return 0.0
-    return MATRIX_MISFIT_SHARE * (significance - 1.0) * _matrix_element_variance(imu, key)
-
-
-def _applied_matrix_variance(imu: dict | None, key: str) -> float:
-    """
-    Per-element variance of an IMU matrix applied to the recording: from the arcs or a pass.
-
-    The correction is itself an estimate: its error turns the axes and scales the lever arms
-    of the corrected recording, which then fits well (the residuals do not show it). An
-    ``imu.calibration`` (the IMU pass or a loaded file) gives its own element stds; a matrix
-    estimated from the arcs counts where the engine applied it. Zero otherwise.
-
-    """
-    if not imu:
-        return 0.0
-    if imu.get('calibration'):
-        return APPLIED_MATRIX_SHARE * _matrix_element_variance(imu['calibration'], key)
-    if not _matrix_applied(imu, key, in_full=False):
-        return 0.0
-    return APPLIED_MATRIX_SHARE * _matrix_element_variance(imu, key)
 
 
 def estimate_accuracy(result: IdentificationResult, recording: Recording | None = None,
@@ -315,13 +254,22 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
     basis = [f'propagated axis and point covariance: tip 1-sigma RMS {sigma_rms:.3f} mm over '
              f'{int(n_poses)} poses within home +-{spread_rad:g} rad']
     imu = (model.metadata or {}).get('imu')
-    accel_misfit = _matrix_misfit_variance(imu, 'accel_matrix_std')
-    gyro_misfit = _matrix_misfit_variance(imu, 'gyro_matrix_std')
+    accel_misfit = unapplied_matrix_variance(imu, 'accel_matrix_std')
+    gyro_misfit = unapplied_matrix_variance(imu, 'gyro_matrix_std')
     unapplied = accel_misfit > 0.0 or gyro_misfit > 0.0
-    accel_applied = _applied_matrix_variance(imu, 'accel_matrix_std')
-    gyro_applied = _applied_matrix_variance(imu, 'gyro_matrix_std')
+    accel_applied = applied_matrix_variance(imu, 'accel_matrix_std')
+    gyro_applied = applied_matrix_variance(imu, 'gyro_matrix_std')
     accel_misfit += accel_applied
     gyro_misfit += gyro_applied
+    prep = None if recording is None or result.method != 'screw' \
+        else _prepared(recording, config)
+    left_in: tuple[str, ...] = ()
+    warnings: list[str] = []
+    if prep is not None and prep.gravity_on and not matrices_estimated(imu):
+        # Sensor terms off: the matrices the data show are measured here, not corrected.
+        accel_left, gyro_left, left_in = uncorrected_matrix_variances(prep, config)
+        accel_misfit += accel_left
+        gyro_misfit += gyro_left
     if accel_misfit > 0.0 or gyro_misfit > 0.0:
         # A matrix error dM turns an axis by (I - a a^T) dM_g a and scales a lever arm r by
         # dM r: with i.i.d. elements, covariances s_g^2 (I - a a^T) and s^2 |r|^2 (I - a a^T).
@@ -335,6 +283,14 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         basis.append(f'IMU matrices estimated from {source} and applied: '
                      f'{APPLIED_MATRIX_SHARE:g} times their element variances added to the '
                      f'axis and point covariances')
+    if left_in:
+        warnings.append(f'the IMU matrices were not estimated (sensor terms off), but the arcs '
+                        f'show them significant ({", ".join(left_in)}): tip_rms_mm counts the '
+                        f'distortion left in; estimate the sensor terms to correct it')
+        basis.append(f'IMU matrices not estimated by the identification (sensor terms off) '
+                     f'but significant in the arcs ({", ".join(left_in)}): '
+                     f'{MATRIX_MISFIT_SHARE:g} times their squared deviation from identity '
+                     f'added to the axis and point covariances')
     if unapplied:
         significance = float(imu['significance_f'])
         basis.append(f'IMU matrices left unapplied although significant (F = '
@@ -346,9 +302,7 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
     holds = [] if verification is None else [
         h for h in verification.holds if math.isfinite(h.orientation_error_deg)]
     use_holds = len(holds) >= 2 and np.linalg.norm(result.gravity_reference) > 0.0
-    accel_noise = math.nan
-    if recording is not None and result.method == 'screw':
-        accel_noise = band_noise(recording, config)[1]
+    accel_noise = math.nan if prep is None else _band_noise_of(prep, config)[1]
 
     def point_misfit_factors() -> FloatArray:
         # The point comes from the accelerometer (the axis from the gyro): (n,) factors.
@@ -371,11 +325,13 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         basis.append('fit residuals taken as noise (no rest phases to judge them against)')
     residual_mm = 1e3 * math.sqrt(float(np.sum(factors * shares)))
     inflation = residual_mm / sigma_rms if sigma_rms > 0.0 else 1.0
-    ratio, misfit, warnings = None, (), []
+    ratio, misfit = None, ()
     if use_holds:
         hold_noise = accel_noise if math.isfinite(accel_noise) \
             else float(result.metadata.get('accel_noise_rest', math.nan))
-        ratio, misfit = _hold_misfit(result, holds, axis_cov, hold_noise)
+        # A distortion left in the recording also turns the gravity the holds measure.
+        ratio, misfit = hold_misfit(result, holds, axis_cov, hold_noise,
+                                    accel_misfit - accel_applied)
         basis.append(f'verification: {len(holds)} holds, orientation error RMS '
                      f'{verification.orientation_error_deg_rms:.3f} deg = {ratio:.2f} x the '
                      f'predicted 1-sigma' + (f', axis shares x{ratio:.2f}'
@@ -425,71 +381,6 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         basis=tuple(basis), poses=int(n_poses), spread_rad=float(spread_rad),
         warnings=tuple(warnings), axis_covariances=factors[:, 0, None, None] * axis_cov,
         point_covariances=factors[:, 1, None, None] * point_cov)
-
-
-def _hold_misfit(result: IdentificationResult, holds: list[VerificationHold], axis_cov: FloatArray,
-                 accel_noise: float) -> tuple[float, tuple[str, ...]]:
-    """
-    Hold orientation misfit over its prediction, and the joints whose axes explain it.
-
-    At a hold at ``q`` the specific force points along ``-R(q)^T g``; a left rotation error
-    ``d`` of ``R`` (reference frame) moves its direction, seen in the reference frame, by
-    ``d x g_hat``. With ``H_k = -[g_hat]x J_k`` (``J_k`` the axis-to-orientation Jacobians at
-    the hold) the predicted error covariance is ``H_k C H_k^T`` plus the accelerometer noise
-    averaged over the hold. The axes' least-squares update ``C H^T (H C H^T + N)^-1 e`` on the
-    measured errors ``e`` splits the misfit among the joints. The error of the identified
-    gravity direction is one vector at every hold (reference frame): the mean over the holds
-    is taken off first.
-
-    """
-    model = result.model
-    g_hat = result.gravity_reference / np.linalg.norm(result.gravity_reference)
-    q = np.stack([h.positions for h in holds])
-    jacobians = axis_orientation_jacobians(model, q)                # (n, K, 3, 3)
-    rotations = tip_pose_from_joints(model, q)[:, :3, :3]
-    projector = -skew(g_hat)
-    rate_hz = sum(j.samples for j in result.joints) / max(sum(
-        end - start for j in result.joints for start, end in j.windows), 1e-9)
-    level = accel_noise if math.isfinite(accel_noise) else 0.0
-    gravity = float(np.linalg.norm(result.gravity_reference))
-    errors, rows, noise = [], [], []
-    for k, hold in enumerate(holds):
-        # Measured minus predicted direction, in the reference frame.
-        errors.append(rotations[k] @ (hold.measured_direction - hold.predicted_direction))
-        rows.append(np.concatenate([projector @ jacobians[i, k] for i in range(model.dof)],
-                                   axis=1))                          # (3, 3n)
-        samples = max((hold.end_s - hold.start_s) * rate_hz, 1.0)
-        noise.append((level / gravity) ** 2 / samples)
-    # The identified gravity direction has its own error, the same vector at every hold in
-    # the reference frame: the misfit is judged on the errors less their mean over the holds.
-    count = len(holds)
-    centre = np.kron(np.eye(count) - np.full((count, count), 1.0 / count), np.eye(3))
-    e = centre @ np.concatenate(errors)
-    h = centre @ np.concatenate(rows)                               # (3K, 3n)
-    prior = np.zeros((3 * model.dof, 3 * model.dof))
-    for i in range(model.dof):
-        prior[3 * i:3 * i + 3, 3 * i:3 * i + 3] = axis_cov[i]
-    # The direction error has no component along gravity: noise only across it.
-    across = np.eye(3) - np.outer(g_hat, g_hat)
-    noise_cov = centre @ np.kron(np.diag(noise), across) @ centre.T
-    predicted = h @ prior @ h.T + noise_cov
-    ratio = math.sqrt(float(e @ e) / max(float(np.trace(predicted)), 1e-30))
-    if ratio <= 1.0:
-        return ratio, ()
-    update = prior @ h.T @ np.linalg.pinv(predicted, rcond=1e-12) @ e
-    explained = np.array([float(np.sum((h[:, 3 * i:3 * i + 3] @ update[3 * i:3 * i + 3]) ** 2))
-                          for i in range(model.dof)])
-    share = explained / explained.sum() if explained.sum() > 0.0 else explained
-    order = [int(i) for i in np.argsort(share)[::-1] if share[i] >= MISFIT_JOINT_SHARE]
-    # Orientations cannot tell parallel axes apart: a named joint brings its parallel ones.
-    axes = np.stack([j.axis for j in model.joints])
-    named: list[int] = []
-    for i in order:
-        for k in [i] + [k for k in range(model.dof)
-                        if abs(float(axes[i] @ axes[k])) > PARALLEL_COSINE]:
-            if k not in named:
-                named.append(k)
-    return ratio, tuple(model.names[i] for i in named)
 
 
 def assess_accuracy(result: IdentificationResult, recording: Recording,
