@@ -265,7 +265,8 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
         else _prepared(recording, config)
     left_in: tuple[str, ...] = ()
     warnings: list[str] = []
-    if prep is not None and prep.gravity_on and not matrices_estimated(imu):
+    if prep is not None and prep.gravity_on and not config.estimate_sensor_terms \
+            and not matrices_estimated(imu):
         # Sensor terms off: the matrices the data show are measured here, not corrected.
         accel_left, gyro_left, left_in = uncorrected_matrix_variances(prep, config)
         accel_misfit += accel_left
