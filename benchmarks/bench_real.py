@@ -10,7 +10,10 @@ the axes, translation from the lines) and by the mount-free invariants: the angl
 the three identified axes (truth 90 deg) and the distances between their lines (truth 0 mm).
 A second table (``data_limits``) measures what each recording allows: the accelerometer
 magnitude's spread over orientations beside the centripetal term the lines are read from; a
-last one (``noise_floor``) what the screw engine's own covariances give in the same comparison.
+last one (``noise_floor``) what the screw engine's own covariances give in the same comparison,
+and what the covariances of the calibration file's accuracy estimate (``assess_accuracy``, the
+propagated ones grown by the misfit the data show) give: where the true worst line falls among
+the worst lines drawn from them (uniform over 0-1 if the estimate is honest).
 
 Usage: ``python benchmarks/bench_real.py [--data DIR] [--methods screw,thesis]
 [--output FILE] [--raw]``. Prints a table and writes ``bench-results/bench_real.json``.
@@ -30,6 +33,7 @@ import numpy as np
 
 from screw_calib.commands.identify_run import run_identify
 from screw_calib.core.constants import STANDARD_GRAVITY
+from screw_calib.core.identification import assess_accuracy
 from screw_calib.core.kinematics import align_lines, line_invariants
 from screw_calib.io.abb_imu_dataset import (
     dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset, phase_turn)
@@ -61,10 +65,14 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
     axes = np.array([model.joints[i].axis for i in order])
     points = np.array([model.joints[i].point for i in order])
     truth = converted.truth
-    aligned = align_lines(axes, points, truth.axes, truth.points)
     angles, distances = line_invariants(axes, points)
+    aligned = align_lines(axes, points, truth.axes, truth.points)
     floor = noise_floor(axes, points, [result.joints[i].axis_covariance for i in order],
                         [result.joints[i].point_covariance for i in order])
+    accuracy = assess_accuracy(result, outcome.read.recording)[1]
+    claimed = noise_floor(axes, points, [accuracy.axis_covariances[i] for i in order],
+                          [accuracy.point_covariances[i] for i in order],
+                          float(aligned.line_errors_mm.max()))
     # The z line's offset at the truth point from its axis error alone: the distance along
     # the axis from the aligned identified point to the truth point, times the angle.
     z_index = JOINT_NAMES.index('rot_z')
@@ -84,6 +92,8 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
         'point_std_mm': dict(zip(JOINT_NAMES, [result.model.joints[i].quality.point_std_mm
                                                for i in order])),
         'noise_only_worst_line_mm': floor[0], 'noise_only_within_goal': floor[1],
+        'estimate_worst_line_mm': claimed[0], 'estimate_truth_quantile': claimed[2],
+        'estimate_tip_rms_mm': accuracy.tip_rms_mm,
         'z_axis_tilt_mm': 1e3 * along * math.sin(math.radians(
             float(aligned.axis_errors_deg[z_index]))),
         'z_truth_point_along_axis_mm': 1e3 * along,
@@ -96,14 +106,16 @@ NOISE_SEED = 0
 
 
 def noise_floor(axes: np.ndarray, points: np.ndarray, axis_covariances: list,
-                point_covariances: list) -> tuple[float, float]:
+                point_covariances: list, true_worst_mm: float = math.nan
+                ) -> tuple[float, float, float]:
     """
-    Return what the fit's own covariances alone give in this benchmark's comparison.
+    Return what the given covariances alone give in this benchmark's comparison.
 
     ``NOISE_DRAWS`` draws of the three lines, each joint's point and axis from a normal with
     the joint's covariance about the identified one, aligned onto the identified lines with
     ``align_lines`` as the truth comparison is: the median of each draw's worst line error
-    [mm] and the fraction of draws whose worst line is within ``GOALS['median_line_mm']``.
+    [mm], the fraction of draws whose worst line is within ``GOALS['median_line_mm']`` and
+    the fraction below ``true_worst_mm`` (the truth's quantile among the draws; NaN without).
     """
     rng = np.random.default_rng(NOISE_SEED)
 
@@ -120,7 +132,8 @@ def noise_floor(axes: np.ndarray, points: np.ndarray, axis_covariances: list,
     drawn_points = drawn(points, point_covariances)
     worst = np.array([align_lines(a, p, axes, points).line_errors_mm.max()
                       for a, p in zip(drawn_axes, drawn_points)])
-    return float(np.median(worst)), float(np.mean(worst <= GOALS['median_line_mm']))
+    return (float(np.median(worst)), float(np.mean(worst <= GOALS['median_line_mm'])),
+            float(np.mean(worst < true_worst_mm)) if math.isfinite(true_worst_mm) else math.nan)
 
 
 #: Gyro magnitude below which IMU samples count as quasi-static for the magnitude spread [rad/s].
@@ -276,6 +289,10 @@ def summary(rows: list[dict], method: str) -> dict:
     if all('noise_only_worst_line_mm' in r for r in done):
         out['median_noise_only_worst_line_mm'] = float(np.median(
             [r['noise_only_worst_line_mm'] for r in done]))
+    if all('estimate_worst_line_mm' in r for r in done):
+        out['median_estimate_over_true_worst_line'] = float(np.median(
+            [r['estimate_worst_line_mm'] / max(r['line_errors_mm'].values()) for r in done]))
+        out['estimate_truth_quantiles'] = [r['estimate_truth_quantile'] for r in done]
     out['worst_axis_deg'] = {name: float(max(r['axis_errors_deg'][name] for r in done))
                              for name in JOINT_NAMES}
     out['axis_deg_range'] = [float(min(min(r['axis_errors_deg'].values()) for r in done)),
@@ -361,6 +378,7 @@ def print_noise(rows: list[dict]) -> None:
     header = (f"{'recording':22s} {'line err mm ' + JOINT_LABELS:>24s} "
               f"{'1-sigma mm ' + JOINT_LABELS:>23s} "
               f"{'noise-only worst mm':>19s} {'within 5 mm':>11s} "
+              f"{'estimate worst mm':>17s} {'truth q':>7s} "
               f"{'z: along mm x axis err = mm':>28s}")
     print_header(header)
     for row in rows:
@@ -373,6 +391,7 @@ def print_noise(rows: list[dict]) -> None:
                 f"{cell['axis_errors_deg']['rot_z']:.2f} = {cell['z_axis_tilt_mm']:.1f}")
         print(f"{row['recording']:22s} {errors:>24s} {sigmas:>23s} "
               f"{cell['noise_only_worst_line_mm']:19.1f} {cell['noise_only_within_goal']:11.2f} "
+              f"{cell['estimate_worst_line_mm']:17.1f} {cell['estimate_truth_quantile']:7.2f} "
               f'{tilt:>28s}')
 
 
@@ -411,7 +430,9 @@ def main() -> None:
               "median worst line and the fraction within 5 mm of lines drawn from each joint's "
               'point and axis covariance and aligned as above (noise only), and the offset of '
               'the z line at the truth point from its axis error alone (its distance along '
-              'the axis from the aligned identified point, times the angle)\n')
+              'the axis from the aligned identified point, times the angle); beside it the '
+              "median worst line of draws from the accuracy estimate's covariances and where "
+              'the true worst line falls among them (truth q)\n')
         print_noise(rows)
     summaries = {method: summary(rows, method) for method in methods}
     # The baseline is of the cleaned conversion: compared only with cleaned runs.
