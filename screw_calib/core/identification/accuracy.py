@@ -286,8 +286,9 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
                      f'axis and point covariances')
     if left_in:
         warnings.append(f'the IMU matrices were not estimated (sensor terms off), but the arcs '
-                        f'show them significant ({", ".join(left_in)}): tip_rms_mm counts the '
-                        f'distortion left in; estimate the sensor terms to correct it')
+                        f'show terms of them significant ({", ".join(left_in)}): tip_rms_mm '
+                        f'counts the distortion left in; estimate the sensor terms to correct '
+                        f'an IMU distortion (a joint that gives under load shows the same way)')
         basis.append(f'IMU matrices not estimated by the identification (sensor terms off) '
                      f'but significant in the arcs ({", ".join(left_in)}): '
                      f'{MATRIX_MISFIT_SHARE:g} times their squared deviation from identity '
