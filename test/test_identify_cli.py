@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -15,7 +16,7 @@ from screw_calib.commands.identify import EXIT_CODES, main, single_threaded_blas
 from screw_calib.core.errors import EXIT_CODE_MEANINGS, ExitCode
 from screw_calib.core.identification import MAX_LEFT_OUT_FRACTION
 from screw_calib.core.kinematics import (
-    gravity_in_reference, panda, ranger_mark1, tip_rms_error_mm)
+    gravity_in_reference, panda, ranger_mark1, rotation_about_axis, tip_rms_error_mm)
 from screw_calib.core.planning import (
     ArcProtocol, plan_calibration, plan_verification, PlanSequence)
 from screw_calib.core.recording import Recording
@@ -81,6 +82,40 @@ def test_identify_writes_a_calibration_that_round_trips(
     assert metadata['imu_topic'] == '/imu/data_raw' and 'lag_s' in metadata
     assert metadata['imu_samples'] > 10000
     assert 'IMU-vs-encoder lag' in out
+    # The printed accuracy estimate is the file's.
+    printed = float(out.split('estimated tip RMS error: ')[1].split(' mm')[0])
+    assert printed == pytest.approx(metadata['accuracy']['tip_rms_mm'], abs=6e-4)
+
+
+def test_an_imu_that_slips_on_its_mount_fails_the_verification_with_a_warning(
+        arm: tuple, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """
+    The IMU turns 2 deg on its mount after the arcs: the holds no longer fit the model.
+
+    ``identify`` says so on stderr (the failed verification, with the joints the misfit
+    points at), writes the same warning into the file and still exits 0 (``calibrate
+    --fail-on-verification`` is the one that exits on it).
+    """
+    model, gravity = arm
+    plan = PlanSequence([plan_calibration(model.home, PROTOCOL), plan_verification(model.home)])
+    recording = simulate_recording(model, gravity, plan, ImuNoiseProfile.bmi088(5), SIM)
+    arcs_end_s = plan_calibration(model.home, PROTOCOL).duration_s
+    after = (recording.imu_stamp_ns - recording.imu_stamp_ns[0]) * 1e-9 > arcs_end_s
+    slip = rotation_about_axis(np.array([0.6, 0.8, 0.0]), math.radians(2.0))
+    gyro, accel = recording.gyro.copy(), recording.accel.copy()
+    gyro[after] = gyro[after] @ slip.T
+    accel[after] = accel[after] @ slip.T
+    write_recording(dataclasses.replace(recording, gyro=gyro, accel=accel), tmp_path / 'bag')
+    output = tmp_path / 'c.yaml'
+    code, _, err = run([tmp_path / 'bag', '-o', output, '--quiet'], capsys)
+    assert code == ExitCode.OK
+    failed = [line for line in err.splitlines()
+              if line.startswith('identify: warning: verification failed')]
+    assert len(failed) == 1 and 'the misfit points at the axes of joint_' in failed[0], err
+    assert failed[0].removeprefix('identify: warning: ') in read_calibration(
+        output).metadata['warnings']
+    # The verification holds (4 and home) are no IMU pass: nothing says one was not used.
+    assert 'IMU pass not used' not in err, err
 
 
 @pytest.fixture(scope='module')

@@ -30,7 +30,11 @@ import yaml
 
 @dataclass(frozen=True)
 class IdentifyOutcome:
-    """What one run produced (for callers that run ``identify`` in-process)."""
+    """
+    What one run produced (for callers that run ``identify`` in-process).
+
+    ``accuracy`` is the ``AccuracyEstimate`` written as the calibration's ``accuracy:``.
+    """
 
     result: Any
     read: Any
@@ -38,6 +42,7 @@ class IdentifyOutcome:
     urdf: Path | None
     timings_s: dict[str, float]
     report: Path | None = None
+    accuracy: Any = None
 
 
 def format_vector(values: Sequence[float], scale: float = 1.0, digits: int = 4) -> str:
@@ -153,7 +158,7 @@ def run_identify(bag: str | Path, output: str | Path, imu_topic: str = '/imu/dat
                                             written)
         timings['report_s'] = time.perf_counter() - mark
     timings['total_s'] = time.perf_counter() - start
-    return IdentifyOutcome(result, read, written, urdf_path, timings, report_path)
+    return IdentifyOutcome(result, read, written, urdf_path, timings, report_path, accuracy)
 
 
 def write_identify_report(path: str | Path, result: Any, read: Any, bag: Path,
@@ -200,8 +205,8 @@ def run_and_report(options: argparse.Namespace, joints: tuple[str, ...] | None) 
         print(f'identify: internal error ({type(err).__name__}: {err}); please report it '
               '(SCREW_CALIB_DEBUG=1 shows the traceback)', file=sys.stderr)
         return ExitCode.INTERNAL
-    result, read = outcome.result, outcome.read
-    warnings = tuple(read.warnings) + tuple(result.warnings)
+    result, read, accuracy = outcome.result, outcome.read, outcome.accuracy
+    warnings = tuple(read.warnings) + tuple(result.warnings) + tuple(accuracy.warnings)
     if not options.quiet:
         recording = read.recording
         duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * S_PER_NS
@@ -215,6 +220,8 @@ def run_and_report(options: argparse.Namespace, joints: tuple[str, ...] | None) 
         print(joint_table(result))
         for line in order_and_verification_lines(result):
             print(line)
+        print(f'estimated tip RMS error: {accuracy.tip_rms_mm:.3f} mm (the basis: in the '
+              f'calibration file, accuracy:)')
         if result.skipped_intervals:
             print(f'skipped {len(result.skipped_intervals)} intervals (several joints moving '
                   'or unusable); listed in the calibration metadata')

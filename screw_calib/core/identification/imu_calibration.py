@@ -370,11 +370,17 @@ def _fit_gyro(motions: list[_Motion], directions: FloatArray, sigma_direction: f
 
 @dataclass(frozen=True)
 class PassSearch:
-    """What the search for a pass found: a calibration, or why there is none."""
+    """
+    What the search for a pass found: a calibration, or why there is none.
+
+    ``holds`` counts the still holds found, ``orientations`` the distinct gravity directions
+    among them (0 where the search stopped before grouping them).
+    """
 
     calibration: ImuCalibration | None
     reason: str
     holds: int
+    orientations: int = 0
 
 
 def calibrate_imu(recording: Recording,
@@ -411,7 +417,7 @@ def calibrate_imu(recording: Recording,
     if len(groups) < MIN_ORIENTATIONS or spread < MIN_SPREAD:
         return PassSearch(None, f'{len(groups)} distinct orientations with spread {spread:.3f} '
                           f'(a pass needs {MIN_ORIENTATIONS} with spread >= {MIN_SPREAD})',
-                          len(holds))
+                          len(holds), len(groups))
     # The pass: from the hold before the first to the hold after the last orientation away
     # from the most held one (the arcs' home).
     home_group = max(groups, key=lambda g: sum(holds[k].end_s - holds[k].start_s for k in g))
@@ -459,7 +465,7 @@ def calibrate_imu(recording: Recording,
         pass_interval_s=(0.5 * (holds[first].start_s + holds[first].end_s),
                          0.5 * (holds[last].start_s + holds[last].end_s)),
         calibrated_at=calibrated_at, residual_rms=residual_rms)
-    return PassSearch(calibration, '', len(holds))
+    return PassSearch(calibration, '', len(holds), len(groups))
 
 
 def _noise_per_sample(recording: Recording) -> float:

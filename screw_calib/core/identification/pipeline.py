@@ -213,9 +213,11 @@ def imu_intrinsics(recording: Recording, config: IdentificationConfig
         return recording, None, []
     search = calibrate_imu(recording, config.gravity_magnitude)
     if search.calibration is None:
-        # Only a recording that holds the IMU in many places was meant to carry a pass.
-        return recording, None, [f'IMU pass not used: {search.reason}'] \
-            if search.holds >= MIN_ORIENTATIONS else []
+        # Only a recording that holds the IMU in many places was meant to carry a pass: more
+        # distinct orientations than half a pass's (the verification motion holds 4 and home).
+        meant = search.orientations > MIN_ORIENTATIONS // 2 if search.orientations \
+            else search.holds >= MIN_ORIENTATIONS
+        return recording, None, [f'IMU pass not used: {search.reason}'] if meant else []
     cut_start, cut_end = search.calibration.pass_interval_s
     duration = (recording.imu_stamp_ns[-1] - recording.imu_stamp_ns[0]) * 1e-9
     before = cut_start > duration - cut_end
