@@ -11,9 +11,9 @@ the three identified axes (truth 90 deg) and the distances between their lines (
 A second table (``data_limits``) measures what each recording allows: the accelerometer
 magnitude's spread over orientations beside the centripetal term the lines are read from; a
 last one (``noise_floor``) what the screw engine's own covariances give in the same comparison,
-and what the covariances of the calibration file's accuracy estimate (``assess_accuracy``, the
-propagated ones grown by the misfit the data show) give: where the true worst line falls among
-the worst lines drawn from them (uniform over 0-1 if the estimate is honest).
+and what the covariances of the calibration file's accuracy estimate give (``accuracy`` of
+``run_identify``'s outcome: the propagated ones grown by the misfit the data show): where the
+true worst line falls among the worst lines drawn from them (uniform over 0-1 if honest).
 
 Usage: ``python benchmarks/bench_real.py [--data DIR] [--methods screw,thesis]
 [--output FILE] [--raw]``. Prints a table and writes ``bench-results/bench_real.json``.
@@ -33,7 +33,6 @@ import numpy as np
 
 from screw_calib.commands.identify_run import run_identify
 from screw_calib.core.constants import STANDARD_GRAVITY
-from screw_calib.core.identification import assess_accuracy
 from screw_calib.core.kinematics import align_lines, line_invariants
 from screw_calib.io.abb_imu_dataset import (
     dataset_files, DatasetRecording, JOINT_NAMES, load_dataset_file, locate_dataset, phase_turn)
@@ -69,7 +68,7 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
     aligned = align_lines(axes, points, truth.axes, truth.points)
     floor = noise_floor(axes, points, [result.joints[i].axis_covariance for i in order],
                         [result.joints[i].point_covariance for i in order])
-    accuracy = assess_accuracy(result, outcome.read.recording)[1]
+    accuracy = outcome.accuracy
     claimed = noise_floor(axes, points, [accuracy.axis_covariances[i] for i in order],
                           [accuracy.point_covariances[i] for i in order],
                           float(aligned.line_errors_mm.max()))
@@ -94,6 +93,7 @@ def identify_one(converted: DatasetRecording, bag: Path, method: str) -> dict:
         'noise_only_worst_line_mm': floor[0], 'noise_only_within_goal': floor[1],
         'estimate_worst_line_mm': claimed[0], 'estimate_truth_quantile': claimed[2],
         'estimate_tip_rms_mm': accuracy.tip_rms_mm,
+        'estimate_verification_ratio': accuracy.verification_ratio,
         'z_axis_tilt_mm': 1e3 * along * math.sin(math.radians(
             float(aligned.axis_errors_deg[z_index]))),
         'z_truth_point_along_axis_mm': 1e3 * along,

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from screw_calib.core.identification import accuracy as accuracy_module
 from screw_calib.core.identification import (
     assess_accuracy, band_noise, estimate_accuracy, IdentificationConfig, identify_recording,
     ImuCalibration, verify_model)
@@ -75,7 +76,7 @@ def test_band_noise_is_the_simulated_white_noise(ideal):
     assert accel == pytest.approx(imu.accel_noise_density * math.sqrt(rate), rel=0.1)
 
 
-def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal):
+def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal, monkeypatch):
     model, _ = arm
     recording, config, result = ideal
     plain = estimate_accuracy(result, recording, config=config)
@@ -85,11 +86,17 @@ def test_a_wrong_sensor_model_makes_the_estimate_grow_with_the_error(arm, ideal)
     estimate = estimate_accuracy(distorted, wrong, config=config)
     truth = aligned_tip_rms_error_mm(distorted.model, model)
     assert truth > 3.0 * aligned_tip_rms_error_mm(result.model, model)   # the error is real
-    # The residuals see only the part of a cross-axis coupling the fit cannot absorb: they
-    # grow the estimate 4.4x while the truth grows 26x. The all-joint matrix fit sees the
-    # coupling itself (estimate / truth 1.59-1.68 on seeds 0-2 with it, 0.26-0.27 without).
-    assert estimate.residual_inflation > 1.5 * plain.residual_inflation
+    # The all-joint matrix fit sees the coupling itself: estimate / truth 1.59-1.68 on seeds
+    # 0-2 (the truth grows 23-32x).
     assert RATIO_BOUNDS[0] <= estimate.tip_rms_mm / truth <= RATIO_BOUNDS[1]
+    # The residuals alone see only the part the fit cannot absorb: without the matrix fit
+    # they grow the estimate 7.8-8.5x (inflation 1.8-1.9x), to 0.44-0.47 of the truth.
+    monkeypatch.setattr(accuracy_module, 'uncorrected_matrix_variances',
+                        lambda prep, config: (0.0, 0.0, ()))
+    residuals_only = estimate_accuracy(distorted, wrong, config=config)
+    assert residuals_only.tip_rms_mm > 4.0 * plain.tip_rms_mm
+    assert residuals_only.residual_inflation > 1.5 * plain.residual_inflation
+    assert residuals_only.tip_rms_mm < 0.5 * estimate.tip_rms_mm
     assert any('not estimated by the identification (sensor terms off)' in line
                for line in estimate.basis)
     assert any('accelerometer matrix' in warning and 'sensor terms off' in warning

@@ -130,8 +130,8 @@ def test_estimate_grows_to_the_error_on_the_sagging_arm(arm, rigid, sagging):
     tip = tip_pose_from_joints(result.model, readings)[:, :3, 3]
     error = tip @ best_rotation(tip, true_tip).T - true_tip
     truth = 1e3 * math.sqrt(float(np.mean(np.sum(error ** 2, axis=1))))
-    # Seed 0 measures a truth of 4 mm and an estimate of 0.75 of it; the rigid arm's
-    # estimate (0.2 mm) would be 20 times too small.
+    # Seed 0 measures a truth of 3.1 mm and an estimate of 0.85 of it; the rigid arm's
+    # estimate (0.2 mm) would be 13 times too small.
     assert 0.5 <= estimate.tip_rms_mm / truth <= 2.0
     assert estimate.tip_rms_mm > 10.0 * rigid_estimate.tip_rms_mm
 

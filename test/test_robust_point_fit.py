@@ -117,7 +117,7 @@ def test_knocks_set_aside_count_neither_as_noise_nor_as_sag(ranger_recording) ->
     Counted at their full size the knocks made every point 1-sigma 12 mm (the points are
     0.1-2.2 mm off), posed as link sag on two joints and took ``tip_rms_mm`` to 9 times the
     truth. Here the 1-sigma stays under 1.5 mm (0.5-1.0 mm; 0.4-0.5 without the knocks), no
-    joint warns of sag and the estimate is 1.13 times the truth (0.5-2 allowed).
+    joint warns of sag and the estimate is 1.01 times the truth (0.5-2 allowed).
     """
     model, recording = ranger_recording
     knocked = with_bursts(recording, model)

@@ -233,7 +233,8 @@ def estimate_accuracy(result: IdentificationResult, recording: Recording | None 
     verification : VerificationResult, optional
         ``verify_model`` of the result on the same recording; without holds it adds nothing.
     config : IdentificationConfig
-        The identification's settings (kernel width, gravity mode).
+        The identification's settings (kernel width, gravity mode, whether it estimated the
+        sensor terms: without them the matrices the recording shows are fitted here).
     n_poses, spread_rad, seed
         The workspace sample (as ``tip_rms_error_mm``).
 

@@ -35,9 +35,29 @@ def hold_misfit(result: IdentificationResult, holds: list[VerificationHold], axi
     averaged over the hold, plus ``accel_matrix_variance`` (the element variance of an
     accelerometer matrix left in the recording) across gravity. The axes' least-squares
     update ``C H^T (H C H^T + N)^-1 e`` on the measured errors ``e`` splits the misfit among
-    the joints. The error of the identified
-    gravity direction is one vector at every hold (reference frame): the mean over the holds
-    is taken off first.
+    the joints. The error of the identified gravity direction is one vector at every hold
+    (reference frame): the mean over the holds is taken off first.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        The identification (model, gravity reference, the joints' windows for the rate).
+    holds : list of VerificationHold
+        At least two holds with gravity, each with its measured and predicted direction.
+    axis_cov : numpy.ndarray, shape (n, 3, 3)
+        The joints' axis covariances the prediction stands on [rad^2].
+    accel_noise : float
+        Accelerometer white-noise level per sample [m/s^2] (NaN: none counted).
+    accel_matrix_variance : float
+        Element variance of an accelerometer matrix left in the recording [1].
+
+    Returns
+    -------
+    ratio : float
+        RMS of the centred hold direction errors over their predicted RMS [1].
+    joints : tuple of str
+        The joints whose axes explain at least ``MISFIT_JOINT_SHARE`` of the misfit, with
+        their parallel ones; empty when the ratio is 1 or less.
 
     """
     model = result.model

@@ -43,6 +43,19 @@ def matrix_applied(imu: dict, key: str, *, in_full: bool) -> bool:
     An ``imu`` section without ``matrix_terms`` says only ``matrices_applied`` (all matrices or
     none).
 
+    Parameters
+    ----------
+    imu : dict
+        The calibration's ``imu`` section (``SensorTerms.to_dict`` form).
+    key : str
+        ``'accel_matrix_std'`` or ``'gyro_matrix_std'``: which matrix.
+    in_full : bool
+        True: the term that completes the matrix is applied; False: any of its terms is.
+
+    Returns
+    -------
+    bool
+
     """
     terms = imu.get('matrix_terms')
     if terms is None:
@@ -67,15 +80,26 @@ def unapplied_matrix_variance(imu: dict | None, key: str) -> float:
     ``significance_f`` is the residual drop the unapplied matrix terms would bring per
     parameter, in noise variances: above ``MATRIX_MISFIT_F`` an unapplied matrix is taken to
     differ from its estimate by ``MATRIX_MISFIT_SHARE (F - 1)`` times its element variance.
-    Zero when the matrix is applied in full (its residual error is in the fit residuals) or
-    not estimated.
+
+    Parameters
+    ----------
+    imu : dict or None
+        The calibration's ``imu`` section.
+    key : str
+        ``'accel_matrix_std'`` or ``'gyro_matrix_std'``.
+
+    Returns
+    -------
+    float
+        Per-element variance [1]; zero when the matrix is applied in full (its residual
+        error is in the fit residuals), not significant or not estimated.
 
     """
     if not imu or imu.get('significance_f') is None \
             or matrix_applied(imu, key, in_full=True):
         return 0.0
     significance = float(imu['significance_f'])
-    if significance <= MATRIX_MISFIT_F:
+    if not significance > MATRIX_MISFIT_F:
         return 0.0
     return MATRIX_MISFIT_SHARE * (significance - 1.0) * _matrix_element_variance(imu, key)
 
@@ -87,7 +111,20 @@ def applied_matrix_variance(imu: dict | None, key: str) -> float:
     The correction is itself an estimate: its error turns the axes and scales the lever arms
     of the corrected recording, which then fits well (the residuals do not show it). An
     ``imu.calibration`` (the IMU pass or a loaded file) gives its own element stds; a matrix
-    estimated from the arcs counts where the engine applied it. Zero otherwise.
+    estimated from the arcs counts where the engine applied it.
+
+    Parameters
+    ----------
+    imu : dict or None
+        The calibration's ``imu`` section.
+    key : str
+        ``'accel_matrix_std'`` or ``'gyro_matrix_std'``.
+
+    Returns
+    -------
+    float
+        ``APPLIED_MATRIX_SHARE`` times the mean element variance [1]; zero for a matrix not
+        applied.
 
     """
     if not imu:
@@ -100,7 +137,20 @@ def applied_matrix_variance(imu: dict | None, key: str) -> float:
 
 
 def matrices_estimated(imu: dict | None) -> bool:
-    """Whether the identification estimated the IMU matrices (from the arcs or a pass)."""
+    """
+    Whether the identification estimated the IMU matrices (from the arcs or a pass).
+
+    Parameters
+    ----------
+    imu : dict or None
+        The calibration's ``imu`` section.
+
+    Returns
+    -------
+    bool
+        True with an ``imu.calibration`` or any finite matrix element std.
+
+    """
     if not imu:
         return False
     if imu.get('calibration'):
@@ -116,32 +166,42 @@ def uncorrected_matrix_variances(prep: PreparedRecording, config: Identification
     Per-element variances of the IMU matrices an identification without sensor terms left in.
 
     The all-joint matrix fit of ``estimate_sensor_terms`` runs on the recording as identified
-    (for the estimate only: nothing is corrected). Of each matrix it finds significant, the
+    (for the estimate only: nothing is corrected). Of each matrix whose terms it selects, the
     mean squared element deviation from identity less its own element variance is the size
-    of the distortion left in; ``MATRIX_MISFIT_SHARE`` of it counts, as for significant
-    matrices the engine left unapplied.
+    of the distortion left in, and ``MATRIX_MISFIT_SHARE`` of it counts (the share that
+    ``unapplied_matrix_variance`` gives matrices the engine left unapplied). Terms significant
+    but too weakly observable to select do not count here: on the arcs alone, where the
+    residuals above the noise count as well, they took the industrial honesty row of seed 1
+    to 2.3 times the truth (``bench_accuracy.py --honesty-only --no-verification``).
+
+    Parameters
+    ----------
+    prep : PreparedRecording
+        The recording as the identification prepared it (no sensor terms applied).
+    config : IdentificationConfig
+        The identification's settings (kernel width, lag range, gravity magnitude).
 
     Returns
     -------
     accel_variance, gyro_variance : float
-        Per-element variances [1]; 0 for a matrix the fit did not find significant.
+        Per-element variances [1]; 0 for a matrix the data do not show.
     terms : tuple of str
-        The matrix terms the fit found significant.
+        The matrix terms the fit selects.
 
     """
     kernel = make_kernel(config.kernel_width_s, prep.dt_s)
     terms = estimate_sensor_terms(prep, kernel, config.max_lag_s, config.still_tolerance_rad,
                                   config.gravity_magnitude, rest_statistics(prep)[0])
+    section = terms.to_dict()
 
-    def left_in(matrix: FloatArray, std: FloatArray) -> float:
+    def left_in(key: str, matrix: FloatArray, std: FloatArray) -> float:
+        if not matrix_applied(section, key, in_full=False):
+            return 0.0
         variance = np.asarray(std, dtype=np.float64) ** 2
         excess = float(np.mean((matrix - np.eye(3)) ** 2)) - (
             float(np.nanmean(variance)) if np.any(np.isfinite(variance)) else 0.0)
         return MATRIX_MISFIT_SHARE * max(excess, 0.0)
 
-    applied = terms.matrix_terms
-    accel = left_in(terms.accel_matrix, terms.accel_matrix_std) \
-        if FULLY_APPLIED_TERM['accel_matrix_std'] in applied else 0.0
-    gyro = left_in(terms.gyro_matrix, terms.gyro_matrix_std) \
-        if any(t.startswith(PART_TERM_PREFIX['gyro_matrix_std']) for t in applied) else 0.0
-    return accel, gyro, applied
+    return (left_in('accel_matrix_std', terms.accel_matrix, terms.accel_matrix_std),
+            left_in('gyro_matrix_std', terms.gyro_matrix, terms.gyro_matrix_std),
+            terms.matrix_terms)
