@@ -189,9 +189,9 @@ MAX_ACCELERATION = 6.4
 TIGHT_LIMITS = ['--set', f'limits_lower={LOWER.tolist()}', '--set',
                 f'limits_upper={UPPER.tolist()}', '--set', f'max_velocity={[MAX_VELOCITY] * 6}',
                 '--set', f'max_acceleration={[MAX_ACCELERATION] * 6}']
-#: Wall time the calibration serves tip poses before SIGINT [s]: /clock and JointState
-#: callbacks keep running meanwhile.
-SERVE_S = 2.0
+#: JointState messages the watcher must see while the calibration serves tip poses, before
+#: SIGINT (its JointState callbacks keep running meanwhile): 1 s of the mock arm's 250 Hz.
+SERVED_MESSAGES = 250
 
 
 @dataclass(frozen=True)
@@ -222,7 +222,7 @@ def calibrate_serve_and_interrupt(folder: Path) -> ServedCalibration:
                         ['--mock', '--output', str(output), *REDUCED, *TIGHT_LIMITS], log)
         try:
             wait_for_text(log, 'serving tip poses', 400.0, process)
-            time.sleep(SERVE_S)
+            watcher.wait_for(len(watcher.raw) + SERVED_MESSAGES, timeout_s=60.0)
             code = stop(process, signal.SIGINT, timeout_s=60.0)
         finally:
             stop(process, signal.SIGKILL)
