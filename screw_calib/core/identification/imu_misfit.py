@@ -194,14 +194,12 @@ def uncorrected_matrix_variances(prep: PreparedRecording, config: Identification
                                   config.gravity_magnitude, rest_statistics(prep)[0])
     section = terms.to_dict()
 
-    def left_in(key: str, matrix: FloatArray, std: FloatArray) -> float:
+    def left_in(key: str, matrix: FloatArray) -> float:
         if not matrix_applied(section, key, in_full=False):
             return 0.0
-        variance = np.asarray(std, dtype=np.float64) ** 2
-        excess = float(np.mean((matrix - np.eye(3)) ** 2)) - (
-            float(np.nanmean(variance)) if np.any(np.isfinite(variance)) else 0.0)
+        excess = float(np.mean((matrix - np.eye(3)) ** 2)) \
+            - _matrix_element_variance(section, key)
         return MATRIX_MISFIT_SHARE * max(excess, 0.0)
 
-    return (left_in('accel_matrix_std', terms.accel_matrix, terms.accel_matrix_std),
-            left_in('gyro_matrix_std', terms.gyro_matrix, terms.gyro_matrix_std),
-            terms.matrix_terms)
+    return (left_in('accel_matrix_std', terms.accel_matrix),
+            left_in('gyro_matrix_std', terms.gyro_matrix), terms.matrix_terms)
